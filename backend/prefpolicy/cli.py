@@ -1,0 +1,119 @@
+"""The ``prefpolicy`` command line."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated, Optional
+
+import numpy as np
+import typer
+
+from .core.cancer import CancerTreatment, Trajectory
+from .core.policy import N_PARAMS, random_params
+
+app = typer.Typer(
+    help="Teach a treatment policy from an expert's preferences.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+
+@app.callback()
+def _root() -> None:
+    """Teach a treatment policy from an expert's preferences."""
+
+
+def _fail(message: str) -> None:
+    typer.echo(f"Error: {message}", err=True)
+    raise typer.Exit(code=2)
+
+
+def _load_params(path: Path) -> np.ndarray:
+    """A JSON list of 41 numbers, or an object with a ``params`` list (as exports carry)."""
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        _fail(f"parameter file {path} does not exist")
+    except (OSError, ValueError) as exc:
+        _fail(f"cannot read parameter file {path}: {exc}")
+    if isinstance(data, dict):
+        if "params" not in data:
+            _fail(f"{path}: a JSON object must carry a 'params' list of {N_PARAMS} numbers")
+        data = data["params"]
+    if not isinstance(data, list):
+        _fail(f"{path}: expected a list of {N_PARAMS} numbers")
+    return np.asarray(data, dtype=float)
+
+
+def _parse_doses(text: str) -> np.ndarray:
+    try:
+        return np.array([float(x) for x in text.replace(" ", "").split(",") if x != ""])
+    except ValueError:
+        _fail(f"--doses must be comma-separated numbers, got {text!r}")
+
+
+def _table(traj: Trajectory) -> str:
+    rows = [f"{'month':>5}  {'tumor':>8}  {'toxicity':>8}  {'dose':>6}  {'survival':>8}"]
+    for t in range(traj.horizon + 1):
+        dose = f"{traj.dose[t]:6.3f}" if t < traj.horizon else f"{'':6}"
+        rows.append(f"{t:5d}  {traj.tumor[t]:8.4f}  {traj.toxicity[t]:8.4f}  {dose}  "
+                    f"{traj.survival[t]:8.4f}")
+    rows.append(f"score (max of tumor and toxicity, lower is better): {float(traj.score()):.4f}")
+    return "\n".join(rows)
+
+
+@app.command()
+def simulate(
+    doses: Annotated[Optional[str], typer.Option(
+        help="Open-loop schedule: comma-separated doses in [0, 1], one per month.")] = None,
+    params: Annotated[Optional[Path], typer.Option(
+        help=f"JSON file with a policy's {N_PARAMS} parameters (a list, or {{\"params\": […]}}).")
+    ] = None,
+    seed: Annotated[Optional[int], typer.Option(
+        help="Simulate a random policy θ ~ N(0, I) drawn with this seed.")] = None,
+    tumor0: Annotated[float, typer.Option(help="Initial tumor size.")] = 1.3,
+    toxicity0: Annotated[float, typer.Option(help="Initial toxicity.")] = 0.0,
+    horizon: Annotated[Optional[int], typer.Option(
+        help="Months of treatment [default: 12, or the length of --doses].")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the trajectory as JSON.")] = False,
+    html: Annotated[Optional[Path], typer.Option(
+        help="Also write a plotly chart of the treatment to this HTML file.")] = None,
+) -> None:
+    """Simulate one treatment and print its monthly course."""
+    given = [name for name, value in (("--doses", doses), ("--params", params), ("--seed", seed))
+             if value is not None]
+    if len(given) != 1:
+        _fail("give exactly one of --doses, --params or --seed"
+              + (f" (got {', '.join(given)})" if given else ""))
+    schedule = _parse_doses(doses) if doses is not None else None
+    if horizon is None:
+        horizon = len(schedule) if schedule is not None else 12
+    try:
+        env = CancerTreatment(tumor0=tumor0, toxicity0=toxicity0, horizon=horizon)
+        if schedule is not None:
+            traj = env.rollout_doses(schedule)
+        elif params is not None:
+            traj = env.rollout(_load_params(params))
+        else:
+            traj = env.rollout(random_params(np.random.default_rng(seed)))
+    except ValueError as exc:
+        _fail(str(exc))
+    if as_json:
+        typer.echo(json.dumps({**traj.to_dict(), "score": float(traj.score())}))
+    else:
+        typer.echo(_table(traj))
+    if html is not None:
+        from .charts import trajectory_figure
+
+        trajectory_figure(traj).write_html(html, include_plotlyjs=True)
+        typer.echo(f"chart written to {html}", err=as_json)
+
+
+def main() -> None:
+    app()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,231 @@
+"""The cancer-treatment simulator of Zhao, Kosorok & Zeng (2009).
+
+A patient is described each month by a tumor size M_t ≥ 0 and a toxicity
+(negative wellness) W_t ≥ 0; the action is a dose D_t ∈ [0, 1]:
+
+    W_{t+1} = max(0, W_t + a1·max(M_t, M_0) + b1·(D_t − d1))
+    M_{t+1} = max(0, M_t + [a2·max(W_t, W_0) − b2·(D_t − d2)]·1(M_t > 0))
+
+A tumor that reaches zero stays at zero (the patient is cured).  The survival
+curve of the hazard model λ_t = exp(μ0 + μ1·W_t + μ2·M_t) is reported
+alongside, S_t = exp(−Σ_{k=1..t} λ_k), S_0 = 1; it is shown to people, the
+paper's emulated expert ignores it.
+
+State, action and parameters
+
+==========  =======  ===============================================
+name        default  meaning
+==========  =======  ===============================================
+tumor0      1.3      initial tumor size M_0
+toxicity0   0.0      initial toxicity W_0
+horizon     12       months of treatment H
+a1          0.1      toxicity growth per unit of tumor
+a2          0.15     tumor growth per unit of toxicity
+b1          1.2      toxicity per unit of dose above d1
+b2          1.2      tumor shrinkage per unit of dose above d2
+d1          0.5      dose offset for toxicity
+d2          0.5      dose offset for tumor
+mu0         −4.0     log base hazard
+mu1         1.0      hazard per unit of toxicity
+mu2         1.0      hazard per unit of tumor
+==========  =======  ===============================================
+
+The simulator is deterministic and draws nothing: randomness belongs to the
+learner and the experts, which pass their own seeded generators.  Every
+rollout is vectorised over a leading batch axis of policies.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields
+
+import numpy as np
+
+from . import policy as _policy
+
+
+@dataclass(frozen=True)
+class ModelParams:
+    """Coefficients of the transition and hazard models (see the module docstring)."""
+
+    a1: float = 0.1
+    a2: float = 0.15
+    b1: float = 1.2
+    b2: float = 1.2
+    d1: float = 0.5
+    d2: float = 0.5
+    mu0: float = -4.0
+    mu1: float = 1.0
+    mu2: float = 1.0
+
+    def __post_init__(self):
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ValueError(f"model parameter {f.name} must be a number, got {value!r}")
+            if not math.isfinite(value):
+                raise ValueError(f"model parameter {f.name} must be finite, got {value!r}")
+
+    @classmethod
+    def names(cls) -> tuple[str, ...]:
+        return tuple(f.name for f in fields(cls))
+
+
+@dataclass(frozen=True, eq=False)
+class Trajectory:
+    """Monthly course of a treatment, for one policy or a batch of them.
+
+    Attributes
+    ----------
+    tumor, toxicity, survival : ndarray of shape (…, H+1)
+        State and survival probability at months 0 … H.
+    dose : ndarray of shape (…, H)
+        Dose given at months 0 … H−1.
+    """
+
+    tumor: np.ndarray
+    toxicity: np.ndarray
+    dose: np.ndarray
+    survival: np.ndarray
+
+    @property
+    def horizon(self) -> int:
+        return self.dose.shape[-1]
+
+    @property
+    def batch_shape(self) -> tuple[int, ...]:
+        return self.dose.shape[:-1]
+
+    def __len__(self) -> int:
+        if not self.batch_shape:
+            raise TypeError("a single trajectory has no length; index a batch instead")
+        return self.batch_shape[0]
+
+    def __getitem__(self, index) -> Trajectory:
+        if not self.batch_shape:
+            raise TypeError("a single trajectory cannot be indexed")
+        return Trajectory(
+            self.tumor[index], self.toxicity[index], self.dose[index], self.survival[index]
+        )
+
+    def score(self) -> np.ndarray:
+        """The paper's criterion, lower is better: max over t = 0…H of max(M_t, W_t)."""
+        return np.maximum(self.tumor, self.toxicity).max(axis=-1)
+
+    def to_dict(self) -> dict[str, list]:
+        """Columns as plain lists (one trajectory), the dose of month H being None."""
+        if self.batch_shape:
+            raise ValueError("to_dict takes one trajectory; index the batch first")
+        return {
+            "month": list(range(self.horizon + 1)),
+            "tumor": self.tumor.tolist(),
+            "toxicity": self.toxicity.tolist(),
+            "dose": self.dose.tolist() + [None],
+            "survival": self.survival.tolist(),
+        }
+
+
+class CancerTreatment:
+    """The simulated patient: rolls out dose schedules or MLP policies.
+
+    Parameters
+    ----------
+    tumor0 : float, default=1.3
+        Initial tumor size M_0 (≥ 0).
+    toxicity0 : float, default=0.0
+        Initial toxicity W_0 (≥ 0).
+    horizon : int, default=12
+        Number of monthly doses H (≥ 1).
+    **model_params : float
+        Any of :class:`ModelParams`' fields (a1, a2, b1, b2, d1, d2, mu0, mu1, mu2).
+    """
+
+    def __init__(self, tumor0: float = 1.3, toxicity0: float = 0.0, horizon: int = 12,
+                 **model_params: float):
+        unknown = sorted(set(model_params) - set(ModelParams.names()))
+        if unknown:
+            raise ValueError(
+                f"unknown model parameter(s) {', '.join(unknown)}; "
+                f"known: {', '.join(ModelParams.names())}"
+            )
+        for name, value in (("tumor0", tumor0), ("toxicity0", toxicity0)):
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ValueError(f"{name} must be a number, got {value!r}")
+            if not math.isfinite(value) or value < 0:
+                raise ValueError(f"{name} must be finite and ≥ 0, got {value!r}")
+        if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)):
+            raise ValueError(f"horizon must be an integer, got {horizon!r}")
+        if horizon < 1:
+            raise ValueError(f"horizon must be at least 1 month, got {horizon}")
+        self.tumor0 = float(tumor0)
+        self.toxicity0 = float(toxicity0)
+        self.horizon = int(horizon)
+        self.model = ModelParams(**model_params)
+
+    def __repr__(self) -> str:
+        changed = {k: v for k, v in asdict(self.model).items()
+                   if v != getattr(ModelParams, k)}
+        extra = "".join(f", {k}={v!r}" for k, v in changed.items())
+        return (f"CancerTreatment(tumor0={self.tumor0!r}, toxicity0={self.toxicity0!r}, "
+                f"horizon={self.horizon!r}{extra})")
+
+    def config(self) -> dict[str, float]:
+        """All settings as a plain dict; ``CancerTreatment(**env.config())`` rebuilds it."""
+        return {"tumor0": self.tumor0, "toxicity0": self.toxicity0,
+                "horizon": self.horizon, **asdict(self.model)}
+
+    def step(self, tumor, toxicity, dose) -> tuple[np.ndarray, np.ndarray]:
+        """One month of the transition model, elementwise over arrays of states."""
+        p = self.model
+        m = np.asarray(tumor, dtype=float)
+        w = np.asarray(toxicity, dtype=float)
+        d = np.asarray(dose, dtype=float)
+        w_next = np.maximum(0.0, w + p.a1 * np.maximum(m, self.tumor0) + p.b1 * (d - p.d1))
+        growth = p.a2 * np.maximum(w, self.toxicity0) - p.b2 * (d - p.d2)
+        m_next = np.maximum(0.0, m + growth * (m > 0))
+        return m_next, w_next
+
+    def survival(self, tumor, toxicity) -> np.ndarray:
+        """Survival curve S_0 … S_H from states of shape (…, H+1)."""
+        p = self.model
+        m = np.asarray(tumor, dtype=float)
+        w = np.asarray(toxicity, dtype=float)
+        hazard = np.exp(p.mu0 + p.mu1 * w[..., 1:] + p.mu2 * m[..., 1:])
+        cumulative = np.concatenate(
+            [np.zeros(m.shape[:-1] + (1,)), np.cumsum(hazard, axis=-1)], axis=-1
+        )
+        return np.exp(-cumulative)
+
+    def rollout_doses(self, doses) -> Trajectory:
+        """Simulate an open-loop schedule of shape (H,) or a batch of shape (P, H)."""
+        d = np.asarray(doses, dtype=float)
+        if d.ndim not in (1, 2) or d.shape[-1] != self.horizon:
+            raise ValueError(
+                f"doses must have shape ({self.horizon},) or (P, {self.horizon}) for a "
+                f"{self.horizon}-month horizon, got {d.shape}"
+            )
+        if not np.all(np.isfinite(d)):
+            raise ValueError("doses contain NaN or infinity")
+        if np.any((d < 0) | (d > 1)):
+            raise ValueError("doses must lie in [0, 1]")
+        return self._simulate(lambda t, m, w: d[..., t], d.shape[:-1])
+
+    def rollout(self, params) -> Trajectory:
+        """Simulate MLP policies of shape (41,) or (P, 41) in closed loop."""
+        theta = _policy.check_params(params)
+        return self._simulate(lambda t, m, w: _policy.dose(theta, m, w), theta.shape[:-1])
+
+    def _simulate(self, choose_dose, batch: tuple[int, ...]) -> Trajectory:
+        h = self.horizon
+        tumor = np.empty(batch + (h + 1,))
+        toxicity = np.empty(batch + (h + 1,))
+        dose = np.empty(batch + (h,))
+        tumor[..., 0] = self.tumor0
+        toxicity[..., 0] = self.toxicity0
+        for t in range(h):
+            dose[..., t] = choose_dose(t, tumor[..., t], toxicity[..., t])
+            tumor[..., t + 1], toxicity[..., t + 1] = self.step(
+                tumor[..., t], toxicity[..., t], dose[..., t]
+            )
+        return Trajectory(tumor, toxicity, dose, self.survival(tumor, toxicity))

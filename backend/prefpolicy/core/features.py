@@ -1,0 +1,142 @@
+"""State-action visitation features μ(π), the paper's indirect representation.
+
+Each month t = 0 … H−1 of a trajectory falls in one cell of a
+(tumor bin, toxicity bin, dose bin) grid; μ is the fraction of months spent
+in each cell, so it sums to one.  With the defaults (state bins of width 1,
+the last one open-ended, ten dose bins of width 0.1) there are
+7 × 7 × 10 = 490 features, flattened with the dose varying fastest::
+
+    index = (tumor_bin · toxicity_bins + toxicity_bin) · dose_bins + dose_bin
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .cancer import Trajectory
+
+
+@dataclass(frozen=True)
+class BinLayout:
+    """How states and doses are cut into cells.
+
+    Parameters
+    ----------
+    tumor_width : float, default=1.0
+        Width of a tumor bin; the last of ``tumor_bins`` bins is open-ended.
+    tumor_bins : int, default=7
+    toxicity_width : float, default=1.0
+    toxicity_bins : int, default=7
+    dose_bins : int, default=10
+        Equal bins over [0, 1]; a dose of exactly 1 falls in the last one.
+    """
+
+    tumor_width: float = 1.0
+    tumor_bins: int = 7
+    toxicity_width: float = 1.0
+    toxicity_bins: int = 7
+    dose_bins: int = 10
+
+    def __post_init__(self):
+        for name in ("tumor_width", "toxicity_width"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a positive number, got {value!r}")
+        for name in ("tumor_bins", "toxicity_bins", "dose_bins"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be a positive integer, got {value!r}")
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        return (self.tumor_bins, self.toxicity_bins, self.dose_bins)
+
+    @property
+    def n_features(self) -> int:
+        return self.tumor_bins * self.toxicity_bins * self.dose_bins
+
+    @property
+    def dose_width(self) -> float:
+        return 1.0 / self.dose_bins
+
+    def index(self, tumor_bin, toxicity_bin, dose_bin):
+        """Flat feature index of a cell (vectorised)."""
+        return (np.asarray(tumor_bin) * self.toxicity_bins
+                + np.asarray(toxicity_bin)) * self.dose_bins + np.asarray(dose_bin)
+
+    def cell(self, index) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Inverse of :meth:`index`: (tumor bin, toxicity bin, dose bin)."""
+        return np.unravel_index(np.asarray(index), self.shape)
+
+    def bins(self, tumor, toxicity, dose) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Cell coordinates of states and doses (elementwise)."""
+        return (_bin(tumor, 1.0 / self.tumor_width, self.tumor_bins),
+                _bin(toxicity, 1.0 / self.toxicity_width, self.toxicity_bins),
+                _bin(dose, float(self.dose_bins), self.dose_bins))
+
+    def edges(self, axis: str) -> list[tuple[float, float]]:
+        """(low, high) of each bin along ``"tumor"``, ``"toxicity"`` or ``"dose"``.
+
+        The last state bin is open-ended: its high is ``inf``.
+        """
+        if axis == "dose":
+            return [(k / self.dose_bins, (k + 1) / self.dose_bins) for k in range(self.dose_bins)]
+        if axis not in ("tumor", "toxicity"):
+            raise ValueError(f"axis must be 'tumor', 'toxicity' or 'dose', got {axis!r}")
+        width, count = getattr(self, f"{axis}_width"), getattr(self, f"{axis}_bins")
+        return [(k * width, (k + 1) * width if k < count - 1 else math.inf)
+                for k in range(count)]
+
+    def labels(self, axis: str) -> list[str]:
+        """Readable ranges, e.g. ``"1–2"`` and ``"≥ 6"`` for tumor bins."""
+        out = []
+        for low, high in self.edges(axis):
+            out.append(f"≥ {low:g}" if math.isinf(high) else f"{low:g}–{high:g}")
+        return out
+
+    def to_dict(self) -> dict:
+        return {
+            "tumor_width": self.tumor_width, "tumor_bins": self.tumor_bins,
+            "toxicity_width": self.toxicity_width, "toxicity_bins": self.toxicity_bins,
+            "dose_bins": self.dose_bins, "shape": list(self.shape),
+            "order": ["tumor", "toxicity", "dose"],
+            "labels": {axis: self.labels(axis) for axis in ("tumor", "toxicity", "dose")},
+        }
+
+
+def _bin(values, per_unit: float, count: int) -> np.ndarray:
+    # Rounding before the floor keeps 0.3·10 = 2.9999… in bin 3, where a reader
+    # of the bin labels expects it.
+    scaled = np.round(np.asarray(values, dtype=float) * per_unit, 9)
+    return np.clip(np.floor(scaled).astype(np.int64), 0, count - 1)
+
+
+def visitation(trajectory: Trajectory, layout: BinLayout | None = None) -> np.ndarray:
+    """μ(π): fraction of months t = 0 … H−1 spent in each (tumor, toxicity, dose) cell.
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+        One trajectory or a batch, with dose of shape (…, H).
+    layout : BinLayout, optional
+        Defaults to the paper's 7 × 7 × 10 grid.
+
+    Returns
+    -------
+    ndarray of shape (…, layout.n_features)
+        Non-negative, each row summing to one.
+    """
+    layout = layout or BinLayout()
+    h = trajectory.horizon
+    cells = layout.index(*layout.bins(trajectory.tumor[..., :h], trajectory.toxicity[..., :h],
+                                      trajectory.dose))
+    batch = cells.shape[:-1]
+    flat = cells.reshape(-1, h)
+    n = layout.n_features
+    # One bincount over (policy, cell) pairs counts every policy at once.
+    offsets = np.arange(flat.shape[0])[:, None] * n
+    counts = np.bincount((flat + offsets).ravel(), minlength=flat.shape[0] * n)
+    return (counts.reshape(batch + (n,)) / h).astype(float)

@@ -1,0 +1,59 @@
+"""The command line, run as a user runs it: a real process."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+
+def run(*args, check=True):
+    proc = subprocess.run([sys.executable, "-m", "prefpolicy.cli", *args],
+                          capture_output=True, text=True)
+    if check:
+        assert proc.returncode == 0, proc.stderr
+    return proc
+
+
+def test_simulate_schedule_as_json():
+    out = json.loads(run("simulate", "--doses", "0,0", "--json").stdout)
+    assert out["tumor"] == pytest.approx([1.3, 1.9, 2.5])
+    assert out["score"] == pytest.approx(2.5)
+
+
+def test_simulate_random_policy_table_and_chart(tmp_path):
+    html = tmp_path / "chart.html"
+    out = run("simulate", "--seed", "0", "--html", str(html)).stdout
+    assert out.splitlines()[0].split() == ["month", "tumor", "toxicity", "dose", "survival"]
+    assert len(out.splitlines()) == 1 + 13 + 2
+    text = html.read_text()
+    assert "plotly" in text and "cdn.plot.ly" not in text.split("<body>")[0]
+
+
+def test_simulate_params_file_matches_seeded_policy(tmp_path):
+    import numpy as np
+
+    from prefpolicy.core import random_params
+
+    theta = random_params(np.random.default_rng(0))
+    path = tmp_path / "policy.json"
+    path.write_text(json.dumps({"params": theta.tolist()}))
+    from_file = json.loads(run("simulate", "--params", str(path), "--json").stdout)
+    from_seed = json.loads(run("simulate", "--seed", "0", "--json").stdout)
+    assert from_file == from_seed
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        ((), "exactly one of"),
+        (("--doses", "0.5,1.5"), "[0, 1]"),
+        (("--doses", "a,b"), "comma-separated"),
+        (("--seed", "1", "--horizon", "-3"), "horizon"),
+        (("--params", "missing.json"), "does not exist"),
+    ],
+)
+def test_simulate_bad_input_names_the_problem(args, message):
+    proc = run("simulate", *args, check=False)
+    assert proc.returncode == 2
+    assert message in proc.stderr
