@@ -26,7 +26,7 @@ def trajectories_figure(items: Sequence[tuple[str, Trajectory]], title: str = ""
     if n == 0:
         raise ValueError("no trajectory to draw")
     fig = make_subplots(
-        rows=2, cols=n, shared_yaxes=True, row_heights=[0.7, 0.3], vertical_spacing=0.08,
+        rows=2, cols=n, shared_xaxes=True, shared_yaxes=True, row_heights=[0.7, 0.3], vertical_spacing=0.08,
         subplot_titles=[label for label, _ in items] if n > 1 else None,
         specs=[[{"secondary_y": True}] * n, [{}] * n],
     )
@@ -50,8 +50,11 @@ def trajectories_figure(items: Sequence[tuple[str, Trajectory]], title: str = ""
                                  showlegend=first),
                       row=2, col=col)
         top = max(top, float(traj.tumor.max()), float(traj.toxicity.max()))
-        fig.update_yaxes(range=[0, 1], title_text="dose" if col == n else None,
+        fig.update_yaxes(range=[0, 1], tickmode="linear", dtick=0.25, showgrid=False,
+                         title_text="dose" if col == n else None,
                          row=1, col=col, secondary_y=True)
+        for row in (1, 2):
+            fig.update_xaxes(range=[-0.5, traj.horizon + 0.5], dtick=1, row=row, col=col)
         fig.update_xaxes(title_text="month", row=2, col=col)
     fig.update_yaxes(range=[0, top * 1.05 + 1e-9], title_text="size", row=1, col=1,
                      secondary_y=False)
