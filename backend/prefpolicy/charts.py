@@ -62,3 +62,32 @@ def trajectories_figure(items: Sequence[tuple[str, Trajectory]], title: str = ""
     fig.update_layout(title=title or None, bargap=0.3, template="plotly_white",
                       legend_orientation="h", legend_y=-0.15)
     return fig
+
+
+METHOD_COLORS = {"ppl": "#c0392b", "ppl-parametric": "#2980b9", "es": "#7f8c8d"}
+METHOD_NAMES = {"ppl": "PPL", "ppl-parametric": "PPL-Parametric", "es": "(1+11)-ES"}
+
+
+def figure1(bands: dict[str, tuple], n_runs: dict[str, int], title: str = "") -> go.Figure:
+    """Mean best score and its 95% band against expert calls, one line per method.
+
+    ``bands`` maps a method to (mean, low, high) arrays indexed by calls − 1.
+    """
+    fig = go.Figure()
+    for method, (mean, low, high) in bands.items():
+        color = METHOD_COLORS.get(method, "#333333")
+        calls = list(range(1, len(mean) + 1))
+        name = f"{METHOD_NAMES.get(method, method)} ({n_runs[method]} runs)"
+        fig.add_trace(go.Scatter(x=calls + calls[::-1], y=list(high) + list(low)[::-1],
+                                 fill="toself", fillcolor=color, opacity=0.15,
+                                 line_width=0, hoverinfo="skip", showlegend=False,
+                                 legendgroup=method))
+        fig.add_trace(go.Scatter(x=calls, y=list(mean), mode="lines", name=name,
+                                 line_color=color, legendgroup=method,
+                                 hovertemplate="%{x} calls: %{y:.3f}<extra>" + name + "</extra>"))
+    fig.update_layout(
+        title=title or "Best policy's score (max of tumor and toxicity) vs expert calls",
+        xaxis_title="expert calls (policies demonstrated)",
+        yaxis_title="score of the recommended policy (lower is better)",
+        template="plotly_white", legend_x=0.6, legend_y=0.95)
+    return fig

@@ -111,6 +111,75 @@ def simulate(
         typer.echo(f"chart written to {html}", err=as_json)
 
 
+def _parse_expert(text: str) -> dict:
+    """``oracle``, ``mistake:epsilon=0.2``, ``stochastic:beta=5``, ``equal:delta=0.05``."""
+    kind, _, rest = text.partition(":")
+    spec: dict = {"kind": kind.strip()}
+    for item in filter(None, (part.strip() for part in rest.split(","))):
+        name, eq, value = item.partition("=")
+        if not eq:
+            _fail(f"--expert parameters are name=value, got {item!r}")
+        try:
+            spec[name.strip()] = float(value)
+        except ValueError:
+            _fail(f"--expert parameter {name.strip()} must be a number, got {value!r}")
+    return spec
+
+
+@app.command()
+def reproduce(
+    runs: Annotated[int, typer.Option(min=1, help="Independent runs per method.")] = 41,
+    calls: Annotated[int, typer.Option(min=2, help="Expert calls (policies demonstrated) per run.")
+    ] = 60,
+    methods: Annotated[str, typer.Option(help="Comma-separated methods.")] = "ppl,ppl-parametric,es",
+    expert: Annotated[str, typer.Option(
+        help="Emulated expert: oracle, stochastic:beta=B, mistake:epsilon=E or equal:delta=D.")
+    ] = "oracle",
+    query_mode: Annotated[str, typer.Option(help="pair, ranking or archive.")] = "archive",
+    jobs: Annotated[int, typer.Option(help="Parallel workers (-1: one per core).")] = -1,
+    seed: Annotated[int, typer.Option(help="Seed of the whole batch.")] = 0,
+    out: Annotated[Path, typer.Option(help="Output folder.")] = Path("figure1"),
+) -> None:
+    """Reproduce the paper's Figure 1: PPL vs (1+11)-ES vs PPL-Parametric."""
+    import time
+
+    from tqdm import tqdm
+
+    from .core.experiment import run_batch
+    from .core.learner import METHODS, LearnerConfig
+    from .reports import summary_markdown, write_reproduction
+
+    chosen = [m.strip() for m in methods.split(",") if m.strip()]
+    unknown = [m for m in chosen if m not in METHODS]
+    if unknown or not chosen:
+        _fail(f"unknown method {unknown[0] if unknown else '(none)'}; "
+              f"choose from {', '.join(METHODS)}")
+    spec = _parse_expert(expert)
+    try:
+        config = LearnerConfig(query_mode=query_mode)
+        from .core.experts import make_expert
+
+        make_expert(dict(spec), np.random.default_rng(0))
+    except ValueError as exc:
+        _fail(str(exc))
+    total = runs * len(chosen)
+    started = time.perf_counter()
+    with tqdm(total=total, desc="runs", unit="run") as bar:
+        def progress(stream):
+            for item in stream:
+                bar.update()
+                yield item
+
+        results = run_batch(chosen, runs, calls, config=config, expert=spec, seed=seed,
+                            jobs=jobs, progress=progress)
+    wall = time.perf_counter() - started
+    meta = {"runs per method": runs, "expert calls": calls, "expert": expert,
+            "query mode": query_mode, "seed": seed, "wall time": f"{wall:.1f} s"}
+    paths = write_reproduction(results, out, meta)
+    typer.echo(summary_markdown(results, meta))
+    typer.echo("written: " + ", ".join(str(p) for p in paths.values()))
+
+
 def main() -> None:
     app()
 

@@ -88,9 +88,13 @@ def dose(params, tumor, toxicity) -> np.ndarray:
     batch = hidden.shape[:-2]
     m = np.broadcast_to(np.asarray(tumor, dtype=float), batch)
     w = np.broadcast_to(np.asarray(toxicity, dtype=float), batch)
-    x = np.stack([m, w, np.ones(batch)], axis=-1)
-    h = np.tanh(np.einsum("...hi,...i->...h", hidden, x))
-    return _sigmoid(np.einsum("...h,...h->...", out_w, h) + out_b)
+    # Elementwise arithmetic in a fixed order, no BLAS: a policy's doses are then
+    # bit-identical whatever batch it is simulated in, which replay relies on.
+    z = np.array(out_b, dtype=float, copy=True)
+    for k in range(N_HIDDEN):
+        h = np.tanh(hidden[..., k, 0] * m + hidden[..., k, 1] * w + hidden[..., k, 2])
+        z = z + out_w[..., k] * h
+    return _sigmoid(z)
 
 
 def random_params(rng: np.random.Generator, n: int | None = None) -> np.ndarray:

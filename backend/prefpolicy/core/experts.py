@@ -1,0 +1,154 @@
+"""Emulated experts: the paper's oracle and noisy experts after B-Pref (Lee et al. 2021).
+
+Every expert answers any query mode the same way a person does: it receives a
+:class:`~prefpolicy.core.queries.Query` (the shown policies and their
+trajectories) and returns a ranking, best first, as a tuple of levels of tied
+policy ids.  The learner never knows which kind of expert answered.
+
+All judge by the paper's criterion, the trajectory's score (the largest tumor
+or toxicity over the treatment, lower is better); the survival curve is ignored.
+
+=============  ===========  ==================================================
+kind           parameter    behaviour
+=============  ===========  ==================================================
+``oracle``     —            exact order, ties only for equal scores
+``stochastic`` beta=10      Plackett–Luce with weights exp(−β·score); on a
+                            pair this is Bradley–Terry with rationality β
+``mistake``    epsilon=0.1  exact order, then each adjacent pair swapped with
+                            probability ε (on a pair: a flip with prob. ε)
+``equal``      delta=0.1    exact order, but scores within δ of a level's
+                            best are tied with it
+=============  ===========  ==================================================
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Protocol
+
+import numpy as np
+
+from .preferences import Ranking
+from .queries import Query
+
+EXPERT_KINDS = ("oracle", "stochastic", "mistake", "equal")
+
+
+class Expert(Protocol):
+    def answer(self, query: Query) -> Ranking: ...
+
+
+def _scores(query: Query) -> np.ndarray:
+    return np.array([float(t.score()) for t in query.trajectories])
+
+
+def _levels(ids: list[int], scores: np.ndarray, delta: float) -> Ranking:
+    """Group ids (already sorted best first) into levels within ``delta`` of their head."""
+    levels: list[list[int]] = []
+    head = None
+    for pid, s in zip(ids, scores):
+        if head is not None and s - head <= delta:
+            levels[-1].append(pid)
+        else:
+            levels.append([pid])
+            head = s
+    return tuple(tuple(level) for level in levels)
+
+
+def _true_order(query: Query) -> tuple[list[int], np.ndarray]:
+    scores = _scores(query)
+    order = np.argsort(scores, kind="stable")
+    return [query.policies[i] for i in order], scores[order]
+
+
+class OracleExpert:
+    """The paper's emulated expert: prefers the lower score, exactly."""
+
+    def answer(self, query: Query) -> Ranking:
+        ids, scores = _true_order(query)
+        return _levels(ids, scores, 0.0)
+
+
+class EqualExpert:
+    """Ties policies whose scores differ by less than ``delta``.
+
+    Parameters
+    ----------
+    delta : float, default=0.1
+    """
+
+    def __init__(self, delta: float = 0.1):
+        if not delta >= 0:
+            raise ValueError(f"delta must be ≥ 0, got {delta!r}")
+        self.delta = float(delta)
+
+    def answer(self, query: Query) -> Ranking:
+        ids, scores = _true_order(query)
+        # Strictly less than δ apart ties; nextafter turns "≤" into "<".
+        return _levels(ids, scores, np.nextafter(self.delta, -np.inf) if self.delta > 0 else 0.0)
+
+
+class StochasticExpert:
+    """Plackett–Luce answers with rationality ``beta`` (large β → the oracle).
+
+    Parameters
+    ----------
+    beta : float, default=10.0
+    rng : numpy.random.Generator
+    """
+
+    def __init__(self, beta: float = 10.0, *, rng: np.random.Generator):
+        if not beta >= 0:
+            raise ValueError(f"beta must be ≥ 0, got {beta!r}")
+        self.beta = float(beta)
+        self.rng = rng
+
+    def answer(self, query: Query) -> Ranking:
+        scores = _scores(query)
+        # Gumbel-max: sorting utilities plus Gumbel noise samples Plackett–Luce.
+        keys = -self.beta * scores + self.rng.gumbel(size=len(scores))
+        order = np.argsort(-keys, kind="stable")
+        return tuple((query.policies[i],) for i in order)
+
+
+class MistakeExpert:
+    """The exact order with each adjacent pair swapped with probability ``epsilon``.
+
+    Parameters
+    ----------
+    epsilon : float, default=0.1
+    rng : numpy.random.Generator
+    """
+
+    def __init__(self, epsilon: float = 0.1, *, rng: np.random.Generator):
+        if not 0 <= epsilon <= 1:
+            raise ValueError(f"epsilon must lie in [0, 1], got {epsilon!r}")
+        self.epsilon = float(epsilon)
+        self.rng = rng
+
+    def answer(self, query: Query) -> Ranking:
+        levels = [list(level) for level in OracleExpert().answer(query)]
+        flips = self.rng.random(max(len(levels) - 1, 0)) < self.epsilon
+        for k in np.flatnonzero(flips):
+            levels[k], levels[k + 1] = levels[k + 1], levels[k]
+        return tuple(tuple(level) for level in levels)
+
+
+def make_expert(spec: Mapping | str | None, rng: np.random.Generator) -> Expert:
+    """Build an expert from ``{"kind": …, <parameter>: …}`` (or a bare kind name)."""
+    spec = {"kind": spec} if isinstance(spec, str) else dict(spec or {"kind": "oracle"})
+    kind = spec.pop("kind", "oracle")
+    allowed = {"oracle": set(), "stochastic": {"beta"}, "mistake": {"epsilon"},
+               "equal": {"delta"}}
+    if kind not in allowed:
+        raise ValueError(f"unknown expert {kind!r}; expected one of {', '.join(EXPERT_KINDS)}")
+    extra = sorted(set(spec) - allowed[kind])
+    if extra:
+        raise ValueError(f"expert {kind!r} takes no parameter {extra[0]!r}")
+    if kind == "oracle":
+        return OracleExpert()
+    if kind == "equal":
+        return EqualExpert(**spec)
+    if kind == "stochastic":
+        return StochasticExpert(**spec, rng=rng)
+    return MistakeExpert(**spec, rng=rng)

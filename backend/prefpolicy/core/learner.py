@@ -1,0 +1,418 @@
+"""Preference-based policy learning and its baselines behind one ask/tell interface.
+
+``ppl``
+    The paper's method: J_t is a linear RankSVM on the state-action
+    visitation features μ(π); self-training proposes the next policy as the
+    argmax of J_t(μ) + α_t·E_t(μ) over 20 rounds × 11 offspring.
+``ppl-parametric``
+    The same with J_t learned on θ by a Gaussian-kernel RankSVM and the
+    exploration term measured on θ.
+``es``
+    A (1+11)-ES with no surrogate: every offspring is shown to the expert.
+
+A run is a pure function of its :class:`LearnerConfig`, its seed and the
+answers it is told: all random draws come from one ``numpy.random.Generator``
+seeded at construction, and they happen only when a policy is proposed.  The
+state is plain data (:meth:`Learner.state_dict`) that restores to a learner
+continuing exactly as the original would.
+
+Usage::
+
+    learner = Learner(LearnerConfig(method="ppl", query_mode="pair"), seed=0)
+    while learner.n_calls < 60:
+        query = learner.ask()            # which policies to show, and how
+        learner.tell(expert.answer(query))  # a ranking, best first, ties allowed
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, field, fields
+
+import numpy as np
+from sklearn.metrics.pairwise import rbf_kernel
+
+from . import queries
+from .cancer import CancerTreatment, Trajectory
+from .features import BinLayout, visitation
+from .policy import N_PARAMS
+from .preferences import AnswerError, PreferenceGraph, Ranking, linear_extension, normalize_ranking
+from .queries import QUERY_MODES, Query
+from .ranking import KernelRankSVM, LinearRankSVM
+
+METHODS = ("ppl", "ppl-parametric", "es")
+CENTRES = ("fixed", "moving")
+STATE_VERSION = 1
+
+
+@dataclass(frozen=True)
+class LearnerConfig:
+    """Settings of a run; the defaults are the paper's where it gives them.
+
+    Parameters
+    ----------
+    method : {"ppl", "ppl-parametric", "es"}, default="ppl"
+    query_mode : {"pair", "ranking", "archive"}, default="pair"
+    ranking_size : int, default=4
+        Policies shown by a ``ranking`` query (the candidate included).
+    rounds, offspring : int, default=20, 11
+        Self-training budget; for ``es``, ``offspring`` is λ of the (1+λ)-ES.
+    sigma0, alpha0 : float, default=1.0
+        Initial mutation step and exploration weight.
+    increase : float, default=1.5
+        Factor c applied on improvement.
+    sigma_failures, alpha_failures : float, default=4, 2
+        p such that p failures (each dividing by c^(1/p)) cancel one success.
+    C : float, default=1.0
+        RankSVM trade-off of problem (P).
+    gamma : float, default=1e-3
+        Gaussian kernel width of ``ppl-parametric``.
+    centre : {"fixed", "moving"}, default="fixed"
+        ``fixed``: all self-training offspring perturb the current best
+        policy; ``moving``: after each round the centre moves to the best
+        offspring so far when it beats the centre on J_t + α·E_t.
+    patient : mapping, default={}
+        Keyword arguments of :class:`~prefpolicy.core.cancer.CancerTreatment`.
+    bins : mapping, default={}
+        Keyword arguments of :class:`~prefpolicy.core.features.BinLayout`.
+    """
+
+    method: str = "ppl"
+    query_mode: str = "pair"
+    ranking_size: int = 4
+    rounds: int = 20
+    offspring: int = 11
+    sigma0: float = 1.0
+    alpha0: float = 1.0
+    increase: float = 1.5
+    sigma_failures: float = 4.0
+    alpha_failures: float = 2.0
+    C: float = 1.0
+    gamma: float = 1e-3
+    centre: str = "fixed"
+    patient: Mapping = field(default_factory=dict)
+    bins: Mapping = field(default_factory=dict)
+
+    def __post_init__(self):
+        if self.method not in METHODS:
+            raise ValueError(f"unknown method {self.method!r}; expected one of {', '.join(METHODS)}")
+        if self.query_mode not in QUERY_MODES:
+            raise ValueError(f"unknown query mode {self.query_mode!r}; "
+                             f"expected one of {', '.join(QUERY_MODES)}")
+        if self.centre not in CENTRES:
+            raise ValueError(f"centre must be one of {', '.join(CENTRES)}, got {self.centre!r}")
+        for name in ("ranking_size", "rounds", "offspring"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be a positive integer, got {value!r}")
+        if self.ranking_size < 2:
+            raise ValueError("ranking_size must be at least 2 (the candidate and the best)")
+        for name in ("sigma0", "alpha0", "C", "gamma", "sigma_failures", "alpha_failures"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a positive number, got {value!r}")
+        if not (isinstance(self.increase, (int, float)) and self.increase > 1):
+            raise ValueError(f"increase must be a number above 1, got {self.increase!r}")
+        CancerTreatment(**self.patient)  # validates
+        BinLayout(**self.bins)
+
+    def to_dict(self) -> dict:
+        data = asdict(self)
+        data["patient"], data["bins"] = dict(self.patient), dict(self.bins)
+        return data
+
+    @classmethod
+    def from_dict(cls, data: Mapping) -> LearnerConfig:
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"unknown learner setting(s): {', '.join(unknown)}")
+        return cls(**data)
+
+
+def exploration(x: np.ndarray, archive: np.ndarray) -> np.ndarray:
+    """E(x) = min over the archive of Δ(x, u) = ‖x − u‖² / (‖x‖²·‖u‖²)."""
+    if len(archive) == 0:
+        return np.zeros(len(x))
+    xx = np.einsum("ij,ij->i", x, x)
+    uu = np.einsum("ij,ij->i", archive, archive)
+    dist = np.maximum(xx[:, None] + uu[None, :] - 2.0 * x @ archive.T, 0.0)
+    denom = np.maximum(xx[:, None] * uu[None, :], np.finfo(float).tiny)
+    return (dist / denom).min(axis=1)
+
+
+class Learner:
+    """One learning run; see the module docstring.
+
+    Parameters
+    ----------
+    config : LearnerConfig, optional
+    seed : int, default=0
+    """
+
+    def __init__(self, config: LearnerConfig | None = None, seed: int = 0):
+        self.config = config or LearnerConfig()
+        self.seed = int(seed)
+        self._setup()
+        self._rng = np.random.default_rng(self.seed)
+        cfg = self.config
+        self.sigma, self.alpha = float(cfg.sigma0), float(cfg.alpha0)
+        self.best = 0
+        self.answers: list[Ranking] = []
+        self.n_comparisons = 0
+        self._utility: np.ndarray | None = None
+        self._improved = False
+        self._es_queue = np.empty((0, N_PARAMS))
+        self._es_improved = False
+        self._n_archive = 1
+        self._append(self._rng.standard_normal((1, N_PARAMS)))
+        self._propose()
+
+    def _setup(self) -> None:
+        self.env = CancerTreatment(**self.config.patient)
+        self.layout = BinLayout(**self.config.bins)
+        self._graph = PreferenceGraph()
+        self._params = np.empty((0, N_PARAMS))
+        self._features = np.empty((0, self._n_features))
+        self._trajectories: list[Trajectory] = []
+
+    @property
+    def _n_features(self) -> int:
+        return N_PARAMS if self.config.method == "ppl-parametric" else self.layout.n_features
+
+    # ------------------------------------------------------------------ public view
+    @property
+    def n_calls(self) -> int:
+        """Policies demonstrated and placed so far (1 = the initial random policy)."""
+        return self._n_archive
+
+    @property
+    def candidate(self) -> int:
+        return self._placement.candidate
+
+    def params(self, pid: int) -> np.ndarray:
+        return self._params[self._check_id(pid)].copy()
+
+    def trajectory(self, pid: int) -> Trajectory:
+        return self._trajectories[self._check_id(pid)]
+
+    def archive(self) -> list[int]:
+        """Ids of the placed policies, best first, consistent with the answers."""
+        return linear_extension(self._graph_closure(), range(self._n_archive), self.best)
+
+    @property
+    def conflicts(self) -> list[list[int]]:
+        """Groups of policies the answers order in a circle (left out of C)."""
+        return self._graph.cycles()
+
+    def constraints(self) -> np.ndarray:
+        """The constraint set C: (better, worse) rows of the consistent closure."""
+        return self._graph.pairs()
+
+    def utility_weights(self) -> np.ndarray | None:
+        """J_t's weights over the visitation features (``ppl``), else None."""
+        if self.config.method != "ppl":
+            return None
+        return np.zeros(self.layout.n_features) if self._utility is None else self._utility.copy()
+
+    def utility(self, pids) -> np.ndarray:
+        """J_t of the given policies (zeros before the first constraint, and for ``es``)."""
+        idx = np.asarray([self._check_id(p) for p in np.atleast_1d(pids)], dtype=np.int64)
+        return self._evaluate(self._features[idx])
+
+    def ask(self) -> Query:
+        """The open query: which policies to show, candidate first."""
+        ids = queries.shown(self.config.query_mode, self._placement, self.config.ranking_size)
+        return Query(index=len(self.answers), kind=self.config.query_mode,
+                     candidate=self._placement.candidate, policies=ids,
+                     trajectories=tuple(self._trajectories[i] for i in ids),
+                     step=self._placement.step)
+
+    def tell(self, ranking) -> None:
+        """Take the expert's answer to the open query: levels of ids, best first.
+
+        Raises :class:`~prefpolicy.core.preferences.AnswerError` (and changes
+        nothing) when the ranking does not order exactly the shown policies.
+        """
+        shown = self.ask().policies
+        answer = normalize_ranking(ranking, shown)
+        self.answers.append(answer)
+        self.n_comparisons += len(shown) - 1
+        self._graph.add(answer)
+        placement = self._placement
+        if placement.step == 0:
+            self._judge_best(answer, placement.candidate)
+        following = queries.advance(self.config.query_mode, placement, answer)
+        if following is not None:
+            self._placement = following
+            return
+        self._n_archive += 1
+        self._after_placement(self._improved)
+
+    # ------------------------------------------------------------------ the loop
+    def _judge_best(self, answer: Ranking, candidate: int) -> None:
+        """The first answer of a placement shows the best: did the candidate improve?"""
+        top = answer[0]
+        self._improved = top == (candidate,)
+        if self._improved:
+            self.best = candidate
+        elif self.best not in top:
+            self.best = top[0]  # the expert now prefers another archive policy
+
+    def _after_placement(self, improved: bool) -> None:
+        cfg = self.config
+        if cfg.method == "es":
+            self._es_improved |= improved
+        else:
+            self.sigma = self._adapt(self.sigma, improved, cfg.sigma_failures)
+            self.alpha = self._adapt(self.alpha, improved, cfg.alpha_failures)
+            self._fit()
+        self._propose()
+
+    def _adapt(self, value: float, improved: bool, failures: float) -> float:
+        c = self.config.increase
+        return value * c if improved else value / c ** (1.0 / failures)
+
+    def _fit(self) -> None:
+        n = self._n_archive
+        pairs = self._graph.pairs()
+        pairs = pairs[(pairs < n).all(axis=1)]
+        cfg = self.config
+        if cfg.method == "ppl":
+            model = LinearRankSVM(C=cfg.C).fit(self._features[:n], pairs=pairs)
+            self._utility = model.coef_
+        else:
+            model = KernelRankSVM(C=cfg.C, gamma=cfg.gamma).fit(self._features[:n], pairs=pairs)
+            self._utility = model.alpha_
+
+    def _evaluate(self, x: np.ndarray) -> np.ndarray:
+        if self._utility is None or self.config.method == "es":
+            return np.zeros(len(x))
+        if self.config.method == "ppl":
+            return x @ self._utility
+        fitted = self._features[: len(self._utility)]
+        return rbf_kernel(x, fitted, gamma=self.config.gamma) @ self._utility
+
+    def _propose(self) -> None:
+        """Draw the next candidate and open its placement."""
+        if self.config.method == "es":
+            theta = self._next_offspring()
+            traj = self.env.rollout(theta[None])
+            self._append(theta[None], traj)
+        else:
+            self._self_train()
+        order = linear_extension(self._graph_closure(), range(self._n_archive), self.best)
+        self._placement = queries.start(len(self._params) - 1, order)
+
+    def _next_offspring(self) -> np.ndarray:
+        cfg = self.config
+        if len(self._es_queue) == 0:
+            if self._n_archive > 1:  # a generation just ended
+                self.sigma = self._adapt(self.sigma, self._es_improved, cfg.sigma_failures)
+            self._es_improved = False
+            parent = self._params[self.best]
+            self._es_queue = parent + self.sigma * self._rng.standard_normal(
+                (cfg.offspring, N_PARAMS))
+        theta, self._es_queue = self._es_queue[0], self._es_queue[1:]
+        return theta
+
+    def _self_train(self) -> None:
+        cfg = self.config
+        archive = self._features[: self._n_archive]
+        centre = self._params[self.best]
+
+        def objective(theta):
+            traj = self.env.rollout(theta)
+            x = self._featurize(theta, traj)
+            return self._evaluate(x) + self.alpha * exploration(x, archive), traj
+
+        if cfg.centre == "fixed":
+            kids = centre + self.sigma * self._rng.standard_normal(
+                (cfg.rounds * cfg.offspring, N_PARAMS))
+            value, traj = objective(kids)
+            k = int(np.argmax(value))
+            self._append(kids[k : k + 1], traj[k : k + 1])
+            return
+        centre_value = float(self._evaluate(self._features[[self.best]])[0])
+        best_value, best_theta, best_traj = -np.inf, None, None
+        for _ in range(cfg.rounds):
+            kids = centre + self.sigma * self._rng.standard_normal((cfg.offspring, N_PARAMS))
+            value, traj = objective(kids)
+            k = int(np.argmax(value))
+            if value[k] > best_value:
+                best_value, best_theta, best_traj = float(value[k]), kids[k], traj[k : k + 1]
+            if value[k] > centre_value:
+                centre, centre_value = kids[k], float(value[k])
+        self._append(best_theta[None], best_traj)
+
+    def _featurize(self, theta: np.ndarray, traj: Trajectory) -> np.ndarray:
+        if self.config.method == "ppl-parametric":
+            return np.asarray(theta, dtype=float)
+        return visitation(traj, self.layout)
+
+    def _append(self, theta: np.ndarray, traj: Trajectory | None = None) -> None:
+        traj = traj if traj is not None else self.env.rollout(theta)
+        self._params = np.concatenate([self._params, theta])
+        self._features = np.concatenate([self._features, self._featurize(theta, traj)])
+        self._trajectories.extend(traj[i] for i in range(len(theta)))
+        self._graph.grow(len(self._params))
+
+    def _graph_closure(self) -> np.ndarray:
+        self._graph.grow(len(self._params))
+        return self._graph.closure()
+
+    def _check_id(self, pid) -> int:
+        if isinstance(pid, bool) or not isinstance(pid, (int, np.integer)):
+            raise AnswerError(f"policy id {pid!r} is not an integer")
+        if not 0 <= int(pid) < len(self._params):
+            raise AnswerError(f"no policy {pid} in this run (ids 0 … {len(self._params) - 1})")
+        return int(pid)
+
+    # ------------------------------------------------------------------ state
+    def state_dict(self) -> dict:
+        """Everything needed to continue the run, as JSON-compatible plain data."""
+        return {
+            "version": STATE_VERSION,
+            "config": self.config.to_dict(),
+            "seed": self.seed,
+            "rng": self._rng.bit_generator.state,
+            "params": self._params.tolist(),
+            "n_archive": self._n_archive,
+            "answers": [[list(level) for level in answer] for answer in self.answers],
+            "n_comparisons": self.n_comparisons,
+            "sigma": self.sigma,
+            "alpha": self.alpha,
+            "best": self.best,
+            "improved": self._improved,
+            "placement": self._placement.to_dict(),
+            "utility": None if self._utility is None else self._utility.tolist(),
+            "es": {"queue": self._es_queue.tolist(), "improved": self._es_improved},
+        }
+
+    @classmethod
+    def from_state(cls, state: Mapping) -> Learner:
+        """Rebuild a learner from :meth:`state_dict` output."""
+        if state.get("version") != STATE_VERSION:
+            raise ValueError(f"unsupported learner state version {state.get('version')!r}")
+        self = cls.__new__(cls)
+        self.config = LearnerConfig.from_dict(state["config"])
+        self.seed = int(state["seed"])
+        self._setup()
+        self._rng = np.random.default_rng()
+        self._rng.bit_generator.state = state["rng"]
+        self._append(np.asarray(state["params"], dtype=float).reshape(-1, N_PARAMS))
+        self._n_archive = int(state["n_archive"])
+        self.answers = [tuple(tuple(level) for level in a) for a in state["answers"]]
+        for answer in self.answers:
+            self._graph.add(answer)
+        self.n_comparisons = int(state["n_comparisons"])
+        self.sigma, self.alpha = float(state["sigma"]), float(state["alpha"])
+        self.best = int(state["best"])
+        self._improved = bool(state["improved"])
+        self._placement = queries.Placement.from_dict(state["placement"])
+        utility = state["utility"]
+        self._utility = None if utility is None else np.asarray(utility, dtype=float)
+        self._es_queue = np.asarray(state["es"]["queue"], dtype=float).reshape(-1, N_PARAMS)
+        self._es_improved = bool(state["es"]["improved"])
+        return self

@@ -1,0 +1,140 @@
+"""Expert answers as ordering constraints: validation, transitive closure, cycles.
+
+An answer ranks the policies of one query, best first, as a list of levels;
+policies in one level are tied.  A tie says "I cannot tell these apart": it
+adds no constraint (indifference is not transitive for people, nor for the
+thresholded emulated expert), while every policy of a level is preferred to
+every policy of the levels below it.
+
+The constraint set C is the transitive closure of all strict preferences.  An
+expert who contradicts themselves creates a cycle; the policies of a cycle
+(a strongly connected component) are reported and the preferences among them
+are left out until the expert resolves it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+
+import numpy as np
+from scipy.sparse.csgraph import connected_components
+
+Ranking = tuple[tuple[int, ...], ...]
+
+
+class AnswerError(ValueError):
+    """An answer that does not fit its query; the message names the problem."""
+
+
+def normalize_ranking(ranking, shown: Sequence[int]) -> Ranking:
+    """Check that ``ranking`` orders exactly the ``shown`` policies; return it as tuples.
+
+    A flat list of ids is read as a strict order, one policy per level.
+    """
+    if isinstance(ranking, (str, bytes)) or not isinstance(ranking, Iterable):
+        raise AnswerError("a ranking is a list of levels, best first, each a list of policy ids")
+    levels = []
+    for level in ranking:
+        if isinstance(level, (int, np.integer)) and not isinstance(level, bool):
+            level = [level]
+        if isinstance(level, (str, bytes)) or not isinstance(level, Iterable):
+            raise AnswerError(f"ranking level {level!r} is not a list of policy ids")
+        ids = []
+        for pid in level:
+            if isinstance(pid, bool) or not isinstance(pid, (int, np.integer)):
+                raise AnswerError(f"policy id {pid!r} is not an integer")
+            ids.append(int(pid))
+        if not ids:
+            raise AnswerError("a ranking level is empty")
+        levels.append(tuple(ids))
+    flat = [pid for level in levels for pid in level]
+    seen: set[int] = set()
+    for pid in flat:
+        if pid in seen:
+            raise AnswerError(f"policy {pid} appears more than once in the ranking")
+        seen.add(pid)
+    expected = {int(p) for p in shown}
+    unknown = sorted(seen - expected)
+    if unknown:
+        raise AnswerError(f"policy {unknown[0]} is not part of this query "
+                          f"(shown: {sorted(expected)})")
+    missing = sorted(expected - seen)
+    if missing:
+        raise AnswerError(f"the ranking leaves out shown policy {missing[0]}")
+    return tuple(levels)
+
+
+def strict_pairs(ranking: Ranking) -> np.ndarray:
+    """All (better, worse) pairs stated by one answer, shape (m, 2)."""
+    ids = np.array([pid for level in ranking for pid in level], dtype=np.int64)
+    rank = np.repeat(np.arange(len(ranking)), [len(level) for level in ranking])
+    better, worse = np.nonzero(rank[:, None] < rank[None, :])
+    return np.stack([ids[better], ids[worse]], axis=1).reshape(-1, 2)
+
+
+class PreferenceGraph:
+    """Directed "is preferred to" graph over policies 0 … n−1."""
+
+    def __init__(self, n: int = 0):
+        self._adj = np.zeros((n, n), dtype=bool)
+
+    @property
+    def n(self) -> int:
+        return self._adj.shape[0]
+
+    def grow(self, n: int) -> None:
+        if n > self.n:
+            adj = np.zeros((n, n), dtype=bool)
+            adj[: self.n, : self.n] = self._adj
+            self._adj = adj
+
+    def add(self, ranking: Ranking) -> None:
+        pairs = strict_pairs(ranking)
+        if len(pairs):
+            self.grow(int(pairs.max()) + 1)
+            self._adj[pairs[:, 0], pairs[:, 1]] = True
+
+    def cycles(self) -> list[list[int]]:
+        """Groups of policies that the answers order in a circle, smallest id first."""
+        return [sorted(group) for group in self._components() if len(group) > 1]
+
+    def _components(self) -> list[list[int]]:
+        if self.n == 0:
+            return []
+        count, labels = connected_components(self._adj, directed=True, connection="strong")
+        groups: list[list[int]] = [[] for _ in range(count)]
+        for node, label in enumerate(labels):
+            groups[label].append(node)
+        return groups
+
+    def closure(self) -> np.ndarray:
+        """Boolean matrix R with R[a, b] iff a ≻ b follows from the consistent answers."""
+        adj = self._adj.copy()
+        for group in self.cycles():
+            adj[np.ix_(group, group)] = False
+        reach = adj
+        # Repeated squaring: after k rounds, paths of length up to 2^k are covered.
+        while True:
+            step = reach | ((reach.astype(np.float32) @ reach.astype(np.float32)) > 0)
+            if np.array_equal(step, reach):
+                return reach
+            reach = step
+
+    def pairs(self) -> np.ndarray:
+        """The constraint set C as (better, worse) rows, in a fixed order."""
+        return np.argwhere(self.closure()).astype(np.int64)
+
+
+def linear_extension(closure: np.ndarray, members: Sequence[int], top: int) -> list[int]:
+    """Order ``members`` best first, consistently with ``closure``, with ``top`` first.
+
+    In a transitive closure a policy beats a strict superset of what any policy
+    it beats does, so sorting by the number of policies beaten respects every
+    constraint; ties are broken by fewer known betters, then by id.
+    """
+    members = [int(m) for m in members if int(m) != top]
+    idx = np.asarray(members, dtype=np.int64)
+    beats = closure[np.ix_(idx, idx)].sum(axis=1) if len(idx) else np.zeros(0)
+    beaten = closure[np.ix_(idx, idx)].sum(axis=0) if len(idx) else np.zeros(0)
+    order = sorted(range(len(members)), key=lambda k: (-beats[k], beaten[k], members[k]))
+    return [int(top)] + [members[k] for k in order]

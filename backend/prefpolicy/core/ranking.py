@@ -1,0 +1,290 @@
+"""Pairwise ranking SVMs that learn the expert's utility J(x) = <w, x>.
+
+Both estimators solve the primal problem (P) of the preference-based RL paper,
+
+    min_w  1/2 ||w||^2 + C * sum_{(i, j) in pairs} xi_ij
+    s.t.   <w, x_i - x_j> >= 1 - xi_ij,  xi_ij >= 0,
+
+with no intercept (a constant offset cannot change any ranking).
+"""
+
+import numbers
+
+import numpy as np
+from scipy import linalg
+from sklearn.base import BaseEstimator
+from sklearn.metrics.pairwise import rbf_kernel
+from sklearn.svm import LinearSVC
+from sklearn.utils.validation import check_is_fitted, validate_data
+
+__all__ = ["LinearRankSVM", "KernelRankSVM", "pairs_from_levels"]
+
+
+def _as_levels(y, n_samples=None):
+    y = np.asarray(y)
+    if y.ndim != 1:
+        raise ValueError(f"y must be a 1-d array of relevance levels, got shape {y.shape}.")
+    if n_samples is not None and y.shape[0] != n_samples:
+        raise ValueError(f"y has {y.shape[0]} levels but X has {n_samples} rows.")
+    if y.dtype.kind not in "biuf":
+        try:
+            y = y.astype(np.float64)
+        except (TypeError, ValueError):
+            msg = f"Unknown label type: y must hold numeric relevance levels, got {y.dtype}."
+            raise ValueError(msg) from None
+    if not np.all(np.isfinite(y)):
+        raise ValueError("y contains NaN or infinite relevance levels.")
+    return y
+
+
+def pairs_from_levels(y):
+    """Every strictly ordered pair of a vector of relevance levels.
+
+    Parameters
+    ----------
+    y : array-like of shape (n_samples,)
+        Relevance levels; higher is better. Equal levels are ties and give no pair.
+
+    Returns
+    -------
+    pairs : ndarray of shape (n_pairs, 2), dtype intp
+        Rows ``(better, worse)`` with ``y[better] > y[worse]``.
+    """
+    y = _as_levels(y)
+    better, worse = np.nonzero(y[:, None] > y[None, :])
+    return np.column_stack((better, worse)).astype(np.intp, copy=False)
+
+
+def _check_pairs(n_samples, y, pairs):
+    if y is None and pairs is None:
+        raise ValueError("fit requires y to be passed, but the target y is None; give y or pairs.")
+    if y is not None and pairs is not None:
+        raise ValueError("Pass exactly one of y (relevance levels) or pairs, not both.")
+    if pairs is None:
+        return pairs_from_levels(_as_levels(y, n_samples))
+    pairs = np.asarray(pairs)
+    if pairs.size == 0:
+        return np.empty((0, 2), dtype=np.intp)
+    if pairs.ndim != 2 or pairs.shape[1] != 2:
+        raise ValueError(f"pairs must have shape (n_pairs, 2), got {pairs.shape}.")
+    if pairs.dtype.kind not in "iu":
+        raise ValueError(f"pairs must hold integer row indices, got dtype {pairs.dtype}.")
+    if pairs.min() < 0 or pairs.max() >= n_samples:
+        raise ValueError(f"pairs index out of range for X with {n_samples} rows.")
+    if np.any(pairs[:, 0] == pairs[:, 1]):
+        raise ValueError("pairs contains a pair (i, i) comparing a row with itself.")
+    return pairs.astype(np.intp, copy=False)
+
+
+def _check_params(est):
+    for name in ("C", "tol") + (("gamma",) if hasattr(est, "gamma") else ()):
+        value = getattr(est, name)
+        if not isinstance(value, numbers.Real) or not np.isfinite(value) or value <= 0:
+            raise ValueError(f"{name} must be a positive finite number, got {value!r}.")
+    if not isinstance(est.max_iter, numbers.Integral) or est.max_iter < 1:
+        raise ValueError(f"max_iter must be a positive integer, got {est.max_iter!r}.")
+
+
+class _RankerMixin:
+    """Shared fit / predict / score plumbing; subclasses implement ``_fit`` and ``_utility``."""
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.target_tags.required = True
+        tags.target_tags.one_d_labels = True
+        return tags
+
+    def fit(self, X, y=None, *, pairs=None):
+        """Learn the utility from relevance levels ``y`` or from explicit ``pairs``.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+            Feature vectors of the ranked items.
+        y : array-like of shape (n_samples,), default=None
+            Relevance levels, higher is better; every ``y[i] > y[j]`` is a pair.
+        pairs : array-like of shape (n_pairs, 2), default=None
+            Integer rows ``(better, worse)`` indexing ``X``.
+
+        Returns
+        -------
+        self : object
+            The fitted estimator.
+        """
+        _check_params(self)
+        X = validate_data(self, X, dtype=np.float64)
+        pairs = _check_pairs(X.shape[0], y, pairs)
+        # Identical rows give a zero difference whose slack is the constant 1;
+        # detected in input space, where equality is exact.
+        _, row_id = np.unique(X, axis=0, return_inverse=True)
+        row_id = row_id.ravel()
+        pairs = pairs[row_id[pairs[:, 0]] != row_id[pairs[:, 1]]]
+        self.n_pairs_ = int(pairs.shape[0])
+        self._fit(X, pairs)
+        return self
+
+    def decision_function(self, X):
+        """Learned utility of each row; higher is better.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+            Points to evaluate.
+
+        Returns
+        -------
+        utility : ndarray of shape (n_samples,)
+            Utility of each row.
+        """
+        check_is_fitted(self, "n_pairs_")
+        return self._utility(validate_data(self, X, dtype=np.float64, reset=False))
+
+    def predict(self, X):
+        """Same as :meth:`decision_function`: the utility, higher is better."""
+        return self.decision_function(X)
+
+    def score(self, X, y):
+        """Pairwise accuracy of the utility on relevance levels ``y``.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+            Points to rank.
+        y : array-like of shape (n_samples,)
+            True relevance levels; higher is better.
+
+        Returns
+        -------
+        score : float
+            Fraction of pairs with ``y[i] > y[j]`` whose utility is strictly
+            greater for ``i``; 1.0 when there is no such pair.
+        """
+        utility = self.decision_function(X)
+        pairs = pairs_from_levels(_as_levels(y, utility.shape[0]))
+        if pairs.shape[0] == 0:
+            return 1.0
+        return float(np.mean(utility[pairs[:, 0]] > utility[pairs[:, 1]]))
+
+
+class LinearRankSVM(_RankerMixin, BaseEstimator):
+    """Linear RankSVM solving problem (P) with liblinear.
+
+    Parameters
+    ----------
+    C : float, default=1.0
+        Weight of the summed pair slacks, exactly as in (P).
+    tol : float, default=1e-4
+        Stopping tolerance of the liblinear dual solver.
+    max_iter : int, default=10000
+        Maximum number of liblinear iterations.
+
+    Attributes
+    ----------
+    coef_ : ndarray of shape (n_features,)
+        Utility weights ``w``; the utility of ``x`` is ``x @ coef_``.
+    n_features_in_ : int
+        Number of features seen during fit.
+    n_pairs_ : int
+        Number of pairs handed to the solver (pairs of identical rows are dropped).
+    """
+
+    def __init__(self, C=1.0, tol=1e-4, max_iter=10000):
+        self.C = C
+        self.tol = tol
+        self.max_iter = max_iter
+
+    def _fit(self, X, pairs):
+        self.coef_ = np.zeros(X.shape[1])
+        if self.n_pairs_ == 0:
+            return
+
+        # Exactness of the reduction: splitting w = w_par + w_perp with w_perp
+        # orthogonal to every x_i - x_j leaves all constraints unchanged and
+        # only adds ||w_perp||^2, so the optimum lies in the span of the
+        # differences, a subspace of the row space of the rows used. With an
+        # orthonormal basis B of that row space, w = B.T v gives ||w|| = ||v||
+        # and <w, x_i - x_j> = <v, B x_i - B x_j>: the same problem in <= n dims.
+        used, local = np.unique(pairs, return_inverse=True)
+        local = local.reshape(pairs.shape)
+        U, s, Vt = linalg.svd(X[used], full_matrices=False, check_finite=False)
+        keep = s > s[0] * max(len(used), X.shape[1]) * np.finfo(np.float64).eps
+        Z = U[:, keep] * s[keep]
+        if self.n_pairs_ == 1:
+            # One constraint: w = a d minimises 1/2 a^2 ||d||^2 + C max(0, 1 - a ||d||^2).
+            d = Z[local[0, 0]] - Z[local[0, 1]]
+            v = min(self.C, 1.0 / (d @ d)) * d
+        else:
+            # Negating both the difference and the label leaves y * <w, d>, so the
+            # hinge objective is unchanged while liblinear gets two classes; the
+            # negation is a swap of the two indices of every other pair.
+            local[1::2] = local[1::2, ::-1]
+            labels = np.ones(self.n_pairs_)
+            labels[1::2] = -1.0
+            D = np.take(Z, local[:, 0], axis=0)
+            for start in range(0, self.n_pairs_, 8192):  # no second (n_pairs, r) temporary
+                D[start:start + 8192] -= Z[local[start:start + 8192, 1]]
+            svc = LinearSVC(C=self.C, loss="hinge", dual=True, fit_intercept=False,
+                            tol=self.tol, max_iter=self.max_iter, random_state=0)
+            v = svc.fit(D, labels).coef_.ravel()
+        self.coef_ = Vt[keep].T @ v
+
+    def _utility(self, X):
+        return X @ self.coef_
+
+
+class KernelRankSVM(_RankerMixin, BaseEstimator):
+    """RankSVM of problem (P) in the RKHS of a Gaussian kernel.
+
+    Parameters
+    ----------
+    C : float, default=1.0
+        Weight of the summed pair slacks, exactly as in (P).
+    gamma : float, default=1e-3
+        Kernel width in ``k(x, y) = exp(-gamma ||x - y||^2)``.
+    tol : float, default=1e-4
+        Stopping tolerance of the liblinear dual solver.
+    max_iter : int, default=10000
+        Maximum number of liblinear iterations.
+
+    Attributes
+    ----------
+    X_fit_ : ndarray of shape (n_samples, n_features)
+        Training points, the kernel expansion centres.
+    components_ : ndarray of shape (n_samples, n_components)
+        Empirical kernel map ``Phi(x) = k(x, X_fit_) @ components_``.
+    linear_ : LinearRankSVM
+        The linear ranker fitted on ``Phi(X_fit_)``.
+    alpha_ : ndarray of shape (n_samples,)
+        Expansion weights: the utility is ``k(x, X_fit_) @ alpha_``.
+    n_features_in_ : int
+        Number of features seen during fit.
+    n_pairs_ : int
+        Number of pairs handed to the solver (pairs of identical rows are dropped).
+    """
+
+    def __init__(self, C=1.0, gamma=1e-3, tol=1e-4, max_iter=10000):
+        self.C = C
+        self.gamma = gamma
+        self.tol = tol
+        self.max_iter = max_iter
+
+    def _fit(self, X, pairs):
+        # Representer theorem: the optimal f is a combination of k(., x_i) over
+        # the training points. With K = U diag(lam) U.T, the map
+        # Phi(x) = k(x, X) U diag(lam)^-1/2 turns f = Phi(.) @ v into
+        # alpha = U diag(lam)^-1/2 v with ||f||_H^2 = alpha.T K alpha = ||v||^2
+        # and f(x_i) = Phi(x_i) @ v, so the linear problem on Phi(X) is the
+        # kernel problem; dropped eigenvalues are at rounding-noise level.
+        lam, U = linalg.eigh(rbf_kernel(X, gamma=self.gamma), check_finite=False)
+        keep = lam > lam[-1] * X.shape[0] * np.finfo(np.float64).eps
+        lam, U = lam[keep], U[:, keep]
+        # A copy, so that refilling the caller's archive buffer cannot move the utility.
+        self.X_fit_ = X.copy()
+        self.components_ = U / np.sqrt(lam)
+        self.linear_ = LinearRankSVM(C=self.C, tol=self.tol, max_iter=self.max_iter)
+        # On the training set Phi(X) = K U diag(lam)^-1/2 = U diag(lam)^1/2.
+        self.linear_.fit(U * np.sqrt(lam), pairs=pairs)
+        self.alpha_ = self.components_ @ self.linear_.coef_
+
+    def _utility(self, X):
+        return rbf_kernel(X, self.X_fit_, gamma=self.gamma) @ self.alpha_

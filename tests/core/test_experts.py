@@ -1,0 +1,76 @@
+"""Emulated experts answer every query mode, seeded."""
+
+import numpy as np
+import pytest
+
+from prefpolicy.core import CancerTreatment
+from prefpolicy.core.experts import (EqualExpert, MistakeExpert, OracleExpert,
+                                     StochasticExpert, make_expert)
+from prefpolicy.core.queries import Query
+
+
+def query_with_scores(scores):
+    """A query whose policies' trajectories have exactly these scores."""
+    env = CancerTreatment(tumor0=0.0, horizon=1, a1=0.0, b1=0.0)
+    trajs = []
+    for s in scores:
+        traj = CancerTreatment(tumor0=s, horizon=1, a1=0.0, b1=0.0, b2=0.0, d2=0.0, a2=0.0)
+        trajs.append(traj.rollout_doses([0.0]))
+    assert [float(t.score()) for t in trajs] == pytest.approx(scores)
+    del env
+    ids = tuple(range(10, 10 + len(scores)))
+    return Query(index=0, kind="archive", candidate=ids[0], policies=ids, trajectories=tuple(trajs))
+
+
+def test_oracle_orders_by_score_and_ties_equal_scores():
+    q = query_with_scores([3.0, 1.5, 2.0, 1.5])
+    assert OracleExpert().answer(q) == ((11, 13), (12,), (10,))
+
+
+def test_equal_ties_scores_closer_than_delta():
+    q = query_with_scores([1.0, 1.5, 3.0, 3.5])
+    assert EqualExpert(0.6).answer(q) == ((10, 11), (12, 13))
+    assert EqualExpert(0.5).answer(q) == ((10,), (11,), (12,), (13,))  # 0.5 apart: not < δ
+
+
+def test_mistake_flips_a_pair_with_probability_epsilon():
+    q = query_with_scores([1.0, 2.0])
+    rng = np.random.default_rng(0)
+    flips = np.mean([MistakeExpert(0.3, rng=rng).answer(q)[0] == (11,) for _ in range(2000)])
+    assert flips == pytest.approx(0.3, abs=0.04)
+    assert MistakeExpert(0.0, rng=rng).answer(q) == OracleExpert().answer(q)
+
+
+def test_stochastic_is_bradley_terry_on_pairs():
+    q = query_with_scores([1.0, 1.2])
+    rng = np.random.default_rng(1)
+    wins = np.mean([StochasticExpert(5.0, rng=rng).answer(q)[0] == (10,) for _ in range(4000)])
+    assert wins == pytest.approx(1 / (1 + np.exp(-5.0 * 0.2)), abs=0.03)
+    sharp = StochasticExpert(1e6, rng=rng).answer(query_with_scores([3.0, 1.0, 2.0]))
+    assert sharp == ((11,), (12,), (10,))
+
+
+def test_noisy_experts_are_seeded():
+    q = query_with_scores([1.0, 1.1, 1.2, 1.3, 1.4])
+    for kind in ({"kind": "stochastic", "beta": 2.0}, {"kind": "mistake", "epsilon": 0.4}):
+        a = [make_expert(kind, np.random.default_rng(7)).answer(q) for _ in range(3)]
+        assert a[0] == a[1] == a[2]
+
+
+def test_every_answer_orders_exactly_the_shown_policies():
+    q = query_with_scores([2.0, 1.0, 3.0, 1.5])
+    for spec in ("oracle", {"kind": "equal", "delta": 0.6}, {"kind": "stochastic"},
+                 {"kind": "mistake", "epsilon": 0.5}):
+        answer = make_expert(spec, np.random.default_rng(0)).answer(q)
+        assert sorted(p for level in answer for p in level) == list(q.policies)
+
+
+@pytest.mark.parametrize("spec, message", [
+    ({"kind": "psychic"}, "unknown expert"),
+    ({"kind": "oracle", "beta": 1}, "no parameter"),
+    ({"kind": "mistake", "epsilon": 1.5}, "epsilon"),
+    ({"kind": "stochastic", "beta": -1}, "beta"),
+])
+def test_bad_expert_specs_are_refused(spec, message):
+    with pytest.raises(ValueError, match=message):
+        make_expert(spec, np.random.default_rng(0))

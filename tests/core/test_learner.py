@@ -1,0 +1,237 @@
+"""The ask/tell learners: PPL, PPL-Parametric and the (1+11)-ES."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from prefpolicy.core.experts import OracleExpert
+from prefpolicy.core.learner import METHODS, Learner, LearnerConfig, exploration
+from prefpolicy.core.preferences import AnswerError
+from prefpolicy.core.queries import QUERY_MODES
+
+FAST = dict(rounds=4, offspring=5)  # a smaller self-training budget keeps tests quick
+
+
+def drive(learner, expert, calls):
+    while learner.n_calls < calls:
+        learner.tell(expert.answer(learner.ask()))
+    return learner
+
+
+def true_score(learner, pid):
+    return float(learner.trajectory(pid).score())
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_each_method_improves_on_its_first_policy_with_the_oracle(method):
+    gains = []
+    for seed in range(4):
+        learner = Learner(LearnerConfig(method=method, query_mode="archive"), seed=seed)
+        first = true_score(learner, 0)
+        drive(learner, OracleExpert(), 25)
+        best = true_score(learner, learner.best)
+        assert best <= first
+        assert best == min(true_score(learner, p) for p in range(learner.n_calls))
+        gains.append(first - best)
+    assert np.mean(gains) > 0.5
+
+
+def test_first_query_compares_the_random_policy_with_the_self_trained_one():
+    learner = Learner(LearnerConfig(method="ppl", query_mode="pair"), seed=3)
+    q = learner.ask()
+    assert (q.kind, q.candidate, q.policies, q.index) == ("pair", 1, (1, 0), 0)
+    assert learner.n_calls == 1
+    assert np.all(learner.utility_weights() == 0)  # J_1 ≡ 0
+
+
+def test_pair_insertion_places_a_policy_where_the_oracle_would():
+    learner = Learner(LearnerConfig(method="es", query_mode="pair"), seed=1)
+    oracle = OracleExpert()
+    while learner.n_calls < 30:
+        n = learner.n_calls
+        clicks = 0
+        while learner.n_calls == n:
+            learner.tell(oracle.answer(learner.ask()))
+            clicks += 1
+        # a winner costs one click, a full placement at most 1 + ⌈log2 n⌉
+        assert clicks <= 1 + math.ceil(math.log2(n)) if n > 1 else clicks == 1
+        order = learner.archive()
+        scores = [true_score(learner, p) for p in order]
+        assert scores == sorted(scores), "the archive order is the oracle's"
+
+
+def test_a_winner_costs_one_click():
+    learner = Learner(LearnerConfig(method="es", query_mode="pair"), seed=2)
+    for _ in range(12):
+        n, q = learner.n_calls, learner.ask()
+        assert q.policies[1] == learner.best  # the first click is against the best
+        learner.tell([[q.candidate], [learner.best]])
+        assert learner.n_calls == n + 1 and learner.best == q.candidate
+
+
+@pytest.mark.parametrize("mode", QUERY_MODES)
+def test_query_modes_show_the_right_policies(mode):
+    learner = Learner(LearnerConfig(method="ppl", query_mode=mode, ranking_size=4, **FAST), seed=0)
+    drive(learner, OracleExpert(), 8)
+    q = learner.ask()
+    assert q.policies[0] == q.candidate == 8
+    assert learner.best in q.policies
+    assert len(set(q.policies)) == len(q.policies)
+    expected = {"pair": 2, "ranking": 4, "archive": 9}[mode]
+    assert len(q.policies) == expected
+    assert len(q.trajectories) == expected
+
+
+def test_cycles_are_detected_reported_and_left_out():
+    learner = Learner(LearnerConfig(method="es", query_mode="archive"), seed=0)
+    learner.tell([[1], [0]])          # 1 ≻ 0
+    learner.tell([[2], [1], [0]])     # 2 ≻ 1 ≻ 0
+    assert learner.conflicts == []
+    learner.tell([[0], [2], [1], [3]])  # 0 ≻ 2 and 0 ≻ 1 contradict the earlier answers
+    assert learner.conflicts == [[0, 1, 2]]
+    pairs = {tuple(p) for p in learner.constraints().tolist()}
+    assert not pairs & {(1, 0), (0, 1), (2, 1), (1, 2), (2, 0), (0, 2)}
+    assert {(0, 3), (1, 3), (2, 3)} <= pairs  # 3 is below the cycle, consistently
+    assert learner.best == 0  # the latest answer's top
+
+
+def test_ties_add_no_constraint():
+    learner = Learner(LearnerConfig(method="es", query_mode="archive"), seed=0)
+    learner.tell([[0, 1]])
+    assert len(learner.constraints()) == 0
+    assert learner.best == 0  # a tie with the best is no improvement
+
+
+def test_sigma_and_alpha_adapt_after_each_answer():
+    learner = Learner(LearnerConfig(method="ppl", query_mode="pair", **FAST), seed=0)
+    q = learner.ask()
+    learner.tell([[q.candidate], [0]])  # improvement
+    assert (learner.sigma, learner.alpha) == pytest.approx((1.5, 1.5))
+    q = learner.ask()
+    learner.tell([[learner.best], [q.candidate]])  # beaten by the best …
+    assert learner.sigma == pytest.approx(1.5)  # … not placed yet
+    q = learner.ask()
+    assert q.policies == (2, 0)
+    learner.tell([[0], [2]])  # … and by the other: placed last
+    assert learner.sigma == pytest.approx(1.5 / 1.5 ** 0.25)
+    assert learner.alpha == pytest.approx(1.5 / 1.5 ** 0.5)
+
+
+def test_es_adapts_sigma_once_per_generation():
+    learner = Learner(LearnerConfig(method="es", query_mode="archive"), seed=0)
+    sigmas = []
+    for _ in range(22):
+        q = learner.ask()
+        learner.tell([[p] for p in reversed(q.policies)])  # the candidate always last
+        sigmas.append(learner.sigma)
+    assert sigmas[:10] == [1.0] * 10  # no change inside the first generation
+    assert sigmas[10] == pytest.approx(1 / 1.5 ** 0.25)  # its end, no improvement
+    assert len(set(sigmas[10:21])) == 1
+
+
+@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("mode", ["pair", "archive"])
+def test_save_restore_continue_equals_an_uninterrupted_run(method, mode):
+    config = LearnerConfig(method=method, query_mode=mode, **FAST)
+    oracle = OracleExpert()
+    straight = Learner(config, seed=11)
+    for _ in range(20):
+        straight.tell(oracle.answer(straight.ask()))
+    resumed = Learner(config, seed=11)
+    for _ in range(9):  # stop mid-placement in pair mode
+        resumed.tell(oracle.answer(resumed.ask()))
+    resumed = Learner.from_state(json.loads(json.dumps(resumed.state_dict())))
+    for _ in range(11):
+        resumed.tell(oracle.answer(resumed.ask()))
+    assert resumed.state_dict() == straight.state_dict()
+    assert resumed.ask() == straight.ask()
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_a_run_is_a_pure_function_of_config_seed_and_answers(method):
+    config = LearnerConfig(method=method, query_mode="ranking", **FAST)
+    original = drive(Learner(config, seed=5), OracleExpert(), 10)
+    replay = Learner(config, seed=5)
+    for answer in original.answers:
+        replay.tell(answer)
+    assert replay.state_dict() == original.state_dict()
+    for pid in range(len(original.state_dict()["params"])):
+        np.testing.assert_array_equal(replay.trajectory(pid).tumor,
+                                      original.trajectory(pid).tumor)
+    other = drive(Learner(config, seed=6), OracleExpert(), 10)
+    assert other.state_dict()["params"] != original.state_dict()["params"]
+
+
+@pytest.mark.parametrize(
+    "answer, message",
+    [
+        ([[1], [1]], "more than once"),
+        ([[1]], "leaves out shown policy 0"),
+        ([[1], [7]], "not part of this query"),
+        ([[1], []], "empty"),
+        ("1,0", "list of levels"),
+        ([[1.5], [0]], "not an integer"),
+    ],
+)
+def test_bad_answers_are_refused_and_change_nothing(answer, message):
+    learner = Learner(LearnerConfig(method="ppl", query_mode="pair", **FAST), seed=0)
+    before = learner.state_dict()
+    with pytest.raises(AnswerError, match=message):
+        learner.tell(answer)
+    assert learner.state_dict() == before
+
+
+def test_a_flat_list_is_a_strict_order():
+    learner = Learner(LearnerConfig(method="es", query_mode="pair"), seed=0)
+    learner.tell([1, 0])
+    assert learner.best == 1
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"method": "sgd"}, "unknown method"),
+        ({"query_mode": "triple"}, "unknown query mode"),
+        ({"C": 0}, "C must be"),
+        ({"ranking_size": 1}, "ranking_size"),
+        ({"centre": "drifting"}, "centre"),
+        ({"increase": 1.0}, "increase"),
+        ({"patient": {"horizon": 0}}, "horizon"),
+    ],
+)
+def test_bad_configurations_are_refused(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        LearnerConfig(**kwargs)
+
+
+def test_config_round_trips_through_a_dict():
+    config = LearnerConfig(method="ppl-parametric", patient={"tumor0": 2.0}, bins={"dose_bins": 5})
+    assert LearnerConfig.from_dict(json.loads(json.dumps(config.to_dict()))) == config
+    with pytest.raises(ValueError, match="unknown learner setting"):
+        LearnerConfig.from_dict({"methd": "ppl"})
+
+
+def test_patient_and_bins_reach_the_simulator_and_features():
+    learner = Learner(LearnerConfig(method="ppl", patient={"tumor0": 2.0, "horizon": 6},
+                                    bins={"dose_bins": 5}, **FAST), seed=0)
+    assert learner.trajectory(0).tumor[0] == 2.0 and learner.trajectory(0).horizon == 6
+    assert learner.utility_weights().shape == (7 * 7 * 5,)
+
+
+def test_exploration_is_the_papers_delta():
+    a = np.array([[0.5, 0.5, 0.0]])
+    archive = np.array([[1.0, 0.0, 0.0], [0.0, 0.5, 0.5]])
+    # Δ(a, u) = ‖a − u‖² / (‖a‖²‖u‖²): 0.5 / 0.5 = 1 and 0.5 / 0.25 = 2
+    assert exploration(a, archive) == pytest.approx([1.0])
+    assert exploration(a, archive[:0]) == pytest.approx([0.0])
+
+
+def test_centre_choice_changes_the_proposals():
+    config = LearnerConfig(method="ppl", query_mode="archive")
+    fixed = drive(Learner(config, seed=2), OracleExpert(), 6)
+    moving = drive(Learner(LearnerConfig(method="ppl", query_mode="archive", centre="moving"),
+                           seed=2), OracleExpert(), 6)
+    np.testing.assert_array_equal(fixed.params(0), moving.params(0))
+    assert not np.array_equal(fixed.params(5), moving.params(5))
