@@ -138,6 +138,10 @@ def reproduce(
     query_mode: Annotated[str, typer.Option(help="pair, ranking or archive.")] = "archive",
     jobs: Annotated[int, typer.Option(help="Parallel workers (-1: one per core).")] = -1,
     seed: Annotated[int, typer.Option(help="Seed of the whole batch.")] = 0,
+    c: Annotated[Optional[float], typer.Option("--C", help="RankSVM C (default: the learner's).")
+    ] = None,
+    centre: Annotated[Optional[str], typer.Option(
+        help="Self-training centre, fixed or moving (default: the learner's).")] = None,
     out: Annotated[Path, typer.Option(help="Output folder.")] = Path("figure1"),
 ) -> None:
     """Reproduce the paper's Figure 1: PPL vs (1+11)-ES vs PPL-Parametric."""
@@ -156,7 +160,8 @@ def reproduce(
               f"choose from {', '.join(METHODS)}")
     spec = _parse_expert(expert)
     try:
-        config = LearnerConfig(query_mode=query_mode)
+        overrides = {k: v for k, v in (("C", c), ("centre", centre)) if v is not None}
+        config = LearnerConfig(query_mode=query_mode, **overrides)
         from .core.experts import make_expert
 
         make_expert(dict(spec), np.random.default_rng(0))
@@ -174,14 +179,21 @@ def reproduce(
                             jobs=jobs, progress=progress)
     wall = time.perf_counter() - started
     meta = {"runs per method": runs, "expert calls": calls, "expert": expert,
-            "query mode": query_mode, "seed": seed, "wall time": f"{wall:.1f} s"}
+            "query mode": query_mode, "C": config.C, "centre": config.centre, "seed": seed,
+            "wall time": f"{wall:.1f} s"}
     paths = write_reproduction(results, out, meta)
     typer.echo(summary_markdown(results, meta))
     typer.echo("written: " + ", ".join(str(p) for p in paths.values()))
 
 
 def main() -> None:
-    app()
+    # The problems solved here are small: with several BLAS threads per process
+    # they run many times slower (thread start-up dominates), and parallelism
+    # comes from processes (joblib workers, server workers) instead.
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1):
+        app()
 
 
 if __name__ == "__main__":
