@@ -76,7 +76,7 @@ def simulate(
     tumor0: Annotated[float, typer.Option(help="Initial tumor size.")] = 1.3,
     toxicity0: Annotated[float, typer.Option(help="Initial toxicity.")] = 0.0,
     horizon: Annotated[Optional[int], typer.Option(
-        help="Months of treatment [default: 12, or the length of --doses].")] = None,
+        help="Months of treatment (default: 12, or the length of --doses).")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the trajectory as JSON.")] = False,
     html: Annotated[Optional[Path], typer.Option(
         help="Also write a plotly chart of the treatment to this HTML file.")] = None,
