@@ -131,6 +131,20 @@ def test_reduced_solve_equals_full_dimension_solve():
     np.testing.assert_allclose(model.coef_, full, rtol=0, atol=1e-9 * np.abs(full).max())
 
 
+def test_working_set_hands_the_solver_few_pairs_and_loses_nothing():
+    rng = np.random.default_rng(8)
+    X = rng.standard_normal((60, 20))
+    pairs = pairs_from_levels(X @ rng.standard_normal(20))  # a total order: 1770 pairs
+    model = LinearRankSVM(C=100.0, **TIGHT).fit(X, pairs=pairs)
+    assert model.n_active_pairs_ < len(pairs) / 5
+    D = X[pairs[:, 0]] - X[pairs[:, 1]]
+    signs = np.where(np.arange(len(D)) % 2 == 0, 1.0, -1.0)
+    full = svc_coef(D * signs[:, None], signs, 100.0)
+    np.testing.assert_allclose(model.coef_, full, rtol=0, atol=1e-5 * np.abs(full).max())
+    assert primal_objective(model.coef_, X, pairs, 100.0) == pytest.approx(
+        primal_objective(full, X, pairs, 100.0), rel=1e-4)
+
+
 def test_single_pair_closed_form():
     X = np.array([[1.0, 2.0, 0.0], [0.0, 0.0, 1.0], [3.0, 3.0, 3.0]])
     for C in (0.01, 10.0):

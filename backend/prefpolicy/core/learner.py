@@ -43,6 +43,10 @@ from .ranking import KernelRankSVM, LinearRankSVM
 
 METHODS = ("ppl", "ppl-parametric", "es")
 CENTRES = ("fixed", "moving")
+# RankSVM C by method, chosen on 41-run sweeps of C over 0.01 … 1e5 (see the
+# README): PPL improves steadily with C up to about 1e3 and then levels off;
+# PPL-Parametric shows no trend and does best, by a little, at 10.
+DEFAULT_C = {"ppl": 1000.0, "ppl-parametric": 10.0, "es": 1.0}
 STATE_VERSION = 1
 
 
@@ -64,8 +68,9 @@ class LearnerConfig:
         Factor c applied on improvement.
     sigma_failures, alpha_failures : float, default=4, 2
         p such that p failures (each dividing by c^(1/p)) cancel one success.
-    C : float, default=1.0
-        RankSVM trade-off of problem (P).
+    C : float, optional
+        RankSVM trade-off of problem (P); by default ``DEFAULT_C[method]``
+        (1000 for ``ppl``, 10 for ``ppl-parametric``).
     gamma : float, default=1e-3
         Gaussian kernel width of ``ppl-parametric``.
     centre : {"fixed", "moving"}, default="fixed"
@@ -88,7 +93,7 @@ class LearnerConfig:
     increase: float = 1.5
     sigma_failures: float = 4.0
     alpha_failures: float = 2.0
-    C: float = 1.0
+    C: float | None = None
     gamma: float = 1e-3
     centre: str = "fixed"
     patient: Mapping = field(default_factory=dict)
@@ -110,12 +115,19 @@ class LearnerConfig:
             raise ValueError("ranking_size must be at least 2 (the candidate and the best)")
         for name in ("sigma0", "alpha0", "C", "gamma", "sigma_failures", "alpha_failures"):
             value = getattr(self, name)
+            if name == "C" and value is None:
+                continue
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a positive number, got {value!r}")
         if not (isinstance(self.increase, (int, float)) and self.increase > 1):
             raise ValueError(f"increase must be a number above 1, got {self.increase!r}")
         CancerTreatment(**self.patient)  # validates
         BinLayout(**self.bins)
+
+    @property
+    def svm_C(self) -> float:
+        """The C in force: the one given, else the method's default."""
+        return float(self.C) if self.C is not None else DEFAULT_C[self.method]
 
     def to_dict(self) -> dict:
         data = asdict(self)
@@ -280,10 +292,10 @@ class Learner:
         pairs = pairs[(pairs < n).all(axis=1)]
         cfg = self.config
         if cfg.method == "ppl":
-            model = LinearRankSVM(C=cfg.C).fit(self._features[:n], pairs=pairs)
+            model = LinearRankSVM(C=cfg.svm_C).fit(self._features[:n], pairs=pairs)
             self._utility = model.coef_
         else:
-            model = KernelRankSVM(C=cfg.C, gamma=cfg.gamma).fit(self._features[:n], pairs=pairs)
+            model = KernelRankSVM(C=cfg.svm_C, gamma=cfg.gamma).fit(self._features[:n], pairs=pairs)
             self._utility = model.alpha_
 
     def _evaluate(self, x: np.ndarray) -> np.ndarray:

@@ -9,10 +9,12 @@ with no intercept (a constant offset cannot change any ranking).
 """
 
 import numbers
+import warnings
 
 import numpy as np
 from scipy import linalg
 from sklearn.base import BaseEstimator
+from sklearn.exceptions import ConvergenceWarning
 from sklearn.metrics.pairwise import rbf_kernel
 from sklearn.svm import LinearSVC
 from sklearn.utils.validation import check_is_fitted, validate_data
@@ -175,7 +177,7 @@ class LinearRankSVM(_RankerMixin, BaseEstimator):
         Weight of the summed pair slacks, exactly as in (P).
     tol : float, default=1e-4
         Stopping tolerance of the liblinear dual solver.
-    max_iter : int, default=10000
+    max_iter : int, default=1000
         Maximum number of liblinear iterations.
 
     Attributes
@@ -185,16 +187,24 @@ class LinearRankSVM(_RankerMixin, BaseEstimator):
     n_features_in_ : int
         Number of features seen during fit.
     n_pairs_ : int
-        Number of pairs handed to the solver (pairs of identical rows are dropped).
+        Number of pairs of (P) (pairs of identical rows are dropped).
+    n_active_pairs_ : int
+        Pairs the working set finally handed to liblinear; the others hold
+        with margin ≥ 1 at the solution.
+    n_rounds_ : int
+        Solves of the working set.
+    converged_ : bool
+        False when liblinear stopped at ``max_iter`` in some round.
     """
 
-    def __init__(self, C=1.0, tol=1e-4, max_iter=10000):
+    def __init__(self, C=1.0, tol=1e-4, max_iter=1000):
         self.C = C
         self.tol = tol
         self.max_iter = max_iter
 
     def _fit(self, X, pairs):
         self.coef_ = np.zeros(X.shape[1])
+        self.converged_, self.n_rounds_, self.n_active_pairs_ = True, 0, 0
         if self.n_pairs_ == 0:
             return
 
@@ -204,29 +214,81 @@ class LinearRankSVM(_RankerMixin, BaseEstimator):
         # differences, a subspace of the row space of the rows used. With an
         # orthonormal basis B of that row space, w = B.T v gives ||w|| = ||v||
         # and <w, x_i - x_j> = <v, B x_i - B x_j>: the same problem in <= n dims.
-        used, local = np.unique(pairs, return_inverse=True)
-        local = local.reshape(pairs.shape)
-        U, s, Vt = linalg.svd(X[used], full_matrices=False, check_finite=False)
-        keep = s > s[0] * max(len(used), X.shape[1]) * np.finfo(np.float64).eps
+        #
+        # Policies often share a feature vector (the bins are coarse), so the
+        # problem is posed on the distinct rows; pairs that become identical
+        # have identical constraints and optimal slacks, so each distinct pair
+        # enters once with its multiplicity as weight: again the same objective.
+        used = np.unique(pairs)
+        distinct, inverse = np.unique(X[used], axis=0, return_inverse=True)
+        row = np.empty(X.shape[0], dtype=np.intp)
+        row[used] = inverse.ravel()
+        local, weight = np.unique(row[pairs], axis=0, return_counts=True)
+        U, s, Vt = linalg.svd(distinct, full_matrices=False, check_finite=False)
+        keep = s > s[0] * max(len(distinct), X.shape[1]) * np.finfo(np.float64).eps
         Z = U[:, keep] * s[keep]
-        if self.n_pairs_ == 1:
-            # One constraint: w = a d minimises 1/2 a^2 ||d||^2 + C max(0, 1 - a ||d||^2).
-            d = Z[local[0, 0]] - Z[local[0, 1]]
-            v = min(self.C, 1.0 / (d @ d)) * d
-        else:
-            # Negating both the difference and the label leaves y * <w, d>, so the
-            # hinge objective is unchanged while liblinear gets two classes; the
-            # negation is a swap of the two indices of every other pair.
-            local[1::2] = local[1::2, ::-1]
-            labels = np.ones(self.n_pairs_)
-            labels[1::2] = -1.0
-            D = np.take(Z, local[:, 0], axis=0)
-            for start in range(0, self.n_pairs_, 8192):  # no second (n_pairs, r) temporary
-                D[start:start + 8192] -= Z[local[start:start + 8192, 1]]
-            svc = LinearSVC(C=self.C, loss="hinge", dual=True, fit_intercept=False,
-                            tol=self.tol, max_iter=self.max_iter, random_state=0)
-            v = svc.fit(D, labels).coef_.ravel()
+        v = self._solve_working_set(Z, local, weight.astype(np.float64))
         self.coef_ = Vt[keep].T @ v
+
+    def _solve_working_set(self, Z, pairs, weight):
+        """Solve (P) on the rows of Z, handing liblinear only the pairs that matter.
+
+        A total order of t policies implies t(t-1)/2 pairs, but at the optimum
+        most of them hold with margin > 1: their slack and multiplier are zero,
+        so leaving them out changes nothing.  Start from the pairs of
+        neighbours in the order, solve, add every left-out pair whose margin
+        falls below 1, and repeat; when none is left, the solution satisfies
+        the optimality conditions of the full problem, whose w is unique.
+        Checking a margin costs two lookups in the utilities Z @ v, never a
+        difference vector.
+        """
+        wins = np.bincount(pairs[:, 0], weights=weight, minlength=Z.shape[0])
+        position = np.empty(Z.shape[0], dtype=np.intp)
+        position[np.argsort(-wins, kind="stable")] = np.arange(Z.shape[0])
+        active = np.abs(position[pairs[:, 0]] - position[pairs[:, 1]]) <= 1
+        if not active.any():
+            active[0] = True
+        self.n_rounds_ = 0
+        self.converged_ = True
+        while True:
+            self.n_rounds_ += 1
+            v = self._solve(Z, pairs[active], weight[active])
+            utility = Z @ v
+            margin = utility[pairs[:, 0]] - utility[pairs[:, 1]]
+            violated = ~active & (margin < 1.0 - self._margin_tol)
+            if not violated.any():
+                self.n_active_pairs_ = int(weight[active].sum())
+                return v
+            active |= violated
+
+    # Left-out pairs must hold to this margin; liblinear's own tolerance is
+    # looser than this on the pairs it sees.
+    _margin_tol = 1e-6
+
+    def _solve(self, Z, pairs, weight):
+        if len(pairs) == 1:
+            # One constraint of weight c: w = a d minimises
+            # 1/2 a^2 ||d||^2 + C c max(0, 1 - a ||d||^2).
+            d = Z[pairs[0, 0]] - Z[pairs[0, 1]]
+            return min(self.C * weight[0], 1.0 / (d @ d)) * d
+        # Negating both the difference and the label leaves y * <w, d>, so the
+        # hinge objective is unchanged while liblinear gets two classes; the
+        # negation is a swap of the two indices of every other pair.
+        local = pairs.copy()
+        local[1::2] = local[1::2, ::-1]
+        labels = np.ones(len(local))
+        labels[1::2] = -1.0
+        D = np.take(Z, local[:, 0], axis=0)
+        for start in range(0, len(local), 8192):  # no second (n_pairs, r) temporary
+            D[start:start + 8192] -= Z[local[start:start + 8192, 1]]
+        svc = LinearSVC(C=self.C, loss="hinge", dual=True, fit_intercept=False,
+                        tol=self.tol, max_iter=self.max_iter, random_state=0)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", ConvergenceWarning)
+            v = svc.fit(D, labels, sample_weight=weight).coef_.ravel()
+        if any(issubclass(w.category, ConvergenceWarning) for w in caught):
+            self.converged_ = False
+        return v
 
     def _utility(self, X):
         return X @ self.coef_
@@ -243,7 +305,7 @@ class KernelRankSVM(_RankerMixin, BaseEstimator):
         Kernel width in ``k(x, y) = exp(-gamma ||x - y||^2)``.
     tol : float, default=1e-4
         Stopping tolerance of the liblinear dual solver.
-    max_iter : int, default=10000
+    max_iter : int, default=1000
         Maximum number of liblinear iterations.
 
     Attributes
@@ -262,7 +324,7 @@ class KernelRankSVM(_RankerMixin, BaseEstimator):
         Number of pairs handed to the solver (pairs of identical rows are dropped).
     """
 
-    def __init__(self, C=1.0, gamma=1e-3, tol=1e-4, max_iter=10000):
+    def __init__(self, C=1.0, gamma=1e-3, tol=1e-4, max_iter=1000):
         self.C = C
         self.gamma = gamma
         self.tol = tol
