@@ -57,3 +57,32 @@ def test_simulate_bad_input_names_the_problem(args, message):
     proc = run("simulate", *args, check=False)
     assert proc.returncode == 2
     assert message in proc.stderr
+
+
+def test_reproduce_writes_the_four_files(tmp_path):
+    import csv
+
+    out = tmp_path / "fig"
+    proc = run("reproduce", "--runs", "2", "--calls", "4", "--jobs", "1", "--out", str(out))
+    assert "| calls |" in proc.stdout
+    rows = list(csv.DictReader((out / "runs.csv").open()))
+    assert list(rows[0]) == ["method", "run", "calls", "best_score"]
+    assert {r["method"] for r in rows} == {"ppl", "ppl-parametric", "es"}
+    assert len(rows) == 3 * 2 * 4 and rows[0]["calls"] == "1"
+    best = json.loads((out / "best_policies.json").read_text())
+    assert set(best) == {"ppl", "ppl-parametric", "es"}
+    assert len(best["ppl"]) == 2 and len(best["ppl"][0]["params"]) == 41
+    assert "plotly" in (out / "figure1.html").read_text()
+    assert "Mann–Whitney" in (out / "summary.md").read_text()
+
+
+@pytest.mark.parametrize("args, message", [
+    (("--methods", "ppl,sgd"), "unknown method sgd"),
+    (("--expert", "psychic"), "unknown expert"),
+    (("--expert", "mistake:epsilon=x"), "must be a number"),
+    (("--query-mode", "triple"), "unknown query mode"),
+])
+def test_reproduce_bad_input_names_the_problem(args, message, tmp_path):
+    proc = run("reproduce", "--runs", "1", "--calls", "2", "--out", str(tmp_path), *args,
+               check=False)
+    assert proc.returncode == 2 and message in proc.stderr
