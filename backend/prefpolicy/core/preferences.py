@@ -77,6 +77,7 @@ class PreferenceGraph:
 
     def __init__(self, n: int = 0):
         self._adj = np.zeros((n, n), dtype=bool)
+        self._closure: np.ndarray | None = None  # cached until the graph changes
 
     @property
     def n(self) -> int:
@@ -87,12 +88,14 @@ class PreferenceGraph:
             adj = np.zeros((n, n), dtype=bool)
             adj[: self.n, : self.n] = self._adj
             self._adj = adj
+            self._closure = None
 
     def add(self, ranking: Ranking) -> None:
         pairs = strict_pairs(ranking)
         if len(pairs):
             self.grow(int(pairs.max()) + 1)
             self._adj[pairs[:, 0], pairs[:, 1]] = True
+            self._closure = None
 
     def cycles(self) -> list[list[int]]:
         """Groups of policies that the answers order in a circle, smallest id first."""
@@ -109,6 +112,12 @@ class PreferenceGraph:
 
     def closure(self) -> np.ndarray:
         """Boolean matrix R with R[a, b] iff a ≻ b follows from the consistent answers."""
+        if self._closure is None:
+            self._closure = self._compute_closure()
+            self._closure.setflags(write=False)
+        return self._closure
+
+    def _compute_closure(self) -> np.ndarray:
         adj = self._adj.copy()
         for group in self.cycles():
             adj[np.ix_(group, group)] = False

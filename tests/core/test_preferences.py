@@ -1,0 +1,43 @@
+"""Answers become constraints: closure, cycles and a consistent order."""
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from prefpolicy.core.preferences import (PreferenceGraph, linear_extension, normalize_ranking,
+                                         strict_pairs)
+
+
+def test_levels_give_every_pair_across_levels_and_none_within():
+    pairs = {tuple(p) for p in strict_pairs(((4,), (2, 7), (1,))).tolist()}
+    assert pairs == {(4, 2), (4, 7), (4, 1), (2, 1), (7, 1)}
+
+
+def test_flat_lists_and_numpy_ints_are_accepted():
+    assert normalize_ranking([np.int64(3), 1], shown=(1, 3)) == ((3,), (1,))
+
+
+def test_closure_is_transitive():
+    g = PreferenceGraph()
+    g.add(((0,), (1,)))
+    g.add(((1,), (2,)))
+    g.add(((2,), (3,)))
+    assert {tuple(p) for p in g.pairs().tolist()} == {(0, 1), (0, 2), (0, 3), (1, 2), (1, 3),
+                                                     (2, 3)}
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.lists(st.permutations(range(6)), min_size=1, max_size=4))
+def test_consistent_pairs_never_contradict_and_the_order_respects_them(orders):
+    g = PreferenceGraph(6)
+    for order in orders:
+        g.add(tuple((p,) for p in order[: 3]))
+    reach = g.closure()
+    assert not np.any(reach & reach.T)  # no pair both ways once cycles are left out
+    # any policy nobody beats may be put first (the learner puts its best there)
+    top = next(p for p in range(6) if not reach[:, p].any())
+    order = linear_extension(reach, range(6), top=top)
+    position = {p: k for k, p in enumerate(order)}
+    assert sorted(order) == list(range(6))
+    for a, b in np.argwhere(reach):
+        assert position[a] < position[b]
