@@ -34,7 +34,7 @@ browser:
 	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; }
 
 run: $(STAMP)
-	$(VENV)/bin/prefpolicy simulate --seed 0 --html simulation.html
+	$(VENV)/bin/prefpolicy serve
 
 test: test-deps
 	$(PY) -m pytest $(PYTEST_ARGS)

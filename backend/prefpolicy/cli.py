@@ -179,11 +179,72 @@ def reproduce(
                             jobs=jobs, progress=progress)
     wall = time.perf_counter() - started
     meta = {"runs per method": runs, "expert calls": calls, "expert": expert,
-            "query mode": query_mode, "C": config.C, "centre": config.centre, "seed": seed,
+            "query mode": query_mode,
+            "C": config.C if config.C is not None else "per method (ppl 1000, ppl-parametric 10)",
+            "centre": config.centre, "seed": seed,
             "wall time": f"{wall:.1f} s"}
     paths = write_reproduction(results, out, meta)
     typer.echo(summary_markdown(results, meta))
     typer.echo("written: " + ", ".join(str(p) for p in paths.values()))
+
+
+# ---------------------------------------------------------------- the service
+db_app = typer.Typer(help="The session database.", no_args_is_help=True)
+app.add_typer(db_app, name="db")
+
+DB_OPTION_HELP = "SQLAlchemy URL of the session database (default: the SQLite file " \
+                 "./data/prefpolicy.sqlite, its folder created)."
+
+
+def _db_url(db: Optional[str]) -> str:
+    return db or "sqlite:///data/prefpolicy.sqlite"
+
+
+def _migrate(url: str) -> None:
+    from sqlalchemy.engine import make_url
+
+    from .store import upgrade
+
+    shown = make_url(url).render_as_string(hide_password=True)
+    try:
+        upgrade(url)
+    except Exception as exc:  # a bad URL, an unreachable server, a read-only file…
+        _fail(f"cannot bring the database {shown} to the newest schema: {exc}")
+    typer.echo(f"database {shown} is at the newest schema", err=True)
+
+
+@db_app.command("upgrade")
+def db_upgrade(db: Annotated[Optional[str], typer.Option(help=DB_OPTION_HELP)] = None) -> None:
+    """Apply the database migrations up to the newest schema."""
+    _migrate(_db_url(db))
+
+
+@app.command()
+def serve(
+    host: Annotated[str, typer.Option(help="Interface to listen on.")] = "127.0.0.1",
+    port: Annotated[int, typer.Option(min=0, max=65535, help="Port to listen on.")] = 8000,
+    db: Annotated[Optional[str], typer.Option(help=DB_OPTION_HELP)] = None,
+    workers: Annotated[int, typer.Option(min=1, help="Server processes.")] = 1,
+) -> None:
+    """Serve the REST API (OpenAPI docs at /docs), migrating the database first."""
+    import os
+
+    import uvicorn
+
+    url = _db_url(db)
+    _migrate(url)
+    if workers == 1:
+        from .api import Settings, create_app
+
+        uvicorn.run(create_app(Settings(database_url=url, migrate=False)), host=host, port=port)
+        return
+    # Worker processes start afresh: they learn the database (already migrated)
+    # and the one-BLAS-thread rule of main() from the environment.
+    os.environ.update(PREFPOLICY_DB=url, PREFPOLICY_MIGRATE="0")
+    for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(name, "1")
+    uvicorn.run("prefpolicy.api.app:app_from_env", factory=True, host=host, port=port,
+                workers=workers)
 
 
 def main() -> None:

@@ -1,0 +1,15 @@
+"""Error bodies, for the OpenAPI documentation of each route."""
+
+from pydantic import BaseModel
+
+
+class ErrorOut(BaseModel):
+    detail: str
+
+
+def errors(*codes: int) -> dict:
+    meaning = {404: "No such session (or policy).",
+               409: "The request does not fit the session's current state.",
+               413: "Request body too large.", 415: "Request body is not JSON.",
+               422: "Invalid request; `detail` names the problem."}
+    return {code: {"model": ErrorOut, "description": meaning[code]} for code in codes}

@@ -1,0 +1,26 @@
+from fastapi import APIRouter, Path
+
+from ..deps import ServiceDep, UserDep
+from ..schemas import BestOut, PolicyOut, UtilityOut
+from .errors import errors
+
+router = APIRouter(prefix="/api/sessions/{session_id}", tags=["policies"])
+
+
+@router.get("/policies/{pid}", response_model=PolicyOut, responses=errors(404, 422))
+def policy(session_id: str, pid: int = Path(ge=0), *, service: ServiceDep,
+           user: UserDep) -> dict:
+    """A demonstrated policy: its 41 parameters, its treatment and its score."""
+    return service.policy(user, session_id, pid)
+
+
+@router.get("/best", response_model=BestOut, responses=errors(404))
+def best(session_id: str, service: ServiceDep, user: UserDep) -> dict:
+    """The recommended policy, with its dose over a (tumor, toxicity) grid."""
+    return service.best(user, session_id)
+
+
+@router.get("/utility", response_model=UtilityOut, responses=errors(404))
+def utility(session_id: str, service: ServiceDep, user: UserDep) -> dict:
+    """J_t's weights over the visitation bins (ppl only; otherwise null and the reason)."""
+    return service.utility(user, session_id)

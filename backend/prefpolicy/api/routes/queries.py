@@ -1,0 +1,42 @@
+from fastapi import APIRouter
+
+from ..deps import ServiceDep, UserDep
+from ..schemas import AnswerIn, AutoIn, QueryOut
+from .errors import errors
+
+router = APIRouter(prefix="/api/sessions/{session_id}", tags=["queries"])
+
+
+@router.get("/query", response_model=QueryOut, responses=errors(404))
+def open_query(session_id: str, service: ServiceDep, user: UserDep) -> dict:
+    """The open query: the policies to rank, the new one first."""
+    return service.query(user, session_id)
+
+
+@router.post("/answers", response_model=QueryOut,
+             responses=errors(404, 409, 413, 415, 422))
+def answer(session_id: str, body: AnswerIn, service: ServiceDep, user: UserDep) -> dict:
+    """Answer the open query; returns the next one.
+
+    Idempotent per query id: the same answer again returns the same response;
+    a different answer to an answered query is 409; a ranking that does not
+    order exactly the shown policies is 422.
+    """
+    return service.answer(user, session_id, body.query_id, body.ranking, source=body.source)
+
+
+@router.post("/undo", response_model=QueryOut, responses=errors(404, 409))
+def undo(session_id: str, service: ServiceDep, user: UserDep) -> dict:
+    """Drop the last answer; returns the query it answered, open again."""
+    return service.undo(user, session_id)
+
+
+@router.post("/auto", response_model=QueryOut, responses=errors(404, 413, 415, 422))
+def auto(session_id: str, body: AutoIn, service: ServiceDep, user: UserDep) -> dict:
+    """Let an emulated expert answer `n` queries; returns the open query after them.
+
+    Each answer is stored as it is given (source "auto"); the expert's draws
+    are a pure function of the session's seed and the answer's position.
+    """
+    noise = body.noise.model_dump(exclude_none=True) if body.noise is not None else None
+    return service.auto(user, session_id, body.n, noise)

@@ -1,0 +1,40 @@
+from fastapi import APIRouter, Response
+
+from ..deps import ServiceDep, UserDep
+from ..schemas import HistoryOut, SessionIn, SessionOut
+from .errors import errors
+
+router = APIRouter(prefix="/api/sessions", tags=["sessions"])
+
+
+@router.post("", status_code=201, response_model=SessionOut, responses=errors(413, 415, 422))
+def create_session(body: SessionIn, service: ServiceDep, user: UserDep) -> dict:
+    """Start a session; its first query is open at once."""
+    return service.create_session(
+        user, name=body.name, patient=body.patient.model_dump(), horizon=body.horizon,
+        method=body.method, query_mode=body.query_mode, ranking_size=body.ranking_size,
+        seed=body.seed, expert=body.expert.model_dump(), settings=body.settings)
+
+
+@router.get("", response_model=list[SessionOut])
+def list_sessions(service: ServiceDep, user: UserDep) -> list[dict]:
+    """The user's sessions, newest first."""
+    return service.sessions(user)
+
+
+@router.get("/{session_id}", response_model=SessionOut, responses=errors(404))
+def get_session(session_id: str, service: ServiceDep, user: UserDep) -> dict:
+    return service.session(user, session_id)
+
+
+@router.delete("/{session_id}", status_code=204, responses=errors(404))
+def delete_session(session_id: str, service: ServiceDep, user: UserDep) -> Response:
+    """Delete the session with its whole log."""
+    service.delete_session(user, session_id)
+    return Response(status_code=204)
+
+
+@router.get("/{session_id}/history", response_model=HistoryOut, responses=errors(404))
+def history(session_id: str, service: ServiceDep, user: UserDep) -> dict:
+    """Every answered query: what was shown, the answer, when, and the learner after it."""
+    return service.history(user, session_id)

@@ -1,0 +1,284 @@
+"""Request and response bodies of the REST API (pydantic v2).
+
+The choices offered here (methods, query modes, expert kinds, answer
+sources) mirror the core's; a test keeps them in sync.
+"""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Annotated, Any, Literal
+
+from pydantic import AwareDatetime, BaseModel, ConfigDict, Field, StrictInt, StringConstraints
+
+Method = Literal["ppl", "ppl-parametric", "es"]
+QueryMode = Literal["pair", "ranking", "archive"]
+NoiseKind = Literal["oracle", "stochastic", "mistake", "equal"]
+Source = Literal["human", "script", "auto"]
+Role = Literal["candidate", "best", "archive"]
+N_PARAMS = 41
+MAX_AUTO = 200
+
+
+class Body(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+
+class Out(BaseModel):
+    model_config = ConfigDict(allow_inf_nan=True)
+
+
+# ==================================================================== requests
+class PatientIn(BaseModel):
+    """The simulated patient's initial state; any model parameter (a1 … mu2) may be added."""
+
+    model_config = ConfigDict(extra="allow", allow_inf_nan=False)
+
+    tumor0: float = Field(1.3, ge=0, description="Initial tumor size M_0.")
+    toxicity0: float = Field(0.0, ge=0, description="Initial toxicity W_0.")
+
+
+class NoiseIn(Body):
+    """An emulated expert: the oracle, or a noisy one with its parameter."""
+
+    kind: NoiseKind = "oracle"
+    beta: float | None = Field(None, ge=0, description="stochastic: rationality β (default 10).")
+    epsilon: float | None = Field(None, ge=0, le=1,
+                                  description="mistake: flip probability ε (default 0.1).")
+    delta: float | None = Field(None, ge=0, description="equal: tie threshold δ (default 0.1).")
+
+
+class HumanExpertIn(Body):
+    kind: Literal["human"]
+
+
+class EmulatedExpertIn(Body):
+    kind: Literal["emulated"]
+    noise: NoiseIn = NoiseIn()
+
+
+ExpertIn = Annotated[HumanExpertIn | EmulatedExpertIn, Field(discriminator="kind")]
+Name = Annotated[str, StringConstraints(strip_whitespace=True, min_length=1, max_length=200)]
+
+
+class SessionIn(Body):
+    name: Name
+    patient: PatientIn = PatientIn()
+    horizon: int = Field(12, ge=1, le=120, description="Months of treatment.")
+    method: Method = "ppl"
+    query_mode: QueryMode = "pair"
+    ranking_size: int = Field(
+        4, ge=2, le=20, description="Policies shown by a ranking query, the new one included.")
+    seed: int | None = Field(None, ge=0, le=2**63 - 1,
+                             description="Seed of the learner; drawn (and stored) when left out.")
+    expert: ExpertIn = HumanExpertIn(kind="human")
+    settings: dict[str, Any] = Field(
+        default_factory=dict,
+        description="Advanced learner settings (LearnerConfig fields such as rounds, offspring, "
+                    "C, centre, sigma0, bins); unknown keys are refused.")
+
+
+Level = Annotated[list[StrictInt], Field(min_length=1)]
+
+
+class AnswerIn(Body):
+    query_id: int = Field(ge=0, description="Id of the query answered (the open one).")
+    ranking: list[Level | StrictInt] = Field(
+        min_length=1, max_length=10_000,
+        description="Levels of policy ids, best first; ids in one level are tied. "
+                    "A flat list [a, b, c] is a strict order.")
+    source: Literal["human", "script"] = "human"
+
+
+class AutoIn(Body):
+    n: int = Field(1, ge=1, le=MAX_AUTO, description="Queries the emulated expert answers.")
+    noise: NoiseIn | None = Field(
+        None, description="The expert to use; default the session's, or the oracle.")
+
+
+# ==================================================================== responses
+class TrajectoryOut(Out):
+    month: list[int]
+    tumor: list[float]
+    toxicity: list[float]
+    dose: list[float | None] = Field(description="Dose of months 0 … H−1; month H has none.")
+    survival: list[float]
+
+
+class ShownOut(Out):
+    id: int
+    label: str = Field(description="A neutral name (A, B, …) in the order shown.")
+    role: Role = Field(description="The new policy being placed, the current best, or another "
+                                   "archive policy (a UI may hide this from the expert).")
+
+
+class ShownPolicyOut(ShownOut):
+    trajectory: TrajectoryOut
+
+
+class QueryOut(Out):
+    session_id: str
+    id: int = Field(description="Query id = number of answers before it.")
+    kind: QueryMode
+    step: int = Field(description="Clicks already spent placing this candidate (pair mode).")
+    candidate: int
+    best: int
+    n_answers: int
+    n_calls: int = Field(description="Policies demonstrated so far (1 = the initial one).")
+    n_comparisons: int
+    conflicts: list[list[int]] = Field(
+        description="Groups of policies the answers order in a circle; their preferences "
+                    "are left out of the utility until resolved.")
+    policies: list[ShownPolicyOut]
+
+
+class SessionOut(Out):
+    id: str
+    name: str
+    created_at: datetime
+    seed: int
+    method: Method
+    query_mode: QueryMode
+    ranking_size: int
+    patient: dict[str, float]
+    horizon: int
+    expert: dict[str, Any]
+    config: dict[str, Any] = Field(description="The learner's full configuration.")
+    n_answers: int
+    n_calls: int
+    n_comparisons: int
+    best: int
+    open_query_id: int
+
+
+class HistoryEntryOut(Out):
+    seq: int
+    query_id: int
+    kind: QueryMode
+    step: int
+    shown: list[ShownOut]
+    ranking: list[list[int]]
+    source: Source
+    expert: dict[str, Any] | None = Field(description="The emulated expert of an auto answer.")
+    answered_at: datetime
+    sigma: float
+    alpha: float
+    n_calls: int
+    n_comparisons: int
+    best: int
+    best_score: float | None = Field(
+        description="Emulated sessions: the true score of the best policy after this answer.")
+    conflicts: list[list[int]]
+
+
+class HistoryOut(Out):
+    session_id: str
+    emulated: bool
+    open_query_id: int
+    entries: list[HistoryEntryOut]
+
+
+class PolicyOut(Out):
+    id: int
+    first_query: int = Field(description="The first query that showed it.")
+    params: list[float] = Field(description="θ[0:30] hidden weights row-major, θ[30:40] output "
+                                            "weights, θ[40] output bias.")
+    trajectory: TrajectoryOut
+    score: float = Field(description="max over months of max(tumor, toxicity); lower is better.")
+
+
+class DoseMapOut(Out):
+    tumor: list[float]
+    toxicity: list[float]
+    dose: list[list[float]] = Field(description="Rows follow toxicity, columns tumor.")
+
+
+class BestOut(PolicyOut):
+    n_answers: int
+    dose_map: DoseMapOut
+
+
+class UtilityOut(Out):
+    method: Method
+    n_answers: int
+    weights: list[float] | None = Field(description="J_t's weights over the visitation bins.")
+    layout: dict[str, Any] | None = Field(description="The bin layout the weights follow.")
+    reason: str | None = Field(description="Why there are no weights, when there are none.")
+
+
+class DivergenceOut(Out):
+    seq: int
+    query_id: int
+    what: str
+    expected: Any
+    got: Any
+
+
+class ReplayOut(Out):
+    identical: bool
+    n_answers: int
+    divergence: DivergenceOut | None
+
+
+class HealthOut(Out):
+    status: str
+    version: str
+    database: str
+
+
+# ==================================================================== export / import
+class Exported(BaseModel):
+    # Reading an export ignores what a later version may add.
+    model_config = ConfigDict(extra="ignore")
+
+
+class ExportSession(Exported):
+    id: str | None = None
+    name: Name
+    created_at: AwareDatetime | None = None
+    seed: int = Field(ge=0, le=2**63 - 1)
+    config: dict[str, Any]
+    expert: dict[str, Any]
+
+
+class ExportPolicy(Exported):
+    id: int = Field(ge=0)
+    first_query: int = Field(ge=0)
+    params: list[float] = Field(min_length=N_PARAMS, max_length=N_PARAMS)
+    trajectory: TrajectoryOut
+    score: float
+
+
+class ExportQuery(Exported):
+    id: int = Field(ge=0)
+    kind: QueryMode
+    step: int
+    candidate: int
+    policies: list[int]
+
+
+class ExportAnswer(Exported):
+    seq: int = Field(ge=0)
+    query_id: int = Field(ge=0)
+    ranking: list[list[StrictInt]]
+    source: Source
+    expert: dict[str, Any] | None = None
+    answered_at: AwareDatetime
+    sigma: float
+    alpha: float
+    best: int
+    n_calls: int
+    n_comparisons: int
+    utility: list[float] | None = Field(description="J_t's weights after this answer (ppl).")
+
+
+class ExportDoc(Exported):
+    """A whole session: enough to rebuild it and check that its log reproduces it."""
+
+    format: Literal["prefpolicy-session"]
+    version: Literal[1]
+    exported_at: AwareDatetime | None = None
+    session: ExportSession
+    policies: list[ExportPolicy]
+    queries: list[ExportQuery] = Field(description="Every query, the open one last.")
+    answers: list[ExportAnswer]

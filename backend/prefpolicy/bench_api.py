@@ -1,0 +1,119 @@
+"""Latency of the REST API from an answer to the next query, never asserted in tests.
+
+Run ``python -m prefpolicy.bench_api [--out FILE]``.  An in-process app on a
+temporary SQLite file grows one session per query mode with the oracle (the
+learner's default budget) to each archive size, then times ``POST …/answers``
+repeatedly at exactly that size, undoing each timed answer.  The time covers
+everything a request does: load the latest snapshot, rebuild the learner,
+tell, self-train the next proposal, store answer, snapshot and policies, and
+render the next query.  The learner's own ``tell`` (fit J_t, self-train the
+next proposal) is timed apart on the same state, as its share of the request.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import tempfile
+import time
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+
+from threadpoolctl import threadpool_limits
+
+
+def _oracle(query: dict) -> list[list[int]]:
+    scored = sorted((max(max(p["trajectory"]["tumor"]), max(p["trajectory"]["toxicity"])), p["id"])
+                    for p in query["policies"])
+    return [[pid] for _, pid in scored]
+
+
+def _p95(values: Sequence[float]) -> float:
+    ordered = sorted(values)
+    return ordered[min(len(ordered) - 1, round(0.95 * (len(ordered) - 1)))]
+
+
+def _tell_seconds(app, sid: str, ranking, repeats: int) -> list[float]:
+    """The learner's own share: ``tell`` alone, on the learner rebuilt from the latest snapshot."""
+    from .core.learner import Learner
+
+    with app.state.service.db.read() as repo:
+        state = repo.latest_snapshot(sid).state
+    times = []
+    for _ in range(repeats):
+        learner = Learner.from_state(state)
+        start = time.perf_counter()
+        learner.tell(ranking)
+        times.append(time.perf_counter() - start)
+    return times
+
+
+def answer_latency(sizes: Sequence[int] = (10, 50, 200), query_modes: Sequence[str] = ("archive",),
+                   repeats: int = 20, method: str = "ppl") -> list[dict]:
+    """Median and 95th percentile of answer → next query, in ms, per (mode, archive size)."""
+    from fastapi.testclient import TestClient
+
+    from .api import Settings, create_app
+
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp, warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        client = TestClient(create_app(Settings(database_url=f"sqlite:///{tmp}/bench.sqlite")))
+        for mode in query_modes:
+            session = client.post("/api/sessions", json={
+                "name": f"bench {mode}", "method": method, "query_mode": mode, "seed": 0,
+                "expert": {"kind": "emulated"}}).json()
+            sid = session["id"]
+            for size in sorted(sizes):
+                while client.get(f"/api/sessions/{sid}").json()["n_calls"] < size:
+                    client.post(f"/api/sessions/{sid}/auto", json={"n": 1})
+                query = client.get(f"/api/sessions/{sid}/query").json()
+                body = {"query_id": query["id"], "ranking": _oracle(query)}
+                times = []
+                for _ in range(repeats):
+                    start = time.perf_counter()
+                    response = client.post(f"/api/sessions/{sid}/answers", json=body)
+                    times.append(time.perf_counter() - start)
+                    assert response.status_code == 200, response.text
+                    client.post(f"/api/sessions/{sid}/undo")
+                tell = statistics.median(_tell_seconds(client.app, sid, body["ranking"], repeats))
+                median = statistics.median(times)
+                rows.append({"query_mode": mode, "archive": size, "shown": len(query["policies"]),
+                             "median_ms": 1000 * median, "p95_ms": 1000 * _p95(times),
+                             "tell_ms": 1000 * tell, "tell_share": tell / median,
+                             "repeats": repeats})
+    return rows
+
+
+def markdown(rows: Sequence[dict]) -> str:
+    lines = ["| query mode | archive size | policies shown | median (ms) | p95 (ms) "
+             "| of which learner.tell (ms) | tell / request |",
+             "|---|---:|---:|---:|---:|---:|---:|"]
+    lines += [f"| {r['query_mode']} | {r['archive']} | {r['shown']} | {r['median_ms']:.1f} | "
+              f"{r['p95_ms']:.1f} | {r['tell_ms']:.1f} | {r['tell_share']:.2f} |" for r in rows]
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--sizes", default="10,50,200")
+    parser.add_argument("--modes", default="archive,ranking")
+    parser.add_argument("--repeats", type=int, default=20)
+    parser.add_argument("--out", type=Path, help="Also write the table to this markdown file.")
+    args = parser.parse_args(argv)
+    with threadpool_limits(limits=1):  # as the server runs
+        rows = answer_latency([int(s) for s in args.sizes.split(",")], args.modes.split(","),
+                              args.repeats)
+    table = markdown(rows)
+    print(table)
+    if args.out is not None:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text("# REST API: answer → next query latency\n\n"
+                            "In-process app, SQLite file, ppl with the default self-training "
+                            f"budget, {args.repeats} repeats per row "
+                            "(`python -m prefpolicy.bench_api`).\n\n" + table + "\n")
+
+
+if __name__ == "__main__":
+    main()

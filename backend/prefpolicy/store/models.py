@@ -1,0 +1,149 @@
+"""The session database: users, sessions, the answer log, policies and snapshots.
+
+The answer log (``answers``) with the session's config and seed is the truth;
+``snapshots`` and ``policies`` are derived from it and can be rebuilt by
+re-running the log (``GET /api/sessions/{id}/replay`` checks that they agree).
+
+Numbering shared by the tables of one session:
+
+* an answer's ``seq`` is its position in the log, 0, 1, …; it answers the
+  query with the same id (``query_id == seq``);
+* a snapshot's ``seq`` is the number of answers it includes: snapshot 0 is
+  the learner as created, snapshot k + 1 the learner after answer k;
+* a policy's ``pid`` is the learner's id (order of demonstration) and
+  ``first_seq`` the number of answers given when it was proposed.
+"""
+
+from __future__ import annotations
+
+from datetime import UTC, datetime
+
+from sqlalchemy import (
+    JSON,
+    BigInteger,
+    CheckConstraint,
+    DateTime,
+    Float,
+    ForeignKey,
+    Integer,
+    MetaData,
+    String,
+    TypeDecorator,
+    UniqueConstraint,
+)
+from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
+
+ANSWER_SOURCES = ("human", "script", "auto")
+LOCAL_USER = "local"
+
+
+class UTCDateTime(TypeDecorator):
+    """Timezone-aware UTC datetimes on every backend (SQLite keeps no zone)."""
+
+    impl = DateTime(timezone=True)
+    cache_ok = True
+
+    def process_bind_param(self, value, dialect):
+        if value is not None:
+            if value.tzinfo is None:
+                raise ValueError("store datetimes with a timezone")
+            value = value.astimezone(UTC)
+            if dialect.name == "sqlite":
+                value = value.replace(tzinfo=None)
+        return value
+
+    def process_result_value(self, value, dialect):
+        if value is not None and value.tzinfo is None:
+            value = value.replace(tzinfo=UTC)
+        return value
+
+
+def utcnow() -> datetime:
+    return datetime.now(UTC)
+
+
+class Base(DeclarativeBase):
+    # Named constraints: Alembic's batch mode on SQLite recreates tables and can
+    # only drop or alter a constraint it can name.
+    metadata = MetaData(naming_convention={
+        "ix": "ix_%(column_0_label)s",
+        "uq": "uq_%(table_name)s_%(column_0_N_name)s",
+        "ck": "ck_%(table_name)s_%(constraint_name)s",
+        "fk": "fk_%(table_name)s_%(column_0_name)s_%(referred_table_name)s",
+        "pk": "pk_%(table_name)s",
+    })
+
+
+class User(Base):
+    """An account; until sign-in lands every session belongs to the ``local`` user."""
+
+    __tablename__ = "users"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    name: Mapped[str] = mapped_column(String(100), unique=True)
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+
+
+class SessionRow(Base):
+    """A learning session: who owns it, how the learner is set up, and its seed."""
+
+    __tablename__ = "sessions"
+
+    id: Mapped[str] = mapped_column(String(32), primary_key=True)
+    owner_id: Mapped[int] = mapped_column(ForeignKey("users.id", ondelete="CASCADE"), index=True)
+    name: Mapped[str] = mapped_column(String(200))
+    config: Mapped[dict] = mapped_column(JSON)  # LearnerConfig.to_dict()
+    expert: Mapped[dict] = mapped_column(JSON)  # {"kind": "human"} or {"kind": "emulated", …}
+    seed: Mapped[int] = mapped_column(BigInteger)
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+
+
+class AnswerRow(Base):
+    """One expert answer, in log order; the UNIQUE key lets one writer win a race."""
+
+    __tablename__ = "answers"
+    __table_args__ = (
+        UniqueConstraint("session_id", "seq"),
+        CheckConstraint("source IN (%s)" % ", ".join(f"'{s}'" for s in ANSWER_SOURCES),
+                        name="source"),
+    )
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    session_id: Mapped[str] = mapped_column(ForeignKey("sessions.id", ondelete="CASCADE"))
+    seq: Mapped[int] = mapped_column(Integer)
+    query_id: Mapped[int] = mapped_column(Integer)
+    shown: Mapped[list] = mapped_column(JSON)  # policy ids of the query, as shown
+    ranking: Mapped[list] = mapped_column(JSON)  # levels of ids, best first
+    source: Mapped[str] = mapped_column(String(16))
+    # The emulated expert that gave an "auto" answer, so replay can re-ask it.
+    expert: Mapped[dict | None] = mapped_column(JSON, nullable=True)
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+
+
+class PolicyRow(Base):
+    """A demonstrated policy: its 41 parameters and the treatment it gave."""
+
+    __tablename__ = "policies"
+
+    session_id: Mapped[str] = mapped_column(
+        ForeignKey("sessions.id", ondelete="CASCADE"), primary_key=True)
+    pid: Mapped[int] = mapped_column(Integer, primary_key=True)
+    first_seq: Mapped[int] = mapped_column(Integer)
+    params: Mapped[list] = mapped_column(JSON)
+    trajectory: Mapped[dict] = mapped_column(JSON)  # Trajectory.to_dict()
+    score: Mapped[float] = mapped_column(Float)
+
+
+class SnapshotRow(Base):
+    """The learner after ``seq`` answers (a cache of the log) and a summary of it."""
+
+    __tablename__ = "snapshots"
+
+    session_id: Mapped[str] = mapped_column(
+        ForeignKey("sessions.id", ondelete="CASCADE"), primary_key=True)
+    seq: Mapped[int] = mapped_column(Integer, primary_key=True)
+    state: Mapped[dict] = mapped_column(JSON)  # Learner.state_dict()
+    # What the read endpoints show (open query, σ, α, best, conflicts), so that
+    # they need not rebuild a learner; J_t's weights apart, being large.
+    summary: Mapped[dict] = mapped_column(JSON)
+    utility: Mapped[list | None] = mapped_column(JSON, nullable=True)

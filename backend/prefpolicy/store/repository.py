@@ -1,0 +1,179 @@
+"""Every query and every commit of the service: nothing else touches a database session.
+
+``Database.read()`` and ``Database.write()`` open one transaction each and
+hand out a :class:`Repository` bound to it; leaving the block commits (write)
+or ends the snapshot (read), an exception rolls everything back.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+
+from sqlalchemy import delete, func, select, text
+from sqlalchemy.exc import IntegrityError
+from sqlalchemy.orm import Session, sessionmaker
+
+from .engine import make_engine, writer
+from .models import AnswerRow, PolicyRow, SessionRow, SnapshotRow, User, utcnow
+
+__all__ = ["Database", "IntegrityError", "Repository"]
+
+
+class Database:
+    """A database URL made usable: an engine and its read and write transactions."""
+
+    def __init__(self, url: str):
+        self.url = url
+        self.engine = make_engine(url)
+        # Rows stay readable after commit: the service builds responses from them.
+        self._read = sessionmaker(self.engine, expire_on_commit=False)
+        self._write = sessionmaker(writer(self.engine), expire_on_commit=False)
+
+    @contextmanager
+    def read(self) -> Iterator[Repository]:
+        with self._read() as session, session.begin():
+            yield Repository(session)
+
+    @contextmanager
+    def write(self) -> Iterator[Repository]:
+        with self._write() as session, session.begin():
+            yield Repository(session)
+
+    def dispose(self) -> None:
+        self.engine.dispose()
+
+
+class Repository:
+    """Queries and changes inside one transaction."""
+
+    def __init__(self, session: Session):
+        self._s = session
+
+    def ping(self) -> None:
+        self._s.execute(text("SELECT 1"))
+
+    # ---------------------------------------------------------------- users
+    def ensure_user(self, name: str) -> int:
+        """Id of the user called ``name``, created on first use (the ``local`` placeholder)."""
+        uid = self._s.scalar(select(User.id).where(User.name == name))
+        if uid is None:
+            user = User(name=name, created_at=utcnow())
+            self._s.add(user)
+            self._s.flush()
+            uid = user.id
+        return uid
+
+    # ---------------------------------------------------------------- sessions
+    def add_session(self, **fields) -> SessionRow:
+        row = SessionRow(**fields)
+        self._s.add(row)
+        self._s.flush()
+        return row
+
+    def session(self, owner: str, sid: str) -> SessionRow | None:
+        """The session ``sid`` if ``owner`` (a user name) owns it."""
+        return self._s.scalar(select(SessionRow).join(User, User.id == SessionRow.owner_id)
+                              .where(SessionRow.id == sid, User.name == owner))
+
+    def sessions(self, owner: str) -> list[tuple[SessionRow, dict]]:
+        """The owner's sessions, newest first, each with its latest snapshot's summary."""
+        latest = (select(SnapshotRow.session_id, func.max(SnapshotRow.seq).label("seq"))
+                  .group_by(SnapshotRow.session_id).subquery())
+        rows = self._s.execute(
+            select(SessionRow, SnapshotRow.summary)
+            .join(latest, latest.c.session_id == SessionRow.id)
+            .join(SnapshotRow, (SnapshotRow.session_id == SessionRow.id)
+                  & (SnapshotRow.seq == latest.c.seq))
+            .join(User, User.id == SessionRow.owner_id)
+            .where(User.name == owner)
+            .order_by(SessionRow.created_at.desc(), SessionRow.id))
+        return [(row, summary) for row, summary in rows]
+
+    def delete_session(self, sid: str) -> None:
+        # Children first: foreign-key cascades are not on in every database.
+        for table in (AnswerRow, SnapshotRow, PolicyRow):
+            self._s.execute(delete(table).where(table.session_id == sid))
+        self._s.execute(delete(SessionRow).where(SessionRow.id == sid))
+
+    # ---------------------------------------------------------------- answers
+    def n_answers(self, sid: str) -> int:
+        return self._s.scalar(select(func.count()).select_from(AnswerRow)
+                              .where(AnswerRow.session_id == sid))
+
+    def answer(self, sid: str, seq: int) -> AnswerRow | None:
+        return self._s.scalar(select(AnswerRow).where(AnswerRow.session_id == sid,
+                                                      AnswerRow.seq == seq))
+
+    def answers(self, sid: str) -> list[AnswerRow]:
+        return list(self._s.scalars(select(AnswerRow).where(AnswerRow.session_id == sid)
+                                    .order_by(AnswerRow.seq)))
+
+    def add_answer(self, **fields) -> None:
+        self._s.add(AnswerRow(**fields))
+        # Flush now: a lost race surfaces here as an IntegrityError on (session_id, seq).
+        self._s.flush()
+
+    def delete_answer(self, sid: str, seq: int) -> None:
+        self._s.execute(delete(AnswerRow).where(AnswerRow.session_id == sid,
+                                                AnswerRow.seq == seq))
+
+    # ---------------------------------------------------------------- snapshots
+    def snapshot(self, sid: str, seq: int) -> SnapshotRow | None:
+        return self._s.get(SnapshotRow, (sid, seq))
+
+    def latest_snapshot(self, sid: str, at_most: int | None = None) -> SnapshotRow | None:
+        query = select(SnapshotRow).where(SnapshotRow.session_id == sid)
+        if at_most is not None:
+            query = query.where(SnapshotRow.seq <= at_most)
+        return self._s.scalar(query.order_by(SnapshotRow.seq.desc()).limit(1))
+
+    def summaries(self, sid: str) -> dict[int, dict]:
+        """The summary of every snapshot by seq, without loading the states."""
+        return dict(self._s.execute(select(SnapshotRow.seq, SnapshotRow.summary)
+                                    .where(SnapshotRow.session_id == sid)).all())
+
+    def summary(self, sid: str, seq: int) -> dict | None:
+        return self._s.scalar(select(SnapshotRow.summary).where(SnapshotRow.session_id == sid,
+                                                                SnapshotRow.seq == seq))
+
+    def utilities(self, sid: str) -> dict[int, list | None]:
+        return dict(self._s.execute(select(SnapshotRow.seq, SnapshotRow.utility)
+                                    .where(SnapshotRow.session_id == sid)).all())
+
+    def add_snapshot(self, sid: str, seq: int, *, state: dict, summary: dict,
+                     utility: list | None) -> None:
+        self._s.add(SnapshotRow(session_id=sid, seq=seq, state=state, summary=summary,
+                                utility=utility))
+        self._s.flush()
+
+    def delete_snapshots_after(self, sid: str, seq: int) -> None:
+        self._s.execute(delete(SnapshotRow).where(SnapshotRow.session_id == sid,
+                                                  SnapshotRow.seq > seq))
+
+    # ---------------------------------------------------------------- policies
+    def n_policies(self, sid: str) -> int:
+        return self._s.scalar(select(func.count()).select_from(PolicyRow)
+                              .where(PolicyRow.session_id == sid))
+
+    def policy(self, sid: str, pid: int) -> PolicyRow | None:
+        return self._s.get(PolicyRow, (sid, pid))
+
+    def scores(self, sid: str) -> dict[int, float]:
+        return dict(self._s.execute(select(PolicyRow.pid, PolicyRow.score)
+                                    .where(PolicyRow.session_id == sid)).all())
+
+    def policies(self, sid: str, pids: Sequence[int] | None = None) -> dict[int, PolicyRow]:
+        query = select(PolicyRow).where(PolicyRow.session_id == sid)
+        if pids is not None:
+            query = query.where(PolicyRow.pid.in_([int(p) for p in pids]))
+        return {row.pid: row for row in self._s.scalars(query.order_by(PolicyRow.pid))}
+
+    def add_policies(self, sid: str, rows: Sequence[dict]) -> None:
+        self._s.add_all(PolicyRow(session_id=sid, **row) for row in rows)
+        self._s.flush()
+
+    def delete_policies_after(self, sid: str, seq: int) -> None:
+        """Drop the policies proposed after ``seq`` answers."""
+        self._s.execute(delete(PolicyRow).where(PolicyRow.session_id == sid,
+                                                PolicyRow.first_seq > seq))

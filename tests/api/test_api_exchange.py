@@ -1,0 +1,168 @@
+"""Export (JSON, CSV), import and replay."""
+
+import csv
+import io
+import json
+import sqlite3
+
+import pytest
+from factories import answer_open, make_client, make_session, state_of, worst_first
+
+
+def played(client, **overrides) -> str:
+    sid = make_session(client, query_mode="ranking", **overrides)["id"]
+    answer_open(client, sid)
+    answer_open(client, sid, rank=worst_first)
+    client.post(f"/api/sessions/{sid}/auto", json={"n": 3, "noise": {"kind": "mistake",
+                                                                     "epsilon": 0.5}})
+    return sid
+
+
+def test_export_carries_everything_needed(client):
+    sid = played(client)
+    response = client.get(f"/api/sessions/{sid}/export")
+    assert response.headers["content-type"] == "application/json"
+    assert "attachment" in response.headers["content-disposition"]
+    doc = response.json()
+    assert doc["format"] == "prefpolicy-session" and doc["version"] == 1
+    assert doc["session"]["config"]["query_mode"] == "ranking"
+    assert len(doc["answers"]) == 5 and len(doc["queries"]) == 6
+    assert all(len(p["params"]) == 41 and "trajectory" in p for p in doc["policies"])
+    answer = doc["answers"][0]
+    assert {"ranking", "answered_at", "sigma", "alpha", "utility"} <= set(answer)
+    assert len(answer["utility"]) == 490
+    shown = {pid for q in doc["queries"] for pid in q["policies"]}
+    assert shown <= {p["id"] for p in doc["policies"]}
+
+
+def test_csv_export_has_one_row_per_compared_pair(client):
+    sid = make_session(client, query_mode="archive")["id"]
+    client.post(f"/api/sessions/{sid}/answers", json={"query_id": 0, "ranking": [[1], [0]]})
+    client.post(f"/api/sessions/{sid}/answers", json={"query_id": 1, "ranking": [[2, 1], [0]]})
+    response = client.get(f"/api/sessions/{sid}/export?format=csv")
+    assert response.headers["content-type"].startswith("text/csv")
+    rows = list(csv.DictReader(io.StringIO(response.text)))
+    assert [(r["seq"], r["better_id"], r["worse_id"], r["tie"]) for r in rows] == [
+        ("0", "1", "0", "0"),
+        ("1", "2", "1", "1"), ("1", "2", "0", "0"), ("1", "1", "0", "0"),
+    ]
+    assert all(r["answered_at"] for r in rows)
+
+
+def test_export_import_replay_round_trip(client):
+    sid = played(client)
+    doc = client.get(f"/api/sessions/{sid}/export").json()
+    response = client.post("/api/sessions/import", json=doc)
+    assert response.status_code == 201, response.text
+    copy = response.json()
+    assert copy["id"] != sid and copy["name"] == doc["session"]["name"]
+    assert client.get(f"/api/sessions/{copy['id']}/replay").json() == \
+        {"identical": True, "n_answers": 5, "divergence": None}
+    original, rebuilt = (client.get(f"/api/sessions/{s}/history").json()["entries"]
+                         for s in (sid, copy["id"]))
+    assert [{k: e[k] for k in ("ranking", "source", "answered_at", "sigma", "alpha", "best")}
+            for e in original] == \
+        [{k: e[k] for k in ("ranking", "source", "answered_at", "sigma", "alpha", "best")}
+         for e in rebuilt]
+    assert client.get(f"/api/sessions/{copy['id']}/query").json()["policies"] == \
+        client.get(f"/api/sessions/{sid}/query").json()["policies"]
+
+
+def test_import_into_another_server(tmp_path, client):
+    doc = client.get(f"/api/sessions/{played(client)}/export").json()
+    with make_client(tmp_path / "other") as other:
+        assert other.post("/api/sessions/import", json=doc).status_code == 201
+        assert len(other.get("/api/sessions").json()) == 1
+
+
+def tampered_params(doc):
+    doc["policies"][3]["params"][5] += 1e-12
+    return "parameters of policy 3"
+
+
+def tampered_answer(doc):
+    doc["answers"][1]["ranking"] = doc["answers"][1]["ranking"][:-1]
+    return "at query 1"
+
+
+def tampered_auto(doc):
+    doc["answers"][3]["ranking"] = doc["answers"][3]["ranking"][::-1]
+    return "emulated expert"
+
+
+def tampered_seed(doc):
+    doc["session"]["seed"] += 1
+    return "at query 0"
+
+
+def tampered_query(doc):
+    doc["queries"][2]["policies"] = doc["queries"][2]["policies"][::-1]
+    return "shown policies"
+
+
+def tampered_version(doc):
+    doc["version"] = 2
+    return "version"
+
+
+def tampered_config(doc):
+    doc["session"]["config"]["rounds"] = -1
+    return "rounds"
+
+
+def tampered_expert(doc):
+    doc["answers"][3]["expert"] = {"kind": "mistake", "epsilon": 7}
+    return "answers[3].expert noise: epsilon"
+
+
+def tampered_budget(doc):
+    doc["session"]["config"]["rounds"] = 10_000
+    return "rounds × offspring"
+
+
+def dropped_query(doc):
+    doc["queries"].pop()
+    return "needs 6 queries"
+
+
+@pytest.mark.parametrize("tamper", [tampered_params, tampered_answer, tampered_auto,
+                                    tampered_seed, tampered_query, tampered_version,
+                                    tampered_config, tampered_expert, tampered_budget,
+                                    dropped_query])
+def test_import_refuses_an_export_that_does_not_reproduce(client, tamper):
+    doc = client.get(f"/api/sessions/{played(client)}/export").json()
+    names = tamper(doc)
+    response = client.post("/api/sessions/import", json=doc)
+    assert response.status_code == 422, response.text
+    assert names in response.json()["detail"]
+    assert len(client.get("/api/sessions").json()) == 1
+
+
+def test_import_has_its_own_body_limit(tmp_path):
+    with make_client(tmp_path, max_import_bytes=10_000) as small:
+        doc = small.get(f"/api/sessions/{played(small)}/export").content
+        assert len(doc) > 10_000
+        response = small.post("/api/sessions/import", content=doc,
+                              headers={"content-type": "application/json"})
+        assert response.status_code == 413 and "10000" in response.json()["detail"]
+
+
+def test_replay_finds_the_first_divergence(tmp_path, client):
+    sid = played(client)
+    assert client.get(f"/api/sessions/{sid}/replay").json()["identical"]
+    before = state_of(client, sid)
+    # Corrupt one stored policy behind the service's back.
+    with sqlite3.connect(tmp_path / "test.sqlite") as db:
+        (params,) = db.execute("SELECT params FROM policies WHERE session_id = ? AND pid = 4",
+                               (sid,)).fetchone()
+        params = json.loads(params)
+        params[0] = -params[0]
+        db.execute("UPDATE policies SET params = ? WHERE session_id = ? AND pid = 4",
+                   (json.dumps(params), sid))
+    replay = client.get(f"/api/sessions/{sid}/replay").json()
+    first_shown = next(e["seq"] for e in before["/history"]["entries"]
+                       if 4 in [p["id"] for p in e["shown"]])
+    assert replay["identical"] is False
+    assert replay["divergence"]["seq"] == first_shown
+    assert replay["divergence"]["what"] == "parameters of policy 4"
+    assert replay["divergence"]["expected"] == params

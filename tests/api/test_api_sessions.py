@@ -1,0 +1,141 @@
+"""Creating, listing, reading and deleting sessions."""
+
+import pytest
+from factories import FAST, make_client, make_session, session_body
+from fastapi.testclient import TestClient
+
+from prefpolicy.api import schemas
+from prefpolicy.core.experts import EXPERT_KINDS
+from prefpolicy.core.learner import METHODS
+from prefpolicy.core.policy import N_PARAMS
+from prefpolicy.core.queries import QUERY_MODES
+
+
+def test_create_with_defaults_then_read_it_back(client):
+    response = client.post("/api/sessions", json={"name": "Ward 3", "settings": FAST})
+    assert response.status_code == 201
+    created = response.json()
+    assert created["name"] == "Ward 3"
+    assert created["patient"] == {"tumor0": 1.3, "toxicity0": 0.0}
+    assert created["horizon"] == 12
+    assert (created["method"], created["query_mode"], created["ranking_size"]) == ("ppl", "pair", 4)
+    assert created["expert"] == {"kind": "human"}
+    assert isinstance(created["seed"], int)  # drawn, then stored
+    assert created["n_answers"] == 0 and created["n_calls"] == 1 and created["open_query_id"] == 0
+    assert client.get(f"/api/sessions/{created['id']}").json() == created
+
+
+def test_every_setting_is_stored(client):
+    created = make_session(client, patient={"tumor0": 0.8, "toxicity0": 0.2, "a1": 0.12},
+                           horizon=6, method="es", query_mode="ranking", ranking_size=3, seed=11,
+                           expert={"kind": "emulated",
+                                   "noise": {"kind": "stochastic", "beta": 5}})
+    assert created["patient"] == {"tumor0": 0.8, "toxicity0": 0.2, "a1": 0.12}
+    assert created["horizon"] == 6 and created["seed"] == 11
+    assert created["config"]["patient"] == {"tumor0": 0.8, "toxicity0": 0.2, "a1": 0.12,
+                                            "horizon": 6}
+    assert created["config"]["rounds"] == FAST["rounds"]
+    assert created["expert"] == {"kind": "emulated", "noise": {"kind": "stochastic", "beta": 5.0}}
+    query = client.get(f"/api/sessions/{created['id']}/query").json()
+    assert query["kind"] == "ranking"
+    assert len(query["policies"][0]["trajectory"]["month"]) == 7
+
+
+def test_same_seed_same_first_query(client):
+    first, second = make_session(client, seed=3), make_session(client, seed=3)
+    queries = [client.get(f"/api/sessions/{s['id']}/query").json() for s in (first, second)]
+    assert [p["trajectory"] for p in queries[0]["policies"]] == \
+        [p["trajectory"] for p in queries[1]["policies"]]
+
+
+def test_list_newest_first_and_delete(client):
+    ids = [make_session(client, name=f"s{k}")["id"] for k in range(3)]
+    assert [s["id"] for s in client.get("/api/sessions").json()] == ids[::-1]
+    assert client.delete(f"/api/sessions/{ids[1]}").status_code == 204
+    assert [s["id"] for s in client.get("/api/sessions").json()] == [ids[2], ids[0]]
+    for path in ("", "/query", "/history", "/export"):
+        response = client.get(f"/api/sessions/{ids[1]}{path}")
+        assert response.status_code == 404 and ids[1] in response.json()["detail"]
+    assert client.delete(f"/api/sessions/{ids[1]}").status_code == 404
+
+
+@pytest.mark.parametrize("overrides, names", [
+    ({"name": ""}, "name"),
+    ({"name": None}, "name"),
+    ({"method": "sgd"}, "method"),
+    ({"query_mode": "triple"}, "query_mode"),
+    ({"horizon": 0}, "horizon"),
+    ({"ranking_size": 1}, "ranking_size"),
+    ({"seed": -1}, "seed"),
+    ({"patient": {"tumor0": -1}}, "tumor0"),
+    ({"patient": {"zeta": 1}}, "zeta"),
+    ({"patient": {"horizon": 3}}, "patient.horizon"),
+    ({"patient": {"a1": "x"}}, "a1"),
+    ({"expert": {"kind": "robot"}}, "expert"),
+    ({"expert": {"kind": "emulated", "noise": {"kind": "psychic"}}}, "noise.kind"),
+    ({"expert": {"kind": "emulated", "noise": {"kind": "oracle", "beta": 2}}}, "beta"),
+    ({"expert": {"kind": "emulated", "noise": {"kind": "mistake", "epsilon": 2}}}, "epsilon"),
+    ({"settings": {"rounds": 3, "wobble": 1}}, "wobble"),
+    ({"settings": {"rounds": 0}}, "rounds"),
+    ({"settings": {"method": "es"}}, "settings.method"),
+    ({"settings": {"rounds": 1000, "offspring": 100}}, "rounds × offspring"),
+    ({"colour": "red"}, "colour"),
+])
+def test_bad_session_body_is_refused_naming_the_field(client, overrides, names):
+    response = client.post("/api/sessions", json=session_body(**overrides))
+    assert response.status_code == 422, response.text
+    assert names in response.json()["detail"]
+    assert client.get("/api/sessions").json() == []
+
+
+def test_schema_choices_match_the_core():
+    def choices(alias):
+        return set(alias.__args__)
+
+    assert choices(schemas.Method) == set(METHODS)
+    assert choices(schemas.QueryMode) == set(QUERY_MODES)
+    assert choices(schemas.NoiseKind) == set(EXPERT_KINDS)
+    assert schemas.N_PARAMS == N_PARAMS
+
+
+def test_openapi_documents_every_resource(client):
+    assert "swagger" in client.get("/docs").text.lower()
+    paths = client.get("/openapi.json").json()["paths"]
+    expected = {
+        "/api/sessions": {"get", "post"},
+        "/api/sessions/{session_id}": {"get", "delete"},
+        "/api/sessions/{session_id}/query": {"get"},
+        "/api/sessions/{session_id}/answers": {"post"},
+        "/api/sessions/{session_id}/undo": {"post"},
+        "/api/sessions/{session_id}/auto": {"post"},
+        "/api/sessions/{session_id}/history": {"get"},
+        "/api/sessions/{session_id}/policies/{pid}": {"get"},
+        "/api/sessions/{session_id}/best": {"get"},
+        "/api/sessions/{session_id}/utility": {"get"},
+        "/api/sessions/{session_id}/export": {"get"},
+        "/api/sessions/import": {"post"},
+        "/api/sessions/{session_id}/replay": {"get"},
+        "/api/health": {"get"},
+    }
+    assert {path: set(ops) for path, ops in paths.items()} == expected
+    answers = paths["/api/sessions/{session_id}/answers"]["post"]["responses"]
+    assert {"200", "404", "409", "413", "415", "422"} <= set(answers)
+
+
+def test_health(client):
+    assert client.get("/api/health").json() == {"status": "ok", "version": "0.1.0",
+                                                "database": "sqlite"}
+
+
+def test_docs_state_the_limits_in_force(tmp_path):
+    with make_client(tmp_path, max_body_bytes=5000) as small:
+        description = small.get("/openapi.json").json()["info"]["description"]
+        assert "5000 bytes" in description and "422" in description
+
+
+def test_in_memory_database():
+    from prefpolicy.api import Settings, create_app
+
+    with TestClient(create_app(Settings(database_url="sqlite://"))) as memory:
+        sid = make_session(memory)["id"]
+        assert memory.post(f"/api/sessions/{sid}/auto", json={"n": 2}).json()["id"] == 2

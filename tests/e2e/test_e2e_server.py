@@ -1,0 +1,177 @@
+"""End to end: a real `prefpolicy serve` process on a temporary SQLite file, driven over HTTP."""
+
+import sqlite3
+import threading
+
+import httpx
+import pytest
+from factories import FAST, Server, oracle_ranking, worst_first
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory):
+    workdir = tmp_path_factory.mktemp("server")
+    running = Server(f"sqlite:///{workdir / 'x.sqlite'}", workdir)
+    yield running
+    running.stop()
+
+
+def create(http, **body):
+    response = http.post("/api/sessions", json={"name": "e2e", "seed": 1, "settings": FAST,
+                                                **body})
+    assert response.status_code == 201, response.text
+    return response.json()["id"]
+
+
+def answer(http, sid, query, rank=oracle_ranking):
+    return http.post(f"/api/sessions/{sid}/answers",
+                     json={"query_id": query["id"], "ranking": rank(query), "source": "script"})
+
+
+@pytest.mark.parametrize("mode", ["pair", "ranking", "archive"])
+def test_scripted_expert_improves_the_policy(server, mode):
+    with httpx.Client(base_url=server.url, timeout=30) as http:
+        sid = create(http, query_mode=mode)
+        query = http.get(f"/api/sessions/{sid}/query").json()
+        for _ in range(30):
+            response = answer(http, sid, query)
+            assert response.status_code == 200, response.text
+            query = response.json()
+        assert query["id"] == 30
+        first = http.get(f"/api/sessions/{sid}/policies/0").json()["score"]
+        best = http.get(f"/api/sessions/{sid}/best").json()["score"]
+        assert best < first
+        entries = http.get(f"/api/sessions/{sid}/history").json()["entries"]
+        assert len(entries) == 30 and {e["source"] for e in entries} == {"script"}
+        assert http.get(f"/api/sessions/{sid}/replay").json()["identical"]
+
+
+def test_answers_are_idempotent_and_one_of_two_racing_answers_wins(server):
+    with httpx.Client(base_url=server.url, timeout=30) as http:
+        sid = create(http, query_mode="ranking")
+        query = http.get(f"/api/sessions/{sid}/query").json()
+        first, again = answer(http, sid, query), answer(http, sid, query)
+        assert first.status_code == again.status_code == 200
+        assert first.content == again.content
+        conflict = answer(http, sid, query, rank=worst_first)
+        assert conflict.status_code == 409 and "already answered" in conflict.json()["detail"]
+
+        query = first.json()
+        rankings = [oracle_ranking(query), worst_first(query), oracle_ranking(query)]
+        barrier = threading.Barrier(len(rankings))
+        results = [None] * len(rankings)
+
+        def send(k):
+            with httpx.Client(base_url=server.url, timeout=30) as own:
+                barrier.wait()
+                results[k] = own.post(f"/api/sessions/{sid}/answers",
+                                      json={"query_id": query["id"], "ranking": rankings[k]})
+
+        threads = [threading.Thread(target=send, args=(k,)) for k in range(len(rankings))]
+        for thread in threads:
+            thread.start()
+        for thread in threads:
+            thread.join()
+        codes = [r.status_code for r in results]
+        # Either the oracle's answer won (both its senders get the same response,
+        # the other 409) or the reversed one did (both oracle senders get 409).
+        assert codes in ([200, 409, 200], [409, 200, 409]), codes
+        if codes[0] == 200:
+            assert results[0].content == results[2].content
+        entries = http.get(f"/api/sessions/{sid}/history").json()["entries"]
+        assert len(entries) == 2
+        assert entries[1]["ranking"] == rankings[codes.index(200)]
+
+
+def test_export_import_replay_is_identical(server):
+    with httpx.Client(base_url=server.url, timeout=30) as http:
+        sid = create(http, query_mode="archive", expert={"kind": "emulated",
+                                                         "noise": {"kind": "mistake"}})
+        query = http.get(f"/api/sessions/{sid}/query").json()
+        for _ in range(3):
+            query = answer(http, sid, query).json()
+        http.post(f"/api/sessions/{sid}/auto", json={"n": 4})
+        doc = http.get(f"/api/sessions/{sid}/export").json()
+        imported = http.post("/api/sessions/import", json=doc)
+        assert imported.status_code == 201, imported.text
+        copy = imported.json()["id"]
+        assert http.get(f"/api/sessions/{copy}/replay").json() == \
+            {"identical": True, "n_answers": 7, "divergence": None}
+        assert http.get(f"/api/sessions/{copy}/query").json()["policies"] == \
+            http.get(f"/api/sessions/{sid}/query").json()["policies"]
+
+
+def test_kill_mid_session_loses_no_acknowledged_answer(tmp_path):
+    path = tmp_path / "x.sqlite"
+    db = f"sqlite:///{path}"
+    server = Server(db, tmp_path)
+    acknowledged: list[tuple[dict, dict]] = []  # (answer sent, response)
+    in_flight: list[dict] = []
+    try:
+        with httpx.Client(base_url=server.url, timeout=30) as http:
+            sid = create(http, query_mode="archive")
+            query = http.get(f"/api/sessions/{sid}/query").json()
+        stop = threading.Event()
+
+        def keep_answering(query):
+            with httpx.Client(base_url=server.url, timeout=30) as http:
+                while not stop.is_set():
+                    body = {"query_id": query["id"], "ranking": oracle_ranking(query)}
+                    in_flight[:] = [body]
+                    try:
+                        response = http.post(f"/api/sessions/{sid}/answers", json=body)
+                    except httpx.TransportError:
+                        return  # the server died under this request
+                    acknowledged.append((body, response.json()))
+                    query = response.json()
+
+        worker = threading.Thread(target=keep_answering, args=(query,))
+        worker.start()
+        while len(acknowledged) < 8:
+            threading.Event().wait(0.01)
+        server.kill()
+        stop.set()
+        worker.join()
+    finally:
+        server.stop()
+
+    with sqlite3.connect(path) as raw:
+        assert raw.execute("PRAGMA integrity_check").fetchone() == ("ok",)
+
+    server = Server(db, tmp_path)
+    try:
+        with httpx.Client(base_url=server.url, timeout=30) as http:
+            entries = http.get(f"/api/sessions/{sid}/history").json()["entries"]
+            acked = len(acknowledged)
+            assert [e["ranking"] for e in entries[:acked]] == \
+                [body["ranking"] for body, _ in acknowledged]
+            now_open = http.get(f"/api/sessions/{sid}/query").json()
+            if len(entries) == acked:
+                assert now_open == acknowledged[-1][1]
+            else:
+                # The request in flight at the kill was committed, unacknowledged:
+                # sending it again is answered as it would have been.
+                assert len(entries) == acked + 1
+                assert entries[-1]["ranking"] == in_flight[0]["ranking"]
+                again = http.post(f"/api/sessions/{sid}/answers", json=in_flight[0])
+                assert again.json() == now_open
+            assert http.get(f"/api/sessions/{sid}/replay").json()["identical"]
+    finally:
+        server.stop()
+
+
+def test_oversized_and_non_json_bodies_over_http(server):
+    with httpx.Client(base_url=server.url, timeout=30) as http:
+        sid = create(http)
+        huge = b'{"query_id": 0, "ranking": [' + b"1, " * 400_000 + b"0]}"
+        json_type = {"content-type": "application/json"}
+        declared = http.post(f"/api/sessions/{sid}/answers", content=huge, headers=json_type)
+        assert declared.status_code == 413 and "limit" in declared.json()["detail"]
+        chunked = http.post(f"/api/sessions/{sid}/answers", headers=json_type,
+                            content=(huge[k:k + 65536] for k in range(0, len(huge), 65536)))
+        assert chunked.request.headers["transfer-encoding"] == "chunked"
+        assert chunked.status_code == 413 and "limit" in chunked.json()["detail"]
+        text = http.post(f"/api/sessions/{sid}/answers", content=b"query 0: 1 > 0",
+                         headers={"content-type": "text/plain"})
+        assert text.status_code == 415
+        assert http.get(f"/api/sessions/{sid}").json()["n_answers"] == 0

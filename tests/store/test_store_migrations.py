@@ -1,0 +1,53 @@
+"""The Alembic migrations build exactly the models' schema, from any working directory."""
+
+import subprocess
+import sys
+
+from alembic.autogenerate import compare_metadata
+from alembic.migration import MigrationContext
+from factories import db_url
+from sqlalchemy import inspect
+
+from prefpolicy.store import Database, upgrade
+from prefpolicy.store.models import Base
+
+
+def test_migrations_match_the_models(tmp_path):
+    url = db_url(tmp_path)
+    upgrade(url)
+    db = Database(url)
+    with db.engine.connect() as connection:
+        context = MigrationContext.configure(connection, opts={"compare_type": True})
+        assert compare_metadata(context, Base.metadata) == []
+    db.dispose()
+
+
+def test_upgrade_twice_is_harmless(tmp_path):
+    url = db_url(tmp_path)
+    upgrade(url)
+    upgrade(url)
+    db = Database(url)
+    assert set(inspect(db.engine).get_table_names()) == \
+        {"alembic_version", "users", "sessions", "answers", "policies", "snapshots"}
+    db.dispose()
+
+
+def test_db_upgrade_command_from_another_directory(tmp_path):
+    work = tmp_path / "elsewhere"
+    work.mkdir()
+    target = tmp_path / "nested" / "folder" / "x.sqlite"
+    proc = subprocess.run([sys.executable, "-m", "prefpolicy.cli", "db", "upgrade",
+                           "--db", f"sqlite:///{target}"], cwd=work, capture_output=True,
+                          text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert "newest schema" in proc.stderr
+    db = Database(f"sqlite:///{target}")
+    assert "answers" in inspect(db.engine).get_table_names()
+    db.dispose()
+
+
+def test_db_upgrade_reports_a_bad_url(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "prefpolicy.cli", "db", "upgrade",
+                           "--db", "nosuchdialect://x"], cwd=tmp_path, capture_output=True,
+                          text=True)
+    assert proc.returncode == 2 and "nosuchdialect" in proc.stderr
