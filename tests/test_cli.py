@@ -86,3 +86,13 @@ def test_reproduce_bad_input_names_the_problem(args, message, tmp_path):
     proc = run("reproduce", "--runs", "1", "--calls", "2", "--out", str(tmp_path), *args,
                check=False)
     assert proc.returncode == 2 and message in proc.stderr
+
+
+def test_bench_writes_json_and_markdown(tmp_path):
+    out = tmp_path / "bench.json"
+    run("bench", "--sizes", "3,5", "--repeats", "1", "--no-api", "--out", str(out))
+    results = json.loads(out.read_text())
+    assert results["simulator"]["policy_months_per_second"] > 0
+    assert [(r["method"], r["archive"]) for r in results["learner"]] == [
+        ("ppl", 3), ("ppl", 5), ("ppl-parametric", 3), ("ppl-parametric", 5)]
+    assert "| ppl | 5 |" in out.with_suffix(".md").read_text()

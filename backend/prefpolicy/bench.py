@@ -76,3 +76,25 @@ def learner_iteration(sizes: Sequence[int] = (10, 50, 200), method: str = "ppl",
     for row in rows:
         row["ratio_to_smallest"] = row["seconds"] / rows[0]["seconds"]
     return rows
+
+
+def markdown(results: dict) -> str:
+    """The benchmark file linked from the README."""
+    sim = results["simulator"]
+    lines = ["# Benchmarks", "",
+             f"Written by `prefpolicy bench`; medians over repeats, one BLAS thread per process.",
+             f"Machine: {results['machine']}.", "",
+             "## Simulator", "",
+             f"{sim['policy_months_per_second']:,.0f} policy-months per second "
+             f"({sim['batch']} MLP policies × 12 months in {sim['seconds'] * 1e3:.2f} ms).", "",
+             "## One expert call in the learner (fit J_t, then self-train the next policy)", "",
+             "| method | archive | pairs in C | ms | × the smallest archive |",
+             "|---|---:|---:|---:|---:|"]
+    for row in results["learner"]:
+        lines.append(f"| {row['method']} | {row['archive']} | {row['pairs']} | "
+                     f"{row['seconds'] * 1e3:.1f} | {row['ratio_to_smallest']:.1f} |")
+    if results.get("api"):
+        from .bench_api import markdown as api_table
+
+        lines += ["", "## REST API: answer → next query", "", api_table(results["api"])]
+    return "\n".join(lines) + "\n"

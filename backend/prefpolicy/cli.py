@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 from typing import Annotated, Optional
 
@@ -245,6 +246,48 @@ def serve(
         os.environ.setdefault(name, "1")
     uvicorn.run("prefpolicy.api.app:app_from_env", factory=True, host=host, port=port,
                 workers=workers)
+
+
+@app.command()
+def bench(
+    out: Annotated[Path, typer.Option(help="JSON results; a markdown table is written beside it.")
+    ] = Path("docs/benchmarks.json"),
+    sizes: Annotated[str, typer.Option(help="Archive sizes for the learner and API figures.")
+    ] = "10,50,200",
+    repeats: Annotated[int, typer.Option(min=1, help="Repeats per figure (medians).")] = 5,
+    api: Annotated[bool, typer.Option(help="Also time answer → next query through the API.")
+    ] = True,
+) -> None:
+    """Measure the simulator, one learner iteration and the API's latency."""
+    import platform
+
+    from . import bench as b
+
+    try:
+        archive_sizes = sorted({int(x) for x in sizes.split(",") if x.strip()})
+    except ValueError:
+        _fail(f"--sizes must be comma-separated integers, got {sizes!r}")
+    if not archive_sizes or archive_sizes[0] < 2:
+        _fail("--sizes must list archive sizes of at least 2")
+    results: dict = {"machine": f"{platform.machine()}, {os.cpu_count()} cores, "
+                                f"Python {platform.python_version()}"}
+    typer.echo("simulator …", err=True)
+    results["simulator"] = b.simulator_throughput()
+    results["learner"] = []
+    for method in ("ppl", "ppl-parametric"):
+        results["learner"] += b.learner_iteration(
+            archive_sizes, method=method, repeats=repeats,
+            progress=lambda line: typer.echo(line, err=True))
+    if api:
+        from .bench_api import answer_latency
+
+        typer.echo("API latency …", err=True)
+        results["api"] = answer_latency(archive_sizes, ("archive", "ranking"), repeats * 4)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(results, indent=1))
+    table = b.markdown(results)
+    out.with_suffix(".md").write_text(table)
+    typer.echo(table)
 
 
 def main() -> None:
