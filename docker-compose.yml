@@ -1,4 +1,4 @@
-# Placeholder until the web service lands: the image and services are defined
-# together with `prefpolicy serve` (see the README's roadmap). Kept valid so
-# that `docker compose config` parses it.
+# The container set-up (an image running `prefpolicy serve` on an SQLite volume,
+# and a profile with PostgreSQL) is not written yet; run the app with `make run`.
+# Kept valid so that `docker compose config` parses it.
 services: {}
