@@ -87,8 +87,12 @@ class PreferenceGraph:
         if n > self.n:
             adj = np.zeros((n, n), dtype=bool)
             adj[: self.n, : self.n] = self._adj
+            if self._closure is not None:  # new nodes have no edges: pad, don't recompute
+                closure = np.zeros((n, n), dtype=bool)
+                closure[: self.n, : self.n] = self._closure
+                closure.setflags(write=False)
+                self._closure = closure
             self._adj = adj
-            self._closure = None
 
     def add(self, ranking: Ranking) -> None:
         pairs = strict_pairs(ranking)
