@@ -12,6 +12,7 @@ from fastapi.responses import JSONResponse
 from .. import __version__
 from ..service import Conflict, Invalid, NotFound, Service, ServiceError
 from ..store import Database, upgrade
+from .frontend import mount_frontend
 from .limits import BodyLimits
 from .routes import exchange, health, policies, queries, sessions
 from .settings import Settings
@@ -60,6 +61,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     for router in (health.router, sessions.router, exchange.router, queries.router,
                    policies.router):
         app.include_router(router)
+    mount_frontend(app)
     app.add_middleware(BodyLimits, default=settings.max_body_bytes,
                        overrides={("POST", "/api/sessions/import"): settings.max_import_bytes})
     app.add_exception_handler(ServiceError, _service_error)

@@ -1,0 +1,33 @@
+// Readable names of the API's settings, shared by the views.
+
+export const METHOD_NAMES = { ppl: "PPL", "ppl-parametric": "PPL-Parametric", es: "(1+11)-ES" };
+export const MODE_NAMES = { pair: "pairs", ranking: "ranking", archive: "whole archive" };
+export const NOISE_PARAMS = {
+  stochastic: { key: "beta", symbol: "β", name: "Rationality β", default: 10, min: 0, step: 0.5 },
+  mistake: { key: "epsilon", symbol: "ε", name: "Mistake probability ε", default: 0.1, min: 0, max: 1, step: 0.01 },
+  equal: { key: "delta", symbol: "δ", name: "Tie threshold δ", default: 0.1, min: 0, step: 0.01 },
+};
+
+export function expertName(expert) {
+  if (!expert || expert.kind === "human") return "human expert";
+  return `emulated ${noiseName(expert.noise)}`;
+}
+
+export function noiseName(noise) {
+  const spec = noise || { kind: "oracle" };
+  const param = NOISE_PARAMS[spec.kind];
+  const value = param ? spec[param.key] : undefined;
+  return `${spec.kind}${value !== undefined && value !== null ? ` (${param.symbol} = ${value})` : ""}`;
+}
+
+export function describeSession(session) {
+  const mode = MODE_NAMES[session.query_mode] || session.query_mode;
+  return [
+    METHOD_NAMES[session.method] || session.method,
+    session.query_mode === "ranking" ? `${mode} of ${session.ranking_size}` : mode,
+    expertName(session.expert),
+    `M₀ = ${session.patient.tumor0}, W₀ = ${session.patient.toxicity0}`,
+    `${session.horizon} months`,
+    `seed ${session.seed}`,
+  ];
+}

@@ -1,0 +1,296 @@
+// The query view: the open query's treatments as charts on shared axes, the
+// expert's answer (pair buttons and keys, or the ranking editor), undo, and for
+// emulated sessions a button that lets the emulated expert answer.
+//
+// The roles of the shown policies (new, current best) are not shown here:
+// the expert judges treatments, not the learner's bookkeeping.
+
+import { api } from "../api.js";
+import { h, clear, fmt } from "../dom.js";
+import { trajectoryChart, trajectoryLegend, sizeRange, purge } from "../charts.js";
+import { present } from "../presentation.js";
+import { RankingEditor } from "../ranking.js";
+import { showError, showNotice, clearAlerts, clearNotice, announce } from "../notify.js";
+import { noiseName } from "../names.js";
+
+const PAIR_KEYS = {
+  ArrowLeft: "first", 1: "first", a: "first",
+  ArrowRight: "second", 2: "second", b: "second",
+  "=": "tie", 0: "tie",
+};
+
+export async function mount(root, ctx) {
+  const view = new QueryView(root, ctx);
+  await view.load();
+  return () => view.destroy();
+}
+
+class QueryView {
+  constructor(root, ctx) {
+    this.ctx = ctx;
+    this.session = ctx.session;
+    this.query = null;
+    this.busy = false;
+    this.editor = null;
+    this.stats = h("p", { class: "stats", "aria-live": "off" });
+    this.heading = h("h2", { id: "query-heading", tabindex: "-1" }, "Query");
+    this.conflicts = h("div", { class: "conflicts-slot" });
+    this.body = h("div", { class: "query-body" });
+    this.busyIndicator = h("p", { class: "busy-indicator", "aria-live": "polite", hidden: true },
+      h("span", { class: "spinner", "aria-hidden": "true" }), h("span", { class: "busy-text" }, "Retraining…"));
+    this.undoButton = h("button", { type: "button", class: "btn btn-secondary", dataset: { focusKey: "undo" },
+      onclick: () => this.undo() }, "↶ Undo last answer");
+    this.controls = h("fieldset", { class: "bare" },
+      h("legend", { class: "visually-hidden" }, "Answer the query"),
+      this.session.expert.kind === "emulated" ? this.autoPanel() : null,
+      this.conflicts,
+      this.body,
+      h("div", { class: "query-footer" }, this.undoButton, this.busyIndicator));
+    this.section = h("section", { class: "view query-view", "aria-labelledby": "query-heading", "aria-busy": "false" },
+      h("div", { class: "view-head" },
+        this.heading,
+        this.stats),
+      this.controls);
+    root.append(this.section);
+    this.onKey = this.onKey.bind(this);
+    document.addEventListener("keydown", this.onKey);
+  }
+
+  destroy() {
+    document.removeEventListener("keydown", this.onKey);
+    purge(this.section);
+  }
+
+  async load() {
+    try {
+      const query = await api.query(this.session.id);
+      if (this.ctx.alive()) this.render(query);
+    } catch (error) {
+      if (!this.ctx.alive()) return;
+      showError(error, { title: "Could not load the query", action: { label: "Try again", run: () => this.load() } });
+    }
+  }
+
+  autoPanel() {
+    const input = h("input", { id: "auto-n", type: "number", min: 1, max: 200, step: 1, value: "10",
+      required: true, inputmode: "numeric" });
+    const button = h("button", { type: "submit", class: "btn btn-secondary" }, "Let it answer");
+    return h("form", { class: "auto-panel", onsubmit: (event) => {
+      event.preventDefault();
+      if (input.reportValidity()) this.auto(Number(input.value));
+    } },
+    h("span", { class: "auto-who" }, `Emulated expert: ${noiseName(this.session.expert.noise)}`),
+    h("label", { for: "auto-n" }, "Queries to answer"), input, button);
+  }
+
+  // ------------------------------------------------------------------ rendering
+  render(query) {
+    const focusKey = document.activeElement?.dataset?.focusKey;
+    purge(this.body);
+    clear(this.body);
+    this.query = query;
+    this.editor = null;
+    this.pair = null;
+    this.draftKey = null;
+    this.section.dataset.queryId = String(query.id);
+    this.section.dataset.kind = query.kind;
+    this.heading.textContent = query.kind === "pair" ? "Which treatment is better?" : "Rank these treatments";
+    clear(this.stats).append(
+      stat("answers", query.n_answers), stat("expert calls", query.n_calls),
+      stat("comparisons", query.n_comparisons));
+    this.renderConflicts(query);
+    this.undoButton.disabled = query.n_answers === 0;
+    const shown = present(this.session.id, query.id, query.policies);
+    const range = sizeRange(shown.map((p) => p.trajectory));
+    if (query.kind === "pair" && shown.length === 2) this.renderPair(shown, range);
+    else this.renderRanking(shown, range, query);
+    this.body.classList.remove("fresh");
+    void this.body.offsetWidth; // restart the fade-in: the new query must look new
+    this.body.classList.add("fresh");
+    if (focusKey) this.section.querySelector(`[data-focus-key="${focusKey}"]`)?.focus();
+  }
+
+  renderConflicts(query) {
+    clear(this.conflicts);
+    if (!query.conflicts.length) return;
+    const onScreen = new Map(present(this.session.id, query.id, query.policies).map((p) => [p.id, p.label]));
+    const name = (pid) => (onScreen.has(pid) ? `${onScreen.get(pid)} (shown now)` : `policy #${pid}`);
+    this.conflicts.append(h("div", { class: "callout callout-warning", "data-conflicts": "" },
+      h("strong", {}, "The answers so far contradict each other."),
+      h("ul", {}, query.conflicts.map((group) => h("li", {},
+        `${group.map(name).join(", ")}: ordered in a circle, each above the next and the last above the first.`))),
+      h("p", {}, "Those preferences are left out of what the system learns until the circle is broken: " +
+        "undo the answer that caused it, or keep answering.")));
+  }
+
+  figure(policy, range, height, extraClass = "") {
+    const chart = h("div", { class: "chart" });
+    const fig = h("figure", { class: `chart-card ${extraClass}`.trim(), dataset: { label: policy.label, policyId: String(policy.id) } },
+      chart, h("figcaption", {}, caption(policy.trajectory)));
+    trajectoryChart(chart, policy.trajectory, { title: `Treatment ${policy.label}`, range, height, legend: false });
+    return fig;
+  }
+
+  renderPair([first, second], range) {
+    this.pair = { first, second };
+    const button = (which, text, keys, cls) => h("button", {
+      type: "button", class: `btn btn-answer ${cls}`, dataset: { answer: which, focusKey: `answer-${which}` },
+      onclick: () => this.answerPair(which) },
+    h("span", { class: "btn-answer-text" }, text), h("span", { class: "keys", "aria-hidden": "true" }, keys));
+    this.body.append(
+      h("p", { class: "hint" }, "Which treatment would you rather give this patient? " +
+        "Both charts share their axes. Keys: ← or 1 for A, → or 2 for B, = or 0 if equally good."),
+      trajectoryLegend(),
+      h("div", { class: "pair-grid" }, this.figure(first, range, 400), this.figure(second, range, 400)),
+      h("div", { class: "answer-bar", role: "group", "aria-label": "Your answer" },
+        button("first", `${first.label} is better`, "← 1", "btn-primary"),
+        button("tie", "Equally good", "= 0", "btn-secondary"),
+        button("second", `${second.label} is better`, "→ 2", "btn-primary")));
+  }
+
+  renderRanking(shown, range, query) {
+    const figures = shown.map((p) => this.figure(p, range, shown.length > 4 ? 280 : 320));
+    const draftKey = `prefpolicy:draft:${this.session.id}:${query.id}`;
+    this.editor = new RankingEditor({
+      items: shown.map((p) => ({ id: p.id, label: p.label, caption: shortCaption(p.trajectory) })),
+      state: readDraft(draftKey),
+      onChange: (state) => writeDraft(draftKey, state),
+      announce,
+      onHighlight: (label) => {
+        for (const fig of figures) fig.classList.toggle("is-linked", fig.dataset.label === label);
+      },
+    });
+    this.draftKey = draftKey;
+    const submit = h("button", { type: "button", class: "btn btn-primary", dataset: { focusKey: "submit-ranking" },
+      onclick: () => this.submit(this.editor.levels()) }, "Submit ranking");
+    this.body.append(
+      h("p", { class: "hint" }, `Order these ${shown.length} treatments from best to worst; ` +
+        "all charts share their axes."),
+      h("div", { class: "ranking-layout" },
+        h("div", {}, trajectoryLegend(),
+          h("div", { class: `ranking-charts n-${Math.min(shown.length, 6)}` }, figures)),
+        h("aside", { class: "ranking-panel card", "aria-label": "Your ranking" },
+          h("h3", {}, "Your ranking"), this.editor.element,
+          h("div", { class: "form-actions" }, submit))));
+  }
+
+  // ------------------------------------------------------------------ answering
+  onKey(event) {
+    if (this.busy || !this.query || !this.pair || this.query.kind !== "pair") return;
+    if (event.altKey || event.ctrlKey || event.metaKey || event.repeat) return;
+    if (event.target.closest?.("input, select, textarea, [contenteditable], .rank-card")) return;
+    const which = PAIR_KEYS[event.key];
+    if (!which) return;
+    event.preventDefault();
+    this.answerPair(which);
+  }
+
+  answerPair(which) {
+    const { first, second } = this.pair;
+    const ranking = which === "first" ? [[first.id], [second.id]]
+      : which === "second" ? [[second.id], [first.id]] : [[first.id, second.id]];
+    return this.submit(ranking);
+  }
+
+  async submit(ranking) {
+    if (this.busy) return;
+    await this.whileBusy("Retraining…", async () => {
+      const next = await api.answer(this.session.id, this.query.id, ranking);
+      if (this.draftKey) forgetDraft(this.draftKey);
+      if (!this.ctx.alive()) return;
+      this.render(next);
+      announce(`Answer recorded. Next query: ${describeKind(next)}.`);
+    }, "Your answer was not recorded");
+  }
+
+  async undo() {
+    await this.whileBusy("Undoing…", async () => {
+      const reopened = await api.undo(this.session.id);
+      if (!this.ctx.alive()) return;
+      this.render(reopened);
+      showNotice("The last answer was undone; its query is open again.");
+    }, "Could not undo");
+  }
+
+  async auto(n) {
+    await this.whileBusy(`The emulated expert is answering ${n} ${n === 1 ? "query" : "queries"}…`, async () => {
+      const next = await api.auto(this.session.id, n);
+      if (!this.ctx.alive()) return;
+      this.render(next);
+      showNotice(`The emulated expert answered ${n} ${n === 1 ? "query" : "queries"}.`);
+    }, "The emulated expert could not answer");
+  }
+
+  /** Controls off and a spinner on while the server works; on failure nothing on screen changes. */
+  async whileBusy(text, work, failure) {
+    if (this.busy) return;
+    this.busy = true;
+    clearAlerts();
+    clearNotice();
+    this.controls.disabled = true;
+    this.editor?.setDisabled(true);
+    this.section.setAttribute("aria-busy", "true");
+    this.busyIndicator.querySelector(".busy-text").textContent = text;
+    this.busyIndicator.hidden = false;
+    try {
+      await work();
+    } catch (error) {
+      if (this.ctx.alive()) {
+        showError(error, {
+          title: failure,
+          action: error.status === 409 || error.status === 404
+            ? { label: "Show the open query", run: () => this.load() } : undefined,
+        });
+      }
+    } finally {
+      this.busy = false;
+      this.controls.disabled = false;
+      this.editor?.setDisabled(false);
+      this.section.setAttribute("aria-busy", "false");
+      this.busyIndicator.hidden = true;
+    }
+  }
+}
+
+function stat(name, value) {
+  return h("span", { class: "stat", dataset: { stat: name.replace(" ", "-") } },
+    h("strong", {}, String(value)), ` ${name}`);
+}
+
+function caption(traj) {
+  const last = traj.month.length - 1;
+  return `peak tumor ${fmt(Math.max(...traj.tumor))} · peak toxicity ${fmt(Math.max(...traj.toxicity))} · ` +
+    `survival ${fmt(traj.survival[last], 3)}`;
+}
+
+function shortCaption(traj) {
+  return `peaks: tumor ${fmt(Math.max(...traj.tumor))}, toxicity ${fmt(Math.max(...traj.toxicity))}`;
+}
+
+function describeKind(query) {
+  return query.kind === "pair" ? "compare two treatments" : `order ${query.policies.length} treatments`;
+}
+
+function readDraft(key) {
+  try {
+    return JSON.parse(sessionStorage.getItem(key) || "null");
+  } catch {
+    return null;
+  }
+}
+
+function writeDraft(key, state) {
+  try {
+    sessionStorage.setItem(key, JSON.stringify(state));
+  } catch {
+    // Private windows may refuse storage; the draft then lives only on screen.
+  }
+}
+
+function forgetDraft(key) {
+  try {
+    sessionStorage.removeItem(key);
+  } catch {
+    // As above.
+  }
+}

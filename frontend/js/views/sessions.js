@@ -1,0 +1,276 @@
+// Sessions: the list (open, delete), the creation form, and import of an export.
+
+import { api } from "../api.js";
+import { h, clear, uid } from "../dom.js";
+import { showError, showNotice, clearAlerts } from "../notify.js";
+import { METHOD_NAMES, MODE_NAMES, NOISE_PARAMS, expertName } from "../names.js";
+
+const DEFAULT_BUDGET = { rounds: 20, offspring: 11 };
+
+export async function mount(root, ctx) {
+  const listCard = h("section", { class: "card", "aria-labelledby": "sessions-heading" },
+    h("div", { class: "card-head" },
+      h("h2", { id: "sessions-heading" }, "Your sessions"),
+      importControl(ctx)),
+    h("div", { class: "session-list" }, h("p", { class: "loading" }, "Loading sessions…")));
+  const form = creationForm(ctx);
+  root.append(h("section", { class: "view sessions-view" },
+    h("div", { class: "view-head" },
+      h("h1", { tabindex: "-1" }, "Sessions"),
+      h("p", { class: "lead" },
+        "Each session teaches one dosing policy for one simulated patient from an expert's answers.")),
+    h("div", { class: "sessions-grid" }, listCard, form)));
+  if (ctx.focusForm) form.querySelector("input").focus();
+  await refreshList(listCard.querySelector(".session-list"), ctx);
+}
+
+async function refreshList(container, ctx) {
+  let sessions;
+  try {
+    sessions = await api.sessions();
+  } catch (error) {
+    if (ctx.alive()) {
+      clear(container).append(h("p", { class: "empty" }, "The sessions could not be loaded."));
+      showError(error, { title: "Could not load the sessions" });
+    }
+    return;
+  }
+  if (!ctx.alive()) return;
+  clear(container);
+  if (sessions.length === 0) {
+    container.append(h("p", { class: "empty" },
+      "No session yet. Create one with the form, or import an exported session."));
+    return;
+  }
+  const rows = sessions.map((s) => sessionRow(s, container, ctx));
+  container.append(h("div", { class: "table-wrap" }, h("table", { class: "table" },
+    h("caption", { class: "visually-hidden" }, "Your sessions, newest first"),
+    h("thead", {}, h("tr", {},
+      h("th", { scope: "col" }, "Name"), h("th", { scope: "col" }, "Setup"),
+      h("th", { scope: "col", class: "num" }, "Answers"), h("th", { scope: "col", class: "num" }, "Calls"),
+      h("th", { scope: "col" }, "Created"),
+      h("th", { scope: "col" }, h("span", { class: "visually-hidden" }, "Actions")))),
+    h("tbody", {}, rows))));
+}
+
+function sessionRow(session, container, ctx) {
+  const href = `#/sessions/${encodeURIComponent(session.id)}`;
+  const actions = h("td", { class: "actions" });
+  const showActions = () => {
+    clear(actions).append(
+      h("button", { type: "button", class: "btn btn-small btn-danger-ghost",
+        "aria-label": `Delete ${session.name}`, onclick: confirmDelete }, "Delete"));
+  };
+  // An inline confirmation: a native confirm() would block the page and is
+  // easy to accept by reflex.
+  const confirmDelete = () => {
+    const yes = h("button", { type: "button", class: "btn btn-small btn-danger",
+      onclick: async () => {
+        yes.disabled = true;
+        try {
+          await api.deleteSession(session.id);
+          showNotice(`Deleted “${session.name}”.`);
+          await refreshList(container, ctx);
+        } catch (error) {
+          showError(error, { title: "Could not delete the session" });
+          showActions();
+        }
+      } }, "Delete for good");
+    clear(actions).append(
+      h("span", { class: "confirm-text" }, "Delete with its whole log?"), yes,
+      h("button", { type: "button", class: "btn btn-small btn-ghost", onclick: showActions }, "Keep"));
+    yes.focus();
+  };
+  showActions();
+  const mode = session.query_mode === "ranking"
+    ? `${MODE_NAMES.ranking} of ${session.ranking_size}` : MODE_NAMES[session.query_mode];
+  return h("tr", { dataset: { sessionId: session.id } },
+    h("th", { scope: "row" }, h("a", { href }, session.name)),
+    h("td", {}, h("span", { class: "setup" }, `${METHOD_NAMES[session.method] || session.method} · ${mode}`),
+      h("span", { class: "setup-expert" }, expertName(session.expert))),
+    h("td", { class: "num" }, String(session.n_answers)),
+    h("td", { class: "num" }, String(session.n_calls)),
+    h("td", { class: "created" }, h("time", { datetime: session.created_at }, shortWhen(session.created_at))),
+    actions);
+}
+
+function shortWhen(iso) {
+  const date = new Date(iso);
+  if (Number.isNaN(date.getTime())) return String(iso);
+  return date.toLocaleString(undefined, { day: "numeric", month: "short", hour: "2-digit", minute: "2-digit" });
+}
+
+function importControl(ctx) {
+  const id = uid("import");
+  const input = h("input", { id, type: "file", accept: "application/json,.json", class: "visually-hidden",
+    onchange: async () => {
+      const file = input.files[0];
+      if (!file) return;
+      clearAlerts();
+      label.classList.add("is-busy");
+      try {
+        const text = await file.text();
+        try {
+          JSON.parse(text);
+        } catch {
+          throw new Error(`${file.name} is not JSON; choose a session exported as JSON.`);
+        }
+        const session = await api.importSession(text);
+        showNotice(`Imported “${session.name}”: its log reproduces it (${session.n_answers} answers).`,
+          { carry: true });
+        ctx.navigate(`#/sessions/${encodeURIComponent(session.id)}/history`);
+      } catch (error) {
+        showError(error, { title: `Could not import ${file.name}` });
+      } finally {
+        label.classList.remove("is-busy");
+        input.value = "";
+      }
+    } });
+  const label = h("label", { for: id, class: "btn btn-secondary btn-small file-button" }, "Import JSON…");
+  return h("div", { class: "import" }, input, label);
+}
+
+function field(labelText, control, hint) {
+  const id = control.id || uid("field");
+  control.id = id;
+  const hintId = hint ? `${id}-hint` : null;
+  if (hintId) control.setAttribute("aria-describedby", hintId);
+  return h("div", { class: "field" },
+    h("label", { for: id }, labelText), control,
+    hint ? h("p", { class: "field-hint", id: hintId }, hint) : null);
+}
+
+function number(name, value, { min, max, step, required = true, placeholder } = {}) {
+  return h("input", { type: "number", name, value: value === undefined ? "" : String(value), min, max,
+    step: step ?? "any", required, placeholder, inputmode: "decimal" });
+}
+
+function select(name, options, value) {
+  return h("select", { name },
+    options.map(([v, text]) => h("option", { value: v, selected: v === value }, text)));
+}
+
+function creationForm(ctx) {
+  const noiseSelect = select("noise", [
+    ["oracle", "Oracle (exact)"], ["stochastic", "Stochastic (Bradley–Terry, β)"],
+    ["mistake", "Mistake (flips, ε)"], ["equal", "Equal (ties, δ)"],
+  ], "oracle");
+  const noiseValue = number("noise_value", "", { required: false });
+  const noiseValueField = field("Noise parameter", noiseValue);
+  const emulatedFields = h("div", { class: "field-row", hidden: true },
+    field("Emulated expert", noiseSelect), noiseValueField);
+  const modeSelect = select("query_mode", [
+    ["pair", "Pairs"], ["ranking", "Ranking of a few"], ["archive", "Whole archive"],
+  ], "pair");
+  const rankingSize = number("ranking_size", 4, { min: 2, max: 20, step: 1 });
+  const rankingField = field("Policies per ranking", rankingSize, "The new one included.");
+  rankingField.hidden = true;
+
+  const syncNoise = () => {
+    const param = NOISE_PARAMS[noiseSelect.value];
+    noiseValueField.hidden = !param;
+    noiseValue.disabled = !param;
+    if (param) {
+      noiseValueField.querySelector("label").textContent = param.name;
+      Object.assign(noiseValue, { min: param.min, step: param.step });
+      if (param.max !== undefined) noiseValue.max = param.max; else noiseValue.removeAttribute("max");
+      noiseValue.value = String(param.default);
+    }
+  };
+  noiseSelect.addEventListener("change", syncNoise);
+  modeSelect.addEventListener("change", () => {
+    rankingField.hidden = modeSelect.value !== "ranking";
+    rankingSize.disabled = rankingField.hidden;
+  });
+  rankingSize.disabled = true;
+  syncNoise();
+
+  const expertRadios = h("div", { class: "radio-row" },
+    [["human", "Me — I answer the queries"], ["emulated", "Emulated — a simulated expert answers"]].map(
+      ([value, text]) => h("label", { class: "radio" },
+        h("input", { type: "radio", name: "expert", value, checked: value === "human",
+          onchange: () => {
+            emulatedFields.hidden = value !== "emulated";
+            for (const el of emulatedFields.querySelectorAll("input, select")) el.disabled = emulatedFields.hidden;
+            if (!emulatedFields.hidden) syncNoise();
+          } }), text)));
+  for (const el of emulatedFields.querySelectorAll("input, select")) el.disabled = true;
+
+  const submit = h("button", { type: "submit", class: "btn btn-primary" }, "Create session");
+  const form = h("form", { class: "card new-session", "aria-labelledby": "new-heading", novalidate: false,
+    onsubmit: async (event) => {
+      event.preventDefault();
+      clearAlerts();
+      submit.disabled = true;
+      submit.textContent = "Creating…";
+      try {
+        const session = await api.createSession(body(form));
+        showNotice(`Created “${session.name}”.`, { carry: true });
+        ctx.navigate(`#/sessions/${encodeURIComponent(session.id)}/query`);
+      } catch (error) {
+        showError(error, { title: "Could not create the session" });
+        submit.disabled = false;
+        submit.textContent = "Create session";
+      }
+    } },
+    h("h2", { id: "new-heading" }, "New session"),
+    field("Name", h("input", { type: "text", name: "name", required: true, maxlength: 200,
+      autocomplete: "off", placeholder: "e.g. Ward 3, patient 12" })),
+    h("fieldset", {}, h("legend", {}, "Patient"),
+      h("div", { class: "field-row" },
+        field("Initial tumor size M₀", number("tumor0", 1.3, { min: 0, step: 0.1 })),
+        field("Initial toxicity W₀", number("toxicity0", 0, { min: 0, step: 0.1 })),
+        field("Horizon (months)", number("horizon", 12, { min: 1, max: 120, step: 1 })))),
+    h("fieldset", {}, h("legend", {}, "Learning"),
+      h("div", { class: "field-row" },
+        field("Method", select("method", [
+          ["ppl", "PPL (the paper)"], ["ppl-parametric", "PPL-Parametric"], ["es", "(1+11)-ES"],
+        ], "ppl"), "The ES learns no utility: it shows you every offspring."),
+        field("Query mode", modeSelect, "A ranking orders a few treatments at once."),
+        rankingField)),
+    h("fieldset", {}, h("legend", {}, "Expert"), expertRadios, emulatedFields),
+    h("details", { class: "advanced" },
+      h("summary", {}, "Advanced settings"),
+      h("div", { class: "field-row" },
+        field("Seed", number("seed", "", { min: 0, step: 1, required: false, placeholder: "random" }),
+          "Same seed and answers, same session."),
+        field("Self-training rounds", number("rounds", DEFAULT_BUDGET.rounds, { min: 1, step: 1 })),
+        field("Offspring per round", number("offspring", DEFAULT_BUDGET.offspring, { min: 1, step: 1 })))),
+    h("div", { class: "form-actions" }, submit));
+  return form;
+}
+
+/** The POST /api/sessions body; empty optional fields are left to the server's defaults. */
+function body(form) {
+  const data = new FormData(form);
+  const num = (name) => {
+    const raw = data.get(name);
+    return raw === null || raw === "" ? undefined : Number(raw);
+  };
+  const out = {
+    name: String(data.get("name") || ""),
+    patient: { tumor0: num("tumor0"), toxicity0: num("toxicity0") },
+    horizon: num("horizon"),
+    method: data.get("method"),
+    query_mode: data.get("query_mode"),
+  };
+  if (out.query_mode === "ranking") out.ranking_size = num("ranking_size");
+  const seed = num("seed");
+  if (seed !== undefined) out.seed = seed;
+  if (data.get("expert") === "emulated") {
+    const kind = data.get("noise");
+    const noise = { kind };
+    const param = NOISE_PARAMS[kind];
+    if (param && num("noise_value") !== undefined) noise[param.key] = num("noise_value");
+    out.expert = { kind: "emulated", noise };
+  } else {
+    out.expert = { kind: "human" };
+  }
+  const settings = {};
+  for (const key of ["rounds", "offspring"]) {
+    const value = num(key);
+    if (value !== undefined && value !== DEFAULT_BUDGET[key]) settings[key] = value;
+  }
+  if (Object.keys(settings).length) out.settings = settings;
+  return out;
+}

@@ -1,0 +1,48 @@
+"""Offline: every view loads from the server alone, and two guards keep it so."""
+
+import httpx
+import pytest
+
+pytest.importorskip("playwright.sync_api", reason="browser tests need Playwright for Python")
+
+from app_driver import open_view
+from factories import FAST
+from playwright.sync_api import Error, expect
+
+
+def test_every_view_loads_with_the_network_cut_off(page, live_server):
+    http = httpx.Client(base_url=live_server.url, timeout=30)
+    # A near-random expert (β = 1) soon contradicts itself: seed 3 does within six answers.
+    sid = http.post("/api/sessions", json={
+        "name": "Offline ward", "seed": 3, "settings": FAST, "query_mode": "ranking",
+        "expert": {"kind": "emulated", "noise": {"kind": "stochastic", "beta": 1}}}).json()["id"]
+    conflicts = http.post(f"/api/sessions/{sid}/auto", json={"n": 6}).json()["conflicts"]
+    assert conflicts
+    page.goto(f"/#/sessions/{sid}/query")
+    expect(page.locator(".query-view .js-plotly-plot")).to_have_count(4)
+    shown = page.locator("[data-conflicts] li")
+    expect(shown).to_have_count(len(conflicts))
+    expect(shown.first).to_contain_text("ordered in a circle")
+    for view, selector in [("Best policy", ".best-view .js-plotly-plot"),
+                           ("What it learned", ".learned-view .js-plotly-plot"),
+                           ("History & replay", ".entry .js-plotly-plot"),
+                           ("Sessions", "tbody tr")]:
+        open_view(page, view)
+        expect(page.locator(selector).first).to_be_visible()
+    assert page.watch.external == []
+
+    # The test's guard: a request to another host is aborted and recorded …
+    elsewhere = page.context.new_page()
+    with pytest.raises(Error):
+        elsewhere.goto("https://cdn.example.org/plotly.min.js")
+    elsewhere.close()
+    assert page.watch.external == ["https://cdn.example.org/plotly.min.js"]
+    page.watch.external.clear()
+
+    # … and the app's own: its Content-Security-Policy refuses other hosts
+    # before the network is asked.
+    page.watch.allow(r"Content Security Policy")
+    refused = page.evaluate("""() => fetch('https://cdn.example.org/x.js')
+                                 .then(() => false, () => true)""")
+    assert refused and page.watch.external == []
+    assert any("Content Security Policy" in m for m in page.watch.console)

@@ -1,0 +1,126 @@
+"""A clinician's first session, in pairs: create it, answer by mouse and by keyboard,
+undo, then look at the best policy, what was learned and the history."""
+
+import json
+import re
+from pathlib import Path
+
+import httpx
+import pytest
+
+pytest.importorskip("playwright.sync_api", reason="browser tests need Playwright for Python")
+
+from app_driver import (create_session, open_view, screenshot, shown_ids, stat, wait_for_query,
+                        watch_busy, busy_states)
+from playwright.sync_api import expect
+
+from prefpolicy.api.frontend import plotlyjs_version
+
+
+def test_a_clinician_teaches_a_policy_in_pairs(page, live_server):
+    page.goto("/")
+    expect(page.get_by_role("heading", name="Sessions", level=1)).to_be_visible()
+    assert page.evaluate("window.Plotly.version") == plotlyjs_version()  # the vendored one
+    screenshot(page, "sessions")
+
+    sid = create_session(page, "Ward 3, patient 12", tumor0="1.3", seed=12)
+    http = httpx.Client(base_url=live_server.url, timeout=30)
+
+    def api(path):
+        return http.get(f"/api/sessions/{sid}{path}").json()
+
+    expect(page.locator(".session-title")).to_have_text("Ward 3, patient 12")
+    expect(page.locator(".session-bar")).to_contain_text("seed 12")
+    # The expert is not told which treatment is new: neutral labels, no roles.
+    view = page.locator(".query-view")
+    expect(view.locator("figure.chart-card")).to_have_count(2)
+    expect(view).not_to_contain_text("new policy")
+    expect(view).not_to_contain_text("best")
+    page.evaluate("window.sameDocument = true")
+    watch_busy(page)
+
+    answers = []  # what the screen said, checked against the server's log below
+    for k, button in enumerate(["A is better", "B is better", "A is better", "Equally good",
+                                "B is better"]):
+        a, b = shown_ids(page)
+        page.get_by_role("button", name=button, exact=True).click()
+        wait_for_query(page, k + 1)
+        answers.append({"A is better": [[a], [b]], "B is better": [[b], [a]],
+                        "Equally good": [[a, b]]}[button])
+    states = busy_states(page)
+    assert len(states) == 5 and all(s["disabled"] and s["spinner"] for s in states), states
+    assert all("Retraining" in s["text"] for s in states)
+
+    a, b = shown_ids(page)
+    page.keyboard.press("ArrowLeft")
+    wait_for_query(page, 6)
+    answers.append([[a], [b]])
+    before_last = (6, shown_ids(page))
+    a, b = before_last[1]
+    page.keyboard.press("2")
+    wait_for_query(page, 7)
+    answers.append([[b], [a]])
+    assert [e["ranking"] for e in api("/history")["entries"]] == answers
+    assert (stat(page, "answers"), stat(page, "comparisons")) == (7, 7)
+    assert stat(page, "expert-calls") == api("")["n_calls"]
+    assert page.evaluate("window.sameDocument")  # no page reload along the way
+
+    page.get_by_role("button", name="Undo last answer").click()
+    wait_for_query(page, before_last[0])
+    assert shown_ids(page) == before_last[1]  # the previous query, shown again
+    expect(page.locator("#status")).to_contain_text("undone")
+    assert stat(page, "answers") == 6
+    page.keyboard.press("=")  # now declared a tie
+    wait_for_query(page, 7)
+    answers[-1] = [sorted(before_last[1])]
+    assert [sorted(level) for level in api("/history")["entries"][-1]["ranking"]] == \
+        answers[-1]
+    screenshot(page, "query-pair", docs="screenshot-query.png")
+
+    open_view(page, "Best policy")
+    best = page.locator(".best-view")
+    expect(best.get_by_role("heading", name="Current best policy")).to_be_visible()
+    expect(best.locator(".js-plotly-plot")).to_have_count(2)
+    expect(best.locator("svg text", has_text="tumor size M")).to_be_visible()
+    expect(best).to_contain_text(f"policy #{api('/best')['id']}")
+    screenshot(page, "best-policy")
+
+    open_view(page, "What it learned")
+    learned = page.locator(".learned-view")
+    expect(learned.locator(".js-plotly-plot")).to_have_count(1)
+    layout = api("/utility")["layout"]
+    for label in layout["labels"]["dose"][:1] + layout["labels"]["dose"][-1:]:
+        expect(learned.locator("svg text", has_text=f"dose {label}")).to_have_count(1)
+    last_tumor_bin = layout["labels"]["tumor"][-1]
+    expect(learned.locator("svg text", has_text=last_tumor_bin).first).to_be_visible()
+    screenshot(page, "learned")
+
+    open_view(page, "History & replay")
+    history = page.locator(".history-view")
+    items = history.locator(".timeline-item")
+    expect(items).to_have_count(7)
+    items.first.click()
+    expect(history.locator(".entry-position")).to_have_text("Answer 1 of 7")
+    expect(history.locator(".entry .js-plotly-plot")).to_have_count(2)
+    # Here the roles may be shown: one was the new policy, one the best so far.
+    expect(history.locator(".entry")).to_contain_text("new policy")
+    page.keyboard.press("ArrowDown")
+    expect(history.locator(".entry-position")).to_have_text("Answer 2 of 7")
+    expect(history.locator(".fact", has_text="σ after")).to_be_visible()
+    expect(history.locator(".fact", has_text="α after")).to_be_visible()
+    history.get_by_role("button", name="Check replay").click()
+    expect(history.locator('[data-replay="identical"]')).to_contain_text(
+        "The log reproduces the session")
+    screenshot(page, "history", docs="screenshot-history.png")
+
+    with page.expect_download() as download:
+        page.get_by_role("button", name="Export JSON").click()
+    assert download.value.suggested_filename == f"prefpolicy-{sid}.json"
+    doc = json.loads(Path(download.value.path()).read_text())
+    assert doc["format"] == "prefpolicy-session" and len(doc["answers"]) == 7
+    assert [a["ranking"] for a in doc["answers"]][:6] == answers[:6]
+    with page.expect_download() as download:
+        page.get_by_role("button", name="Export CSV").click()
+    lines = Path(download.value.path()).read_text().splitlines()
+    assert lines[0] == "seq,query_id,better_id,worse_id,tie,answered_at" and len(lines) == 8
+    expect(page.locator("#status")).to_contain_text(re.compile(r"Exported prefpolicy-.*\.csv"))
