@@ -29,7 +29,7 @@ import numpy as np
 
 from . import __version__
 from .core.cancer import CancerTreatment
-from .core.experts import make_expert
+from .core.experts import expert_spec, make_expert
 from .core.features import BinLayout
 from .core.learner import Learner, LearnerConfig
 from .core.policy import dose_map
@@ -390,6 +390,7 @@ def check_noise(noise: Mapping) -> dict:
     """An emulated expert spec core accepts, e.g. ``{"kind": "mistake", "epsilon": 0.1}``."""
     spec = {k: v for k, v in dict(noise).items() if v is not None}
     try:
+        spec = expert_spec(spec)
         make_expert(dict(spec), np.random.default_rng(0))
     except (TypeError, ValueError) as exc:
         raise Invalid(f"expert noise: {exc}") from exc

@@ -25,6 +25,11 @@ def test_create_with_defaults_then_read_it_back(client):
     assert client.get(f"/api/sessions/{created['id']}").json() == created
 
 
+def test_an_emulated_expert_is_stored_with_the_parameter_in_force(client):
+    created = make_session(client, expert={"kind": "emulated", "noise": {"kind": "mistake"}})
+    assert created["expert"] == {"kind": "emulated", "noise": {"kind": "mistake", "epsilon": 0.1}}
+
+
 def test_every_setting_is_stored(client):
     created = make_session(client, patient={"tumor0": 0.8, "toxicity0": 0.2, "a1": 0.12},
                            horizon=6, method="es", query_mode="ranking", ranking_size=3, seed=11,

@@ -74,3 +74,12 @@ def test_every_answer_orders_exactly_the_shown_policies():
 def test_bad_expert_specs_are_refused(spec, message):
     with pytest.raises(ValueError, match=message):
         make_expert(spec, np.random.default_rng(0))
+
+
+def test_expert_spec_fills_the_default_parameter():
+    from prefpolicy.core.experts import expert_spec
+
+    assert expert_spec({"kind": "mistake"}) == {"kind": "mistake", "epsilon": 0.1}
+    assert expert_spec("stochastic") == {"kind": "stochastic", "beta": 10.0}
+    assert expert_spec({"kind": "equal", "delta": 0.3}) == {"kind": "equal", "delta": 0.3}
+    assert expert_spec(None) == {"kind": "oracle"}

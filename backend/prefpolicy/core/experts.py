@@ -134,21 +134,33 @@ class MistakeExpert:
         return tuple(tuple(level) for level in levels)
 
 
-def make_expert(spec: Mapping | str | None, rng: np.random.Generator) -> Expert:
-    """Build an expert from ``{"kind": …, <parameter>: …}`` (or a bare kind name)."""
+PARAMETERS = {"oracle": {}, "stochastic": {"beta": 10.0}, "mistake": {"epsilon": 0.1},
+              "equal": {"delta": 0.1}}
+
+
+def expert_spec(spec: Mapping | str | None) -> dict:
+    """The full spec of an emulated expert, its parameter filled with the default.
+
+    Stored sessions keep this form, so the value in force can always be shown.
+    """
     spec = {"kind": spec} if isinstance(spec, str) else dict(spec or {"kind": "oracle"})
     kind = spec.pop("kind", "oracle")
-    allowed = {"oracle": set(), "stochastic": {"beta"}, "mistake": {"epsilon"},
-               "equal": {"delta"}}
-    if kind not in allowed:
+    if kind not in PARAMETERS:
         raise ValueError(f"unknown expert {kind!r}; expected one of {', '.join(EXPERT_KINDS)}")
-    extra = sorted(set(spec) - allowed[kind])
+    extra = sorted(set(spec) - set(PARAMETERS[kind]))
     if extra:
         raise ValueError(f"expert {kind!r} takes no parameter {extra[0]!r}")
+    return {"kind": kind, **PARAMETERS[kind], **spec}
+
+
+def make_expert(spec: Mapping | str | None, rng: np.random.Generator) -> Expert:
+    """Build an expert from ``{"kind": …, <parameter>: …}`` (or a bare kind name)."""
+    params = expert_spec(spec)
+    kind = params.pop("kind")
     if kind == "oracle":
         return OracleExpert()
     if kind == "equal":
-        return EqualExpert(**spec)
+        return EqualExpert(**params)
     if kind == "stochastic":
-        return StochasticExpert(**spec, rng=rng)
-    return MistakeExpert(**spec, rng=rng)
+        return StochasticExpert(**params, rng=rng)
+    return MistakeExpert(**params, rng=rng)
