@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 TEST_STAMP := $(VENV)/.installed-test
 PYTEST_ARGS ?=
 
-.PHONY: run test venv test-deps browser clean
+.PHONY: run test venv test-deps browser postgres clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -25,13 +25,21 @@ $(TEST_STAMP): pyproject.toml | $(PY)
 
 venv: $(STAMP)
 
-test-deps: $(TEST_STAMP) browser
+test-deps: $(TEST_STAMP) browser postgres
 
 # Browser tests drive Debian's Chromium; a test tool cannot download a browser here.
 browser:
 	@command -v chromium >/dev/null 2>&1 || { \
 	  echo "installing Debian's chromium for the browser tests"; \
 	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; }
+
+# The PostgreSQL tests start a throwaway server from Debian's binaries
+# (/usr/lib/postgresql/<version>/bin; the package also creates the unprivileged
+# postgres user that runs it when the tests run as root).
+postgres:
+	@ls /usr/lib/postgresql/*/bin/initdb >/dev/null 2>&1 || { \
+	  echo "installing Debian's postgresql for the PostgreSQL tests"; \
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq postgresql >/dev/null; }
 
 run: $(STAMP)
 	$(VENV)/bin/prefpolicy serve

@@ -1,4 +1,55 @@
-# The container set-up (an image running `prefpolicy serve` on an SQLite volume,
-# and a profile with PostgreSQL) is not written yet; run the app with `make run`.
-# Kept valid so that `docker compose config` parses it.
-services: {}
+# The prefpolicy service in containers (see the Dockerfile).
+#
+#   docker compose up --build            the app on SQLite (volume `data`), http://127.0.0.1:8000
+#   docker compose --profile postgres up --build
+#                                        also PostgreSQL (volume `pgdata`) and the app on it
+#                                        with two worker processes, http://127.0.0.1:8001
+#
+# POSTGRES_PASSWORD (default "prefpolicy") sets the database password for both.
+# Ports are published on the loopback interface only; change the host part to serve a network.
+
+x-app: &app
+  build: .
+  image: prefpolicy:latest
+  restart: unless-stopped
+
+services:
+  app:
+    <<: *app
+    # The image's default command: serve --host 0.0.0.0 --port 8000
+    #   --db sqlite:////data/prefpolicy.sqlite
+    ports:
+      - "127.0.0.1:8000:8000"
+    volumes:
+      - data:/data
+
+  postgres:
+    profiles: [postgres]
+    image: postgres:15
+    restart: unless-stopped
+    environment:
+      POSTGRES_USER: prefpolicy
+      POSTGRES_PASSWORD: ${POSTGRES_PASSWORD:-prefpolicy}
+      POSTGRES_DB: prefpolicy
+    volumes:
+      - pgdata:/var/lib/postgresql/data
+    healthcheck:
+      test: ["CMD-SHELL", "pg_isready -U prefpolicy -d prefpolicy"]
+      interval: 5s
+      timeout: 5s
+      retries: 10
+
+  app-postgres:
+    <<: *app
+    profiles: [postgres]
+    command: ["serve", "--host", "0.0.0.0", "--port", "8000", "--workers", "2",
+              "--db", "postgresql+psycopg://prefpolicy:${POSTGRES_PASSWORD:-prefpolicy}@postgres:5432/prefpolicy"]
+    ports:
+      - "127.0.0.1:8001:8000"
+    depends_on:
+      postgres:
+        condition: service_healthy
+
+volumes:
+  data:
+  pgdata:

@@ -71,9 +71,9 @@ def state_of(client, sid: str) -> dict:
 
 
 class Server:
-    """A real ``prefpolicy serve`` process on a free port (for end-to-end tests)."""
+    """A real ``prefpolicy serve [--workers N]`` process on a free port (for end-to-end tests)."""
 
-    def __init__(self, db: str, workdir: Path):
+    def __init__(self, db: str, workdir: Path, workers: int = 1):
         import socket
         import subprocess
         import sys
@@ -86,7 +86,8 @@ class Server:
         with open(self.log, "wb") as log:
             self.process = subprocess.Popen(
                 [sys.executable, "-m", "prefpolicy.cli", "serve", "--db", db,
-                 "--port", str(self.port)], cwd=workdir, stdout=log, stderr=subprocess.STDOUT)
+                 "--port", str(self.port), "--workers", str(workers)],
+                cwd=workdir, stdout=log, stderr=subprocess.STDOUT)
         self._wait_until_up()
 
     def _wait_until_up(self, timeout: float = 60.0) -> None:

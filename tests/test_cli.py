@@ -88,11 +88,35 @@ def test_reproduce_bad_input_names_the_problem(args, message, tmp_path):
     assert proc.returncode == 2 and message in proc.stderr
 
 
-def test_bench_writes_json_and_markdown(tmp_path):
+def test_bench_quick_writes_every_figure_to_json_and_markdown(tmp_path):
     out = tmp_path / "bench.json"
-    run("bench", "--sizes", "3,5", "--repeats", "1", "--no-api", "--out", str(out))
+    proc = run("bench", "--quick", "--out", str(out))
+    assert "growing ppl" in proc.stderr  # progress while the learners grow
     results = json.loads(out.read_text())
     assert results["simulator"]["policy_months_per_second"] > 0
-    assert [(r["method"], r["archive"]) for r in results["learner"]] == [
+    rows = results["learner"]["rows"]
+    assert [(r["method"], r["archive"]) for r in rows] == [
         ("ppl", 3), ("ppl", 5), ("ppl-parametric", 3), ("ppl-parametric", 5)]
-    assert "| ppl | 5 |" in out.with_suffix(".md").read_text()
+    assert rows[0]["exponent_from_previous"] is None and "exponent_from_previous" in rows[1]
+    assert {(r["query_mode"], r["archive"]) for r in results["api"]} == {
+        ("archive", 3), ("archive", 5), ("ranking", 3), ("ranking", 5)}
+    (load,) = results["throughput"]
+    assert load["workers"] == 2 and load["errors"] == 0
+    assert load["answers"] == load["clients"] * load["answers_per_client"]
+    assert results["reproduce"]["seconds"] > 0
+    assert set(results["load_average"]) == {"start", "learner", "api", "throughput", "reproduce",
+                                            "end"}
+    table = out.with_suffix(".md").read_text()
+    for heading in ("## Simulator", "## One expert call", "## REST API: answer",
+                    "concurrent clients", "## `prefpolicy reproduce`", "load average"):
+        assert heading in table
+    assert "| ppl | 5 |" in table
+
+
+def test_bench_without_api_and_reproduce(tmp_path):
+    out = tmp_path / "bench.json"
+    run("bench", "--sizes", "3,4", "--repeats", "1", "--no-api", "--no-reproduce",
+        "--out", str(out))
+    results = json.loads(out.read_text())
+    assert [r["archive"] for r in results["learner"]["rows"]] == [3, 4, 3, 4]
+    assert "api" not in results and "throughput" not in results and "reproduce" not in results

@@ -1,8 +1,18 @@
-"""Speed measurements (``prefpolicy bench``): medians over repeats, never asserted in tests."""
+"""Speed measurements (``prefpolicy bench``): medians over repeats, never asserted in tests.
+
+Each figure is a median over repeats; where two things are compared the
+table gives their ratio.  The machine's load average is recorded with the
+figures, since a busy machine slows everything measured here.
+"""
 
 from __future__ import annotations
 
+import math
+import os
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
 import warnings
 from collections.abc import Callable, Sequence
@@ -13,6 +23,22 @@ from .core.cancer import CancerTreatment
 from .core.experts import OracleExpert
 from .core.learner import Learner, LearnerConfig
 from .core.policy import random_params
+
+Progress = Callable[[str], None] | None
+LEARNER_METHODS = ("ppl", "ppl-parametric")
+# While a learner grows, a line this often (in expert calls) shows it is alive.
+GROWTH_REPORT_EVERY = 25
+LOAD_POINTS = {"start": "at the start", "learner": "before the learner",
+               "api": "before the API latency", "throughput": "before the API throughput",
+               "reproduce": "before reproduce", "end": "at the end"}
+
+
+def load_average() -> list[float]:
+    """The 1, 5 and 15 minute load averages (empty where the system keeps none)."""
+    try:
+        return [round(x, 2) for x in os.getloadavg()]
+    except (AttributeError, OSError):
+        return []
 
 
 def _median_seconds(fn: Callable[[], object], repeats: int) -> float:
@@ -33,68 +59,197 @@ def simulator_throughput(batch: int = 220, repeats: int = 50) -> dict:
             "policy_months_per_second": batch * env.horizon / seconds}
 
 
-def grown_learner(method: str, size: int, query_mode: str = "archive", seed: int = 0) -> Learner:
-    """A learner whose archive holds ``size`` policies placed by the oracle."""
+def grow_states(method: str, sizes: Sequence[int], query_mode: str = "archive", seed: int = 0,
+                progress: bool = False) -> list[tuple[int, dict]]:
+    """Grow one learner with the oracle; its state each time the archive reaches a size.
+
+    With ``progress`` a line goes to stderr at each size and every
+    ``GROWTH_REPORT_EVERY`` calls (this runs in worker processes, which share
+    the parent's stderr).
+    """
     learner = Learner(LearnerConfig(method=method, query_mode=query_mode), seed=seed)
     oracle = OracleExpert()
+    states = []
+    start = time.perf_counter()
+    targets = sorted(set(sizes))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        while learner.n_calls < size:
-            learner.tell(oracle.answer(learner.ask()))
-    return learner
-
-
-def learner_iteration(sizes: Sequence[int] = (10, 50, 200), method: str = "ppl",
-                      repeats: int = 5, progress: Callable[[str], None] | None = None) -> list[dict]:
-    """Seconds for one expert call (fit J_t, then self-train) at each archive size.
-
-    The learner is grown once to the largest size; each smaller size is
-    measured on the way, restoring a saved state before every repeat so that
-    all repeats do the same work.
-    """
-    oracle = OracleExpert()
-    rows = []
-    learner = Learner(LearnerConfig(method=method, query_mode="archive"), seed=0)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        for size in sorted(sizes):
+        for size in targets:
             while learner.n_calls < size:
                 learner.tell(oracle.answer(learner.ask()))
-            state = learner.state_dict()
-            answer = oracle.answer(learner.ask())
+                calls = learner.n_calls
+                if progress and (calls % GROWTH_REPORT_EVERY == 0 or calls == size):
+                    print(f"growing {method}: {calls}/{targets[-1]} expert calls, "
+                          f"{time.perf_counter() - start:.0f} s", file=sys.stderr, flush=True)
+            states.append((size, learner.state_dict()))
+    return states
 
-            def one_call():
-                Learner.from_state(state).tell(answer)
 
-            restore = _median_seconds(lambda: Learner.from_state(state), repeats)
-            total = _median_seconds(one_call, repeats)
-            pairs = len(learner.constraints())
-            rows.append({"method": method, "archive": size, "pairs": pairs,
-                         "seconds": max(total - restore, 0.0), "restore_seconds": restore})
-            if progress:
-                progress(f"{method} archive {size}: {rows[-1]['seconds'] * 1e3:.1f} ms")
-    for row in rows:
-        row["ratio_to_smallest"] = row["seconds"] / rows[0]["seconds"]
+def measure_iteration(method: str, size: int, state: dict, repeats: int) -> dict:
+    """Seconds for one expert call (fit J_t, then self-train) from ``state``.
+
+    The state is restored before every repeat so that all repeats do the same
+    work; the restore itself is timed apart and subtracted.
+    """
+    learner = Learner.from_state(state)
+    answer = OracleExpert().answer(learner.ask())
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        Learner.from_state(state).tell(answer)  # untimed: lazy imports and first-call set-up
+        restore = _median_seconds(lambda: Learner.from_state(state), repeats)
+        total = _median_seconds(lambda: Learner.from_state(state).tell(answer), repeats)
+    return {"method": method, "archive": size, "pairs": len(learner.constraints()),
+            "seconds": max(total - restore, 0.0), "restore_seconds": restore,
+            "repeats": repeats}
+
+
+def add_growth(rows: list[dict]) -> list[dict]:
+    """Ratios to the smallest and the previous size, and the local exponent k in t ∝ n^k."""
+    for k, row in enumerate(rows):
+        row["ratio_to_smallest"] = _ratio(row["seconds"], rows[0]["seconds"])
+        if k == 0:
+            row["ratio_to_previous"] = row["exponent_from_previous"] = None
+            continue
+        prev = rows[k - 1]
+        row["ratio_to_previous"] = _ratio(row["seconds"], prev["seconds"])
+        row["exponent_from_previous"] = (
+            math.log(row["ratio_to_previous"]) / math.log(row["archive"] / prev["archive"])
+            if row["ratio_to_previous"] else None)
     return rows
+
+
+def fitted_exponent(rows: Sequence[dict]) -> float | None:
+    """Least-squares slope of log(seconds) on log(archive size) over all sizes."""
+    points = [(math.log(r["archive"]), math.log(r["seconds"])) for r in rows if r["seconds"] > 0]
+    if len(points) < 2:
+        return None
+    x, y = np.array(points).T
+    return float(np.polyfit(x, y, 1)[0])
+
+
+def _ratio(a: float, b: float) -> float | None:
+    return a / b if b > 0 else None
+
+
+def learner_iteration(sizes: Sequence[int] = (10, 50, 200, 400), method: str = "ppl",
+                      repeats: int = 5, progress: Progress = None,
+                      states: Sequence[tuple[int, dict]] | None = None) -> list[dict]:
+    """One expert call at each archive size, for one method.
+
+    One learner is grown to the largest size (unless its ``states`` are
+    given) and each smaller size is measured from the state it had on the way.
+    """
+    if states is None:
+        states = grow_states(method, sizes, progress=progress is not None)
+    rows = []
+    for size, state in states:
+        rows.append(measure_iteration(method, size, state, repeats))
+        if progress:
+            progress(f"{method} archive {size}: {rows[-1]['seconds'] * 1e3:.1f} ms per call")
+    return add_growth(rows)
+
+
+def learner_iterations(sizes: Sequence[int], methods: Sequence[str] = LEARNER_METHODS,
+                       repeats: int = 5, progress: Progress = None,
+                       jobs: int | None = None) -> dict:
+    """:func:`learner_iteration` for several methods: rows and a fitted exponent per method.
+
+    The learners grow in parallel (one process per method: growing to a few
+    hundred policies takes minutes), then every size is measured here, one
+    at a time, so that no measurement shares the machine with another of ours.
+    """
+    from joblib import Parallel, delayed
+
+    jobs = jobs or min(len(methods), os.cpu_count() or 1)
+    if progress:
+        progress(f"growing {', '.join(methods)} to {max(sizes)} policies with the oracle "
+                 f"({jobs} processes) …")
+    started = time.perf_counter()
+    grown = Parallel(n_jobs=jobs)(delayed(grow_states)(method, sizes, progress=bool(progress))
+                                  for method in methods)
+    growth_seconds = time.perf_counter() - started
+    rows, exponents = [], {}
+    for method, states in zip(methods, grown):
+        method_rows = learner_iteration(sizes, method, repeats, progress, states=states)
+        exponents[method] = fitted_exponent(method_rows)
+        rows += method_rows
+    return {"rows": rows, "fitted_exponent": exponents, "growth_seconds": growth_seconds,
+            "query_mode": "archive"}
+
+
+def reproduce_wall_time(args: Sequence[str] = (), timeout: float = 3600) -> dict:
+    """Wall time of ``prefpolicy reproduce`` (its defaults, or ``args``) in a fresh process."""
+    with tempfile.TemporaryDirectory() as tmp:
+        command = [sys.executable, "-m", "prefpolicy.cli", "reproduce", *args,
+                   "--out", os.path.join(tmp, "figure1")]
+        start = time.perf_counter()
+        proc = subprocess.run(command, capture_output=True, text=True, timeout=timeout, cwd=tmp)
+        seconds = time.perf_counter() - start
+    if proc.returncode != 0:
+        raise RuntimeError(f"prefpolicy reproduce failed ({proc.returncode}): "
+                           f"{proc.stderr.strip()[-2000:]}")
+    return {"arguments": " ".join(args) or "(defaults)", "seconds": seconds,
+            "cores": os.cpu_count()}
+
+
+# ---------------------------------------------------------------------------- report
+def _ms(seconds: float) -> str:
+    return f"{seconds * 1e3:,.1f}"
+
+
+def _num(value: float | None, digits: int = 2) -> str:
+    return "–" if value is None else f"{value:.{digits}f}"
 
 
 def markdown(results: dict) -> str:
     """The benchmark file linked from the README."""
     sim = results["simulator"]
     lines = ["# Benchmarks", "",
-             f"Written by `prefpolicy bench`; medians over repeats, one BLAS thread per process.",
+             "Written by `prefpolicy bench`; medians over repeats, one BLAS thread per process.",
              f"Machine: {results['machine']}.", "",
-             "## Simulator", "",
-             f"{sim['policy_months_per_second']:,.0f} policy-months per second "
-             f"({sim['batch']} MLP policies × 12 months in {sim['seconds'] * 1e3:.2f} ms).", "",
-             "## One expert call in the learner (fit J_t, then self-train the next policy)", "",
-             "| method | archive | pairs in C | ms | × the smallest archive |",
-             "|---|---:|---:|---:|---:|"]
-    for row in results["learner"]:
-        lines.append(f"| {row['method']} | {row['archive']} | {row['pairs']} | "
-                     f"{row['seconds'] * 1e3:.1f} | {row['ratio_to_smallest']:.1f} |")
+             "The machine's load average as the parts began: a load above the number of "
+             "cores means other work shared the machine and slowed these figures.", "",
+             "| when | 1 min | 5 min | 15 min |", "|---|---:|---:|---:|"]
+    for point, values in results.get("load_average", {}).items():
+        cells = " | ".join(f"{v:.2f}" for v in values) if values else "– | – | –"
+        lines.append(f"| {LOAD_POINTS.get(point, point)} | {cells} |")
+    lines += ["", "## Simulator", "",
+              f"{sim['policy_months_per_second']:,.0f} policy-months per second "
+              f"({sim['batch']} MLP policies × 12 months in {sim['seconds'] * 1e3:.2f} ms).", ""]
+    learner = results["learner"]
+    lines += ["## One expert call in the learner (fit J_t, then self-train the next policy)", "",
+              "One learner per method grown by the oracle in `archive` mode (the whole "
+              "archive ranked at every call, so C holds every pair), measured at each size "
+              f"on the way (growing took {learner['growth_seconds']:.0f} s, one process per "
+              f"method); median of {learner['rows'][0]['repeats']} calls from the same state. "
+              "k is the exponent in time ∝ archive^k between a size and the previous one.", "",
+              "| method | archive | pairs in C | ms | × the smallest archive "
+              "| × the previous size | k from the previous size |",
+              "|---|---:|---:|---:|---:|---:|---:|"]
+    for row in learner["rows"]:
+        lines.append(f"| {row['method']} | {row['archive']} | {row['pairs']:,} | "
+                     f"{_ms(row['seconds'])} | {_num(row['ratio_to_smallest'], 1)} | "
+                     f"{_num(row['ratio_to_previous'], 1)} | "
+                     f"{_num(row['exponent_from_previous'])} |")
+    fitted = ", ".join(f"{m} {_num(k)}" for m, k in learner["fitted_exponent"].items())
+    lines += ["", f"Exponent k fitted over all sizes (least squares on log–log): {fitted}."]
     if results.get("api"):
         from .bench_api import markdown as api_table
 
-        lines += ["", "## REST API: answer → next query", "", api_table(results["api"])]
+        lines += ["", "## REST API: answer → next query", "",
+                  "An in-process app on a temporary SQLite file, ppl with the default "
+                  f"self-training budget; median and p95 of {results['api'][0]['repeats']} "
+                  "timed answers per row, each undone before the next.", "",
+                  api_table(results["api"])]
+    if results.get("throughput"):
+        from .bench_api import throughput_markdown
+
+        clients = results["throughput"][0]["clients"]
+        lines += ["", f"## REST API under {clients} concurrent clients", "",
+                  throughput_markdown(results["throughput"])]
+    if results.get("reproduce"):
+        rep = results["reproduce"]
+        lines += ["", "## `prefpolicy reproduce`", "",
+                  f"`prefpolicy reproduce` {rep['arguments']}: {rep['seconds']:.1f} s wall "
+                  f"on {rep['cores']} cores (one run, in a fresh process)."]
     return "\n".join(lines) + "\n"

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+from functools import partial
 from pathlib import Path
 from typing import Annotated, Optional
 
@@ -248,41 +249,85 @@ def serve(
                 workers=workers)
 
 
+BENCH_SIZES = "10,50,200,400"
+BENCH_API_SIZES = "10,50,200"
+QUICK_SIZES = "3,5"
+# --quick exercises every measurement at a toy scale, for a test.
+QUICK_REPRODUCE = ("--runs", "2", "--calls", "4", "--methods", "ppl,es", "--jobs", "1")
+QUICK_SETTINGS = {"rounds": 3, "offspring": 5}
+
+
+def _sizes(text: str, option: str) -> list[int]:
+    try:
+        sizes = sorted({int(x) for x in text.split(",") if x.strip()})
+    except ValueError:
+        _fail(f"{option} must be comma-separated integers, got {text!r}")
+    if not sizes or sizes[0] < 2:
+        _fail(f"{option} must list archive sizes of at least 2")
+    return sizes
+
+
 @app.command()
 def bench(
     out: Annotated[Path, typer.Option(help="JSON results; a markdown table is written beside it.")
     ] = Path("docs/benchmarks.json"),
-    sizes: Annotated[str, typer.Option(help="Archive sizes for the learner and API figures.")
-    ] = "10,50,200",
-    repeats: Annotated[int, typer.Option(min=1, help="Repeats per figure (medians).")] = 5,
-    api: Annotated[bool, typer.Option(help="Also time answer → next query through the API.")
-    ] = True,
+    sizes: Annotated[Optional[str], typer.Option(
+        help=f"Archive sizes for the learner iteration [default: {BENCH_SIZES}].")] = None,
+    api_sizes: Annotated[Optional[str], typer.Option(
+        help=f"Archive sizes for the API latency [default: {BENCH_API_SIZES}].")] = None,
+    repeats: Annotated[Optional[int], typer.Option(
+        min=1, help="Repeats per figure, medians reported [default: 5].")] = None,
+    api: Annotated[bool, typer.Option(
+        help="Also measure the API: answer → next query latency, and the throughput "
+             "of a 2-worker (and a 1-worker) server under 20 concurrent clients.")] = True,
+    reproduce: Annotated[bool, typer.Option(
+        help="Also time `prefpolicy reproduce` with its defaults.")] = True,
+    throughput_db: Annotated[Optional[str], typer.Option(
+        help="Database of the throughput server (default: a temporary SQLite file); "
+             "its sessions are left there.")] = None,
+    quick: Annotated[bool, typer.Option(
+        help=f"Toy scale, for a test: sizes {QUICK_SIZES}, one repeat, 4 clients, "
+             "a small reproduce.")] = False,
 ) -> None:
-    """Measure the simulator, one learner iteration and the API's latency."""
+    """Measure the simulator, the learner, the API and reproduce; write JSON and markdown."""
     import platform
 
     from . import bench as b
 
-    try:
-        archive_sizes = sorted({int(x) for x in sizes.split(",") if x.strip()})
-    except ValueError:
-        _fail(f"--sizes must be comma-separated integers, got {sizes!r}")
-    if not archive_sizes or archive_sizes[0] < 2:
-        _fail("--sizes must list archive sizes of at least 2")
+    archive_sizes = _sizes(sizes or (QUICK_SIZES if quick else BENCH_SIZES), "--sizes")
+    latency_sizes = _sizes(api_sizes or (QUICK_SIZES if quick else BENCH_API_SIZES),
+                           "--api-sizes")
+    repeats = repeats or (1 if quick else 5)
+    say = partial(typer.echo, err=True)
     results: dict = {"machine": f"{platform.machine()}, {os.cpu_count()} cores, "
-                                f"Python {platform.python_version()}"}
-    typer.echo("simulator …", err=True)
-    results["simulator"] = b.simulator_throughput()
-    results["learner"] = []
-    for method in ("ppl", "ppl-parametric"):
-        results["learner"] += b.learner_iteration(
-            archive_sizes, method=method, repeats=repeats,
-            progress=lambda line: typer.echo(line, err=True))
+                                f"Python {platform.python_version()}",
+                     "quick": quick, "repeats": repeats, "load_average": {}}
+    # Noted before each part: the machine may be busy with other work.
+    load = results["load_average"]
+    load["start"] = b.load_average()
+    say("simulator …")
+    results["simulator"] = b.simulator_throughput(repeats=5 if quick else 50)
+    load["learner"] = b.load_average()
+    results["learner"] = b.learner_iterations(archive_sizes, repeats=repeats, progress=say)
     if api:
-        from .bench_api import answer_latency
+        from .bench_api import answer_latency, throughput_comparison
 
-        typer.echo("API latency …", err=True)
-        results["api"] = answer_latency(archive_sizes, ("archive", "ranking"), repeats * 4)
+        say("API: answer → next query …")
+        load["api"] = b.load_average()
+        results["api"] = answer_latency(latency_sizes, ("archive", "ranking"), repeats * 4)
+        if quick:
+            clients = {"clients": 4, "answers": 2, "workers": (2,), "repeats": 1,
+                       "settings": QUICK_SETTINGS}
+        else:  # 1 worker is the baseline of the ratio
+            clients = {"clients": 20, "answers": 20, "workers": (1, 2), "repeats": 3}
+        load["throughput"] = b.load_average()
+        results["throughput"] = throughput_comparison(**clients, db_url=throughput_db,
+                                                      progress=say)
+    if reproduce:
+        say("prefpolicy reproduce …")
+        load["reproduce"] = b.load_average()
+        results["reproduce"] = b.reproduce_wall_time(QUICK_REPRODUCE if quick else ())
+    load["end"] = b.load_average()
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(results, indent=1))
     table = b.markdown(results)

@@ -144,8 +144,8 @@ class Service:
                 summary = _tell(repo, row, learner, ranking, source=source)
                 return query_view(repo, row, summary)
         except IntegrityError:
-            # Another process stored answer n first (databases where writers do
-            # not queue up as SQLite's BEGIN IMMEDIATE makes them): judge ours against it.
+            # A writer that did not queue on the session's row (every writer
+            # here does; see store.repository) stored answer n first: judge ours against it.
             with self.db.read() as repo:
                 row = _session(repo, user, sid)
                 return _answered(repo, row, repo.n_answers(sid), query_id, ranking)

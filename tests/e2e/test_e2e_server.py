@@ -1,4 +1,8 @@
-"""End to end: a real `prefpolicy serve` process on a temporary SQLite file, driven over HTTP."""
+"""End to end: a real `prefpolicy serve` process, driven over HTTP.
+
+The server runs on a temporary SQLite file and, where a PostgreSQL server
+can be started (see ``tests/pg_cluster.py``), on a PostgreSQL database too.
+"""
 
 import sqlite3
 import threading
@@ -8,10 +12,14 @@ import pytest
 from factories import FAST, Server, oracle_ranking, worst_first
 
 
-@pytest.fixture(scope="module")
-def server(tmp_path_factory):
+@pytest.fixture(scope="module", params=["sqlite", "postgresql"])
+def server(request, tmp_path_factory):
     workdir = tmp_path_factory.mktemp("server")
-    running = Server(f"sqlite:///{workdir / 'x.sqlite'}", workdir)
+    if request.param == "sqlite":
+        db = f"sqlite:///{workdir / 'x.sqlite'}"
+    else:
+        db = request.getfixturevalue("postgres").create_database(f"e2e_{workdir.name}")
+    running = Server(db, workdir)
     yield running
     running.stop()
 

@@ -6,7 +6,9 @@ transaction that reads and then writes would otherwise start as a reader and
 fail to upgrade ("database is locked") when another writer got there first.
 pysqlite's own transaction handling is disabled so that SQLAlchemy emits the
 BEGIN (see SQLAlchemy's "Serializable isolation / Savepoints / Transactional
-DDL" notes for pysqlite).  Other databases are used as they come.
+DDL" notes for pysqlite).  Other databases are used as they come, except
+that a pooled connection is tested before use (``pool_pre_ping``): a server
+process outlives restarts of a database server, which close its connections.
 """
 
 from __future__ import annotations
@@ -35,11 +37,27 @@ def make_engine(url: str) -> Engine:
         if parsed.database in (None, "", ":memory:"):
             # One shared connection, or every checkout would see its own empty database.
             kwargs["poolclass"] = StaticPool
+    else:
+        kwargs["pool_pre_ping"] = True
     engine = create_engine(parsed, **kwargs)
     if sqlite:
         event.listen(engine, "connect", _sqlite_connect)
         event.listen(engine, "begin", _sqlite_begin)
     return engine
+
+
+def reader(engine: Engine) -> Engine:
+    """The same engine (and pool) whose transactions each read one snapshot.
+
+    SQLite's read transactions do already (WAL).  Elsewhere they run at
+    REPEATABLE READ: at READ COMMITTED every statement would see the latest
+    commit, and a history read between an undo's commit and the next
+    statement would pair answers with snapshots that are gone.  Read-only
+    transactions at that level never fail on a concurrent update.
+    """
+    if engine.dialect.name == "sqlite":
+        return engine
+    return engine.execution_options(isolation_level="REPEATABLE READ")
 
 
 def writer(engine: Engine) -> Engine:

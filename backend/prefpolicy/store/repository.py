@@ -3,6 +3,17 @@
 ``Database.read()`` and ``Database.write()`` open one transaction each and
 hand out a :class:`Repository` bound to it; leaving the block commits (write)
 or ends the snapshot (read), an exception rolls everything back.
+
+Writers to one session queue up on every database.  SQLite does it for all
+writers at once (``BEGIN IMMEDIATE``).  Elsewhere a write transaction locks
+the session's row when it first reads it (:meth:`Repository.session`):
+without that, on PostgreSQL's default READ COMMITTED an undo and an answer
+that both read "n answers" would both commit, leaving a hole in the log, and
+an answer racing ``auto`` would fail on the log's UNIQUE key.  Different
+sessions still write in parallel.
+
+A read transaction sees one snapshot of the database, as it does on SQLite
+(see :func:`~prefpolicy.store.engine.reader`).
 """
 
 from __future__ import annotations
@@ -14,7 +25,7 @@ from sqlalchemy import delete, func, select, text
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, sessionmaker
 
-from .engine import make_engine, writer
+from .engine import make_engine, reader, writer
 from .models import AnswerRow, PolicyRow, SessionRow, SnapshotRow, User, utcnow
 
 __all__ = ["Database", "IntegrityError", "Repository"]
@@ -27,7 +38,7 @@ class Database:
         self.url = url
         self.engine = make_engine(url)
         # Rows stay readable after commit: the service builds responses from them.
-        self._read = sessionmaker(self.engine, expire_on_commit=False)
+        self._read = sessionmaker(reader(self.engine), expire_on_commit=False)
         self._write = sessionmaker(writer(self.engine), expire_on_commit=False)
 
     @contextmanager
@@ -38,7 +49,7 @@ class Database:
     @contextmanager
     def write(self) -> Iterator[Repository]:
         with self._write() as session, session.begin():
-            yield Repository(session)
+            yield Repository(session, write=True)
 
     def dispose(self) -> None:
         self.engine.dispose()
@@ -47,8 +58,9 @@ class Database:
 class Repository:
     """Queries and changes inside one transaction."""
 
-    def __init__(self, session: Session):
+    def __init__(self, session: Session, *, write: bool = False):
         self._s = session
+        self._write = write
 
     def ping(self) -> None:
         self._s.execute(text("SELECT 1"))
@@ -57,12 +69,17 @@ class Repository:
     def ensure_user(self, name: str) -> int:
         """Id of the user called ``name``, created on first use (the ``local`` placeholder)."""
         uid = self._s.scalar(select(User.id).where(User.name == name))
-        if uid is None:
-            user = User(name=name, created_at=utcnow())
-            self._s.add(user)
-            self._s.flush()
-            uid = user.id
-        return uid
+        if uid is not None:
+            return uid
+        try:
+            # In a savepoint: when another process creates the same user
+            # first, only this insert is undone, not the caller's transaction.
+            with self._s.begin_nested():
+                user = User(name=name, created_at=utcnow())
+                self._s.add(user)
+            return user.id
+        except IntegrityError:
+            return self._s.scalar(select(User.id).where(User.name == name))
 
     # ---------------------------------------------------------------- sessions
     def add_session(self, **fields) -> SessionRow:
@@ -72,9 +89,19 @@ class Repository:
         return row
 
     def session(self, owner: str, sid: str) -> SessionRow | None:
-        """The session ``sid`` if ``owner`` (a user name) owns it."""
-        return self._s.scalar(select(SessionRow).join(User, User.id == SessionRow.owner_id)
-                              .where(SessionRow.id == sid, User.name == owner))
+        """The session ``sid`` if ``owner`` (a user name) owns it; locked in a write transaction.
+
+        Only the session's row is locked (``OF sessions``), not its owner's,
+        which every session of the user shares.  On PostgreSQL the lock is
+        ``FOR NO KEY UPDATE``: it queues writers as well as ``FOR UPDATE`` but
+        does not wait for inserts of rows that refer to the session.  SQLite
+        renders no lock: its writers already queue for the whole database.
+        """
+        query = (select(SessionRow).join(User, User.id == SessionRow.owner_id)
+                 .where(SessionRow.id == sid, User.name == owner))
+        if self._write:
+            query = query.with_for_update(of=SessionRow, key_share=True)
+        return self._s.scalar(query)
 
     def sessions(self, owner: str) -> list[tuple[SessionRow, dict]]:
         """The owner's sessions, newest first, each with its latest snapshot's summary."""
