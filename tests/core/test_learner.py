@@ -235,3 +235,16 @@ def test_centre_choice_changes_the_proposals():
                            seed=2), OracleExpert(), 6)
     np.testing.assert_array_equal(fixed.params(0), moving.params(0))
     assert not np.array_equal(fixed.params(5), moving.params(5))
+
+
+def test_utility_of_policies_is_the_learned_linear_function():
+    learner = Learner(LearnerConfig(method="ppl", query_mode="archive", **FAST), seed=4)
+    assert np.all(learner.utility([0, 1]) == 0)  # J_1 ≡ 0
+    drive(learner, OracleExpert(), 8)
+    weights = learner.utility_weights()
+    from prefpolicy.core.features import visitation
+
+    mu = visitation(learner.trajectory(3), learner.layout)
+    assert learner.utility(3) == pytest.approx([mu @ weights])
+    es = drive(Learner(LearnerConfig(method="es", query_mode="archive"), seed=4), OracleExpert(), 4)
+    assert np.all(es.utility([0, 1, 2]) == 0) and es.utility_weights() is None
