@@ -7,6 +7,7 @@ from pathlib import Path
 from fastapi.testclient import TestClient
 
 from prefpolicy.api import Settings, create_app
+from prefpolicy.bench_api import ServeProcess
 
 # The learner's self-training budget does not matter to what these tests check.
 FAST = {"rounds": 3, "offspring": 5}
@@ -70,55 +71,10 @@ def state_of(client, sid: str) -> dict:
             for path in ("", "/query", "/history", "/utility", "/best")}
 
 
-class Server:
+class Server(ServeProcess):
     """A real ``prefpolicy serve [--workers N]`` process on a free port (for end-to-end tests)."""
 
     def __init__(self, db: str, workdir: Path, workers: int = 1):
-        import socket
-        import subprocess
-        import sys
+        super().__init__(db, workers, workdir, timeout=60.0)
 
-        with socket.socket() as probe:
-            probe.bind(("127.0.0.1", 0))
-            self.port = probe.getsockname()[1]
-        self.url = f"http://127.0.0.1:{self.port}"
-        self.log = workdir / f"server-{self.port}.log"
-        with open(self.log, "wb") as log:
-            self.process = subprocess.Popen(
-                [sys.executable, "-m", "prefpolicy.cli", "serve", "--db", db,
-                 "--port", str(self.port), "--workers", str(workers)],
-                cwd=workdir, stdout=log, stderr=subprocess.STDOUT)
-        self._wait_until_up()
 
-    def _wait_until_up(self, timeout: float = 60.0) -> None:
-        import time
-
-        import httpx
-
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if self.process.poll() is not None:
-                raise RuntimeError(f"server exited:\n{self.log.read_text()}")
-            try:
-                if httpx.get(f"{self.url}/api/health", timeout=1).status_code == 200:
-                    return
-            except httpx.TransportError:
-                pass
-            time.sleep(0.1)
-        self.stop()
-        raise RuntimeError(f"server did not come up:\n{self.log.read_text()}")
-
-    def kill(self) -> None:
-        """SIGKILL: no shutdown handlers, no flushing — as a crash."""
-        import signal
-
-        self.process.send_signal(signal.SIGKILL)
-        self.process.wait(timeout=10)
-
-    def stop(self) -> None:
-        if self.process.poll() is None:
-            self.process.terminate()
-            try:
-                self.process.wait(timeout=10)
-            except Exception:
-                self.kill()

@@ -11,10 +11,11 @@ import glob
 import os
 import pwd
 import shutil
-import socket
 import subprocess
 import tempfile
 from pathlib import Path
+
+from prefpolicy.bench_api import free_port
 
 SERVER_USER = "postgres"  # created by Debian's postgresql package
 
@@ -37,12 +38,6 @@ def find_bindir() -> Path:
         raise Unavailable("PostgreSQL server binaries (initdb, pg_ctl) not found; install "
                           "Debian's postgresql package (`make test-deps` does)")
     return Path(found[-1]).parent
-
-
-def free_port() -> int:
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return probe.getsockname()[1]
 
 
 class PostgresCluster:

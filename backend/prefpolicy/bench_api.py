@@ -119,37 +119,48 @@ class _Stop(Exception):
     """A client gives up its session: an error, or the run's deadline."""
 
 
-def _free_port() -> int:
+def free_port() -> int:
+    """A loopback port free at the time of asking."""
     with socket.socket() as probe:
         probe.bind(("127.0.0.1", 0))
         return probe.getsockname()[1]
 
 
-class _ServeProcess:
-    """``prefpolicy serve`` in a child process on a free loopback port."""
+class ServeProcess:
+    """``prefpolicy serve`` in a child process on a free loopback port, up once it answers
+    /api/health (shared with the end-to-end tests)."""
 
-    def __init__(self, db_url: str, workers: int, workdir: str, timeout: float = 120.0):
+    def __init__(self, db_url: str, workers: int, workdir, timeout: float = 120.0):
+        self.port = free_port()
+        self.url = f"http://127.0.0.1:{self.port}"
+        self.log = Path(workdir) / f"serve-{self.port}.log"
+        with open(self.log, "wb") as log:  # the child keeps its own handle
+            self.process = subprocess.Popen(
+                [sys.executable, "-m", "prefpolicy.cli", "serve", "--host", "127.0.0.1",
+                 "--port", str(self.port), "--db", db_url, "--workers", str(workers)],
+                cwd=workdir, stdout=log, stderr=subprocess.STDOUT)
+        self._wait_until_up(timeout)
+
+    def _wait_until_up(self, timeout: float) -> None:
         import httpx
 
-        self.url = f"http://127.0.0.1:{_free_port()}"
-        port = self.url.rsplit(":", 1)[1]
-        self._log = open(os.path.join(workdir, f"serve-{port}.log"), "wb")
-        self.process = subprocess.Popen(
-            [sys.executable, "-m", "prefpolicy.cli", "serve", "--host", "127.0.0.1",
-             "--port", port, "--db", db_url, "--workers", str(workers)],
-            cwd=workdir, stdout=self._log, stderr=subprocess.STDOUT)
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             if self.process.poll() is not None:
-                break
+                raise RuntimeError(f"prefpolicy serve exited:\n{self.log.read_text()}")
             try:
                 if httpx.get(f"{self.url}/api/health", timeout=2).status_code == 200:
                     return
             except httpx.TransportError:
                 pass
-            time.sleep(0.2)
+            time.sleep(0.1)
         self.stop()
-        raise RuntimeError(f"prefpolicy serve did not come up; its log is {self._log.name}")
+        raise RuntimeError(f"prefpolicy serve did not come up:\n{self.log.read_text()}")
+
+    def kill(self) -> None:
+        """SIGKILL: no shutdown handlers, no flushing — as a crash."""
+        self.process.kill()
+        self.process.wait(timeout=10)
 
     def stop(self) -> None:
         if self.process.poll() is None:
@@ -157,9 +168,7 @@ class _ServeProcess:
             try:
                 self.process.wait(timeout=30)
             except subprocess.TimeoutExpired:
-                self.process.kill()
-                self.process.wait(timeout=10)
-        self._log.close()
+                self.kill()
 
 
 def _drive_session(url: str, k: int, answers: int, body: dict, start: threading.Barrier,
@@ -210,7 +219,7 @@ def throughput(clients: int = 20, answers: int = 20, workers: int = 2,
 
     with tempfile.TemporaryDirectory() as tmp:
         url = db_url or f"sqlite:///{tmp}/bench.sqlite"
-        server = _ServeProcess(url, workers, tmp)
+        server = ServeProcess(url, workers, tmp)
         records: list[tuple[str, float | None, object]] = []
         lock = threading.Lock()
 
