@@ -17,9 +17,24 @@ def db_url(tmp_path: Path, name: str = "test.sqlite") -> str:
     return f"sqlite:///{tmp_path / name}"
 
 
-def make_client(tmp_path: Path, **settings) -> TestClient:
-    """An isolated app on its own SQLite file in ``tmp_path``."""
-    return TestClient(create_app(Settings(database_url=db_url(tmp_path), **settings)))
+USER = "tester"
+
+
+def bearer(token: str) -> dict:
+    return {"Authorization": f"Bearer {token}"}
+
+
+def make_client(tmp_path: Path, user: str | None = USER, **settings) -> TestClient:
+    """An isolated app on its own SQLite file in ``tmp_path``, signed in as ``user``
+    with an API token (None: anonymous)."""
+    app = create_app(Settings(database_url=db_url(tmp_path), **settings))
+    headers = bearer(app.state.accounts.add_user(user)) if user else {}
+    return TestClient(app, headers=headers)
+
+
+def other_user(client, name: str = "other") -> dict:
+    """Headers of another, token-only user of the same app."""
+    return bearer(client.app.state.accounts.add_user(name))
 
 
 def session_body(**overrides) -> dict:

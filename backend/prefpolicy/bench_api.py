@@ -75,7 +75,9 @@ def answer_latency(sizes: Sequence[int] = (10, 50, 200), query_modes: Sequence[s
     rows = []
     with tempfile.TemporaryDirectory() as tmp, warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        client = TestClient(create_app(Settings(database_url=f"sqlite:///{tmp}/bench.sqlite")))
+        app = create_app(Settings(database_url=f"sqlite:///{tmp}/bench.sqlite"))
+        client = TestClient(app, headers={
+            "Authorization": f"Bearer {app.state.accounts.add_user('bench')}"})
         for mode in query_modes:
             session = client.post("/api/sessions", json={
                 "name": f"bench {mode}", "method": method, "query_mode": mode, "seed": 0,
@@ -128,9 +130,11 @@ def free_port() -> int:
 
 class ServeProcess:
     """``prefpolicy serve`` in a child process on a free loopback port, up once it answers
-    /api/health (shared with the end-to-end tests)."""
+    /api/health (shared with the end-to-end tests); ``token`` is an API token of ``user``
+    (created, token-only, when missing)."""
 
-    def __init__(self, db_url: str, workers: int, workdir, timeout: float = 120.0):
+    def __init__(self, db_url: str, workers: int, workdir, timeout: float = 120.0,
+                 user: str = "bench"):
         self.port = free_port()
         self.url = f"http://127.0.0.1:{self.port}"
         self.log = Path(workdir) / f"serve-{self.port}.log"
@@ -140,6 +144,14 @@ class ServeProcess:
                  "--port", str(self.port), "--db", db_url, "--workers", str(workers)],
                 cwd=workdir, stdout=log, stderr=subprocess.STDOUT)
         self._wait_until_up(timeout)
+        self.token = api_token(db_url, user)
+
+    def client(self, timeout: float = REQUEST_TIMEOUT, **kwargs):
+        """An httpx client of this server, authenticated as the user."""
+        import httpx
+
+        return httpx.Client(base_url=self.url, timeout=timeout,
+                            headers={"Authorization": f"Bearer {self.token}"}, **kwargs)
 
     def _wait_until_up(self, timeout: float) -> None:
         import httpx
@@ -171,12 +183,29 @@ class ServeProcess:
                 self.kill()
 
 
-def _drive_session(url: str, k: int, answers: int, body: dict, start: threading.Barrier,
-                   deadline: float, record) -> None:
+def api_token(db_url: str, user: str) -> str:
+    """A new API token of ``user`` on the database, the user created when missing."""
+    from .accounts import Accounts
+    from .service import Conflict
+    from .store import Database
+
+    db = Database(db_url)
+    try:
+        accounts = Accounts(db)
+        try:
+            return accounts.add_user(user)
+        except Conflict:
+            return accounts.issue_token(user, "benchmark")[1]
+    finally:
+        db.dispose()
+
+
+def _drive_session(server: ServeProcess, k: int, answers: int, body: dict,
+                   start: threading.Barrier, deadline: float, record) -> None:
     """One client: create a session, fetch its query, answer ``answers`` times as the oracle."""
     import httpx
 
-    with httpx.Client(base_url=url, timeout=REQUEST_TIMEOUT) as http:
+    with server.client() as http:
         def call(kind: str, method: str, path: str, **kwargs) -> dict:
             if time.monotonic() > deadline:
                 record(kind, None, "deadline")
@@ -231,7 +260,7 @@ def throughput(clients: int = 20, answers: int = 20, workers: int = 2,
         start = threading.Barrier(clients + 1)
         deadline = time.monotonic() + time_limit
         threads = [threading.Thread(target=_drive_session,
-                                    args=(server.url, k, answers, body, start, deadline, record))
+                                    args=(server, k, answers, body, start, deadline, record))
                    for k in range(clients)]
         load_before = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
         try:

@@ -202,7 +202,7 @@ def _db_url(db: Optional[str]) -> str:
     return db or "sqlite:///data/prefpolicy.sqlite"
 
 
-def _migrate(url: str) -> None:
+def _migrate(url: str, quiet: bool = False) -> None:
     from sqlalchemy.engine import make_url
 
     from .store import upgrade
@@ -212,13 +212,167 @@ def _migrate(url: str) -> None:
         upgrade(url)
     except Exception as exc:  # a bad URL, an unreachable server, a read-only file…
         _fail(f"cannot bring the database {shown} to the newest schema: {exc}")
-    typer.echo(f"database {shown} is at the newest schema", err=True)
+    if not quiet:
+        typer.echo(f"database {shown} is at the newest schema", err=True)
 
 
 @db_app.command("upgrade")
 def db_upgrade(db: Annotated[Optional[str], typer.Option(help=DB_OPTION_HELP)] = None) -> None:
     """Apply the database migrations up to the newest schema."""
     _migrate(_db_url(db))
+
+
+users_app = typer.Typer(help="Accounts: users, passwords and API tokens.", no_args_is_help=True)
+app.add_typer(users_app, name="users")
+
+
+def _accounts(db: Optional[str]):
+    from sqlalchemy.exc import OperationalError
+
+    from .accounts import Accounts
+    from .store import Database
+
+    url = _db_url(db)
+    _migrate(url, quiet=True)
+    try:
+        return Accounts(Database(url))
+    except OperationalError as exc:
+        _fail(f"cannot open the database: {exc}")
+
+
+def _read_password(from_stdin: bool) -> str:
+    import sys
+
+    if from_stdin:
+        password = sys.stdin.readline().rstrip("\r\n")
+        if not password:
+            _fail("--password-stdin: no password on standard input")
+        return password
+    if not sys.stdin.isatty():
+        _fail("no terminal to ask for a password: use --password-stdin or --no-password")
+    return typer.prompt("Password", hide_input=True, confirmation_prompt=True)
+
+
+def _account_call(call, *args):
+    from .service import ServiceError
+
+    try:
+        return call(*args)
+    except ServiceError as exc:
+        _fail(str(exc))
+
+
+@users_app.command("add")
+def users_add(
+    name: Annotated[str, typer.Argument(help="User name (letters, digits and . _ @ -).")],
+    password_stdin: Annotated[bool, typer.Option(
+        "--password-stdin", help="Read the password from the first line of standard input.")]
+        = False,
+    no_password: Annotated[bool, typer.Option(
+        "--no-password", help="No password: the user signs in with API tokens only.")] = False,
+    db: Annotated[Optional[str], typer.Option(help=DB_OPTION_HELP)] = None,
+) -> None:
+    """Create a user (the password is asked for) and print an API token as the last line."""
+    from .accounts import check_name
+
+    _account_call(check_name, name)
+    if password_stdin and no_password:
+        _fail("--password-stdin and --no-password exclude each other")
+    accounts = _accounts(db)
+    password = None if no_password else _read_password(password_stdin)
+    token = _account_call(accounts.add_user, name, password)
+    typer.echo(f"user {name!r} created; an API token for scripts "
+               "(shown only now; send it as 'Authorization: Bearer TOKEN'):", err=True)
+    typer.echo(token)
+
+
+@users_app.command("passwd")
+def users_passwd(
+    name: Annotated[str, typer.Argument(help="User name.")],
+    password_stdin: Annotated[bool, typer.Option(
+        "--password-stdin", help="Read the password from the first line of standard input.")]
+        = False,
+    db: Annotated[Optional[str], typer.Option(help=DB_OPTION_HELP)] = None,
+) -> None:
+    """Set a user's password; the user's browsers are signed out."""
+    accounts = _accounts(db)
+    _account_call(accounts.set_password, name, _read_password(password_stdin))
+    typer.echo(f"password of {name!r} changed", err=True)
+
+
+@users_app.command("list")
+def users_list(db: Annotated[Optional[str], typer.Option(help=DB_OPTION_HELP)] = None) -> None:
+    """Every user, with whether they have a password and their numbers of sessions and tokens."""
+    rows = _accounts(db).users()
+    typer.echo(f"{'name':<24} {'password':>8} {'sessions':>8} {'tokens':>6}  created")
+    for row in rows:
+        typer.echo(f"{row['name']:<24} {'yes' if row['password'] else 'no':>8} "
+                   f"{row['sessions']:>8} {row['tokens']:>6}  {row['created_at']:%Y-%m-%d %H:%M}")
+
+
+@users_app.command("token")
+def users_token(
+    name: Annotated[str, typer.Argument(help="User name.")],
+    label: Annotated[str, typer.Option(help="What the token is for.")] = "command line",
+    db: Annotated[Optional[str], typer.Option(help=DB_OPTION_HELP)] = None,
+) -> None:
+    """Issue another API token for a user and print it as the last line."""
+    view, secret = _account_call(_accounts(db).issue_token, name, label)
+    typer.echo(f"API token {view['id']} ({view['label']}) for {name!r}, shown only now:",
+               err=True)
+    typer.echo(secret)
+
+
+@users_app.command("tokens")
+def users_tokens(
+    name: Annotated[str, typer.Argument(help="User name.")],
+    db: Annotated[Optional[str], typer.Option(help=DB_OPTION_HELP)] = None,
+) -> None:
+    """A user's API tokens: id, when made, label (the secrets are not kept)."""
+    for view in _account_call(_accounts(db).tokens, name):
+        typer.echo(f"{view['id']:>6}  {view['created_at']:%Y-%m-%d %H:%M}  {view['label']}")
+
+
+@users_app.command("revoke")
+def users_revoke(
+    name: Annotated[str, typer.Argument(help="User name.")],
+    token_id: Annotated[Optional[int], typer.Argument(
+        help="The API token's id (see `users tokens`).")] = None,
+    every: Annotated[bool, typer.Option(
+        "--all", help="Revoke every token, browser sign-in and sign-in link of the user.")]
+        = False,
+    db: Annotated[Optional[str], typer.Option(help=DB_OPTION_HELP)] = None,
+) -> None:
+    """Revoke one API token, or (--all) every credential but the password."""
+    if (token_id is None) == (not every):
+        _fail("name one token id, or --all")
+    accounts = _accounts(db)
+    if every:
+        count = _account_call(accounts.revoke_all, name)
+        typer.echo(f"{count} credential(s) of {name!r} revoked", err=True)
+    else:
+        _account_call(accounts.revoke_token, name, token_id)
+        typer.echo(f"API token {token_id} of {name!r} revoked", err=True)
+
+
+def _announce_first_start(url: str, host: str, port: int) -> None:
+    """Print a one-time sign-in link when nobody can sign in yet (as Jupyter does)."""
+    from .accounts import Accounts
+    from .store import Database
+
+    db = Database(url)
+    try:
+        link = Accounts(db).first_start_link()
+    finally:
+        db.dispose()
+    if link is None:
+        return
+    shown = "127.0.0.1" if host in ("0.0.0.0", "::", "") else host
+    shown = f"[{shown}]" if ":" in shown else shown
+    typer.echo("\nNo one can sign in yet. To sign in as 'local', open this one-time link:\n\n"
+               f"    http://{shown}:{port}/?signin={link}\n\n"
+               "(valid for 24 hours, once; `prefpolicy users add NAME` creates an account "
+               "with a password)\n", err=True)
 
 
 @app.command()
@@ -235,6 +389,7 @@ def serve(
 
     url = _db_url(db)
     _migrate(url)
+    _announce_first_start(url, host, port)
     if workers == 1:
         from .api import Settings, create_app
 

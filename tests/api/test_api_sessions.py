@@ -1,7 +1,7 @@
 """Creating, listing, reading and deleting sessions."""
 
 import pytest
-from factories import FAST, make_client, make_session, session_body
+from factories import FAST, bearer, make_client, make_session, session_body
 from fastapi.testclient import TestClient
 
 from prefpolicy.api import schemas
@@ -121,10 +121,16 @@ def test_openapi_documents_every_resource(client):
         "/api/sessions/import": {"post"},
         "/api/sessions/{session_id}/replay": {"get"},
         "/api/health": {"get"},
+        "/api/auth/login": {"post"},
+        "/api/auth/link": {"post"},
+        "/api/auth/logout": {"post"},
+        "/api/auth/me": {"get"},
+        "/api/tokens": {"get", "post"},
+        "/api/tokens/{token_id}": {"delete"},
     }
     assert {path: set(ops) for path, ops in paths.items()} == expected
     answers = paths["/api/sessions/{session_id}/answers"]["post"]["responses"]
-    assert {"200", "404", "409", "413", "415", "422"} <= set(answers)
+    assert {"200", "401", "404", "409", "413", "415", "422"} <= set(answers)
 
 
 def test_health(client):
@@ -141,6 +147,7 @@ def test_docs_state_the_limits_in_force(tmp_path):
 def test_in_memory_database():
     from prefpolicy.api import Settings, create_app
 
-    with TestClient(create_app(Settings(database_url="sqlite://"))) as memory:
+    app = create_app(Settings(database_url="sqlite://"))
+    with TestClient(app, headers=bearer(app.state.accounts.add_user("solo"))) as memory:
         sid = make_session(memory)["id"]
         assert memory.post(f"/api/sessions/{sid}/auto", json={"n": 2}).json()["id"] == 2

@@ -8,7 +8,6 @@ in the process that served the previous one.
 
 import threading
 
-import httpx
 import pytest
 from factories import FAST, Server, oracle_ranking, worst_first
 from sqlalchemy import create_engine, text
@@ -21,7 +20,7 @@ SETUPS = {"pair": ("ppl", "pair"), "ranking": ("ppl-parametric", "ranking"),
 
 @pytest.fixture(params=["sqlite", "postgresql"])
 def deployment(request, tmp_path):
-    """(database URL, the servers' base URLs) for one database behind two server processes."""
+    """(database URL, the servers) for one database behind two server processes."""
     if request.param == "sqlite":
         db = f"sqlite:///{tmp_path / 'shared.sqlite'}"
         servers = [Server(db, tmp_path, workers=2)]
@@ -30,7 +29,7 @@ def deployment(request, tmp_path):
         # One after the other: the first brings the database to the newest schema.
         servers = [Server(db, tmp_path)]
         servers.append(Server(db, tmp_path))
-    yield db, [s.url for s in servers]
+    yield db, servers
     for server in servers:
         server.stop()
 
@@ -65,13 +64,13 @@ def answer_counts(db: str) -> dict[str, int]:
 
 
 def test_twenty_sessions_answered_at_once_lose_nothing(deployment):
-    db, urls = deployment
+    db, servers = deployment
     modes = list(SETUPS)
 
     def client(k, barrier):
         method, mode = SETUPS[modes[k % len(modes)]]
         sent, codes = [], []
-        clients = [httpx.Client(base_url=url, timeout=120) for url in urls]
+        clients = [server.client(timeout=120) for server in servers]
         try:
             def http(step):  # every request to the next process in turn
                 return clients[(k + step) % len(clients)]
@@ -104,7 +103,7 @@ def test_twenty_sessions_answered_at_once_lose_nothing(deployment):
 
     counts = answer_counts(db)
     assert counts == {sid: ANSWERS for sid, _, _ in results}
-    with httpx.Client(base_url=urls[-1], timeout=120) as http:
+    with servers[-1].client(timeout=120) as http:
         for sid, sent, _ in results:
             entries = http.get(f"/api/sessions/{sid}/history").json()["entries"]
             assert [e["ranking"] for e in entries] == sent
@@ -114,17 +113,17 @@ def test_twenty_sessions_answered_at_once_lose_nothing(deployment):
 
 def test_two_clients_answering_one_query_at_once_one_wins(deployment):
     """Two different answers to the open query, sent together to different processes."""
-    db, urls = deployment
-    with httpx.Client(base_url=urls[0], timeout=120) as http:
+    db, servers = deployment
+    with servers[0].client(timeout=120) as http:
         sid = http.post("/api/sessions", json={"name": "race", "seed": 3, "query_mode": "ranking",
                                                "settings": FAST}).json()["id"]
     for round_ in range(4):
-        with httpx.Client(base_url=urls[0], timeout=120) as http:
+        with servers[0].client(timeout=120) as http:
             query = http.get(f"/api/sessions/{sid}/query").json()
         rankings = [oracle_ranking(query), worst_first(query)]
 
         def send(k, barrier):
-            with httpx.Client(base_url=urls[k % len(urls)], timeout=120) as own:
+            with servers[k % len(servers)].client(timeout=120) as own:
                 barrier.wait()
                 return own.post(f"/api/sessions/{sid}/answers",
                                 json={"query_id": query["id"], "ranking": rankings[k]})
@@ -134,7 +133,7 @@ def test_two_clients_answering_one_query_at_once_one_wins(deployment):
         assert codes == [200, 409], [r.text for r in responses]
         winner = next(k for k, r in enumerate(responses) if r.status_code == 200)
         assert "already answered" in responses[1 - winner].json()["detail"]
-        with httpx.Client(base_url=urls[-1], timeout=120) as http:
+        with servers[-1].client(timeout=120) as http:
             entries = http.get(f"/api/sessions/{sid}/history").json()["entries"]
             assert len(entries) == round_ + 1
             assert entries[-1]["ranking"] == rankings[winner]
@@ -147,20 +146,20 @@ def test_two_clients_answering_one_query_at_once_one_wins(deployment):
 
 def test_answer_undo_and_auto_at_once_keep_the_log_whole(deployment):
     """Requests that change one session, sent together: each fully happens or is refused."""
-    db, urls = deployment
-    with httpx.Client(base_url=urls[0], timeout=120) as http:
+    db, servers = deployment
+    with servers[0].client(timeout=120) as http:
         sid = http.post("/api/sessions", json={"name": "busy", "seed": 5, "query_mode": "pair",
                                                "settings": FAST}).json()["id"]
         http.post(f"/api/sessions/{sid}/auto", json={"n": 2})
     for _ in range(5):
-        with httpx.Client(base_url=urls[0], timeout=120) as http:
+        with servers[0].client(timeout=120) as http:
             query = http.get(f"/api/sessions/{sid}/query").json()
         requests = [("answers", {"query_id": query["id"], "ranking": oracle_ranking(query)}),
                     ("undo", None), ("auto", {"n": 2})]
 
         def send(k, barrier):
             path, body = requests[k]
-            with httpx.Client(base_url=urls[k % len(urls)], timeout=120) as own:
+            with servers[k % len(servers)].client(timeout=120) as own:
                 barrier.wait()
                 return own.post(f"/api/sessions/{sid}/{path}", json=body)
 
@@ -168,7 +167,7 @@ def test_answer_undo_and_auto_at_once_keep_the_log_whole(deployment):
         # An answer that finds its query closed by the others is a 409; nothing fails.
         assert [r.status_code for r in responses][1:] == [200, 200], [r.text for r in responses]
         assert responses[0].status_code in (200, 409), responses[0].text
-    with httpx.Client(base_url=urls[-1], timeout=120) as http:
+    with servers[-1].client(timeout=120) as http:
         entries = http.get(f"/api/sessions/{sid}/history").json()["entries"]
         assert [e["seq"] for e in entries] == list(range(len(entries)))
         assert http.get(f"/api/sessions/{sid}/replay").json()["identical"]

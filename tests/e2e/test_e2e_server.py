@@ -38,7 +38,7 @@ def answer(http, sid, query, rank=oracle_ranking):
 
 @pytest.mark.parametrize("mode", ["pair", "ranking", "archive"])
 def test_scripted_expert_improves_the_policy(server, mode):
-    with httpx.Client(base_url=server.url, timeout=30) as http:
+    with server.client(timeout=30) as http:
         sid = create(http, query_mode=mode)
         query = http.get(f"/api/sessions/{sid}/query").json()
         for _ in range(30):
@@ -55,7 +55,7 @@ def test_scripted_expert_improves_the_policy(server, mode):
 
 
 def test_answers_are_idempotent_and_one_of_two_racing_answers_wins(server):
-    with httpx.Client(base_url=server.url, timeout=30) as http:
+    with server.client(timeout=30) as http:
         sid = create(http, query_mode="ranking")
         query = http.get(f"/api/sessions/{sid}/query").json()
         first, again = answer(http, sid, query), answer(http, sid, query)
@@ -70,7 +70,7 @@ def test_answers_are_idempotent_and_one_of_two_racing_answers_wins(server):
         results = [None] * len(rankings)
 
         def send(k):
-            with httpx.Client(base_url=server.url, timeout=30) as own:
+            with server.client(timeout=30) as own:
                 barrier.wait()
                 results[k] = own.post(f"/api/sessions/{sid}/answers",
                                       json={"query_id": query["id"], "ranking": rankings[k]})
@@ -92,7 +92,7 @@ def test_answers_are_idempotent_and_one_of_two_racing_answers_wins(server):
 
 
 def test_export_import_replay_is_identical(server):
-    with httpx.Client(base_url=server.url, timeout=30) as http:
+    with server.client(timeout=30) as http:
         sid = create(http, query_mode="archive", expert={"kind": "emulated",
                                                          "noise": {"kind": "mistake"}})
         query = http.get(f"/api/sessions/{sid}/query").json()
@@ -116,13 +116,13 @@ def test_kill_mid_session_loses_no_acknowledged_answer(tmp_path):
     acknowledged: list[tuple[dict, dict]] = []  # (answer sent, response)
     in_flight: list[dict] = []
     try:
-        with httpx.Client(base_url=server.url, timeout=30) as http:
+        with server.client(timeout=30) as http:
             sid = create(http, query_mode="archive")
             query = http.get(f"/api/sessions/{sid}/query").json()
         stop = threading.Event()
 
         def keep_answering(query):
-            with httpx.Client(base_url=server.url, timeout=30) as http:
+            with server.client(timeout=30) as http:
                 while not stop.is_set():
                     body = {"query_id": query["id"], "ranking": oracle_ranking(query)}
                     in_flight[:] = [body]
@@ -148,7 +148,7 @@ def test_kill_mid_session_loses_no_acknowledged_answer(tmp_path):
 
     server = Server(db, tmp_path)
     try:
-        with httpx.Client(base_url=server.url, timeout=30) as http:
+        with server.client(timeout=30) as http:
             entries = http.get(f"/api/sessions/{sid}/history").json()["entries"]
             acked = len(acknowledged)
             assert [e["ranking"] for e in entries[:acked]] == \
@@ -169,7 +169,7 @@ def test_kill_mid_session_loses_no_acknowledged_answer(tmp_path):
 
 
 def test_oversized_and_non_json_bodies_over_http(server):
-    with httpx.Client(base_url=server.url, timeout=30) as http:
+    with server.client(timeout=30) as http:
         sid = create(http)
         huge = b'{"query_id": 0, "ranking": [' + b"1, " * 400_000 + b"0]}"
         json_type = {"content-type": "application/json"}

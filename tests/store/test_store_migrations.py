@@ -28,7 +28,8 @@ def test_upgrade_twice_is_harmless(tmp_path):
     upgrade(url)
     db = Database(url)
     assert set(inspect(db.engine).get_table_names()) == \
-        {"alembic_version", "users", "sessions", "answers", "policies", "snapshots"}
+        {"alembic_version", "users", "sessions", "answers", "policies", "snapshots",
+         "tokens", "login_failures"}
     db.dispose()
 
 

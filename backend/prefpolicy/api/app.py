@@ -10,20 +10,33 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 
 from .. import __version__
+from ..accounts import Accounts, RateLimited, Unauthorized
 from ..service import Conflict, Invalid, NotFound, Service, ServiceError
 from ..store import Database, upgrade
+from .auth import AuthGate, CrossOriginGuard
 from .frontend import mount_frontend
 from .limits import BodyLimits
-from .routes import exchange, health, policies, queries, sessions
+from .routes import auth, exchange, health, policies, queries, sessions, tokens
+from .routes.errors import errors
+from .schemas import MAX_RANKED
 from .settings import Settings
 
 DESCRIPTION = """
 Teach a treatment policy from an expert's preferences: create a session, fetch
 its open query, answer it with a ranking of the shown policies, repeat.
 
+**Authentication**: send an API token as `Authorization: Bearer TOKEN`
+(`prefpolicy users add NAME` prints one; `POST /api/tokens` makes more), or
+sign a browser in with `POST /api/auth/login`, which sets an HttpOnly cookie.
+Every route but `/api/health`, `/api/auth/login` and `/api/auth/link` needs one.
+
 **Errors** have a JSON body whose `detail` names the problem, and change nothing:
 
-- **404** no such session, or no such policy in it.
+- **401** no credentials, or a token that is revoked or a sign-in that has expired;
+  wrong user name or password.
+- **403** a write that a browser says comes from another site.
+- **404** no such session, or no such policy in it; another user's session is
+  404 too, as if it did not exist.
 - **409** the request does not fit the session's state: a *different* answer
   to an already answered query, a query id that is not open, undo with no answer.
 - **413** a request body over the size limit ({body} bytes; {imports} bytes for
@@ -31,12 +44,15 @@ its open query, answer it with a ranking of the shown policies, repeat.
 - **415** a request body that is not `application/json`.
 - **422** an invalid request: a malformed body; a ranking that does not order
   exactly the shown policies (an unknown id, an id twice, a shown policy left
-  out); bad learner settings; an export that does not reproduce.
+  out) or carries more than {ranked} ids; bad learner settings; an export that
+  does not reproduce.
+- **429** too many failed sign-ins for a user name or from an address; the
+  `Retry-After` header says when to try again.
 
 Answers are idempotent per query id: the same answer again returns the same response.
 """
 
-STATUS = {NotFound: 404, Conflict: 409, Invalid: 422}
+STATUS = {Unauthorized: 401, NotFound: 404, Conflict: 409, Invalid: 422, RateLimited: 429}
 logger = logging.getLogger("prefpolicy.api")
 
 
@@ -53,17 +69,23 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         db.dispose()
 
     description = DESCRIPTION.format(body=settings.max_body_bytes,
-                                     imports=settings.max_import_bytes)
+                                     imports=settings.max_import_bytes, ranked=MAX_RANKED)
     app = FastAPI(title="prefpolicy", version=__version__, description=description,
                   lifespan=lifespan)
     app.state.settings = settings
     app.state.service = Service(db)
-    for router in (health.router, sessions.router, exchange.router, queries.router,
-                   policies.router):
-        app.include_router(router)
+    app.state.accounts = accounts = Accounts(db, settings.sign_in)
+    app.include_router(health.router)
+    app.include_router(auth.router)
+    for router in (sessions.router, exchange.router, queries.router, policies.router,
+                   tokens.router):
+        app.include_router(router, responses=errors(401))
     mount_frontend(app)
+    # The last added runs first: cross-site check, then credentials, then body limits.
     app.add_middleware(BodyLimits, default=settings.max_body_bytes,
                        overrides={("POST", "/api/sessions/import"): settings.max_import_bytes})
+    app.add_middleware(AuthGate, accounts=accounts)
+    app.add_middleware(CrossOriginGuard, trusted_origins=settings.trusted_origins)
     app.add_exception_handler(ServiceError, _service_error)
     app.add_exception_handler(RequestValidationError, _validation_error)
     app.add_exception_handler(Exception, _unexpected)
@@ -76,7 +98,13 @@ def app_from_env() -> FastAPI:
 
 
 def _service_error(_request: Request, exc: ServiceError) -> JSONResponse:
-    return JSONResponse({"detail": str(exc)}, status_code=STATUS.get(type(exc), 400))
+    headers = {}
+    if isinstance(exc, RateLimited):
+        headers["Retry-After"] = str(exc.retry_after)
+    elif isinstance(exc, Unauthorized):
+        headers["WWW-Authenticate"] = "Bearer"
+    return JSONResponse({"detail": str(exc)}, status_code=STATUS.get(type(exc), 400),
+                        headers=headers)
 
 
 def _validation_error(_request: Request, exc: RequestValidationError) -> JSONResponse:

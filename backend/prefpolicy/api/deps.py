@@ -6,18 +6,20 @@ from typing import Annotated
 
 from fastapi import Depends, Request
 
-from ..service import LOCAL_USER, Service
+from ..accounts import Accounts, Identity
+from ..service import Service
+from .auth import current_identity, current_user
 
 
 def get_service(request: Request) -> Service:
     return request.app.state.service
 
 
-def current_user() -> str:
-    # Until sign-in lands (SPEC §8) every request acts as the placeholder local
-    # user; the service already scopes every session to its owner.
-    return LOCAL_USER
+def get_accounts(request: Request) -> Accounts:
+    return request.app.state.accounts
 
 
 ServiceDep = Annotated[Service, Depends(get_service)]
+AccountsDep = Annotated[Accounts, Depends(get_accounts)]
+IdentityDep = Annotated[Identity, Depends(current_identity)]
 UserDep = Annotated[str, Depends(current_user)]

@@ -46,14 +46,14 @@ class BodyLimits:
             try:
                 size = int(declared)
             except ValueError:
-                await _reply(send, 400, f"Content-Length {declared!r} is not a number")
+                await reply(send, 400, f"Content-Length {declared!r} is not a number")
                 return
             if size > limit:
-                await _reply(send, 413, f"request body is {size} bytes; the limit is {limit}")
+                await reply(send, 413, f"request body is {size} bytes; the limit is {limit}")
                 return
         if (chunked or (declared is not None and int(declared) > 0)) and \
                 not is_json(headers.get("content-type")):
-            await _reply(send, 415, "request bodies must be JSON (Content-Type: "
+            await reply(send, 415, "request bodies must be JSON (Content-Type: "
                          f"application/json), got {headers.get('content-type')!r}")
             return
         if declared is None and chunked:
@@ -66,7 +66,7 @@ class BodyLimits:
                 body += message.get("body", b"")
                 more = message.get("more_body", False)
                 if len(body) > limit:
-                    await _reply(send, 413, f"request body exceeds the limit of {limit} bytes")
+                    await reply(send, 413, f"request body exceeds the limit of {limit} bytes")
                     return
             receive = _replay(bytes(body), receive)
         await self.app(scope, receive, send)
@@ -85,10 +85,15 @@ def _replay(body: bytes, receive: Receive) -> Receive:
     return replayed
 
 
-async def _reply(send: Send, status: int, detail: str) -> None:
+async def reply(send: Send, status: int, detail: str,
+                headers: list[tuple[bytes, bytes]] | None = None) -> None:
+    """A JSON error answered by a middleware, before the app has read the request.
+
+    The connection is closed after it: the request's body may be left unread.
+    """
     body = json.dumps({"detail": detail}).encode()
     await send({"type": "http.response.start", "status": status,
                 "headers": [(b"content-type", b"application/json"),
                             (b"content-length", str(len(body)).encode()),
-                            (b"connection", b"close")]})
+                            (b"connection", b"close"), *(headers or [])]})
     await send({"type": "http.response.body", "body": body})

@@ -9,7 +9,15 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Annotated, Any, Literal
 
-from pydantic import AwareDatetime, BaseModel, ConfigDict, Field, StrictInt, StringConstraints
+from pydantic import (
+    AwareDatetime,
+    BaseModel,
+    ConfigDict,
+    Field,
+    StrictInt,
+    StringConstraints,
+    field_validator,
+)
 
 Method = Literal["ppl", "ppl-parametric", "es"]
 QueryMode = Literal["pair", "ranking", "archive"]
@@ -18,6 +26,10 @@ Source = Literal["human", "script", "auto"]
 Role = Literal["candidate", "best", "archive"]
 N_PARAMS = 41
 MAX_AUTO = 200
+# Policies one answer may rank: far more than a person can order, far less than
+# what would make normalising a ranking cost anything.  (Archive-mode sessions
+# past this size can still be answered by their emulated expert.)
+MAX_RANKED = 1000
 
 
 class Body(BaseModel):
@@ -78,16 +90,25 @@ class SessionIn(Body):
                     "C, centre, sigma0, bins); unknown keys are refused.")
 
 
-Level = Annotated[list[StrictInt], Field(min_length=1)]
+Level = Annotated[list[StrictInt], Field(min_length=1, max_length=MAX_RANKED)]
 
 
 class AnswerIn(Body):
     query_id: int = Field(ge=0, description="Id of the query answered (the open one).")
     ranking: list[Level | StrictInt] = Field(
-        min_length=1, max_length=10_000,
+        min_length=1, max_length=MAX_RANKED,
         description="Levels of policy ids, best first; ids in one level are tied. "
-                    "A flat list [a, b, c] is a strict order.")
+                    f"A flat list [a, b, c] is a strict order. At most {MAX_RANKED} ids in all.")
     source: Literal["human", "script"] = "human"
+
+    @field_validator("ranking")
+    @classmethod
+    def _not_too_many(cls, ranking: list) -> list:
+        total = sum(len(item) if isinstance(item, list) else 1 for item in ranking)
+        if total > MAX_RANKED:
+            raise ValueError(f"a ranking carries at most {MAX_RANKED} policy ids; "
+                             f"this one has {total}")
+        return ranking
 
 
 class AutoIn(Body):
@@ -282,3 +303,36 @@ class ExportDoc(Exported):
     policies: list[ExportPolicy]
     queries: list[ExportQuery] = Field(description="Every query, the open one last.")
     answers: list[ExportAnswer]
+
+
+# ==================================================================== accounts
+class SignInIn(Body):
+    name: str = Field(min_length=1, max_length=100, description="User name.")
+    password: str = Field(min_length=1, max_length=1024)
+
+
+class LinkIn(Body):
+    token: str = Field(min_length=1, max_length=200,
+                       description="The one-time token of a sign-in link (`/?signin=TOKEN`).")
+
+
+class IdentityOut(Out):
+    name: str = Field(description="The signed-in user.")
+    via: Literal["cookie", "token"] = Field(description="How the request authenticated.")
+
+
+class TokenIn(Body):
+    label: Annotated[str, StringConstraints(strip_whitespace=True, min_length=1,
+                                            max_length=100)] = Field(
+        description="What the token is for (shown in the list, never the secret).")
+
+
+class TokenOut(Out):
+    id: int
+    label: str
+    created_at: AwareDatetime
+
+
+class NewTokenOut(TokenOut):
+    token: str = Field(description="The secret, shown only once: send it as "
+                                   "'Authorization: Bearer TOKEN'.")

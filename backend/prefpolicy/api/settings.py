@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+
+from ..accounts import SignInPolicy
 
 DEFAULT_DB = "sqlite:///data/prefpolicy.sqlite"
 MiB = 1024 * 1024
@@ -25,15 +27,25 @@ class Settings:
     max_import_bytes : int, default=64 MiB
         Largest body of ``POST /api/sessions/import`` (an export carries every
         policy and J_t's weights after every answer).
+    sign_in : SignInPolicy
+        Lifetimes of sign-ins and links, and the failed sign-in limits.
+    trusted_origins : tuple of str, default=()
+        Origins (``https://host:port``) from which browsers may send writes besides
+        this server's own, e.g. when a proxy serves the app under another name.
     """
 
     database_url: str = DEFAULT_DB
     migrate: bool = True
     max_body_bytes: int = 1 * MiB
     max_import_bytes: int = 64 * MiB
+    sign_in: SignInPolicy = field(default_factory=SignInPolicy)
+    trusted_origins: tuple[str, ...] = ()
 
     @classmethod
     def from_env(cls) -> Settings:
-        """Read PREFPOLICY_DB and PREFPOLICY_MIGRATE (as server worker processes do)."""
+        """Read PREFPOLICY_DB, PREFPOLICY_MIGRATE and PREFPOLICY_TRUSTED_ORIGINS
+        (comma-separated), as server worker processes do."""
+        origins = os.environ.get("PREFPOLICY_TRUSTED_ORIGINS", "")
         return cls(database_url=os.environ.get("PREFPOLICY_DB", DEFAULT_DB),
-                   migrate=os.environ.get("PREFPOLICY_MIGRATE", "1") not in ("0", "false", ""))
+                   migrate=os.environ.get("PREFPOLICY_MIGRATE", "1") not in ("0", "false", ""),
+                   trusted_origins=tuple(o.strip() for o in origins.split(",") if o.strip()))

@@ -35,6 +35,7 @@ from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 
 ANSWER_SOURCES = ("human", "script", "auto")
 LOCAL_USER = "local"
+TOKEN_KINDS = ("api", "browser", "link")
 
 
 class UTCDateTime(TypeDecorator):
@@ -76,13 +77,49 @@ class Base(DeclarativeBase):
 
 
 class User(Base):
-    """An account; until sign-in lands every session belongs to the ``local`` user."""
+    """An account.  ``password_hash`` is an argon2 hash, or None for a user who
+    signs in only with tokens (a script) or one-time links (the ``local`` user
+    of a first start)."""
 
     __tablename__ = "users"
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
     name: Mapped[str] = mapped_column(String(100), unique=True)
+    password_hash: Mapped[str | None] = mapped_column(String(255), nullable=True)
     created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+
+
+class TokenRow(Base):
+    """A credential given out as a random secret, of which only the SHA-256 is kept.
+
+    ``api``: a Bearer token for scripts, until revoked.  ``browser``: the
+    cookie of a signed-in browser, until it expires or signs out.  ``link``: a
+    one-time sign-in link, used up when a browser signs in with it.
+    """
+
+    __tablename__ = "tokens"
+    __table_args__ = (
+        CheckConstraint("kind IN (%s)" % ", ".join(f"'{k}'" for k in TOKEN_KINDS), name="kind"),
+    )
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    user_id: Mapped[int] = mapped_column(ForeignKey("users.id", ondelete="CASCADE"), index=True)
+    kind: Mapped[str] = mapped_column(String(16))
+    label: Mapped[str] = mapped_column(String(100))
+    digest: Mapped[str] = mapped_column(String(64), unique=True)  # sha256 hex of the secret
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+    expires_at: Mapped[datetime | None] = mapped_column(UTCDateTime(), nullable=True)
+
+
+class LoginFailure(Base):
+    """A failed password sign-in, kept for the length of the rate limit's window."""
+
+    __tablename__ = "login_failures"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    name: Mapped[str] = mapped_column(String(100), index=True)
+    client: Mapped[str] = mapped_column(String(64), index=True)
+    at: Mapped[datetime] = mapped_column(UTCDateTime(), index=True)
 
 
 class SessionRow(Base):

@@ -8,8 +8,11 @@ class ErrorOut(BaseModel):
 
 
 def errors(*codes: int) -> dict:
-    meaning = {404: "No such session (or policy).",
+    meaning = {401: "No valid API token or sign-in.",
+               403: "A cross-site request, refused.",
+               404: "No such session (or policy, or token).",
                409: "The request does not fit the session's current state.",
                413: "Request body too large.", 415: "Request body is not JSON.",
-               422: "Invalid request; `detail` names the problem."}
+               422: "Invalid request; `detail` names the problem.",
+               429: "Too many failed sign-ins; see Retry-After."}
     return {code: {"model": ErrorOut, "description": meaning[code]} for code in codes}

@@ -1,0 +1,131 @@
+"""Who a request is, and whether it may come from where it comes from.
+
+Two ASGI middlewares run before any route, so that their answer comes before
+any other (a 413, a 415, a 422 would otherwise tell an anonymous caller about
+the request it had no right to make):
+
+* :class:`CrossOriginGuard` refuses (403) a state-changing request that a
+  browser says comes from another site.  Browsers send ``Sec-Fetch-Site``
+  (Fetch Metadata) and ``Origin`` with such requests; scripts send neither
+  and pass.  This is the algorithm of Go's ``http.CrossOriginProtection``:
+  safe methods pass; ``Sec-Fetch-Site`` must be ``same-origin`` or ``none``;
+  without it, an ``Origin`` must name this host (or a trusted origin).  With
+  ``SameSite=Lax`` on the cookie, that is two independent defences against
+  cross-site request forgery.
+* :class:`AuthGate` answers 401 to every ``/api`` request without a valid
+  Bearer token or sign-in cookie, except the open routes (health and
+  sign-in), and records the :class:`~prefpolicy.accounts.Identity` of the
+  others for :func:`current_identity`.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated
+from urllib.parse import urlsplit
+
+from fastapi import Depends, Request
+from fastapi.security import APIKeyCookie, HTTPBearer
+from starlette.concurrency import run_in_threadpool
+from starlette.datastructures import Headers
+from starlette.types import ASGIApp, Receive, Scope, Send
+
+from ..accounts import Accounts, Identity, Unauthorized
+from .limits import reply
+
+COOKIE = "prefpolicy_session"
+SAFE_METHODS = {"GET", "HEAD", "OPTIONS"}
+# Routes anyone may call: (method, path).
+OPEN = {("GET", "/api/health"), ("HEAD", "/api/health"),
+        ("POST", "/api/auth/login"), ("POST", "/api/auth/link")}
+
+
+def bearer_token(headers: Headers) -> str | None:
+    scheme, _, value = headers.get("authorization", "").partition(" ")
+    return value.strip() or None if scheme.lower() == "bearer" else None
+
+
+def cookie_token(headers: Headers) -> str | None:
+    from http.cookies import CookieError, SimpleCookie
+
+    try:
+        jar = SimpleCookie(headers.get("cookie", ""))
+    except CookieError:
+        return None
+    morsel = jar.get(COOKIE)
+    return morsel.value if morsel is not None else None
+
+
+class CrossOriginGuard:
+    """ASGI middleware: 403 for a cross-site state-changing request (see the module)."""
+
+    def __init__(self, app: ASGIApp, trusted_origins: tuple[str, ...] = ()):
+        self.app = app
+        self.trusted = {origin.rstrip("/").lower() for origin in trusted_origins}
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] == "http" and scope["method"] not in SAFE_METHODS:
+            problem = self.problem(Headers(scope=scope))
+            if problem:
+                await reply(send, 403, problem)
+                return
+        await self.app(scope, receive, send)
+
+    def problem(self, headers: Headers) -> str | None:
+        origin = headers.get("origin")
+        if origin is not None and origin.rstrip("/").lower() in self.trusted:
+            return None
+        site = headers.get("sec-fetch-site")
+        if site is not None:
+            if site in ("same-origin", "none"):
+                return None
+            return f"cross-site request refused (Sec-Fetch-Site: {site})"
+        if origin is None:
+            return None  # not a browser, or one too old to tell: SameSite still holds
+        if urlsplit(origin).netloc.lower() == headers.get("host", "").lower():
+            return None
+        return f"cross-site request refused (Origin: {origin})"
+
+
+class AuthGate:
+    """ASGI middleware: 401 for an ``/api`` request without valid credentials."""
+
+    def __init__(self, app: ASGIApp, accounts: Accounts):
+        self.app = app
+        self.accounts = accounts
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        path = scope.get("path", "")
+        if scope["type"] != "http" or not (path == "/api" or path.startswith("/api/")) \
+                or (scope["method"], path.rstrip("/")) in OPEN:
+            await self.app(scope, receive, send)
+            return
+        headers = Headers(scope=scope)
+        bearer, cookie = bearer_token(headers), cookie_token(headers)
+        identity = None
+        if bearer or cookie:
+            identity = await run_in_threadpool(self.accounts.identify, bearer, cookie)
+        if identity is None:
+            detail = ("the token or sign-in is not valid (revoked or expired)" if bearer or cookie
+                      else "sign in, or send an API token as 'Authorization: Bearer TOKEN'")
+            await reply(send, 401, detail, [(b"www-authenticate", b"Bearer")])
+            return
+        scope.setdefault("state", {})["identity"] = identity
+        await self.app(scope, receive, send)
+
+
+# The security schemes, declared for the OpenAPI document; AuthGate did the checking.
+_bearer = HTTPBearer(auto_error=False, description="An API token (`prefpolicy users add`).")
+_cookie = APIKeyCookie(name=COOKIE, auto_error=False,
+                       description="The browser's sign-in (POST /api/auth/login).")
+
+
+def current_identity(request: Request, _b: Annotated[object, Depends(_bearer)],
+                     _c: Annotated[object, Depends(_cookie)]) -> Identity:
+    identity = getattr(request.state, "identity", None)
+    if identity is None:  # a route outside AuthGate's reach: refuse rather than serve
+        raise Unauthorized("sign in, or send an API token as 'Authorization: Bearer TOKEN'")
+    return identity
+
+
+def current_user(identity: Annotated[Identity, Depends(current_identity)]) -> str:
+    return identity.name
