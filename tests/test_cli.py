@@ -7,9 +7,9 @@ import sys
 import pytest
 
 
-def run(*args, check=True):
+def run(*args, check=True, stdin=None):
     proc = subprocess.run([sys.executable, "-m", "prefpolicy.cli", *args],
-                          capture_output=True, text=True)
+                          capture_output=True, text=True, input=stdin)
     if check:
         assert proc.returncode == 0, proc.stderr
     return proc
@@ -120,3 +120,54 @@ def test_bench_without_api_and_reproduce(tmp_path):
     results = json.loads(out.read_text())
     assert [r["archive"] for r in results["learner"]["rows"]] == [3, 4, 3, 4]
     assert "api" not in results and "throughput" not in results and "reproduce" not in results
+
+
+# ---------------------------------------------------------------------------- users
+def test_users_add_prints_an_api_token_as_its_last_line(tmp_path):
+    from factories import bearer
+    from fastapi.testclient import TestClient
+
+    from prefpolicy.api import Settings, create_app
+
+    db = f"sqlite:///{tmp_path / 'users.sqlite'}"
+    added = run("users", "add", "clinician", "--password-stdin", "--db", db,
+                stdin="a long enough password\n")
+    token = added.stdout.strip().splitlines()[-1]
+    assert token.startswith("ppa_") and len(token) > 40
+    with TestClient(create_app(Settings(database_url=db))) as client:
+        assert client.get("/api/auth/me", headers=bearer(token)).json() == \
+            {"name": "clinician", "via": "token"}
+        signed_in = client.post("/api/auth/login", json={"name": "clinician",
+                                                         "password": "a long enough password"})
+        assert signed_in.status_code == 200
+    listed = run("users", "list", "--db", db).stdout.splitlines()
+    assert listed[1].split()[:4] == ["clinician", "yes", "0", "1"]
+    second = run("users", "token", "clinician", "--label", "nightly", "--db", db)
+    assert second.stdout.strip().splitlines()[-1].startswith("ppa_")
+    tokens = run("users", "tokens", "clinician", "--db", db).stdout.splitlines()
+    assert [line.split()[-1] for line in tokens] == ["account", "nightly"]
+    first_id = tokens[0].split()[0]
+    run("users", "revoke", "clinician", first_id, "--db", db)
+    with TestClient(create_app(Settings(database_url=db))) as client:
+        assert client.get("/api/auth/me", headers=bearer(token)).status_code == 401
+
+
+@pytest.mark.parametrize("args, stdin, message", [
+    (("users", "add", "clinician", "--password-stdin"), "short\n", "at least 8 characters"),
+    (("users", "add", "bad name", "--no-password"), None, "is not valid"),
+    (("users", "add", "clinician"), "", "no terminal to ask for a password"),
+    (("users", "add", "x", "--no-password", "--password-stdin"), None, "exclude each other"),
+    (("users", "token", "nobody"), None, "no user called 'nobody'"),
+    (("users", "revoke", "nobody"), None, "name one token id, or --all"),
+])
+def test_users_commands_refuse_bad_input_clearly(tmp_path, args, stdin, message):
+    proc = run(*args, "--db", f"sqlite:///{tmp_path / 'u.sqlite'}", stdin=stdin, check=False)
+    assert proc.returncode == 2
+    assert message in proc.stderr
+
+
+def test_a_user_name_is_taken_once(tmp_path):
+    db = f"sqlite:///{tmp_path / 'u.sqlite'}"
+    run("users", "add", "clinician", "--no-password", "--db", db)
+    again = run("users", "add", "clinician", "--no-password", "--db", db, check=False)
+    assert again.returncode == 2 and "already a user called 'clinician'" in again.stderr

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import csv
 import io
+import math
 import secrets
 from collections.abc import Callable, Mapping, Sequence
 from datetime import datetime
@@ -533,12 +534,24 @@ def _step(learner: Learner, ranking, *, source: str, expert: Mapping | None = No
 
 
 def _write(repo: Repository, sid: str, record: dict, answer: dict | None = None) -> dict:
+    _check_finite(record["policies"])
     if answer is not None:
         repo.add_answer(session_id=sid, **answer)
     repo.add_policies(sid, record["policies"])
     repo.add_snapshot(sid, record["summary"]["n_answers"], state=record["state"],
                       summary=record["summary"], utility=record["utility"])
     return record["summary"]
+
+
+def _check_finite(policies: Sequence[Mapping]) -> None:
+    """Refuse a patient whose model leaves the floating-point range under some policy."""
+    for policy in policies:
+        traj = policy["trajectory"]
+        values = [policy["score"], *traj["tumor"], *traj["toxicity"], *traj["survival"]]
+        if not all(math.isfinite(v) for v in values):
+            raise Invalid(f"the patient's model diverges under policy {policy['pid']}: "
+                          "tumor, toxicity or survival leave the range of numbers within the "
+                          "horizon; choose smaller model parameters, initial state or horizon")
 
 
 def _tell(repo: Repository, row, learner: Learner, ranking, **how) -> dict:

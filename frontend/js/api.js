@@ -1,15 +1,30 @@
 // The REST API under /api (SPEC §6). Every failure becomes an ApiError whose
 // message is the server's own `detail`, which names the problem.
+//
+// Every route but /api/health and the sign-in routes needs a signed-in user
+// (the browser sends the session cookie). A 401 from any other route means
+// the sign-in has ended: the handler set with onSignedOut is told once, and
+// the error is marked `signedOut` so that views do not report it themselves.
 
 export class ApiError extends Error {
-  constructor(status, detail) {
+  constructor(status, detail, { retryAfter = null } = {}) {
     super(detail);
     this.name = "ApiError";
     this.status = status;
+    /** Seconds to wait before trying again (429), when the server said. */
+    this.retryAfter = retryAfter;
+    this.signedOut = false;
   }
 }
 
-async function request(method, path, { body, raw = false } = {}) {
+let signedOutHandler = null;
+
+/** `handler(error)` runs when a request answers 401 outside the sign-in routes. */
+export function onSignedOut(handler) {
+  signedOutHandler = handler;
+}
+
+async function request(method, path, { body, raw = false, signIn = false } = {}) {
   const init = { method, headers: { Accept: "application/json" } };
   if (body !== undefined) {
     init.headers["Content-Type"] = "application/json";
@@ -22,7 +37,15 @@ async function request(method, path, { body, raw = false } = {}) {
     throw new ApiError(0, "Cannot reach the server. Check the connection and try again; " +
       "nothing was changed.");
   }
-  if (!response.ok) throw new ApiError(response.status, await problem(response));
+  if (!response.ok) {
+    const error = new ApiError(response.status, await problem(response),
+      { retryAfter: retryAfter(response) });
+    if (response.status === 401 && !signIn) {
+      error.signedOut = true;
+      signedOutHandler?.(error);
+    }
+    throw error;
+  }
   if (raw) return response;
   if (response.status === 204) return null;
   return response.json();
@@ -41,6 +64,14 @@ async function problem(response) {
     // Not JSON: a proxy's error page, say.
   }
   return `The server answered ${response.status} ${response.statusText}`.trim() + ".";
+}
+
+function retryAfter(response) {
+  const value = response.headers.get("Retry-After");
+  if (!value) return null;
+  const seconds = /^\d+$/.test(value.trim()) ? Number(value)
+    : Math.ceil((Date.parse(value) - Date.now()) / 1000);
+  return Number.isFinite(seconds) && seconds > 0 ? seconds : null;
 }
 
 const s = (id) => `/sessions/${encodeURIComponent(id)}`;
@@ -69,4 +100,9 @@ export const api = {
   },
   importSession: (text) => request("POST", "/sessions/import", { body: text }),
   health: () => request("GET", "/health"),
+  // Sign-in: their 401 is an answer (wrong password, no cookie), not an ended sign-in.
+  me: () => request("GET", "/auth/me", { signIn: true }),
+  login: (name, password) => request("POST", "/auth/login", { body: { name, password }, signIn: true }),
+  signInWithLink: (token) => request("POST", "/auth/link", { body: { token }, signIn: true }),
+  logout: () => request("POST", "/auth/logout", { signIn: true }),
 };

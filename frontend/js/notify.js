@@ -12,6 +12,8 @@ const status = () => document.getElementById("status");
  * another Error, or a string; `action` ({label, run}) adds a button.
  */
 export function showError(error, { title, action } = {}) {
+  // An ended sign-in is the app's to handle: it shows the sign-in form instead.
+  if (error && error.signedOut) return;
   // A failed request is the user's to read; anything else is a bug in the app
   // and belongs in the console too.
   if (error instanceof Error && error.name !== "ApiError") console.error(error);
@@ -32,10 +34,13 @@ export function showError(error, { title, action } = {}) {
 }
 
 function headline(status) {
+  if (status === 401) return "Not signed in";
+  if (status === 403) return "Not allowed";
   if (status === 404) return "Not found";
   if (status === 409) return "That no longer fits the session";
   if (status === 413) return "Too large";
   if (status === 415 || status === 422) return "The server refused the request";
+  if (status === 429) return "Too many attempts";
   if (status >= 500) return "The server failed";
   return "Request failed";
 }

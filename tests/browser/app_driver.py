@@ -125,3 +125,14 @@ def drag_card(page: Page, source: int, target: int) -> None:
     y = end["y"] + 4 if target < source else end["y"] + end["height"] - 4
     page.mouse.move(start["x"] + 12, y, steps=12)
     page.mouse.up()
+
+
+def sign_in(page: Page, name: str, password: str, *, press_enter: bool = False) -> None:
+    """Fill in the sign-in form (shown while signed out) and send it."""
+    form = page.locator("form.signin-form")
+    form.get_by_label("User name").fill(name)
+    form.get_by_label("Password").fill(password)
+    if press_enter:
+        form.get_by_label("Password").press("Enter")
+    else:
+        form.get_by_role("button", name="Sign in").click()

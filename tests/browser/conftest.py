@@ -5,6 +5,10 @@ with the app built as ``create_app(settings)`` plus ``mount_frontend(app)``.
 Every page is offline: a request to any host but the test server is aborted
 and recorded, and a test fails if one was attempted, or if the page logged
 an error or a warning.
+
+The server has one user, ``live_server.user``: the ``page`` fixture is signed
+in as that user before the test starts, and ``live_server.client()`` calls the
+API with that user's token. ``signed_out_page`` is a page nobody signed in.
 """
 
 from __future__ import annotations
@@ -15,8 +19,10 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 from urllib.parse import urlsplit
 
+import httpx
 import pytest
 
 from prefpolicy.api import Settings, create_app
@@ -33,6 +39,26 @@ VIEWPORT = {"width": 1440, "height": 900}
 class LiveServer:
     url: str
     netloc: str
+    app: Any
+    user: str
+    password: str
+    token: str  # the user's API token
+
+    def client(self, token: str | None = None) -> httpx.Client:
+        """An API client of ``user`` (or of the owner of ``token``)."""
+        return httpx.Client(base_url=self.url, timeout=30,
+                            headers={"Authorization": f"Bearer {token or self.token}"})
+
+    def add_user(self, name: str, password: str | None = None) -> str:
+        """A new user (with the password, if given); returns the user's API token."""
+        return self.app.state.accounts.add_user(name, password)
+
+    def sign_in(self, context, name: str | None = None, password: str | None = None) -> None:
+        """Sign a browser context in (its pages share the cookie with its request context)."""
+        response = context.request.post(f"{self.url}/api/auth/login",
+                                        data={"name": name or self.user,
+                                              "password": password or self.password})
+        assert response.ok, response.text()
 
 
 @pytest.fixture(scope="session")
@@ -52,7 +78,10 @@ def live_server(tmp_path_factory):
             pytest.fail("the test server did not start")
         time.sleep(0.02)
     host, port = server.servers[0].sockets[0].getsockname()[:2]
-    yield LiveServer(url=f"http://{host}:{port}", netloc=f"{host}:{port}")
+    user, password = "clinician", "ward-3-night-shift"
+    token = app.state.accounts.add_user(user, password)
+    yield LiveServer(url=f"http://{host}:{port}", netloc=f"{host}:{port}", app=app,
+                     user=user, password=password, token=token)
     server.should_exit = True
     thread.join(timeout=10)
 
@@ -92,8 +121,7 @@ class Watch:
                 + [f"external request: {u}" for u in self.external])
 
 
-@pytest.fixture
-def page(browser, live_server):
+def _page(browser, live_server, *, signed_in: bool):
     context = browser.new_context(viewport=VIEWPORT, accept_downloads=True,
                                   base_url=live_server.url, locale="en-GB",
                                   timezone_id="Europe/Paris")
@@ -108,6 +136,8 @@ def page(browser, live_server):
             route.continue_()
 
     context.route("**/*", offline)
+    if signed_in:
+        live_server.sign_in(context)
     page = context.new_page()
     page.set_default_timeout(10_000)
     page.on("console", lambda m: watch.console.append(f"[{m.type}] {m.text}")
@@ -118,3 +148,14 @@ def page(browser, live_server):
     context.close()
     assert not watch.problems(), "\n".join(watch.problems())
 
+
+@pytest.fixture
+def page(browser, live_server):
+    """A page whose browser is signed in as ``live_server.user``."""
+    yield from _page(browser, live_server, signed_in=True)
+
+
+@pytest.fixture
+def signed_out_page(browser, live_server):
+    """A page of a browser nobody signed in."""
+    yield from _page(browser, live_server, signed_in=False)

@@ -1,6 +1,5 @@
 """Offline: every view loads from the server alone, and two guards keep it so."""
 
-import httpx
 import pytest
 
 pytest.importorskip("playwright.sync_api", reason="browser tests need Playwright for Python")
@@ -11,7 +10,7 @@ from playwright.sync_api import Error, expect
 
 
 def test_every_view_loads_with_the_network_cut_off(page, live_server):
-    http = httpx.Client(base_url=live_server.url, timeout=30)
+    http = live_server.client()
     # A near-random expert (β = 1) soon contradicts itself: seed 3 does within six answers.
     sid = http.post("/api/sessions", json={
         "name": "Offline ward", "seed": 3, "settings": FAST, "query_mode": "ranking",

@@ -5,7 +5,6 @@ import json
 import re
 from pathlib import Path
 
-import httpx
 import pytest
 
 pytest.importorskip("playwright.sync_api", reason="browser tests need Playwright for Python")
@@ -24,7 +23,7 @@ def test_a_clinician_teaches_a_policy_in_pairs(page, live_server):
     screenshot(page, "sessions")
 
     sid = create_session(page, "Ward 3, patient 12", tumor0="1.3", seed=12)
-    http = httpx.Client(base_url=live_server.url, timeout=30)
+    http = live_server.client()
 
     def api(path):
         return http.get(f"/api/sessions/{sid}{path}").json()

@@ -1,6 +1,5 @@
 """Ranking queries: order by dragging and by keyboard, tie and untie neighbours, submit."""
 
-import httpx
 import pytest
 
 pytest.importorskip("playwright.sync_api", reason="browser tests need Playwright for Python")
@@ -11,7 +10,7 @@ from playwright.sync_api import expect
 
 def test_an_expert_orders_rankings_by_drag_and_keyboard_with_ties(page, live_server):
     sid = create_session(page, "Ranking, ward 5", mode="ranking", seed=5)
-    http = httpx.Client(base_url=live_server.url, timeout=30)
+    http = live_server.client()
 
     def logged(k):
         return http.get(f"/api/sessions/{sid}/history").json()["entries"][k]["ranking"]

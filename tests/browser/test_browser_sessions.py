@@ -5,7 +5,6 @@ import json
 import re
 from pathlib import Path
 
-import httpx
 import pytest
 
 pytest.importorskip("playwright.sync_api", reason="browser tests need Playwright for Python")
@@ -64,11 +63,11 @@ def test_an_emulated_expert_answers_and_the_session_travels(page, live_server):
     expect(page.locator("#status")).to_contain_text("Deleted “Emulated ES, mistakes”")
     expect(row).to_have_count(0)
     expect(page.locator(f'tr[data-session-id="{sid}"]')).to_be_visible()
-    assert httpx.get(f"{live_server.url}/api/sessions/{copy}").status_code == 404
+    assert live_server.client().get(f"/api/sessions/{copy}").status_code == 404
 
 
 def test_a_refused_request_says_why_and_loses_nothing(page, live_server):
-    http = httpx.Client(base_url=live_server.url, timeout=30)
+    http = live_server.client()
     sid = http.post("/api/sessions", json={"name": "Two tabs", "query_mode": "ranking",
                                            "seed": 2, "settings": FAST}).json()["id"]
     query = http.get(f"/api/sessions/{sid}/query").json()

@@ -183,3 +183,31 @@ def test_oversized_and_non_json_bodies_over_http(server):
                          headers={"content-type": "text/plain"})
         assert text.status_code == 415
         assert http.get(f"/api/sessions/{sid}").json()["n_answers"] == 0
+
+
+def test_a_first_start_prints_a_one_time_sign_in_link(tmp_path):
+    import re
+
+    db = f"sqlite:///{tmp_path / 'first.sqlite'}"
+    server = Server(db, tmp_path)
+    try:
+        printed = re.findall(r"http://127\.0\.0\.1:(\d+)/\?signin=(ppl_[\w-]+)",
+                             server.log.read_text())
+        assert len(printed) == 1 and printed[0][0] == str(server.port)
+        link = printed[0][1]
+        with httpx.Client(base_url=server.url, timeout=30) as browser:
+            assert browser.get("/api/sessions").status_code == 401
+            signed_in = browser.post("/api/auth/link", json={"token": link})
+            assert signed_in.json() == {"name": "local", "via": "cookie"}
+            assert browser.get("/api/sessions").json() == []
+            # A write another site makes the browser send is refused over real HTTP too.
+            forged = browser.post("/api/sessions", json={"name": "forged"},
+                                  headers={"Origin": "https://evil.example"})
+            assert forged.status_code == 403
+            assert browser.post("/api/auth/link", json={"token": link}).status_code == 401
+    finally:
+        server.stop()
+    # The test server gave its own user a token: someone can sign in, so no new link.
+    again = Server(db, tmp_path)
+    again.stop()
+    assert "signin=" not in again.log.read_text()

@@ -52,3 +52,35 @@ def test_db_upgrade_reports_a_bad_url(tmp_path):
                            "--db", "nosuchdialect://x"], cwd=tmp_path, capture_output=True,
                           text=True)
     assert proc.returncode == 2 and "nosuchdialect" in proc.stderr
+
+
+def test_a_database_from_before_accounts_keeps_its_sessions(tmp_path):
+    """0001 → 0002: the placeholder user keeps its sessions and can sign in by link."""
+    from datetime import UTC, datetime
+
+    from fastapi.testclient import TestClient
+    from sqlalchemy import text
+
+    from prefpolicy.api import Settings, create_app
+
+    url = db_url(tmp_path)
+    upgrade(url, "0001")
+    db = Database(url)
+    now = datetime(2026, 1, 1, tzinfo=UTC).replace(tzinfo=None)
+    with db.engine.begin() as connection:
+        connection.execute(text("INSERT INTO users (id, name, created_at) "
+                                "VALUES (1, 'local', :now)"), {"now": now})
+        connection.execute(text(
+            "INSERT INTO sessions (id, owner_id, name, config, expert, seed, created_at) "
+            "VALUES ('old', 1, 'before accounts', '{}', '{\"kind\": \"human\"}', 3, :now)"),
+            {"now": now})
+    db.dispose()
+    upgrade(url)
+    app = create_app(Settings(database_url=url))
+    accounts = app.state.accounts
+    link = accounts.first_start_link()
+    assert link is not None  # the placeholder has neither password nor token
+    with TestClient(app) as browser:
+        assert browser.post("/api/auth/link", json={"token": link}).json()["name"] == "local"
+        assert [u["name"] for u in accounts.users()] == ["local"]
+        assert accounts.users()[0]["sessions"] == 1

@@ -6,8 +6,10 @@ import logging
 from contextlib import asynccontextmanager
 
 from fastapi import FastAPI, Request
+from fastapi.exception_handlers import http_exception_handler
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from .. import __version__
 from ..accounts import Accounts, RateLimited, Unauthorized
@@ -79,7 +81,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(auth.router)
     for router in (sessions.router, exchange.router, queries.router, policies.router,
                    tokens.router):
-        app.include_router(router, responses=errors(401))
+        app.include_router(router, responses=errors(401, 422))
     mount_frontend(app)
     # The last added runs first: cross-site check, then credentials, then body limits.
     app.add_middleware(BodyLimits, default=settings.max_body_bytes,
@@ -88,6 +90,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.add_middleware(CrossOriginGuard, trusted_origins=settings.trusted_origins)
     app.add_exception_handler(ServiceError, _service_error)
     app.add_exception_handler(RequestValidationError, _validation_error)
+    app.add_exception_handler(StarletteHTTPException, _http_error)
     app.add_exception_handler(Exception, _unexpected)
     return app
 
@@ -112,6 +115,15 @@ def _validation_error(_request: Request, exc: RequestValidationError) -> JSONRes
                 for e in exc.errors()]
     detail = "; ".join(f"{_where(p['loc'])}: {p['msg']}" for p in problems)
     return JSONResponse({"detail": detail, "errors": problems}, status_code=422)
+
+
+async def _http_error(request: Request, exc: StarletteHTTPException):
+    if exc.status_code == 400:
+        # FastAPI's answer to a body it cannot decode (not UTF-8, say): invalid input, as
+        # for any other malformed body.
+        return JSONResponse({"detail": f"the request body cannot be read as JSON: {exc.detail}"},
+                            status_code=422)
+    return await http_exception_handler(request, exc)
 
 
 def _unexpected(_request: Request, exc: Exception) -> JSONResponse:

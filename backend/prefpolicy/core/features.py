@@ -110,8 +110,11 @@ class BinLayout:
 def _bin(values, per_unit: float, count: int) -> np.ndarray:
     # Rounding before the floor keeps 0.3·10 = 2.9999… in bin 3, where a reader
     # of the bin labels expects it.
+    # Clipped before the cast: a huge state would otherwise wrap around to bin 0.
+    # (A diverging patient model gives inf or nan; the service refuses such a patient.)
     scaled = np.round(np.asarray(values, dtype=float) * per_unit, 9)
-    return np.clip(np.floor(scaled).astype(np.int64), 0, count - 1)
+    scaled = np.nan_to_num(scaled, nan=0.0, posinf=count - 1, neginf=0.0)
+    return np.floor(np.clip(scaled, 0, count - 1)).astype(np.int64)
 
 
 def visitation(trajectory: Trajectory, layout: BinLayout | None = None) -> np.ndarray:
