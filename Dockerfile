@@ -26,5 +26,7 @@ EXPOSE 8000
 HEALTHCHECK --interval=30s --timeout=5s --start-period=20s --retries=3 \
     CMD ["python", "-c", "import sys, urllib.request; sys.exit(urllib.request.urlopen('http://127.0.0.1:8000/api/health', timeout=4).status != 200)"]
 
+# The database of every prefpolicy command in the container (`prefpolicy users add NAME`…).
+ENV PREFPOLICY_DB=sqlite:////data/prefpolicy.sqlite
 ENTRYPOINT ["prefpolicy"]
 CMD ["serve", "--host", "0.0.0.0", "--port", "8000", "--db", "sqlite:////data/prefpolicy.sqlite"]

@@ -6,7 +6,11 @@
 #                                        with two worker processes, http://127.0.0.1:8001
 #
 # POSTGRES_PASSWORD (default "prefpolicy") sets the database password for both.
-# Ports are published on the loopback interface only; change the host part to serve a network.
+# Ports are published on the loopback interface only; change the host part to serve a
+# network (then serve it over HTTPS behind a proxy: the sign-in cookie becomes Secure).
+#
+# A first start prints a one-time sign-in link in the log (docker compose logs app);
+# accounts:  docker compose exec app prefpolicy users add NAME
 
 x-app: &app
   build: .
@@ -18,6 +22,8 @@ services:
     <<: *app
     # The image's default command: serve --host 0.0.0.0 --port 8000
     #   --db sqlite:////data/prefpolicy.sqlite
+    environment:
+      PREFPOLICY_PUBLIC_URL: http://127.0.0.1:8000
     ports:
       - "127.0.0.1:8000:8000"
     volumes:
@@ -42,8 +48,11 @@ services:
   app-postgres:
     <<: *app
     profiles: [postgres]
-    command: ["serve", "--host", "0.0.0.0", "--port", "8000", "--workers", "2",
-              "--db", "postgresql+psycopg://prefpolicy:${POSTGRES_PASSWORD:-prefpolicy}@postgres:5432/prefpolicy"]
+    command: ["serve", "--host", "0.0.0.0", "--port", "8000", "--workers", "2"]
+    environment:
+      # Read by every prefpolicy command in this container, serve and users alike.
+      PREFPOLICY_DB: postgresql+psycopg://prefpolicy:${POSTGRES_PASSWORD:-prefpolicy}@postgres:5432/prefpolicy
+      PREFPOLICY_PUBLIC_URL: http://127.0.0.1:8001
     ports:
       - "127.0.0.1:8001:8000"
     depends_on:

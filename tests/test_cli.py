@@ -7,9 +7,12 @@ import sys
 import pytest
 
 
-def run(*args, check=True, stdin=None):
+def run(*args, check=True, stdin=None, env=None):
+    import os
+
     proc = subprocess.run([sys.executable, "-m", "prefpolicy.cli", *args],
-                          capture_output=True, text=True, input=stdin)
+                          capture_output=True, text=True, input=stdin,
+                          env=None if env is None else {**os.environ, **env})
     if check:
         assert proc.returncode == 0, proc.stderr
     return proc
@@ -171,3 +174,9 @@ def test_a_user_name_is_taken_once(tmp_path):
     run("users", "add", "clinician", "--no-password", "--db", db)
     again = run("users", "add", "clinician", "--no-password", "--db", db, check=False)
     assert again.returncode == 2 and "already a user called 'clinician'" in again.stderr
+
+
+def test_commands_read_the_database_from_the_environment(tmp_path):
+    db = f"sqlite:///{tmp_path / 'env.sqlite'}"
+    run("users", "add", "clinician", "--no-password", env={"PREFPOLICY_DB": db})
+    assert "clinician" in run("users", "list", "--db", db).stdout

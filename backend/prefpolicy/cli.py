@@ -194,12 +194,12 @@ def reproduce(
 db_app = typer.Typer(help="The session database.", no_args_is_help=True)
 app.add_typer(db_app, name="db")
 
-DB_OPTION_HELP = "SQLAlchemy URL of the session database (default: the SQLite file " \
-                 "./data/prefpolicy.sqlite, its folder created)."
+DB_OPTION_HELP = "SQLAlchemy URL of the session database (default: $PREFPOLICY_DB, else the " \
+                 "SQLite file ./data/prefpolicy.sqlite, its folder created)."
 
 
 def _db_url(db: Optional[str]) -> str:
-    return db or "sqlite:///data/prefpolicy.sqlite"
+    return db or os.environ.get("PREFPOLICY_DB") or "sqlite:///data/prefpolicy.sqlite"
 
 
 def _migrate(url: str, quiet: bool = False) -> None:
@@ -355,7 +355,7 @@ def users_revoke(
         typer.echo(f"API token {token_id} of {name!r} revoked", err=True)
 
 
-def _announce_first_start(url: str, host: str, port: int) -> None:
+def _announce_first_start(url: str, host: str, port: int, public_url: str | None) -> None:
     """Print a one-time sign-in link when nobody can sign in yet (as Jupyter does)."""
     from .accounts import Accounts
     from .store import Database
@@ -367,10 +367,13 @@ def _announce_first_start(url: str, host: str, port: int) -> None:
         db.dispose()
     if link is None:
         return
-    shown = "127.0.0.1" if host in ("0.0.0.0", "::", "") else host
-    shown = f"[{shown}]" if ":" in shown else shown
+    if public_url:
+        base = public_url.rstrip("/")
+    else:
+        shown = "127.0.0.1" if host in ("0.0.0.0", "::", "") else host
+        base = f"http://[{shown}]:{port}" if ":" in shown else f"http://{shown}:{port}"
     typer.echo("\nNo one can sign in yet. To sign in as 'local', open this one-time link:\n\n"
-               f"    http://{shown}:{port}/?signin={link}\n\n"
+               f"    {base}/?signin={link}\n\n"
                "(valid for 24 hours, once; `prefpolicy users add NAME` creates an account "
                "with a password)\n", err=True)
 
@@ -381,15 +384,21 @@ def serve(
     port: Annotated[int, typer.Option(min=0, max=65535, help="Port to listen on.")] = 8000,
     db: Annotated[Optional[str], typer.Option(help=DB_OPTION_HELP)] = None,
     workers: Annotated[int, typer.Option(min=1, help="Server processes.")] = 1,
+    public_url: Annotated[Optional[str], typer.Option(
+        envvar="PREFPOLICY_PUBLIC_URL",
+        help="The address users open (behind a proxy or a published container port), "
+             "for the first start's sign-in link; default http://HOST:PORT.")] = None,
 ) -> None:
-    """Serve the REST API (OpenAPI docs at /docs), migrating the database first."""
+    """Serve the REST API (OpenAPI docs at /docs), migrating the database first.
+
+    With no account yet, a one-time sign-in link for the user 'local' is printed."""
     import os
 
     import uvicorn
 
     url = _db_url(db)
     _migrate(url)
-    _announce_first_start(url, host, port)
+    _announce_first_start(url, host, port, public_url)
     if workers == 1:
         from .api import Settings, create_app
 

@@ -134,7 +134,9 @@ def test_compose_postgres_app_points_at_the_postgres_service(env):
     app, db = services["app-postgres"], services["postgres"]
     params = serve_params([interpolate(arg, env) for arg in app["command"]])
     assert params["host"] == "0.0.0.0" and params["port"] == PORT and params["workers"] == 2
-    url = make_url(params["db"])
+    # No --db: serve, like `prefpolicy users add` in the container, reads PREFPOLICY_DB.
+    assert params["db"] is None
+    url = make_url(interpolate(app["environment"]["PREFPOLICY_DB"], env))
     settings = {k: interpolate(v, env) for k, v in db["environment"].items()}
     assert url.drivername == "postgresql+psycopg"
     assert (url.host, url.port) == ("postgres", 5432)
@@ -168,3 +170,18 @@ def test_the_image_health_check_asks_the_app_on_its_port(tmp_path):
     with make_client(tmp_path) as client:
         response = client.get(parsed.path)
     assert response.status_code == 200 and response.json()["status"] == "ok"
+
+
+def test_the_first_start_link_names_the_published_port():
+    services = compose()["services"]
+    for name in ("app", "app-postgres"):
+        public = urlsplit(services[name]["environment"]["PREFPOLICY_PUBLIC_URL"])
+        (published,) = services[name]["ports"]
+        host, port, _container = published.split(":")
+        assert (public.hostname, str(public.port)) == (host, port)
+
+
+def test_every_command_in_the_image_uses_the_served_database():
+    (env,) = [rest for rest in instruction("ENV") if "PREFPOLICY_DB" in rest]
+    (cmd,) = instruction("CMD")
+    assert env.split("=", 1)[1].strip() == serve_params(exec_form(cmd))["db"]

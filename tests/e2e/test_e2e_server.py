@@ -211,3 +211,10 @@ def test_a_first_start_prints_a_one_time_sign_in_link(tmp_path):
     again = Server(db, tmp_path)
     again.stop()
     assert "signin=" not in again.log.read_text()
+
+
+def test_the_sign_in_link_names_the_public_address(tmp_path, monkeypatch):
+    monkeypatch.setenv("PREFPOLICY_PUBLIC_URL", "https://ward.example/prefpolicy/")
+    server = Server(f"sqlite:///{tmp_path / 'public.sqlite'}", tmp_path)
+    server.stop()
+    assert "    https://ward.example/prefpolicy/?signin=ppl_" in server.log.read_text()
