@@ -107,11 +107,14 @@ def test_bench_quick_writes_every_figure_to_json_and_markdown(tmp_path):
     assert load["workers"] == 2 and load["errors"] == 0
     assert load["answers"] == load["clients"] * load["answers_per_client"]
     assert results["reproduce"]["seconds"] > 0
+    assert all(results["auth"][f"{k}_ms"] > 0 for k in ("health", "token", "login_ok",
+                                                       "login_wrong"))
     assert set(results["load_average"]) == {"start", "learner", "api", "throughput", "reproduce",
                                             "end"}
     table = out.with_suffix(".md").read_text()
     for heading in ("## Simulator", "## One expert call", "## REST API: answer",
-                    "concurrent clients", "## `prefpolicy reproduce`", "load average"):
+                    "concurrent clients", "## `prefpolicy reproduce`", "load average",
+                    "## Credentials"):
         assert heading in table
     assert "| ppl | 5 |" in table
 

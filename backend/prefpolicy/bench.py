@@ -241,6 +241,15 @@ def markdown(results: dict) -> str:
                   f"self-training budget; median and p95 of {results['api'][0]['repeats']} "
                   "timed answers per row, each undone before the next.", "",
                   api_table(results["api"])]
+    if results.get("auth"):
+        auth = results["auth"]
+        lines += ["", "## Credentials", "",
+                  f"Median of {auth['repeats']} in-process requests on a temporary SQLite file.",
+                  "", "| request | ms |", "|---|---:|",
+                  f"| `GET /api/health` (no credentials) | {auth['health_ms']:.2f} |",
+                  f"| `GET /api/auth/me` with a Bearer token | {auth['token_ms']:.2f} |",
+                  f"| sign-in, right password (argon2 verify, a write) | {auth['login_ok_ms']:.1f} |",
+                  f"| sign-in, wrong password | {auth['login_wrong_ms']:.1f} |"]
     if results.get("throughput"):
         from .bench_api import throughput_markdown
 

@@ -104,6 +104,51 @@ def answer_latency(sizes: Sequence[int] = (10, 50, 200), query_modes: Sequence[s
     return rows
 
 
+def auth_costs(repeats: int = 20) -> dict:
+    """What credentials cost a request: medians in ms, in process, on a temporary SQLite file.
+
+    ``health`` is a request that needs no credentials, ``token`` the cheapest one
+    that does (``GET /api/auth/me`` with a Bearer token: one indexed lookup of
+    its SHA-256); ``login_ok`` and ``login_wrong`` are password sign-ins (argon2
+    with argon2-cffi's defaults, then a write).
+    """
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="Using `httpx` with `starlette.testclient`")
+        from fastapi.testclient import TestClient
+
+    from .accounts import SignInPolicy
+    from .api import Settings, create_app
+
+    password = "benchmark password"
+    with tempfile.TemporaryDirectory() as tmp, warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        # No lock-out here: the wrong passwords are timed, not limited.
+        policy = SignInPolicy(max_failures_per_name=10**9, max_failures_per_client=10**9)
+        app = create_app(Settings(database_url=f"sqlite:///{tmp}/auth.sqlite", sign_in=policy))
+        token = app.state.accounts.add_user("bench", password)
+        client = TestClient(app)
+        calls = {
+            "health": lambda: client.get("/api/health"),
+            "token": lambda: client.get("/api/auth/me",
+                                        headers={"Authorization": f"Bearer {token}"}),
+            "login_ok": lambda: client.post("/api/auth/login",
+                                            json={"name": "bench", "password": password}),
+            "login_wrong": lambda: client.post("/api/auth/login",
+                                               json={"name": "bench", "password": "wrong!!"}),
+        }
+        result = {"repeats": repeats}
+        for name, call in calls.items():
+            call()  # warm-up
+            times = []
+            for _ in range(repeats):
+                start = time.perf_counter()
+                call()
+                times.append(time.perf_counter() - start)
+                client.cookies.clear()
+            result[f"{name}_ms"] = 1000 * statistics.median(times)
+    return result
+
+
 def markdown(rows: Sequence[dict]) -> str:
     lines = ["| query mode | archive size | policies shown | median (ms) | p95 (ms) "
              "| of which learner.tell (ms) | tell / request |",

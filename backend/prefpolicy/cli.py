@@ -474,11 +474,13 @@ def bench(
     load["learner"] = b.load_average()
     results["learner"] = b.learner_iterations(archive_sizes, repeats=repeats, progress=say)
     if api:
-        from .bench_api import answer_latency, throughput_comparison
+        from .bench_api import answer_latency, auth_costs, throughput_comparison
 
         say("API: answer → next query …")
         load["api"] = b.load_average()
         results["api"] = answer_latency(latency_sizes, ("archive", "ranking"), repeats * 4)
+        say("API: credentials …")
+        results["auth"] = auth_costs(repeats=3 if quick else 20)
         if quick:
             clients = {"clients": 4, "answers": 2, "workers": (2,), "repeats": 1,
                        "settings": QUICK_SETTINGS}
