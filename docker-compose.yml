@@ -7,7 +7,8 @@
 #
 # POSTGRES_PASSWORD (default "prefpolicy") sets the database password for both.
 # Ports are published on the loopback interface only; change the host part to serve a
-# network (then serve it over HTTPS behind a proxy: the sign-in cookie becomes Secure).
+# network (then serve it over HTTPS behind a proxy, and set FORWARDED_ALLOW_IPS to the
+# proxy's address so that the sign-in cookie is Secure and the rate limit sees clients).
 #
 # A first start prints a one-time sign-in link in the log (docker compose logs app);
 # accounts:  docker compose exec app prefpolicy users add NAME

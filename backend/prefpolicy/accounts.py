@@ -25,6 +25,7 @@ import hashlib
 import math
 import re
 import secrets
+import threading
 from dataclasses import dataclass
 from datetime import timedelta
 
@@ -41,6 +42,7 @@ MIN_PASSWORD = 8
 MAX_PASSWORD = 1024  # argon2 takes any length; a megabyte password would only cost us time
 MAX_LABEL = 100
 PREFIX = {"api": "ppa_", "browser": "ppb_", "link": "ppl_"}
+MAX_VERIFYING = 2  # argon2 checks at once in one process: each takes 64 MiB and a core
 
 
 class Unauthorized(ServiceError):
@@ -125,6 +127,7 @@ class Accounts:
         self.policy = policy or SignInPolicy()
         self.hasher = PasswordHasher()
         self._dummy_hash: str | None = None
+        self._verifying = threading.BoundedSemaphore(MAX_VERIFYING)
 
     # ------------------------------------------------------------ administration
     def add_user(self, name: str, password: str | None = None, *,
@@ -142,12 +145,13 @@ class Accounts:
         return secret
 
     def set_password(self, name: str, password: str | None) -> None:
-        """Set (or, with None, remove) a user's password; their browsers are signed out."""
+        """Set (or, with None, remove) a user's password; their browsers are signed out
+        and their sign-in links revoked."""
         hashed = None if password is None else self.hasher.hash(check_password(password))
         with self.db.write() as repo:
             user = self._user(repo, name)
             repo.set_password(user, hashed)
-            repo.delete_tokens(user.id, ["browser"])
+            repo.delete_tokens(user.id, ["browser", "link"])
 
     def users(self) -> list[dict]:
         with self.db.read() as repo:
@@ -179,11 +183,12 @@ class Accounts:
 
     def issue_link(self, name: str = LOCAL_USER) -> str:
         """A one-time sign-in link's secret for ``name`` (created, without a password,
-        when missing: the ``local`` user of a first start)."""
+        when missing: the ``local`` user of a first start); it replaces any earlier link."""
         check_name(name)
         secret = new_secret("link")
         with self.db.write() as repo:
             user = repo.user(name) or repo.add_user(name, None)
+            repo.delete_tokens(user.id, ["link"])  # a new link replaces the last one
             repo.add_token(user.id, "link", "one-time sign-in link", digest(secret),
                            utcnow() + self.policy.link_ttl)
         return secret
@@ -208,52 +213,64 @@ class Accounts:
         return None
 
     def sign_in(self, name: str, password: str, client: str) -> str:
-        """The secret of a new browser sign-in, or Unauthorized / RateLimited."""
+        """The secret of a new browser sign-in, or Unauthorized / RateLimited.
+
+        The attempt is written down as a failure *before* the password is
+        checked, in the transaction that counts the failures, and struck off
+        when the password is right: parallel attempts cannot all pass the
+        count.  At most ``MAX_VERIFYING`` argon2 checks (64 MiB each) run at once.
+        """
         now = utcnow()
         policy = self.policy
         since = now - policy.window
-        with self.db.read() as repo:
-            by_name = repo.login_failures("name", name, since)
-            by_client = repo.login_failures("client", client, since)
+        name_key, client_key = name[:100], client[:64]
+        with self.db.write() as repo:
+            for failures, limit, what in (
+                    (repo.login_failures("name", name_key, since),
+                     policy.max_failures_per_name, f"user {name_key!r}"),
+                    (repo.login_failures("client", client_key, since),
+                     policy.max_failures_per_client, "this address")):
+                if len(failures) >= limit:
+                    oldest = failures[len(failures) - limit]
+                    wait = max(1, math.ceil((oldest + policy.window - now).total_seconds()))
+                    raise RateLimited(f"too many failed sign-ins for {what}; "
+                                      f"try again in {wait} s", retry_after=wait)
+            repo.prune_login_failures(since)
+            attempt = repo.add_login_failure(name_key, client_key, now)
             user = repo.user(name)
             stored = user.password_hash if user is not None else None
-        for failures, limit, what in ((by_name, policy.max_failures_per_name, f"user {name!r}"),
-                                      (by_client, policy.max_failures_per_client,
-                                       "this address")):
-            if len(failures) >= limit:
-                oldest = failures[len(failures) - limit]
-                wait = max(1, math.ceil((oldest + policy.window - now).total_seconds()))
-                raise RateLimited(f"too many failed sign-ins for {what}; try again in {wait} s",
-                                  retry_after=wait)
         # The argon2 check runs outside any transaction: it takes tens of milliseconds.
-        good = self._verify(stored, password)
-        with self.db.write() as repo:
-            if not good:
-                repo.prune_login_failures(since)
-                repo.add_login_failure(name[:100], client[:64], now)
-            else:
-                user = repo.user(name)
-                if self.hasher.check_needs_rehash(stored):
-                    repo.set_password(user, self.hasher.hash(password))
-                repo.clear_login_failures(name)
-                repo.delete_expired_tokens(now)
-                secret = new_secret("browser")
-                repo.add_token(user.id, "browser", "browser sign-in", digest(secret),
-                               now + policy.browser_ttl)
+        with self._verifying:
+            good = self._verify(stored, password)
         if not good:
             raise Unauthorized("wrong user name or password")
+        with self.db.write() as repo:
+            user = repo.user(name)
+            if user is None or user.password_hash != stored:
+                # Deleted, or the password changed while it was being checked.
+                raise Unauthorized("wrong user name or password")
+            repo.delete_login_failure(attempt)
+            repo.clear_login_failures(name_key)
+            if self.hasher.check_needs_rehash(stored):
+                repo.set_password(user, self.hasher.hash(password))
+            repo.delete_expired_tokens(now)
+            secret = new_secret("browser")
+            repo.add_token(user.id, "browser", "browser sign-in", digest(secret),
+                           now + policy.browser_ttl)
         return secret
 
     def sign_in_with_link(self, link: str) -> tuple[str, str]:
         """Use up a one-time link: the user's name and the secret of a new browser sign-in."""
         now = utcnow()
+        invalid = Unauthorized("this sign-in link is not valid: it was used already, "
+                               "has expired or was never issued")
         with self.db.write() as repo:
             found = repo.token(digest(link), "link", now) if link.startswith(PREFIX["link"]) \
                 else None
-            if found is None:
-                raise Unauthorized("this sign-in link is not valid: it was used already, "
-                                   "has expired or was never issued")
-            repo.delete_token_by_digest(digest(link), "link")
+            # The delete is the claim: of two requests racing with one link, one
+            # deletes the row and the other deletes nothing.
+            if found is None or not repo.delete_token_by_digest(digest(link), "link"):
+                raise invalid
             user = found[1]
             secret = new_secret("browser")
             repo.add_token(user.id, "browser", "browser sign-in (link)", digest(secret),

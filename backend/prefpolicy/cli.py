@@ -388,6 +388,11 @@ def serve(
         envvar="PREFPOLICY_PUBLIC_URL",
         help="The address users open (behind a proxy or a published container port), "
              "for the first start's sign-in link; default http://HOST:PORT.")] = None,
+    forwarded_allow_ips: Annotated[Optional[str], typer.Option(
+        envvar="FORWARDED_ALLOW_IPS",
+        help="Addresses of the HTTPS proxies whose X-Forwarded-For / -Proto are believed "
+             "(comma-separated, * for any): the client's address for the sign-in rate "
+             "limit, and https for a Secure cookie. Default 127.0.0.1.")] = None,
 ) -> None:
     """Serve the REST API (OpenAPI docs at /docs), migrating the database first.
 
@@ -402,7 +407,8 @@ def serve(
     if workers == 1:
         from .api import Settings, create_app
 
-        uvicorn.run(create_app(Settings(database_url=url, migrate=False)), host=host, port=port)
+        uvicorn.run(create_app(Settings(database_url=url, migrate=False)), host=host, port=port,
+                    forwarded_allow_ips=forwarded_allow_ips)
         return
     # Worker processes start afresh: they learn the database (already migrated)
     # and the one-BLAS-thread rule of main() from the environment.
@@ -410,7 +416,7 @@ def serve(
     for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ.setdefault(name, "1")
     uvicorn.run("prefpolicy.api.app:app_from_env", factory=True, host=host, port=port,
-                workers=workers)
+                workers=workers, forwarded_allow_ips=forwarded_allow_ips)
 
 
 BENCH_SIZES = "10,50,200,400"

@@ -472,7 +472,8 @@ def _logged(answer) -> dict:
 
 # ==================================================================== persistence steps
 def _session(repo: Repository, user: str, sid: str):
-    row = repo.session(user, sid)
+    # An id no session can have (too long, a NUL) is no session, not a database error.
+    row = repo.session(user, sid) if len(sid) <= 32 and "\x00" not in sid else None
     if row is None:
         raise NotFound(f"no session {sid!r}")
     return row

@@ -54,7 +54,9 @@ def upgrade() -> None:
 
 def downgrade() -> None:
     """Downgrade schema."""
-    with op.batch_alter_table('users', schema=None) as batch_op:
+    # Not recreated: on SQLite, dropping and copying `users` back would cascade to
+    # every session (foreign keys are on).  DROP COLUMN needs SQLite 3.35.
+    with op.batch_alter_table('users', schema=None, recreate='never') as batch_op:
         batch_op.drop_column('password_hash')
 
     with op.batch_alter_table('tokens', schema=None) as batch_op:

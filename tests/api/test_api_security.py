@@ -158,15 +158,19 @@ def test_a_cross_site_post_with_a_valid_cookie_is_refused(tmp_path):
             assert refused.status_code == 403, headers
             assert "cross-site request refused" in refused.json()["detail"]
         assert browser.get("/api/sessions").json() == []
-        # The same browser's own writes go through.
-        own = browser.post("/api/sessions", json={"name": "mine", "settings": {"rounds": 3}},
-                           headers={"Origin": "http://testserver", "Sec-Fetch-Site": "same-origin"})
-        assert own.status_code == 201, own.text
+        # The same browser's own writes go through: Fetch Metadata says so, or (from a
+        # browser without it) the Origin is this host, or the user typed it (none).
+        for headers in ({"Origin": "http://testserver", "Sec-Fetch-Site": "same-origin"},
+                        {"Origin": "http://testserver"}, {"Sec-Fetch-Site": "none"}):
+            own = browser.post("/api/sessions", json={"name": "mine", "settings": {"rounds": 3}},
+                               headers=headers)
+            assert own.status_code == 201, (headers, own.text)
         sid = own.json()["id"]
         forged_delete = browser.delete(f"/api/sessions/{sid}",
                                        headers={"Origin": "https://evil.example"})
         assert forged_delete.status_code == 403
         assert browser.get(f"/api/sessions/{sid}").status_code == 200
+        assert len(browser.get("/api/sessions").json()) == 3
         # Nor can another site sign the browser in or out (login CSRF).
         forged_login = browser.post("/api/auth/login", json={"name": "clinician",
                                                              "password": PASSWORD},
@@ -218,10 +222,11 @@ def test_the_cookie_is_secure_behind_https(tmp_path):
 def test_a_browser_sign_in_expires(tmp_path):
     policy = SignInPolicy(browser_ttl=timedelta(seconds=1))
     with make_client(tmp_path, user=None, sign_in=policy) as browser:
-        signed_in(browser, "clinician")
-        assert browser.get("/api/sessions").status_code == 200
+        cookie = {"Cookie": f"{COOKIE}={signed_in(browser, 'clinician')}"}
+        browser.cookies.clear()  # sent by hand: the client would drop it at Max-Age itself
+        assert browser.get("/api/sessions", headers=cookie).status_code == 200
         time.sleep(1.2)
-        assert browser.get("/api/sessions").status_code == 401
+        assert browser.get("/api/sessions", headers=cookie).status_code == 401
 
 
 def test_wrong_passwords_are_rate_limited(tmp_path):
@@ -264,9 +269,10 @@ def test_one_address_trying_many_names_is_rate_limited(tmp_path):
 def test_unknown_user_and_wrong_password_read_the_same(tmp_path):
     with make_client(tmp_path, user=None) as browser:
         browser.app.state.accounts.add_user("clinician", PASSWORD)
+        browser.app.state.accounts.add_user("robot")  # tokens only, no password
         unknown = browser.post("/api/auth/login", json={"name": "nobody", "password": PASSWORD})
         wrong = browser.post("/api/auth/login", json={"name": "clinician", "password": "nope"})
-        token_only = browser.post("/api/auth/login", json={"name": "tester", "password": "x"})
+        token_only = browser.post("/api/auth/login", json={"name": "robot", "password": "x"})
         assert unknown.status_code == wrong.status_code == token_only.status_code == 401
         assert unknown.json() == wrong.json() == token_only.json()
 
@@ -349,3 +355,42 @@ def test_a_diverging_patient_is_refused(client):
     assert response.status_code == 422
     assert "diverges" in response.json()["detail"]
     assert client.get("/api/sessions").json() == []
+
+
+def test_sign_out_ends_the_cookie_whatever_else_is_sent(tmp_path):
+    with make_client(tmp_path) as client:  # a Bearer token on every request
+        cookie = signed_in(client, "clinician")
+        assert client.post("/api/auth/logout").status_code == 204
+        client.cookies.clear()
+        stale = client.get("/api/auth/me", headers={"Authorization": "",
+                                                    "Cookie": f"{COOKIE}={cookie}"})
+        assert stale.status_code == 401
+
+
+def test_the_cookie_is_found_among_any_others(tmp_path):
+    with make_client(tmp_path, user=None) as browser:
+        cookie = signed_in(browser, "clinician")
+        browser.cookies.clear()
+        # Cookies another app on this host may set, that a strict parser gives up on.
+        noise = 'other="x; a=b c; json={"k":1}; slow="' + "\\" * 5000 + '"'
+        response = browser.get("/api/auth/me", headers={"Cookie": f"{noise}; {COOKIE}={cookie}"})
+        assert response.status_code == 200, response.text
+
+
+def test_links_replace_each_other_and_a_new_password_revokes_them(tmp_path):
+    with make_client(tmp_path, user=None) as browser:
+        accounts = browser.app.state.accounts
+        first = accounts.issue_link("local")
+        second = accounts.issue_link("local")
+        assert browser.post("/api/auth/link", json={"token": first}).status_code == 401
+        accounts.set_password("local", PASSWORD)
+        assert browser.post("/api/auth/link", json={"token": second}).status_code == 401
+
+
+def test_text_with_a_nul_is_refused(client):
+    for path, body in (("/api/sessions", {"name": "a\u0000b"}),
+                       ("/api/tokens", {"label": "a\u0000b"}),
+                       ("/api/auth/login", {"name": "a\u0000b", "password": "x"})):
+        response = client.post(path, json=body)
+        assert response.status_code == 422, (path, response.text)
+        assert "NUL" in response.json()["detail"]

@@ -153,3 +153,66 @@ def test_a_read_transaction_sees_one_snapshot(backend, tmp_path, request):
             assert repo.n_answers(sid) == 1
     finally:
         db.dispose()
+
+
+# ---------------------------------------------------------------------------- accounts
+@pytest.fixture
+def pg_client(pg_url):
+    from factories import bearer
+    from fastapi.testclient import TestClient
+
+    from prefpolicy.api import Settings, create_app
+
+    app = create_app(Settings(database_url=pg_url))
+    with TestClient(app, headers=bearer(app.state.accounts.add_user("tester"))) as client:
+        yield client
+    app.state.service.db.dispose()
+
+
+def test_hostile_input_is_a_4xx_on_postgresql(pg_client):
+    sid = pg_client.post("/api/sessions", json={"name": "pg", "settings": FAST}).json()["id"]
+    nul = "a\u0000b"
+    requests = [
+        ("POST", "/api/auth/login", {"name": nul, "password": "whatever1"}),
+        ("POST", "/api/auth/link", {"token": nul}),
+        ("POST", "/api/tokens", {"label": nul}),
+        ("POST", "/api/sessions", {"name": nul}),
+        ("POST", "/api/sessions", {"name": "x", "settings": {nul: 1}}),
+        ("DELETE", f"/api/tokens/{2**31}", None),
+        ("GET", f"/api/sessions/{sid}/policies/{2**31}", None),
+        ("POST", f"/api/sessions/{sid}/answers", {"query_id": 2**40, "ranking": [[0], [1]]}),
+        ("GET", "/api/sessions/%00", None),
+        ("GET", "/api/sessions/" + "f" * 500, None),
+    ]
+    for method, path, body in requests:
+        response = pg_client.request(method, path, json=body)
+        assert 400 <= response.status_code < 500, (method, path, response.text)
+    assert len(pg_client.get("/api/sessions").json()) == 1
+
+
+def test_a_link_signs_in_once_under_a_race_on_postgresql(pg_url):
+    from prefpolicy.accounts import Accounts, Unauthorized
+
+    upgrade(pg_url)
+    db = Database(pg_url)
+    try:
+        accounts = Accounts(db)
+        link = accounts.issue_link("local")
+        barrier = threading.Barrier(8)
+        outcomes = []
+
+        def use():
+            barrier.wait()
+            try:
+                outcomes.append(accounts.sign_in_with_link(link)[0])
+            except Unauthorized:
+                outcomes.append(None)
+
+        threads = [threading.Thread(target=use) for _ in range(8)]
+        for thread in threads:
+            thread.start()
+        for thread in threads:
+            thread.join()
+        assert outcomes.count("local") == 1 and outcomes.count(None) == 7
+    finally:
+        db.dispose()

@@ -218,3 +218,33 @@ def test_the_sign_in_link_names_the_public_address(tmp_path, monkeypatch):
     server = Server(f"sqlite:///{tmp_path / 'public.sqlite'}", tmp_path)
     server.stop()
     assert "    https://ward.example/prefpolicy/?signin=ppl_" in server.log.read_text()
+
+
+def test_parallel_wrong_passwords_do_not_outrun_the_rate_limit(tmp_path):
+    db = f"sqlite:///{tmp_path / 'limit.sqlite'}"
+    server = Server(db, tmp_path)
+    try:
+        from prefpolicy.accounts import Accounts
+        from prefpolicy.store import Database
+
+        store = Database(db)
+        Accounts(store).add_user("clinician", "the right password")
+        store.dispose()
+        barrier = threading.Barrier(12)
+        codes = []
+
+        def guess():
+            with httpx.Client(base_url=server.url, timeout=60) as http:
+                barrier.wait()
+                codes.append(http.post("/api/auth/login", json={
+                    "name": "clinician", "password": "a wrong guess"}).status_code)
+
+        threads = [threading.Thread(target=guess) for _ in range(12)]
+        for thread in threads:
+            thread.start()
+        for thread in threads:
+            thread.join()
+        # 5 failures per name: however the 12 interleave, only 5 get a password check.
+        assert sorted(codes) == [401] * 5 + [429] * 7
+    finally:
+        server.stop()

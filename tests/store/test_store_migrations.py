@@ -84,3 +84,29 @@ def test_a_database_from_before_accounts_keeps_its_sessions(tmp_path):
         assert browser.post("/api/auth/link", json={"token": link}).json()["name"] == "local"
         assert [u["name"] for u in accounts.users()] == ["local"]
         assert accounts.users()[0]["sessions"] == 1
+
+
+def test_downgrading_accounts_keeps_the_sessions(tmp_path):
+    from sqlalchemy import text
+
+    from prefpolicy.store.migrate import alembic_config
+
+    url = db_url(tmp_path)
+    upgrade(url)
+    db = Database(url)
+    with db.engine.begin() as connection:
+        connection.execute(text("INSERT INTO users (id, name, created_at, password_hash) "
+                                "VALUES (1, 'local', '2026-01-01', NULL)"))
+        connection.execute(text(
+            "INSERT INTO sessions (id, owner_id, name, config, expert, seed, created_at) "
+            "VALUES ('kept', 1, 'x', '{}', '{}', 3, '2026-01-01')"))
+    db.dispose()
+    from alembic import command
+
+    command.downgrade(alembic_config(url), "0001")
+    upgrade(url)
+    db = Database(url)
+    with db.engine.connect() as connection:
+        assert connection.execute(text("SELECT id FROM sessions")).scalars().all() == ["kept"]
+        assert connection.execute(text("PRAGMA foreign_key_check")).all() == []
+    db.dispose()

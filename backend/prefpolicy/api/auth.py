@@ -45,14 +45,18 @@ def bearer_token(headers: Headers) -> str | None:
 
 
 def cookie_token(headers: Headers) -> str | None:
-    from http.cookies import CookieError, SimpleCookie
+    """The sign-in cookie's value, found by a plain split of the Cookie header.
 
-    try:
-        jar = SimpleCookie(headers.get("cookie", ""))
-    except CookieError:
-        return None
-    morsel = jar.get(COOKIE)
-    return morsel.value if morsel is not None else None
+    Not ``http.cookies``: it gives up on the whole header at the first cookie it
+    cannot parse (another app on the same host may set one), and its unquoting
+    takes time quadratic in the backslashes of a value.  Our secrets are
+    URL-safe and never quoted.
+    """
+    for part in headers.get("cookie", "").split(";"):
+        name, sep, value = part.partition("=")
+        if sep and name.strip() == COOKIE:
+            return value.strip() or None
+    return None
 
 
 class CrossOriginGuard:

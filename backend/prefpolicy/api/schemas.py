@@ -17,6 +17,7 @@ from pydantic import (
     StrictInt,
     StringConstraints,
     field_validator,
+    model_validator,
 )
 
 Method = Literal["ppl", "ppl-parametric", "es"]
@@ -32,7 +33,32 @@ MAX_AUTO = 200
 MAX_RANKED = 1000
 
 
-class Body(BaseModel):
+# Ids fit the database's 32-bit integer columns (a larger one would be an error there).
+MAX_ID = 2**31 - 1
+
+
+def _has_nul(value: Any) -> bool:
+    if isinstance(value, str):
+        return "\x00" in value
+    if isinstance(value, dict):
+        return any(_has_nul(k) or _has_nul(v) for k, v in value.items())
+    if isinstance(value, list):
+        return any(_has_nul(v) for v in value)
+    return False
+
+
+class NoNul(BaseModel):
+    """Refuses text with a NUL character anywhere in the body: no database column holds one."""
+
+    @model_validator(mode="before")
+    @classmethod
+    def _no_nul(cls, data: Any) -> Any:
+        if _has_nul(data):
+            raise ValueError("text may not contain the NUL character (\\u0000)")
+        return data
+
+
+class Body(NoNul):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 
@@ -41,7 +67,7 @@ class Out(BaseModel):
 
 
 # ==================================================================== requests
-class PatientIn(BaseModel):
+class PatientIn(NoNul):
     """The simulated patient's initial state; any model parameter (a1 … mu2) may be added."""
 
     model_config = ConfigDict(extra="allow", allow_inf_nan=False)
@@ -94,7 +120,7 @@ Level = Annotated[list[StrictInt], Field(min_length=1, max_length=MAX_RANKED)]
 
 
 class AnswerIn(Body):
-    query_id: int = Field(ge=0, description="Id of the query answered (the open one).")
+    query_id: int = Field(ge=0, le=MAX_ID, description="Id of the query answered (the open one).")
     ranking: list[Level | StrictInt] = Field(
         min_length=1, max_length=MAX_RANKED,
         description="Levels of policy ids, best first; ids in one level are tied. "
@@ -248,7 +274,7 @@ class HealthOut(Out):
 
 
 # ==================================================================== export / import
-class Exported(BaseModel):
+class Exported(NoNul):
     # Reading an export ignores what a later version may add.
     model_config = ConfigDict(extra="ignore")
 

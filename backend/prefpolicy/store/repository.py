@@ -170,9 +170,14 @@ class Repository:
                                     .where(field == value, LoginFailure.at > since)
                                     .order_by(LoginFailure.at)))
 
-    def add_login_failure(self, name: str, client: str, at: datetime) -> None:
-        self._s.add(LoginFailure(name=name, client=client, at=at))
+    def add_login_failure(self, name: str, client: str, at: datetime) -> int:
+        row = LoginFailure(name=name, client=client, at=at)
+        self._s.add(row)
         self._s.flush()
+        return row.id
+
+    def delete_login_failure(self, failure_id: int) -> None:
+        self._s.execute(delete(LoginFailure).where(LoginFailure.id == failure_id))
 
     def clear_login_failures(self, name: str) -> None:
         self._s.execute(delete(LoginFailure).where(LoginFailure.name == name))

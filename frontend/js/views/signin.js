@@ -13,7 +13,7 @@ import { showError, clearAlerts } from "../notify.js";
 export function mount(root, { onSignedIn }) {
   const headingId = uid("signin-heading");
   const name = h("input", { id: uid("signin-name"), type: "text", name: "username", required: true,
-    autocomplete: "username", autocapitalize: "none", spellcheck: "false", maxlength: 200 });
+    autocomplete: "username", autocapitalize: "none", spellcheck: "false", maxlength: 100 });
   const password = h("input", { id: uid("signin-password"), type: "password", name: "password",
     required: true, autocomplete: "current-password" });
   const submit = h("button", { type: "submit", class: "btn btn-primary" }, "Sign in");

@@ -26,10 +26,9 @@ def link(body: LinkIn, request: Request, response: Response, accounts: AccountsD
 
 
 @router.post("/logout", status_code=204, responses=errors(401, 403))
-def logout(request: Request, identity: IdentityDep, accounts: AccountsDep) -> Response:
+def logout(request: Request, _identity: IdentityDep, accounts: AccountsDep) -> Response:
     """Sign this browser out (its cookie stops working); a token is not affected."""
-    if identity.via == "cookie":
-        accounts.sign_out(cookie_token(request.headers))
+    accounts.sign_out(cookie_token(request.headers))
     response = Response(status_code=204)
     response.delete_cookie(COOKIE, path="/", httponly=True, samesite="lax",
                            secure=request.url.scheme == "https")

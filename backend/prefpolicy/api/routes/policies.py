@@ -1,14 +1,14 @@
 from fastapi import APIRouter, Path
 
 from ..deps import ServiceDep, UserDep
-from ..schemas import BestOut, PolicyOut, UtilityOut
+from ..schemas import MAX_ID, BestOut, PolicyOut, UtilityOut
 from .errors import errors
 
 router = APIRouter(prefix="/api/sessions/{session_id}", tags=["policies"])
 
 
 @router.get("/policies/{pid}", response_model=PolicyOut, responses=errors(404, 422))
-def policy(session_id: str, pid: int = Path(ge=0), *, service: ServiceDep,
+def policy(session_id: str, pid: int = Path(ge=0, le=MAX_ID), *, service: ServiceDep,
            user: UserDep) -> dict:
     """A demonstrated policy: its 41 parameters, its treatment and its score."""
     return service.policy(user, session_id, pid)

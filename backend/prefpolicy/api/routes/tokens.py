@@ -1,7 +1,7 @@
 from fastapi import APIRouter, Path, Response
 
 from ..deps import AccountsDep, UserDep
-from ..schemas import NewTokenOut, TokenIn, TokenOut
+from ..schemas import MAX_ID, NewTokenOut, TokenIn, TokenOut
 from .errors import errors
 
 router = APIRouter(prefix="/api/tokens", tags=["accounts"])
@@ -23,7 +23,7 @@ def create_token(body: TokenIn, user: UserDep, accounts: AccountsDep) -> dict:
 
 @router.delete("/{token_id}", status_code=204, responses=errors(401, 403, 404))
 def revoke_token(user: UserDep, accounts: AccountsDep,
-                 token_id: int = Path(ge=0, le=2**63 - 1)) -> Response:
+                 token_id: int = Path(ge=0, le=MAX_ID)) -> Response:
     """Revoke one of the user's API tokens: it stops working at once."""
     accounts.revoke_token(user, token_id)
     return Response(status_code=204)
