@@ -118,9 +118,18 @@ class AuthGate:
 
 
 # The security schemes, declared for the OpenAPI document; AuthGate did the checking.
-_bearer = HTTPBearer(auto_error=False, description="An API token (`prefpolicy users add`).")
-_cookie = APIKeyCookie(name=COOKIE, auto_error=False,
-                       description="The browser's sign-in (POST /api/auth/login).")
+_bearer = HTTPBearer(auto_error=False, scheme_name="APIToken",
+                     description="An API token (`prefpolicy users add`).")
+class _DeclaredCookie(APIKeyCookie):
+    """The cookie scheme for the OpenAPI document only: AuthGate has read the cookie
+    already (Starlette's cookie parser unquotes in quadratic time, on the event loop)."""
+
+    async def __call__(self, request: Request) -> None:
+        return None
+
+
+_cookie = _DeclaredCookie(name=COOKIE, auto_error=False, scheme_name="SignInCookie",
+                          description="The browser's sign-in (POST /api/auth/login).")
 
 
 def current_identity(request: Request, _b: Annotated[object, Depends(_bearer)],
