@@ -255,8 +255,9 @@ class Accounts:
                 repo.set_password(user, self.hasher.hash(password))
             repo.delete_expired_tokens(now)
             secret = new_secret("browser")
+            # Its life starts now, not when the attempt began (before the argon2 check).
             repo.add_token(user.id, "browser", "browser sign-in", digest(secret),
-                           now + policy.browser_ttl)
+                           utcnow() + policy.browser_ttl)
         return secret
 
     def sign_in_with_link(self, link: str) -> tuple[str, str]:

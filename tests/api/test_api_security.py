@@ -220,17 +220,17 @@ def test_the_cookie_is_secure_behind_https(tmp_path):
 
 
 def test_a_browser_sign_in_expires(tmp_path):
-    policy = SignInPolicy(browser_ttl=timedelta(seconds=1))
+    policy = SignInPolicy(browser_ttl=timedelta(seconds=2))
     with make_client(tmp_path, user=None, sign_in=policy) as browser:
         cookie = {"Cookie": f"{COOKIE}={signed_in(browser, 'clinician')}"}
         browser.cookies.clear()  # sent by hand: the client would drop it at Max-Age itself
         assert browser.get("/api/sessions", headers=cookie).status_code == 200
-        time.sleep(1.2)
+        time.sleep(2.2)
         assert browser.get("/api/sessions", headers=cookie).status_code == 401
 
 
 def test_wrong_passwords_are_rate_limited(tmp_path):
-    policy = SignInPolicy(max_failures_per_name=3, window=timedelta(seconds=2))
+    policy = SignInPolicy(max_failures_per_name=3, window=timedelta(seconds=5))
     with make_client(tmp_path, user=None, sign_in=policy) as browser:
         accounts = browser.app.state.accounts
         accounts.add_user("clinician", PASSWORD)
@@ -244,13 +244,14 @@ def test_wrong_passwords_are_rate_limited(tmp_path):
         limited = browser.post("/api/auth/login", json={"name": "clinician",
                                                         "password": PASSWORD})
         assert limited.status_code == 429
-        assert 1 <= int(limited.headers["retry-after"]) <= 2
+        wait = int(limited.headers["retry-after"])
+        assert 1 <= wait <= 5
         assert "too many failed sign-ins for user 'clinician'" in limited.json()["detail"]
         assert COOKIE not in limited.cookies
         # Another user is not locked out by it.
         assert browser.post("/api/auth/login", json={"name": "colleague",
                                                      "password": PASSWORD}).status_code == 200
-        time.sleep(2.1)  # the window passes
+        time.sleep(wait + 0.1)  # the oldest failure leaves the window
         assert browser.post("/api/auth/login", json={"name": "clinician",
                                                      "password": PASSWORD}).status_code == 200
 
