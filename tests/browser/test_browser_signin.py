@@ -49,7 +49,7 @@ def test_sign_in_with_a_password_shows_only_ones_own_sessions(signed_out_page, l
     expect(password_field).to_have_attribute("autocomplete", "current-password")
     expect(password_field).to_have_attribute("type", "password")
     expect(page).to_have_title(re.compile("^Sign in"))
-    screenshot(page, "signin", docs="screenshot-signin.png")
+    screenshot(page, "signin")
 
     # A wrong password, sent from the keyboard: the server's words, still signed out.
     sign_in(page, name, "not-the-password", press_enter=True)
