@@ -62,9 +62,9 @@ def _tell_seconds(app, sid: str, ranking, repeats: int) -> list[float]:
     return times
 
 
-def answer_latency(sizes: Sequence[int] = (10, 50, 200), query_modes: Sequence[str] = ("archive",),
-                   repeats: int = 20, method: str = "ppl") -> list[dict]:
-    """Median and 95th percentile of answer → next query, in ms, per (mode, archive size)."""
+def _in_process_client(tmp: str, password: str | None = None, **settings):
+    """A TestClient of an app on a SQLite file in ``tmp``, and an API token of its user
+    ``bench`` (sent by the client)."""
     with warnings.catch_warnings():
         # Starlette would prefer another HTTP client than httpx; this one works.
         warnings.filterwarnings("ignore", message="Using `httpx` with `starlette.testclient`")
@@ -72,12 +72,18 @@ def answer_latency(sizes: Sequence[int] = (10, 50, 200), query_modes: Sequence[s
 
     from .api import Settings, create_app
 
+    app = create_app(Settings(database_url=f"sqlite:///{tmp}/bench.sqlite", **settings))
+    token = app.state.accounts.add_user("bench", password)
+    return TestClient(app, headers={"Authorization": f"Bearer {token}"}), token
+
+
+def answer_latency(sizes: Sequence[int] = (10, 50, 200), query_modes: Sequence[str] = ("archive",),
+                   repeats: int = 20, method: str = "ppl") -> list[dict]:
+    """Median and 95th percentile of answer → next query, in ms, per (mode, archive size)."""
     rows = []
     with tempfile.TemporaryDirectory() as tmp, warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        app = create_app(Settings(database_url=f"sqlite:///{tmp}/bench.sqlite"))
-        client = TestClient(app, headers={
-            "Authorization": f"Bearer {app.state.accounts.add_user('bench')}"})
+        client, _ = _in_process_client(tmp)
         for mode in query_modes:
             session = client.post("/api/sessions", json={
                 "name": f"bench {mode}", "method": method, "query_mode": mode, "seed": 0,
@@ -112,28 +118,21 @@ def auth_costs(repeats: int = 20) -> dict:
     its SHA-256); ``login_ok`` and ``login_wrong`` are password sign-ins (argon2
     with argon2-cffi's defaults, then a write).
     """
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message="Using `httpx` with `starlette.testclient`")
-        from fastapi.testclient import TestClient
-
     from .accounts import SignInPolicy
-    from .api import Settings, create_app
 
     password = "benchmark password"
+    anonymous = {"Authorization": ""}
     with tempfile.TemporaryDirectory() as tmp, warnings.catch_warnings():
         warnings.simplefilter("ignore")
         # No lock-out here: the wrong passwords are timed, not limited.
         policy = SignInPolicy(max_failures_per_name=10**9, max_failures_per_client=10**9)
-        app = create_app(Settings(database_url=f"sqlite:///{tmp}/auth.sqlite", sign_in=policy))
-        token = app.state.accounts.add_user("bench", password)
-        client = TestClient(app)
+        client, _ = _in_process_client(tmp, password, sign_in=policy)
         calls = {
-            "health": lambda: client.get("/api/health"),
-            "token": lambda: client.get("/api/auth/me",
-                                        headers={"Authorization": f"Bearer {token}"}),
-            "login_ok": lambda: client.post("/api/auth/login",
+            "health": lambda: client.get("/api/health", headers=anonymous),
+            "token": lambda: client.get("/api/auth/me"),
+            "login_ok": lambda: client.post("/api/auth/login", headers=anonymous,
                                             json={"name": "bench", "password": password}),
-            "login_wrong": lambda: client.post("/api/auth/login",
+            "login_wrong": lambda: client.post("/api/auth/login", headers=anonymous,
                                                json={"name": "bench", "password": "wrong!!"}),
         }
         result = {"repeats": repeats}

@@ -198,6 +198,9 @@ DB_OPTION_HELP = "SQLAlchemy URL of the session database (default: $PREFPOLICY_D
                  "SQLite file ./data/prefpolicy.sqlite, its folder created)."
 
 
+DbOption = Annotated[Optional[str], typer.Option(help=DB_OPTION_HELP)]
+
+
 def _db_url(db: Optional[str]) -> str:
     return db or os.environ.get("PREFPOLICY_DB") or "sqlite:///data/prefpolicy.sqlite"
 
@@ -217,7 +220,7 @@ def _migrate(url: str, quiet: bool = False) -> None:
 
 
 @db_app.command("upgrade")
-def db_upgrade(db: Annotated[Optional[str], typer.Option(help=DB_OPTION_HELP)] = None) -> None:
+def db_upgrade(db: DbOption = None) -> None:
     """Apply the database migrations up to the newest schema."""
     _migrate(_db_url(db))
 
@@ -226,18 +229,18 @@ users_app = typer.Typer(help="Accounts: users, passwords and API tokens.", no_ar
 app.add_typer(users_app, name="users")
 
 
-def _accounts(db: Optional[str]):
-    from sqlalchemy.exc import OperationalError
+PasswordStdin = Annotated[bool, typer.Option(
+    "--password-stdin", help="Read the password from the first line of standard input.")]
 
+
+def _accounts(db: Optional[str]):
+    """Accounts on the database, brought to the newest schema (which fails clearly)."""
     from .accounts import Accounts
     from .store import Database
 
     url = _db_url(db)
     _migrate(url, quiet=True)
-    try:
-        return Accounts(Database(url))
-    except OperationalError as exc:
-        _fail(f"cannot open the database: {exc}")
+    return Accounts(Database(url))
 
 
 def _read_password(from_stdin: bool) -> str:
@@ -265,12 +268,10 @@ def _account_call(call, *args):
 @users_app.command("add")
 def users_add(
     name: Annotated[str, typer.Argument(help="User name (letters, digits and . _ @ -).")],
-    password_stdin: Annotated[bool, typer.Option(
-        "--password-stdin", help="Read the password from the first line of standard input.")]
-        = False,
+    password_stdin: PasswordStdin = False,
     no_password: Annotated[bool, typer.Option(
         "--no-password", help="No password: the user signs in with API tokens only.")] = False,
-    db: Annotated[Optional[str], typer.Option(help=DB_OPTION_HELP)] = None,
+    db: DbOption = None,
 ) -> None:
     """Create a user (the password is asked for) and print an API token as the last line."""
     from .accounts import check_name
@@ -289,10 +290,8 @@ def users_add(
 @users_app.command("passwd")
 def users_passwd(
     name: Annotated[str, typer.Argument(help="User name.")],
-    password_stdin: Annotated[bool, typer.Option(
-        "--password-stdin", help="Read the password from the first line of standard input.")]
-        = False,
-    db: Annotated[Optional[str], typer.Option(help=DB_OPTION_HELP)] = None,
+    password_stdin: PasswordStdin = False,
+    db: DbOption = None,
 ) -> None:
     """Set a user's password; the user's browsers are signed out."""
     accounts = _accounts(db)
@@ -301,7 +300,7 @@ def users_passwd(
 
 
 @users_app.command("list")
-def users_list(db: Annotated[Optional[str], typer.Option(help=DB_OPTION_HELP)] = None) -> None:
+def users_list(db: DbOption = None) -> None:
     """Every user, with whether they have a password and their numbers of sessions and tokens."""
     rows = _accounts(db).users()
     typer.echo(f"{'name':<24} {'password':>8} {'sessions':>8} {'tokens':>6}  created")
@@ -314,7 +313,7 @@ def users_list(db: Annotated[Optional[str], typer.Option(help=DB_OPTION_HELP)] =
 def users_token(
     name: Annotated[str, typer.Argument(help="User name.")],
     label: Annotated[str, typer.Option(help="What the token is for.")] = "command line",
-    db: Annotated[Optional[str], typer.Option(help=DB_OPTION_HELP)] = None,
+    db: DbOption = None,
 ) -> None:
     """Issue another API token for a user and print it as the last line."""
     view, secret = _account_call(_accounts(db).issue_token, name, label)
@@ -326,7 +325,7 @@ def users_token(
 @users_app.command("tokens")
 def users_tokens(
     name: Annotated[str, typer.Argument(help="User name.")],
-    db: Annotated[Optional[str], typer.Option(help=DB_OPTION_HELP)] = None,
+    db: DbOption = None,
 ) -> None:
     """A user's API tokens: id, when made, label (the secrets are not kept)."""
     for view in _account_call(_accounts(db).tokens, name):
@@ -341,7 +340,7 @@ def users_revoke(
     every: Annotated[bool, typer.Option(
         "--all", help="Revoke every token, browser sign-in and sign-in link of the user.")]
         = False,
-    db: Annotated[Optional[str], typer.Option(help=DB_OPTION_HELP)] = None,
+    db: DbOption = None,
 ) -> None:
     """Revoke one API token, or (--all) every credential but the password."""
     if (token_id is None) == (not every):
@@ -382,7 +381,7 @@ def _announce_first_start(url: str, host: str, port: int, public_url: str | None
 def serve(
     host: Annotated[str, typer.Option(help="Interface to listen on.")] = "127.0.0.1",
     port: Annotated[int, typer.Option(min=0, max=65535, help="Port to listen on.")] = 8000,
-    db: Annotated[Optional[str], typer.Option(help=DB_OPTION_HELP)] = None,
+    db: DbOption = None,
     workers: Annotated[int, typer.Option(min=1, help="Server processes.")] = 1,
     public_url: Annotated[Optional[str], typer.Option(
         envvar="PREFPOLICY_PUBLIC_URL",

@@ -34,6 +34,7 @@ from .limits import reply
 
 COOKIE = "prefpolicy_session"
 SAFE_METHODS = {"GET", "HEAD", "OPTIONS"}
+NO_CREDENTIALS = "sign in, or send an API token as 'Authorization: Bearer TOKEN'"
 # Routes anyone may call: (method, path).
 OPEN = {("GET", "/api/health"), ("HEAD", "/api/health"),
         ("POST", "/api/auth/login"), ("POST", "/api/auth/link")}
@@ -110,7 +111,7 @@ class AuthGate:
             identity = await run_in_threadpool(self.accounts.identify, bearer, cookie)
         if identity is None:
             detail = ("the token or sign-in is not valid (revoked or expired)" if bearer or cookie
-                      else "sign in, or send an API token as 'Authorization: Bearer TOKEN'")
+                      else NO_CREDENTIALS)
             await reply(send, 401, detail, [(b"www-authenticate", b"Bearer")])
             return
         scope.setdefault("state", {})["identity"] = identity
@@ -136,7 +137,7 @@ def current_identity(request: Request, _b: Annotated[object, Depends(_bearer)],
                      _c: Annotated[object, Depends(_cookie)]) -> Identity:
     identity = getattr(request.state, "identity", None)
     if identity is None:  # a route outside AuthGate's reach: refuse rather than serve
-        raise Unauthorized("sign in, or send an API token as 'Authorization: Bearer TOKEN'")
+        raise Unauthorized(NO_CREDENTIALS)
     return identity
 
 

@@ -30,8 +30,7 @@ def logout(request: Request, _identity: IdentityDep, accounts: AccountsDep) -> R
     """Sign this browser out (its cookie stops working); a token is not affected."""
     accounts.sign_out(cookie_token(request.headers))
     response = Response(status_code=204)
-    response.delete_cookie(COOKIE, path="/", httponly=True, samesite="lax",
-                           secure=request.url.scheme == "https")
+    response.delete_cookie(COOKIE, **_cookie_attributes(request))
     return response
 
 
@@ -41,7 +40,12 @@ def me(identity: IdentityDep) -> dict:
     return {"name": identity.name, "via": identity.via}
 
 
+def _cookie_attributes(request: Request) -> dict:
+    # Secure when the request came over HTTPS (behind a trusted proxy: its X-Forwarded-Proto).
+    return {"path": "/", "httponly": True, "samesite": "lax",
+            "secure": request.url.scheme == "https"}
+
+
 def _set_cookie(request: Request, response: Response, secret: str, accounts) -> None:
     response.set_cookie(COOKIE, secret, max_age=int(accounts.policy.browser_ttl.total_seconds()),
-                        path="/", httponly=True, samesite="lax",
-                        secure=request.url.scheme == "https")
+                        **_cookie_attributes(request))
