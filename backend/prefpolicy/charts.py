@@ -64,20 +64,40 @@ def trajectories_figure(items: Sequence[tuple[str, Trajectory]], title: str = ""
     return fig
 
 
-METHOD_COLORS = {"ppl": "#c0392b", "ppl-parametric": "#2980b9", "es": "#7f8c8d"}
-METHOD_NAMES = {"ppl": "PPL", "ppl-parametric": "PPL-Parametric", "es": "(1+11)-ES"}
+METHOD_COLORS = {"ppl-ei": "#16a085", "ppl": "#c0392b", "ppl-parametric": "#2980b9",
+                 "es": "#7f8c8d"}
+VARIANT_COLORS = ("#8e44ad", "#d35400", "#2c3e50", "#27ae60")
+METHOD_NAMES = {"ppl-ei": "PPL-EI", "ppl": "PPL", "ppl-parametric": "PPL-Parametric",
+                "es": "(1+11)-ES"}
+SETTING_SYMBOLS = {"gamma": "γ", "prior_scale": "s", "sigma0": "σ0", "alpha0": "α0"}
 
 
-def figure1(bands: dict[str, tuple], n_runs: dict[str, int], title: str = "") -> go.Figure:
+def method_name(spec: str) -> str:
+    """A readable name of a method spec: ``ppl-parametric:gamma=5e5`` → ``PPL-Parametric (γ = 5e5)``."""
+    name, *settings = spec.split(":")
+    base = METHOD_NAMES.get(name, name)
+    if not settings:
+        return base
+    parts = []
+    for item in settings:
+        key, _, value = item.partition("=")
+        parts.append(f"{SETTING_SYMBOLS.get(key, key)} = {value}")
+    return f"{base} ({', '.join(parts)})"
+
+
+def figure1(bands: dict[str, tuple], n_runs: dict[str, int], title: str = "",
+            references: dict[str, float] | None = None) -> go.Figure:
     """Mean best score and its 95% band against expert calls, one line per method.
 
-    ``bands`` maps a method to (mean, low, high) arrays indexed by calls − 1.
+    ``bands`` maps a method to (mean, low, high) arrays indexed by calls − 1;
+    ``references`` draws labelled horizontal lines (a reference treatment's score).
     """
     fig = go.Figure()
+    variants = iter(VARIANT_COLORS * 4)
     for method, (mean, low, high) in bands.items():
-        color = METHOD_COLORS.get(method, "#333333")
+        color = METHOD_COLORS.get(method) or next(variants)
         calls = list(range(1, len(mean) + 1))
-        name = f"{METHOD_NAMES.get(method, method)} ({n_runs[method]} runs)"
+        name = f"{method_name(method)} ({n_runs[method]} runs)"
         fig.add_trace(go.Scatter(x=calls + calls[::-1], y=list(high) + list(low)[::-1],
                                  fill="toself", fillcolor=color, opacity=0.15,
                                  line_width=0, hoverinfo="skip", showlegend=False,
@@ -85,6 +105,10 @@ def figure1(bands: dict[str, tuple], n_runs: dict[str, int], title: str = "") ->
         fig.add_trace(go.Scatter(x=calls, y=list(mean), mode="lines", name=name,
                                  line_color=color, legendgroup=method,
                                  hovertemplate="%{x} calls: %{y:.3f}<extra>" + name + "</extra>"))
+    for label, value in (references or {}).items():
+        fig.add_hline(y=value, line_dash="dot", line_color="#555555", line_width=1,
+                      annotation_text=label, annotation_position="top left",
+                      annotation_font_size=11)
     fig.update_layout(
         title=title or "Best policy's score (max of tumor and toxicity) vs expert calls",
         xaxis_title="expert calls (policies demonstrated)",

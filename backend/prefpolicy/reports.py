@@ -7,8 +7,9 @@ import json
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-from .charts import METHOD_NAMES, figure1
-from .core.experiment import RunResult, curves, mean_band, summary_rows
+from .charts import figure1, method_name
+from .core.experiment import (CURED, RunResult, curves, mean_band, outcomes, reference_method,
+                              summary_rows)
 
 
 def write_runs_csv(results: Sequence[RunResult], path: Path) -> None:
@@ -30,38 +31,57 @@ def write_best_policies(results: Sequence[RunResult], path: Path) -> None:
     path.write_text(json.dumps(data, indent=1))
 
 
-def write_figure(results: Sequence[RunResult], path: Path) -> None:
+def write_figure(results: Sequence[RunResult], path: Path,
+                 references: Mapping[str, float] | None = None) -> None:
     by_method = curves(results)
     bands = {m: mean_band(v) for m, v in by_method.items()}
-    fig = figure1(bands, {m: v.shape[0] for m, v in by_method.items()})
+    fig = figure1(bands, {m: v.shape[0] for m, v in by_method.items()},
+                  references=dict(references or {}))
     fig.write_html(path, include_plotlyjs=True)
 
 
-def summary_markdown(results: Sequence[RunResult], meta: Mapping) -> str:
+def _table(head: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
+    return ["| " + " | ".join(head) + " |", "|" + "---|" * len(head),
+            *("| " + " | ".join(row) + " |" for row in rows)]
+
+
+def summary_markdown(results: Sequence[RunResult], meta: Mapping,
+                     references: Mapping[str, float] | None = None) -> str:
     rows = summary_rows(results)
     methods = list(curves(results))
+    reference = reference_method(results)
     tests = [k for k in rows[0] if k.startswith("p(")] if rows else []
-    head = ["calls"] + [METHOD_NAMES.get(m, m) for m in methods] + tests
     lines = ["# Figure 1: best score vs expert calls", ""]
     lines += [f"- {key}: {value}" for key, value in meta.items()]
+    lines += [f"- {label}: {value:.3f}" for label, value in (references or {}).items()]
     lines += ["", "Mean score of the recommended policy (lower is better); p-values of "
-              "one-sided Mann–Whitney tests that PPL's scores are lower.", ""]
-    lines.append("| " + " | ".join(head) + " |")
-    lines.append("|" + "---|" * len(head))
-    for row in rows:
-        cells = [str(row["calls"])] + [f"{row[m]:.3f}" for m in methods]
-        cells += [f"{row[t]:.2g}" for t in tests]
-        lines.append("| " + " | ".join(cells) + " |")
+              f"one-sided Mann–Whitney tests that {method_name(reference)}'s scores are lower.",
+              ""]
+    lines += _table(["calls"] + [method_name(m) for m in methods] + tests,
+                    [[str(row["calls"])] + [f"{row[m]:.3f}" for m in methods]
+                     + [f"{row[t]:.2g}" for t in tests] for row in rows])
+    done = outcomes(results)
+    lines += ["", f"At the last call: runs whose recommended policy scores below {CURED} "
+              "(the tumor cleared early: the cure basin), clicks (comparisons the expert "
+              "made) and contradictions left (cycles), per run on average.", ""]
+    lines += _table(["method", "cured", "clicks", "contradictions"],
+                    [[method_name(m), f"{done[m]['cured']} / {done[m]['runs']}",
+                      f"{done[m]['clicks']:.0f}", f"{done[m]['conflicts']:.2f}"]
+                     for m in methods])
     return "\n".join(lines) + "\n"
 
 
-def write_reproduction(results: Sequence[RunResult], out: Path, meta: Mapping) -> dict[str, Path]:
-    """Write runs.csv, best_policies.json, figure1.html and summary.md into ``out``."""
+def write_reproduction(results: Sequence[RunResult], out: Path, meta: Mapping,
+                       references: Mapping[str, float] | None = None) -> dict[str, Path]:
+    """Write runs.csv, best_policies.json, figure1.html and summary.md into ``out``.
+
+    ``references`` (label → score) are reference treatments drawn and listed beside the runs.
+    """
     out.mkdir(parents=True, exist_ok=True)
     paths = {name: out / name for name in
              ("runs.csv", "best_policies.json", "figure1.html", "summary.md")}
     write_runs_csv(results, paths["runs.csv"])
     write_best_policies(results, paths["best_policies.json"])
-    write_figure(results, paths["figure1.html"])
-    paths["summary.md"].write_text(summary_markdown(results, meta))
+    write_figure(results, paths["figure1.html"], references)
+    paths["summary.md"].write_text(summary_markdown(results, meta, references))
     return paths

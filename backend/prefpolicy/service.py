@@ -27,11 +27,13 @@ from collections.abc import Callable, Mapping, Sequence
 from datetime import datetime
 
 import numpy as np
+from scipy import special
 
 from . import __version__
 from .core.cancer import CancerTreatment
 from .core.experts import expert_spec, make_expert
 from .core.features import BinLayout
+from .core.config import constant_dose_params
 from .core.learner import Learner, LearnerConfig
 from .core.policy import dose_map
 from .core.preferences import AnswerError, normalize_ranking
@@ -94,11 +96,12 @@ class Service:
     def create_session(self, user: str, *, name: str, patient: Mapping, horizon: int,
                        method: str, query_mode: str, ranking_size: int = 4,
                        seed: int | None = None, expert: Mapping | None = None,
-                       settings: Mapping | None = None) -> dict:
+                       start: Mapping | None = None, settings: Mapping | None = None) -> dict:
         if "horizon" in patient:
             raise Invalid("patient.horizon: the horizon is the top-level field horizon")
+        settings = start_settings(start or {"kind": "random"}, settings or {})
         config = learner_config(method=method, query_mode=query_mode, ranking_size=ranking_size,
-                                patient={**patient, "horizon": horizon}, settings=settings or {})
+                                patient={**patient, "horizon": horizon}, settings=settings)
         expert = check_expert(expert or {"kind": "human"})
         # Drawn here, then stored: the session is reproducible from what is saved.
         seed = secrets.randbelow(2**31) if seed is None else int(seed)
@@ -246,7 +249,7 @@ class Service:
             weights = snapshot.utility if snapshot is not None else \
                 _learner(repo, row, n).utility_weights()
         method = row.config["method"]
-        if method != "ppl":
+        if method not in ("ppl", "ppl-ei"):
             return {"method": method, "n_answers": n, "weights": None, "layout": None,
                     "reason": NO_UTILITY[method]}
         weights = np.asarray(weights, dtype=float).tolist()
@@ -380,11 +383,38 @@ def learner_config(*, method: str, query_mode: str, ranking_size: int, patient: 
     return check_budget(config)
 
 
+def start_settings(start: Mapping, settings: Mapping) -> dict:
+    """``settings`` with the first policy that ``start`` asks for."""
+    kind = start.get("kind")
+    if kind == "random":
+        return dict(settings)
+    if kind != "constant":
+        raise Invalid(f"start.kind must be random or constant, got {kind!r}")
+    if settings.get("initial_params") is not None:
+        raise Invalid("settings.initial_params and a constant start both give the first policy; "
+                      "send one of them")
+    try:
+        theta = constant_dose_params(start.get("dose", 0.5))
+    except ValueError as exc:
+        raise Invalid(f"start.dose: {exc}") from exc
+    return {**settings, "initial_params": theta.tolist()}
+
+
+def start_view(config: Mapping) -> dict:
+    """How the first policy was chosen, read back from the config."""
+    theta = config.get("initial_params")
+    if theta is None:
+        return {"kind": "random"}
+    if not any(theta[:-1]):
+        return {"kind": "constant", "dose": round(float(special.expit(theta[-1])), 12)}
+    return {"kind": "given"}
+
+
 def check_budget(config: LearnerConfig) -> LearnerConfig:
-    if config.rounds * config.offspring > MAX_BUDGET:
-        raise Invalid(f"settings: rounds × offspring is {config.rounds * config.offspring}; "
+    if config.budget > MAX_BUDGET:
+        raise Invalid(f"settings: rounds × offspring is {config.budget}; "
                       f"the limit is {MAX_BUDGET}")
-    return config
+    return config.resolved()
 
 
 def check_noise(noise: Mapping) -> dict:
@@ -592,7 +622,8 @@ def session_view(row, summary: Mapping) -> dict:
         "id": row.id, "name": row.name, "created_at": row.created_at, "seed": row.seed,
         "method": config["method"], "query_mode": config["query_mode"],
         "ranking_size": config["ranking_size"],
-        "patient": patient, "horizon": env.horizon, "expert": row.expert, "config": config,
+        "patient": patient, "horizon": env.horizon, "expert": row.expert,
+        "start": start_view(config), "config": config,
         "n_answers": summary["n_answers"], "n_calls": summary["n_calls"],
         "n_comparisons": summary["n_comparisons"], "best": summary["best"],
         "open_query_id": summary["query"]["id"],

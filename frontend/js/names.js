@@ -1,11 +1,13 @@
 // Readable names of the API's settings, shared by the views.
 
-export const METHOD_NAMES = { ppl: "PPL", "ppl-parametric": "PPL-Parametric", es: "(1+11)-ES" };
+export const METHOD_NAMES = { "ppl-ei": "PPL-EI", ppl: "PPL", "ppl-parametric": "PPL-Parametric", es: "(1+11)-ES" };
 export const MODE_NAMES = { pair: "pairs", ranking: "ranking", archive: "whole archive" };
 export const NOISE_PARAMS = {
   stochastic: { key: "beta", symbol: "β", name: "Rationality β", default: 10, min: 0, step: 0.5 },
   mistake: { key: "epsilon", symbol: "ε", name: "Mistake probability ε", default: 0.1, min: 0, max: 1, step: 0.01 },
   equal: { key: "delta", symbol: "δ", name: "Tie threshold δ", default: 0.1, min: 0, step: 0.01 },
+  myopic: { key: "gamma", symbol: "γ", name: "Weight per month from the end γ", default: 0.9, min: 0.01, max: 1, step: 0.01 },
+  skip: { key: "threshold", symbol: "τ", name: "Declines when all score above", default: 3, min: 0, step: 0.1 },
 };
 
 export function expertName(expert) {
@@ -20,6 +22,12 @@ export function noiseName(noise) {
   return `${spec.kind}${value !== undefined && value !== null ? ` (${param.symbol} = ${value})` : ""}`;
 }
 
+export function startName(start) {
+  if (!start || start.kind === "random") return "random start";
+  if (start.kind === "constant") return `start: constant dose ${start.dose}`;
+  return "start: given policy";
+}
+
 export function describeSession(session) {
   const mode = MODE_NAMES[session.query_mode] || session.query_mode;
   return [
@@ -28,6 +36,7 @@ export function describeSession(session) {
     expertName(session.expert),
     `M₀ = ${session.patient.tumor0}, W₀ = ${session.patient.toxicity0}`,
     `${session.horizon} months`,
+    startName(session.start),
     `seed ${session.seed}`,
   ];
 }

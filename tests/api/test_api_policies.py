@@ -40,11 +40,12 @@ def test_best_with_dose_map(client):
     assert best["params"] == policy["params"]
 
 
-def test_utility_weights_with_their_bin_layout(client):
-    sid = make_session(client)["id"]
+@pytest.mark.parametrize("method", ["ppl-ei", "ppl"])
+def test_utility_weights_with_their_bin_layout(client, method):
+    sid = make_session(client, method=method)["id"]
     answer_open(client, sid)
     utility = client.get(f"/api/sessions/{sid}/utility").json()
-    assert utility["method"] == "ppl" and utility["reason"] is None
+    assert utility["method"] == method and utility["reason"] is None
     assert len(utility["weights"]) == 490 and any(w != 0 for w in utility["weights"])
     assert utility["layout"]["shape"] == [7, 7, 10]
     assert utility["layout"]["order"] == ["tumor", "toxicity", "dose"]

@@ -18,8 +18,9 @@ def test_create_with_defaults_then_read_it_back(client):
     assert created["name"] == "Ward 3"
     assert created["patient"] == {"tumor0": 1.3, "toxicity0": 0.0}
     assert created["horizon"] == 12
-    assert (created["method"], created["query_mode"], created["ranking_size"]) == ("ppl", "pair", 4)
-    assert created["expert"] == {"kind": "human"}
+    assert (created["method"], created["query_mode"], created["ranking_size"]) == \
+        ("ppl-ei", "pair", 4)
+    assert created["expert"] == {"kind": "human"} and created["start"] == {"kind": "random"}
     assert isinstance(created["seed"], int)  # drawn, then stored
     assert created["n_answers"] == 0 and created["n_calls"] == 1 and created["open_query_id"] == 0
     assert client.get(f"/api/sessions/{created['id']}").json() == created

@@ -20,9 +20,9 @@ from pydantic import (
     model_validator,
 )
 
-Method = Literal["ppl", "ppl-parametric", "es"]
+Method = Literal["ppl-ei", "ppl", "ppl-parametric", "es"]
 QueryMode = Literal["pair", "ranking", "archive"]
-NoiseKind = Literal["oracle", "stochastic", "mistake", "equal"]
+NoiseKind = Literal["oracle", "stochastic", "mistake", "equal", "myopic", "skip"]
 Source = Literal["human", "script", "auto"]
 Role = Literal["candidate", "best", "archive"]
 N_PARAMS = 41
@@ -84,6 +84,11 @@ class NoiseIn(Body):
     epsilon: float | None = Field(None, ge=0, le=1,
                                   description="mistake: flip probability ε (default 0.1).")
     delta: float | None = Field(None, ge=0, description="equal: tie threshold δ (default 0.1).")
+    gamma: float | None = Field(None, gt=0, le=1,
+                                description="myopic: weight γ per month from the end (default 0.9).")
+    threshold: float | None = Field(
+        None, ge=0, le=1e6,
+        description="skip: declines when every shown score is above it (default 3).")
 
 
 class HumanExpertIn(Body):
@@ -96,6 +101,23 @@ class EmulatedExpertIn(Body):
 
 
 ExpertIn = Annotated[HumanExpertIn | EmulatedExpertIn, Field(discriminator="kind")]
+
+
+class RandomStartIn(Body):
+    """The first policy is a N(0, I) draw of the 41 parameters (the paper's start)."""
+
+    kind: Literal["random"]
+
+
+class ConstantStartIn(Body):
+    """The first policy gives the same dose every month: a reference treatment to improve on."""
+
+    kind: Literal["constant"]
+    dose: float = Field(0.5, ge=0.001, le=0.999,
+                        description="The monthly dose, in [0.001, 0.999].")
+
+
+StartIn = Annotated[RandomStartIn | ConstantStartIn, Field(discriminator="kind")]
 Name = Annotated[str, StringConstraints(strip_whitespace=True, min_length=1, max_length=200)]
 
 
@@ -103,17 +125,21 @@ class SessionIn(Body):
     name: Name
     patient: PatientIn = PatientIn()
     horizon: int = Field(12, ge=1, le=120, description="Months of treatment.")
-    method: Method = "ppl"
+    method: Method = "ppl-ei"
     query_mode: QueryMode = "pair"
     ranking_size: int = Field(
         4, ge=2, le=20, description="Policies shown by a ranking query, the new one included.")
     seed: int | None = Field(None, ge=0, le=2**63 - 1,
                              description="Seed of the learner; drawn (and stored) when left out.")
     expert: ExpertIn = HumanExpertIn(kind="human")
+    start: StartIn = Field(
+        default_factory=lambda: RandomStartIn(kind="random"),
+        description="The first policy shown: a random draw, or a constant dose.")
     settings: dict[str, Any] = Field(
         default_factory=dict,
         description="Advanced learner settings (LearnerConfig fields such as rounds, offspring, "
-                    "C, centre, sigma0, bins); unknown keys are refused.")
+                    "C, centre, sigma0, prior_scale, initial_params, bins); unknown keys are "
+                    "refused.")
 
 
 Level = Annotated[list[StrictInt], Field(min_length=1, max_length=MAX_RANKED)]
@@ -190,6 +216,9 @@ class SessionOut(Out):
     patient: dict[str, float]
     horizon: int
     expert: dict[str, Any]
+    start: dict[str, Any] = Field(
+        description='The first policy: {"kind": "random"}, {"kind": "constant", "dose": d} or '
+                    '{"kind": "given"} (settings.initial_params).')
     config: dict[str, Any] = Field(description="The learner's full configuration.")
     n_answers: int
     n_calls: int

@@ -4,21 +4,29 @@ Runs go through joblib, so ``with joblib.parallel_config(backend="dask"):``
 sends them to a Dask cluster with no change here.  Run r of every method uses
 the same seeds, hence the same initial policy: methods are compared on common
 random numbers.
+
+A method of a batch is a name of :data:`~prefpolicy.core.config.METHODS`,
+optionally with settings of its own: ``ppl-parametric:gamma=5e5`` is
+PPL-Parametric with the paper's kernel width, ``ppl-ei:prior_scale=1:rounds=100``
+changes two settings.  The full text is the method's label in the results.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 from joblib import Parallel, delayed
 from scipy import stats
 
+from .config import METHODS
 from .experts import make_expert
 from .learner import Learner, LearnerConfig
 
 CHECKPOINTS = (5, 10, 20, 40)
+REFERENCE = "ppl-ei"
+CURED = 2.0  # a best score below it: the tumor is gone early (the optimum is about 1.945)
 
 
 @dataclass(frozen=True)
@@ -34,6 +42,35 @@ class RunResult:
     n_conflicts: int
 
 
+def parse_method(spec: str) -> tuple[str, dict]:
+    """``"ppl-ei:prior_scale=1:rounds=100"`` → ``("ppl-ei", {"prior_scale": 1.0, "rounds": 100})``.
+
+    Values are read as int, then float, else kept as text; raises ValueError
+    for an unknown method or a malformed setting.
+    """
+    name, *items = [part.strip() for part in str(spec).split(":")]
+    if name not in METHODS:
+        raise ValueError(f"unknown method {name!r}; choose from {', '.join(METHODS)}")
+    overrides: dict = {}
+    for item in items:
+        key, eq, text = item.partition("=")
+        if not eq or not key.strip():
+            raise ValueError(f"method settings are name=value, got {item!r} in {spec!r}")
+        for cast in (int, float, str):
+            try:
+                overrides[key.strip()] = cast(text.strip())
+                break
+            except ValueError:
+                continue
+    return name, overrides
+
+
+def method_config(base: LearnerConfig, spec: str) -> LearnerConfig:
+    """``base`` with the method and settings of a method spec (see :func:`parse_method`)."""
+    name, overrides = parse_method(spec)
+    return LearnerConfig.from_dict({**base.to_dict(), **overrides, "method": name})
+
+
 def run_seeds(seed: int, run: int) -> tuple[int, int]:
     """(learner seed, expert seed) of run ``run`` of a batch seeded with ``seed``."""
     learner, expert = np.random.SeedSequence([seed, run]).generate_state(2)
@@ -41,7 +78,7 @@ def run_seeds(seed: int, run: int) -> tuple[int, int]:
 
 
 def run_once(config: LearnerConfig, run: int, calls: int, expert: Mapping | str | None = None,
-             seed: int = 0) -> RunResult:
+             seed: int = 0, label: str | None = None) -> RunResult:
     """Let an emulated expert answer until ``calls`` policies have been demonstrated."""
     if calls < 1:
         raise ValueError(f"calls must be at least 1, got {calls}")
@@ -54,8 +91,8 @@ def run_once(config: LearnerConfig, run: int, calls: int, expert: Mapping | str 
         learner.tell(judge.answer(learner.ask()))
         if learner.n_calls > before:
             scores.append(float(learner.trajectory(learner.best).score()))
-    return RunResult(config.method, run, np.asarray(scores), learner.params(learner.best),
-                     learner.n_comparisons, len(learner.conflicts))
+    return RunResult(label or config.method, run, np.asarray(scores),
+                     learner.params(learner.best), learner.n_comparisons, len(learner.conflicts))
 
 
 def run_batch(methods: Sequence[str], runs: int, calls: int, *,
@@ -64,13 +101,15 @@ def run_batch(methods: Sequence[str], runs: int, calls: int, *,
               progress: Callable[[Iterable], Iterable] | None = None) -> list[RunResult]:
     """All ``runs`` × ``methods`` runs, in parallel over ``jobs`` workers.
 
-    ``progress`` wraps the stream of finished runs (e.g. ``tqdm`` with a total);
-    results come back sorted by method (in the order given) and run.
+    ``methods`` are method specs (see :func:`parse_method`), applied over
+    ``config``; ``progress`` wraps the stream of finished runs (e.g. ``tqdm``
+    with a total); results come back sorted by method (in the order given) and run.
     """
     base = config or LearnerConfig(query_mode="archive")
-    tasks = [(replace(base, method=m), r) for m in methods for r in range(runs)]
+    configs = {m: method_config(base, m) for m in methods}
+    tasks = [(m, r) for m in methods for r in range(runs)]
     stream = Parallel(n_jobs=jobs, return_as="generator_unordered")(
-        delayed(run_once)(cfg, r, calls, expert, seed) for cfg, r in tasks)
+        delayed(run_once)(configs[m], r, calls, expert, seed, m) for m, r in tasks)
     if progress is not None:
         stream = progress(stream)
     order = {m: i for i, m in enumerate(methods)}
@@ -95,11 +134,22 @@ def mean_band(values: np.ndarray, level: float = 0.95) -> tuple[np.ndarray, np.n
     return mean, mean - half, mean + half
 
 
-def summary_rows(results: Sequence[RunResult], reference: str = "ppl",
+def reference_method(results: Sequence[RunResult], reference: str | None = None) -> str:
+    """The method others are tested against: ``reference``, else ppl-ei when it ran,
+    else the first method."""
+    methods = list(curves(results))
+    if reference is not None:
+        return reference
+    return REFERENCE if REFERENCE in methods else methods[0]
+
+
+def summary_rows(results: Sequence[RunResult], reference: str | None = None,
                  checkpoints: Sequence[int] = CHECKPOINTS) -> list[dict]:
     """Mean best score per method at each checkpoint (and the last call), with
-    one-sided Mann–Whitney p-values of ``reference`` being lower than each other method."""
+    one-sided Mann–Whitney p-values of ``reference`` (see :func:`reference_method`)
+    being lower than each other method."""
     by_method = curves(results)
+    reference = reference_method(results, reference)
     last = min(v.shape[1] for v in by_method.values())
     points = sorted({c for c in checkpoints if c <= last} | {last})
     rows = []
@@ -115,3 +165,17 @@ def summary_rows(results: Sequence[RunResult], reference: str = "ppl",
                     row[f"p({reference}<{method})"] = float(test.pvalue)
         rows.append(row)
     return rows
+
+
+def outcomes(results: Sequence[RunResult], cured: float = CURED) -> dict[str, dict]:
+    """Per method: runs, runs whose final best scores below ``cured``, mean clicks
+    (comparisons) and mean contradictions left (cycles)."""
+    out: dict[str, dict] = {}
+    for method, values in curves(results).items():
+        own = [r for r in results if r.method == method]
+        out[method] = {
+            "runs": len(own), "cured": int((values[:, -1] < cured).sum()),
+            "clicks": float(np.mean([r.n_comparisons for r in own])),
+            "conflicts": float(np.mean([r.n_conflicts for r in own])),
+        }
+    return out

@@ -6,7 +6,8 @@ trajectories) and returns a ranking, best first, as a tuple of levels of tied
 policy ids.  The learner never knows which kind of expert answered.
 
 All judge by the paper's criterion, the trajectory's score (the largest tumor
-or toxicity over the treatment, lower is better); the survival curve is ignored.
+or toxicity over the treatment, lower is better), or for ``myopic`` a version
+of it that weighs later months more; the survival curve is ignored.
 
 =============  ===========  ==================================================
 kind           parameter    behaviour
@@ -18,7 +19,14 @@ kind           parameter    behaviour
                             probability ε (on a pair: a flip with prob. ε)
 ``equal``      delta=0.1    exact order, but scores within δ of a level's
                             best are tied with it
+``myopic``     gamma=0.9    exact order of max_t γ^(H−t)·max(M_t, W_t): month
+                            t counts less the further it lies from the end
+``skip``       threshold=3  exact order, but declines (ties everything) when
+                            every shown policy scores above the threshold
 =============  ===========  ==================================================
+
+``myopic`` and ``skip`` follow B-Pref's teachers of the same names: one that
+weighs recent steps more, one that declines to compare when both are bad.
 """
 
 from __future__ import annotations
@@ -31,7 +39,7 @@ import numpy as np
 from .preferences import Ranking
 from .queries import Query
 
-EXPERT_KINDS = ("oracle", "stochastic", "mistake", "equal")
+EXPERT_KINDS = ("oracle", "stochastic", "mistake", "equal", "myopic", "skip")
 
 
 class Expert(Protocol):
@@ -55,8 +63,8 @@ def _levels(ids: list[int], scores: np.ndarray, delta: float) -> Ranking:
     return tuple(tuple(level) for level in levels)
 
 
-def _true_order(query: Query) -> tuple[list[int], np.ndarray]:
-    scores = _scores(query)
+def _true_order(query: Query, scores: np.ndarray | None = None) -> tuple[list[int], np.ndarray]:
+    scores = _scores(query) if scores is None else scores
     order = np.argsort(scores, kind="stable")
     return [query.policies[i] for i in order], scores[order]
 
@@ -134,8 +142,53 @@ class MistakeExpert:
         return tuple(tuple(level) for level in levels)
 
 
+class MyopicExpert:
+    """Judges by max_t γ^(H−t)·max(M_t, W_t), t = 0 … H: the last months weigh most.
+
+    Parameters
+    ----------
+    gamma : float, default=0.9
+        In (0, 1]; 1 is the oracle.
+    """
+
+    def __init__(self, gamma: float = 0.9):
+        if not 0 < gamma <= 1:
+            raise ValueError(f"gamma must lie in (0, 1], got {gamma!r}")
+        self.gamma = float(gamma)
+
+    def answer(self, query: Query) -> Ranking:
+        scores = []
+        for t in query.trajectories:
+            worst = np.maximum(np.asarray(t.tumor), np.asarray(t.toxicity))
+            weights = self.gamma ** np.arange(len(worst) - 1, -1, -1, dtype=float)
+            scores.append(float((weights * worst).max()))
+        ids, ordered = _true_order(query, np.asarray(scores))
+        return _levels(ids, ordered, 0.0)
+
+
+class SkipExpert:
+    """The oracle, except that it declines when every shown policy scores above ``threshold``.
+
+    Declining is an answer that ties every shown policy: it adds no preference.
+
+    Parameters
+    ----------
+    threshold : float, default=3.0
+    """
+
+    def __init__(self, threshold: float = 3.0):
+        if not np.isfinite(threshold):
+            raise ValueError(f"threshold must be a finite number, got {threshold!r}")
+        self.threshold = float(threshold)
+
+    def answer(self, query: Query) -> Ranking:
+        if _scores(query).min() > self.threshold:
+            return (tuple(query.policies),)
+        return OracleExpert().answer(query)
+
+
 PARAMETERS = {"oracle": {}, "stochastic": {"beta": 10.0}, "mistake": {"epsilon": 0.1},
-              "equal": {"delta": 0.1}}
+              "equal": {"delta": 0.1}, "myopic": {"gamma": 0.9}, "skip": {"threshold": 3.0}}
 
 
 def expert_spec(spec: Mapping | str | None) -> dict:
@@ -163,4 +216,8 @@ def make_expert(spec: Mapping | str | None, rng: np.random.Generator) -> Expert:
         return EqualExpert(**params)
     if kind == "stochastic":
         return StochasticExpert(**params, rng=rng)
+    if kind == "myopic":
+        return MyopicExpert(**params)
+    if kind == "skip":
+        return SkipExpert(**params)
     return MistakeExpert(**params, rng=rng)

@@ -9,6 +9,11 @@
     exploration term measured on θ.
 ``es``
     A (1+11)-ES with no surrogate: every offspring is shown to the expert.
+``ppl-ei`` (beyond the paper; the default)
+    J_t is a Bayesian pairwise-logistic ranker on μ(π) with a Laplace
+    posterior (:mod:`~prefpolicy.core.bayes`); of the self-training
+    offspring, the one with the largest expected improvement over the
+    current best, E[max(0, J(μ) − J(μ_best))], is demonstrated.
 
 A run is a pure function of its :class:`LearnerConfig`, its seed and the
 answers it is told: all random draws come from one ``numpy.random.Generator``
@@ -26,121 +31,25 @@ Usage::
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
 from sklearn.metrics.pairwise import rbf_kernel
 
 from . import queries
+from .bayes import BradleyTerryRanker, expected_improvement
 from .cancer import CancerTreatment, Trajectory
+from .config import CENTRES, DEFAULT_C, METHODS, LearnerConfig, constant_dose_params
 from .features import BinLayout, visitation
 from .policy import N_PARAMS
 from .preferences import AnswerError, PreferenceGraph, Ranking, linear_extension, normalize_ranking
-from .queries import QUERY_MODES, Query
+from .queries import Query
 from .ranking import KernelRankSVM, LinearRankSVM
 
-METHODS = ("ppl", "ppl-parametric", "es")
-CENTRES = ("fixed", "moving")
-# RankSVM C by method, chosen on 41-run sweeps of C over 0.01 … 1e5 (see the
-# README): PPL improves steadily with C up to about 1e3 and then levels off;
-# PPL-Parametric shows no trend and does best, by a little, at 10.
-DEFAULT_C = {"ppl": 1000.0, "ppl-parametric": 10.0, "es": 1.0}
+__all__ = ["CENTRES", "DEFAULT_C", "METHODS", "Learner", "LearnerConfig",
+           "constant_dose_params", "exploration"]
+
 STATE_VERSION = 1
-
-
-@dataclass(frozen=True)
-class LearnerConfig:
-    """Settings of a run; the defaults are the paper's where it gives them.
-
-    Parameters
-    ----------
-    method : {"ppl", "ppl-parametric", "es"}, default="ppl"
-    query_mode : {"pair", "ranking", "archive"}, default="pair"
-    ranking_size : int, default=4
-        Policies shown by a ``ranking`` query (the candidate included).
-    rounds, offspring : int, default=20, 11
-        Self-training budget; for ``es``, ``offspring`` is λ of the (1+λ)-ES.
-    sigma0, alpha0 : float, default=1.0
-        Initial mutation step and exploration weight.
-    increase : float, default=1.5
-        Factor c applied on improvement.
-    sigma_failures, alpha_failures : float, default=4, 2
-        p such that p failures (each dividing by c^(1/p)) cancel one success.
-    C : float, optional
-        RankSVM trade-off of problem (P); by default ``DEFAULT_C[method]``
-        (1000 for ``ppl``, 10 for ``ppl-parametric``).
-    gamma : float, default=1e-3
-        Gaussian kernel width of ``ppl-parametric``.
-    centre : {"fixed", "moving"}, default="fixed"
-        ``fixed``: all self-training offspring perturb the current best
-        policy; ``moving``: after each round the centre moves to the best
-        offspring so far when it beats the centre on J_t + α·E_t.
-    patient : mapping, default={}
-        Keyword arguments of :class:`~prefpolicy.core.cancer.CancerTreatment`.
-    bins : mapping, default={}
-        Keyword arguments of :class:`~prefpolicy.core.features.BinLayout`.
-    """
-
-    method: str = "ppl"
-    query_mode: str = "pair"
-    ranking_size: int = 4
-    rounds: int = 20
-    offspring: int = 11
-    sigma0: float = 1.0
-    alpha0: float = 1.0
-    increase: float = 1.5
-    sigma_failures: float = 4.0
-    alpha_failures: float = 2.0
-    C: float | None = None
-    gamma: float = 1e-3
-    centre: str = "fixed"
-    patient: Mapping = field(default_factory=dict)
-    bins: Mapping = field(default_factory=dict)
-
-    def __post_init__(self):
-        if self.method not in METHODS:
-            raise ValueError(f"unknown method {self.method!r}; expected one of {', '.join(METHODS)}")
-        if self.query_mode not in QUERY_MODES:
-            raise ValueError(f"unknown query mode {self.query_mode!r}; "
-                             f"expected one of {', '.join(QUERY_MODES)}")
-        if self.centre not in CENTRES:
-            raise ValueError(f"centre must be one of {', '.join(CENTRES)}, got {self.centre!r}")
-        for name in ("ranking_size", "rounds", "offspring"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(f"{name} must be a positive integer, got {value!r}")
-        if self.ranking_size < 2:
-            raise ValueError("ranking_size must be at least 2 (the candidate and the best)")
-        for name in ("sigma0", "alpha0", "C", "gamma", "sigma_failures", "alpha_failures"):
-            value = getattr(self, name)
-            if name == "C" and value is None:
-                continue
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a positive number, got {value!r}")
-        if not (isinstance(self.increase, (int, float)) and self.increase > 1):
-            raise ValueError(f"increase must be a number above 1, got {self.increase!r}")
-        CancerTreatment(**self.patient)  # validates
-        BinLayout(**self.bins)
-
-    @property
-    def svm_C(self) -> float:
-        """The C in force: the one given, else the method's default."""
-        return float(self.C) if self.C is not None else DEFAULT_C[self.method]
-
-    def to_dict(self) -> dict:
-        data = asdict(self)
-        data["patient"], data["bins"] = dict(self.patient), dict(self.bins)
-        return data
-
-    @classmethod
-    def from_dict(cls, data: Mapping) -> LearnerConfig:
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ValueError(f"unknown learner setting(s): {', '.join(unknown)}")
-        return cls(**data)
 
 
 def exploration(x: np.ndarray, archive: np.ndarray) -> np.ndarray:
@@ -174,11 +83,18 @@ class Learner:
         self.answers: list[Ranking] = []
         self.n_comparisons = 0
         self._utility: np.ndarray | None = None
+        self._posterior: BradleyTerryRanker | None = None
         self._improved = False
         self._es_queue = np.empty((0, N_PARAMS))
         self._es_improved = False
         self._n_archive = 1
-        self._append(self._rng.standard_normal((1, N_PARAMS)))
+        if cfg.initial_params is None:
+            first = self._rng.standard_normal((1, N_PARAMS))
+        else:
+            first = np.asarray(cfg.initial_params, dtype=float)[None]
+        self._append(first)
+        if cfg.method == "ppl-ei":
+            self._fit()  # no answer yet: the posterior is the prior
         self._propose()
 
     def _setup(self) -> None:
@@ -223,8 +139,9 @@ class Learner:
         return self._graph.pairs()
 
     def utility_weights(self) -> np.ndarray | None:
-        """J_t's weights over the visitation features (``ppl``), else None."""
-        if self.config.method != "ppl":
+        """J_t's weights over the visitation features (``ppl``, ``ppl-ei``: the
+        posterior mean), else None."""
+        if self.config.method not in ("ppl", "ppl-ei"):
             return None
         return np.zeros(self.layout.n_features) if self._utility is None else self._utility.copy()
 
@@ -294,6 +211,11 @@ class Learner:
         if cfg.method == "ppl":
             model = LinearRankSVM(C=cfg.svm_C).fit(self._features[:n], pairs=pairs)
             self._utility = model.coef_
+        elif cfg.method == "ppl-ei":
+            self._posterior = BradleyTerryRanker(prior_scale=cfg.prior_scale).fit(
+                self._features[:n], pairs=pairs)
+            # Before the first answer J is the prior's mean, 0, as for ``ppl``.
+            self._utility = self._posterior.coef_ if len(pairs) else None
         else:
             model = KernelRankSVM(C=cfg.svm_C, gamma=cfg.gamma).fit(self._features[:n], pairs=pairs)
             self._utility = model.alpha_
@@ -301,7 +223,7 @@ class Learner:
     def _evaluate(self, x: np.ndarray) -> np.ndarray:
         if self._utility is None or self.config.method == "es":
             return np.zeros(len(x))
-        if self.config.method == "ppl":
+        if self.config.method in ("ppl", "ppl-ei"):
             return x @ self._utility
         fitted = self._features[: len(self._utility)]
         return rbf_kernel(x, fitted, gamma=self.config.gamma) @ self._utility
@@ -337,18 +259,29 @@ class Learner:
         def objective(theta):
             traj = self.env.rollout(theta)
             x = self._featurize(theta, traj)
+            if cfg.method == "ppl-ei":
+                mean, std = self._posterior.difference_moments(x, self._features[self.best])
+                return expected_improvement(mean, std), traj
             return self._evaluate(x) + self.alpha * exploration(x, archive), traj
 
+        if cfg.method == "ppl-ei":
+            n = cfg.budget
+            wide = int(round(cfg.restart_share * n))
+            steps = np.repeat([self.sigma, float(cfg.sigma0)], [n - wide, wide])[:, None]
+            kids = centre + steps * self._rng.standard_normal((n, N_PARAMS))
+            value, traj = objective(kids)
+            k = int(np.argmax(value))
+            self._append(kids[k : k + 1], traj[k : k + 1])
+            return
         if cfg.centre == "fixed":
-            kids = centre + self.sigma * self._rng.standard_normal(
-                (cfg.rounds * cfg.offspring, N_PARAMS))
+            kids = centre + self.sigma * self._rng.standard_normal((cfg.budget, N_PARAMS))
             value, traj = objective(kids)
             k = int(np.argmax(value))
             self._append(kids[k : k + 1], traj[k : k + 1])
             return
         centre_value = float(self._evaluate(self._features[[self.best]])[0])
         best_value, best_theta, best_traj = -np.inf, None, None
-        for _ in range(cfg.rounds):
+        for _ in range(cfg.n_rounds):
             kids = centre + self.sigma * self._rng.standard_normal((cfg.offspring, N_PARAMS))
             value, traj = objective(kids)
             k = int(np.argmax(value))
@@ -425,6 +358,7 @@ class Learner:
         self._placement = queries.Placement.from_dict(state["placement"])
         utility = state["utility"]
         self._utility = None if utility is None else np.asarray(utility, dtype=float)
+        self._posterior = None  # refitted by the next placement, before it is needed
         self._es_queue = np.asarray(state["es"]["queue"], dtype=float).reshape(-1, N_PARAMS)
         self._es_improved = bool(state["es"]["improved"])
         return self

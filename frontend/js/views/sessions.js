@@ -5,7 +5,9 @@ import { h, clear, uid } from "../dom.js";
 import { showError, showNotice, clearAlerts } from "../notify.js";
 import { METHOD_NAMES, MODE_NAMES, NOISE_PARAMS, expertName } from "../names.js";
 
-const DEFAULT_BUDGET = { rounds: 20, offspring: 11 };
+// Self-training rounds by method (the server's defaults), and offspring per round.
+const DEFAULT_ROUNDS = { "ppl-ei": 400, ppl: 20, "ppl-parametric": 20, es: 20 };
+const DEFAULT_OFFSPRING = 11;
 
 export async function mount(root, ctx) {
   const listCard = h("section", { class: "card", "aria-labelledby": "sessions-heading" },
@@ -154,6 +156,7 @@ function creationForm(ctx) {
   const noiseSelect = select("noise", [
     ["oracle", "Oracle (exact)"], ["stochastic", "Stochastic (Bradley–Terry, β)"],
     ["mistake", "Mistake (flips, ε)"], ["equal", "Equal (ties, δ)"],
+    ["myopic", "Myopic (later months weigh more, γ)"], ["skip", "Skip (declines when all are bad)"],
   ], "oracle");
   const noiseValue = number("noise_value", "", { required: false });
   const noiseValueField = field("Noise parameter", noiseValue);
@@ -162,6 +165,23 @@ function creationForm(ctx) {
   const modeSelect = select("query_mode", [
     ["pair", "Pairs"], ["ranking", "Ranking of a few"], ["archive", "Whole archive"],
   ], "pair");
+  const methodSelect = select("method", [
+    ["ppl-ei", "PPL-EI (recommended)"], ["ppl", "PPL (the paper)"],
+    ["ppl-parametric", "PPL-Parametric"], ["es", "(1+11)-ES"],
+  ], "ppl-ei");
+  const rounds = number("rounds", DEFAULT_ROUNDS["ppl-ei"], { min: 1, step: 1 });
+  methodSelect.addEventListener("change", () => { rounds.value = String(DEFAULT_ROUNDS[methodSelect.value]); });
+  const startSelect = select("start", [
+    ["random", "A random policy"], ["constant", "A constant dose"],
+  ], "random");
+  const startDose = number("start_dose", 0.5, { min: 0.001, max: 0.999, step: 0.001 });
+  const startDoseField = field("Dose given every month", startDose, "From 0.001 to 0.999.");
+  startDoseField.hidden = true;
+  startDose.disabled = true;
+  startSelect.addEventListener("change", () => {
+    startDoseField.hidden = startSelect.value !== "constant";
+    startDose.disabled = startDoseField.hidden;
+  });
   const rankingSize = number("ranking_size", 4, { min: 2, max: 20, step: 1 });
   const rankingField = field("Policies per ranking", rankingSize, "The new one included.");
   rankingField.hidden = true;
@@ -223,19 +243,22 @@ function creationForm(ctx) {
         field("Horizon (months)", number("horizon", 12, { min: 1, max: 120, step: 1 })))),
     h("fieldset", {}, h("legend", {}, "Learning"),
       h("div", { class: "field-row" },
-        field("Method", select("method", [
-          ["ppl", "PPL (the paper)"], ["ppl-parametric", "PPL-Parametric"], ["es", "(1+11)-ES"],
-        ], "ppl"), "The ES learns no utility: it shows you every offspring."),
+        field("Method", methodSelect,
+          "PPL-EI learns what you prefer and shows the treatment most likely to improve on the best; " +
+          "the ES learns nothing and shows you every offspring."),
         field("Query mode", modeSelect, "A ranking orders a few treatments at once."),
-        rankingField)),
+        rankingField),
+      h("div", { class: "field-row" },
+        field("Start from", startSelect, "The first treatment shown; a constant dose is a reference to improve on."),
+        startDoseField)),
     h("fieldset", {}, h("legend", {}, "Expert"), expertRadios, emulatedFields),
     h("details", { class: "advanced" },
       h("summary", {}, "Advanced settings"),
       h("div", { class: "field-row" },
         field("Seed", number("seed", "", { min: 0, step: 1, required: false, placeholder: "random" }),
           "Same seed and answers, same session."),
-        field("Self-training rounds", number("rounds", DEFAULT_BUDGET.rounds, { min: 1, step: 1 })),
-        field("Offspring per round", number("offspring", DEFAULT_BUDGET.offspring, { min: 1, step: 1 })))),
+        field("Self-training rounds", rounds),
+        field("Offspring per round", number("offspring", DEFAULT_OFFSPRING, { min: 1, step: 1 })))),
     h("div", { class: "form-actions" }, submit));
   return form;
 }
@@ -266,10 +289,12 @@ function body(form) {
   } else {
     out.expert = { kind: "human" };
   }
+  if (data.get("start") === "constant") out.start = { kind: "constant", dose: num("start_dose") };
   const settings = {};
+  const defaults = { rounds: DEFAULT_ROUNDS[out.method], offspring: DEFAULT_OFFSPRING };
   for (const key of ["rounds", "offspring"]) {
     const value = num(key);
-    if (value !== undefined && value !== DEFAULT_BUDGET[key]) settings[key] = value;
+    if (value !== undefined && value !== defaults[key]) settings[key] = value;
   }
   if (Object.keys(settings).length) out.settings = settings;
   return out;

@@ -13,7 +13,8 @@ def create_session(body: SessionIn, service: ServiceDep, user: UserDep) -> dict:
     return service.create_session(
         user, name=body.name, patient=body.patient.model_dump(), horizon=body.horizon,
         method=body.method, query_mode=body.query_mode, ranking_size=body.ranking_size,
-        seed=body.seed, expert=body.expert.model_dump(), settings=body.settings)
+        seed=body.seed, expert=body.expert.model_dump(), start=body.start.model_dump(),
+        settings=body.settings)
 
 
 @router.get("", response_model=list[SessionOut])

@@ -1,0 +1,187 @@
+"""A Bayesian pairwise-logistic (Bradley–Terry) utility and expected improvement.
+
+The model of ``ppl-ei``: the expert prefers x_i to x_j with probability
+
+    P(i ≻ j | w) = σ(⟨w, x_i − x_j⟩),      prior  w ~ N(0, s²·I),
+
+and the posterior over w is replaced by its Laplace approximation
+N(w_MAP, H⁻¹), H the Hessian of the negative log posterior at its mode.
+
+Why the fit lives in the span of the data: the likelihood depends on w only
+through its projection on span{x_i}, so with an isotropic prior the mode lies
+in that span and H is (1/s²)·I on its orthogonal complement.  Writing
+w = U·v with U an orthonormal basis of the rows of X (r ≤ n columns), the
+exact Laplace posterior is
+
+    Cov(w) = U·A⁻¹·Uᵀ + s²·(I − U·Uᵀ),    A = I/s² + Uᵀ·Dᵀ·Λ·D·U,
+
+so a direction no demonstrated policy reaches keeps the prior variance s².
+That is what makes the model explore: a policy visiting cells that were never
+visited has an uncertain utility, hence a large expected improvement.  Every
+step costs O(pairs + n²·r), never the 490-dimensional inverse.
+
+Ties (optional) enter as a Gaussian likelihood on the difference,
+⟨w, x_i − x_j⟩ ~ N(0, τ²): "these two are about equally good".
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy import special
+from sklearn.base import BaseEstimator
+from sklearn.utils.validation import check_is_fitted
+
+__all__ = ["BradleyTerryRanker", "expected_improvement"]
+
+_SQRT_2PI = math.sqrt(2.0 * math.pi)
+
+
+def _pair_array(pairs, n: int, name: str) -> np.ndarray:
+    pairs = np.asarray(pairs if pairs is not None else np.empty((0, 2)), dtype=np.intp)
+    if pairs.size == 0:
+        return np.empty((0, 2), dtype=np.intp)
+    if pairs.ndim != 2 or pairs.shape[1] != 2:
+        raise ValueError(f"{name} must have shape (n_pairs, 2), got {pairs.shape}")
+    if pairs.min() < 0 or pairs.max() >= n:
+        raise ValueError(f"{name} index out of range for X with {n} rows")
+    return pairs
+
+
+def _laplacian(pairs: np.ndarray, weights: np.ndarray, n: int) -> np.ndarray:
+    """Σ_k weights_k·(e_i − e_j)(e_i − e_j)ᵀ over pairs (i, j), as a dense n×n matrix."""
+    i, j = pairs[:, 0], pairs[:, 1]
+    flat = np.bincount(i * n + i, weights, n * n) + np.bincount(j * n + j, weights, n * n)
+    flat -= np.bincount(i * n + j, weights, n * n) + np.bincount(j * n + i, weights, n * n)
+    return flat.reshape(n, n)
+
+
+class BradleyTerryRanker(BaseEstimator):
+    """Linear utility J(x) = ⟨w, x⟩ with a Laplace posterior from pairwise preferences.
+
+    Parameters
+    ----------
+    prior_scale : float, default=3.0
+        s, the prior standard deviation of every weight.
+    tie_scale : float or None, default=None
+        τ of the Gaussian tie likelihood; None ignores ties.
+    max_iter : int, default=100
+        Newton iterations at most.
+    tol : float, default=1e-10
+        Stop when the Newton decrement falls below it.
+
+    Attributes
+    ----------
+    coef_ : ndarray of shape (n_features,)
+        w_MAP, the posterior mean of the weights.
+    basis_ : ndarray of shape (n_features, rank)
+        Orthonormal basis U of the rows of the training X.
+    span_cov_ : ndarray of shape (rank, rank)
+        A⁻¹, the posterior covariance of the coordinates in that basis.
+    n_iter_ : int
+    """
+
+    def __init__(self, prior_scale: float = 3.0, tie_scale: float | None = None,
+                 max_iter: int = 100, tol: float = 1e-10):
+        self.prior_scale = prior_scale
+        self.tie_scale = tie_scale
+        self.max_iter = max_iter
+        self.tol = tol
+
+    def fit(self, X, pairs=None, ties=None) -> BradleyTerryRanker:
+        """Fit on rows of ``X`` and ``pairs`` (better, worse) of row indices.
+
+        ``ties`` (pairs of row indices) are used only when ``tie_scale`` is set.
+        """
+        X = np.asarray(X, dtype=float)
+        if X.ndim != 2 or not np.all(np.isfinite(X)):
+            raise ValueError("X must be a finite 2-d array")
+        s = float(self.prior_scale)
+        if not (math.isfinite(s) and s > 0):
+            raise ValueError(f"prior_scale must be a positive number, got {self.prior_scale!r}")
+        n, d = X.shape
+        pairs = _pair_array(pairs, n, "pairs")
+        ties = _pair_array(ties if self.tie_scale is not None else None, n, "ties")
+        if n == 0:
+            basis = np.zeros((d, 0))
+        else:
+            u, sv, _ = np.linalg.svd(X.T, full_matrices=False)
+            cutoff = sv[0] * max(n, d) * np.finfo(float).eps if sv.size else 0.0
+            basis = u[:, sv > cutoff]
+        Z = X @ basis
+        r = Z.shape[1]
+        prior_prec = 1.0 / (s * s)
+        tie_lap = np.zeros((n, n))
+        if len(ties):
+            tau = float(self.tie_scale)
+            tie_lap = _laplacian(ties, np.full(len(ties), 1.0 / (tau * tau)), n)
+        i, j = (pairs[:, 0], pairs[:, 1]) if len(pairs) else (np.empty(0, np.intp),) * 2
+
+        def neg_log_post(v):
+            m = Z[i] @ v - Z[j] @ v
+            f = Z @ v
+            return (0.5 * prior_prec * v @ v + np.logaddexp(0.0, -m).sum()
+                    + 0.5 * f @ tie_lap @ f)
+
+        v = np.zeros(r)
+        value = neg_log_post(v)
+        self.n_iter_ = 0
+        for it in range(1, int(self.max_iter) + 1):
+            self.n_iter_ = it
+            f = Z @ v
+            m = f[i] - f[j]
+            p_wrong = special.expit(-m)  # σ(−m): the gradient weight of each pair
+            coeff = np.bincount(i, p_wrong, n) - np.bincount(j, p_wrong, n)
+            grad = prior_prec * v - Z.T @ coeff + Z.T @ (tie_lap @ f)
+            lap = _laplacian(pairs, p_wrong * (1.0 - p_wrong), n) + tie_lap
+            hess = prior_prec * np.eye(r) + Z.T @ lap @ Z
+            step = np.linalg.solve(hess, grad)
+            decrement = float(grad @ step)
+            if decrement < self.tol:
+                break
+            t = 1.0  # backtracking keeps every step a descent (the objective is convex)
+            while True:
+                trial = v - t * step
+                trial_value = neg_log_post(trial)
+                if trial_value <= value - 0.25 * t * decrement or t < 1e-8:
+                    break
+                t *= 0.5
+            v, value = trial, trial_value
+        f = Z @ v
+        p = special.expit(f[i] - f[j])
+        lap = _laplacian(pairs, p * (1.0 - p), n) + tie_lap
+        hess = prior_prec * np.eye(r) + Z.T @ lap @ Z
+        self.basis_ = basis
+        self.span_cov_ = np.linalg.inv(hess)
+        self.span_cov_ = 0.5 * (self.span_cov_ + self.span_cov_.T)
+        self.coef_ = basis @ v
+        self.n_features_in_ = d
+        return self
+
+    def predict(self, X) -> np.ndarray:
+        """Posterior mean utility ⟨w_MAP, x⟩ of each row."""
+        check_is_fitted(self)
+        return np.asarray(X, dtype=float) @ self.coef_
+
+    def difference_moments(self, X, reference) -> tuple[np.ndarray, np.ndarray]:
+        """Posterior mean and standard deviation of J(x) − J(reference) for each row x."""
+        check_is_fitted(self)
+        diff = np.asarray(X, dtype=float) - np.asarray(reference, dtype=float)[None, :]
+        mean = diff @ self.coef_
+        z = diff @ self.basis_
+        outside = np.maximum(np.einsum("ij,ij->i", diff, diff) - np.einsum("ij,ij->i", z, z), 0.0)
+        inside = np.einsum("ij,jk,ik->i", z, self.span_cov_, z)
+        var = float(self.prior_scale) ** 2 * outside + np.maximum(inside, 0.0)
+        return mean, np.sqrt(var)
+
+
+def expected_improvement(mean, std) -> np.ndarray:
+    """E[max(0, Y)] for Y ~ N(mean, std²), elementwise (max(0, mean) where std = 0)."""
+    mean = np.asarray(mean, dtype=float)
+    std = np.asarray(std, dtype=float)
+    out = np.maximum(mean, 0.0)
+    pos = std > 0
+    z = mean[pos] / std[pos]
+    out[pos] = mean[pos] * special.ndtr(z) + std[pos] * np.exp(-0.5 * z * z) / _SQRT_2PI
+    return out

@@ -1,0 +1,205 @@
+"""The settings of one learning run (:class:`LearnerConfig`), validated at construction.
+
+Stored sessions keep ``LearnerConfig.to_dict()``; a setting added later has a
+default that leaves every method it does not concern unchanged, so a session
+stored before it restores and replays exactly as it was recorded.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, field, fields, replace
+
+import numpy as np
+
+from .cancer import CancerTreatment
+from .features import BinLayout
+from .policy import N_PARAMS
+from .queries import QUERY_MODES
+
+METHODS = ("ppl-ei", "ppl", "ppl-parametric", "es")
+DEFAULT_METHOD = "ppl-ei"
+CENTRES = ("fixed", "moving")
+# RankSVM C by method, chosen on 41-run sweeps of C over 0.01 … 1e5 (see
+# docs/figure1.md): PPL improves steadily with C up to about 1e3 and then
+# levels off; PPL-Parametric shows no trend and does best, by a little, at 10.
+DEFAULT_C = {"ppl": 1000.0, "ppl-parametric": 10.0, "es": 1.0, "ppl-ei": 1.0}
+# Self-training rounds (of ``offspring`` each) by method: the paper's 20 × 11,
+# and for ppl-ei 400 × 11, chosen on 41-run sweeps (docs/figure1.md): a larger
+# search helps EI, which, unlike J + α·E, does not reward J's own errors.
+DEFAULT_ROUNDS = {"ppl": 20, "ppl-parametric": 20, "es": 20, "ppl-ei": 400}
+# The paper's "σ = 10⁻³" for PPL-Parametric read as a kernel width:
+# γ = 1/(2σ²).  A documented setting (``gamma=PAPER_GAMMA``), not the default.
+PAPER_GAMMA = 5e5
+
+
+# A constant start's dose: inside (0, 1), which the sigmoid output never reaches.
+MIN_DOSE, MAX_DOSE = 0.001, 0.999
+
+
+def constant_dose_params(dose: float) -> np.ndarray:
+    """θ of the policy that gives ``dose`` every month: output bias logit(dose), all else 0."""
+    if isinstance(dose, bool) or not (isinstance(dose, (int, float))
+                                      and MIN_DOSE <= dose <= MAX_DOSE):
+        raise ValueError(f"a constant dose lies in [{MIN_DOSE}, {MAX_DOSE}], got {dose!r}")
+    theta = np.zeros(N_PARAMS)
+    theta[-1] = math.log(dose / (1.0 - dose))
+    return theta
+
+
+def _positive(name: str, value) -> None:
+    if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value)
+                                       and value > 0):
+        raise ValueError(f"{name} must be a positive number, got {value!r}")
+
+
+@dataclass(frozen=True)
+class LearnerConfig:
+    """Settings of a run; the defaults are the paper's where it gives them.
+
+    Parameters
+    ----------
+    method : {"ppl-ei", "ppl", "ppl-parametric", "es"}, default="ppl-ei"
+    query_mode : {"pair", "ranking", "archive"}, default="pair"
+    ranking_size : int, default=4
+        Policies shown by a ``ranking`` query (the candidate included).
+    rounds : int, optional
+        Self-training rounds; by default ``DEFAULT_ROUNDS[method]`` (20, and
+        400 for ``ppl-ei``).
+    offspring : int, default=11
+        Offspring per round; for ``es``, λ of the (1+λ)-ES.
+    sigma0, alpha0 : float, default=1.0
+        Initial mutation step and exploration weight (α is not used by ``ppl-ei``).
+    increase : float, default=1.5
+        Factor c applied on improvement.
+    sigma_failures, alpha_failures : float, default=4, 2
+        p such that p failures (each dividing by c^(1/p)) cancel one success.
+    C : float, optional
+        RankSVM trade-off of problem (P); by default ``DEFAULT_C[method]``
+        (1000 for ``ppl``, 10 for ``ppl-parametric``).
+    gamma : float, default=1e-3
+        Gaussian kernel width of ``ppl-parametric`` (``PAPER_GAMMA`` = 5e5 is
+        the paper's "σ = 10⁻³" read as a kernel width).
+    centre : {"fixed", "moving"}, default="fixed"
+        ``fixed``: all self-training offspring perturb the current best
+        policy; ``moving``: after each round the centre moves to the best
+        offspring so far when it beats the centre on J_t + α·E_t.
+    prior_scale : float, default=3.0
+        ``ppl-ei``: s, the prior standard deviation of J's weights.
+    restart_share : float, default=0.5
+        ``ppl-ei``: the share of the offspring drawn with the initial step
+        σ0 instead of σ_t (a restart of the step size at every proposal, so
+        that a shrunken σ cannot trap the search); in [0, 1].
+    initial_params : sequence of 41 floats, optional
+        θ of the first policy; by default a N(0, I) draw.  Zeros are the
+        constant dose 0.5 (see :func:`constant_dose_params`).
+    patient : mapping, default={}
+        Keyword arguments of :class:`~prefpolicy.core.cancer.CancerTreatment`.
+    bins : mapping, default={}
+        Keyword arguments of :class:`~prefpolicy.core.features.BinLayout`.
+    """
+
+    method: str = DEFAULT_METHOD
+    query_mode: str = "pair"
+    ranking_size: int = 4
+    rounds: int | None = None
+    offspring: int = 11
+    sigma0: float = 1.0
+    alpha0: float = 1.0
+    increase: float = 1.5
+    sigma_failures: float = 4.0
+    alpha_failures: float = 2.0
+    C: float | None = None
+    gamma: float = 1e-3
+    centre: str = "fixed"
+    prior_scale: float = 3.0
+    restart_share: float = 0.5
+    initial_params: tuple[float, ...] | None = None
+    patient: Mapping = field(default_factory=dict)
+    bins: Mapping = field(default_factory=dict)
+
+    def __post_init__(self):
+        if self.method not in METHODS:
+            raise ValueError(f"unknown method {self.method!r}; expected one of {', '.join(METHODS)}")
+        if self.query_mode not in QUERY_MODES:
+            raise ValueError(f"unknown query mode {self.query_mode!r}; "
+                             f"expected one of {', '.join(QUERY_MODES)}")
+        if self.centre not in CENTRES:
+            raise ValueError(f"centre must be one of {', '.join(CENTRES)}, got {self.centre!r}")
+        for name in ("ranking_size", "rounds", "offspring"):
+            value = getattr(self, name)
+            if name == "rounds" and value is None:
+                continue
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be a positive integer, got {value!r}")
+        if self.ranking_size < 2:
+            raise ValueError("ranking_size must be at least 2 (the candidate and the best)")
+        for name in ("sigma0", "alpha0", "gamma", "sigma_failures", "alpha_failures",
+                     "prior_scale"):
+            _positive(name, getattr(self, name))
+        if self.C is not None:
+            _positive("C", self.C)
+        share = self.restart_share
+        if isinstance(share, bool) or not (isinstance(share, (int, float)) and 0 <= share <= 1):
+            raise ValueError(f"restart_share must be a number in [0, 1], got {share!r}")
+        if not (isinstance(self.increase, (int, float)) and self.increase > 1):
+            raise ValueError(f"increase must be a number above 1, got {self.increase!r}")
+        if self.initial_params is not None:
+            object.__setattr__(self, "initial_params", _check_initial(self.initial_params))
+        CancerTreatment(**self.patient)  # validates
+        BinLayout(**self.bins)
+
+    @property
+    def svm_C(self) -> float:
+        """The C in force: the one given, else the method's default."""
+        return float(self.C) if self.C is not None else DEFAULT_C[self.method]
+
+    @property
+    def n_rounds(self) -> int:
+        """The self-training rounds in force: the ones given, else the method's default."""
+        return self.rounds if self.rounds is not None else DEFAULT_ROUNDS[self.method]
+
+    @property
+    def budget(self) -> int:
+        """Policies simulated per self-training proposal."""
+        return self.n_rounds * self.offspring
+
+    def resolved(self) -> LearnerConfig:
+        """The same run with every method default written out (what a session stores),
+        so that a later change of a default cannot change a stored session."""
+        return replace(self, rounds=self.n_rounds, C=self.svm_C)
+
+    def to_dict(self) -> dict:
+        data = asdict(self)
+        data["patient"], data["bins"] = dict(self.patient), dict(self.bins)
+        if self.initial_params is not None:
+            data["initial_params"] = list(self.initial_params)
+        return data
+
+    @classmethod
+    def from_dict(cls, data: Mapping) -> LearnerConfig:
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"unknown learner setting(s): {', '.join(unknown)}")
+        return cls(**data)
+
+
+def _check_initial(values) -> tuple[float, ...]:
+    if isinstance(values, (str, bytes, Mapping)):
+        raise ValueError(f"initial_params must be a list of {N_PARAMS} numbers")
+    try:
+        items = list(values)
+    except TypeError:
+        raise ValueError(f"initial_params must be a list of {N_PARAMS} numbers") from None
+    if len(items) != N_PARAMS:
+        raise ValueError(f"initial_params must hold {N_PARAMS} numbers, got {len(items)}")
+    out = []
+    for k, v in enumerate(items):
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+            raise ValueError(f"initial_params[{k}] must be a number, got {v!r}")
+        if not math.isfinite(float(v)):
+            raise ValueError(f"initial_params[{k}] must be finite, got {v!r}")
+        out.append(float(v))
+    return tuple(out)

@@ -1,0 +1,93 @@
+"""ppl-ei sessions over the API: the default method, starting policies, bad settings,
+and sessions exported before ppl-ei existed."""
+
+import json
+from pathlib import Path
+
+import pytest
+from factories import make_session, oracle_ranking
+
+FIXTURE = Path(__file__).parent.parent / "fixtures" / "sessions-before-ppl-ei.json"
+
+
+def test_a_constant_start_shows_that_dose_first(client):
+    created = make_session(client, start={"kind": "constant", "dose": 0.3})
+    assert created["start"] == {"kind": "constant", "dose": 0.3}
+    assert created["method"] == "ppl-ei"
+    first = client.get(f"/api/sessions/{created['id']}/policies/0").json()
+    assert first["trajectory"]["dose"][:12] == pytest.approx([0.3] * 12)  # month 12 gets none
+    assert first["params"][:40] == [0.0] * 40
+
+
+def test_a_constant_start_defaults_to_half_a_dose(client):
+    created = make_session(client, start={"kind": "constant"})
+    assert created["start"] == {"kind": "constant", "dose": 0.5}
+    assert created["config"]["initial_params"] == [0.0] * 41
+
+
+def test_a_given_first_policy_through_settings(client):
+    theta = [0.1] * 41
+    created = make_session(client, settings={"rounds": 3, "offspring": 5, "initial_params": theta})
+    assert created["start"] == {"kind": "given"}
+    assert client.get(f"/api/sessions/{created['id']}/policies/0").json()["params"] == theta
+
+
+def test_the_stored_config_writes_out_the_method_defaults(client):
+    created = client.post("/api/sessions", json={"name": "defaults"}).json()
+    assert created["config"]["rounds"] == 400 and created["config"]["prior_scale"] == 3.0
+    paper = client.post("/api/sessions", json={"name": "paper", "method": "ppl"}).json()
+    assert (paper["config"]["rounds"], paper["config"]["C"]) == (20, 1000.0)
+
+
+@pytest.mark.parametrize("body, field", [
+    ({"settings": {"prior_scale": 0}}, "prior_scale"),
+    ({"settings": {"prior_scale": -1}}, "prior_scale"),
+    ({"settings": {"prior_scale": "big"}}, "prior_scale"),
+    ({"settings": {"restart_share": 2}}, "restart_share"),
+    ({"settings": {"initial_params": [0.0] * 40}}, "initial_params must hold 41 numbers"),
+    ('{"settings": {"initial_params": [%s1e999]}}' % ("0, " * 40), "initial_params[40]"),
+    ({"settings": {"initial_params": [0.0] * 40 + [None]}}, r"initial_params[40]"),
+    ({"start": {"kind": "constant", "dose": 1.0}}, "start.constant.dose: Input should be less than or equal to 0.999"),
+    ({"start": {"kind": "constant", "dose": 0.0}}, "start.constant.dose: Input should be greater than or equal to 0.001"),
+    ({"start": {"kind": "fixed"}}, "start"),
+    ({"start": {"kind": "constant"}, "settings": {"initial_params": [0.0] * 41}},
+     "settings.initial_params and a constant start"),
+])
+def test_bad_ppl_ei_settings_are_a_422_naming_the_field(client, body, field):
+    before = client.get("/api/sessions").json()
+    if isinstance(body, str):  # JSON text a Python dict cannot hold (a number out of range)
+        response = client.post("/api/sessions", content='{"name": "bad", ' + body[1:],
+                               headers={"Content-Type": "application/json"})
+    else:
+        response = client.post("/api/sessions", json={"name": "bad", **body})
+    assert response.status_code == 422, response.text
+    assert field in json.dumps(response.json())
+    assert client.get("/api/sessions").json() == before
+
+
+def test_a_ppl_ei_session_learns_from_a_scripted_oracle(client):
+    sid = make_session(client, query_mode="ranking", start={"kind": "constant", "dose": 0.5},
+                       settings={"rounds": 40})["id"]
+    query = client.get(f"/api/sessions/{sid}/query").json()
+    for _ in range(6):
+        query = client.post(f"/api/sessions/{sid}/answers",
+                            json={"query_id": query["id"], "ranking": oracle_ranking(query)}).json()
+    best = client.get(f"/api/sessions/{sid}/best").json()
+    start = client.get(f"/api/sessions/{sid}/policies/0").json()
+    assert best["score"] < start["score"]  # better than the constant dose it started from
+    assert client.get(f"/api/sessions/{sid}/replay").json()["identical"] is True
+
+
+@pytest.mark.parametrize("method", ["ppl", "ppl-parametric", "es"])
+def test_a_session_exported_before_ppl_ei_imports_and_replays(client, method):
+    doc = json.loads(FIXTURE.read_text())[method]
+    doc.pop("learner_state_after_2")
+    response = client.post("/api/sessions/import", json=doc)
+    assert response.status_code == 201, response.text
+    sid = response.json()["id"]
+    assert response.json()["method"] == method
+    assert client.get(f"/api/sessions/{sid}/replay").json() == \
+        {"identical": True, "n_answers": len(doc["answers"]), "divergence": None}
+    policies = {p["id"]: p["params"] for p in doc["policies"]}
+    for pid, params in policies.items():
+        assert client.get(f"/api/sessions/{sid}/policies/{pid}").json()["params"] == params
