@@ -25,7 +25,7 @@ from .core.learner import Learner, LearnerConfig
 from .core.policy import random_params
 
 Progress = Callable[[str], None] | None
-LEARNER_METHODS = ("ppl", "ppl-parametric")
+LEARNER_METHODS = ("ppl-ei", "ppl", "ppl-parametric")
 # While a learner grows, a line this often (in expert calls) shows it is alive.
 GROWTH_REPORT_EVERY = 25
 LOAD_POINTS = {"start": "at the start", "learner": "before the learner",

@@ -99,3 +99,18 @@ def test_expected_improvement_closed_form_matches_monte_carlo():
 def test_expected_improvement_without_uncertainty_is_the_gain():
     np.testing.assert_array_equal(expected_improvement([-1.0, 0.0, 2.5], [0.0, 0.0, 0.0]),
                                   [0.0, 0.0, 2.5])
+
+
+def test_moments_from_visited_cells_equal_those_from_the_features():
+    from prefpolicy.core.cancer import CancerTreatment
+    from prefpolicy.core.features import visitation, visited_cells
+    from prefpolicy.core.policy import random_params
+
+    rng = np.random.default_rng(5)
+    traj = CancerTreatment().rollout(random_params(rng, 40))
+    X = visitation(traj)
+    model = BradleyTerryRanker().fit(X[:10], pairs=[[0, 1], [1, 2], [3, 2], [4, 5], [6, 9]])
+    dense = model.difference_moments(X[10:], X[0])
+    sparse = model.visit_difference_moments(visited_cells(traj)[10:], X[0])
+    np.testing.assert_allclose(sparse[0], dense[0], atol=1e-12)
+    np.testing.assert_allclose(sparse[1], dense[1], atol=1e-9)

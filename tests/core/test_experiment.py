@@ -5,7 +5,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from prefpolicy.core.experiment import mean_band, run_batch, run_once, run_seeds, summary_rows
+from prefpolicy.core.experiment import (mean_band, method_config, outcomes, parse_method,
+                                        run_batch, run_once, run_seeds, summary_rows)
 from prefpolicy.core.learner import LearnerConfig
 
 SMALL = LearnerConfig(query_mode="archive", rounds=3, offspring=4)
@@ -58,3 +59,33 @@ def test_mean_band_contains_the_mean():
 def test_calls_must_be_positive():
     with pytest.raises(ValueError, match="calls"):
         run_once(SMALL, 0, 0)
+
+
+def test_a_method_spec_carries_settings_of_its_own():
+    assert parse_method("ppl-parametric:gamma=5e5") == ("ppl-parametric", {"gamma": 5e5})
+    assert parse_method("ppl-ei:prior_scale=1:rounds=100") == \
+        ("ppl-ei", {"prior_scale": 1, "rounds": 100})
+    config = method_config(SMALL, "ppl-ei:restart_share=0.25")
+    assert (config.method, config.restart_share, config.rounds) == ("ppl-ei", 0.25, 3)
+    with pytest.raises(ValueError, match="unknown method"):
+        parse_method("ppl-magic")
+    with pytest.raises(ValueError, match="name=value"):
+        parse_method("ppl:C")
+    with pytest.raises(ValueError, match="unknown learner setting"):
+        method_config(SMALL, "ppl:colour=3")
+
+
+def test_variants_of_one_method_run_side_by_side_under_their_labels():
+    results = run_batch(["ppl-parametric", "ppl-parametric:gamma=5e5"], 2, 5, config=SMALL)
+    assert [r.method for r in results] == ["ppl-parametric"] * 2 + ["ppl-parametric:gamma=5e5"] * 2
+    rows = summary_rows(results)
+    assert "p(ppl-parametric<ppl-parametric:gamma=5e5)" in rows[0]
+
+
+def test_ppl_ei_is_the_reference_of_the_tests_when_it_ran():
+    results = run_batch(["ppl", "ppl-ei", "es"], 3, 5, config=SMALL)
+    assert set(summary_rows(results)[0]) == {"calls", "ppl", "ppl-ei", "es", "p(ppl-ei<ppl)",
+                                             "p(ppl-ei<es)"}
+    done = outcomes(results)
+    assert done["ppl-ei"]["runs"] == 3 and 0 <= done["ppl-ei"]["cured"] <= 3
+    assert done["ppl"]["clicks"] == 1 + 2 + 3 + 4  # archive mode: n clicks placing policy n + 1

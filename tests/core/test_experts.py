@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from prefpolicy.core import CancerTreatment
-from prefpolicy.core.experts import (EqualExpert, MistakeExpert, OracleExpert,
-                                     StochasticExpert, make_expert)
+from prefpolicy.core.experts import (EqualExpert, MistakeExpert, MyopicExpert, OracleExpert,
+                                     SkipExpert, StochasticExpert, make_expert)
 from prefpolicy.core.queries import Query
 
 
@@ -60,7 +60,7 @@ def test_noisy_experts_are_seeded():
 def test_every_answer_orders_exactly_the_shown_policies():
     q = query_with_scores([2.0, 1.0, 3.0, 1.5])
     for spec in ("oracle", {"kind": "equal", "delta": 0.6}, {"kind": "stochastic"},
-                 {"kind": "mistake", "epsilon": 0.5}):
+                 {"kind": "mistake", "epsilon": 0.5}, "myopic", {"kind": "skip", "threshold": 0}):
         answer = make_expert(spec, np.random.default_rng(0)).answer(q)
         assert sorted(p for level in answer for p in level) == list(q.policies)
 
@@ -70,6 +70,9 @@ def test_every_answer_orders_exactly_the_shown_policies():
     ({"kind": "oracle", "beta": 1}, "no parameter"),
     ({"kind": "mistake", "epsilon": 1.5}, "epsilon"),
     ({"kind": "stochastic", "beta": -1}, "beta"),
+    ({"kind": "myopic", "gamma": 0}, "gamma"),
+    ({"kind": "myopic", "gamma": 1.5}, "gamma"),
+    ({"kind": "skip", "threshold": float("inf")}, "threshold"),
 ])
 def test_bad_expert_specs_are_refused(spec, message):
     with pytest.raises(ValueError, match=message):
@@ -83,3 +86,28 @@ def test_expert_spec_fills_the_default_parameter():
     assert expert_spec("stochastic") == {"kind": "stochastic", "beta": 10.0}
     assert expert_spec({"kind": "equal", "delta": 0.3}) == {"kind": "equal", "delta": 0.3}
     assert expert_spec(None) == {"kind": "oracle"}
+
+
+def _schedule_query(*schedules):
+    """A query of open-loop treatments (doses per month) on the default patient."""
+    env = CancerTreatment(horizon=6)
+    trajs = tuple(env.rollout_doses(d) for d in schedules)
+    return Query(index=0, kind="pair", candidate=0, policies=tuple(range(len(trajs))),
+                 trajectories=trajs), trajs
+
+
+def test_myopic_weighs_the_last_months_more():
+    # Full doses for three months: a toxicity peak of 2.19 early, nothing left at the
+    # end.  A steady 0.4: a peak of 2.08 at the end.  The oracle prefers the steady
+    # dose; a myopic expert (γ = 0.5) discounts the early peak and prefers the first.
+    q, _ = _schedule_query([1, 1, 1, 0, 0, 0], [0.4] * 6)
+    assert OracleExpert().answer(q) == ((1,), (0,))
+    assert MyopicExpert(0.5).answer(q) == ((0,), (1,))
+    assert MyopicExpert(1.0).answer(q) == OracleExpert().answer(q)
+
+
+def test_skip_declines_only_when_every_policy_is_bad():
+    q = query_with_scores([3.5, 4.0, 5.0])
+    assert SkipExpert(3.0).answer(q) == ((10, 11, 12),)  # one level: no preference at all
+    q = query_with_scores([3.5, 2.5, 5.0])
+    assert SkipExpert(3.0).answer(q) == OracleExpert().answer(q)

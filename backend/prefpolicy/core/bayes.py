@@ -171,7 +171,39 @@ class BradleyTerryRanker(BaseEstimator):
         mean = diff @ self.coef_
         z = diff @ self.basis_
         outside = np.maximum(np.einsum("ij,ij->i", diff, diff) - np.einsum("ij,ij->i", z, z), 0.0)
-        inside = np.einsum("ij,jk,ik->i", z, self.span_cov_, z)
+        inside = np.einsum("ij,ij->i", z @ self.span_cov_, z)
+        var = float(self.prior_scale) ** 2 * outside + np.maximum(inside, 0.0)
+        return mean, np.sqrt(var)
+
+
+    def visit_difference_moments(self, cells, reference) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`difference_moments` for rows x that average one-hot vectors.
+
+        Row k of ``cells`` (shape (n, H), feature indices) stands for
+        x_k = (1/H)·Σ_t e_{cells[k, t]}, the visitation features of a
+        trajectory; every product with x_k is a sum over H cells, so the
+        n × n_features matrix is never built.
+        """
+        check_is_fitted(self)
+        cells = np.asarray(cells, dtype=np.intp)
+        reference = np.asarray(reference, dtype=float)
+        n, h = cells.shape
+        mean = np.zeros(n)
+        z = np.zeros((n, self.basis_.shape[1]))
+        cross = np.zeros(n)
+        for t in range(h):
+            mean += self.coef_[cells[:, t]]
+            z += self.basis_[cells[:, t]]
+            cross += reference[cells[:, t]]
+        mean = mean / h - reference @ self.coef_
+        z = z / h - reference @ self.basis_
+        # ‖x‖² = Σ_cells (months in the cell / H)²: count equal pairs of months.
+        same = (cells[:, :, None] == cells[:, None, :]).sum(axis=(1, 2))
+        norm2 = same / (h * h) - 2.0 * cross / h + reference @ reference
+        outside = norm2 - np.einsum("ij,ij->i", z, z)
+        # Below 1e-12 it is rounding (a one-month difference in one cell is ≥ 2/H²).
+        outside[outside < 1e-12] = 0.0
+        inside = np.einsum("ij,ij->i", z @ self.span_cov_, z)
         var = float(self.prior_scale) ** 2 * outside + np.maximum(inside, 0.0)
         return mean, np.sqrt(var)
 

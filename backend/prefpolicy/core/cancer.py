@@ -214,7 +214,8 @@ class CancerTreatment:
     def rollout(self, params) -> Trajectory:
         """Simulate MLP policies of shape (41,) or (P, 41) in closed loop."""
         theta = _policy.check_params(params)
-        return self._simulate(lambda t, m, w: _policy.dose(theta, m, w), theta.shape[:-1])
+        choose = _policy.dose_function(theta)
+        return self._simulate(lambda t, m, w: choose(m, w), theta.shape[:-1])
 
     def _simulate(self, choose_dose, batch: tuple[int, ...]) -> Trajectory:
         h = self.horizon

@@ -91,6 +91,10 @@ class LearnerConfig:
         ``ppl-ei``: the share of the offspring drawn with the initial step
         σ0 instead of σ_t (a restart of the step size at every proposal, so
         that a shrunken σ cannot trap the search); in [0, 1].
+    tie_scale : float, optional
+        ``ppl-ei``: τ of a Gaussian likelihood that two tied policies' utilities
+        are close (⟨w, μ_i − μ_j⟩ ~ N(0, τ²)); None, the default, ignores ties
+        as ``ppl`` does.
     initial_params : sequence of 41 floats, optional
         θ of the first policy; by default a N(0, I) draw.  Zeros are the
         constant dose 0.5 (see :func:`constant_dose_params`).
@@ -115,6 +119,7 @@ class LearnerConfig:
     centre: str = "fixed"
     prior_scale: float = 3.0
     restart_share: float = 0.5
+    tie_scale: float | None = None
     initial_params: tuple[float, ...] | None = None
     patient: Mapping = field(default_factory=dict)
     bins: Mapping = field(default_factory=dict)
@@ -140,6 +145,8 @@ class LearnerConfig:
             _positive(name, getattr(self, name))
         if self.C is not None:
             _positive("C", self.C)
+        if self.tie_scale is not None:
+            _positive("tie_scale", self.tie_scale)
         share = self.restart_share
         if isinstance(share, bool) or not (isinstance(share, (int, float)) and 0 <= share <= 1):
             raise ValueError(f"restart_share must be a number in [0, 1], got {share!r}")

@@ -117,6 +117,19 @@ def _bin(values, per_unit: float, count: int) -> np.ndarray:
     return np.floor(np.clip(scaled, 0, count - 1)).astype(np.int64)
 
 
+def visited_cells(trajectory: Trajectory, layout: BinLayout | None = None) -> np.ndarray:
+    """Flat feature index of the cell of each month t = 0 … H−1, shape (…, H).
+
+    μ(π) is the one-hot of these cells averaged over the months; code that
+    needs only ⟨v, μ⟩ for a few vectors v can sum v over the cells instead of
+    building the (mostly zero) features.
+    """
+    layout = layout or BinLayout()
+    h = trajectory.horizon
+    return layout.index(*layout.bins(trajectory.tumor[..., :h], trajectory.toxicity[..., :h],
+                                     trajectory.dose))
+
+
 def visitation(trajectory: Trajectory, layout: BinLayout | None = None) -> np.ndarray:
     """μ(π): fraction of months t = 0 … H−1 spent in each (tumor, toxicity, dose) cell.
 
@@ -134,8 +147,7 @@ def visitation(trajectory: Trajectory, layout: BinLayout | None = None) -> np.nd
     """
     layout = layout or BinLayout()
     h = trajectory.horizon
-    cells = layout.index(*layout.bins(trajectory.tumor[..., :h], trajectory.toxicity[..., :h],
-                                      trajectory.dose))
+    cells = visited_cells(trajectory, layout)
     batch = cells.shape[:-1]
     flat = cells.reshape(-1, h)
     n = layout.n_features

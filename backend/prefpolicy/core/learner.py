@@ -40,7 +40,7 @@ from . import queries
 from .bayes import BradleyTerryRanker, expected_improvement
 from .cancer import CancerTreatment, Trajectory
 from .config import CENTRES, DEFAULT_C, METHODS, LearnerConfig, constant_dose_params
-from .features import BinLayout, visitation
+from .features import BinLayout, visitation, visited_cells
 from .policy import N_PARAMS
 from .preferences import AnswerError, PreferenceGraph, Ranking, linear_extension, normalize_ranking
 from .queries import Query
@@ -212,13 +212,21 @@ class Learner:
             model = LinearRankSVM(C=cfg.svm_C).fit(self._features[:n], pairs=pairs)
             self._utility = model.coef_
         elif cfg.method == "ppl-ei":
-            self._posterior = BradleyTerryRanker(prior_scale=cfg.prior_scale).fit(
-                self._features[:n], pairs=pairs)
+            ties = self._tie_pairs(n) if cfg.tie_scale is not None else None
+            self._posterior = BradleyTerryRanker(
+                prior_scale=cfg.prior_scale, tie_scale=cfg.tie_scale).fit(
+                self._features[:n], pairs=pairs, ties=ties)
             # Before the first answer J is the prior's mean, 0, as for ``ppl``.
             self._utility = self._posterior.coef_ if len(pairs) else None
         else:
             model = KernelRankSVM(C=cfg.svm_C, gamma=cfg.gamma).fit(self._features[:n], pairs=pairs)
             self._utility = model.alpha_
+
+    def _tie_pairs(self, n: int) -> np.ndarray:
+        """Pairs of placed policies that some answer put in one level (each pair once)."""
+        ties = {(min(a, b), max(a, b)) for answer in self.answers for level in answer
+                for i, a in enumerate(level) for b in level[i + 1:] if a < n and b < n}
+        return np.array(sorted(ties), dtype=np.intp).reshape(-1, 2)
 
     def _evaluate(self, x: np.ndarray) -> np.ndarray:
         if self._utility is None or self.config.method == "es":
@@ -259,9 +267,6 @@ class Learner:
         def objective(theta):
             traj = self.env.rollout(theta)
             x = self._featurize(theta, traj)
-            if cfg.method == "ppl-ei":
-                mean, std = self._posterior.difference_moments(x, self._features[self.best])
-                return expected_improvement(mean, std), traj
             return self._evaluate(x) + self.alpha * exploration(x, archive), traj
 
         if cfg.method == "ppl-ei":
@@ -269,8 +274,10 @@ class Learner:
             wide = int(round(cfg.restart_share * n))
             steps = np.repeat([self.sigma, float(cfg.sigma0)], [n - wide, wide])[:, None]
             kids = centre + steps * self._rng.standard_normal((n, N_PARAMS))
-            value, traj = objective(kids)
-            k = int(np.argmax(value))
+            traj = self.env.rollout(kids)
+            mean, std = self._posterior.visit_difference_moments(
+                visited_cells(traj, self.layout), self._features[self.best])
+            k = int(np.argmax(expected_improvement(mean, std)))
             self._append(kids[k : k + 1], traj[k : k + 1])
             return
         if cfg.centre == "fixed":

@@ -84,17 +84,33 @@ def dose(params, tumor, toxicity) -> np.ndarray:
     ndarray of shape () or (P,)
         Doses in (0, 1).
     """
-    hidden, out_w, out_b = unpack(params)
-    batch = hidden.shape[:-2]
-    m = np.broadcast_to(np.asarray(tumor, dtype=float), batch)
-    w = np.broadcast_to(np.asarray(toxicity, dtype=float), batch)
-    # Elementwise arithmetic in a fixed order, no BLAS: a policy's doses are then
-    # bit-identical whatever batch it is simulated in, which replay relies on.
-    z = np.array(out_b, dtype=float, copy=True)
-    for k in range(N_HIDDEN):
-        h = np.tanh(hidden[..., k, 0] * m + hidden[..., k, 1] * w + hidden[..., k, 2])
-        z = z + out_w[..., k] * h
-    return _sigmoid(z)
+    return dose_function(params)(tumor, toxicity)
+
+
+def dose_function(params):
+    """``dose`` with the parameters bound: ``f(tumor, toxicity)`` → doses.
+
+    The parameters are validated and laid out once, one contiguous column per
+    weight, so that a rollout's months cost only the arithmetic.
+    """
+    theta = check_params(params)
+    batch = theta.shape[:-1]
+    columns = np.ascontiguousarray(np.moveaxis(theta, -1, 0))  # (41, …)
+    hidden = columns[: N_HIDDEN * N_INPUTS].reshape((N_HIDDEN, N_INPUTS) + batch)
+    out_w, out_b = columns[N_HIDDEN * N_INPUTS : N_PARAMS - 1], columns[N_PARAMS - 1]
+
+    def choose(tumor, toxicity) -> np.ndarray:
+        m = np.broadcast_to(np.asarray(tumor, dtype=float), batch)
+        w = np.broadcast_to(np.asarray(toxicity, dtype=float), batch)
+        # Elementwise arithmetic in a fixed order, no BLAS: a policy's doses are then
+        # bit-identical whatever batch it is simulated in, which replay relies on.
+        z = np.array(out_b, dtype=float, copy=True)
+        for k in range(N_HIDDEN):
+            h = np.tanh(hidden[k, 0] * m + hidden[k, 1] * w + hidden[k, 2])
+            z = z + out_w[k] * h
+        return _sigmoid(z)
+
+    return choose
 
 
 def random_params(rng: np.random.Generator, n: int | None = None) -> np.ndarray:
