@@ -6,6 +6,8 @@ import sys
 
 import pytest
 
+from prefpolicy.core.cancer import CancerTreatment
+
 
 def run(*args, check=True, stdin=None, env=None):
     import os
@@ -70,13 +72,31 @@ def test_reproduce_writes_the_four_files(tmp_path):
     assert "| calls |" in proc.stdout
     rows = list(csv.DictReader((out / "runs.csv").open()))
     assert list(rows[0]) == ["method", "run", "calls", "best_score"]
-    assert {r["method"] for r in rows} == {"ppl", "ppl-parametric", "es"}
-    assert len(rows) == 3 * 2 * 4 and rows[0]["calls"] == "1"
+    assert {r["method"] for r in rows} == {"ppl-ei", "ppl", "ppl-parametric", "es"}
+    assert len(rows) == 4 * 2 * 4 and rows[0]["calls"] == "1"
     best = json.loads((out / "best_policies.json").read_text())
-    assert set(best) == {"ppl", "ppl-parametric", "es"}
+    assert set(best) == {"ppl-ei", "ppl", "ppl-parametric", "es"}
     assert len(best["ppl"]) == 2 and len(best["ppl"][0]["params"]) == 41
     assert "plotly" in (out / "figure1.html").read_text()
-    assert "Mann–Whitney" in (out / "summary.md").read_text()
+    summary = (out / "summary.md").read_text()
+    assert "Mann–Whitney" in summary and "p(ppl-ei<es)" in summary
+    assert "| method | cured | clicks | contradictions |" in summary
+    assert "constant dose 0.5: 2.736" in summary
+
+
+def test_reproduce_runs_variants_of_a_method_from_a_constant_start(tmp_path):
+    import csv
+
+    out = tmp_path / "fig"
+    run("reproduce", "--runs", "1", "--calls", "3", "--jobs", "1", "--out", str(out),
+        "--methods", "ppl-parametric,ppl-parametric:gamma=5e5", "--start", "constant:dose=0.3")
+    rows = list(csv.DictReader((out / "runs.csv").open()))
+    assert {r["method"] for r in rows} == {"ppl-parametric", "ppl-parametric:gamma=5e5"}
+    first = [float(r["best_score"]) for r in rows if r["calls"] == "1"]
+    reference = CancerTreatment().rollout_doses([0.3] * 12).score()
+    assert first == [pytest.approx(float(reference))] * 2  # both start from the dose 0.3
+    summary = (out / "summary.md").read_text()
+    assert "PPL-Parametric (γ = 5e5)" in summary and "start: constant:dose=0.3" in summary
 
 
 @pytest.mark.parametrize("args, message", [
@@ -84,6 +104,11 @@ def test_reproduce_writes_the_four_files(tmp_path):
     (("--expert", "psychic"), "unknown expert"),
     (("--expert", "mistake:epsilon=x"), "must be a number"),
     (("--query-mode", "triple"), "unknown query mode"),
+    (("--methods", "ppl-ei:prior_scale=0"), "prior_scale must be a positive number"),
+    (("--methods", "ppl:C"), "name=value"),
+    (("--methods", "ppl,ppl"), "names a method twice"),
+    (("--start", "constant:dose=1"), "a constant dose lies in [0.001, 0.999]"),
+    (("--start", "sometimes"), "--start must be random or constant:dose=D"),
 ])
 def test_reproduce_bad_input_names_the_problem(args, message, tmp_path):
     proc = run("reproduce", "--runs", "1", "--calls", "2", "--out", str(tmp_path), *args,
@@ -99,7 +124,8 @@ def test_bench_quick_writes_every_figure_to_json_and_markdown(tmp_path):
     assert results["simulator"]["policy_months_per_second"] > 0
     rows = results["learner"]["rows"]
     assert [(r["method"], r["archive"]) for r in rows] == [
-        ("ppl", 3), ("ppl", 5), ("ppl-parametric", 3), ("ppl-parametric", 5)]
+        ("ppl-ei", 3), ("ppl-ei", 5), ("ppl", 3), ("ppl", 5),
+        ("ppl-parametric", 3), ("ppl-parametric", 5)]
     assert rows[0]["exponent_from_previous"] is None and "exponent_from_previous" in rows[1]
     assert {(r["query_mode"], r["archive"]) for r in results["api"]} == {
         ("archive", 3), ("archive", 5), ("ranking", 3), ("ranking", 5)}
@@ -124,7 +150,7 @@ def test_bench_without_api_and_reproduce(tmp_path):
     run("bench", "--sizes", "3,4", "--repeats", "1", "--no-api", "--no-reproduce",
         "--out", str(out))
     results = json.loads(out.read_text())
-    assert [r["archive"] for r in results["learner"]["rows"]] == [3, 4, 3, 4]
+    assert [r["archive"] for r in results["learner"]["rows"]] == [3, 4, 3, 4, 3, 4]
     assert "api" not in results and "throughput" not in results and "reproduce" not in results
 
 

@@ -60,6 +60,16 @@ def summary_markdown(results: Sequence[RunResult], meta: Mapping,
     lines += _table(["calls"] + [method_name(m) for m in methods] + tests,
                     [[str(row["calls"])] + [f"{row[m]:.3f}" for m in methods]
                      + [f"{row[t]:.2g}" for t in tests] for row in rows])
+    paper = [m for m in methods if m != "ppl" and not m.startswith("ppl-ei")]
+    if reference != "ppl" and "ppl" in methods and paper:
+        # The paper's claim is about PPL against its two baselines.
+        versus = [r for r in results if r.method == "ppl" or r.method in paper]
+        rows = summary_rows(versus, reference="ppl")
+        tests = [k for k in rows[0] if k.startswith("p(")]
+        lines += ["", "The paper's claim, PPL against its baselines: one-sided Mann–Whitney "
+                  "p-values that PPL's scores are lower.", ""]
+        lines += _table(["calls"] + tests,
+                        [[str(row["calls"])] + [f"{row[t]:.2g}" for t in tests] for row in rows])
     done = outcomes(results)
     lines += ["", f"At the last call: runs whose recommended policy scores below {CURED} "
               "(the tumor cleared early: the cure basin), clicks (comparisons the expert "

@@ -37,7 +37,7 @@ def screenshot(page: Page, name: str, *, docs: str | None = None) -> Path:
 
 def create_session(page: Page, name: str, *, mode: str = "pair", method: str | None = None,
                    noise: tuple[str, float] | None = None, tumor0: str | None = None,
-                   seed: int | None = None) -> str:
+                   seed: int | None = None, start_dose: float | None = None) -> str:
     """Fill in the creation form as a new user would; returns the new session's id."""
     page.goto("/#/new")
     form = page.locator("form.new-session")
@@ -54,6 +54,9 @@ def create_session(page: Page, name: str, *, mode: str = "pair", method: str | N
         form.get_by_label("Emulated expert").select_option(kind)
         if kind in NOISE_LABELS:
             form.get_by_label(NOISE_LABELS[kind]).fill(str(value))
+    if start_dose is not None:
+        form.get_by_label("Start from").select_option("constant")
+        form.get_by_label("Dose given every month").fill(str(start_dose))
     if seed is not None:
         form.get_by_text("Advanced settings").click()
         form.get_by_label("Seed").fill(str(seed))

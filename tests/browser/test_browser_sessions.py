@@ -14,6 +14,17 @@ from factories import FAST
 from playwright.sync_api import expect
 
 
+def test_a_new_session_learns_with_ppl_ei_from_a_constant_dose(page, live_server):
+    create_session(page, "From the standard dose", start_dose=0.3)
+    bar = page.locator(".session-bar")
+    expect(bar).to_contain_text("PPL-EI")
+    expect(bar).to_contain_text("start: constant dose 0.3")
+    # The first treatment shown beside the new one is the constant dose itself.
+    doses = page.evaluate("""() => [...document.querySelectorAll('.query-view .js-plotly-plot')]
+        .map(el => el.data.find(t => t.type === 'bar').y)""")
+    assert any(all(abs(d - 0.3) < 1e-9 for d in ys) for ys in doses)
+
+
 def test_an_emulated_expert_answers_and_the_session_travels(page, live_server):
     sid = create_session(page, "Emulated ES, mistakes", method="es", noise=("mistake", 0.2))
     expect(page.locator(".session-bar")).to_contain_text("emulated mistake (ε = 0.2)")

@@ -50,7 +50,7 @@ def parse_method(spec: str) -> tuple[str, dict]:
     """
     name, *items = [part.strip() for part in str(spec).split(":")]
     if name not in METHODS:
-        raise ValueError(f"unknown method {name!r}; choose from {', '.join(METHODS)}")
+        raise ValueError(f"unknown method {name}; choose from {', '.join(METHODS)}")
     overrides: dict = {}
     for item in items:
         key, eq, text = item.partition("=")
