@@ -23,13 +23,15 @@ import csv
 import io
 import math
 import secrets
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from datetime import datetime
 
 import numpy as np
 from scipy import special
 
 from . import __version__
+from .bounds import OutOfBounds, check_config, check_work
 from .core.cancer import CancerTreatment
 from .core.experts import expert_spec, make_expert
 from .core.features import BinLayout
@@ -42,9 +44,6 @@ from .store.models import LOCAL_USER, utcnow
 
 EXPORT_FORMAT = "prefpolicy-session"
 EXPORT_VERSION = 1
-# Self-training simulates rounds × offspring policies per proposal; bounded so
-# that one session cannot occupy a server process for minutes per answer.
-MAX_BUDGET = 5000
 TOP_LEVEL_SETTINGS = ("method", "query_mode", "ranking_size", "patient")
 DOSE_MAP_POINTS = 29
 NO_UTILITY = {
@@ -105,7 +104,8 @@ class Service:
         expert = check_expert(expert or {"kind": "human"})
         # Drawn here, then stored: the session is reproducible from what is saved.
         seed = secrets.randbelow(2**31) if seed is None else int(seed)
-        initial = _record(Learner(config, seed), 0)
+        with learner_errors():
+            initial = _record(Learner(config, seed), 0)
         with self.db.write() as repo:
             row = repo.add_session(id=new_session_id(), owner_id=repo.ensure_user(user),
                                    name=name, config=config.to_dict(), expert=expert, seed=seed,
@@ -144,8 +144,9 @@ class Service:
                 n = repo.n_answers(sid)
                 if query_id != n:
                     return _answered(repo, row, n, query_id, ranking)
-                learner = _learner(repo, row, n)
-                summary = _tell(repo, row, learner, ranking, source=source)
+                with learner_errors():
+                    learner = _learner(repo, row, n)
+                    summary = _tell(repo, row, learner, ranking, source=source)
                 return query_view(repo, row, summary)
         except IntegrityError:
             # A writer that did not queue on the session's row (every writer
@@ -182,8 +183,12 @@ class Service:
             spec = dict(row.expert["noise"])
         else:
             spec = {"kind": "oracle"}
+        try:
+            check_work(LearnerConfig.from_dict(row.config), n, "n")
+        except OutOfBounds as exc:
+            raise Invalid(f"{exc.field}: {exc}") from exc
         for _ in range(n):
-            with self.db.write() as repo:
+            with self.db.write() as repo, learner_errors():
                 # Reloaded every time: another client may have answered or undone in between.
                 row = _session(repo, user, sid)
                 learner = _learner(repo, row, repo.n_answers(sid))
@@ -324,13 +329,21 @@ class Service:
         if data.get("format") != EXPORT_FORMAT or data.get("version") != EXPORT_VERSION:
             raise Invalid(f"not a {EXPORT_FORMAT} export of version {EXPORT_VERSION}")
         meta = data["session"]
+        answers, queries = data["answers"], data["queries"]
         try:
-            config = check_budget(LearnerConfig.from_dict(meta["config"]))
+            config = check_config(LearnerConfig.from_dict(meta["config"])).resolved()
+            # The re-run is bounded before it starts: one request, one proposal per answer.
+            check_work(config, len(answers) + 1, "answers")
+        except OutOfBounds as exc:
+            raise Invalid(f"session.config.{exc.field} {exc}" if exc.field != "answers" else
+                          f"answers: {len(answers)} answers to re-run {exc}") from exc
         except (TypeError, ValueError) as exc:
             raise Invalid(f"session.config: {exc}") from exc
-        expert = check_expert(meta["expert"])
+        try:
+            expert = check_expert(meta["expert"])
+        except Invalid as exc:
+            raise Invalid(f"session.{exc}") from exc
         seed = int(meta["seed"])
-        answers, queries = data["answers"], data["queries"]
         for k, a in enumerate(answers):
             if a["seq"] != k or a["query_id"] != k:
                 raise Invalid(f"answers[{k}] has seq {a['seq']} and query_id {a['query_id']}; "
@@ -347,15 +360,17 @@ class Service:
         exported = {p["id"]: p["params"] for p in data["policies"]}
         # The whole log is re-run before the database is touched, so that the
         # write lock is held only to store the result.
-        learner = Learner(config, seed)
-        steps = [(None, _record(learner, 0))]
+        with learner_errors():
+            learner = Learner(config, seed)
+            steps = [(None, _record(learner, 0))]
 
-        def tell(_k: int, learner_now: Learner, answer: Mapping) -> None:
-            steps.append(_step(learner_now, answer["ranking"], source=answer["source"],
-                               expert=answer.get("expert"), created_at=answer["answered_at"]))
+            def tell(_k: int, learner_now: Learner, answer: Mapping) -> None:
+                steps.append(_step(learner_now, answer["ranking"], source=answer["source"],
+                                   expert=answer.get("expert"),
+                                   created_at=answer["answered_at"]))
 
-        divergence = rerun(config, seed, answers, [q["policies"] for q in queries],
-                           exported.get, learner=learner, on_answer=tell)
+            divergence = rerun(config, seed, answers, [q["policies"] for q in queries],
+                               exported.get, learner=learner, on_answer=tell)
         if divergence is not None:
             raise Invalid(f"the export does not reproduce at query {divergence['seq']}: "
                           f"{divergence['what']}")
@@ -381,6 +396,32 @@ def learner_config(*, method: str, query_mode: str, ranking_size: int, patient: 
     except (TypeError, ValueError) as exc:
         raise Invalid(str(exc)) from exc
     return check_budget(config)
+
+
+def _request_field(field: str) -> str:
+    """Where a config field is set in a creation request."""
+    if field == "patient.horizon":
+        return "horizon"
+    if field.startswith("patient.") or field == "ranking_size":
+        return field
+    return f"settings.{field}"
+
+
+@contextmanager
+def learner_errors() -> Iterator[None]:
+    """Turn an arithmetic failure of the learner into a refusal (422) that names it.
+
+    Every write runs in a transaction that an exception rolls back, so the
+    session is left as it was.  An answer that does not fit its query is a
+    refusal of its own, raised as it is.
+    """
+    try:
+        yield
+    except (ServiceError, AnswerError):
+        raise
+    except (ArithmeticError, ValueError, RuntimeWarning, np.linalg.LinAlgError) as exc:
+        raise Invalid(f"the learner cannot go on with these settings: "
+                      f"{type(exc).__name__}: {exc}") from exc
 
 
 def start_settings(start: Mapping, settings: Mapping) -> dict:
@@ -411,15 +452,20 @@ def start_view(config: Mapping) -> dict:
 
 
 def check_budget(config: LearnerConfig) -> LearnerConfig:
-    if config.budget > MAX_BUDGET:
-        raise Invalid(f"settings: rounds × offspring is {config.budget}; "
-                      f"the limit is {MAX_BUDGET}")
+    """``config`` with its method defaults written out, if every number is in its range."""
+    try:
+        check_config(config)
+    except OutOfBounds as exc:
+        raise Invalid(f"{_request_field(exc.field)} {exc}") from exc
     return config.resolved()
 
 
 def check_noise(noise: Mapping) -> dict:
     """An emulated expert spec core accepts, e.g. ``{"kind": "mistake", "epsilon": 0.1}``."""
-    spec = {k: v for k, v in dict(noise).items() if v is not None}
+    if not isinstance(noise, Mapping):
+        raise Invalid(f"expert noise must be an object such as {{\"kind\": \"oracle\"}}, "
+                      f"got {noise!r}")
+    spec = {k: v for k, v in noise.items() if v is not None}
     try:
         spec = expert_spec(spec)
         make_expert(dict(spec), np.random.default_rng(0))
@@ -429,6 +475,9 @@ def check_noise(noise: Mapping) -> dict:
 
 
 def check_expert(expert: Mapping) -> dict:
+    if not isinstance(expert, Mapping):
+        raise Invalid(f"expert must be an object such as {{\"kind\": \"human\"}}, "
+                      f"got {expert!r}")
     kind = expert.get("kind")
     if kind == "human":
         return {"kind": "human"}

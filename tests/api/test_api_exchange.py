@@ -117,7 +117,12 @@ def tampered_expert(doc):
 
 def tampered_budget(doc):
     doc["session"]["config"]["rounds"] = 10_000
-    return "rounds × offspring"
+    return "session.config.rounds must be an integer in [1, 1000], got 10000"
+
+
+def tampered_total_budget(doc):
+    doc["session"]["config"].update(rounds=500, offspring=11)
+    return "session.config.rounds × offspring is 5500; the limit is 5000"
 
 
 def dropped_query(doc):
@@ -128,6 +133,7 @@ def dropped_query(doc):
 @pytest.mark.parametrize("tamper", [tampered_params, tampered_answer, tampered_auto,
                                     tampered_seed, tampered_query, tampered_version,
                                     tampered_config, tampered_expert, tampered_budget,
+                                    tampered_total_budget,
                                     dropped_query])
 def test_import_refuses_an_export_that_does_not_reproduce(client, tamper):
     doc = client.get(f"/api/sessions/{played(client)}/export").json()

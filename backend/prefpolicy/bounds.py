@@ -1,0 +1,137 @@
+"""The range of every number the service accepts in a session's settings, and the work
+one request may cost.
+
+The core takes any valid value (a researcher may simulate 500 months or a million
+offspring in Python); the service must not let one request cost minutes or give a
+500, so creation, import and every other entry point check a config here first,
+before the learner runs.  A refusal names the field and its range.
+
+The ranges are wide enough for every use we know of (the paper's kernel width
+γ = 5·10⁵, a budget of 5,000 offspring, 120 months) and narrow enough that no
+arithmetic of the learner overflows: σ and α grow by ``increase`` per success and
+shrink by ``increase ** (1 / failures)`` per failure, so both stay finite for
+thousands of answers.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+from .core.config import MAX_DOSE, MIN_DOSE, LearnerConfig
+from .core.features import BinLayout
+
+# name: (low, high); a low bound in OPEN_LOW is excluded (the value must exceed it).
+SETTINGS = {
+    "ranking_size": (2, 20),
+    "rounds": (1, 1000),
+    "offspring": (1, 1000),
+    "sigma0": (1e-6, 100.0),
+    "alpha0": (1e-6, 1e6),
+    "increase": (1.0, 10.0),
+    "sigma_failures": (0.25, 100.0),
+    "alpha_failures": (0.25, 100.0),
+    "C": (1e-6, 1e6),
+    "gamma": (1e-9, 1e7),
+    "prior_scale": (1e-3, 1e3),
+    "restart_share": (0.0, 1.0),
+    "tie_scale": (1e-3, 1e3),
+}
+OPEN_LOW = {"increase"}
+PATIENT = {
+    "tumor0": (0.0, 100.0), "toxicity0": (0.0, 100.0), "horizon": (1, 120),
+    "a1": (-10.0, 10.0), "a2": (-10.0, 10.0), "b1": (-10.0, 10.0), "b2": (-10.0, 10.0),
+    "d1": (-10.0, 10.0), "d2": (-10.0, 10.0),
+    "mu0": (-100.0, 100.0), "mu1": (-100.0, 100.0), "mu2": (-100.0, 100.0),
+}
+BINS = {
+    "tumor_width": (1e-3, 1e3), "toxicity_width": (1e-3, 1e3),
+    "tumor_bins": (1, 50), "toxicity_bins": (1, 50), "dose_bins": (1, 100),
+}
+PARAMETER = (-1e3, 1e3)  # each of the 41 numbers of initial_params
+MAX_FEATURES = 5000       # tumor bins × toxicity bins × dose bins
+MAX_BUDGET = 5000         # rounds × offspring: policies simulated per proposal
+# Policy-months one request may simulate (a proposal is budget × horizon of them):
+# about 5 s of the simulator on one core.  An import re-runs every answer, and
+# ``auto`` answers n queries, so both are held to it before they start.
+MAX_WORK = 15_000_000
+DOSE = (MIN_DOSE, MAX_DOSE)
+
+
+class OutOfBounds(ValueError):
+    """A setting outside its range; ``field`` is its path in the config."""
+
+    def __init__(self, field: str, message: str):
+        super().__init__(message)
+        self.field = field
+
+
+def _range(low, high, open_low: bool = False) -> str:
+    return f"{'(' if open_low else '['}{low:g}, {high:g}]"
+
+
+def _check(field: str, value, low, high, *, integer: bool = False,
+           open_low: bool = False) -> None:
+    kind = "an integer" if integer else "a number"
+    where = _range(low, high, open_low)
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or (
+            integer and not isinstance(value, int)):
+        raise OutOfBounds(field, f"must be {kind} in {where}, got {value!r}")
+    inside = (value > low if open_low else value >= low) and value <= high
+    if not (math.isfinite(value) and inside):
+        raise OutOfBounds(field, f"must be {kind} in {where}, got {value!r}")
+
+
+def check_config(config: LearnerConfig) -> LearnerConfig:
+    """``config`` if every number lies in its range and the work per proposal is
+    bounded; else :class:`OutOfBounds` naming the field (a path such as
+    ``sigma0``, ``patient.a1``, ``bins.dose_bins``)."""
+    for name, (low, high) in SETTINGS.items():
+        value = getattr(config, name)
+        if value is None:  # a method default, always inside
+            continue
+        _check(name, value, low, high, integer=name in ("ranking_size", "rounds", "offspring"),
+               open_low=name in OPEN_LOW)
+    for name, value in config.patient.items():
+        if name in PATIENT:
+            _check(f"patient.{name}", value, *PATIENT[name], integer=name == "horizon")
+    for name, value in config.bins.items():
+        if name in BINS:
+            _check(f"bins.{name}", value, *BINS[name], integer=name.endswith("_bins"))
+    layout = BinLayout(**config.bins)
+    if layout.n_features > MAX_FEATURES:
+        raise OutOfBounds("bins", f"gives {layout.n_features} features (tumor × toxicity × dose "
+                                  f"bins); the limit is {MAX_FEATURES}")
+    if config.initial_params is not None:
+        for k, value in enumerate(config.initial_params):
+            _check(f"initial_params[{k}]", value, *PARAMETER)
+    if config.budget > MAX_BUDGET:
+        raise OutOfBounds("rounds", f"× offspring is {config.budget}; the limit is {MAX_BUDGET}")
+    return config
+
+
+def proposal_work(config: LearnerConfig) -> int:
+    """Policy-months one proposal simulates (one for ``es``: offspring are shown, not searched)."""
+    horizon = int(config.patient.get("horizon", 12))
+    per_proposal = 1 if config.method == "es" else config.budget
+    return per_proposal * horizon
+
+
+def check_work(config: LearnerConfig, proposals: int, what: str) -> None:
+    """Refuse a request that would simulate more than ``MAX_WORK`` policy-months."""
+    work = proposal_work(config) * max(int(proposals), 1)
+    if work > MAX_WORK:
+        raise OutOfBounds(what, f"would simulate {work:,} policy-months "
+                                f"({proposals} proposals of {proposal_work(config):,}); "
+                                f"the limit for one request is {MAX_WORK:,}")
+
+
+def table() -> list[tuple[str, str]]:
+    """(setting, range) rows for the README, in the order above."""
+    rows = [(f"settings.{k}", _range(*v, k in OPEN_LOW)) for k, v in SETTINGS.items()]
+    rows += [("settings.initial_params[k]", _range(*PARAMETER))]
+    rows += [(f"settings.bins.{k}", _range(*v)) for k, v in BINS.items()]
+    rows += [("horizon" if k == "horizon" else f"patient.{k}", _range(*v))
+             for k, v in PATIENT.items()]
+    rows += [("start.dose", _range(*DOSE))]
+    return rows

@@ -1,0 +1,154 @@
+"""Every number a user can send has a range; out of it is a 422 that names the field and
+the range, and nothing is written.  One test per defect found by driving the server."""
+
+import json
+
+import numpy as np
+import pytest
+from factories import FAST, make_session, state_of
+
+from prefpolicy import bounds
+from prefpolicy.service import Invalid, learner_errors
+
+
+def refused(client, body, fragment):
+    before = client.get("/api/sessions").json()
+    response = client.post("/api/sessions", json={"name": "bounds", **body})
+    assert response.status_code == 422, response.text
+    assert fragment in response.json()["detail"], response.json()["detail"]
+    assert client.get("/api/sessions").json() == before
+    return response.json()["detail"]
+
+
+@pytest.mark.parametrize("bins, fragment", [
+    ({"tumor_bins": 1_000_000, "toxicity_bins": 1_000_000},
+     "settings.bins.tumor_bins must be an integer in [1, 50], got 1000000"),
+    ({"dose_bins": 10**12}, "settings.bins.dose_bins must be an integer in [1, 100]"),
+    ({"dose_bins": 1000}, "settings.bins.dose_bins must be an integer in [1, 100], got 1000"),
+    ({"tumor_bins": 50, "toxicity_bins": 50, "dose_bins": 10},
+     "settings.bins gives 25000 features"),
+    ({"tumor_width": 1e-300}, "settings.bins.tumor_width must be a number in [0.001, 1000]"),
+])
+def test_bins_that_would_cost_memory_or_minutes_are_refused(client, bins, fragment):
+    refused(client, {"settings": {**FAST, "bins": bins}}, fragment)
+
+
+@pytest.mark.parametrize("settings, fragment", [
+    ({"sigma0": 1e308}, "settings.sigma0 must be a number in [1e-06, 100], got 1e+308"),
+    ({"sigma_failures": 1e-4}, "settings.sigma_failures must be a number in [0.25, 100]"),
+    ({"alpha_failures": 1e-4}, "settings.alpha_failures must be a number in [0.25, 100]"),
+    ({"increase": 1e6}, "settings.increase must be a number in (1, 10]"),
+    ({"alpha0": 1e300}, "settings.alpha0 must be a number in [1e-06, 1e+06]"),
+    ({"C": 1e300}, "settings.C must be a number in [1e-06, 1e+06]"),
+    ({"gamma": 1e300}, "settings.gamma must be a number in [1e-09, 1e+07]"),
+    ({"prior_scale": 1e9}, "settings.prior_scale must be a number in [0.001, 1000]"),
+    ({"tie_scale": 1e-9}, "settings.tie_scale must be a number in [0.001, 1000]"),
+    ({"offspring": 10**9}, "settings.offspring must be an integer in [1, 1000]"),
+    ({"initial_params": [1e200] + [0.0] * 40},
+     "settings.initial_params[0] must be a number in [-1000, 1000]"),
+])
+def test_learner_settings_out_of_range_are_refused(client, settings, fragment):
+    refused(client, {"settings": {**FAST, **settings}}, fragment)
+
+
+@pytest.mark.parametrize("patient, fragment", [
+    ({"a2": 1e300}, "patient.a2 must be a number in [-10, 10]"),
+    ({"tumor0": 1e9}, "patient.tumor0 must be a number in [0, 100]"),
+    ({"mu0": -1e9}, "patient.mu0 must be a number in [-100, 100]"),
+])
+def test_patients_out_of_range_are_refused(client, patient, fragment):
+    refused(client, {"patient": patient, "settings": FAST}, fragment)
+
+
+def test_a_session_with_the_widest_settings_can_be_answered(client):
+    # The ranges are safe: a session at their edges learns without a 500.
+    settings = {"rounds": 4, "offspring": 5, "sigma0": 100.0, "increase": 10.0,
+                "sigma_failures": 0.25, "alpha_failures": 0.25, "alpha0": 1e6}
+    sid = make_session(client, settings=settings, query_mode="archive")["id"]
+    response = client.post(f"/api/sessions/{sid}/auto", json={"n": 10})
+    assert response.status_code == 200, response.text
+
+
+def test_auto_is_held_to_the_work_of_one_request(client):
+    sid = make_session(client, horizon=120, settings={"rounds": 454, "offspring": 11})["id"]
+    before = state_of(client, sid)
+    response = client.post(f"/api/sessions/{sid}/auto", json={"n": 200})
+    assert response.status_code == 422
+    assert response.json()["detail"].startswith("n: would simulate 1")
+    assert f"the limit for one request is {bounds.MAX_WORK:,}" in response.json()["detail"]
+    assert state_of(client, sid) == before
+
+
+def exported(client, **overrides):
+    sid = make_session(client, **overrides)["id"]
+    client.post(f"/api/sessions/{sid}/auto", json={"n": 3})
+    return client.get(f"/api/sessions/{sid}/export").json()
+
+
+@pytest.mark.parametrize("noise", ["x", 5, [1], {"kind": "mistake", "epsilon": "x"}])
+def test_import_with_a_malformed_expert_is_a_422(client, noise):
+    doc = exported(client)
+    doc["session"]["expert"] = {"kind": "emulated", "noise": noise}
+    response = client.post("/api/sessions/import", json=doc)
+    assert response.status_code == 422, response.text
+    assert response.json()["detail"].startswith("session.expert noise")
+
+
+def test_import_of_an_expert_that_is_not_an_object_is_a_422(client):
+    doc = exported(client)
+    doc["session"]["expert"] = ["emulated"]
+    response = client.post("/api/sessions/import", json=doc)
+    assert response.status_code == 422
+    assert response.json()["detail"] == "session.expert: Input should be a valid dictionary"
+
+
+@pytest.mark.parametrize("method, horizon", [("es", 1000), ("ppl", 100_000), ("ppl", 10**6)])
+def test_import_is_held_to_the_creation_limits(client, method, horizon):
+    # An ES export still "reproduces" at any horizon (its proposals do not depend on it),
+    # and a PPL one would be re-run at that horizon before being refused: both are
+    # refused by the bounds, before anything is simulated.
+    doc = exported(client, method=method, settings=FAST)
+    doc["session"]["config"]["patient"]["horizon"] = horizon
+    before = client.get("/api/sessions").json()
+    response = client.post("/api/sessions/import", json=doc)
+    assert response.status_code == 422
+    assert response.json()["detail"] == (f"session.config.patient.horizon must be an integer "
+                                         f"in [1, 120], got {horizon}")
+    assert client.get("/api/sessions").json() == before
+
+
+def test_import_is_held_to_the_work_of_one_request(client):
+    doc = exported(client, horizon=120, settings={"rounds": 454, "offspring": 11})
+    # As many answers as it would take to exceed the limit (their content never matters:
+    # the work is counted before the log is read).
+    per_proposal = 454 * 11 * 120
+    n = bounds.MAX_WORK // per_proposal + 1
+    doc["answers"] = [dict(doc["answers"][0], seq=k, query_id=k) for k in range(n)]
+    doc["queries"] = [dict(doc["queries"][0], id=k) for k in range(n + 1)]
+    response = client.post("/api/sessions/import", json=doc)
+    assert response.status_code == 422
+    assert response.json()["detail"].startswith(f"answers: {n} answers to re-run would simulate")
+
+
+def test_an_arithmetic_failure_of_the_learner_is_a_refusal_naming_it():
+    with pytest.raises(Invalid, match="FloatingPointError: overflow"):
+        with learner_errors(), np.errstate(over="raise"):
+            np.exp(np.array([1000.0]))
+
+
+def test_the_readme_lists_every_range():
+    readme = (bounds.__file__.rsplit("/backend/", 1)[0] + "/README.md")
+    text = open(readme, encoding="utf-8").read()
+    for name, where in bounds.table():
+        assert f"| `{name}` | {where} |" in text, name
+
+
+def test_every_learner_setting_has_a_range():
+    from dataclasses import fields
+
+    from prefpolicy.core.config import LearnerConfig
+
+    numeric = {f.name for f in fields(LearnerConfig)} - {
+        "method", "query_mode", "centre", "patient", "bins", "initial_params"}
+    assert numeric == set(bounds.SETTINGS)
+    assert json.dumps(bounds.table())  # plain data
