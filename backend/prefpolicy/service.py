@@ -31,6 +31,7 @@ import numpy as np
 from scipy import special
 
 from . import __version__
+from . import bounds
 from .bounds import OutOfBounds, check_config, check_work
 from .core.cancer import CancerTreatment
 from .core.experts import expert_spec, make_expert
@@ -394,8 +395,19 @@ def learner_config(*, method: str, query_mode: str, ranking_size: int, patient: 
         config = LearnerConfig.from_dict({**settings, "method": method, "query_mode": query_mode,
                                           "ranking_size": ranking_size, "patient": dict(patient)})
     except (TypeError, ValueError) as exc:
-        raise Invalid(str(exc)) from exc
+        raise Invalid(_named(str(exc))) from exc
     return check_budget(config)
+
+
+def _named(message: str) -> str:
+    """The core's message ("sigma0 must be …") with the field's place in the request."""
+    name, _, rest = message.partition(" ")
+    field = name.split("[")[0]
+    if field in bounds.PATIENT:
+        return f"{_request_field('patient.' + name)} {rest}"
+    if field in bounds.SETTINGS or field in ("initial_params", "centre"):
+        return f"{_request_field(name)} {rest}"
+    return message
 
 
 def _request_field(field: str) -> str:
