@@ -351,11 +351,22 @@ def test_a_ranking_carries_at_most_1000_policies(client):
     assert state_of(client, sid) == before
 
 
-def test_a_diverging_patient_is_refused(client):
+def test_a_patient_out_of_range_is_refused(client):
     response = client.post("/api/sessions", json={"name": "x", "patient": {"tumor0": 1e308}})
     assert response.status_code == 422
-    assert "diverges" in response.json()["detail"]
+    assert response.json()["detail"] == "patient.tumor0 must be a number in [0, 100], got 1e+308"
     assert client.get("/api/sessions").json() == []
+
+
+def test_the_most_extreme_patient_in_range_still_works(client):
+    # Every model parameter at its bound, 120 months: states reach 1e126, survival 0,
+    # and nothing overflows the range of numbers.
+    patient = {"tumor0": 100, "toxicity0": 100, "a1": 10, "a2": 10, "mu1": 100, "mu2": 100}
+    response = client.post("/api/sessions", json={"name": "x", "patient": patient,
+                                                  "horizon": 120, "method": "es"})
+    assert response.status_code == 201, response.text
+    sid = response.json()["id"]
+    assert client.post(f"/api/sessions/{sid}/auto", json={"n": 3}).status_code == 200
 
 
 def test_sign_out_ends_the_cookie_whatever_else_is_sent(tmp_path):

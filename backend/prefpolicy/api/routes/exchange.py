@@ -5,6 +5,7 @@ from fastapi import APIRouter, Response
 from ..deps import ServiceDep, UserDep
 from ..schemas import ExportDoc, ReplayOut, SessionOut
 from .errors import errors
+from .links import export_links, session_links
 
 router = APIRouter(prefix="/api/sessions", tags=["export, import and replay"])
 
@@ -12,7 +13,8 @@ router = APIRouter(prefix="/api/sessions", tags=["export, import and replay"])
 @router.get("/{session_id}/export", responses={
     200: {"content": {"application/json": {"schema": {"$ref": "#/components/schemas/ExportDoc"}},
                       "text/csv": {"schema": {"type": "string"}}},
-          "description": "JSON: the whole session. CSV: one row per comparison pair."},
+          "description": "JSON: the whole session. CSV: one row per comparison pair.",
+          **export_links()},
     **errors(404, 422)})
 def export(session_id: str, service: ServiceDep, user: UserDep,
            format: Literal["json", "csv"] = "json") -> Response:
@@ -27,7 +29,7 @@ def export(session_id: str, service: ServiceDep, user: UserDep,
 
 
 @router.post("/import", status_code=201, response_model=SessionOut,
-             responses=errors(413, 415, 422))
+             responses={201: session_links(), **errors(413, 415, 422)})
 def import_session(body: ExportDoc, service: ServiceDep, user: UserDep) -> dict:
     """Rebuild a session from its JSON export; refused (422) unless its log reproduces it."""
     return service.import_session(user, body.model_dump())

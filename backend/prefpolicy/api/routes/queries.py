@@ -3,18 +3,19 @@ from fastapi import APIRouter
 from ..deps import ServiceDep, UserDep
 from ..schemas import AnswerIn, AutoIn, QueryOut
 from .errors import errors
+from .links import query_links
 
 router = APIRouter(prefix="/api/sessions/{session_id}", tags=["queries"])
 
 
-@router.get("/query", response_model=QueryOut, responses=errors(404))
+@router.get("/query", response_model=QueryOut, responses={200: query_links(), **errors(404)})
 def open_query(session_id: str, service: ServiceDep, user: UserDep) -> dict:
     """The open query: the policies to rank, the new one first."""
     return service.query(user, session_id)
 
 
 @router.post("/answers", response_model=QueryOut,
-             responses=errors(404, 409, 413, 415, 422))
+             responses={200: query_links(), **errors(404, 409, 413, 415, 422)})
 def answer(session_id: str, body: AnswerIn, service: ServiceDep, user: UserDep) -> dict:
     """Answer the open query; returns the next one.
 
@@ -25,7 +26,8 @@ def answer(session_id: str, body: AnswerIn, service: ServiceDep, user: UserDep) 
     return service.answer(user, session_id, body.query_id, body.ranking, source=body.source)
 
 
-@router.post("/undo", response_model=QueryOut, responses=errors(404, 409))
+@router.post("/undo", response_model=QueryOut,
+             responses={200: query_links(), **errors(404, 409)})
 def undo(session_id: str, service: ServiceDep, user: UserDep) -> dict:
     """Drop the last answer; returns the query it answered, open again."""
     return service.undo(user, session_id)

@@ -3,11 +3,13 @@ from fastapi import APIRouter, Response
 from ..deps import ServiceDep, UserDep
 from ..schemas import HistoryOut, SessionIn, SessionOut
 from .errors import errors
+from .links import session_links
 
 router = APIRouter(prefix="/api/sessions", tags=["sessions"])
 
 
-@router.post("", status_code=201, response_model=SessionOut, responses=errors(413, 415, 422))
+@router.post("", status_code=201, response_model=SessionOut,
+             responses={201: session_links(), **errors(413, 415, 422)})
 def create_session(body: SessionIn, service: ServiceDep, user: UserDep) -> dict:
     """Start a session; its first query is open at once."""
     return service.create_session(
