@@ -178,18 +178,24 @@ def learner_iterations(sizes: Sequence[int], methods: Sequence[str] = LEARNER_ME
 
 
 def reproduce_wall_time(args: Sequence[str] = (), timeout: float = 3600) -> dict:
-    """Wall time of ``prefpolicy reproduce`` (its defaults, or ``args``) in a fresh process."""
+    """Wall time of ``prefpolicy reproduce`` (its defaults, or ``args``) in a fresh process,
+    and the CPU time it and its workers used (less sensitive to a busy machine)."""
+    import resource
+
     with tempfile.TemporaryDirectory() as tmp:
         command = [sys.executable, "-m", "prefpolicy.cli", "reproduce", *args,
                    "--out", os.path.join(tmp, "figure1")]
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         start = time.perf_counter()
         proc = subprocess.run(command, capture_output=True, text=True, timeout=timeout, cwd=tmp)
         seconds = time.perf_counter() - start
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if proc.returncode != 0:
         raise RuntimeError(f"prefpolicy reproduce failed ({proc.returncode}): "
                            f"{proc.stderr.strip()[-2000:]}")
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     return {"arguments": " ".join(args) or "(defaults)", "seconds": seconds,
-            "cores": os.cpu_count()}
+            "cpu_seconds": cpu, "cores": os.cpu_count()}
 
 
 # ---------------------------------------------------------------------------- report
@@ -258,7 +264,11 @@ def markdown(results: dict) -> str:
                   throughput_markdown(results["throughput"])]
     if results.get("reproduce"):
         rep = results["reproduce"]
+        cpu = f", {rep['cpu_seconds']:.0f} CPU-seconds" if rep.get("cpu_seconds") else ""
         lines += ["", "## `prefpolicy reproduce`", "",
                   f"`prefpolicy reproduce` {rep['arguments']}: {rep['seconds']:.1f} s wall "
-                  f"on {rep['cores']} cores (one run, in a fresh process)."]
+                  f"on {rep['cores']} cores{cpu} (one run, in a fresh process)."]
+        for extra in results.get("reproduce_runs", []):
+            cpu = f", {extra['cpu_seconds']:.0f} CPU-seconds" if extra.get("cpu_seconds") else ""
+            lines.append(f"- {extra['seconds']:.1f} s wall{cpu}: {extra['note']}")
     return "\n".join(lines) + "\n"

@@ -104,10 +104,11 @@ def dose_function(params):
         w = np.broadcast_to(np.asarray(toxicity, dtype=float), batch)
         # Elementwise arithmetic in a fixed order, no BLAS: a policy's doses are then
         # bit-identical whatever batch it is simulated in, which replay relies on.
+        # (All hidden units at once, then the output sum unit by unit, in order.)
+        terms = out_w * np.tanh(hidden[:, 0] * m + hidden[:, 1] * w + hidden[:, 2])
         z = np.array(out_b, dtype=float, copy=True)
         for k in range(N_HIDDEN):
-            h = np.tanh(hidden[k, 0] * m + hidden[k, 1] * w + hidden[k, 2])
-            z = z + out_w[k] * h
+            z = z + terms[k]
         return _sigmoid(z)
 
     return choose
