@@ -30,13 +30,12 @@ from datetime import datetime
 import numpy as np
 from scipy import special
 
-from . import __version__
-from . import bounds
+from . import __version__, bounds
 from .bounds import OutOfBounds, check_config, check_work
 from .core.cancer import CancerTreatment
 from .core.experts import expert_spec, make_expert
-from .core.features import BinLayout
 from .core.config import constant_dose_params
+from .core.features import BinLayout
 from .core.learner import Learner, LearnerConfig
 from .core.policy import dose_map
 from .core.preferences import AnswerError, normalize_ranking
@@ -396,7 +395,7 @@ def learner_config(*, method: str, query_mode: str, ranking_size: int, patient: 
                                           "ranking_size": ranking_size, "patient": dict(patient)})
     except (TypeError, ValueError) as exc:
         raise Invalid(_named(str(exc))) from exc
-    return check_budget(config)
+    return check_settings(config)
 
 
 def _named(message: str) -> str:
@@ -463,7 +462,7 @@ def start_view(config: Mapping) -> dict:
     return {"kind": "given"}
 
 
-def check_budget(config: LearnerConfig) -> LearnerConfig:
+def check_settings(config: LearnerConfig) -> LearnerConfig:
     """``config`` with its method defaults written out, if every number is in its range."""
     try:
         check_config(config)
