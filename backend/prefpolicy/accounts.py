@@ -13,9 +13,9 @@
   refused without checking the password until the oldest failure leaves the
   window.  The count lives in the database, so every server process sees it.
 
-Errors are the service's: :class:`~prefpolicy.service.Invalid` (a bad name or
-password), :class:`~prefpolicy.service.Conflict` (a name taken),
-:class:`~prefpolicy.service.NotFound`, and :class:`Unauthorized` and
+Errors are the service's: :class:`~prefpolicy.errors.Invalid` (a bad name or
+password), :class:`~prefpolicy.errors.Conflict` (a name taken),
+:class:`~prefpolicy.errors.NotFound`, and :class:`Unauthorized` and
 :class:`RateLimited` below.
 """
 
@@ -32,7 +32,7 @@ from datetime import timedelta
 from argon2 import PasswordHasher
 from argon2.exceptions import InvalidHashError, VerificationError
 
-from .service import Conflict, Invalid, NotFound, ServiceError
+from .errors import Conflict, Invalid, NotFound, ServiceError
 from .store import Database, IntegrityError
 from .store.models import LOCAL_USER, utcnow
 

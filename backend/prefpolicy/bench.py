@@ -257,7 +257,7 @@ def markdown(results: dict) -> str:
                   f"| sign-in, right password (argon2 verify, a write) | {auth['login_ok_ms']:.1f} |",
                   f"| sign-in, wrong password | {auth['login_wrong_ms']:.1f} |"]
     if results.get("throughput"):
-        from .bench_api import throughput_markdown
+        from .bench_load import throughput_markdown
 
         clients = results["throughput"][0]["clients"]
         lines += ["", f"## REST API under {clients} concurrent clients", "",

@@ -16,7 +16,6 @@ thousands of answers.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 
 from .core.config import MAX_DOSE, MIN_DOSE, LearnerConfig
 from .core.features import BinLayout

@@ -11,6 +11,8 @@ from typing import Annotated, Optional
 import numpy as np
 import typer
 
+from .cli_common import DbOption, db_url, fail, migrate
+from .cli_users import users_app
 from .core.cancer import CancerTreatment, Trajectory
 from .core.policy import N_PARAMS, random_params
 
@@ -27,25 +29,20 @@ def _root() -> None:
     """Teach a treatment policy from an expert's preferences."""
 
 
-def _fail(message: str) -> None:
-    typer.echo(f"Error: {message}", err=True)
-    raise typer.Exit(code=2)
-
-
 def _load_params(path: Path) -> np.ndarray:
     """A JSON list of 41 numbers, or an object with a ``params`` list (as exports carry)."""
     try:
         data = json.loads(path.read_text())
     except FileNotFoundError:
-        _fail(f"parameter file {path} does not exist")
+        fail(f"parameter file {path} does not exist")
     except (OSError, ValueError) as exc:
-        _fail(f"cannot read parameter file {path}: {exc}")
+        fail(f"cannot read parameter file {path}: {exc}")
     if isinstance(data, dict):
         if "params" not in data:
-            _fail(f"{path}: a JSON object must carry a 'params' list of {N_PARAMS} numbers")
+            fail(f"{path}: a JSON object must carry a 'params' list of {N_PARAMS} numbers")
         data = data["params"]
     if not isinstance(data, list):
-        _fail(f"{path}: expected a list of {N_PARAMS} numbers")
+        fail(f"{path}: expected a list of {N_PARAMS} numbers")
     return np.asarray(data, dtype=float)
 
 
@@ -53,7 +50,7 @@ def _parse_doses(text: str) -> np.ndarray:
     try:
         return np.array([float(x) for x in text.replace(" ", "").split(",") if x != ""])
     except ValueError:
-        _fail(f"--doses must be comma-separated numbers, got {text!r}")
+        fail(f"--doses must be comma-separated numbers, got {text!r}")
 
 
 def _table(traj: Trajectory) -> str:
@@ -87,7 +84,7 @@ def simulate(
     given = [name for name, value in (("--doses", doses), ("--params", params), ("--seed", seed))
              if value is not None]
     if len(given) != 1:
-        _fail("give exactly one of --doses, --params or --seed"
+        fail("give exactly one of --doses, --params or --seed"
               + (f" (got {', '.join(given)})" if given else ""))
     schedule = _parse_doses(doses) if doses is not None else None
     if horizon is None:
@@ -101,7 +98,7 @@ def simulate(
         else:
             traj = env.rollout(random_params(np.random.default_rng(seed)))
     except ValueError as exc:
-        _fail(str(exc))
+        fail(str(exc))
     if as_json:
         typer.echo(json.dumps({**traj.to_dict(), "score": float(traj.score())}))
     else:
@@ -120,11 +117,11 @@ def _parse_spec(text: str, option: str) -> dict:
     for item in filter(None, (part.strip() for part in rest.split(","))):
         name, eq, value = item.partition("=")
         if not eq:
-            _fail(f"{option} parameters are name=value, got {item!r}")
+            fail(f"{option} parameters are name=value, got {item!r}")
         try:
             spec[name.strip()] = float(value)
         except ValueError:
-            _fail(f"{option} parameter {name.strip()} must be a number, got {value!r}")
+            fail(f"{option} parameter {name.strip()} must be a number, got {value!r}")
     return spec
 
 
@@ -171,9 +168,9 @@ def reproduce(
 
     chosen = [m.strip() for m in methods.split(",") if m.strip()]
     if not chosen:
-        _fail("--methods names no method")
+        fail("--methods names no method")
     if len(set(chosen)) != len(chosen):
-        _fail("--methods names a method twice")
+        fail("--methods names a method twice")
     spec = _parse_expert(expert)
     first = _parse_spec(start, "--start")
     try:
@@ -182,13 +179,13 @@ def reproduce(
             dose = first.get("dose", 0.5)
             overrides["initial_params"] = constant_dose_params(dose).tolist()
         elif first != {"kind": "random"}:
-            _fail(f"--start must be random or constant:dose=D, got {start!r}")
+            fail(f"--start must be random or constant:dose=D, got {start!r}")
         config = LearnerConfig(query_mode=query_mode, **overrides)
         for method in chosen:
             method_config(config, method)
         make_expert(dict(spec), np.random.default_rng(0))
     except ValueError as exc:
-        _fail(str(exc))
+        fail(str(exc))
     total = runs * len(chosen)
     started = time.perf_counter()
     with tqdm(total=total, desc="runs", unit="run") as bar:
@@ -216,164 +213,13 @@ def reproduce(
 db_app = typer.Typer(help="The session database.", no_args_is_help=True)
 app.add_typer(db_app, name="db")
 
-DB_OPTION_HELP = "SQLAlchemy URL of the session database (default: $PREFPOLICY_DB, else the " \
-                 "SQLite file ./data/prefpolicy.sqlite, its folder created)."
-
-
-DbOption = Annotated[Optional[str], typer.Option(help=DB_OPTION_HELP)]
-
-
-def _db_url(db: Optional[str]) -> str:
-    return db or os.environ.get("PREFPOLICY_DB") or "sqlite:///data/prefpolicy.sqlite"
-
-
-def _migrate(url: str, quiet: bool = False) -> None:
-    from sqlalchemy.engine import make_url
-
-    from .store import upgrade
-
-    shown = make_url(url).render_as_string(hide_password=True)
-    try:
-        upgrade(url)
-    except Exception as exc:  # a bad URL, an unreachable server, a read-only file…
-        _fail(f"cannot bring the database {shown} to the newest schema: {exc}")
-    if not quiet:
-        typer.echo(f"database {shown} is at the newest schema", err=True)
-
-
 @db_app.command("upgrade")
 def db_upgrade(db: DbOption = None) -> None:
     """Apply the database migrations up to the newest schema."""
-    _migrate(_db_url(db))
+    migrate(db_url(db))
 
 
-users_app = typer.Typer(help="Accounts: users, passwords and API tokens.", no_args_is_help=True)
 app.add_typer(users_app, name="users")
-
-
-PasswordStdin = Annotated[bool, typer.Option(
-    "--password-stdin", help="Read the password from the first line of standard input.")]
-
-
-def _accounts(db: Optional[str]):
-    """Accounts on the database, brought to the newest schema (which fails clearly)."""
-    from .accounts import Accounts
-    from .store import Database
-
-    url = _db_url(db)
-    _migrate(url, quiet=True)
-    return Accounts(Database(url))
-
-
-def _read_password(from_stdin: bool) -> str:
-    import sys
-
-    if from_stdin:
-        password = sys.stdin.readline().rstrip("\r\n")
-        if not password:
-            _fail("--password-stdin: no password on standard input")
-        return password
-    if not sys.stdin.isatty():
-        _fail("no terminal to ask for a password: use --password-stdin or --no-password")
-    return typer.prompt("Password", hide_input=True, confirmation_prompt=True)
-
-
-def _account_call(call, *args):
-    from .service import ServiceError
-
-    try:
-        return call(*args)
-    except ServiceError as exc:
-        _fail(str(exc))
-
-
-@users_app.command("add")
-def users_add(
-    name: Annotated[str, typer.Argument(help="User name (letters, digits and . _ @ -).")],
-    password_stdin: PasswordStdin = False,
-    no_password: Annotated[bool, typer.Option(
-        "--no-password", help="No password: the user signs in with API tokens only.")] = False,
-    db: DbOption = None,
-) -> None:
-    """Create a user (the password is asked for) and print an API token as the last line."""
-    from .accounts import check_name
-
-    _account_call(check_name, name)
-    if password_stdin and no_password:
-        _fail("--password-stdin and --no-password exclude each other")
-    accounts = _accounts(db)
-    password = None if no_password else _read_password(password_stdin)
-    token = _account_call(accounts.add_user, name, password)
-    typer.echo(f"user {name!r} created; an API token for scripts "
-               "(shown only now; send it as 'Authorization: Bearer TOKEN'):", err=True)
-    typer.echo(token)
-
-
-@users_app.command("passwd")
-def users_passwd(
-    name: Annotated[str, typer.Argument(help="User name.")],
-    password_stdin: PasswordStdin = False,
-    db: DbOption = None,
-) -> None:
-    """Set a user's password; the user's browsers are signed out."""
-    accounts = _accounts(db)
-    _account_call(accounts.set_password, name, _read_password(password_stdin))
-    typer.echo(f"password of {name!r} changed", err=True)
-
-
-@users_app.command("list")
-def users_list(db: DbOption = None) -> None:
-    """Every user, with whether they have a password and their numbers of sessions and tokens."""
-    rows = _accounts(db).users()
-    typer.echo(f"{'name':<24} {'password':>8} {'sessions':>8} {'tokens':>6}  created")
-    for row in rows:
-        typer.echo(f"{row['name']:<24} {'yes' if row['password'] else 'no':>8} "
-                   f"{row['sessions']:>8} {row['tokens']:>6}  {row['created_at']:%Y-%m-%d %H:%M}")
-
-
-@users_app.command("token")
-def users_token(
-    name: Annotated[str, typer.Argument(help="User name.")],
-    label: Annotated[str, typer.Option(help="What the token is for.")] = "command line",
-    db: DbOption = None,
-) -> None:
-    """Issue another API token for a user and print it as the last line."""
-    view, secret = _account_call(_accounts(db).issue_token, name, label)
-    typer.echo(f"API token {view['id']} ({view['label']}) for {name!r}, shown only now:",
-               err=True)
-    typer.echo(secret)
-
-
-@users_app.command("tokens")
-def users_tokens(
-    name: Annotated[str, typer.Argument(help="User name.")],
-    db: DbOption = None,
-) -> None:
-    """A user's API tokens: id, when made, label (the secrets are not kept)."""
-    for view in _account_call(_accounts(db).tokens, name):
-        typer.echo(f"{view['id']:>6}  {view['created_at']:%Y-%m-%d %H:%M}  {view['label']}")
-
-
-@users_app.command("revoke")
-def users_revoke(
-    name: Annotated[str, typer.Argument(help="User name.")],
-    token_id: Annotated[Optional[int], typer.Argument(
-        help="The API token's id (see `users tokens`).")] = None,
-    every: Annotated[bool, typer.Option(
-        "--all", help="Revoke every token, browser sign-in and sign-in link of the user.")]
-        = False,
-    db: DbOption = None,
-) -> None:
-    """Revoke one API token, or (--all) every credential but the password."""
-    if (token_id is None) == (not every):
-        _fail("name one token id, or --all")
-    accounts = _accounts(db)
-    if every:
-        count = _account_call(accounts.revoke_all, name)
-        typer.echo(f"{count} credential(s) of {name!r} revoked", err=True)
-    else:
-        _account_call(accounts.revoke_token, name, token_id)
-        typer.echo(f"API token {token_id} of {name!r} revoked", err=True)
 
 
 def _announce_first_start(url: str, host: str, port: int, public_url: str | None) -> None:
@@ -422,8 +268,8 @@ def serve(
 
     import uvicorn
 
-    url = _db_url(db)
-    _migrate(url)
+    url = db_url(db)
+    migrate(url)
     _announce_first_start(url, host, port, public_url)
     if workers == 1:
         from .api import Settings, create_app
@@ -452,9 +298,9 @@ def _sizes(text: str, option: str) -> list[int]:
     try:
         sizes = sorted({int(x) for x in text.split(",") if x.strip()})
     except ValueError:
-        _fail(f"{option} must be comma-separated integers, got {text!r}")
+        fail(f"{option} must be comma-separated integers, got {text!r}")
     if not sizes or sizes[0] < 2:
-        _fail(f"{option} must list archive sizes of at least 2")
+        fail(f"{option} must list archive sizes of at least 2")
     return sizes
 
 
@@ -501,7 +347,8 @@ def bench(
     load["learner"] = b.load_average()
     results["learner"] = b.learner_iterations(archive_sizes, repeats=repeats, progress=say)
     if api:
-        from .bench_api import answer_latency, auth_costs, throughput_comparison
+        from .bench_api import answer_latency, auth_costs
+        from .bench_load import throughput_comparison
 
         say("API: answer → next query …")
         load["api"] = b.load_average()

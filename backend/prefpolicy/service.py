@@ -12,39 +12,37 @@ learner snapshot stored with each answer is a cache of that log, and the
 emulated expert's answer at log position k is drawn with
 ``default_rng([seed, 1, k])`` so that no random state needs storing either.
 
-Errors are :class:`NotFound` (no such session or policy), :class:`Conflict`
-(the request does not fit the session's current state) and :class:`Invalid`
-(the request itself is wrong); each message names the problem.
+Errors are those of :mod:`prefpolicy.errors` (re-exported here); the checks of
+a request live in :mod:`prefpolicy.checks`, the persistence steps in
+:mod:`prefpolicy.records`, log re-runs in :mod:`prefpolicy.replay` and what is
+shown in :mod:`prefpolicy.views`.
 """
 
 from __future__ import annotations
 
 import csv
 import io
-import math
 import secrets
-from collections.abc import Callable, Iterator, Mapping, Sequence
-from contextlib import contextmanager
-from datetime import datetime
+from collections.abc import Mapping
 
 import numpy as np
-from scipy import special
 
-from . import __version__, bounds
+from . import __version__
 from .bounds import OutOfBounds, check_config, check_work
-from .core.cancer import CancerTreatment
-from .core.experts import expert_spec, make_expert
-from .core.config import constant_dose_params
+from .checks import check_expert, check_noise, learner_config, learner_errors, start_settings
 from .core.features import BinLayout
 from .core.learner import Learner, LearnerConfig
 from .core.policy import dose_map
-from .core.preferences import AnswerError, normalize_ranking
-from .store import Database, IntegrityError, Repository
+from .errors import Conflict, Invalid, NotFound, ServiceError
+from .records import (_answered, _learner, _record, _session, _step, _summary_at, _tell,
+                      _write)
+from .replay import _logged, emulated_answer, rerun
+from .store import Database, IntegrityError
 from .store.models import LOCAL_USER, utcnow
+from .views import policy_view, query_view, session_view, shown_view
 
 EXPORT_FORMAT = "prefpolicy-session"
 EXPORT_VERSION = 1
-TOP_LEVEL_SETTINGS = ("method", "query_mode", "ranking_size", "patient")
 DOSE_MAP_POINTS = 29
 NO_UTILITY = {
     "es": "the (1+λ)-ES learns no utility: every offspring is shown to the expert",
@@ -53,36 +51,8 @@ NO_UTILITY = {
 }
 
 
-class ServiceError(Exception):
-    """A request the service refuses; the message names the problem."""
-
-
-class NotFound(ServiceError):
-    pass
-
-
-class Conflict(ServiceError):
-    pass
-
-
-class Invalid(ServiceError):
-    pass
-
-
 def new_session_id() -> str:
     return secrets.token_hex(8)
-
-
-def labels(n: int) -> list[str]:
-    """A, B, …, Z, AA, AB, …: neutral names, so that a label reveals nothing of a policy."""
-    out = []
-    for k in range(n):
-        name, k = "", k + 1
-        while k:
-            k, r = divmod(k - 1, 26)
-            name = chr(65 + r) + name
-        out.append(name)
-    return out
 
 
 class Service:
@@ -381,339 +351,6 @@ class Service:
             for answer, record in steps:
                 summary = _write(repo, row.id, record, answer)
             return session_view(row, summary)
-
-
-# ==================================================================== validation
-def learner_config(*, method: str, query_mode: str, ranking_size: int, patient: Mapping,
-                   settings: Mapping) -> LearnerConfig:
-    """The learner's config from the session body, with ``settings`` as advanced overrides."""
-    clash = [key for key in TOP_LEVEL_SETTINGS if key in settings]
-    if clash:
-        raise Invalid(f"settings.{clash[0]} is set by the top-level field, not in settings")
-    try:
-        config = LearnerConfig.from_dict({**settings, "method": method, "query_mode": query_mode,
-                                          "ranking_size": ranking_size, "patient": dict(patient)})
-    except (TypeError, ValueError) as exc:
-        raise Invalid(_named(str(exc))) from exc
-    return check_settings(config)
-
-
-def _named(message: str) -> str:
-    """The core's message ("sigma0 must be …") with the field's place in the request."""
-    name, _, rest = message.partition(" ")
-    field = name.split("[")[0]
-    if field in bounds.PATIENT:
-        return f"{_request_field('patient.' + name)} {rest}"
-    if field in bounds.SETTINGS or field in ("initial_params", "centre"):
-        return f"{_request_field(name)} {rest}"
-    return message
-
-
-def _request_field(field: str) -> str:
-    """Where a config field is set in a creation request."""
-    if field == "patient.horizon":
-        return "horizon"
-    if field.startswith("patient.") or field == "ranking_size":
-        return field
-    return f"settings.{field}"
-
-
-@contextmanager
-def learner_errors() -> Iterator[None]:
-    """Turn an arithmetic failure of the learner into a refusal (422) that names it.
-
-    Every write runs in a transaction that an exception rolls back, so the
-    session is left as it was.  An answer that does not fit its query is a
-    refusal of its own, raised as it is.
-    """
-    try:
-        yield
-    except (ServiceError, AnswerError):
-        raise
-    except (ArithmeticError, ValueError, RuntimeWarning, np.linalg.LinAlgError) as exc:
-        raise Invalid(f"the learner cannot go on with these settings: "
-                      f"{type(exc).__name__}: {exc}") from exc
-
-
-def start_settings(start: Mapping, settings: Mapping) -> dict:
-    """``settings`` with the first policy that ``start`` asks for."""
-    kind = start.get("kind")
-    if kind == "random":
-        return dict(settings)
-    if kind != "constant":
-        raise Invalid(f"start.kind must be random or constant, got {kind!r}")
-    if settings.get("initial_params") is not None:
-        raise Invalid("settings.initial_params and a constant start both give the first policy; "
-                      "send one of them")
-    try:
-        theta = constant_dose_params(start.get("dose", 0.5))
-    except ValueError as exc:
-        raise Invalid(f"start.dose: {exc}") from exc
-    return {**settings, "initial_params": theta.tolist()}
-
-
-def start_view(config: Mapping) -> dict:
-    """How the first policy was chosen, read back from the config."""
-    theta = config.get("initial_params")
-    if theta is None:
-        return {"kind": "random"}
-    if not any(theta[:-1]):
-        return {"kind": "constant", "dose": round(float(special.expit(theta[-1])), 12)}
-    return {"kind": "given"}
-
-
-def check_settings(config: LearnerConfig) -> LearnerConfig:
-    """``config`` with its method defaults written out, if every number is in its range."""
-    try:
-        check_config(config)
-    except OutOfBounds as exc:
-        raise Invalid(f"{_request_field(exc.field)} {exc}") from exc
-    return config.resolved()
-
-
-def check_noise(noise: Mapping) -> dict:
-    """An emulated expert spec core accepts, e.g. ``{"kind": "mistake", "epsilon": 0.1}``."""
-    if not isinstance(noise, Mapping):
-        raise Invalid(f"expert noise must be an object such as {{\"kind\": \"oracle\"}}, "
-                      f"got {noise!r}")
-    spec = {k: v for k, v in noise.items() if v is not None}
-    try:
-        spec = expert_spec(spec)
-        make_expert(dict(spec), np.random.default_rng(0))
-    except (TypeError, ValueError) as exc:
-        raise Invalid(f"expert noise: {exc}") from exc
-    return spec
-
-
-def check_expert(expert: Mapping) -> dict:
-    if not isinstance(expert, Mapping):
-        raise Invalid(f"expert must be an object such as {{\"kind\": \"human\"}}, "
-                      f"got {expert!r}")
-    kind = expert.get("kind")
-    if kind == "human":
-        return {"kind": "human"}
-    if kind == "emulated":
-        return {"kind": "emulated", "noise": check_noise(expert.get("noise") or {"kind": "oracle"})}
-    raise Invalid(f"expert kind must be human or emulated, got {kind!r}")
-
-
-def emulated_answer(spec: Mapping, seed: int, learner: Learner):
-    """The emulated expert's answer to the open query: a pure function of the session."""
-    position = len(learner.answers)
-    return make_expert(dict(spec), np.random.default_rng([seed, 1, position])).answer(learner.ask())
-
-
-# ==================================================================== re-running a log
-def rerun(config: LearnerConfig, seed: int, answers: Sequence[Mapping],
-          shown: Sequence[Sequence[int]], stored_params: Callable[[int], list | None], *,
-          learner: Learner | None = None,
-          on_answer: Callable[[int, Learner, Mapping], None] | None = None) -> dict | None:
-    """Tell ``answers`` to a new learner; return the first divergence from what was stored.
-
-    At every position k the learner's query must show ``shown[k]``, each policy
-    with exactly (bit for bit) ``stored_params(pid)``; an automatic answer must
-    be what its emulated expert answers again.  ``on_answer`` (if given) tells
-    the answer itself, else it is told here.
-    """
-    learner = learner or Learner(config, seed)
-    checked: set[int] = set()
-    for k in range(len(answers) + 1):
-        query = learner.ask()
-        got = [int(p) for p in query.policies]
-        if k < len(shown) and got != [int(p) for p in shown[k]]:
-            return _divergence(k, "shown policies", shown[k], got)
-        for pid in got:
-            if pid in checked:
-                continue
-            stored = stored_params(pid)
-            params = learner.params(pid)
-            if stored is None:
-                return _divergence(k, f"policy {pid} is not stored", None, params.tolist())
-            stored = np.asarray(stored, dtype=float)
-            if stored.shape != params.shape or stored.tobytes() != params.tobytes():
-                return _divergence(k, f"parameters of policy {pid}", stored.tolist(),
-                                   params.tolist())
-            checked.add(pid)
-        if k == len(answers):
-            return None
-        answer = answers[k]
-        if answer.get("source") == "auto" and answer.get("expert"):
-            again = [list(level) for level in emulated_answer(answer["expert"], seed, learner)]
-            if again != [list(level) for level in answer["ranking"]]:
-                return _divergence(k, "the emulated expert's answer", answer["ranking"], again)
-        try:
-            if on_answer is not None:
-                on_answer(k, learner, answer)
-            else:
-                learner.tell(answer["ranking"])
-        except (AnswerError, Invalid) as exc:
-            return _divergence(k, f"the answer no longer fits its query: {exc}",
-                               answer["ranking"], None)
-    return None
-
-
-def _divergence(seq: int, what: str, expected, got) -> dict:
-    return {"seq": seq, "query_id": seq, "what": what, "expected": expected, "got": got}
-
-
-def _logged(answer) -> dict:
-    return {"ranking": answer.ranking, "source": answer.source, "expert": answer.expert}
-
-
-# ==================================================================== persistence steps
-def _session(repo: Repository, user: str, sid: str):
-    # An id no session can have (too long, a NUL) is no session, not a database error.
-    row = repo.session(user, sid) if len(sid) <= 32 and "\x00" not in sid else None
-    if row is None:
-        raise NotFound(f"no session {sid!r}")
-    return row
-
-
-def _learner(repo: Repository, row, n: int) -> Learner:
-    """The learner after ``n`` answers: the latest snapshot, plus any answers it lacks."""
-    snapshot = repo.latest_snapshot(row.id, at_most=n)
-    if snapshot is None:
-        learner, start = Learner(LearnerConfig.from_dict(row.config), row.seed), 0
-    else:
-        learner, start = Learner.from_state(snapshot.state), snapshot.seq
-    for answer in repo.answers(row.id)[start:n] if start < n else ():
-        learner.tell(answer.ranking)
-    return learner
-
-
-def summarize(learner: Learner) -> dict:
-    query = learner.ask()
-    return {
-        "query": {"id": query.index, "kind": query.kind, "step": query.step,
-                  "candidate": int(query.candidate), "policies": [int(p) for p in query.policies]},
-        "n_answers": len(learner.answers), "n_calls": learner.n_calls,
-        "n_comparisons": learner.n_comparisons, "best": int(learner.best),
-        "sigma": float(learner.sigma), "alpha": float(learner.alpha),
-        "conflicts": [[int(p) for p in group] for group in learner.conflicts],
-    }
-
-
-def _summary_at(repo: Repository, row, seq: int) -> dict:
-    summary = repo.summary(row.id, seq)
-    return summary if summary is not None else summarize(_learner(repo, row, seq))
-
-
-def _record(learner: Learner, first_pid: int) -> dict:
-    """What to store of the learner after its latest answer, and the policies it proposed since."""
-    summary = summarize(learner)
-    weights = learner.utility_weights()
-    return {"summary": summary, "state": learner.state_dict(),
-            "utility": None if weights is None else weights.tolist(),
-            "policies": [_policy_row(learner, pid, summary["n_answers"])
-                         for pid in range(first_pid, summary["query"]["candidate"] + 1)]}
-
-
-def _step(learner: Learner, ranking, *, source: str, expert: Mapping | None = None,
-          created_at: datetime | None = None) -> tuple[dict, dict]:
-    """Tell the learner an answer: the answer's log row and the record of the learner after it."""
-    query = learner.ask()
-    try:
-        learner.tell(ranking)
-    except AnswerError as exc:
-        raise Invalid(f"ranking: {exc}") from exc
-    answer = {"seq": query.index, "query_id": query.index,
-              "shown": [int(p) for p in query.policies],
-              "ranking": [list(level) for level in learner.answers[-1]], "source": source,
-              "expert": None if expert is None else dict(expert),
-              "created_at": created_at or utcnow()}
-    return answer, _record(learner, int(query.candidate) + 1)
-
-
-def _write(repo: Repository, sid: str, record: dict, answer: dict | None = None) -> dict:
-    _check_finite(record["policies"])
-    if answer is not None:
-        repo.add_answer(session_id=sid, **answer)
-    repo.add_policies(sid, record["policies"])
-    repo.add_snapshot(sid, record["summary"]["n_answers"], state=record["state"],
-                      summary=record["summary"], utility=record["utility"])
-    return record["summary"]
-
-
-def _check_finite(policies: Sequence[Mapping]) -> None:
-    """Refuse a patient whose model leaves the floating-point range under some policy."""
-    for policy in policies:
-        traj = policy["trajectory"]
-        values = [policy["score"], *traj["tumor"], *traj["toxicity"], *traj["survival"]]
-        if not all(math.isfinite(v) for v in values):
-            raise Invalid(f"the patient's model diverges under policy {policy['pid']}: "
-                          "tumor, toxicity or survival leave the range of numbers within the "
-                          "horizon; choose smaller model parameters, initial state or horizon")
-
-
-def _tell(repo: Repository, row, learner: Learner, ranking, **how) -> dict:
-    answer, record = _step(learner, ranking, **how)
-    return _write(repo, row.id, record, answer)
-
-
-def _policy_row(learner: Learner, pid: int, first_seq: int) -> dict:
-    trajectory = learner.trajectory(pid)
-    return {"pid": pid, "first_seq": first_seq, "params": learner.params(pid).tolist(),
-            "trajectory": trajectory.to_dict(), "score": float(trajectory.score())}
-
-
-def _answered(repo: Repository, row, n: int, query_id: int, ranking) -> dict:
-    """The response to an answer for a query other than the open one."""
-    if query_id > n:
-        raise Conflict(f"query {query_id} is not open; the open query is {n}")
-    stored = repo.answer(row.id, query_id)
-    try:
-        given = [list(level) for level in normalize_ranking(ranking, stored.shown)]
-    except AnswerError:
-        given = None
-    if given != stored.ranking:
-        raise Conflict(f"query {query_id} was already answered with {stored.ranking}; "
-                       f"the open query is {n}")
-    return query_view(repo, row, _summary_at(repo, row, query_id + 1))
-
-
-# ==================================================================== views
-def session_view(row, summary: Mapping) -> dict:
-    config = row.config
-    env = CancerTreatment(**config["patient"])
-    # The initial state always, the model's parameters where the session changed them.
-    patient = {"tumor0": env.tumor0, "toxicity0": env.toxicity0,
-               **{k: v for k, v in config["patient"].items() if k != "horizon"}}
-    return {
-        "id": row.id, "name": row.name, "created_at": row.created_at, "seed": row.seed,
-        "method": config["method"], "query_mode": config["query_mode"],
-        "ranking_size": config["ranking_size"],
-        "patient": patient, "horizon": env.horizon, "expert": row.expert,
-        "start": start_view(config), "config": config,
-        "n_answers": summary["n_answers"], "n_calls": summary["n_calls"],
-        "n_comparisons": summary["n_comparisons"], "best": summary["best"],
-        "open_query_id": summary["query"]["id"],
-    }
-
-
-def shown_view(pids: Sequence[int], best: int) -> list[dict]:
-    roles = ["candidate" if k == 0 else "best" if pid == best else "archive"
-             for k, pid in enumerate(pids)]
-    return [{"id": pid, "label": label, "role": role}
-            for pid, label, role in zip(pids, labels(len(pids)), roles)]
-
-
-def query_view(repo: Repository, row, summary: Mapping) -> dict:
-    """The open query as shown: trajectories come from the store, as first demonstrated."""
-    query = summary["query"]
-    stored = repo.policies(row.id, query["policies"])
-    return {
-        "session_id": row.id, "id": query["id"], "kind": query["kind"], "step": query["step"],
-        "candidate": query["candidate"], "best": summary["best"],
-        "n_answers": summary["n_answers"], "n_calls": summary["n_calls"],
-        "n_comparisons": summary["n_comparisons"], "conflicts": summary["conflicts"],
-        "policies": [{**shown, "trajectory": stored[shown["id"]].trajectory}
-                     for shown in shown_view(query["policies"], summary["best"])],
-    }
-
-
-def policy_view(policy) -> dict:
-    return {"id": policy.pid, "first_query": policy.first_seq, "params": policy.params,
-            "trajectory": policy.trajectory, "score": policy.score}
 
 
 __all__ = ["Conflict", "Invalid", "LOCAL_USER", "NotFound", "Service", "ServiceError"]

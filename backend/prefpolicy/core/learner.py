@@ -261,14 +261,7 @@ class Learner:
 
     def _self_train(self) -> None:
         cfg = self.config
-        archive = self._features[: self._n_archive]
         centre = self._params[self.best]
-
-        def objective(theta):
-            traj = self.env.rollout(theta)
-            x = self._featurize(theta, traj)
-            return self._evaluate(x) + self.alpha * exploration(x, archive), traj
-
         if cfg.method == "ppl-ei":
             n = cfg.budget
             wide = int(round(cfg.restart_share * n))
@@ -280,6 +273,13 @@ class Learner:
             k = int(np.argmax(expected_improvement(mean, std)))
             self._append(kids[k : k + 1], traj[k : k + 1])
             return
+        archive = self._features[: self._n_archive]
+
+        def objective(theta):
+            traj = self.env.rollout(theta)
+            x = self._featurize(theta, traj)
+            return self._evaluate(x) + self.alpha * exploration(x, archive), traj
+
         if cfg.centre == "fixed":
             kids = centre + self.sigma * self._rng.standard_normal((cfg.budget, N_PARAMS))
             value, traj = objective(kids)

@@ -1,0 +1,123 @@
+"""Validation of what creates a session: the learner's settings (in their ranges,
+see :mod:`prefpolicy.bounds`), its first policy and its expert; and the guard that
+turns an arithmetic failure of the learner into a refusal."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
+
+import numpy as np
+
+from . import bounds
+from .bounds import OutOfBounds, check_config
+from .core.config import constant_dose_params
+from .core.experts import expert_spec, make_expert
+from .core.learner import LearnerConfig
+from .core.preferences import AnswerError
+from .errors import Invalid, ServiceError
+
+TOP_LEVEL_SETTINGS = ("method", "query_mode", "ranking_size", "patient")
+
+
+def learner_config(*, method: str, query_mode: str, ranking_size: int, patient: Mapping,
+                   settings: Mapping) -> LearnerConfig:
+    """The learner's config from the session body, with ``settings`` as advanced overrides."""
+    clash = [key for key in TOP_LEVEL_SETTINGS if key in settings]
+    if clash:
+        raise Invalid(f"settings.{clash[0]} is set by the top-level field, not in settings")
+    try:
+        config = LearnerConfig.from_dict({**settings, "method": method, "query_mode": query_mode,
+                                          "ranking_size": ranking_size, "patient": dict(patient)})
+    except (TypeError, ValueError) as exc:
+        raise Invalid(_named(str(exc))) from exc
+    return check_settings(config)
+
+
+def _named(message: str) -> str:
+    """The core's message ("sigma0 must be …") with the field's place in the request."""
+    name, _, rest = message.partition(" ")
+    field = name.split("[")[0]
+    if field in bounds.PATIENT:
+        return f"{_request_field('patient.' + name)} {rest}"
+    if field in bounds.SETTINGS or field in ("initial_params", "centre"):
+        return f"{_request_field(name)} {rest}"
+    return message
+
+
+def _request_field(field: str) -> str:
+    """Where a config field is set in a creation request."""
+    if field == "patient.horizon":
+        return "horizon"
+    if field.startswith("patient.") or field == "ranking_size":
+        return field
+    return f"settings.{field}"
+
+
+@contextmanager
+def learner_errors() -> Iterator[None]:
+    """Turn an arithmetic failure of the learner into a refusal (422) that names it.
+
+    Every write runs in a transaction that an exception rolls back, so the
+    session is left as it was.  An answer that does not fit its query is a
+    refusal of its own, raised as it is.
+    """
+    try:
+        yield
+    except (ServiceError, AnswerError):
+        raise
+    except (ArithmeticError, ValueError, RuntimeWarning, np.linalg.LinAlgError) as exc:
+        raise Invalid(f"the learner cannot go on with these settings: "
+                      f"{type(exc).__name__}: {exc}") from exc
+
+
+def start_settings(start: Mapping, settings: Mapping) -> dict:
+    """``settings`` with the first policy that ``start`` asks for."""
+    kind = start.get("kind")
+    if kind == "random":
+        return dict(settings)
+    if kind != "constant":
+        raise Invalid(f"start.kind must be random or constant, got {kind!r}")
+    if settings.get("initial_params") is not None:
+        raise Invalid("settings.initial_params and a constant start both give the first policy; "
+                      "send one of them")
+    try:
+        theta = constant_dose_params(start.get("dose", 0.5))
+    except ValueError as exc:
+        raise Invalid(f"start.dose: {exc}") from exc
+    return {**settings, "initial_params": theta.tolist()}
+
+
+def check_settings(config: LearnerConfig) -> LearnerConfig:
+    """``config`` with its method defaults written out, if every number is in its range."""
+    try:
+        check_config(config)
+    except OutOfBounds as exc:
+        raise Invalid(f"{_request_field(exc.field)} {exc}") from exc
+    return config.resolved()
+
+
+def check_noise(noise: Mapping) -> dict:
+    """An emulated expert spec core accepts, e.g. ``{"kind": "mistake", "epsilon": 0.1}``."""
+    if not isinstance(noise, Mapping):
+        raise Invalid(f"expert noise must be an object such as {{\"kind\": \"oracle\"}}, "
+                      f"got {noise!r}")
+    spec = {k: v for k, v in noise.items() if v is not None}
+    try:
+        spec = expert_spec(spec)
+        make_expert(dict(spec), np.random.default_rng(0))
+    except (TypeError, ValueError) as exc:
+        raise Invalid(f"expert noise: {exc}") from exc
+    return spec
+
+
+def check_expert(expert: Mapping) -> dict:
+    if not isinstance(expert, Mapping):
+        raise Invalid(f"expert must be an object such as {{\"kind\": \"human\"}}, "
+                      f"got {expert!r}")
+    kind = expert.get("kind")
+    if kind == "human":
+        return {"kind": "human"}
+    if kind == "emulated":
+        return {"kind": "emulated", "noise": check_noise(expert.get("noise") or {"kind": "oracle"})}
+    raise Invalid(f"expert kind must be human or emulated, got {kind!r}")

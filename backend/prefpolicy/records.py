@@ -1,0 +1,126 @@
+"""The persistence steps of the service: find a session, rebuild its learner from the
+latest snapshot, tell it an answer, and write the answer, the snapshot and the new
+policies in the caller's transaction."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from datetime import datetime
+
+from .core.learner import Learner, LearnerConfig
+from .core.preferences import AnswerError, normalize_ranking
+from .errors import Conflict, Invalid, NotFound
+from .store import Repository
+from .store.models import utcnow
+from .views import query_view
+
+
+def _session(repo: Repository, user: str, sid: str):
+    # An id no session can have (too long, a NUL) is no session, not a database error.
+    row = repo.session(user, sid) if len(sid) <= 32 and "\x00" not in sid else None
+    if row is None:
+        raise NotFound(f"no session {sid!r}")
+    return row
+
+
+def _learner(repo: Repository, row, n: int) -> Learner:
+    """The learner after ``n`` answers: the latest snapshot, plus any answers it lacks."""
+    snapshot = repo.latest_snapshot(row.id, at_most=n)
+    if snapshot is None:
+        learner, start = Learner(LearnerConfig.from_dict(row.config), row.seed), 0
+    else:
+        learner, start = Learner.from_state(snapshot.state), snapshot.seq
+    for answer in repo.answers(row.id)[start:n] if start < n else ():
+        learner.tell(answer.ranking)
+    return learner
+
+
+def summarize(learner: Learner) -> dict:
+    query = learner.ask()
+    return {
+        "query": {"id": query.index, "kind": query.kind, "step": query.step,
+                  "candidate": int(query.candidate), "policies": [int(p) for p in query.policies]},
+        "n_answers": len(learner.answers), "n_calls": learner.n_calls,
+        "n_comparisons": learner.n_comparisons, "best": int(learner.best),
+        "sigma": float(learner.sigma), "alpha": float(learner.alpha),
+        "conflicts": [[int(p) for p in group] for group in learner.conflicts],
+    }
+
+
+def _summary_at(repo: Repository, row, seq: int) -> dict:
+    summary = repo.summary(row.id, seq)
+    return summary if summary is not None else summarize(_learner(repo, row, seq))
+
+
+def _record(learner: Learner, first_pid: int) -> dict:
+    """What to store of the learner after its latest answer, and the policies it proposed since."""
+    summary = summarize(learner)
+    weights = learner.utility_weights()
+    return {"summary": summary, "state": learner.state_dict(),
+            "utility": None if weights is None else weights.tolist(),
+            "policies": [_policy_row(learner, pid, summary["n_answers"])
+                         for pid in range(first_pid, summary["query"]["candidate"] + 1)]}
+
+
+def _step(learner: Learner, ranking, *, source: str, expert: Mapping | None = None,
+          created_at: datetime | None = None) -> tuple[dict, dict]:
+    """Tell the learner an answer: the answer's log row and the record of the learner after it."""
+    query = learner.ask()
+    try:
+        learner.tell(ranking)
+    except AnswerError as exc:
+        raise Invalid(f"ranking: {exc}") from exc
+    answer = {"seq": query.index, "query_id": query.index,
+              "shown": [int(p) for p in query.policies],
+              "ranking": [list(level) for level in learner.answers[-1]], "source": source,
+              "expert": None if expert is None else dict(expert),
+              "created_at": created_at or utcnow()}
+    return answer, _record(learner, int(query.candidate) + 1)
+
+
+def _write(repo: Repository, sid: str, record: dict, answer: dict | None = None) -> dict:
+    _check_finite(record["policies"])
+    if answer is not None:
+        repo.add_answer(session_id=sid, **answer)
+    repo.add_policies(sid, record["policies"])
+    repo.add_snapshot(sid, record["summary"]["n_answers"], state=record["state"],
+                      summary=record["summary"], utility=record["utility"])
+    return record["summary"]
+
+
+def _check_finite(policies: Sequence[Mapping]) -> None:
+    """Refuse a patient whose model leaves the floating-point range under some policy."""
+    for policy in policies:
+        traj = policy["trajectory"]
+        values = [policy["score"], *traj["tumor"], *traj["toxicity"], *traj["survival"]]
+        if not all(math.isfinite(v) for v in values):
+            raise Invalid(f"the patient's model diverges under policy {policy['pid']}: "
+                          "tumor, toxicity or survival leave the range of numbers within the "
+                          "horizon; choose smaller model parameters, initial state or horizon")
+
+
+def _tell(repo: Repository, row, learner: Learner, ranking, **how) -> dict:
+    answer, record = _step(learner, ranking, **how)
+    return _write(repo, row.id, record, answer)
+
+
+def _policy_row(learner: Learner, pid: int, first_seq: int) -> dict:
+    trajectory = learner.trajectory(pid)
+    return {"pid": pid, "first_seq": first_seq, "params": learner.params(pid).tolist(),
+            "trajectory": trajectory.to_dict(), "score": float(trajectory.score())}
+
+
+def _answered(repo: Repository, row, n: int, query_id: int, ranking) -> dict:
+    """The response to an answer for a query other than the open one."""
+    if query_id > n:
+        raise Conflict(f"query {query_id} is not open; the open query is {n}")
+    stored = repo.answer(row.id, query_id)
+    try:
+        given = [list(level) for level in normalize_ranking(ranking, stored.shown)]
+    except AnswerError:
+        given = None
+    if given != stored.ranking:
+        raise Conflict(f"query {query_id} was already answered with {stored.ranking}; "
+                       f"the open query is {n}")
+    return query_view(repo, row, _summary_at(repo, row, query_id + 1))
