@@ -50,11 +50,21 @@ BINS = {
 PARAMETER = (-1e3, 1e3)  # each of the 41 numbers of initial_params
 MAX_FEATURES = 5000       # tumor bins × toxicity bins × dose bins
 MAX_BUDGET = 5000         # rounds × offspring: policies simulated per proposal
-# Policy-months one request may simulate (a proposal is budget × horizon of them):
-# about 5 s of the simulator on one core.  An import re-runs every answer, and
-# ``auto`` answers n queries, so both are held to it before they start.
-MAX_WORK = 15_000_000
+# One request may cost about 5 s of one core, counted (not timed) before the work
+# starts: the policy-months it simulates (a proposal is budget × horizon of them; an
+# import re-runs one proposal per answer, ``auto`` one per query) at SIM_NS each,
+# plus every refit of J_t as FIT_NS models it (see FitMeter).
+MAX_REQUEST_NS = 5_000_000_000
+SIM_NS = 400               # one policy-month with its features: 2.6 M/s measured
+MAX_WORK = MAX_REQUEST_NS // SIM_NS  # policy-months, when nothing else is counted
 DOSE = (MIN_DOSE, MAX_DOSE)
+# A refit of J_t, in nanoseconds of one core, as measured on archives of up to 300
+# policies that the learner grew itself under the oracle's and under a random
+# consistent order (the model's sum over a run is above the measured sum): ppl's
+# liblinear costs FIT_NS × pairs × features, the kernel solver FIT_NS × pairs ×
+# policies, ppl-ei's Newton steps FIT_NS × policies³; each refit adds FIT_NS_FIXED.
+FIT_NS = {"ppl": 150, "ppl-parametric": 300, "ppl-ei": 15}
+FIT_NS_FIXED = 10_000_000
 
 
 class OutOfBounds(ValueError):
@@ -116,13 +126,51 @@ def proposal_work(config: LearnerConfig) -> int:
     return per_proposal * horizon
 
 
-def check_work(config: LearnerConfig, proposals: int, what: str) -> None:
-    """Refuse a request that would simulate more than ``MAX_WORK`` policy-months."""
+def check_work(config: LearnerConfig, proposals: int, what: str) -> int:
+    """The nanoseconds of simulation a request of ``proposals`` proposals reserves;
+    refused when they exceed the request's (``MAX_WORK`` policy-months)."""
     work = proposal_work(config) * max(int(proposals), 1)
     if work > MAX_WORK:
         raise OutOfBounds(what, f"would simulate {work:,} policy-months "
                                 f"({proposals} proposals of {proposal_work(config):,}); "
                                 f"the limit for one request is {MAX_WORK:,}")
+    return work * SIM_NS
+
+
+def fit_ns(config: LearnerConfig, archive: int, pairs: int) -> int:
+    """The modelled cost of one refit of J_t, in nanoseconds (0 for ``es``, which has none)."""
+    per_unit = FIT_NS.get(config.method)
+    if per_unit is None:
+        return 0
+    if config.method == "ppl":
+        units = pairs * BinLayout(**config.bins).n_features
+    elif config.method == "ppl-parametric":
+        units = pairs * archive
+    else:
+        units = archive ** 3
+    return FIT_NS_FIXED + per_unit * units
+
+
+class FitMeter:
+    """The refits of one request, counted as the learner is told answers
+    (``learner.tell(r, before_fit=meter)``) on top of the simulation the request
+    reserved (:func:`check_work`); a refit that would take the request past
+    ``MAX_REQUEST_NS`` is refused before it starts."""
+
+    def __init__(self, config: LearnerConfig, what: str, reserved_ns: int = 0):
+        self.config, self.what, self.ns, self.fits = config, what, reserved_ns, 0
+
+    def __call__(self, archive: int, pairs: int) -> None:
+        cost = fit_ns(self.config, archive, pairs)
+        if self.ns + cost > MAX_REQUEST_NS:
+            size = f"{archive} policies and {pairs:,} pairs"
+            which = (f"on {size}" if self.fits == 0 else
+                     f"for the {self.fits + 1}th time in this request, on {size}")
+            raise OutOfBounds(self.what, (
+                f"would refit the utility J_t {which}: about {(self.ns + cost) / 1e9:.1f} s "
+                f"of work, beyond the {MAX_REQUEST_NS / 1e9:g} s one request may take"))
+        self.ns += cost
+        self.fits += 1
 
 
 def table() -> list[tuple[str, str]]:

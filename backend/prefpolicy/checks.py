@@ -26,12 +26,28 @@ def learner_config(*, method: str, query_mode: str, ranking_size: int, patient: 
     clash = [key for key in TOP_LEVEL_SETTINGS if key in settings]
     if clash:
         raise Invalid(f"settings.{clash[0]} is set by the top-level field, not in settings")
+    settings = _integral(settings)
     try:
         config = LearnerConfig.from_dict({**settings, "method": method, "query_mode": query_mode,
                                           "ranking_size": ranking_size, "patient": dict(patient)})
     except (TypeError, ValueError) as exc:
         raise Invalid(_named(str(exc))) from exc
     return check_settings(config)
+
+
+INTEGER_SETTINGS = ("rounds", "offspring")
+
+
+def _integral(settings: Mapping) -> dict:
+    """``settings`` with whole floats (``11.0``) of integer settings as integers, as JSON
+    Schema counts them."""
+    def whole(value):
+        return int(value) if isinstance(value, float) and value.is_integer() else value
+
+    out = {k: whole(v) if k in INTEGER_SETTINGS else v for k, v in settings.items()}
+    if isinstance(out.get("bins"), Mapping):
+        out["bins"] = {k: whole(v) if k.endswith("_bins") else v for k, v in out["bins"].items()}
+    return out
 
 
 def _named(message: str) -> str:
@@ -64,7 +80,7 @@ def learner_errors() -> Iterator[None]:
     """
     try:
         yield
-    except (ServiceError, AnswerError):
+    except (ServiceError, AnswerError, OutOfBounds):
         raise
     except (ArithmeticError, ValueError, RuntimeWarning, np.linalg.LinAlgError) as exc:
         raise Invalid(f"the learner cannot go on with these settings: "

@@ -8,6 +8,7 @@ import math
 from collections.abc import Mapping, Sequence
 from datetime import datetime
 
+from .bounds import FitMeter
 from .core.learner import Learner, LearnerConfig
 from .core.preferences import AnswerError, normalize_ranking
 from .errors import Conflict, Invalid, NotFound
@@ -64,11 +65,15 @@ def _record(learner: Learner, first_pid: int) -> dict:
 
 
 def _step(learner: Learner, ranking, *, source: str, expert: Mapping | None = None,
-          created_at: datetime | None = None) -> tuple[dict, dict]:
-    """Tell the learner an answer: the answer's log row and the record of the learner after it."""
+          created_at: datetime | None = None, meter: FitMeter | None = None) -> tuple[dict, dict]:
+    """Tell the learner an answer: the answer's log row and the record of the learner after it.
+
+    ``meter`` counts the refit of J_t the answer leads to, and refuses it
+    (:class:`~prefpolicy.bounds.OutOfBounds`) when it would cost the request too much.
+    """
     query = learner.ask()
     try:
-        learner.tell(ranking)
+        learner.tell(ranking, before_fit=meter)
     except AnswerError as exc:
         raise Invalid(f"ranking: {exc}") from exc
     answer = {"seq": query.index, "query_id": query.index,

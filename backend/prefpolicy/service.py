@@ -23,12 +23,13 @@ from __future__ import annotations
 import csv
 import io
 import secrets
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 
 import numpy as np
 
 from . import __version__
-from .bounds import OutOfBounds, check_config, check_work
+from .bounds import FitMeter, OutOfBounds, check_config, check_work
 from .checks import check_expert, check_noise, learner_config, learner_errors, start_settings
 from .core.features import BinLayout
 from .core.learner import Learner, LearnerConfig
@@ -49,6 +50,19 @@ NO_UTILITY = {
     "ppl-parametric": "ppl-parametric learns J_t on the 41 policy parameters with a "
                       "Gaussian-kernel RankSVM, so it has no weights over the visitation features",
 }
+
+
+LIVE_ADVICE = ("; with this solver the session cannot grow further here (export it to go on "
+               "in Python, where the learner has no such limit)")
+
+
+@contextmanager
+def _refused(advice: str) -> Iterator[None]:
+    """A refit beyond the work one request may cost, refused as a 422 naming it."""
+    try:
+        yield
+    except OutOfBounds as exc:
+        raise Invalid(f"{exc.field}: {exc}{advice}") from exc
 
 
 def new_session_id() -> str:
@@ -114,9 +128,11 @@ class Service:
                 n = repo.n_answers(sid)
                 if query_id != n:
                     return _answered(repo, row, n, query_id, ranking)
-                with learner_errors():
+                config = LearnerConfig.from_dict(row.config)
+                with learner_errors(), _refused(LIVE_ADVICE):
+                    meter = FitMeter(config, "ranking", check_work(config, 1, "ranking"))
                     learner = _learner(repo, row, n)
-                    summary = _tell(repo, row, learner, ranking, source=source)
+                    summary = _tell(repo, row, learner, ranking, source=source, meter=meter)
                 return query_view(repo, row, summary)
         except IntegrityError:
             # A writer that did not queue on the session's row (every writer
@@ -153,20 +169,28 @@ class Service:
             spec = dict(row.expert["noise"])
         else:
             spec = {"kind": "oracle"}
+        config = LearnerConfig.from_dict(row.config)
         try:
-            check_work(LearnerConfig.from_dict(row.config), n, "n")
+            meter, stopped = FitMeter(config, "n", check_work(config, n, "n")), None
         except OutOfBounds as exc:
             raise Invalid(f"{exc.field}: {exc}") from exc
-        for _ in range(n):
-            with self.db.write() as repo, learner_errors():
-                # Reloaded every time: another client may have answered or undone in between.
-                row = _session(repo, user, sid)
-                learner = _learner(repo, row, repo.n_answers(sid))
-                _tell(repo, row, learner, emulated_answer(spec, row.seed, learner),
-                      source="auto", expert=spec)
+        for given in range(n):
+            try:
+                with self.db.write() as repo, learner_errors():
+                    # Reloaded every time: another client may have answered or undone in between.
+                    row = _session(repo, user, sid)
+                    learner = _learner(repo, row, repo.n_answers(sid))
+                    _tell(repo, row, learner, emulated_answer(spec, row.seed, learner),
+                          source="auto", expert=spec, meter=meter)
+            except OutOfBounds as exc:
+                if given == 0:
+                    raise Invalid(f"n: the first answer {exc}{LIVE_ADVICE}") from exc
+                stopped = f"after {given} of {n} answers: the next {exc}"
+                break
         with self.db.read() as repo:
             row = _session(repo, user, sid)
-            return query_view(repo, row, _summary_at(repo, row, repo.n_answers(sid)))
+            view = query_view(repo, row, _summary_at(repo, row, repo.n_answers(sid)))
+        return {**view, "auto_stopped": stopped}
 
     # ================================================================ reading
     def history(self, user: str, sid: str) -> dict:
@@ -303,7 +327,7 @@ class Service:
         try:
             config = check_config(LearnerConfig.from_dict(meta["config"])).resolved()
             # The re-run is bounded before it starts: one request, one proposal per answer.
-            check_work(config, len(answers) + 1, "answers")
+            simulation_ns = check_work(config, len(answers) + 1, "answers")
         except OutOfBounds as exc:
             raise Invalid(f"session.config.{exc.field} {exc}" if exc.field != "answers" else
                           f"answers: {len(answers)} answers to re-run {exc}") from exc
@@ -334,13 +358,16 @@ class Service:
             learner = Learner(config, seed)
             steps = [(None, _record(learner, 0))]
 
+            meter = FitMeter(config, "answers", simulation_ns)
+
             def tell(_k: int, learner_now: Learner, answer: Mapping) -> None:
                 steps.append(_step(learner_now, answer["ranking"], source=answer["source"],
                                    expert=answer.get("expert"),
-                                   created_at=answer["answered_at"]))
+                                   created_at=answer["answered_at"], meter=meter))
 
-            divergence = rerun(config, seed, answers, [q["policies"] for q in queries],
-                               exported.get, learner=learner, on_answer=tell)
+            with _refused(f" (an import re-runs all {len(answers)} answers in one request)"):
+                divergence = rerun(config, seed, answers, [q["policies"] for q in queries],
+                                   exported.get, learner=learner, on_answer=tell)
         if divergence is not None:
             raise Invalid(f"the export does not reproduce at query {divergence['seq']}: "
                           f"{divergence['what']}")

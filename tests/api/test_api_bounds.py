@@ -152,3 +152,51 @@ def test_every_learner_setting_has_a_range():
         "method", "query_mode", "centre", "patient", "bins", "initial_params"}
     assert numeric == set(bounds.SETTINGS)
     assert json.dumps(bounds.table())  # plain data
+
+
+# A ppl session whose refits the work model prices high: 5,000 visitation features, and
+# every pair of the archive in C after each answer.
+COSTLY_FITS = {"method": "ppl", "query_mode": "archive",
+               "settings": {**FAST, "bins": {"tumor_bins": 50, "toxicity_bins": 10,
+                                             "dose_bins": 10}}}
+
+
+def test_auto_stops_before_a_refit_beyond_the_work_of_one_request(client):
+    sid = make_session(client, **COSTLY_FITS)["id"]
+    response = client.post(f"/api/sessions/{sid}/auto", json={"n": 200})
+    assert response.status_code == 200, response.text
+    given = response.json()["n_answers"]
+    assert 10 < given < 200
+    stopped = response.headers["Prefpolicy-Auto-Stopped"]
+    assert stopped.startswith(f"after {given} of 200 answers: the next would refit the utility")
+    assert "beyond the 5 s one request may take" in stopped
+    # What was given is whole: the session answers on, in a new request.
+    assert client.get(f"/api/sessions/{sid}/replay").json()["identical"] is True
+    assert client.post(f"/api/sessions/{sid}/auto", json={"n": 1}).status_code == 200
+
+
+def test_import_is_held_to_the_refits_of_one_request(client):
+    sid = make_session(client, **COSTLY_FITS)["id"]
+    for _ in range(3):  # each request has its own budget; together they exceed one
+        client.post(f"/api/sessions/{sid}/auto", json={"n": 200})
+    doc = client.get(f"/api/sessions/{sid}/export").json()
+    before = client.get("/api/sessions").json()
+    response = client.post("/api/sessions/import", json=doc)
+    assert response.status_code == 422
+    detail = response.json()["detail"]
+    assert detail.startswith("answers: would refit the utility J_t for the "), detail
+    assert f"(an import re-runs all {len(doc['answers'])} answers in one request)" in detail
+    assert client.get("/api/sessions").json() == before
+
+
+def test_the_work_model_counts_every_refit():
+    config = bounds.LearnerConfig(method="ppl")
+    meter = bounds.FitMeter(config, "answers", reserved_ns=1_000)
+    meter(10, 45)
+    meter(11, 55)
+    assert meter.fits == 2
+    assert meter.ns == 1_000 + bounds.fit_ns(config, 10, 45) + bounds.fit_ns(config, 11, 55)
+    assert bounds.fit_ns(config, 11, 55) == bounds.FIT_NS_FIXED + 150 * 55 * 490
+    assert bounds.fit_ns(bounds.LearnerConfig(method="es"), 100, 4950) == 0
+    with pytest.raises(bounds.OutOfBounds, match="on 400 policies and 79,800 pairs"):
+        bounds.FitMeter(bounds.LearnerConfig(method="ppl-parametric"), "ranking")(400, 79_800)

@@ -16,9 +16,12 @@ from pydantic import (
     Field,
     StrictInt,
     StringConstraints,
+    WithJsonSchema,
     field_validator,
     model_validator,
 )
+
+from .. import bounds
 
 Method = Literal["ppl-ei", "ppl", "ppl-parametric", "es"]
 QueryMode = Literal["pair", "ranking", "archive"]
@@ -67,13 +70,51 @@ class Out(BaseModel):
 
 
 # ==================================================================== requests
+def _number(name: str, low, high, *, integer: bool = False, open_low: bool = False) -> dict:
+    low_key = "exclusiveMinimum" if open_low else "minimum"
+    return {"type": "integer" if integer else "number", low_key: low, "maximum": high,
+            "title": name}
+
+
+def _patient_schema(schema: dict) -> None:
+    """The documented schema of a patient: the two initial values and every model
+    parameter with its range (:mod:`prefpolicy.bounds`), nothing else."""
+    for name, (low, high) in bounds.PATIENT.items():
+        if name != "horizon":
+            schema["properties"].setdefault(name, {}).update(_number(name, low, high))
+    schema["additionalProperties"] = False
+
+
+def settings_schema() -> dict:
+    """The documented schema of ``settings``: every learner setting with its range.
+    The service checks the same ranges (with messages that name them) at every entry."""
+    props = {name: _number(name, low, high, integer=name in ("ranking_size", "rounds", "offspring"),
+                           open_low=name in bounds.OPEN_LOW)
+             for name, (low, high) in bounds.SETTINGS.items()
+             if name != "ranking_size"}  # a top-level field of the body
+    props["centre"] = {"enum": ["fixed", "moving"], "title": "centre"}
+    props["initial_params"] = {"type": "array", "items": _number("θ_k", *bounds.PARAMETER),
+                               "minItems": N_PARAMS, "maxItems": N_PARAMS,
+                               "title": "initial_params"}
+    props["bins"] = {"type": "object", "title": "bins", "additionalProperties": False,
+                     "properties": {name: _number(name, low, high, integer=name.endswith("_bins"))
+                                    for name, (low, high) in bounds.BINS.items()}}
+    return {"type": "object", "properties": props, "additionalProperties": False,
+            "description": "Advanced learner settings (LearnerConfig fields); unknown keys are "
+                           "refused.  Ranges: see the README's table."}
+
+
 class PatientIn(NoNul):
     """The simulated patient's initial state; any model parameter (a1 … mu2) may be added."""
 
-    model_config = ConfigDict(extra="allow", allow_inf_nan=False)
+    model_config = ConfigDict(extra="allow", allow_inf_nan=False,
+                              json_schema_extra=_patient_schema)
 
-    tumor0: float = Field(1.3, ge=0, description="Initial tumor size M_0.")
-    toxicity0: float = Field(0.0, ge=0, description="Initial toxicity W_0.")
+    # The upper bounds are the service's (its message names the range); the schema shows them.
+    tumor0: float = Field(1.3, ge=0, description="Initial tumor size M_0.",
+                          json_schema_extra={"maximum": bounds.PATIENT["tumor0"][1]})
+    toxicity0: float = Field(0.0, ge=0, description="Initial toxicity W_0.",
+                             json_schema_extra={"maximum": bounds.PATIENT["toxicity0"][1]})
 
 
 class NoiseIn(Body):
@@ -135,7 +176,7 @@ class SessionIn(Body):
     start: StartIn = Field(
         default_factory=lambda: RandomStartIn(kind="random"),
         description="The first policy shown: a random draw, or a constant dose.")
-    settings: dict[str, Any] = Field(
+    settings: Annotated[dict[str, Any], WithJsonSchema(settings_schema())] = Field(
         default_factory=dict,
         description="Advanced learner settings (LearnerConfig fields such as rounds, offspring, "
                     "C, centre, sigma0, prior_scale, initial_params, bins); unknown keys are "

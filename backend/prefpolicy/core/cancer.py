@@ -191,7 +191,8 @@ class CancerTreatment:
         p = self.model
         m = np.asarray(tumor, dtype=float)
         w = np.asarray(toxicity, dtype=float)
-        hazard = np.exp(p.mu0 + p.mu1 * w[..., 1:] + p.mu2 * m[..., 1:])
+        with np.errstate(over="ignore"):  # a hazard of inf is survival 0, its limit
+            hazard = np.exp(p.mu0 + p.mu1 * w[..., 1:] + p.mu2 * m[..., 1:])
         cumulative = np.concatenate(
             [np.zeros(m.shape[:-1] + (1,)), np.cumsum(hazard, axis=-1)], axis=-1
         )

@@ -31,7 +31,7 @@ Usage::
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 
 import numpy as np
 from sklearn.metrics.pairwise import rbf_kernel
@@ -158,11 +158,15 @@ class Learner:
                      trajectories=tuple(self._trajectories[i] for i in ids),
                      step=self._placement.step)
 
-    def tell(self, ranking) -> None:
+    def tell(self, ranking, *, before_fit: Callable[[int, int], None] | None = None) -> None:
         """Take the expert's answer to the open query: levels of ids, best first.
 
         Raises :class:`~prefpolicy.core.preferences.AnswerError` (and changes
         nothing) when the ranking does not order exactly the shown policies.
+        ``before_fit(archive, pairs)``, if given, is called with the size of the
+        refit of J_t the answer leads to (policies and pairs of C) before it
+        starts; should it raise, the learner is left mid-answer and must be
+        discarded.
         """
         shown = self.ask().policies
         answer = normalize_ranking(ranking, shown)
@@ -177,7 +181,7 @@ class Learner:
             self._placement = following
             return
         self._n_archive += 1
-        self._after_placement(self._improved)
+        self._after_placement(self._improved, before_fit)
 
     # ------------------------------------------------------------------ the loop
     def _judge_best(self, answer: Ranking, candidate: int) -> None:
@@ -189,24 +193,26 @@ class Learner:
         elif self.best not in top:
             self.best = top[0]  # the expert now prefers another archive policy
 
-    def _after_placement(self, improved: bool) -> None:
+    def _after_placement(self, improved: bool, before_fit=None) -> None:
         cfg = self.config
         if cfg.method == "es":
             self._es_improved |= improved
         else:
             self.sigma = self._adapt(self.sigma, improved, cfg.sigma_failures)
             self.alpha = self._adapt(self.alpha, improved, cfg.alpha_failures)
-            self._fit()
+            self._fit(before_fit)
         self._propose()
 
     def _adapt(self, value: float, improved: bool, failures: float) -> float:
         c = self.config.increase
         return value * c if improved else value / c ** (1.0 / failures)
 
-    def _fit(self) -> None:
+    def _fit(self, before_fit=None) -> None:
         n = self._n_archive
         pairs = self._graph.pairs()
         pairs = pairs[(pairs < n).all(axis=1)]
+        if before_fit is not None:
+            before_fit(n, len(pairs))
         cfg = self.config
         if cfg.method == "ppl":
             model = LinearRankSVM(C=cfg.svm_C).fit(self._features[:n], pairs=pairs)

@@ -270,7 +270,8 @@ class LinearRankSVM(_RankerMixin, BaseEstimator):
             # One constraint of weight c: w = a d minimises
             # 1/2 a^2 ||d||^2 + C c max(0, 1 - a ||d||^2).
             d = Z[pairs[0, 0]] - Z[pairs[0, 1]]
-            return min(self.C * weight[0], 1.0 / (d @ d)) * d
+            dd = d @ d  # 0 for two policies with the same features: then w = 0
+            return (self.C * weight[0] if dd == 0 else min(self.C * weight[0], 1.0 / dd)) * d
         # Negating both the difference and the label leaves y * <w, d>, so the
         # hinge objective is unchanged while liblinear gets two classes; the
         # negation is a swap of the two indices of every other pair.

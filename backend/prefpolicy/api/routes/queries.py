@@ -1,4 +1,4 @@
-from fastapi import APIRouter
+from fastapi import APIRouter, Response
 
 from ..deps import ServiceDep, UserDep
 from ..schemas import AnswerIn, AutoIn, QueryOut
@@ -33,12 +33,27 @@ def undo(session_id: str, service: ServiceDep, user: UserDep) -> dict:
     return service.undo(user, session_id)
 
 
-@router.post("/auto", response_model=QueryOut, responses=errors(404, 413, 415, 422))
-def auto(session_id: str, body: AutoIn, service: ServiceDep, user: UserDep) -> dict:
+STOPPED = "Prefpolicy-Auto-Stopped"
+
+
+@router.post("/auto", response_model=QueryOut, responses={
+    200: {"headers": {STOPPED: {"description": "Set when fewer than n answers were given: "
+                                               "why the run stopped.",
+                                "schema": {"type": "string"}}}},
+    **errors(404, 413, 415, 422)})
+def auto(session_id: str, body: AutoIn, service: ServiceDep, user: UserDep,
+         response: Response) -> dict:
     """Let an emulated expert answer `n` queries; returns the open query after them.
 
     Each answer is stored as it is given (source "auto"); the expert's draws
     are a pure function of the session's seed and the answer's position.
+    Should the refits of J_t reach the work one request may cost, the run
+    stops before that refit: the answers given stay, the response's
+    `n_answers` counts them and the `Prefpolicy-Auto-Stopped` header says why.
+    If not even the first answer fits, the answer is 422.
     """
     noise = body.noise.model_dump(exclude_none=True) if body.noise is not None else None
-    return service.auto(user, session_id, body.n, noise)
+    view = service.auto(user, session_id, body.n, noise)
+    if view.get("auto_stopped"):
+        response.headers[STOPPED] = view["auto_stopped"]
+    return view
