@@ -9,7 +9,7 @@ from contextlib import contextmanager
 
 import numpy as np
 
-from . import bounds
+from . import bounds, outcomes
 from .bounds import OutOfBounds, check_config
 from .core.config import constant_dose_params
 from .core.experts import expert_spec, make_expert
@@ -111,6 +111,37 @@ def check_settings(config: LearnerConfig) -> LearnerConfig:
     except OutOfBounds as exc:
         raise Invalid(f"{_request_field(exc.field)} {exc}") from exc
     return config.resolved()
+
+
+def check_display(display: Mapping, horizon: int) -> dict:
+    """What the session's pages show, each value in its range (the survival month
+    within the horizon); the defaults for what is left out."""
+    if not isinstance(display, Mapping):
+        raise Invalid(f"display must be an object, got {display!r}")
+    month = display.get("survival_month", min(outcomes.SURVIVAL_MONTH, horizon))
+    if isinstance(month, bool) or not isinstance(month, int) or not 1 <= month <= horizon:
+        raise Invalid(f"survival_month must be an integer in [1, {horizon}] (the horizon), "
+                      f"got {month!r}")
+    planned = display.get("planned_answers", outcomes.PLANNED_ANSWERS)
+    if isinstance(planned, bool) or not isinstance(planned, int) or \
+            not 1 <= planned <= outcomes.MAX_PLANNED:
+        raise Invalid(f"planned_answers must be an integer in [1, {outcomes.MAX_PLANNED}], "
+                      f"got {planned!r}")
+    reference = display.get("reference") or {"kind": "constant", "dose": outcomes.REFERENCE_DOSE}
+    kind = reference.get("kind") if isinstance(reference, Mapping) else None
+    if kind == "none":
+        reference = {"kind": "none"}
+    elif kind == "constant":
+        dose = reference.get("dose", outcomes.REFERENCE_DOSE)
+        try:
+            bounds._check("reference.dose", dose, *bounds.DOSE)
+        except OutOfBounds as exc:
+            raise Invalid(f"{exc.field} {exc}") from exc
+        reference = {"kind": "constant", "dose": float(dose)}
+    else:
+        raise Invalid(f"reference must be {{\"kind\": \"constant\", \"dose\": d}} or "
+                      f"{{\"kind\": \"none\"}}, got {reference!r}")
+    return {"survival_month": month, "reference": reference, "planned_answers": planned}
 
 
 def check_noise(noise: Mapping) -> dict:

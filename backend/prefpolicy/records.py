@@ -5,10 +5,12 @@ policies in the caller's transaction."""
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+import secrets
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from datetime import datetime
 
-from .bounds import FitMeter
+from .bounds import FitMeter, OutOfBounds
 from .core.learner import Learner, LearnerConfig
 from .core.preferences import AnswerError, normalize_ranking
 from .errors import Conflict, Invalid, NotFound
@@ -65,7 +67,8 @@ def _record(learner: Learner, first_pid: int) -> dict:
 
 
 def _step(learner: Learner, ranking, *, source: str, expert: Mapping | None = None,
-          created_at: datetime | None = None, meter: FitMeter | None = None) -> tuple[dict, dict]:
+          created_at: datetime | None = None, meter: FitMeter | None = None,
+          note: str | None = None) -> tuple[dict, dict]:
     """Tell the learner an answer: the answer's log row and the record of the learner after it.
 
     ``meter`` counts the refit of J_t the answer leads to, and refuses it
@@ -80,7 +83,7 @@ def _step(learner: Learner, ranking, *, source: str, expert: Mapping | None = No
               "shown": [int(p) for p in query.policies],
               "ranking": [list(level) for level in learner.answers[-1]], "source": source,
               "expert": None if expert is None else dict(expert),
-              "created_at": created_at or utcnow()}
+              "created_at": created_at or utcnow(), "note": note or None}
     return answer, _record(learner, int(query.candidate) + 1)
 
 
@@ -129,3 +132,16 @@ def _answered(repo: Repository, row, n: int, query_id: int, ranking) -> dict:
         raise Conflict(f"query {query_id} was already answered with {stored.ranking}; "
                        f"the open query is {n}")
     return query_view(repo, row, _summary_at(repo, row, query_id + 1))
+
+
+def new_session_id() -> str:
+    return secrets.token_hex(8)
+
+
+@contextmanager
+def refused(advice: str) -> Iterator[None]:
+    """A refit beyond the work one request may cost, refused as a 422 naming it."""
+    try:
+        yield
+    except OutOfBounds as exc:
+        raise Invalid(f"{exc.field}: {exc}{advice}") from exc

@@ -67,6 +67,24 @@ def rerun(config: LearnerConfig, seed: int, answers: Sequence[Mapping],
     return None
 
 
+def in_words(divergence: Mapping) -> str:
+    """Why an export does not reproduce, for the person who imports it."""
+    what, seq = divergence["what"], divergence["seq"]
+    if what.startswith("parameters of policy "):
+        detail = f"treatment {what.removeprefix('parameters of policy ')} differs from what " \
+                 f"the session's answers lead to"
+    elif what.endswith(" is not stored"):
+        detail = f"treatment {what.split()[1]} is missing from the file"
+    elif what == "shown policies":
+        detail = "it showed other treatments than the session's answers lead to"
+    elif what == "the emulated expert's answer":
+        detail = "its answer is not what the session's emulated expert answers"
+    else:
+        detail = what
+    return (f"This file does not reproduce its session at query {seq}: {detail}. It was "
+            f"changed after export, or is not an export of this program.")
+
+
 def _divergence(seq: int, what: str, expected, got) -> dict:
     return {"seq": seq, "query_id": seq, "what": what, "expected": expected, "got": got}
 

@@ -14,36 +14,36 @@ emulated expert's answer at log position k is drawn with
 
 Errors are those of :mod:`prefpolicy.errors` (re-exported here); the checks of
 a request live in :mod:`prefpolicy.checks`, the persistence steps in
-:mod:`prefpolicy.records`, log re-runs in :mod:`prefpolicy.replay` and what is
+:mod:`prefpolicy.records`, log re-runs in :mod:`prefpolicy.replay`, export and
+import in :mod:`prefpolicy.exchange` and what is
 shown in :mod:`prefpolicy.views`.
 """
 
 from __future__ import annotations
 
-import csv
-import io
 import secrets
-from collections.abc import Iterator, Mapping
-from contextlib import contextmanager
+from collections.abc import Mapping
 
 import numpy as np
 
 from . import __version__
-from .bounds import FitMeter, OutOfBounds, check_config, check_work
-from .checks import check_expert, check_noise, learner_config, learner_errors, start_settings
+from .bounds import FitMeter, OutOfBounds, check_work
+from .checks import (check_display, check_expert, check_noise, learner_config, learner_errors,
+                     start_settings)
 from .core.features import BinLayout
 from .core.learner import Learner, LearnerConfig
 from .core.policy import dose_map
+from .describe import utility_regions
 from .errors import Conflict, Invalid, NotFound, ServiceError
-from .records import (_answered, _learner, _record, _session, _step, _summary_at, _tell,
-                      _write)
+from .exchange import Exchange
+from .records import (_answered, _learner, _record, _session, _summary_at, _tell, _write,
+                      new_session_id, refused)
 from .replay import _logged, emulated_answer, rerun
 from .store import Database, IntegrityError
 from .store.models import LOCAL_USER, utcnow
-from .views import policy_view, query_view, session_view, shown_view
+from .views import (display_of, outcome_view, policy_view, query_view, recommendation_view,
+                    session_view, shown_view)
 
-EXPORT_FORMAT = "prefpolicy-session"
-EXPORT_VERSION = 1
 DOSE_MAP_POINTS = 29
 NO_UTILITY = {
     "es": "the (1+λ)-ES learns no utility: every offspring is shown to the expert",
@@ -56,20 +56,7 @@ LIVE_ADVICE = ("; with this solver the session cannot grow further here (export 
                "in Python, where the learner has no such limit)")
 
 
-@contextmanager
-def _refused(advice: str) -> Iterator[None]:
-    """A refit beyond the work one request may cost, refused as a 422 naming it."""
-    try:
-        yield
-    except OutOfBounds as exc:
-        raise Invalid(f"{exc.field}: {exc}{advice}") from exc
-
-
-def new_session_id() -> str:
-    return secrets.token_hex(8)
-
-
-class Service:
+class Service(Exchange):
     """The operations of the REST API, over one database."""
 
     def __init__(self, db: Database):
@@ -79,10 +66,17 @@ class Service:
     def create_session(self, user: str, *, name: str, patient: Mapping, horizon: int,
                        method: str, query_mode: str, ranking_size: int = 4,
                        seed: int | None = None, expert: Mapping | None = None,
-                       start: Mapping | None = None, settings: Mapping | None = None) -> dict:
+                       start: Mapping | None = None, settings: Mapping | None = None,
+                       display: Mapping | None = None) -> dict:
         if "horizon" in patient:
             raise Invalid("patient.horizon: the horizon is the top-level field horizon")
-        settings = start_settings(start or {"kind": "random"}, settings or {})
+        display = check_display(display or {}, horizon)
+        start = dict(start or {"kind": "random"})
+        if start.get("kind") == "reference":
+            if display["reference"]["kind"] != "constant":
+                raise Invalid("start: the session has no reference treatment to start from")
+            start = {"kind": "constant", "dose": display["reference"]["dose"]}
+        settings = start_settings(start, settings or {})
         config = learner_config(method=method, query_mode=query_mode, ranking_size=ranking_size,
                                 patient={**patient, "horizon": horizon}, settings=settings)
         expert = check_expert(expert or {"kind": "human"})
@@ -93,7 +87,7 @@ class Service:
         with self.db.write() as repo:
             row = repo.add_session(id=new_session_id(), owner_id=repo.ensure_user(user),
                                    name=name, config=config.to_dict(), expert=expert, seed=seed,
-                                   created_at=utcnow())
+                                   created_at=utcnow(), display=display)
             return session_view(row, _write(repo, row.id, initial))
 
     def sessions(self, user: str) -> list[dict]:
@@ -116,7 +110,8 @@ class Service:
             row = _session(repo, user, sid)
             return query_view(repo, row, _summary_at(repo, row, repo.n_answers(sid)))
 
-    def answer(self, user: str, sid: str, query_id: int, ranking, source: str = "human") -> dict:
+    def answer(self, user: str, sid: str, query_id: int, ranking, source: str = "human",
+               note: str | None = None) -> dict:
         """Record an answer to the open query and return the next one.
 
         An answer to an already answered query returns that answer's response
@@ -129,10 +124,11 @@ class Service:
                 if query_id != n:
                     return _answered(repo, row, n, query_id, ranking)
                 config = LearnerConfig.from_dict(row.config)
-                with learner_errors(), _refused(LIVE_ADVICE):
+                with learner_errors(), refused(LIVE_ADVICE):
                     meter = FitMeter(config, "ranking", check_work(config, 1, "ranking"))
                     learner = _learner(repo, row, n)
-                    summary = _tell(repo, row, learner, ranking, source=source, meter=meter)
+                    summary = _tell(repo, row, learner, ranking, source=source, meter=meter,
+                                    note=note)
                 return query_view(repo, row, summary)
         except IntegrityError:
             # A writer that did not queue on the session's row (every writer
@@ -199,7 +195,10 @@ class Service:
             answers = repo.answers(sid)
             summaries = repo.summaries(sid)
             emulated = row.expert["kind"] == "emulated"
-            scores = repo.scores(sid) if emulated else {}
+            display = display_of(row)
+            bests = {summaries[a.seq + 1]["best"] for a in answers}
+            best_rows = repo.policies(sid, sorted(bests))
+            outcomes = {pid: outcome_view(p.trajectory, display) for pid, p in best_rows.items()}
             entries = []
             for a in answers:
                 before, after = summaries[a.seq], summaries[a.seq + 1]
@@ -211,7 +210,8 @@ class Service:
                     "sigma": after["sigma"], "alpha": after["alpha"],
                     "n_calls": after["n_calls"], "n_comparisons": after["n_comparisons"],
                     "best": after["best"], "conflicts": after["conflicts"],
-                    "best_score": scores[after["best"]] if emulated else None,
+                    "best_score": best_rows[after["best"]].score if emulated else None,
+                    "best_outcome": outcomes[after["best"]], "note": a.note,
                 })
             return {"session_id": sid, "emulated": emulated, "open_query_id": len(answers),
                     "entries": entries}
@@ -231,6 +231,7 @@ class Service:
             row = _session(repo, user, sid)
             summary = _summary_at(repo, row, repo.n_answers(sid))
             policy = repo.policy(sid, summary["best"])
+            recommendation = recommendation_view(repo, row, policy, summary["n_answers"])
         layout = BinLayout(**row.config["bins"])
         tumor = np.linspace(0.0, layout.tumor_width * layout.tumor_bins, DOSE_MAP_POINTS)
         toxicity = np.linspace(0.0, layout.toxicity_width * layout.toxicity_bins,
@@ -238,7 +239,7 @@ class Service:
         doses = dose_map(np.asarray(policy.params, dtype=float), tumor, toxicity)
         return {**policy_view(policy), "n_answers": summary["n_answers"],
                 "dose_map": {"tumor": tumor.tolist(), "toxicity": toxicity.tolist(),
-                             "dose": doses.tolist()}}
+                             "dose": doses.tolist()}, **recommendation}
 
     def utility(self, user: str, sid: str) -> dict:
         with self.db.read() as repo:
@@ -250,10 +251,12 @@ class Service:
         method = row.config["method"]
         if method not in ("ppl", "ppl-ei"):
             return {"method": method, "n_answers": n, "weights": None, "layout": None,
-                    "reason": NO_UTILITY[method]}
+                    "reason": NO_UTILITY[method], "regions": []}
+        layout = BinLayout(**row.config["bins"])
         weights = np.asarray(weights, dtype=float).tolist()
         return {"method": method, "n_answers": n, "weights": weights,
-                "layout": BinLayout(**row.config["bins"]).to_dict(), "reason": None}
+                "layout": layout.to_dict(), "reason": None,
+                "regions": utility_regions(weights, layout)}
 
     def health(self) -> dict:
         with self.db.read() as repo:
@@ -273,111 +276,6 @@ class Service:
                            [_logged(a) for a in answers], shown, stored.get)
         return {"identical": divergence is None, "n_answers": len(answers),
                 "divergence": divergence}
-
-    def export(self, user: str, sid: str) -> dict:
-        with self.db.read() as repo:
-            row = _session(repo, user, sid)
-            answers = repo.answers(sid)
-            summaries = repo.summaries(sid)
-            utilities = repo.utilities(sid)
-            policies = repo.policies(sid)
-        queries = [{"id": k, **{key: summaries[k]["query"][key]
-                                for key in ("kind", "step", "candidate", "policies")}}
-                   for k in range(len(answers) + 1)]
-        return {
-            "format": EXPORT_FORMAT, "version": EXPORT_VERSION, "exported_at": utcnow(),
-            "session": {"id": row.id, "name": row.name, "created_at": row.created_at,
-                        "seed": row.seed, "config": row.config, "expert": row.expert},
-            "policies": [policy_view(p) for p in policies.values()],
-            "queries": queries,
-            "answers": [{
-                "seq": a.seq, "query_id": a.query_id, "ranking": a.ranking,
-                "source": a.source, "expert": a.expert, "answered_at": a.created_at,
-                **{key: summaries[a.seq + 1][key]
-                   for key in ("sigma", "alpha", "best", "n_calls", "n_comparisons")},
-                "utility": utilities[a.seq + 1],
-            } for a in answers],
-        }
-
-    def export_csv(self, user: str, sid: str) -> str:
-        """One row per comparison pair an answer states (tied pairs in their given order)."""
-        with self.db.read() as repo:
-            _session(repo, user, sid)
-            answers = repo.answers(sid)
-        out = io.StringIO()
-        writer = csv.writer(out, lineterminator="\n")
-        writer.writerow(["seq", "query_id", "better_id", "worse_id", "tie", "answered_at"])
-        for a in answers:
-            when = a.created_at.isoformat()
-            for i, level in enumerate(a.ranking):
-                for j, a_id in enumerate(level):
-                    for b_id in level[j + 1:]:
-                        writer.writerow([a.seq, a.query_id, a_id, b_id, 1, when])
-                    for lower in a.ranking[i + 1:]:
-                        for b_id in lower:
-                            writer.writerow([a.seq, a.query_id, a_id, b_id, 0, when])
-        return out.getvalue()
-
-    def import_session(self, user: str, data: Mapping) -> dict:
-        """Rebuild a session from :meth:`export` output, checking that its log reproduces it."""
-        if data.get("format") != EXPORT_FORMAT or data.get("version") != EXPORT_VERSION:
-            raise Invalid(f"not a {EXPORT_FORMAT} export of version {EXPORT_VERSION}")
-        meta = data["session"]
-        answers, queries = data["answers"], data["queries"]
-        try:
-            config = check_config(LearnerConfig.from_dict(meta["config"])).resolved()
-            # The re-run is bounded before it starts: one request, one proposal per answer.
-            simulation_ns = check_work(config, len(answers) + 1, "answers")
-        except OutOfBounds as exc:
-            raise Invalid(f"session.config.{exc.field} {exc}" if exc.field != "answers" else
-                          f"answers: {len(answers)} answers to re-run {exc}") from exc
-        except (TypeError, ValueError) as exc:
-            raise Invalid(f"session.config: {exc}") from exc
-        try:
-            expert = check_expert(meta["expert"])
-        except Invalid as exc:
-            raise Invalid(f"session.{exc}") from exc
-        seed = int(meta["seed"])
-        for k, a in enumerate(answers):
-            if a["seq"] != k or a["query_id"] != k:
-                raise Invalid(f"answers[{k}] has seq {a['seq']} and query_id {a['query_id']}; "
-                              f"the log must be numbered 0, 1, … in order")
-        if len(queries) != len(answers) + 1:
-            raise Invalid(f"the export has {len(answers)} answers, so it needs "
-                          f"{len(answers) + 1} queries (the last one open), not {len(queries)}")
-        for k, a in enumerate(answers):
-            if a.get("expert") is not None:
-                try:
-                    check_noise(a["expert"])
-                except Invalid as exc:
-                    raise Invalid(f"answers[{k}].{exc}") from exc
-        exported = {p["id"]: p["params"] for p in data["policies"]}
-        # The whole log is re-run before the database is touched, so that the
-        # write lock is held only to store the result.
-        with learner_errors():
-            learner = Learner(config, seed)
-            steps = [(None, _record(learner, 0))]
-
-            meter = FitMeter(config, "answers", simulation_ns)
-
-            def tell(_k: int, learner_now: Learner, answer: Mapping) -> None:
-                steps.append(_step(learner_now, answer["ranking"], source=answer["source"],
-                                   expert=answer.get("expert"),
-                                   created_at=answer["answered_at"], meter=meter))
-
-            with _refused(f" (an import re-runs all {len(answers)} answers in one request)"):
-                divergence = rerun(config, seed, answers, [q["policies"] for q in queries],
-                                   exported.get, learner=learner, on_answer=tell)
-        if divergence is not None:
-            raise Invalid(f"the export does not reproduce at query {divergence['seq']}: "
-                          f"{divergence['what']}")
-        with self.db.write() as repo:
-            row = repo.add_session(id=new_session_id(), owner_id=repo.ensure_user(user),
-                                   name=meta["name"], config=config.to_dict(), expert=expert,
-                                   seed=seed, created_at=utcnow())
-            for answer, record in steps:
-                summary = _write(repo, row.id, record, answer)
-            return session_view(row, summary)
 
 
 __all__ = ["Conflict", "Invalid", "LOCAL_USER", "NotFound", "Service", "ServiceError"]

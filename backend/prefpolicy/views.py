@@ -7,6 +7,8 @@ from collections.abc import Mapping, Sequence
 from scipy import special
 
 from .core.cancer import CancerTreatment
+from .describe import comparison
+from .outcomes import described, display_settings, progress, reference_view
 from .store import Repository
 
 
@@ -33,11 +35,40 @@ def session_view(row, summary: Mapping) -> dict:
         "method": config["method"], "query_mode": config["query_mode"],
         "ranking_size": config["ranking_size"],
         "patient": patient, "horizon": env.horizon, "expert": row.expert,
-        "start": start_view(config), "config": config,
+        "start": start_view(config), "config": config, "display": display_of(row),
         "n_answers": summary["n_answers"], "n_calls": summary["n_calls"],
         "n_comparisons": summary["n_comparisons"], "best": summary["best"],
         "open_query_id": summary["query"]["id"],
     }
+
+
+def display_of(row) -> dict:
+    """What the session's pages show, the defaults filled in."""
+    return display_settings(row.display, CancerTreatment(**row.config["patient"]).horizon)
+
+
+def progress_view(repo: Repository, row, n_answers: int) -> dict:
+    """Progress after ``n_answers`` answers (a replayed response shows it as it was)."""
+    return progress(repo.best_history(row.id)[: n_answers + 1],
+                    display_of(row)["planned_answers"])
+
+
+def outcome_view(trajectory: Mapping, display: Mapping) -> dict:
+    """A treatment's figures, with the sentence that says them."""
+    return described(trajectory, display["survival_month"])
+
+
+def seen_before(answers: Sequence, pids: Sequence[int]) -> dict[int, dict]:
+    """For each of ``pids`` shown by an earlier query: the last one, and its rank there."""
+    seen: dict[int, dict] = {}
+    wanted = set(pids)
+    for a in answers:
+        for level_index, level in enumerate(a.ranking):
+            for pid in level:
+                if pid in wanted:
+                    seen[pid] = {"query_id": a.query_id, "rank": level_index + 1,
+                                 "of": len(a.shown)}
+    return seen
 
 
 def shown_view(pids: Sequence[int], best: int) -> list[dict]:
@@ -51,14 +82,37 @@ def query_view(repo: Repository, row, summary: Mapping) -> dict:
     """The open query as shown: trajectories come from the store, as first demonstrated."""
     query = summary["query"]
     stored = repo.policies(row.id, query["policies"])
+    display = display_of(row)
+    # In archive mode every policy is shown every time: "seen before" would say nothing.
+    seen = {} if query["kind"] == "archive" else seen_before(
+        repo.answers(row.id)[: query["id"]], query["policies"])
+    asked = row.config["ranking_size"]
+    explain = None
+    if query["kind"] == "ranking" and len(query["policies"]) < asked:
+        explain = (f"Only {len(query['policies'])} treatments have been demonstrated so far; "
+                   f"rankings show up to {asked} once there are more.")
     return {
         "session_id": row.id, "id": query["id"], "kind": query["kind"], "step": query["step"],
         "candidate": query["candidate"], "best": summary["best"],
         "n_answers": summary["n_answers"], "n_calls": summary["n_calls"],
         "n_comparisons": summary["n_comparisons"], "conflicts": summary["conflicts"],
-        "policies": [{**shown, "trajectory": stored[shown["id"]].trajectory}
+        "policies": [{**shown, "trajectory": stored[shown["id"]].trajectory,
+                      "outcome": outcome_view(stored[shown["id"]].trajectory, display),
+                      "seen": seen.get(shown["id"])}
                      for shown in shown_view(query["policies"], summary["best"])],
+        "reference": reference_view(row.config["patient"], display),
+        "progress": progress_view(repo, row, summary["n_answers"]),
+        "explain": explain,
     }
+
+
+def recommendation_view(repo: Repository, row, policy, n_answers: int) -> dict:
+    """The best policy's figures, in words, beside the reference treatment."""
+    display = display_of(row)
+    out = outcome_view(policy.trajectory, display)
+    reference = reference_view(row.config["patient"], display)
+    return {"outcome": out, "reference": reference, "comparison": comparison(out, reference),
+            "progress": progress_view(repo, row, n_answers)}
 
 
 def policy_view(policy) -> dict:

@@ -55,7 +55,7 @@ def test_export_import_replay_round_trip(client):
     response = client.post("/api/sessions/import", json=doc)
     assert response.status_code == 201, response.text
     copy = response.json()
-    assert copy["id"] != sid and copy["name"] == doc["session"]["name"]
+    assert copy["id"] != sid and copy["name"] == doc["session"]["name"] + " (copy)"
     assert client.get(f"/api/sessions/{copy['id']}/replay").json() == \
         {"identical": True, "n_answers": 5, "divergence": None}
     original, rebuilt = (client.get(f"/api/sessions/{s}/history").json()["entries"]
@@ -77,7 +77,7 @@ def test_import_into_another_server(tmp_path, client):
 
 def tampered_params(doc):
     doc["policies"][3]["params"][5] += 1e-12
-    return "parameters of policy 3"
+    return "at query 2: treatment 3 differs from what the session's answers lead to"
 
 
 def tampered_answer(doc):
@@ -97,7 +97,7 @@ def tampered_seed(doc):
 
 def tampered_query(doc):
     doc["queries"][2]["policies"] = doc["queries"][2]["policies"][::-1]
-    return "shown policies"
+    return "at query 2: it showed other treatments than the session's answers lead to"
 
 
 def tampered_version(doc):

@@ -121,5 +121,6 @@ def test_a_clinician_teaches_a_policy_in_pairs(page, live_server):
     with page.expect_download() as download:
         page.get_by_role("button", name="Export CSV").click()
     lines = Path(download.value.path()).read_text().splitlines()
-    assert lines[0] == "seq,query_id,better_id,worse_id,tie,answered_at" and len(lines) == 8
+    assert lines[0].startswith("seq,query_id,better_id,worse_id,tie,answered_at,better_peak_tumor")
+    assert len(lines) == 8
     expect(page.locator("#status")).to_contain_text(re.compile(r"Exported prefpolicy-.*\.csv"))

@@ -65,13 +65,13 @@ def test_an_emulated_expert_answers_and_the_session_travels(page, live_server):
 
     open_view(page, "Sessions")
     row = page.locator(f'tr[data-session-id="{copy}"]')
-    expect(row).to_contain_text("Emulated ES, mistakes")
+    expect(row).to_contain_text("Emulated ES, mistakes (copy)")
     newest = page.locator("tbody tr").first
     expect(newest).to_have_attribute("data-session-id", copy)
     screenshot(page, "sessions-list")
     row.get_by_role("button", name="Delete").click()
     row.get_by_role("button", name="Delete for good").click()
-    expect(page.locator("#status")).to_contain_text("Deleted “Emulated ES, mistakes”")
+    expect(page.locator("#status")).to_contain_text("Deleted “Emulated ES, mistakes (copy)”")
     expect(row).to_have_count(0)
     expect(page.locator(f'tr[data-session-id="{sid}"]')).to_be_visible()
     assert live_server.client().get(f"/api/sessions/{copy}").status_code == 404

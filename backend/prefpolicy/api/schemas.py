@@ -1,4 +1,5 @@
-"""Request and response bodies of the REST API (pydantic v2).
+"""Request bodies of the REST API (pydantic v2), and every response body re-exported
+from :mod:`.responses`.
 
 The choices offered here (methods, query modes, expert kinds, answer
 sources) mirror the core's; a test keeps them in sync.
@@ -6,7 +7,6 @@ sources) mirror the core's; a test keeps them in sync.
 
 from __future__ import annotations
 
-from datetime import datetime
 from typing import Annotated, Any, Literal
 
 from pydantic import (
@@ -22,12 +22,37 @@ from pydantic import (
 )
 
 from .. import bounds
+from ..outcomes import MAX_PLANNED, PLANNED_ANSWERS, REFERENCE_DOSE, SURVIVAL_MONTH
+from ..store.models import MAX_NOTE
+from .responses import (  # noqa: F401  (every body of the API, importable from here)
+    Method,
+    QueryMode,
+    Role,
+    Source,
+    Out,
+    TrajectoryOut,
+    ShownOut,
+    OutcomeOut,
+    SeenOut,
+    ReferenceOut,
+    ProgressOut,
+    DisplayOut,
+    ShownPolicyOut,
+    QueryOut,
+    SessionOut,
+    HistoryEntryOut,
+    HistoryOut,
+    PolicyOut,
+    DoseMapOut,
+    BestOut,
+    RegionOut,
+    UtilityOut,
+    DivergenceOut,
+    ReplayOut,
+    HealthOut,
+)
 
-Method = Literal["ppl-ei", "ppl", "ppl-parametric", "es"]
-QueryMode = Literal["pair", "ranking", "archive"]
 NoiseKind = Literal["oracle", "stochastic", "mistake", "equal", "myopic", "skip"]
-Source = Literal["human", "script", "auto"]
-Role = Literal["candidate", "best", "archive"]
 N_PARAMS = 41
 MAX_AUTO = 200
 # Policies one answer may rank: far more than a person can order, far less than
@@ -63,10 +88,6 @@ class NoNul(BaseModel):
 
 class Body(NoNul):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
-
-
-class Out(BaseModel):
-    model_config = ConfigDict(allow_inf_nan=True)
 
 
 # ==================================================================== requests
@@ -158,7 +179,30 @@ class ConstantStartIn(Body):
                         description="The monthly dose, in [0.001, 0.999].")
 
 
-StartIn = Annotated[RandomStartIn | ConstantStartIn, Field(discriminator="kind")]
+class ReferenceStartIn(Body):
+    """The first policy is the session's reference treatment (a constant dose)."""
+
+    kind: Literal["reference"]
+
+
+StartIn = Annotated[RandomStartIn | ConstantStartIn | ReferenceStartIn,
+                    Field(discriminator="kind")]
+
+
+class ConstantReferenceIn(Body):
+    """A constant dose every month, drawn beside every treatment shown."""
+
+    kind: Literal["constant"]
+    dose: float = Field(REFERENCE_DOSE, ge=0.001, le=0.999,
+                        description="The monthly dose, in [0.001, 0.999].")
+
+
+class NoReferenceIn(Body):
+    kind: Literal["none"]
+
+
+ReferenceIn = Annotated[ConstantReferenceIn | NoReferenceIn, Field(discriminator="kind")]
+Note = Annotated[str, StringConstraints(max_length=MAX_NOTE)]
 Name = Annotated[str, StringConstraints(strip_whitespace=True, min_length=1, max_length=200)]
 
 
@@ -175,7 +219,19 @@ class SessionIn(Body):
     expert: ExpertIn = HumanExpertIn(kind="human")
     start: StartIn = Field(
         default_factory=lambda: RandomStartIn(kind="random"),
-        description="The first policy shown: a random draw, or a constant dose.")
+        description="The first policy shown: a random draw, a constant dose, or the reference.")
+    survival_month: int | None = Field(
+        None, ge=1, le=120,
+        description=f"The month whose survival probability the pages show, in [1, horizon] "
+                    f"(default {SURVIVAL_MONTH}, or the horizon if shorter).")
+    reference: ReferenceIn = Field(
+        default_factory=lambda: ConstantReferenceIn(kind="constant"),
+        description=f"A reference treatment shown beside every treatment: a constant dose "
+                    f"(default {REFERENCE_DOSE}) or none.")
+    planned_answers: int = Field(
+        PLANNED_ANSWERS, ge=1, le=MAX_PLANNED,
+        description="The answers planned for the session: its progress is shown against it, "
+                    "and it is done when they are given (answering may go on).")
     settings: Annotated[dict[str, Any], WithJsonSchema(settings_schema())] = Field(
         default_factory=dict,
         description="Advanced learner settings (LearnerConfig fields such as rounds, offspring, "
@@ -193,6 +249,9 @@ class AnswerIn(Body):
         description="Levels of policy ids, best first; ids in one level are tied. "
                     f"A flat list [a, b, c] is a strict order. At most {MAX_RANKED} ids in all.")
     source: Literal["human", "script"] = "human"
+    note: Note | None = Field(None, description=f"A free-text note with the answer (plain text, "
+                                                f"at most {MAX_NOTE} characters); kept in the "
+                                                f"log, the history and the export.")
 
     @field_validator("ranking")
     @classmethod
@@ -210,139 +269,6 @@ class AutoIn(Body):
         None, description="The expert to use; default the session's, or the oracle.")
 
 
-# ==================================================================== responses
-class TrajectoryOut(Out):
-    month: list[int]
-    tumor: list[float]
-    toxicity: list[float]
-    dose: list[float | None] = Field(description="Dose of months 0 … H−1; month H has none.")
-    survival: list[float]
-
-
-class ShownOut(Out):
-    id: int
-    label: str = Field(description="A neutral name (A, B, …) in the order shown.")
-    role: Role = Field(description="The new policy being placed, the current best, or another "
-                                   "archive policy (a UI may hide this from the expert).")
-
-
-class ShownPolicyOut(ShownOut):
-    trajectory: TrajectoryOut
-
-
-class QueryOut(Out):
-    session_id: str
-    id: int = Field(description="Query id = number of answers before it.")
-    kind: QueryMode
-    step: int = Field(description="Clicks already spent placing this candidate (pair mode).")
-    candidate: int
-    best: int
-    n_answers: int
-    n_calls: int = Field(description="Policies demonstrated so far (1 = the initial one).")
-    n_comparisons: int
-    conflicts: list[list[int]] = Field(
-        description="Groups of policies the answers order in a circle; their preferences "
-                    "are left out of the utility until resolved.")
-    policies: list[ShownPolicyOut]
-
-
-class SessionOut(Out):
-    id: str
-    name: str
-    created_at: datetime
-    seed: int
-    method: Method
-    query_mode: QueryMode
-    ranking_size: int
-    patient: dict[str, float]
-    horizon: int
-    expert: dict[str, Any]
-    start: dict[str, Any] = Field(
-        description='The first policy: {"kind": "random"}, {"kind": "constant", "dose": d} or '
-                    '{"kind": "given"} (settings.initial_params).')
-    config: dict[str, Any] = Field(description="The learner's full configuration.")
-    n_answers: int
-    n_calls: int
-    n_comparisons: int
-    best: int
-    open_query_id: int
-
-
-class HistoryEntryOut(Out):
-    seq: int
-    query_id: int
-    kind: QueryMode
-    step: int
-    shown: list[ShownOut]
-    ranking: list[list[int]]
-    source: Source
-    expert: dict[str, Any] | None = Field(description="The emulated expert of an auto answer.")
-    answered_at: datetime
-    sigma: float
-    alpha: float
-    n_calls: int
-    n_comparisons: int
-    best: int
-    best_score: float | None = Field(
-        description="Emulated sessions: the true score of the best policy after this answer.")
-    conflicts: list[list[int]]
-
-
-class HistoryOut(Out):
-    session_id: str
-    emulated: bool
-    open_query_id: int
-    entries: list[HistoryEntryOut]
-
-
-class PolicyOut(Out):
-    id: int
-    first_query: int = Field(description="The first query that showed it.")
-    params: list[float] = Field(description="θ[0:30] hidden weights row-major, θ[30:40] output "
-                                            "weights, θ[40] output bias.")
-    trajectory: TrajectoryOut
-    score: float = Field(description="max over months of max(tumor, toxicity); lower is better.")
-
-
-class DoseMapOut(Out):
-    tumor: list[float]
-    toxicity: list[float]
-    dose: list[list[float]] = Field(description="Rows follow toxicity, columns tumor.")
-
-
-class BestOut(PolicyOut):
-    n_answers: int
-    dose_map: DoseMapOut
-
-
-class UtilityOut(Out):
-    method: Method
-    n_answers: int
-    weights: list[float] | None = Field(description="J_t's weights over the visitation bins.")
-    layout: dict[str, Any] | None = Field(description="The bin layout the weights follow.")
-    reason: str | None = Field(description="Why there are no weights, when there are none.")
-
-
-class DivergenceOut(Out):
-    seq: int
-    query_id: int
-    what: str
-    expected: Any
-    got: Any
-
-
-class ReplayOut(Out):
-    identical: bool
-    n_answers: int
-    divergence: DivergenceOut | None
-
-
-class HealthOut(Out):
-    status: str
-    version: str
-    database: str
-
-
 # ==================================================================== export / import
 class Exported(NoNul):
     # Reading an export ignores what a later version may add.
@@ -356,6 +282,7 @@ class ExportSession(Exported):
     seed: int = Field(ge=0, le=2**63 - 1)
     config: dict[str, Any]
     expert: dict[str, Any]
+    display: dict[str, Any] | None = None
 
 
 class ExportPolicy(Exported):
@@ -387,6 +314,7 @@ class ExportAnswer(Exported):
     n_calls: int
     n_comparisons: int
     utility: list[float] | None = Field(description="J_t's weights after this answer (ppl).")
+    note: Note | None = None
 
 
 class ExportDoc(Exported):

@@ -134,6 +134,12 @@ class SessionRow(Base):
     expert: Mapped[dict] = mapped_column(JSON)  # {"kind": "human"} or {"kind": "emulated", …}
     seed: Mapped[int] = mapped_column(BigInteger)
     created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+    # What the pages show (survival month, reference treatment, planned answers); None
+    # for a session from before they existed: the defaults.  Never read by the learner.
+    display: Mapped[dict | None] = mapped_column(JSON, nullable=True)
+
+
+MAX_NOTE = 1000
 
 
 class AnswerRow(Base):
@@ -156,6 +162,8 @@ class AnswerRow(Base):
     # The emulated expert that gave an "auto" answer, so replay can re-ask it.
     expert: Mapped[dict | None] = mapped_column(JSON, nullable=True)
     created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+    # The expert's free-text note with the answer (plain text), or None.
+    note: Mapped[str | None] = mapped_column(String(MAX_NOTE), nullable=True)
 
 
 class PolicyRow(Base):

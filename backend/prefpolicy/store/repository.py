@@ -264,6 +264,13 @@ class Repository:
         return dict(self._s.execute(select(SnapshotRow.seq, SnapshotRow.summary)
                                     .where(SnapshotRow.session_id == sid)).all())
 
+    def best_history(self, sid: str) -> list[int]:
+        """The best policy after 0, 1, … answers (read inside the JSON, not whole summaries)."""
+        best = SnapshotRow.summary["best"].as_integer()
+        return [b for _, b in self._s.execute(select(SnapshotRow.seq, best)
+                                              .where(SnapshotRow.session_id == sid)
+                                              .order_by(SnapshotRow.seq)).all()]
+
     def summary(self, sid: str, seq: int) -> dict | None:
         return self._s.scalar(select(SnapshotRow.summary).where(SnapshotRow.session_id == sid,
                                                                 SnapshotRow.seq == seq))

@@ -23,7 +23,8 @@ def answer(session_id: str, body: AnswerIn, service: ServiceDep, user: UserDep) 
     a different answer to an answered query is 409; a ranking that does not
     order exactly the shown policies is 422.
     """
-    return service.answer(user, session_id, body.query_id, body.ranking, source=body.source)
+    return service.answer(user, session_id, body.query_id, body.ranking, source=body.source,
+                          note=body.note)
 
 
 @router.post("/undo", response_model=QueryOut,

@@ -16,7 +16,8 @@ def create_session(body: SessionIn, service: ServiceDep, user: UserDep) -> dict:
         user, name=body.name, patient=body.patient.model_dump(), horizon=body.horizon,
         method=body.method, query_mode=body.query_mode, ranking_size=body.ranking_size,
         seed=body.seed, expert=body.expert.model_dump(), start=body.start.model_dump(),
-        settings=body.settings)
+        settings=body.settings, display=body.model_dump(
+            include={"survival_month", "reference", "planned_answers"}, exclude_none=True))
 
 
 @router.get("", response_model=list[SessionOut])

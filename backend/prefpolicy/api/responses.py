@@ -1,0 +1,219 @@
+"""Response bodies of the REST API (pydantic v2); re-exported by :mod:`.schemas`."""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+Method = Literal["ppl-ei", "ppl", "ppl-parametric", "es"]
+QueryMode = Literal["pair", "ranking", "archive"]
+Source = Literal["human", "script", "auto"]
+Role = Literal["candidate", "best", "archive"]
+
+
+class Out(BaseModel):
+    model_config = ConfigDict(allow_inf_nan=True)
+
+
+class TrajectoryOut(Out):
+    month: list[int]
+    tumor: list[float]
+    toxicity: list[float]
+    dose: list[float | None] = Field(description="Dose of months 0 … H−1; month H has none.")
+    survival: list[float]
+
+
+class ShownOut(Out):
+    id: int
+    label: str = Field(description="A neutral name (A, B, …) in the order shown.")
+    role: Role = Field(description="The new policy being placed, the current best, or another "
+                                   "archive policy (a UI may hide this from the expert).")
+
+
+class OutcomeOut(Out):
+    """What a clinician reads off a treatment (see the README: the hazard model)."""
+
+    score: float = Field(description="max over months of max(tumor, toxicity); lower is better.")
+    peak_tumor: float
+    peak_toxicity: float
+    final_tumor: float
+    tumor_free_month: int | None = Field(description="The first month the tumor is 0, if any.")
+    survival_month: int
+    survival: float = Field(description="Survival probability at survival_month.")
+    rmst: float = Field(description="Expected months alive within the horizon (restricted "
+                                    "mean survival time).")
+    summary: str = Field(description="The treatment in plain words.")
+
+
+class SeenOut(Out):
+    query_id: int = Field(description="The last earlier query that showed this treatment.")
+    rank: int = Field(description="Its level there, 1 = best.")
+    of: int = Field(description="How many treatments that query showed.")
+
+
+class ReferenceOut(Out):
+    kind: Literal["constant"]
+    dose: float
+    label: str
+    trajectory: TrajectoryOut
+    outcome: OutcomeOut
+
+
+class ProgressOut(Out):
+    n_answers: int
+    planned_answers: int
+    done: bool = Field(description="The planned answers are given.")
+    answers_since_better: int = Field(description="Answers since the best treatment changed.")
+    stale: bool = Field(description="No better treatment for several answers.")
+
+
+class DisplayOut(Out):
+    survival_month: int
+    reference: dict[str, Any]
+    planned_answers: int
+
+
+class ShownPolicyOut(ShownOut):
+    trajectory: TrajectoryOut
+    outcome: OutcomeOut
+    seen: SeenOut | None = Field(description="Set when an earlier query showed it (not in "
+                                             "archive mode, which shows every one).")
+
+
+class QueryOut(Out):
+    session_id: str
+    id: int = Field(description="Query id = number of answers before it.")
+    kind: QueryMode
+    step: int = Field(description="Clicks already spent placing this candidate (pair mode).")
+    candidate: int
+    best: int
+    n_answers: int
+    n_calls: int = Field(description="Policies demonstrated so far (1 = the initial one).")
+    n_comparisons: int
+    conflicts: list[list[int]] = Field(
+        description="Groups of policies the answers order in a circle; their preferences "
+                    "are left out of the utility until resolved.")
+    policies: list[ShownPolicyOut]
+    reference: ReferenceOut | None
+    progress: ProgressOut
+    explain: str | None = Field(description="Why the query shows fewer treatments than asked.")
+
+
+class SessionOut(Out):
+    id: str
+    name: str
+    created_at: datetime
+    seed: int
+    method: Method
+    query_mode: QueryMode
+    ranking_size: int
+    patient: dict[str, float]
+    horizon: int
+    expert: dict[str, Any]
+    start: dict[str, Any] = Field(
+        description='The first policy: {"kind": "random"}, {"kind": "constant", "dose": d} or '
+                    '{"kind": "given"} (settings.initial_params).')
+    config: dict[str, Any] = Field(description="The learner's full configuration.")
+    display: DisplayOut
+    n_answers: int
+    n_calls: int
+    n_comparisons: int
+    best: int
+    open_query_id: int
+
+
+class HistoryEntryOut(Out):
+    seq: int
+    query_id: int
+    kind: QueryMode
+    step: int
+    shown: list[ShownOut]
+    ranking: list[list[int]]
+    source: Source
+    expert: dict[str, Any] | None = Field(description="The emulated expert of an auto answer.")
+    answered_at: datetime
+    sigma: float
+    alpha: float
+    n_calls: int
+    n_comparisons: int
+    best: int
+    best_score: float | None = Field(
+        description="Emulated sessions: the true score of the best policy after this answer.")
+    best_outcome: OutcomeOut = Field(description="The best treatment's figures after this answer.")
+    note: str | None
+    conflicts: list[list[int]]
+
+
+class HistoryOut(Out):
+    session_id: str
+    emulated: bool
+    open_query_id: int
+    entries: list[HistoryEntryOut]
+
+
+class PolicyOut(Out):
+    id: int
+    first_query: int = Field(description="The first query that showed it.")
+    params: list[float] = Field(description="θ[0:30] hidden weights row-major, θ[30:40] output "
+                                            "weights, θ[40] output bias.")
+    trajectory: TrajectoryOut
+    score: float = Field(description="max over months of max(tumor, toxicity); lower is better.")
+
+
+class DoseMapOut(Out):
+    tumor: list[float]
+    toxicity: list[float]
+    dose: list[list[float]] = Field(description="Rows follow toxicity, columns tumor.")
+
+
+class BestOut(PolicyOut):
+    n_answers: int
+    dose_map: DoseMapOut
+    outcome: OutcomeOut
+    reference: ReferenceOut | None
+    comparison: str | None = Field(description="The recommendation beside the reference.")
+    progress: ProgressOut
+
+
+class RegionOut(Out):
+    kind: Literal["rewards", "penalises"]
+    weight: float
+    tumor: str
+    toxicity: str
+    dose: str
+    text: str
+
+
+class UtilityOut(Out):
+    method: Method
+    n_answers: int
+    weights: list[float] | None = Field(description="J_t's weights over the visitation bins.")
+    layout: dict[str, Any] | None = Field(description="The bin layout the weights follow.")
+    reason: str | None = Field(description="Why there are no weights, when there are none.")
+    regions: list[RegionOut] = Field(
+        description="The cells J_t rewards and penalises most, in words (empty before the "
+                    "first answer).")
+
+
+class DivergenceOut(Out):
+    seq: int
+    query_id: int
+    what: str
+    expected: Any
+    got: Any
+
+
+class ReplayOut(Out):
+    identical: bool
+    n_answers: int
+    divergence: DivergenceOut | None
+
+
+class HealthOut(Out):
+    status: str
+    version: str
+    database: str
+
+
