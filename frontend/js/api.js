@@ -82,8 +82,9 @@ export const api = {
   session: (id) => request("GET", s(id)),
   deleteSession: (id) => request("DELETE", s(id)),
   query: (id) => request("GET", `${s(id)}/query`),
-  answer: (id, queryId, ranking) =>
-    request("POST", `${s(id)}/answers`, { body: { query_id: queryId, ranking, source: "human" } }),
+  answer: (id, queryId, ranking, note = null) =>
+    request("POST", `${s(id)}/answers`,
+      { body: { query_id: queryId, ranking, source: "human", ...(note ? { note } : {}) } }),
   undo: (id) => request("POST", `${s(id)}/undo`),
   auto: (id, n) => request("POST", `${s(id)}/auto`, { body: { n } }),
   history: (id) => request("GET", `${s(id)}/history`),

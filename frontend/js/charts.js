@@ -9,16 +9,18 @@ const COLORS = {
   toxicity: "#8e44ad",
   dose: "rgba(41, 128, 185, 0.45)",
   survival: "#27ae60",
+  reference: "#6b7280",
   path: "#e67e22",
   score: "#1d4ed8",
 };
 const FONT = { family: 'system-ui, -apple-system, "Segoe UI", Roboto, sans-serif', size: 12, color: "#1f2937" };
 const GRID = "#e5e7eb";
+// No mode bar: its buttons would sit in the Tab order of every chart, and "share"
+// means nothing offline. Hover still reads values; exports are the app's own.
 const CONFIG = {
   displaylogo: false,
+  displayModeBar: false,
   responsive: true,
-  modeBarButtonsToRemove: ["select2d", "lasso2d", "autoScale2d"],
-  toImageButtonOptions: { format: "png", scale: 2 },
 };
 
 function plotly() {
@@ -68,27 +70,58 @@ function monthTicks(horizon, width) {
   return {};
 }
 
+/** [low, 1]: one survival range for charts side by side, low enough to show every curve apart. */
+export function survivalRange(trajectories) {
+  let low = 1;
+  for (const t of trajectories) low = Math.min(low, ...t.survival);
+  return [Math.max(0, low - (1 - low) * 0.08 - 0.01), 1.005];
+}
+
 /**
  * Tumor and toxicity lines over dose bars, survival underneath, per month.
- * Pass the same `range` (sizeRange of all shown) to charts drawn side by side.
+ * Pass the same `range` (sizeRange of all shown) and `survival` (survivalRange) to
+ * charts drawn side by side; `reference` (a trajectory) is drawn as thin grey lines,
+ * and `survivalMonth` marks the month whose survival the captions give.
  */
-export function trajectoryChart(el, traj, { title = "", range, height = 360, legend = true } = {}) {
+export function trajectoryChart(el, traj, { title = "", range, height = 360, legend = true,
+  reference = null, survival = null, survivalMonth = null } = {}) {
   const months = traj.month;
   const horizon = months[months.length - 1];
   const treated = months.slice(0, horizon);
+  // The dose is on the base axis and the states on the one overlaying it, so that the
+  // lines are drawn above the bars (plotly draws an overlaying axis on top).
   const data = [
-    { type: "bar", x: treated, y: traj.dose.slice(0, horizon), name: "dose", yaxis: "y2",
+    { type: "bar", x: treated, y: traj.dose.slice(0, horizon), name: "dose", yaxis: "y",
       marker: { color: COLORS.dose }, hovertemplate: "dose %{y:.2f}<extra></extra>" },
-    { type: "scatter", mode: "lines+markers", x: months, y: traj.tumor, name: "tumor",
+  ];
+  if (reference) {
+    data.push(
+      { type: "scatter", mode: "lines", x: months, y: reference.tumor, name: "reference tumor",
+        yaxis: "y2", line: { color: COLORS.reference, width: 1.2 },
+        hovertemplate: "reference tumor %{y:.2f}<extra></extra>" },
+      { type: "scatter", mode: "lines", x: months, y: reference.toxicity, name: "reference toxicity",
+        yaxis: "y2", line: { color: COLORS.reference, width: 1.2, dash: "dot" },
+        hovertemplate: "reference toxicity %{y:.2f}<extra></extra>" },
+      { type: "scatter", mode: "lines", x: months, y: reference.survival, name: "reference survival",
+        xaxis: "x2", yaxis: "y3", line: { color: COLORS.reference, width: 1.2 },
+        hovertemplate: "reference survival %{y:.3f}<extra></extra>" });
+  }
+  data.push(
+    { type: "scatter", mode: "lines+markers", x: months, y: traj.tumor, name: "tumor", yaxis: "y2",
       line: { color: COLORS.tumor, width: 2.5 }, marker: { size: 5 },
       hovertemplate: "tumor %{y:.2f}<extra></extra>" },
     { type: "scatter", mode: "lines+markers", x: months, y: traj.toxicity, name: "toxicity",
-      line: { color: COLORS.toxicity, width: 2.5, dash: "dot" }, marker: { size: 5, symbol: "square" },
-      hovertemplate: "toxicity %{y:.2f}<extra></extra>" },
+      yaxis: "y2", line: { color: COLORS.toxicity, width: 2.5, dash: "dot" },
+      marker: { size: 5, symbol: "square" }, hovertemplate: "toxicity %{y:.2f}<extra></extra>" },
     { type: "scatter", mode: "lines", x: months, y: traj.survival, name: "survival",
       xaxis: "x2", yaxis: "y3", line: { color: COLORS.survival, width: 2 },
-      hovertemplate: "survival %{y:.3f}<extra></extra>" },
-  ];
+      hovertemplate: "survival %{y:.3f}<extra></extra>" });
+  if (survivalMonth !== null && survivalMonth <= horizon) {
+    data.push({ type: "scatter", mode: "markers", x: [survivalMonth], y: [traj.survival[survivalMonth]],
+      name: `survival at month ${survivalMonth}`, xaxis: "x2", yaxis: "y3", cliponaxis: false,
+      marker: { size: 8, color: COLORS.survival, line: { color: "#ffffff", width: 1 } },
+      hovertemplate: `survival at month ${survivalMonth}: %{y:.3f}<extra></extra>` });
+  }
   const xrange = [-0.5, horizon + 0.5];
   const layout = (width) => ({
     ...base(title, height),
@@ -100,33 +133,35 @@ export function trajectoryChart(el, traj, { title = "", range, height = 360, leg
     xaxis: { anchor: "y", range: xrange, showticklabels: false, gridcolor: GRID, ...monthTicks(horizon, width) },
     xaxis2: { anchor: "y3", matches: "x", range: xrange, gridcolor: GRID,
       title: { text: "month", standoff: 4 }, ...monthTicks(horizon, width) },
-    yaxis: { domain: [0.36, 1], range: range || sizeRange([traj]), gridcolor: GRID, zeroline: false,
-      title: { text: "tumor, toxicity" } },
-    yaxis2: { overlaying: "y", side: "right", range: [0, 1], dtick: 0.25, showgrid: false,
-      title: { text: "dose" } },
-    yaxis3: { domain: [0, 0.24], range: [0, 1.02], dtick: 0.5, gridcolor: GRID, zeroline: false,
-      title: { text: "survival" } },
+    yaxis: { domain: [0.36, 1], side: "right", range: [0, 1], dtick: 0.25, showgrid: false,
+      zeroline: false, title: { text: "dose" } },
+    yaxis2: { overlaying: "y", side: "left", range: range || sizeRange([traj]), gridcolor: GRID,
+      zeroline: false, title: { text: "tumor, toxicity" } },
+    yaxis3: { domain: [0, 0.24], range: survival || survivalRange([traj]), nticks: 3,
+      gridcolor: GRID, zeroline: false, title: { text: "survival" } },
   });
   el.setAttribute("role", "img");
-  el.setAttribute("aria-label", `${title ? `${title}: ` : ""}${describeTrajectory(traj)}`);
+  el.setAttribute("aria-label", `${title ? `${title}: ` : ""}${describeTrajectory(traj, survivalMonth)}`);
   return draw(el, data, layout);
 }
 
 /** One legend for charts drawn side by side (each chart then draws none). */
-export function trajectoryLegend() {
+export function trajectoryLegend(reference = null) {
   const item = (cls, text) => h("li", {}, h("span", { class: `key key-${cls}`, "aria-hidden": "true" }), text);
   return h("ul", { class: "chart-legend", "aria-label": "Chart legend" },
     item("tumor", "tumor size"), item("toxicity", "toxicity"), item("dose", "dose (right axis, 0–1)"),
-    item("survival", "survival (lower panel)"));
+    item("survival", "survival (lower panel)"),
+    reference ? item("reference", `reference: ${reference.label} (thin grey)`) : null);
 }
 
-export function describeTrajectory(traj) {
+export function describeTrajectory(traj, survivalMonth = null) {
   const last = traj.month.length - 1;
+  const month = survivalMonth === null ? last : Math.min(survivalMonth, last);
   const doses = traj.dose.slice(0, last);
   const mean = doses.reduce((a, b) => a + b, 0) / Math.max(1, doses.length);
   return `tumor ${traj.tumor[0].toFixed(2)} → ${traj.tumor[last].toFixed(2)} ` +
     `(peak ${Math.max(...traj.tumor).toFixed(2)}), toxicity peak ${Math.max(...traj.toxicity).toFixed(2)}, ` +
-    `mean dose ${mean.toFixed(2)}, survival at month ${last} ${traj.survival[last].toFixed(3)}`;
+    `mean dose ${mean.toFixed(2)}, survival at month ${month} ${traj.survival[month].toFixed(3)}`;
 }
 
 /** The policy's dose over (tumor, toxicity), with the path its own patient takes. */
@@ -137,7 +172,7 @@ export function doseMapChart(el, map, traj, { height = 420 } = {}) {
       colorbar: { title: { text: "dose" }, thickness: 14, len: 0.9 },
       hovertemplate: "tumor %{x:.2f}<br>toxicity %{y:.2f}<br>dose %{z:.2f}<extra></extra>" },
     { type: "scatter", mode: "lines+markers", x: traj.tumor, y: traj.toxicity,
-      name: "patient's path, month 0 →", line: { color: COLORS.path, width: 2.5 },
+      name: "patient's path, month 0 →", line: { color: COLORS.path, width: 2.5 }, cliponaxis: false,
       marker: { size: traj.month.map((m) => (m === 0 ? 12 : 7)), color: COLORS.path,
         symbol: traj.month.map((m) => (m === 0 ? "diamond" : "circle")), line: { color: "#ffffff", width: 1 } },
       text: traj.month.map((m) => `month ${m}`),
@@ -164,7 +199,9 @@ export function doseMapChart(el, map, traj, { height = 420 } = {}) {
 export function utilityChart(el, weights, layout) {
   const [nTumor, nToxicity, nDose] = layout.shape;
   const { tumor: tumorLabels, toxicity: toxicityLabels, dose: doseLabels } = layout.labels;
-  const cols = Math.min(5, nDose);
+  // Five panels a row where they fit, fewer on a narrow page (titles must not overlap).
+  const room = el.clientWidth || 1000;
+  const cols = Math.min(room < 640 ? 2 : room < 900 ? 3 : 5, nDose);
   const rows = Math.ceil(nDose / cols);
   const gapX = 0.035;
   const gapY = 0.14;
@@ -217,24 +254,46 @@ export function utilityChart(el, weights, layout) {
   return draw(el, data, figure);
 }
 
-/** Emulated sessions: the true score of the recommended policy after each expert call. */
-export function bestScoreChart(el, points) {
-  const data = [{ type: "scatter", mode: "lines+markers", x: points.map((p) => p.calls),
-    y: points.map((p) => p.score), line: { color: COLORS.score, width: 2, shape: "hv" },
-    marker: { size: 6 }, name: "best score",
-    hovertemplate: "%{x} expert calls<br>score %{y:.3f}<extra></extra>" }];
+/**
+ * The recommended treatment after each answer: its peaks of tumor and toxicity and its
+ * survival figure, with the reference treatment's as dashed lines. `points` are
+ * {answers, peak_tumor, peak_toxicity, survival, survival_month}.
+ */
+export function progressChart(el, points, reference = null, { height = 300 } = {}) {
+  const x = points.map((p) => p.answers);
+  const line = (y, name, color, dash, axis = "y") => ({ type: "scatter", mode: "lines+markers", x, y,
+    name, yaxis: axis, line: { color, width: 2, shape: "hv", dash }, marker: { size: 5 },
+    hovertemplate: `${name} %{y:.2f}<extra></extra>` });
+  const data = [
+    line(points.map((p) => p.peak_tumor), "peak tumor", COLORS.tumor),
+    line(points.map((p) => p.peak_toxicity), "peak toxicity", COLORS.toxicity, "dot"),
+    line(points.map((p) => p.survival), "survival", COLORS.survival, undefined, "y2"),
+  ];
+  const month = points.length ? points[0].survival_month : reference?.survival_month;
+  const shapes = [];
+  if (reference && points.length) {
+    const flat = (y, yref, color) => ({ type: "line", xref: "x", yref, x0: x[0], x1: x[x.length - 1],
+      y0: y, y1: y, line: { color, width: 1.2, dash: "dash" } });
+    shapes.push(flat(reference.score, "y", COLORS.reference), flat(reference.survival, "y2", COLORS.survival));
+  }
   const layout = {
-    ...base("True score of the recommended policy (lower is better)", 250),
-    margin: { l: 60, r: 20, t: 40, b: 48 },
-    showlegend: false,
-    xaxis: { title: { text: "expert calls (policies demonstrated)" }, gridcolor: GRID, rangemode: "tozero" },
-    yaxis: { title: { text: "max of tumor, toxicity" }, gridcolor: GRID, rangemode: "tozero" },
+    ...base("The recommendation over the answers", height),
+    margin: { l: 56, r: 56, t: 40, b: 48 },
+    hovermode: "x unified",
+    legend: { orientation: "h", x: 1, xanchor: "right", y: 1.0, yanchor: "bottom", font: { size: 11 } },
+    xaxis: { title: { text: "answers" }, gridcolor: GRID, dtick: points.length > 20 ? undefined : 1 },
+    yaxis: { title: { text: "peak" }, gridcolor: GRID, rangemode: "tozero" },
+    yaxis2: { title: { text: `survival at month ${month ?? "–"}` }, overlaying: "y", side: "right",
+      range: [0, 1], dtick: 0.25, showgrid: false },
+    shapes,
   };
   el.setAttribute("role", "img");
   const last = points[points.length - 1];
   el.setAttribute("aria-label", last
-    ? `Best score per expert call, ${points[0].score.toFixed(3)} at ${points[0].calls} calls to ` +
-      `${last.score.toFixed(3)} at ${last.calls} calls`
+    ? `The recommendation after each of ${points.length} answers: peak tumor ` +
+      `${points[0].peak_tumor.toFixed(2)} to ${last.peak_tumor.toFixed(2)}, peak toxicity ` +
+      `${points[0].peak_toxicity.toFixed(2)} to ${last.peak_toxicity.toFixed(2)}, survival ` +
+      `${points[0].survival.toFixed(2)} to ${last.survival.toFixed(2)}`
     : "No answers yet");
   return draw(el, data, layout);
 }

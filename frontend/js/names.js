@@ -1,6 +1,6 @@
 // Readable names of the API's settings, shared by the views.
 
-export const METHOD_NAMES = { "ppl-ei": "PPL-EI", ppl: "PPL", "ppl-parametric": "PPL-Parametric", es: "(1+11)-ES" };
+export const METHOD_NAMES = { "ppl-ei": "PPL-EI", ppl: "PPL", "ppl-parametric": "PPL-Parametric", es: "Evolution strategy" };
 export const MODE_NAMES = { pair: "pairs", ranking: "ranking", archive: "whole archive" };
 export const NOISE_PARAMS = {
   stochastic: { key: "beta", symbol: "β", name: "Rationality β", default: 10, min: 0, step: 0.5 },

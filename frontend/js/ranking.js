@@ -1,10 +1,13 @@
-// The ranking editor: order the shown policies best first, with ties, by
-// dragging a card or from the keyboard (↑/↓ move the focused card, = ties it
-// with the next one).
+// The ranking editor: every shown policy starts in the "not yet placed" pool;
+// placing one puts it below those placed. Placed cards are ordered best first,
+// with ties, by dragging a card or from the keyboard (↑/↓ move the focused card,
+// = ties it with the next one). The ranking is complete, and can be sent, only
+// when the pool is empty: one click can never send an order nobody chose.
 //
-// State: `order` (ids, best first) and `tied[i]` (is order[i] equally good as
-// order[i + 1]). A moved card leaves its tie group; it joins a group only
-// when dropped between two of its members.
+// State: `order` (placed ids, best first), `tied[i]` (is order[i] equally good as
+// order[i + 1]) and `pool` (ids not yet placed, in screen order). A moved card
+// leaves its tie group; it joins a group only when dropped between two of its
+// members.
 
 import { h, clear, uid } from "./dom.js";
 
@@ -34,14 +37,31 @@ export function levels({ order, tied }) {
   return out;
 }
 
-export function initialState(ids) {
-  return { order: [...ids], tied: ids.slice(1).map(() => false) };
+/** The card at `from` back in the pool (pure). */
+export function unplace(state, from) {
+  const { order, tied } = move(state, from, state.order.length - 1);
+  const [id] = order.splice(order.length - 1, 1);
+  tied.splice(tied.length - 1, 1);
+  return { order, tied, pool: [...state.pool, id] };
 }
 
-function valid(state, ids) {
-  return state && Array.isArray(state.order) && Array.isArray(state.tied) &&
-    state.order.length === ids.length && state.tied.length === ids.length - 1 &&
-    [...state.order].sort().join() === [...ids].sort().join();
+/** `id` from the pool to the bottom of the ranking (pure). */
+export function place(state, id) {
+  return { order: [...state.order, id], tied: state.order.length ? [...state.tied, false] : [],
+    pool: state.pool.filter((p) => p !== id) };
+}
+
+export function initialState(ids) {
+  return { order: [], tied: [], pool: [...ids] };
+}
+
+/** An earlier state for the same ids (a draft, or what was sent), else null. */
+function restored(state, ids) {
+  if (!state || !Array.isArray(state.order) || !Array.isArray(state.tied)) return null;
+  const pool = Array.isArray(state.pool) ? state.pool : [];
+  const same = [...state.order, ...pool].map(String).sort().join() === ids.map(String).sort().join();
+  if (!same || state.tied.length !== Math.max(0, state.order.length - 1)) return null;
+  return { order: [...state.order], tied: [...state.tied], pool: [...pool] };
 }
 
 const DRAG_THRESHOLD = 4;
@@ -50,7 +70,7 @@ export class RankingEditor {
   /**
    * @param {object} options
    * @param {Array<{id:number,label:string,caption:string}>} options.items in screen order
-   * @param {object} [options.state] an earlier {order, tied} for the same items
+   * @param {object} [options.state] an earlier {order, tied, pool} for the same items
    * @param {(state) => void} [options.onChange]
    * @param {(text:string) => void} [options.announce] for screen readers
    * @param {(label:string|null) => void} [options.onHighlight]
@@ -58,24 +78,34 @@ export class RankingEditor {
   constructor({ items, state, onChange, announce, onHighlight }) {
     this.items = new Map(items.map((item) => [item.id, item]));
     const ids = items.map((item) => item.id);
-    this.state = valid(state, ids) ? state : initialState(ids);
+    this.state = restored(state, ids) || initialState(ids);
     this.onChange = onChange || (() => {});
     this.announce = announce || (() => {});
     this.onHighlight = onHighlight || (() => {});
     this.disabled = false;
     this.helpId = uid("ranking-help");
+    this.pool = h("ul", { class: "rank-pool", "aria-label": "Not yet placed" });
     this.list = h("ol", { class: "rank-list", "aria-label": "Your ranking, best first",
       "aria-describedby": this.helpId });
     this.element = h("div", { class: "ranking-editor" },
+      h("h4", { class: "rank-heading" }, "Not yet placed"),
+      this.pool,
+      h("h4", { class: "rank-heading" }, "Your ranking, best first"),
+      this.list,
       h("p", { id: this.helpId, class: "hint" },
-        "Best at the top. Drag a card, or focus it and press ↑ / ↓ (Home / End for top / bottom). " +
-        "Press = or use the tie button to mark a card and the one below as equally good."),
-      this.list);
+        "Place the best first: each one placed goes below the others. Then drag a card, or " +
+        "focus it and press ↑ / ↓ (Home / End for top / bottom). Press = or use the tie button " +
+        "to mark a card and the one below as equally good."));
     this.render();
   }
 
   levels() {
     return levels(this.state);
+  }
+
+  /** Every card placed: the ranking can be sent. */
+  complete() {
+    return this.state.pool.length === 0;
   }
 
   /** While busy the editor ignores drags and keys (its buttons sit in a disabled fieldset). */
@@ -92,11 +122,24 @@ export class RankingEditor {
   }
 
   commit(state, focusId, message) {
-    this.state = state;
+    this.state = { pool: this.state.pool, ...state }; // a move or a tie leaves the pool as it is
     this.render();
     this.onChange(this.state);
-    if (focusId !== undefined) this.list.querySelector(`[data-id="${focusId}"]`)?.focus();
+    if (focusId !== undefined) this.element.querySelector(`[data-id="${focusId}"]`)?.focus();
     if (message) this.announce(message);
+  }
+
+  place(id) {
+    const next = this.state.pool.find((p) => p !== id);
+    const state = place(this.state, id);
+    const n = state.order.length;
+    this.commit(state, next ?? id, `${this.label(id)} placed ${n === 1 ? "first" : `at position ${n}`}` +
+      (state.pool.length ? `; ${state.pool.length} left to place.` : "; every treatment is placed."));
+  }
+
+  unplace(i) {
+    const id = this.state.order[i];
+    this.commit(unplace(this.state, i), id, `${this.label(id)} is back among those not yet placed.`);
   }
 
   moveTo(from, to, how = "") {
@@ -126,9 +169,31 @@ export class RankingEditor {
     return out;
   }
 
+  renderPool() {
+    clear(this.pool);
+    if (!this.state.pool.length) {
+      this.pool.append(h("li", { class: "rank-pool-empty" }, "All placed."));
+      return;
+    }
+    for (const id of this.state.pool) {
+      const item = this.items.get(id);
+      this.pool.append(h("li", { class: "rank-pool-item" },
+        h("button", { type: "button", class: "btn btn-secondary btn-place", dataset: { id: String(id) },
+          onclick: () => { if (!this.disabled) this.place(id); },
+          "aria-label": `Place ${item.label} ${this.state.order.length ? "next" : "first"}` },
+        h("span", { class: "chip", "aria-hidden": "true" }, item.label),
+        h("span", { "aria-hidden": "true" }, this.state.order.length ? "place next" : "place first")),
+        h("span", { class: "rank-caption" }, item.caption || "")));
+    }
+  }
+
   render() {
+    this.renderPool();
     clear(this.list);
     const { order, tied } = this.state;
+    if (!order.length) {
+      this.list.append(h("li", { class: "rank-empty" }, "Nothing placed yet."));
+    }
     const n = order.length;
     const places = this.places();
     order.forEach((id, i) => {
@@ -163,7 +228,9 @@ export class RankingEditor {
           onclick: () => this.moveTo(i, i - 1) }, "↑"),
         h("button", { type: "button", class: "icon-btn", "aria-label": `Move ${item.label} down`,
           title: "Move down (↓)", disabled: i === n - 1,
-          onclick: () => this.moveTo(i, i + 1) }, "↓")),
+          onclick: () => this.moveTo(i, i + 1) }, "↓"),
+        h("button", { type: "button", class: "icon-btn", "aria-label": `Take ${item.label} out of the ranking`,
+          title: "Back to those not yet placed", onclick: () => this.unplace(i) }, "×")),
       next === null ? null : h("button", {
         type: "button", class: "tie-toggle", "aria-pressed": String(tied[i]),
         "aria-label": tied[i] ? `${item.label} and ${next} are equally good; untie them`

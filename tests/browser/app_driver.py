@@ -90,7 +90,7 @@ def card_ids(page: Page) -> list[int]:
 
 
 def stat(page: Page, name: str) -> int:
-    return int(page.locator(f'.stat[data-stat="{name}"] strong').inner_text())
+    return int(page.locator(f'.stat[data-stat="{name}"]').get_attribute("data-value"))
 
 
 def open_view(page: Page, name: str) -> None:
@@ -139,3 +139,13 @@ def sign_in(page: Page, name: str, password: str, *, press_enter: bool = False) 
         form.get_by_label("Password").press("Enter")
     else:
         form.get_by_role("button", name="Sign in").click()
+
+
+def place_all(page: Page) -> None:
+    """Place every ranking card from the pool, in screen order; Submit waits until the last."""
+    submit = page.get_by_role("button", name="Submit ranking")
+    buttons = page.locator(".rank-pool .btn-place")
+    while buttons.count():
+        expect(submit).to_be_disabled()
+        buttons.first.click()
+    expect(submit).to_be_enabled()

@@ -27,6 +27,9 @@ def test_every_view_loads_with_the_network_cut_off(page, live_server):
                            ("History & replay", ".entry .js-plotly-plot"),
                            ("Sessions", "tbody tr")]:
         open_view(page, view)
+        if view == "What it learned":  # the words first, the heatmaps on demand
+            expect(page.locator("[data-regions]")).to_be_visible()
+            page.get_by_text("Show every weight as heatmaps").click()
         expect(page.locator(selector).first).to_be_visible()
     assert page.watch.external == []
 

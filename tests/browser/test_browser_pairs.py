@@ -39,13 +39,13 @@ def test_a_clinician_teaches_a_policy_in_pairs(page, live_server):
     watch_busy(page)
 
     answers = []  # what the screen said, checked against the server's log below
-    for k, button in enumerate(["A is better", "B is better", "A is better", "Equally good",
+    for k, button in enumerate(["A is better", "B is better", "A is better", "Can't decide",
                                 "B is better"]):
         a, b = shown_ids(page)
         page.get_by_role("button", name=button, exact=True).click()
         wait_for_query(page, k + 1)
         answers.append({"A is better": [[a], [b]], "B is better": [[b], [a]],
-                        "Equally good": [[a, b]]}[button])
+                        "Can't decide": [[a, b]]}[button])
     states = busy_states(page)
     assert len(states) == 5 and all(s["disabled"] and s["spinner"] for s in states), states
     assert all("Retraining" in s["text"] for s in states)
@@ -61,7 +61,7 @@ def test_a_clinician_teaches_a_policy_in_pairs(page, live_server):
     answers.append([[b], [a]])
     assert [e["ranking"] for e in api("/history")["entries"]] == answers
     assert (stat(page, "answers"), stat(page, "comparisons")) == (7, 7)
-    assert stat(page, "expert-calls") == api("")["n_calls"]
+    assert stat(page, "treatments-shown") == api("")["n_calls"]
     assert page.evaluate("window.sameDocument")  # no page reload along the way
 
     page.get_by_role("button", name="Undo last answer").click()
@@ -78,21 +78,28 @@ def test_a_clinician_teaches_a_policy_in_pairs(page, live_server):
 
     open_view(page, "Best policy")
     best = page.locator(".best-view")
-    expect(best.get_by_role("heading", name="Current best policy")).to_be_visible()
-    expect(best.locator(".js-plotly-plot")).to_have_count(2)
+    expect(best.get_by_role("heading", name="The recommendation")).to_be_visible()
+    expect(best.locator(".js-plotly-plot")).to_have_count(3)
     expect(best.locator("svg text", has_text="tumor size M")).to_be_visible()
-    expect(best).to_contain_text(f"policy #{api('/best')['id']}")
-    screenshot(page, "best-policy")
+    recommended = api("/best")
+    expect(best).to_contain_text(f"treatment #{recommended['id']}")
+    expect(best.locator("[data-recommendation]")).to_contain_text(recommended["outcome"]["summary"])
+    expect(best.locator("[data-comparison]")).to_contain_text(
+        f"Peak {recommended['outcome']['score']:.2f} vs 2.74 for constant 0.5")
+    screenshot(page, "best-policy", docs="screenshot-best.png")
 
     open_view(page, "What it learned")
     learned = page.locator(".learned-view")
+    expect(learned.locator("[data-regions]")).to_contain_text("a dose of")
+    expect(learned.locator(".js-plotly-plot")).to_have_count(0)  # the heatmaps on demand
+    learned.get_by_text("Show every weight as heatmaps").click()
     expect(learned.locator(".js-plotly-plot")).to_have_count(1)
     layout = api("/utility")["layout"]
     for label in layout["labels"]["dose"][:1] + layout["labels"]["dose"][-1:]:
         expect(learned.locator("svg text", has_text=f"dose {label}")).to_have_count(1)
     last_tumor_bin = layout["labels"]["tumor"][-1]
     expect(learned.locator("svg text", has_text=last_tumor_bin).first).to_be_visible()
-    screenshot(page, "learned")
+    screenshot(page, "learned", docs="screenshot-learned.png")
 
     open_view(page, "History & replay")
     history = page.locator(".history-view")
@@ -105,8 +112,9 @@ def test_a_clinician_teaches_a_policy_in_pairs(page, live_server):
     expect(history.locator(".entry")).to_contain_text("new policy")
     page.keyboard.press("ArrowDown")
     expect(history.locator(".entry-position")).to_have_text("Answer 2 of 7")
-    expect(history.locator(".fact", has_text="σ after")).to_be_visible()
-    expect(history.locator(".fact", has_text="α after")).to_be_visible()
+    history.get_by_text("The learner's state after it").click()
+    expect(history.locator(".fact", has_text="search step σ")).to_be_visible()
+    expect(history.locator(".fact", has_text="exploration weight α")).to_be_visible()
     history.get_by_role("button", name="Check replay").click()
     expect(history.locator('[data-replay="identical"]')).to_contain_text(
         "The log reproduces the session")

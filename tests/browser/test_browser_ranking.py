@@ -4,7 +4,7 @@ import pytest
 
 pytest.importorskip("playwright.sync_api", reason="browser tests need Playwright for Python")
 
-from app_driver import card_ids, create_session, drag_card, screenshot, wait_for_query
+from app_driver import card_ids, create_session, drag_card, place_all, screenshot, wait_for_query
 from playwright.sync_api import expect
 
 
@@ -18,7 +18,12 @@ def test_an_expert_orders_rankings_by_drag_and_keyboard_with_ties(page, live_ser
     submit = page.get_by_role("button", name="Submit ranking")
     cards = page.locator(".rank-card")
 
-    # The first query has the two policies there are: the keyboard puts B first.
+    # The first query has the two policies there are, and says why; nothing is placed yet.
+    expect(page.locator("[data-explain]")).to_contain_text("Only 2 treatments have been demonstrated")
+    expect(cards).to_have_count(0)
+    expect(submit).to_be_disabled()
+    place_all(page)
+    # The keyboard puts B first.
     expect(cards).to_have_count(2)
     first, second = card_ids(page)
     cards.nth(1).focus()
@@ -31,6 +36,7 @@ def test_an_expert_orders_rankings_by_drag_and_keyboard_with_ties(page, live_ser
     assert logged(0) == [[second], [first]]
 
     # Three now: the mouse drags the last card to the top.
+    place_all(page)
     expect(cards).to_have_count(3)
     order = card_ids(page)
     drag_card(page, 2, 0)
@@ -42,6 +48,7 @@ def test_an_expert_orders_rankings_by_drag_and_keyboard_with_ties(page, live_ser
     assert logged(1) == [[order[0]], [order[2]], [order[1]]]
 
     # Four (k = 4): End sends a card to the bottom, ties group neighbours, = ungroups.
+    place_all(page)
     expect(cards).to_have_count(4)
     expect(page.locator(".ranking-charts .js-plotly-plot")).to_have_count(4)
     order = card_ids(page)

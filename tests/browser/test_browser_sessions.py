@@ -9,7 +9,7 @@ import pytest
 
 pytest.importorskip("playwright.sync_api", reason="browser tests need Playwright for Python")
 
-from app_driver import card_ids, create_session, open_view, screenshot, stat, wait_for_query
+from app_driver import card_ids, create_session, open_view, place_all, screenshot, stat, wait_for_query
 from factories import FAST
 from playwright.sync_api import expect
 
@@ -42,7 +42,7 @@ def test_an_emulated_expert_answers_and_the_session_travels(page, live_server):
     history = page.locator(".history-view")
     expect(history.locator(".timeline-item")).to_have_count(12)
     expect(history.locator(".scores .js-plotly-plot")).to_be_visible()
-    expect(history.locator(".scores svg text", has_text="expert calls")).to_be_visible()
+    expect(history.locator(".scores svg text.xtitle")).to_have_text("answers")
     expect(history.locator(".entry")).to_contain_text(
         "answered by the emulated expert (mistake (ε = 0.2))")
     history.get_by_role("button", name="Check replay").click()
@@ -87,6 +87,7 @@ def test_a_refused_request_says_why_and_loses_nothing(page, live_server):
 
     page.goto(f"/#/sessions/{sid}/query")
     wait_for_query(page, 1)
+    place_all(page)
     cards = page.locator(".rank-card")
     cards.nth(2).focus()
     page.keyboard.press("ArrowUp")

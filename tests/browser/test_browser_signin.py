@@ -124,7 +124,7 @@ def test_an_ended_sign_in_asks_again_and_returns_to_the_view(page, live_server):
     expect(page).to_have_url(re.compile(rf"#/sessions/{sid}/learned$"))  # the route is kept
 
     sign_in(page, live_server.user, live_server.password)
-    expect(page.locator(".learned-view .js-plotly-plot")).to_be_visible()
+    expect(page.locator(".learned-view [data-nothing-learned]")).to_contain_text("Nothing learned yet")
     expect(page.locator(".session-title")).to_have_text("Night shift")
     expect(page.locator("#alerts")).to_be_empty()
 

@@ -1,52 +1,94 @@
-// The current best policy: its treatment, and its dose over (tumor, toxicity).
+// The recommendation: the best treatment so far in plain words, beside the
+// reference treatment, the session's progress, its course, and its dose over
+// (tumor, toxicity).
 
 import { api } from "../api.js";
 import { h, fmt } from "../dom.js";
-import { trajectoryChart, doseMapChart, describeTrajectory } from "../charts.js";
+import { trajectoryChart, doseMapChart, describeTrajectory, progressChart, sizeRange,
+  survivalRange } from "../charts.js";
 import { showError } from "../notify.js";
 
 export async function mount(root, ctx) {
   const section = h("section", { class: "view best-view", "aria-labelledby": "best-heading" },
-    h("div", { class: "view-head" }, h("h2", { id: "best-heading", tabindex: "-1" }, "Current best policy")),
+    h("div", { class: "view-head" }, h("h2", { id: "best-heading", tabindex: "-1" }, "The recommendation")),
     h("p", { class: "loading" }, "Loading…"));
   root.append(section);
   let best;
+  let history;
   try {
-    best = await api.best(ctx.session.id);
+    [best, history] = await Promise.all([api.best(ctx.session.id), api.history(ctx.session.id)]);
   } catch (error) {
-    if (ctx.alive()) showError(error, { title: "Could not load the best policy" });
+    if (ctx.alive()) {
+      section.querySelector(".loading").textContent = "Not loaded.";
+      showError(error, { title: "Could not load the recommendation", action: retry(ctx) });
+    }
     return undefined;
   }
   if (!ctx.alive()) return undefined;
   section.querySelector(".loading").remove();
+  const { outcome, progress, reference } = best;
   const trajectory = h("div", { class: "chart" });
   const doseMap = h("div", { class: "chart" });
-  const last = best.trajectory.month.length - 1;
+  const progressEl = h("div", { class: "chart" });
+  const shown = [best.trajectory, ...(reference ? [reference.trajectory] : [])];
   section.append(
-    h("p", { class: "lead" },
+    progress.done ? h("div", { class: "callout callout-done", "data-done": "" },
+      h("strong", {}, `Done: the ${progress.planned_answers} planned answers are given. `),
+      "This is the recommendation; export the session (JSON or CSV) from the bar above to keep it. " +
+      "Answering may go on.") : null,
+    h("p", { class: "lead", "data-recommendation": "" },
       best.n_answers === 0
-        ? "No answer yet: this is the first random policy. It becomes better as you answer queries."
-        : `After ${best.n_answers} ${best.n_answers === 1 ? "answer" : "answers"}, the policy ranked best is ` +
-          `policy #${best.id}, first shown in query ${best.first_query}.`),
+        ? `No answer yet: this is the first treatment shown (treatment #${best.id}). ` +
+          "It becomes better as you answer. It gives "
+        : `After ${best.n_answers} ${best.n_answers === 1 ? "answer" : "answers"} ` +
+          `(of ${progress.planned_answers} planned), the treatment ranked best ` +
+          `(treatment #${best.id}) gives `,
+      h("strong", {}, outcome.summary), "."),
+    best.comparison ? h("p", { class: "comparison", "data-comparison": "" }, capitalise(best.comparison), ".") : null,
+    progress.stale ? h("p", { class: "callout callout-info", "data-stale": "" },
+      `No better treatment found in the last ${progress.answers_since_better} answers.`) : null,
     h("dl", { class: "facts" },
-      fact("Peak of max(tumor, toxicity)", fmt(best.score, 3), "The emulated experts' criterion; lower is better."),
-      fact("Tumor at the end", fmt(best.trajectory.tumor[last])),
-      fact("Peak toxicity", fmt(Math.max(...best.trajectory.toxicity))),
-      fact(`Survival at month ${last}`, fmt(best.trajectory.survival[last], 3))),
+      fact("Peak of max(tumor, toxicity)", fmt(outcome.score, 2),
+        reference ? `${fmt(reference.outcome.score, 2)} for the reference; lower is better.` : "Lower is better."),
+      fact("Tumor at the end", fmt(outcome.final_tumor)),
+      fact("Peak toxicity", fmt(outcome.peak_toxicity)),
+      fact(`Survival at month ${outcome.survival_month}`, fmt(outcome.survival),
+        reference ? `${fmt(reference.outcome.survival)} for the reference.` : null),
+      fact("Months alive on average", `${fmt(outcome.rmst, 1)} of ${best.trajectory.month.length - 1}`,
+        "Restricted mean survival time within the treatment.")),
     h("div", { class: "best-grid" },
       h("figure", { class: "chart-card" }, trajectory,
-        h("figcaption", {}, describeTrajectory(best.trajectory))),
+        h("figcaption", {}, describeTrajectory(best.trajectory, outcome.survival_month),
+          reference ? `; thin grey: the reference, ${reference.label}` : "")),
       h("figure", { class: "chart-card" }, doseMap,
         h("figcaption", {}, "The dose the policy gives in every state; " +
           "the line is the path of this patient, month by month."))),
+    h("figure", { class: "chart-card wide" }, progressEl,
+      h("figcaption", {}, history.entries.length
+        ? "The recommended treatment after each answer: its peaks and its survival figure" +
+          (reference ? `, with the reference (${reference.label}) dashed.` : ".")
+        : "Its course over the answers appears after the first answer.")),
     h("details", { class: "params" },
       h("summary", {}, `Its ${best.params.length} parameters`),
       h("p", { class: "hint" }, "θ[0:30] hidden weights (10 rows of tumor, toxicity, bias), " +
         "θ[30:40] output weights, θ[40] output bias."),
       h("pre", { class: "code" }, JSON.stringify(best.params.map((x) => Number(x.toPrecision(6)))))));
-  trajectoryChart(trajectory, best.trajectory, { title: `Treatment by policy #${best.id}`, height: 420 });
+  trajectoryChart(trajectory, best.trajectory, { title: "The recommended treatment", height: 420,
+    range: sizeRange(shown), survival: survivalRange(shown), survivalMonth: outcome.survival_month,
+    reference: reference?.trajectory ?? null });
   doseMapChart(doseMap, best.dose_map, best.trajectory, { height: 420 });
+  progressChart(progressEl, history.entries.map((e) => ({ answers: e.seq + 1, ...e.best_outcome })),
+    reference?.outcome ?? null);
   return undefined;
+}
+
+/** "Try again" after a failure: the view is mounted anew. */
+export function retry(ctx) {
+  return { label: "Try again", run: () => ctx.navigate(location.hash) };
+}
+
+export function capitalise(text) {
+  return text.charAt(0).toUpperCase() + text.slice(1);
 }
 
 function fact(term, value, hint) {

@@ -1,14 +1,15 @@
-// History and replay: step through every answered query (what was shown, with
-// the roles revealed, what was answered, σ and α after it), the true best
-// score per expert call for emulated sessions, and a check that the log
-// reproduces the session.
+// History and replay: the recommendation's course over the answers, every
+// answered query (what was shown, with the roles revealed, what was answered and
+// noted, the learner's state after it), and a check that the log reproduces the
+// session.
 
 import { api } from "../api.js";
 import { h, append, clear, sig, when, fmt } from "../dom.js";
-import { trajectoryChart, trajectoryLegend, sizeRange, bestScoreChart, purge } from "../charts.js";
+import { trajectoryChart, trajectoryLegend, sizeRange, progressChart, purge } from "../charts.js";
 import { present, describeRanking, ROLE_NAMES } from "../presentation.js";
 import { showError } from "../notify.js";
 import { noiseName } from "../names.js";
+import { retry } from "./best.js";
 
 const KINDS = { pair: "Pair query", ranking: "Ranking query", archive: "Whole-archive query" };
 const SOURCES = {
@@ -35,7 +36,7 @@ class HistoryView {
         h("h2", { id: "history-heading", tabindex: "-1" }, "History & replay"),
         h("div", { class: "view-actions" }, this.replayButton)),
       h("p", { class: "lead" }, "Every answered query, in order. Replaying the log from the session's " +
-        "seed must give back every policy it showed, bit for bit."),
+        "seed must give back every treatment it showed, exactly."),
       this.replayResult,
       this.content);
     root.append(this.section);
@@ -46,13 +47,16 @@ class HistoryView {
     try {
       history = await api.history(this.session.id);
     } catch (error) {
-      if (this.ctx.alive()) showError(error, { title: "Could not load the history" });
+      if (this.ctx.alive()) {
+        clear(this.content).append(h("p", { class: "loading" }, "Not loaded."));
+        showError(error, { title: "Could not load the history", action: retry(this.ctx) });
+      }
       return;
     }
     if (!this.ctx.alive()) return;
     this.history = history;
     clear(this.content);
-    if (history.emulated) await this.renderScores(history);
+    if (history.entries.length) this.renderProgress(history);
     if (!history.entries.length) {
       this.content.append(h("p", { class: "empty" }, "No answer yet. Answered queries appear here."));
       return;
@@ -139,11 +143,16 @@ class HistoryView {
         h("span", { class: "entry-source" }, ` — ${SOURCES[entry.source] || entry.source}` +
           (entry.expert ? ` (${noiseName(entry.expert)})` : "") + ", ",
         h("time", { datetime: entry.answered_at, title: when(entry.answered_at) }, shortWhen(entry.answered_at)))),
+      entry.note ? h("p", { class: "entry-note", "data-note": "" },
+        h("span", { class: "entry-answer-label" }, "Note: "), entry.note) : null,
       h("dl", { class: "facts compact" },
-        fact("σ after", sig(entry.sigma)), fact("α after", sig(entry.alpha)),
-        fact("expert calls", String(entry.n_calls)), fact("comparisons", String(entry.n_comparisons)),
-        fact("best after", `policy #${entry.best}`),
-        entry.best_score !== null ? fact("true best score", fmt(entry.best_score, 3)) : null),
+        fact("best after", `treatment #${entry.best}`),
+        fact("its peak", fmt(entry.best_outcome.score)),
+        fact(`its survival at month ${entry.best_outcome.survival_month}`, fmt(entry.best_outcome.survival)),
+        fact("treatments shown", String(entry.n_calls)), fact("comparisons", String(entry.n_comparisons))),
+      h("details", { class: "internals" }, h("summary", {}, "The learner's state after it"),
+        h("dl", { class: "facts compact" },
+          fact("search step σ", sig(entry.sigma)), fact("exploration weight α", sig(entry.alpha)))),
       entry.conflicts.length
         ? h("p", { class: "callout callout-warning" }, "Contradictions after this answer: " +
           entry.conflicts.map((g) => g.map((id) => `#${id}`).join(" → ")).join("; "))
@@ -167,23 +176,12 @@ class HistoryView {
     return this.policies.get(pid);
   }
 
-  async renderScores(history) {
-    let first;
-    try {
-      first = await this.policy(0);
-    } catch {
-      first = null;
-    }
-    // One point per expert call: the best after the last answer of that call.
-    const byCalls = new Map();
-    if (first) byCalls.set(1, first.score);
-    for (const entry of history.entries) if (entry.best_score !== null) byCalls.set(entry.n_calls, entry.best_score);
-    const points = [...byCalls].map(([calls, score]) => ({ calls, score })).sort((a, b) => a.calls - b.calls);
+  renderProgress(history) {
     const chart = h("div", { class: "chart" });
     this.content.append(h("figure", { class: "chart-card scores" }, chart,
-      h("figcaption", {}, "Known only because the expert is emulated: the score it judges by, " +
-        "max over months of max(tumor, toxicity).")));
-    bestScoreChart(chart, points);
+      h("figcaption", {}, "The treatment ranked best after each answer: its peaks and its survival figure" +
+        (history.emulated ? "; the emulated expert judges by the higher of the two peaks." : "."))));
+    progressChart(chart, history.entries.map((e) => ({ answers: e.seq + 1, ...e.best_outcome })));
   }
 
   async checkReplay() {
@@ -198,7 +196,7 @@ class HistoryView {
         this.replayResult.append(h("div", { class: "callout callout-success", "data-replay": "identical" },
           h("strong", {}, "The log reproduces the session. "),
           `Replaying ${result.n_answers} ${result.n_answers === 1 ? "answer" : "answers"} from the seed ` +
-          "gives every shown policy back, bit for bit."));
+          "gives every treatment shown back, exactly."));
       } else {
         const d = result.divergence;
         this.replayResult.append(h("div", { class: "callout callout-warning", "data-replay": "diverges" },

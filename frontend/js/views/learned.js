@@ -1,10 +1,12 @@
-// What the system learned: J_t's weights over the visitation cells, one
-// (tumor × toxicity) heatmap per dose range.
+// What the system learned, for a clinician first: the state–dose regions the
+// utility J_t rewards and penalises most, in words; then, for those who want
+// them, J_t's weights as one (tumor × toxicity) heatmap per dose range.
 
 import { api } from "../api.js";
 import { h } from "../dom.js";
 import { utilityChart } from "../charts.js";
 import { showError } from "../notify.js";
+import { capitalise, retry } from "./best.js";
 
 export async function mount(root, ctx) {
   const section = h("section", { class: "view learned-view", "aria-labelledby": "learned-heading" },
@@ -15,7 +17,10 @@ export async function mount(root, ctx) {
   try {
     utility = await api.utility(ctx.session.id);
   } catch (error) {
-    if (ctx.alive()) showError(error, { title: "Could not load the learned utility" });
+    if (ctx.alive()) {
+      section.querySelector(".loading").textContent = "Not loaded.";
+      showError(error, { title: "Could not load the learned utility", action: retry(ctx) });
+    }
     return undefined;
   }
   if (!ctx.alive()) return undefined;
@@ -26,27 +31,44 @@ export async function mount(root, ctx) {
       h("p", {}, capitalise(utility.reason || "this method learns no weights over the visitation cells") + ".")));
     return undefined;
   }
+  if (!utility.regions.length) {
+    section.append(h("div", { class: "callout callout-info", "data-nothing-learned": "" },
+      h("strong", {}, utility.n_answers === 0 ? "Nothing learned yet." : "No preference learned yet."),
+      h("p", {}, utility.n_answers === 0
+        ? "The system learns from your answers: after the first, this page says which treatments in " +
+          "which states it has come to prefer."
+        : "The answers so far state no preference the utility can use (ties, or contradictions)."),
+    ));
+    return undefined;
+  }
+  const rewards = utility.regions.filter((r) => r.kind === "rewards");
+  const penalties = utility.regions.filter((r) => r.kind === "penalises");
+  const list = (items) => h("ul", { class: "regions" }, items.map((r) => h("li", {},
+    `a dose of ${r.dose} while the tumor is ${r.tumor} and the toxicity ${r.toxicity}`)));
   const chart = h("div", { class: "chart" });
-  const nonzero = utility.weights.filter((w) => Math.abs(w) > 1e-12).length;
-  section.append(
-    h("p", { class: "lead" },
-      `The utility J(π) = ⟨w, μ(π)⟩ after ${utility.n_answers} ` +
-      `${utility.n_answers === 1 ? "answer" : "answers"}: ` +
-      "μ(π) is the fraction of months a treatment spends in each (tumor, toxicity, dose) cell, " +
-      "and w is what the system learned from your answers."),
-    h("ul", { class: "legend-list" },
-      h("li", {}, h("span", { class: "swatch swatch-good", "aria-hidden": "true" }), "blue: cells the utility rewards"),
-      h("li", {}, h("span", { class: "swatch swatch-bad", "aria-hidden": "true" }), "red: cells it penalises"),
-      h("li", {}, h("span", { class: "swatch swatch-none", "aria-hidden": "true" }),
-        `white: no preference (${utility.weights.length - nonzero} of ${utility.weights.length} ` +
-        "cells, mostly never visited)")),
+  const heatmaps = h("details", { class: "heatmaps" },
+    h("summary", {}, "Show every weight as heatmaps"),
+    h("p", { class: "hint" }, `The utility J(π) = ⟨w, μ(π)⟩: μ(π) is the fraction of months a ` +
+      "treatment spends in each (tumor, toxicity, dose) cell, and w what was learned. Blue cells are " +
+      "rewarded, red ones penalised, white ones carry no preference (mostly never visited)."),
     h("figure", { class: "chart-card wide" }, chart,
       h("figcaption", {}, "Each panel is one dose range; rows are toxicity bins and columns tumor bins, " +
         "labelled with their ranges.")));
-  utilityChart(chart, utility.weights, utility.layout);
+  let drawn = false;
+  heatmaps.addEventListener("toggle", () => {
+    if (heatmaps.open && !drawn) {
+      drawn = true;
+      utilityChart(chart, utility.weights, utility.layout);
+    }
+  });
+  section.append(
+    h("p", { class: "lead" }, `From your ${utility.n_answers} ${utility.n_answers === 1 ? "answer" : "answers"}, ` +
+      "the system has come to prefer treatments that spend their months in these states:"),
+    h("div", { class: "regions-grid", "data-regions": "" },
+      rewards.length ? h("div", { class: "card" }, h("h3", {}, "It rewards"), list(rewards)) : null,
+      penalties.length ? h("div", { class: "card" }, h("h3", {}, "It penalises"), list(penalties)) : null),
+    h("p", { class: "hint" }, "Each line is one cell of the learned utility with one of the largest weights; " +
+      "a treatment scores higher the more months it spends in rewarded cells."),
+    heatmaps);
   return undefined;
-}
-
-function capitalise(text) {
-  return text.charAt(0).toUpperCase() + text.slice(1);
 }

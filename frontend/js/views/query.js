@@ -7,7 +7,7 @@
 
 import { api } from "../api.js";
 import { h, clear, fmt } from "../dom.js";
-import { trajectoryChart, trajectoryLegend, sizeRange, purge } from "../charts.js";
+import { trajectoryChart, trajectoryLegend, sizeRange, survivalRange, purge } from "../charts.js";
 import { present } from "../presentation.js";
 import { RankingEditor } from "../ranking.js";
 import { showError, showNotice, clearAlerts, clearNotice, announce } from "../notify.js";
@@ -33,6 +33,8 @@ class QueryView {
     this.busy = false;
     this.editor = null;
     this.stats = h("p", { class: "stats", "aria-live": "off" });
+    this.progress = h("div", { class: "progress-slot" });
+    this.firstRender = true;
     this.heading = h("h2", { id: "query-heading", tabindex: "-1" }, "Query");
     this.conflicts = h("div", { class: "conflicts-slot" });
     this.body = h("div", { class: "query-body" });
@@ -50,6 +52,7 @@ class QueryView {
       h("div", { class: "view-head" },
         this.heading,
         this.stats),
+      this.progress,
       this.controls);
     root.append(this.section);
     this.onKey = this.onKey.bind(this);
@@ -95,19 +98,46 @@ class QueryView {
     this.section.dataset.queryId = String(query.id);
     this.section.dataset.kind = query.kind;
     this.heading.textContent = query.kind === "pair" ? "Which treatment is better?" : "Rank these treatments";
+    const { progress } = query;
     clear(this.stats).append(
-      stat("answers", query.n_answers), stat("expert calls", query.n_calls),
-      stat("comparisons", query.n_comparisons));
+      h("span", { class: "stat", dataset: { stat: "answers", value: String(progress.n_answers) } },
+        h("strong", {}, `Answer ${progress.n_answers + 1}`), ` of ${progress.planned_answers} planned`),
+      stat("treatments shown", query.n_calls), stat("comparisons", query.n_comparisons));
+    this.renderProgress(progress);
     this.renderConflicts(query);
     this.undoButton.disabled = query.n_answers === 0;
     const shown = present(this.session.id, query.id, query.policies);
-    const range = sizeRange(shown.map((p) => p.trajectory));
+    const trajectories = shown.map((p) => p.trajectory);
+    if (query.reference) trajectories.push(query.reference.trajectory);
+    const range = { size: sizeRange(trajectories), survival: survivalRange(trajectories) };
     if (query.kind === "pair" && shown.length === 2) this.renderPair(shown, range);
     else this.renderRanking(shown, range, query);
     this.body.classList.remove("fresh");
     void this.body.offsetWidth; // restart the fade-in: the new query must look new
     this.body.classList.add("fresh");
     if (focusKey) this.section.querySelector(`[data-focus-key="${focusKey}"]`)?.focus();
+    else if (this.firstRender && !this.section.contains(document.activeElement)) {
+      // A view just opened: reading, and the Tab order, start at its heading.
+      this.heading.focus({ preventScroll: true });
+    }
+    this.firstRender = false;
+  }
+
+  renderProgress(progress) {
+    clear(this.progress);
+    const parts = [];
+    if (progress.done) {
+      parts.push(h("div", { class: "callout callout-done", "data-done": "" },
+        h("strong", {}, `The ${progress.planned_answers} planned answers are given.`),
+        " ", h("a", { href: `#/sessions/${encodeURIComponent(this.session.id)}/best` },
+          "See the recommendation"),
+        " and export the session from the bar above; answering may go on."));
+    }
+    if (progress.stale) {
+      parts.push(h("p", { class: "callout callout-info", "data-stale": "" },
+        `No better treatment found in the last ${progress.answers_since_better} answers.`));
+    }
+    this.progress.append(...parts);
   }
 
   renderConflicts(query) {
@@ -126,9 +156,25 @@ class QueryView {
   figure(policy, range, height, extraClass = "") {
     const chart = h("div", { class: "chart" });
     const fig = h("figure", { class: `chart-card ${extraClass}`.trim(), dataset: { label: policy.label, policyId: String(policy.id) } },
-      chart, h("figcaption", {}, caption(policy.trajectory)));
-    trajectoryChart(chart, policy.trajectory, { title: `Treatment ${policy.label}`, range, height, legend: false });
+      chart, h("figcaption", {}, caption(policy.outcome), seenCue(policy.seen)));
+    trajectoryChart(chart, policy.trajectory, { title: `Treatment ${policy.label}`, range: range.size,
+      survival: range.survival, survivalMonth: policy.outcome.survival_month, height, legend: false,
+      reference: this.query.reference?.trajectory ?? null });
     return fig;
+  }
+
+  noteField() {
+    this.note = h("textarea", { id: "answer-note", class: "note-input", maxlength: 1000, rows: 2,
+      placeholder: "Why, in a few words (optional; kept with the answer and in the export)" });
+    return h("div", { class: "note-field" },
+      h("label", { for: "answer-note" }, "Note with this answer"), this.note);
+  }
+
+  referenceLine() {
+    const ref = this.query.reference;
+    if (!ref) return null;
+    return h("p", { class: "reference-line", "data-reference": "" },
+      `Reference, drawn thin and grey on every chart: ${ref.label} — ${caption(ref.outcome)}.`);
   }
 
   renderPair([first, second], range) {
@@ -139,39 +185,53 @@ class QueryView {
     h("span", { class: "btn-answer-text" }, text), h("span", { class: "keys", "aria-hidden": "true" }, keys));
     this.body.append(
       h("p", { class: "hint" }, "Which treatment would you rather give this patient? " +
-        "Both charts share their axes. Keys: ← or 1 for A, → or 2 for B, = or 0 if equally good."),
-      trajectoryLegend(),
-      h("div", { class: "pair-grid" }, this.figure(first, range, 400), this.figure(second, range, 400)),
+        "Both charts share their axes. Keys: ← or 1 for A, → or 2 for B, = or 0 if you can't decide."),
       h("div", { class: "answer-bar", role: "group", "aria-label": "Your answer" },
         button("first", `${first.label} is better`, "← 1", "btn-primary"),
-        button("tie", "Equally good", "= 0", "btn-secondary"),
-        button("second", `${second.label} is better`, "→ 2", "btn-primary")));
+        button("tie", "Can't decide", "= 0", "btn-secondary"),
+        button("second", `${second.label} is better`, "→ 2", "btn-primary")),
+      h("p", { class: "hint hint-tie" }, "“Can't decide” ends this comparison and places the two " +
+        "side by side; it teaches the learner no preference."),
+      trajectoryLegend(this.query.reference),
+      this.referenceLine(),
+      h("div", { class: "pair-grid" }, this.figure(first, range, 400), this.figure(second, range, 400)),
+      this.noteField());
   }
 
   renderRanking(shown, range, query) {
     const figures = shown.map((p) => this.figure(p, range, shown.length > 4 ? 280 : 320));
     const draftKey = `prefpolicy:draft:${this.session.id}:${query.id}`;
+    const submit = h("button", { type: "button", class: "btn btn-primary", dataset: { focusKey: "submit-ranking" },
+      onclick: () => this.submit(this.editor.levels()) }, "Submit ranking");
+    const waiting = h("p", { class: "hint submit-hint" });
+    const update = () => {
+      const left = this.editor.state.pool.length;
+      submit.disabled = left > 0;
+      waiting.textContent = left ? `Place ${left === 1 ? "the last treatment" : `all ${left} treatments left`} to submit.` : "";
+    };
     this.editor = new RankingEditor({
-      items: shown.map((p) => ({ id: p.id, label: p.label, caption: shortCaption(p.trajectory) })),
+      items: shown.map((p) => ({ id: p.id, label: p.label,
+        caption: shortCaption(p.outcome) + (p.seen ? ` · ${seenText(p.seen)}` : "") })),
       state: readDraft(draftKey),
-      onChange: (state) => writeDraft(draftKey, state),
+      onChange: (state) => { writeDraft(draftKey, state); update(); },
       announce,
       onHighlight: (label) => {
         for (const fig of figures) fig.classList.toggle("is-linked", fig.dataset.label === label);
       },
     });
     this.draftKey = draftKey;
-    const submit = h("button", { type: "button", class: "btn btn-primary", dataset: { focusKey: "submit-ranking" },
-      onclick: () => this.submit(this.editor.levels()) }, "Submit ranking");
+    update();
     this.body.append(
       h("p", { class: "hint" }, `Order these ${shown.length} treatments from best to worst; ` +
         "all charts share their axes."),
+      query.explain ? h("p", { class: "callout callout-info", "data-explain": "" }, query.explain) : null,
       h("div", { class: "ranking-layout" },
-        h("div", {}, trajectoryLegend(),
-          h("div", { class: `ranking-charts n-${Math.min(shown.length, 6)}` }, figures)),
         h("aside", { class: "ranking-panel card", "aria-label": "Your ranking" },
           h("h3", {}, "Your ranking"), this.editor.element,
-          h("div", { class: "form-actions" }, submit))));
+          h("div", { class: "form-actions" }, submit, waiting)),
+        h("div", {}, trajectoryLegend(this.query.reference), this.referenceLine(),
+          h("div", { class: `ranking-charts n-${Math.min(shown.length, 6)}` }, figures))),
+      this.noteField());
   }
 
   // ------------------------------------------------------------------ answering
@@ -194,9 +254,10 @@ class QueryView {
 
   async submit(ranking) {
     if (this.busy) return;
+    const note = this.note?.value.trim() || null;
     await this.whileBusy("Retraining…", async () => {
-      const next = await api.answer(this.session.id, this.query.id, ranking);
-      if (this.draftKey) forgetDraft(this.draftKey);
+      const next = await api.answer(this.session.id, this.query.id, ranking, note);
+      // The draft stays as what was sent: undo reopens the query with this order.
       if (!this.ctx.alive()) return;
       this.render(next);
       announce(`Answer recorded. Next query: ${describeKind(next)}.`);
@@ -252,19 +313,34 @@ class QueryView {
   }
 }
 
+const SINGULAR = { "treatments shown": "treatment shown", comparisons: "comparison" };
+
 function stat(name, value) {
-  return h("span", { class: "stat", dataset: { stat: name.replace(" ", "-") } },
-    h("strong", {}, String(value)), ` ${name}`);
+  const text = value === 1 ? SINGULAR[name] || name : name;
+  return h("span", { class: "stat", dataset: { stat: name.replace(/ /g, "-"), value: String(value) } },
+    h("strong", {}, String(value)), ` ${text}`);
 }
 
-function caption(traj) {
-  const last = traj.month.length - 1;
-  return `peak tumor ${fmt(Math.max(...traj.tumor))} · peak toxicity ${fmt(Math.max(...traj.toxicity))} · ` +
-    `survival ${fmt(traj.survival[last], 3)}`;
+/** A treatment's figures in one line: the peaks, survival at the session's month, months alive. */
+export function caption(outcome) {
+  return `peak tumor ${fmt(outcome.peak_tumor)} · peak toxicity ${fmt(outcome.peak_toxicity)} · ` +
+    `survival at month ${outcome.survival_month} ${fmt(outcome.survival)} · ` +
+    `${fmt(outcome.rmst, 1)} months alive`;
 }
 
-function shortCaption(traj) {
-  return `peaks: tumor ${fmt(Math.max(...traj.tumor))}, toxicity ${fmt(Math.max(...traj.toxicity))}`;
+function shortCaption(outcome) {
+  return `peaks: tumor ${fmt(outcome.peak_tumor)}, toxicity ${fmt(outcome.peak_toxicity)}; ` +
+    `survival ${fmt(outcome.survival)} at month ${outcome.survival_month}`;
+}
+
+const ORDINAL = ["", "1st", "2nd", "3rd"];
+
+function seenText(seen) {
+  return `seen before: ranked ${ORDINAL[seen.rank] || `${seen.rank}th`} of ${seen.of} in query ${seen.query_id + 1}`;
+}
+
+function seenCue(seen) {
+  return seen ? h("span", { class: "seen-cue", "data-seen": "" }, ` · ${seenText(seen)}`) : null;
 }
 
 function describeKind(query) {
@@ -287,10 +363,4 @@ function writeDraft(key, state) {
   }
 }
 
-function forgetDraft(key) {
-  try {
-    sessionStorage.removeItem(key);
-  } catch {
-    // As above.
-  }
-}
+

@@ -167,13 +167,25 @@ function creationForm(ctx) {
   ], "pair");
   const methodSelect = select("method", [
     ["ppl-ei", "PPL-EI (recommended)"], ["ppl", "PPL (the paper)"],
-    ["ppl-parametric", "PPL-Parametric"], ["es", "(1+11)-ES"],
+    ["ppl-parametric", "PPL-Parametric"], ["es", "Evolution strategy (learns nothing)"],
   ], "ppl-ei");
   const rounds = number("rounds", DEFAULT_ROUNDS["ppl-ei"], { min: 1, step: 1 });
   methodSelect.addEventListener("change", () => { rounds.value = String(DEFAULT_ROUNDS[methodSelect.value]); });
   const startSelect = select("start", [
-    ["random", "A random policy"], ["constant", "A constant dose"],
+    ["random", "A random policy"], ["reference", "The reference treatment"], ["constant", "A constant dose"],
   ], "random");
+  const referenceSelect = select("reference", [
+    ["constant", "A constant dose"], ["none", "None"],
+  ], "constant");
+  const referenceDose = number("reference_dose", 0.5, { min: 0.001, max: 0.999, step: 0.001 });
+  const referenceDoseField = field("Reference dose every month", referenceDose, "From 0.001 to 0.999.");
+  referenceSelect.addEventListener("change", () => {
+    referenceDoseField.hidden = referenceSelect.value !== "constant";
+    referenceDose.disabled = referenceDoseField.hidden;
+    const fromReference = startSelect.querySelector('option[value="reference"]');
+    fromReference.disabled = referenceDoseField.hidden;
+    if (fromReference.disabled && startSelect.value === "reference") startSelect.value = "random";
+  });
   const startDose = number("start_dose", 0.5, { min: 0.001, max: 0.999, step: 0.001 });
   const startDoseField = field("Dose given every month", startDose, "From 0.001 to 0.999.");
   startDoseField.hidden = true;
@@ -182,6 +194,17 @@ function creationForm(ctx) {
     startDoseField.hidden = startSelect.value !== "constant";
     startDose.disabled = startDoseField.hidden;
   });
+  const horizon = number("horizon", 12, { min: 1, max: 120, step: 1 });
+  const survivalMonth = number("survival_month", 6, { min: 1, max: 12, step: 1 });
+  horizon.addEventListener("input", () => {
+    // The month must lie within the horizon; the default follows a shorter one.
+    const months = Number(horizon.value);
+    if (!Number.isInteger(months) || months < 1) return;
+    survivalMonth.max = String(months);
+    if (Number(survivalMonth.value) > months && !survivalMonth.dataset.edited) survivalMonth.value = String(months);
+    else if (!survivalMonth.dataset.edited) survivalMonth.value = String(Math.min(6, months));
+  });
+  survivalMonth.addEventListener("input", () => { survivalMonth.dataset.edited = "1"; });
   const rankingSize = number("ranking_size", 4, { min: 2, max: 20, step: 1 });
   const rankingField = field("Policies per ranking", rankingSize, "The new one included.");
   rankingField.hidden = true;
@@ -240,7 +263,7 @@ function creationForm(ctx) {
       h("div", { class: "field-row" },
         field("Initial tumor size M₀", number("tumor0", 1.3, { min: 0, step: 0.1 })),
         field("Initial toxicity W₀", number("toxicity0", 0, { min: 0, step: 0.1 })),
-        field("Horizon (months)", number("horizon", 12, { min: 1, max: 120, step: 1 })))),
+        field("Horizon (months)", horizon))),
     h("fieldset", {}, h("legend", {}, "Learning"),
       h("div", { class: "field-row" },
         field("Method", methodSelect,
@@ -249,8 +272,16 @@ function creationForm(ctx) {
         field("Query mode", modeSelect, "A ranking orders a few treatments at once."),
         rankingField),
       h("div", { class: "field-row" },
-        field("Start from", startSelect, "The first treatment shown; a constant dose is a reference to improve on."),
+        field("Start from", startSelect, "The first treatment shown: the reference is one to improve on."),
         startDoseField)),
+    h("fieldset", {}, h("legend", {}, "What the pages show"),
+      h("div", { class: "field-row" },
+        field("Reference treatment", referenceSelect, "Drawn thin and grey beside every treatment."),
+        referenceDoseField,
+        field("Survival shown at month", survivalMonth,
+          "Within the horizon; at month 12 nearly every treatment shows 0."),
+        field("Planned answers", number("planned_answers", 30, { min: 1, max: 1000, step: 1 }),
+          "Progress is shown against it."))),
     h("fieldset", {}, h("legend", {}, "Expert"), expertRadios, emulatedFields),
     h("details", { class: "advanced" },
       h("summary", {}, "Advanced settings"),
@@ -290,6 +321,13 @@ function body(form) {
     out.expert = { kind: "human" };
   }
   if (data.get("start") === "constant") out.start = { kind: "constant", dose: num("start_dose") };
+  if (data.get("start") === "reference") out.start = { kind: "reference" };
+  out.reference = data.get("reference") === "none" ? { kind: "none" }
+    : { kind: "constant", dose: num("reference_dose") };
+  const month = num("survival_month");
+  if (month !== undefined) out.survival_month = month;
+  const planned = num("planned_answers");
+  if (planned !== undefined) out.planned_answers = planned;
   const settings = {};
   const defaults = { rounds: DEFAULT_ROUNDS[out.method], offspring: DEFAULT_OFFSPRING };
   for (const key of ["rounds", "offspring"]) {
