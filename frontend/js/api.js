@@ -18,6 +18,20 @@ export class ApiError extends Error {
 }
 
 let signedOutHandler = null;
+let connectionHandler = null;
+let connected = null;
+
+/** `handler(true | false)` runs when requests start or stop reaching the server. */
+export function onConnection(handler) {
+  connectionHandler = handler;
+}
+
+function reached(yes) {
+  if (yes !== connected) {
+    connected = yes;
+    connectionHandler?.(yes);
+  }
+}
 
 /** `handler(error)` runs when a request answers 401 outside the sign-in routes. */
 export function onSignedOut(handler) {
@@ -34,9 +48,12 @@ async function request(method, path, { body, raw = false, signIn = false } = {})
   try {
     response = await fetch(`/api${path}`, init);
   } catch {
+    reached(false);
     throw new ApiError(0, "Cannot reach the server. Check the connection and try again; " +
       "nothing was changed.");
   }
+  // A proxy's 502–504 means the server itself is not there.
+  reached(![502, 503, 504].includes(response.status));
   if (!response.ok) {
     const error = new ApiError(response.status, await problem(response),
       { retryAfter: retryAfter(response) });

@@ -10,7 +10,7 @@
 // /?signin=TOKEN is a one-time sign-in link (the server prints one on a first
 // start); the token leaves the address bar as soon as it has been tried.
 
-import { api, onSignedOut } from "./api.js";
+import { api, onConnection, onSignedOut } from "./api.js";
 import { h, clear } from "./dom.js";
 import { purge } from "./charts.js";
 import { showError, showNotice, leaveView } from "./notify.js";
@@ -308,12 +308,18 @@ function start() {
     if (user) showSignIn({ title: "Signed out", message: EXPIRED });
   });
   window.addEventListener("hashchange", route);
+  const status = document.getElementById("server-status");
+  let version = "";
+  onConnection((yes) => {
+    status.dataset.connection = yes ? "online" : "offline";
+    status.textContent = yes ? `● connected${version ? ` · v${version}` : ""}`
+      : "● no connection to the server: retry once it is back";
+  });
   boot();
   api.health().then((health) => {
-    document.getElementById("server-status").textContent = `v${health.version}`;
-  }).catch(() => {
-    document.getElementById("server-status").textContent = "server unreachable";
-  });
+    version = health.version;
+    status.textContent = `● connected · v${version}`;
+  }).catch(() => {});
 }
 
 start();

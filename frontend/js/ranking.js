@@ -95,7 +95,8 @@ export class RankingEditor {
       h("p", { id: this.helpId, class: "hint" },
         "Place the best first: each one placed goes below the others. Then drag a card, or " +
         "focus it and press ↑ / ↓ (Home / End for top / bottom). Press = or use the tie button " +
-        "to mark a card and the one below as equally good."));
+        "to mark a card and the one below as equally good: a tie tells the learner nothing about " +
+        "those two."));
     this.render();
   }
 

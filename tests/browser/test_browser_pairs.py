@@ -99,7 +99,7 @@ def test_a_clinician_teaches_a_policy_in_pairs(page, live_server):
         expect(learned.locator("svg text", has_text=f"dose {label}")).to_have_count(1)
     last_tumor_bin = layout["labels"]["tumor"][-1]
     expect(learned.locator("svg text", has_text=last_tumor_bin).first).to_be_visible()
-    screenshot(page, "learned", docs="screenshot-learned.png")
+    screenshot(page, "learned")
 
     open_view(page, "History & replay")
     history = page.locator(".history-view")

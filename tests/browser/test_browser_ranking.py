@@ -66,7 +66,7 @@ def test_an_expert_orders_rankings_by_drag_and_keyboard_with_ties(page, live_ser
     expect(cards.nth(2)).to_have_attribute("aria-label", f"{_label(cards, 2)}: place 3 of 4, "
                                            f"equally good as {_label(cards, 3)}")
     expect(page.locator(".rank-place")).to_have_text(["1=", "1=", "3=", "3="])
-    screenshot(page, "query-ranking", docs="screenshot-query.png")
+    screenshot(page, "query-ranking")
     submit.click()
     wait_for_query(page, 3)
     assert [sorted(level) for level in logged(2)] == [sorted(order[:2]), sorted(order[2:])]

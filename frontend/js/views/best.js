@@ -3,7 +3,7 @@
 // (tumor, toxicity).
 
 import { api } from "../api.js";
-import { h, fmt } from "../dom.js";
+import { h, append, fmt } from "../dom.js";
 import { trajectoryChart, doseMapChart, describeTrajectory, progressChart, sizeRange,
   survivalRange } from "../charts.js";
 import { showError } from "../notify.js";
@@ -31,7 +31,7 @@ export async function mount(root, ctx) {
   const doseMap = h("div", { class: "chart" });
   const progressEl = h("div", { class: "chart" });
   const shown = [best.trajectory, ...(reference ? [reference.trajectory] : [])];
-  section.append(
+  append(section, [
     progress.done ? h("div", { class: "callout callout-done", "data-done": "" },
       h("strong", {}, `Done: the ${progress.planned_answers} planned answers are given. `),
       "This is the recommendation; export the session (JSON or CSV) from the bar above to keep it. " +
@@ -72,7 +72,7 @@ export async function mount(root, ctx) {
       h("summary", {}, `Its ${best.params.length} parameters`),
       h("p", { class: "hint" }, "θ[0:30] hidden weights (10 rows of tumor, toxicity, bias), " +
         "θ[30:40] output weights, θ[40] output bias."),
-      h("pre", { class: "code" }, JSON.stringify(best.params.map((x) => Number(x.toPrecision(6)))))));
+      h("pre", { class: "code" }, JSON.stringify(best.params.map((x) => Number(x.toPrecision(6))))))]);
   trajectoryChart(trajectory, best.trajectory, { title: "The recommended treatment", height: 420,
     range: sizeRange(shown), survival: survivalRange(shown), survivalMonth: outcome.survival_month,
     reference: reference?.trajectory ?? null });

@@ -3,7 +3,7 @@
 // them, J_t's weights as one (tumor × toxicity) heatmap per dose range.
 
 import { api } from "../api.js";
-import { h } from "../dom.js";
+import { h, append } from "../dom.js";
 import { utilityChart } from "../charts.js";
 import { showError } from "../notify.js";
 import { capitalise, retry } from "./best.js";
@@ -61,7 +61,7 @@ export async function mount(root, ctx) {
       utilityChart(chart, utility.weights, utility.layout);
     }
   });
-  section.append(
+  append(section, [
     h("p", { class: "lead" }, `From your ${utility.n_answers} ${utility.n_answers === 1 ? "answer" : "answers"}, ` +
       "the system has come to prefer treatments that spend their months in these states:"),
     h("div", { class: "regions-grid", "data-regions": "" },
@@ -69,6 +69,6 @@ export async function mount(root, ctx) {
       penalties.length ? h("div", { class: "card" }, h("h3", {}, "It penalises"), list(penalties)) : null),
     h("p", { class: "hint" }, "Each line is one cell of the learned utility with one of the largest weights; " +
       "a treatment scores higher the more months it spends in rewarded cells."),
-    heatmaps);
+    heatmaps]);
   return undefined;
 }

@@ -6,7 +6,7 @@
 // the expert judges treatments, not the learner's bookkeeping.
 
 import { api } from "../api.js";
-import { h, clear, fmt } from "../dom.js";
+import { h, append, clear, fmt } from "../dom.js";
 import { trajectoryChart, trajectoryLegend, sizeRange, survivalRange, purge } from "../charts.js";
 import { present } from "../presentation.js";
 import { RankingEditor } from "../ranking.js";
@@ -183,7 +183,7 @@ class QueryView {
       type: "button", class: `btn btn-answer ${cls}`, dataset: { answer: which, focusKey: `answer-${which}` },
       onclick: () => this.answerPair(which) },
     h("span", { class: "btn-answer-text" }, text), h("span", { class: "keys", "aria-hidden": "true" }, keys));
-    this.body.append(
+    append(this.body, [
       h("p", { class: "hint" }, "Which treatment would you rather give this patient? " +
         "Both charts share their axes. Keys: ← or 1 for A, → or 2 for B, = or 0 if you can't decide."),
       h("div", { class: "answer-bar", role: "group", "aria-label": "Your answer" },
@@ -195,7 +195,7 @@ class QueryView {
       trajectoryLegend(this.query.reference),
       this.referenceLine(),
       h("div", { class: "pair-grid" }, this.figure(first, range, 400), this.figure(second, range, 400)),
-      this.noteField());
+      this.noteField()]);
   }
 
   renderRanking(shown, range, query) {
@@ -221,17 +221,17 @@ class QueryView {
     });
     this.draftKey = draftKey;
     update();
-    this.body.append(
+    append(this.body, [
       h("p", { class: "hint" }, `Order these ${shown.length} treatments from best to worst; ` +
         "all charts share their axes."),
       query.explain ? h("p", { class: "callout callout-info", "data-explain": "" }, query.explain) : null,
       h("div", { class: "ranking-layout" },
+        h("div", {}, trajectoryLegend(this.query.reference), this.referenceLine(),
+          h("div", { class: `ranking-charts n-${Math.min(shown.length, 6)}` }, figures)),
         h("aside", { class: "ranking-panel card", "aria-label": "Your ranking" },
           h("h3", {}, "Your ranking"), this.editor.element,
-          h("div", { class: "form-actions" }, submit, waiting)),
-        h("div", {}, trajectoryLegend(this.query.reference), this.referenceLine(),
-          h("div", { class: `ranking-charts n-${Math.min(shown.length, 6)}` }, figures))),
-      this.noteField());
+          h("div", { class: "form-actions" }, submit, waiting))),
+      this.noteField()]);
   }
 
   // ------------------------------------------------------------------ answering
@@ -285,6 +285,8 @@ class QueryView {
   /** Controls off and a spinner on while the server works; on failure nothing on screen changes. */
   async whileBusy(text, work, failure) {
     if (this.busy) return;
+    // Disabling the controls drops the focus: it returns to the same control after.
+    const focusKey = document.activeElement?.dataset?.focusKey;
     this.busy = true;
     clearAlerts();
     clearNotice();
@@ -309,6 +311,9 @@ class QueryView {
       this.editor?.setDisabled(false);
       this.section.setAttribute("aria-busy", "false");
       this.busyIndicator.hidden = true;
+      if (focusKey && this.ctx.alive() && !this.section.contains(document.activeElement)) {
+        this.section.querySelector(`[data-focus-key="${focusKey}"]`)?.focus();
+      }
     }
   }
 }

@@ -49,8 +49,9 @@ async function refreshList(container, ctx) {
     h("caption", { class: "visually-hidden" }, "Your sessions, newest first"),
     h("thead", {}, h("tr", {},
       h("th", { scope: "col" }, "Name"), h("th", { scope: "col" }, "Setup"),
-      h("th", { scope: "col", class: "num" }, "Answers"), h("th", { scope: "col", class: "num" }, "Calls"),
-      h("th", { scope: "col" }, "Created"),
+      h("th", { scope: "col", class: "num" }, "Answers"),
+      h("th", { scope: "col", class: "num col-shown" }, "Shown"),
+      h("th", { scope: "col", class: "col-created" }, "Created"),
       h("th", { scope: "col" }, h("span", { class: "visually-hidden" }, "Actions")))),
     h("tbody", {}, rows))));
 }
@@ -91,8 +92,8 @@ function sessionRow(session, container, ctx) {
     h("td", {}, h("span", { class: "setup" }, `${METHOD_NAMES[session.method] || session.method} · ${mode}`),
       h("span", { class: "setup-expert" }, expertName(session.expert))),
     h("td", { class: "num" }, String(session.n_answers)),
-    h("td", { class: "num" }, String(session.n_calls)),
-    h("td", { class: "created" }, h("time", { datetime: session.created_at }, shortWhen(session.created_at))),
+    h("td", { class: "num col-shown" }, String(session.n_calls)),
+    h("td", { class: "created col-created" }, h("time", { datetime: session.created_at }, shortWhen(session.created_at))),
     actions);
 }
 
