@@ -262,3 +262,24 @@ def test_after_an_outage_the_header_says_so_and_every_view_retries(wide, live_se
         alert.get_by_role("button", name="Try again").click()
         expect(wide.locator(ready).first).to_be_visible()
         expect(status).to_have_attribute("data-connection", "online")
+
+
+def test_a_session_can_start_from_its_reference(wide, live_server):
+    wide.goto("/#/new")
+    form = wide.locator("form.new-session")
+    form.get_by_label("Name", exact=True).fill(f"From the reference at {wide.width}")
+    form.get_by_label("Reference dose every month").fill("0.4")
+    form.get_by_label("Start from").select_option("reference")
+    form.get_by_label("Survival shown at month").fill("4")
+    form.get_by_label("Planned answers").fill("8")
+    form.get_by_role("button", name="Create session").click()
+    wait_for_query(wide, 0)
+    expect(wide.locator(".session-bar")).to_contain_text("start: constant dose 0.4")
+    expect(wide.locator('.stat[data-stat="answers"]')).to_have_text("Answer 1 of 8 planned")
+    expect(wide.locator("[data-reference]")).to_contain_text("constant 0.4")
+    expect(wide.locator(".query-view figcaption").first).to_contain_text("survival at month 4")
+    # With no reference, none can be the start.
+    wide.goto("/#/new")
+    form.get_by_label("Reference treatment").select_option("none")
+    expect(form.get_by_label("Reference dose every month")).to_be_hidden()
+    expect(form.locator('option[value="reference"]')).to_be_disabled()

@@ -246,7 +246,9 @@ class AnswerIn(Body):
     query_id: int = Field(ge=0, le=MAX_ID, description="Id of the query answered (the open one).")
     ranking: list[Level | StrictInt] = Field(
         min_length=1, max_length=MAX_RANKED,
-        description="Levels of policy ids, best first; ids in one level are tied. "
+        description="Levels of policy ids, best first; ids in one level are tied. A tie states "
+                    "no preference: J_t learns nothing from it (unless ppl-ei's tie_scale is "
+                    "set), and in pair mode it ends the placement beside the other policy. "
                     f"A flat list [a, b, c] is a strict order. At most {MAX_RANKED} ids in all.")
     source: Literal["human", "script"] = "human"
     note: Note | None = Field(None, description=f"A free-text note with the answer (plain text, "
