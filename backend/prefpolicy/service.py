@@ -36,8 +36,8 @@ from .core.policy import dose_map
 from .describe import utility_regions
 from .errors import Conflict, Invalid, NotFound, ServiceError
 from .exchange import Exchange
-from .records import (_answered, _learner, _record, _session, _summary_at, _tell, _write,
-                      new_session_id, refused)
+from .records import (_answered, _learner, _record, _session, _step, _summary_at, _write,
+                      log_version, new_session_id, refused)
 from .replay import _logged, emulated_answer, rerun
 from .store import Database, IntegrityError
 from .store.models import LOCAL_USER, utcnow
@@ -45,6 +45,8 @@ from .views import (display_of, outcome_view, policy_view, query_view, recommend
                     session_view, shown_view)
 
 DOSE_MAP_POINTS = 29
+# Times an answer is worked out again when the log moved while it was computed.
+RETRIES = 3
 NO_UTILITY = {
     "es": "the (1+λ)-ES learns no utility: every offspring is shown to the expert",
     "ppl-parametric": "ppl-parametric learns J_t on the 41 policy parameters with a "
@@ -117,25 +119,50 @@ class Service(Exchange):
         An answer to an already answered query returns that answer's response
         again when it is the same answer, and is a :class:`Conflict` otherwise.
         """
-        try:
-            with self.db.write() as repo:
-                row = _session(repo, user, sid)
-                n = repo.n_answers(sid)
-                if query_id != n:
-                    return _answered(repo, row, n, query_id, ranking)
-                config = LearnerConfig.from_dict(row.config)
-                with learner_errors(), refused(LIVE_ADVICE):
-                    meter = FitMeter(config, "ranking", check_work(config, 1, "ranking"))
-                    learner = _learner(repo, row, n)
-                    summary = _tell(repo, row, learner, ranking, source=source, meter=meter,
-                                    note=note)
-                return query_view(repo, row, summary)
-        except IntegrityError:
-            # A writer that did not queue on the session's row (every writer
-            # here does; see store.repository) stored answer n first: judge ours against it.
+        config = None
+
+        def decide(row, learner):
+            nonlocal config
+            config = config or LearnerConfig.from_dict(row.config)
+            with learner_errors(), refused(LIVE_ADVICE):
+                meter = FitMeter(config, "ranking", check_work(config, 1, "ranking"))
+                return _step(learner, ranking, source=source, meter=meter, note=note)
+
+        return self._advance(user, sid, decide, query_id=query_id, ranking=ranking)
+
+    def _advance(self, user: str, sid: str, decide, *, query_id: int | None = None,
+                 ranking=None) -> dict:
+        """One answer, the learner's work done with no transaction open.
+
+        The session and its latest snapshot are read, ``decide(row, learner)``
+        tells the learner the answer (the fit and the self-training: the long
+        part), and the result is written in a short transaction that first
+        checks that the log has not moved meanwhile (optimistic concurrency).
+        If it has, an answer to a given query is judged against what is stored
+        now, exactly as if it had come later (the same answer again: the same
+        response; another: 409); otherwise the work is done again on the new
+        state.
+        """
+        for _ in range(RETRIES):
             with self.db.read() as repo:
                 row = _session(repo, user, sid)
-                return _answered(repo, row, repo.n_answers(sid), query_id, ranking)
+                n = repo.n_answers(sid)
+                if query_id is not None and query_id != n:
+                    return _answered(repo, row, n, query_id, ranking)
+                version = log_version(repo, sid, n)
+                with learner_errors():
+                    learner = _learner(repo, row, n)
+            answer, record = decide(row, learner)
+            try:
+                with self.db.write() as repo:
+                    row = _session(repo, user, sid)
+                    if log_version(repo, sid, repo.n_answers(sid)) == version:
+                        return query_view(repo, row, _write(repo, row.id, record, answer))
+            except IntegrityError:
+                # A writer that did not queue on the session's row stored answer n first.
+                pass
+        raise Conflict(f"session {sid} kept changing while the answer was computed; "
+                       f"reload the open query and answer again")
 
     def undo(self, user: str, sid: str) -> dict:
         """Drop the last answer; the open query is again the one it answered."""
@@ -170,14 +197,15 @@ class Service(Exchange):
             meter, stopped = FitMeter(config, "n", check_work(config, n, "n")), None
         except OutOfBounds as exc:
             raise Invalid(f"{exc.field}: {exc}") from exc
+        def decide(row, learner):
+            with learner_errors():
+                return _step(learner, emulated_answer(spec, row.seed, learner), source="auto",
+                             expert=spec, meter=meter)
+
         for given in range(n):
             try:
-                with self.db.write() as repo, learner_errors():
-                    # Reloaded every time: another client may have answered or undone in between.
-                    row = _session(repo, user, sid)
-                    learner = _learner(repo, row, repo.n_answers(sid))
-                    _tell(repo, row, learner, emulated_answer(spec, row.seed, learner),
-                          source="auto", expert=spec, meter=meter)
+                # Reloaded every time: another client may have answered or undone in between.
+                self._advance(user, sid, decide)
             except OutOfBounds as exc:
                 if given == 0:
                     raise Invalid(f"n: the first answer {exc}{LIVE_ADVICE}") from exc

@@ -9,7 +9,8 @@ from alembic.migration import MigrationContext
 from factories import FAST, oracle_ranking, worst_first
 from sqlalchemy import create_engine, text
 
-from prefpolicy.service import Conflict, Service, _learner, _tell
+from prefpolicy.records import _learner, _tell
+from prefpolicy.service import Conflict, Service
 from prefpolicy.store import Database, upgrade
 from prefpolicy.store.models import Base
 
