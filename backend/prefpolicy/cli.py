@@ -154,8 +154,12 @@ def reproduce(
         help="First policy of every run: random (the paper's, common to all methods of a "
              "run) or constant:dose=D.")] = "random",
     out: Annotated[Path, typer.Option(help="Output folder.")] = Path("figure1"),
+    scheduler: Annotated[Optional[str], typer.Option(
+        help="Run the batch on a Dask cluster: its scheduler's address (tcp://host:8786); "
+             "needs the dask extra. The results equal a local run's.")] = None,
 ) -> None:
     """Reproduce the paper's Figure 1: PPL vs (1+11)-ES vs PPL-Parametric, and ppl-ei."""
+    import contextlib
     import time
 
     from tqdm import tqdm
@@ -187,8 +191,11 @@ def reproduce(
     except ValueError as exc:
         fail(str(exc))
     total = runs * len(chosen)
+    cluster = contextlib.ExitStack()
+    if scheduler is not None:
+        jobs = _dask_backend(cluster, scheduler)
     started = time.perf_counter()
-    with tqdm(total=total, desc="runs", unit="run") as bar:
+    with cluster, tqdm(total=total, desc="runs", unit="run") as bar:
         def progress(stream):
             for item in stream:
                 bar.update()
@@ -202,11 +209,30 @@ def reproduce(
             "C": config.C if config.C is not None else "per method (ppl 1000, ppl-parametric 10)",
             "centre": config.centre, "seed": seed,
             "wall time": f"{wall:.1f} s"}
+    if scheduler is not None:
+        meta["Dask scheduler"] = scheduler
     env = CancerTreatment(**config.patient)
     references = {"constant dose 0.5": float(env.rollout_doses([0.5] * env.horizon).score())}
     paths = write_reproduction(results, out, meta, references)
     typer.echo(summary_markdown(results, meta, references))
     typer.echo("written: " + ", ".join(str(p) for p in paths.values()))
+
+
+def _dask_backend(stack, address: str) -> int:
+    """Send joblib's work to the Dask cluster at ``address`` (inside ``stack``); the jobs."""
+    try:
+        import joblib
+        from dask.distributed import Client
+    except ImportError:
+        fail("--scheduler needs Dask: pip install 'prefpolicy[dask]'")
+    try:
+        client = stack.enter_context(Client(address, timeout=15))
+    except (OSError, TimeoutError, ValueError) as exc:
+        fail(f"--scheduler: cannot reach a Dask scheduler at {address!r}: {exc}")
+    stack.enter_context(joblib.parallel_config(backend="dask"))
+    typer.echo(f"running on the Dask cluster at {address} "
+               f"({len(client.scheduler_info()['workers'])} workers)", err=True)
+    return -1
 
 
 # ---------------------------------------------------------------- the service
