@@ -131,7 +131,7 @@ class Service(Exchange):
         return self._advance(user, sid, decide, query_id=query_id, ranking=ranking)
 
     def _advance(self, user: str, sid: str, decide, *, query_id: int | None = None,
-                 ranking=None) -> dict:
+                 ranking=None, view: bool = True) -> dict | None:
         """One answer, the learner's work done with no transaction open.
 
         The session and its latest snapshot are read, ``decide(row, learner)``
@@ -141,7 +141,7 @@ class Service(Exchange):
         If it has, an answer to a given query is judged against what is stored
         now, exactly as if it had come later (the same answer again: the same
         response; another: 409); otherwise the work is done again on the new
-        state.
+        state.  ``view=False`` returns nothing instead of the next query.
         """
         for _ in range(RETRIES):
             with self.db.read() as repo:
@@ -157,7 +157,8 @@ class Service(Exchange):
                 with self.db.write() as repo:
                     row = _session(repo, user, sid)
                     if log_version(repo, sid, repo.n_answers(sid)) == version:
-                        return query_view(repo, row, _write(repo, row.id, record, answer))
+                        summary = _write(repo, row.id, record, answer)
+                        return query_view(repo, row, summary) if view else None
             except IntegrityError:
                 # A writer that did not queue on the session's row stored answer n first.
                 pass
@@ -205,7 +206,7 @@ class Service(Exchange):
         for given in range(n):
             try:
                 # Reloaded every time: another client may have answered or undone in between.
-                self._advance(user, sid, decide)
+                self._advance(user, sid, decide, view=False)
             except OutOfBounds as exc:
                 if given == 0:
                     raise Invalid(f"n: the first answer {exc}{LIVE_ADVICE}") from exc
