@@ -41,8 +41,8 @@ from .records import (_answered, _learner, _record, _session, _step, _summary_at
 from .replay import _logged, emulated_answer, rerun
 from .store import Database, IntegrityError
 from .store.models import LOCAL_USER, utcnow
-from .views import (display_of, outcome_view, policy_view, query_view, recommendation_view,
-                    session_view, shown_view)
+from .views import (display_of, outcome_view, policy_document, policy_view, query_view,
+                    recommendation_view, session_view, shown_view)
 
 DOSE_MAP_POINTS = 29
 # Times an answer is worked out again when the log moved while it was computed.
@@ -253,6 +253,16 @@ class Service(Exchange):
                 raise NotFound(f"session {sid} has no policy {pid} "
                                f"(policies 0 … {repo.n_policies(sid) - 1})")
             return policy_view(policy)
+
+    def policy_file(self, user: str, sid: str, pid: int) -> dict:
+        """A policy on its own: what running it needs, anywhere (see ``policy_document``)."""
+        with self.db.read() as repo:
+            row = _session(repo, user, sid)
+            policy = repo.policy(sid, pid)
+            if policy is None:
+                raise NotFound(f"session {sid} has no policy {pid} "
+                               f"(policies 0 … {repo.n_policies(sid) - 1})")
+            return policy_document(row, policy, display_of(row))
 
     def best(self, user: str, sid: str) -> dict:
         """The recommended policy, its treatment, and its dose over a (tumor, toxicity) grid."""

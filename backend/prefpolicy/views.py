@@ -120,6 +120,30 @@ def policy_view(policy) -> dict:
             "trajectory": policy.trajectory, "score": policy.score}
 
 
+POLICY_FORMAT = "prefpolicy-policy"
+POLICY_LAYOUT = {
+    "inputs": ["tumor M_t", "toxicity W_t", "1"],
+    "hidden": {"params": [0, 30], "shape": [10, 3], "order": "row-major", "activation": "tanh"},
+    "output_weights": {"params": [30, 40]},
+    "output_bias": {"params": [40, 41]},
+    "output": "sigmoid: the dose in (0, 1)",
+    "dose": "sigmoid(θ[30:40] · tanh(θ[0:30].reshape(10, 3) @ (M_t, W_t, 1)) + θ[40])",
+}
+
+
+def policy_document(row, policy, display: Mapping) -> dict:
+    """A self-contained file of one policy: its parameters, their layout, the patient and
+    horizon it was learned for, and the treatment it gave there."""
+    return {
+        "format": POLICY_FORMAT, "version": 1, "session_id": row.id, "session_name": row.name,
+        "policy_id": policy.pid, "params": policy.params, "layout": POLICY_LAYOUT,
+        "patient": {k: v for k, v in row.config["patient"].items() if k != "horizon"},
+        "horizon": CancerTreatment(**row.config["patient"]).horizon,
+        "trajectory": policy.trajectory, "outcome": described(policy.trajectory,
+                                                               display["survival_month"]),
+    }
+
+
 def start_view(config: Mapping) -> dict:
     """How the first policy was chosen, read back from the config."""
     theta = config.get("initial_params")

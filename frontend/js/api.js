@@ -93,6 +93,14 @@ function retryAfter(response) {
 
 const s = (id) => `/sessions/${encodeURIComponent(id)}`;
 
+/** A file the server sends: {blob, filename}, the name from its Content-Disposition. */
+async function download(path, fallback) {
+  const response = await request("GET", path, { raw: true });
+  const disposition = response.headers.get("Content-Disposition") || "";
+  const match = /filename="?([^";]+)"?/.exec(disposition);
+  return { blob: await response.blob(), filename: match ? match[1] : fallback };
+}
+
 export const api = {
   sessions: () => request("GET", "/sessions"),
   createSession: (body) => request("POST", "/sessions", { body }),
@@ -110,12 +118,9 @@ export const api = {
   utility: (id) => request("GET", `${s(id)}/utility`),
   replay: (id) => request("GET", `${s(id)}/replay`),
   /** The export as a Blob with the server's file name. */
-  async exportSession(id, format) {
-    const response = await request("GET", `${s(id)}/export?format=${format}`, { raw: true });
-    const disposition = response.headers.get("Content-Disposition") || "";
-    const match = /filename="?([^";]+)"?/.exec(disposition);
-    return { blob: await response.blob(), filename: match ? match[1] : `prefpolicy-${id}.${format}` };
-  },
+  exportSession: (id, format) => download(`${s(id)}/export?format=${format}`, `prefpolicy-${id}.${format}`),
+  /** One policy as a self-contained file. */
+  exportPolicy: (id, pid) => download(`${s(id)}/policies/${pid}/export`, `prefpolicy-policy-${pid}.json`),
   importSession: (text) => request("POST", "/sessions/import", { body: text }),
   health: () => request("GET", "/health"),
   // Sign-in: their 401 is an answer (wrong password, no cookie), not an ended sign-in.

@@ -11,7 +11,7 @@
 // start); the token leaves the address bar as soon as it has been tried.
 
 import { api, onConnection, onSignedOut } from "./api.js";
-import { h, clear } from "./dom.js";
+import { h, clear, saveBlob } from "./dom.js";
 import { purge } from "./charts.js";
 import { showError, showNotice, leaveView } from "./notify.js";
 import { describeSession } from "./names.js";
@@ -58,12 +58,7 @@ async function downloadExport(session, format, button) {
   button.disabled = true;
   try {
     const { blob, filename } = await api.exportSession(session.id, format);
-    const url = URL.createObjectURL(blob);
-    const link = h("a", { href: url, download: filename, hidden: true });
-    document.body.append(link);
-    link.click();
-    link.remove();
-    setTimeout(() => URL.revokeObjectURL(url), 10_000);
+    saveBlob(blob, filename);
     showNotice(`Exported ${filename}.`);
   } catch (error) {
     showError(error, { title: `Could not export ${format.toUpperCase()}` });

@@ -67,3 +67,13 @@ export function spinner(text) {
   return h("span", { class: "busy-indicator" },
     h("span", { class: "spinner", "aria-hidden": "true" }), text);
 }
+
+/** Hand a Blob to the browser as a download named `filename`. */
+export function saveBlob(blob, filename) {
+  const url = URL.createObjectURL(blob);
+  const link = h("a", { href: url, download: filename, hidden: true });
+  document.body.append(link);
+  link.click();
+  link.remove();
+  setTimeout(() => URL.revokeObjectURL(url), 10_000);
+}

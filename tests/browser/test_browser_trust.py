@@ -122,6 +122,12 @@ def test_the_recommendation_and_what_was_learned_in_words(wide, live_server):
     summary = http.get(f"/api/sessions/{sid}/best").json()["outcome"]["summary"]
     assert re.match(r"about \d\.\d in month", summary)
     expect(wide.locator("[data-recommendation] strong")).to_have_text(summary)
+    with wide.expect_download() as download:
+        wide.get_by_role("button", name="Export this policy").click()
+    policy = json.loads(Path(download.value.path()).read_text())
+    best = http.get(f"/api/sessions/{sid}/best").json()
+    assert policy["format"] == "prefpolicy-policy" and policy["params"] == best["params"]
+    assert download.value.suggested_filename == f"prefpolicy-{sid}-policy-{best['id']}.json"
     open_view(wide, "What it learned")
     regions = http.get(f"/api/sessions/{sid}/utility").json()["regions"]
     first = regions[0]

@@ -217,3 +217,17 @@ class HealthOut(Out):
     database: str
 
 
+
+
+class PolicyFileOut(Out):
+    format: Literal["prefpolicy-policy"]
+    version: Literal[1]
+    session_id: str
+    session_name: str
+    policy_id: int
+    params: list[float] = Field(description="The 41 parameters θ.")
+    layout: dict[str, Any] = Field(description="How θ computes a dose from (tumor, toxicity).")
+    patient: dict[str, float] = Field(description="The patient it was learned for.")
+    horizon: int
+    trajectory: TrajectoryOut = Field(description="The treatment it gave that patient.")
+    outcome: OutcomeOut

@@ -43,6 +43,7 @@ from .responses import (  # noqa: F401  (every body of the API, importable from 
     HistoryEntryOut,
     HistoryOut,
     PolicyOut,
+    PolicyFileOut,
     DoseMapOut,
     BestOut,
     RegionOut,

@@ -3,10 +3,10 @@
 // (tumor, toxicity).
 
 import { api } from "../api.js";
-import { h, append, fmt } from "../dom.js";
+import { h, append, fmt, saveBlob } from "../dom.js";
 import { trajectoryChart, doseMapChart, describeTrajectory, progressChart, sizeRange,
   survivalRange } from "../charts.js";
-import { showError } from "../notify.js";
+import { showError, showNotice } from "../notify.js";
 
 export async function mount(root, ctx) {
   const section = h("section", { class: "view best-view", "aria-labelledby": "best-heading" },
@@ -68,6 +68,7 @@ export async function mount(root, ctx) {
         ? "The recommended treatment after each answer: its peaks and its survival figure" +
           (reference ? `, with the reference (${reference.label}) dashed.` : ".")
         : "Its course over the answers appears after the first answer.")),
+    h("div", { class: "form-actions" }, exportButton(ctx, best.id)),
     h("details", { class: "params" },
       h("summary", {}, `Its ${best.params.length} parameters`),
       h("p", { class: "hint" }, "θ[0:30] hidden weights (10 rows of tumor, toxicity, bias), " +
@@ -80,6 +81,23 @@ export async function mount(root, ctx) {
   progressChart(progressEl, history.entries.map((e) => ({ answers: e.seq + 1, ...e.best_outcome })),
     reference?.outcome ?? null);
   return undefined;
+}
+
+/** Download the policy as a self-contained file (its parameters and how to run them). */
+function exportButton(ctx, pid) {
+  const button = h("button", { type: "button", class: "btn btn-secondary", onclick: async () => {
+    button.disabled = true;
+    try {
+      const { blob, filename } = await api.exportPolicy(ctx.session.id, pid);
+      saveBlob(blob, filename);
+      showNotice(`Exported ${filename}: run it with the ten lines in the README.`);
+    } catch (error) {
+      showError(error, { title: "Could not export the policy" });
+    } finally {
+      button.disabled = false;
+    }
+  } }, "Export this policy");
+  return button;
 }
 
 /** "Try again" after a failure: the view is mounted anew. */

@@ -1,7 +1,7 @@
-from fastapi import APIRouter, Path
+from fastapi import APIRouter, Path, Response
 
 from ..deps import ServiceDep, UserDep
-from ..schemas import MAX_ID, BestOut, PolicyOut, UtilityOut
+from ..schemas import MAX_ID, BestOut, PolicyFileOut, PolicyOut, UtilityOut
 from .errors import errors
 
 router = APIRouter(prefix="/api/sessions/{session_id}", tags=["policies"])
@@ -12,6 +12,17 @@ def policy(session_id: str, pid: int = Path(ge=0, le=MAX_ID), *, service: Servic
            user: UserDep) -> dict:
     """A demonstrated policy: its 41 parameters, its treatment and its score."""
     return service.policy(user, session_id, pid)
+
+
+@router.get("/policies/{pid}/export", response_model=PolicyFileOut,
+             responses=errors(404, 422))
+def policy_file(session_id: str, response: Response, pid: int = Path(ge=0, le=MAX_ID), *,
+                service: ServiceDep, user: UserDep) -> dict:
+    """One policy as a self-contained JSON file: its 41 parameters, their layout (how to
+    compute a dose from a state), the patient it was learned for and its treatment there."""
+    response.headers["Content-Disposition"] = (
+        f'attachment; filename="prefpolicy-{session_id}-policy-{pid}.json"')
+    return service.policy_file(user, session_id, pid)
 
 
 @router.get("/best", response_model=BestOut, responses=errors(404))
