@@ -63,11 +63,12 @@ def seen_before(answers: Sequence, pids: Sequence[int]) -> dict[int, dict]:
     seen: dict[int, dict] = {}
     wanted = set(pids)
     for a in answers:
-        for level_index, level in enumerate(a.ranking):
+        above = 0  # a tie shares its place: 1, 2, 2, 4
+        for level in a.ranking:
             for pid in level:
                 if pid in wanted:
-                    seen[pid] = {"query_id": a.query_id, "rank": level_index + 1,
-                                 "of": len(a.shown)}
+                    seen[pid] = {"query_id": a.query_id, "rank": above + 1, "of": len(a.shown)}
+            above += len(level)
     return seen
 
 

@@ -166,3 +166,18 @@ def test_the_display_settings_survive_export_and_import(client):
     copy = client.post("/api/sessions/import", json=doc).json()
     assert copy["display"] == {"survival_month": 4, "planned_answers": 12,
                                "reference": {"kind": "constant", "dose": 0.6}}
+
+
+def test_a_tie_shares_its_place_in_the_seen_before_cue(client):
+    sid = make_session(client, query_mode="ranking", ranking_size=3)["id"]
+    client.post(f"/api/sessions/{sid}/auto", json={"n": 1})
+    query = client.get(f"/api/sessions/{sid}/query").json()
+    ids = [p["id"] for p in query["policies"]]
+    assert len(ids) == 3
+    nxt = client.post(f"/api/sessions/{sid}/answers", json={
+        "query_id": query["id"], "ranking": [[ids[0], ids[1]], [ids[2]]]}).json()
+    again = [p for p in nxt["policies"] if p["id"] in ids]
+    assert again  # the next ranking shows some of them again
+    for p in again:
+        assert p["seen"] == {"query_id": query["id"], "rank": 3 if p["id"] == ids[2] else 1,
+                             "of": 3}

@@ -49,7 +49,7 @@ class OutcomeOut(Out):
 
 class SeenOut(Out):
     query_id: int = Field(description="The last earlier query that showed this treatment.")
-    rank: int = Field(description="Its level there, 1 = best.")
+    rank: int = Field(description="Its place there, 1 = best; tied ones share a place (1, 2, 2, 4).")
     of: int = Field(description="How many treatments that query showed.")
 
 
