@@ -116,6 +116,7 @@ def test_openapi_documents_every_resource(client):
         "/api/sessions/{session_id}/auto": {"post"},
         "/api/sessions/{session_id}/history": {"get"},
         "/api/sessions/{session_id}/policies/{pid}": {"get"},
+        "/api/sessions/{session_id}/policies/{pid}/export": {"get"},
         "/api/sessions/{session_id}/best": {"get"},
         "/api/sessions/{session_id}/utility": {"get"},
         "/api/sessions/{session_id}/export": {"get"},

@@ -20,9 +20,11 @@ def policy_file(session_id: str, response: Response, pid: int = Path(ge=0, le=MA
                 service: ServiceDep, user: UserDep) -> dict:
     """One policy as a self-contained JSON file: its 41 parameters, their layout (how to
     compute a dose from a state), the patient it was learned for and its treatment there."""
+    document = service.policy_file(user, session_id, pid)
+    # Named after the stored session's id (hex), never after what the path carried.
     response.headers["Content-Disposition"] = (
-        f'attachment; filename="prefpolicy-{session_id}-policy-{pid}.json"')
-    return service.policy_file(user, session_id, pid)
+        f'attachment; filename="prefpolicy-{document["session_id"]}-policy-{pid}.json"')
+    return document
 
 
 @router.get("/best", response_model=BestOut, responses=errors(404))
