@@ -118,16 +118,17 @@ def check_display(display: Mapping, horizon: int) -> dict:
     within the horizon); the defaults for what is left out."""
     if not isinstance(display, Mapping):
         raise Invalid(f"display must be an object, got {display!r}")
-    month = display.get("survival_month", min(outcomes.SURVIVAL_MONTH, horizon))
+    defaults = outcomes.display_settings(None, horizon)
+    month = display.get("survival_month", defaults["survival_month"])
     if isinstance(month, bool) or not isinstance(month, int) or not 1 <= month <= horizon:
         raise Invalid(f"survival_month must be an integer in [1, {horizon}] (the horizon), "
                       f"got {month!r}")
-    planned = display.get("planned_answers", outcomes.PLANNED_ANSWERS)
+    planned = display.get("planned_answers", defaults["planned_answers"])
     if isinstance(planned, bool) or not isinstance(planned, int) or \
             not 1 <= planned <= outcomes.MAX_PLANNED:
         raise Invalid(f"planned_answers must be an integer in [1, {outcomes.MAX_PLANNED}], "
                       f"got {planned!r}")
-    reference = display.get("reference") or {"kind": "constant", "dose": outcomes.REFERENCE_DOSE}
+    reference = display.get("reference") or defaults["reference"]
     kind = reference.get("kind") if isinstance(reference, Mapping) else None
     if kind == "none":
         reference = {"kind": "none"}

@@ -119,11 +119,8 @@ class Service(Exchange):
         An answer to an already answered query returns that answer's response
         again when it is the same answer, and is a :class:`Conflict` otherwise.
         """
-        config = None
-
         def decide(row, learner):
-            nonlocal config
-            config = config or LearnerConfig.from_dict(row.config)
+            config = learner.config
             with learner_errors(), refused(LIVE_ADVICE):
                 meter = FitMeter(config, "ranking", check_work(config, 1, "ranking"))
                 return _step(learner, ranking, source=source, meter=meter, note=note)

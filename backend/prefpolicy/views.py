@@ -47,10 +47,9 @@ def display_of(row) -> dict:
     return display_settings(row.display, CancerTreatment(**row.config["patient"]).horizon)
 
 
-def progress_view(repo: Repository, row, n_answers: int) -> dict:
+def progress_view(repo: Repository, row, n_answers: int, display: Mapping) -> dict:
     """Progress after ``n_answers`` answers (a replayed response shows it as it was)."""
-    return progress(repo.best_history(row.id)[: n_answers + 1],
-                    display_of(row)["planned_answers"])
+    return progress(repo.best_history(row.id)[: n_answers + 1], display["planned_answers"])
 
 
 def outcome_view(trajectory: Mapping, display: Mapping) -> dict:
@@ -102,7 +101,7 @@ def query_view(repo: Repository, row, summary: Mapping) -> dict:
                       "seen": seen.get(shown["id"])}
                      for shown in shown_view(query["policies"], summary["best"])],
         "reference": reference_view(row.config["patient"], display),
-        "progress": progress_view(repo, row, summary["n_answers"]),
+        "progress": progress_view(repo, row, summary["n_answers"], display),
         "explain": explain,
     }
 
@@ -113,7 +112,7 @@ def recommendation_view(repo: Repository, row, policy, n_answers: int) -> dict:
     out = outcome_view(policy.trajectory, display)
     reference = reference_view(row.config["patient"], display)
     return {"outcome": out, "reference": reference, "comparison": comparison(out, reference),
-            "progress": progress_view(repo, row, n_answers)}
+            "progress": progress_view(repo, row, n_answers, display)}
 
 
 def policy_view(policy) -> dict:
