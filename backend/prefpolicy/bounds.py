@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 
+from .core.cohort import MAX_PATIENTS
 from .core.config import MAX_DOSE, MIN_DOSE, LearnerConfig
 from .core.features import BinLayout
 
@@ -116,14 +117,35 @@ def check_config(config: LearnerConfig) -> LearnerConfig:
             _check(f"initial_params[{k}]", value, *PARAMETER)
     if config.budget > MAX_BUDGET:
         raise OutOfBounds("rounds", f"× offspring is {config.budget}; the limit is {MAX_BUDGET}")
+    _check_cohort(config.cohort)
     return config
 
 
+def _check_cohort(cohort) -> None:
+    """A drawn cohort's ranges, and a given cohort's patients, inside the patient's ranges."""
+    for name, (low, high) in dict(cohort.get("distribution") or {}).items():
+        for end, value in (("low", low), ("high", high)):
+            _check(f"cohort.distribution.{name} ({end})", value, *PATIENT[name])
+    for k, patient in enumerate(cohort.get("patients") or ()):
+        for name, value in patient.items():
+            if name in PATIENT:
+                _check(f"cohort.patients[{k}].{name}", value, *PATIENT[name])
+
+
+def n_patients(config: LearnerConfig) -> int:
+    """Patients each policy treats: the cohort's size, or 1."""
+    cohort = config.cohort
+    if not cohort:
+        return 1
+    return len(cohort["patients"]) if "patients" in cohort else int(cohort["size"])
+
+
 def proposal_work(config: LearnerConfig) -> int:
-    """Policy-months one proposal simulates (one for ``es``: offspring are shown, not searched)."""
+    """Policy-months one proposal simulates (one for ``es``: offspring are shown, not
+    searched), each patient of a cohort counted apart."""
     horizon = int(config.patient.get("horizon", 12))
     per_proposal = 1 if config.method == "es" else config.budget
-    return per_proposal * horizon
+    return per_proposal * horizon * n_patients(config)
 
 
 def check_work(config: LearnerConfig, proposals: int, what: str) -> int:
@@ -180,5 +202,6 @@ def table() -> list[tuple[str, str]]:
     rows += [(f"settings.bins.{k}", _range(*v)) for k, v in BINS.items()]
     rows += [("horizon" if k == "horizon" else f"patient.{k}", _range(*v))
              for k, v in PATIENT.items()]
+    rows += [("cohort.size", _range(1, MAX_PATIENTS))]
     rows += [("start.dose", _range(*DOSE))]
     return rows

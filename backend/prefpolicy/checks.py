@@ -17,11 +17,11 @@ from .core.learner import LearnerConfig
 from .core.preferences import AnswerError
 from .errors import Invalid, ServiceError
 
-TOP_LEVEL_SETTINGS = ("method", "query_mode", "ranking_size", "patient")
+TOP_LEVEL_SETTINGS = ("method", "query_mode", "ranking_size", "patient", "cohort")
 
 
 def learner_config(*, method: str, query_mode: str, ranking_size: int, patient: Mapping,
-                   settings: Mapping) -> LearnerConfig:
+                   settings: Mapping, cohort: Mapping | None = None) -> LearnerConfig:
     """The learner's config from the session body, with ``settings`` as advanced overrides."""
     clash = [key for key in TOP_LEVEL_SETTINGS if key in settings]
     if clash:
@@ -29,7 +29,8 @@ def learner_config(*, method: str, query_mode: str, ranking_size: int, patient: 
     settings = _integral(settings)
     try:
         config = LearnerConfig.from_dict({**settings, "method": method, "query_mode": query_mode,
-                                          "ranking_size": ranking_size, "patient": dict(patient)})
+                                          "ranking_size": ranking_size, "patient": dict(patient),
+                                          "cohort": dict(cohort or {})})
     except (TypeError, ValueError) as exc:
         raise Invalid(_named(str(exc))) from exc
     return check_settings(config)
@@ -53,6 +54,8 @@ def _integral(settings: Mapping) -> dict:
 def _named(message: str) -> str:
     """The core's message ("sigma0 must be …") with the field's place in the request."""
     name, _, rest = message.partition(" ")
+    if name.startswith("cohort"):  # already the request's path
+        return message
     field = name.split("[")[0]
     if field in bounds.PATIENT:
         return f"{_request_field('patient.' + name)} {rest}"
@@ -65,7 +68,7 @@ def _request_field(field: str) -> str:
     """Where a config field is set in a creation request."""
     if field == "patient.horizon":
         return "horizon"
-    if field.startswith("patient.") or field == "ranking_size":
+    if field.startswith(("patient.", "cohort")) or field == "ranking_size":
         return field
     return f"settings.{field}"
 

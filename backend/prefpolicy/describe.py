@@ -62,6 +62,18 @@ def treatment(trajectory: Mapping, out: Mapping) -> str:
     return f"{schedule(trajectory['dose'])}; {outcome_words(out, len(trajectory['tumor']) - 1)}"
 
 
+def cohort_treatment(median: Mapping, out: Mapping) -> str:
+    """A cohort's treatment in one sentence: the median schedule and the cohort's figures."""
+    horizon = len(median["tumor"]) - 1
+    n = out["patients"]
+    return (f"median dose {schedule(median['dose'])}; over {n} patients: mean peak "
+            f"{out['score']:.2f}, worst patient {out['worst_score']:.2f} (patient "
+            f"{out['worst_patient'] + 1}); tumor 0 within {horizon} months for "
+            f"{round(out['tumor_free_share'] * n)} of {n}; mean survival {out['survival']:.2f} "
+            f"at month {out['survival_month']}, {out['rmst']:.1f} of {horizon} months alive "
+            f"on average")
+
+
 def comparison(out: Mapping, reference: Mapping | None) -> str | None:
     """The recommendation beside the reference: "peak 2.41 vs 2.74 for constant 0.5"."""
     if reference is None:
@@ -69,9 +81,12 @@ def comparison(out: Mapping, reference: Mapping | None) -> str | None:
     ref = reference["outcome"]
     verdict = ("better than" if out["score"] < ref["score"] else
                "the same as" if out["score"] == ref["score"] else "worse than")
-    return (f"peak {out['score']:.2f} vs {ref['score']:.2f} for {reference['label']} "
-            f"({verdict} the reference); survival at month {out['survival_month']} "
-            f"{out['survival']:.2f} vs {ref['survival']:.2f}")
+    mean = "mean " if out.get("patients", 1) > 1 else ""
+    worst = (f"; worst patient {out['worst_score']:.2f} vs {ref['worst_score']:.2f}"
+             if mean else "")
+    return (f"{mean}peak {out['score']:.2f} vs {ref['score']:.2f} for {reference['label']} "
+            f"({verdict} the reference){worst}; {mean}survival at month "
+            f"{out['survival_month']} {out['survival']:.2f} vs {ref['survival']:.2f}")
 
 
 def utility_regions(weights: Sequence[float] | None, layout: BinLayout, top: int = 3) -> list[dict]:

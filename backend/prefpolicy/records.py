@@ -101,11 +101,18 @@ def _check_finite(policies: Sequence[Mapping]) -> None:
     """Refuse a patient whose model leaves the floating-point range under some policy."""
     for policy in policies:
         traj = policy["trajectory"]
-        values = [policy["score"], *traj["tumor"], *traj["toxicity"], *traj["survival"]]
-        if not all(math.isfinite(v) for v in values):
-            raise Invalid(f"the patient's model diverges under policy {policy['pid']}: "
-                          "tumor, toxicity or survival leave the range of numbers within the "
-                          "horizon; choose smaller model parameters, initial state or horizon")
+        courses = [traj] if "patients" not in traj else [
+            {k: traj[k][i] for k in ("tumor", "toxicity", "survival")}
+            for i in range(traj["patients"])]
+        for k, course in enumerate(courses):
+            values = [*course["tumor"], *course["toxicity"], *course["survival"]]
+            if math.isfinite(policy["score"]) and all(math.isfinite(v) for v in values):
+                continue
+            who = "the patient's model" if len(courses) == 1 else \
+                f"the model of cohort patient {k}"
+            raise Invalid(f"{who} diverges under policy {policy['pid']}: tumor, toxicity or "
+                          "survival leave the range of numbers within the horizon; choose "
+                          "smaller model parameters, initial state or horizon")
 
 
 def _tell(repo: Repository, row, learner: Learner, ranking, **how) -> dict:

@@ -69,7 +69,7 @@ class Service(Exchange):
                        method: str, query_mode: str, ranking_size: int = 4,
                        seed: int | None = None, expert: Mapping | None = None,
                        start: Mapping | None = None, settings: Mapping | None = None,
-                       display: Mapping | None = None) -> dict:
+                       display: Mapping | None = None, cohort: Mapping | None = None) -> dict:
         if "horizon" in patient:
             raise Invalid("patient.horizon: the horizon is the top-level field horizon")
         display = check_display(display or {}, horizon)
@@ -80,7 +80,8 @@ class Service(Exchange):
             start = {"kind": "constant", "dose": display["reference"]["dose"]}
         settings = start_settings(start, settings or {})
         config = learner_config(method=method, query_mode=query_mode, ranking_size=ranking_size,
-                                patient={**patient, "horizon": horizon}, settings=settings)
+                                patient={**patient, "horizon": horizon}, settings=settings,
+                                cohort=cohort)
         expert = check_expert(expert or {"kind": "human"})
         # Drawn here, then stored: the session is reproducible from what is saved.
         seed = secrets.randbelow(2**31) if seed is None else int(seed)

@@ -7,8 +7,10 @@ from collections.abc import Mapping, Sequence
 from scipy import special
 
 from .core.cancer import CancerTreatment
+from .core.config import LearnerConfig
 from .describe import comparison
-from .outcomes import described, display_settings, progress, reference_view
+from .outcomes import (central_course, cohort_view, described, display_settings, progress,
+                       reference_view)
 from .store import Repository
 
 
@@ -38,8 +40,23 @@ def session_view(row, summary: Mapping) -> dict:
         "start": start_view(config), "config": config, "display": display_of(row),
         "n_answers": summary["n_answers"], "n_calls": summary["n_calls"],
         "n_comparisons": summary["n_comparisons"], "best": summary["best"],
-        "open_query_id": summary["query"]["id"],
+        "open_query_id": summary["query"]["id"], "cohort": cohort_of(row),
     }
+
+
+def cohort_of(row) -> dict | None:
+    """The session's cohort, its patients written out (drawn from the seed), or None."""
+    if not row.config.get("cohort"):
+        return None
+    patients = LearnerConfig.from_dict(row.config).cohort_patients(row.seed)
+    return {"size": len(patients), "spec": row.config["cohort"], "patients": patients}
+
+
+def treatment_view(trajectory: Mapping, display: Mapping) -> dict:
+    """What every view shows of a treatment: the line to draw (a cohort's median), its
+    figures, and for a cohort the fan and every patient."""
+    return {"trajectory": central_course(trajectory), "outcome": outcome_view(trajectory, display),
+            "cohort": cohort_view(trajectory, display["survival_month"])}
 
 
 def display_of(row) -> dict:
@@ -96,11 +113,10 @@ def query_view(repo: Repository, row, summary: Mapping) -> dict:
         "candidate": query["candidate"], "best": summary["best"],
         "n_answers": summary["n_answers"], "n_calls": summary["n_calls"],
         "n_comparisons": summary["n_comparisons"], "conflicts": summary["conflicts"],
-        "policies": [{**shown, "trajectory": stored[shown["id"]].trajectory,
-                      "outcome": outcome_view(stored[shown["id"]].trajectory, display),
+        "policies": [{**shown, **treatment_view(stored[shown["id"]].trajectory, display),
                       "seen": seen.get(shown["id"])}
                      for shown in shown_view(query["policies"], summary["best"])],
-        "reference": reference_view(row.config["patient"], display),
+        "reference": reference_view(row.config, row.seed, display),
         "progress": progress_view(repo, row, summary["n_answers"], display),
         "explain": explain,
     }
@@ -109,15 +125,15 @@ def query_view(repo: Repository, row, summary: Mapping) -> dict:
 def recommendation_view(repo: Repository, row, policy, n_answers: int) -> dict:
     """The best policy's figures, in words, beside the reference treatment."""
     display = display_of(row)
-    out = outcome_view(policy.trajectory, display)
-    reference = reference_view(row.config["patient"], display)
-    return {"outcome": out, "reference": reference, "comparison": comparison(out, reference),
+    shown = treatment_view(policy.trajectory, display)
+    reference = reference_view(row.config, row.seed, display)
+    return {**shown, "reference": reference, "comparison": comparison(shown["outcome"], reference),
             "progress": progress_view(repo, row, n_answers, display)}
 
 
 def policy_view(policy) -> dict:
     return {"id": policy.pid, "first_query": policy.first_seq, "params": policy.params,
-            "trajectory": policy.trajectory, "score": policy.score}
+            "trajectory": central_course(policy.trajectory), "score": policy.score}
 
 
 POLICY_FORMAT = "prefpolicy-policy"
@@ -139,8 +155,8 @@ def policy_document(row, policy, display: Mapping) -> dict:
         "policy_id": policy.pid, "params": policy.params, "layout": POLICY_LAYOUT,
         "patient": {k: v for k, v in row.config["patient"].items() if k != "horizon"},
         "horizon": CancerTreatment(**row.config["patient"]).horizon,
-        "trajectory": policy.trajectory, "outcome": described(policy.trajectory,
-                                                               display["survival_month"]),
+        "trajectory": central_course(policy.trajectory),
+        "outcome": outcome_view(policy.trajectory, display), "cohort": cohort_of(row),
     }
 
 

@@ -32,8 +32,8 @@ class ShownOut(Out):
                                    "archive policy (a UI may hide this from the expert).")
 
 
-class OutcomeOut(Out):
-    """What a clinician reads off a treatment (see the README: the hazard model)."""
+class FiguresOut(Out):
+    """What a clinician reads off one patient's treatment (see the README: the hazard model)."""
 
     score: float = Field(description="max over months of max(tumor, toxicity); lower is better.")
     peak_tumor: float
@@ -44,7 +44,50 @@ class OutcomeOut(Out):
     survival: float = Field(description="Survival probability at survival_month.")
     rmst: float = Field(description="Expected months alive within the horizon (restricted "
                                     "mean survival time).")
+
+
+class OutcomeOut(FiguresOut):
+    """A treatment's figures; for a cohort, the means over its patients (the first month the
+    tumor is 0 is then None, and ``tumor_free_share`` says for how many it is)."""
+
+    patients: int = Field(description="Patients treated: 1, or the cohort's size.")
+    worst_score: float = Field(description="The worst patient's score (the score for one).")
+    worst_patient: int | None = Field(description="The cohort's worst patient (0-based).")
+    tumor_free_share: float | None = Field(
+        description="The share of the cohort whose tumor reaches 0 within the horizon.")
     summary: str = Field(description="The treatment in plain words.")
+
+
+class BandOut(Out):
+    p10: list[float]
+    p50: list[float]
+    p90: list[float]
+
+
+class CohortBandOut(Out):
+    size: int
+    band: dict[Literal["tumor", "toxicity", "dose", "survival"], BandOut] = Field(
+        description="The 10th, 50th and 90th percentiles over the patients, by month.")
+    worst: int = Field(description="The patient with the worst score (0-based).")
+
+
+class PatientOut(Out):
+    index: int
+    tumor0: float
+    toxicity0: float
+    trajectory: TrajectoryOut
+    outcome: FiguresOut
+
+
+class CohortViewOut(CohortBandOut):
+    patients: list[PatientOut]
+
+
+class SessionCohortOut(Out):
+    size: int
+    spec: dict[str, Any] = Field(description="The cohort as the session was created with it.")
+    patients: list[dict[str, float]] = Field(
+        description="Every patient's settings (drawn from the session's seed, or given).")
 
 
 class SeenOut(Out):
@@ -57,8 +100,9 @@ class ReferenceOut(Out):
     kind: Literal["constant"]
     dose: float
     label: str
-    trajectory: TrajectoryOut
+    trajectory: TrajectoryOut = Field(description="Its course (a cohort's monthly median).")
     outcome: OutcomeOut
+    cohort: CohortBandOut | None = Field(None, description="Its fan over a cohort.")
 
 
 class ProgressOut(Out):
@@ -76,8 +120,10 @@ class DisplayOut(Out):
 
 
 class ShownPolicyOut(ShownOut):
-    trajectory: TrajectoryOut
+    trajectory: TrajectoryOut = Field(description="Its course (a cohort's monthly median).")
     outcome: OutcomeOut
+    cohort: CohortViewOut | None = Field(None, description="Its fan and every patient's course, "
+                                                           "for a cohort session.")
     seen: SeenOut | None = Field(description="Set when an earlier query showed it (not in "
                                              "archive mode, which shows every one).")
 
@@ -122,6 +168,7 @@ class SessionOut(Out):
     n_comparisons: int
     best: int
     open_query_id: int
+    cohort: SessionCohortOut | None = Field(None, description="The session's virtual cohort.")
 
 
 class HistoryEntryOut(Out):
@@ -172,6 +219,7 @@ class BestOut(PolicyOut):
     n_answers: int
     dose_map: DoseMapOut
     outcome: OutcomeOut
+    cohort: CohortViewOut | None = Field(None, description="Its fan and every patient's course.")
     reference: ReferenceOut | None
     comparison: str | None = Field(description="The recommendation beside the reference.")
     progress: ProgressOut
@@ -229,5 +277,7 @@ class PolicyFileOut(Out):
     layout: dict[str, Any] = Field(description="How θ computes a dose from (tumor, toxicity).")
     patient: dict[str, float] = Field(description="The patient it was learned for.")
     horizon: int
-    trajectory: TrajectoryOut = Field(description="The treatment it gave that patient.")
+    cohort: SessionCohortOut | None = Field(description="The cohort it was learned for, if any.")
+    trajectory: TrajectoryOut = Field(description="The treatment it gave that patient (a "
+                                                  "cohort's monthly median).")
     outcome: OutcomeOut

@@ -22,6 +22,7 @@ from pydantic import (
 )
 
 from .. import bounds
+from ..core.cohort import DRAWABLE, MAX_PATIENTS
 from ..outcomes import MAX_PLANNED, PLANNED_ANSWERS, REFERENCE_DOSE, SURVIVAL_MONTH
 from ..store.models import MAX_NOTE
 from .responses import (  # noqa: F401  (every body of the API, importable from here)
@@ -207,6 +208,29 @@ Note = Annotated[str, StringConstraints(max_length=MAX_NOTE)]
 Name = Annotated[str, StringConstraints(strip_whitespace=True, min_length=1, max_length=200)]
 
 
+Drawable = Literal[DRAWABLE]
+Range = Annotated[list[float], Field(min_length=2, max_length=2,
+                                     description="[low, high] of a uniform draw.")]
+
+
+class CohortIn(Body):
+    """A virtual cohort: every policy treats each of its patients; J_t learns from their mean
+    visitation and the score is the mean of the patients' scores (the worst shown beside)."""
+
+    model_config = ConfigDict(allow_inf_nan=False)
+
+    size: int | None = Field(None, ge=1, le=MAX_PATIENTS,
+                             description=f"Patients drawn, 1 … {MAX_PATIENTS}.")
+    distribution: dict[Drawable, Range] | None = Field(
+        None, description="Uniform ranges of the drawn settings over the session's patient; "
+                          "default {\"tumor0\": [0, 2], \"toxicity0\": [0, 2]} (Zhao et al. "
+                          "2009). The draws are seeded by the session's seed.")
+    patients: list[dict[str, float]] | None = Field(
+        None, max_length=MAX_PATIENTS,
+        description="The patients themselves instead of a draw: each a mapping of patient "
+                    "settings (tumor0, toxicity0, a1 … mu2) over the session's patient.")
+
+
 class SessionIn(Body):
     name: Name
     patient: PatientIn = PatientIn()
@@ -233,6 +257,8 @@ class SessionIn(Body):
         PLANNED_ANSWERS, ge=1, le=MAX_PLANNED,
         description="The answers planned for the session: its progress is shown against it, "
                     "and it is done when they are given (answering may go on).")
+    cohort: CohortIn | None = Field(
+        None, description="Treat a virtual cohort instead of one patient (see CohortIn).")
     settings: Annotated[dict[str, Any], WithJsonSchema(settings_schema())] = Field(
         default_factory=dict,
         description="Advanced learner settings (LearnerConfig fields such as rounds, offspring, "

@@ -198,7 +198,7 @@ class BradleyTerryRanker(BaseEstimator):
         mean = mean / h - reference @ self.coef_
         z = z / h - reference @ self.basis_
         # ‖x‖² = Σ_cells (months in the cell / H)²: count equal pairs of months.
-        same = (cells[:, :, None] == cells[:, None, :]).sum(axis=(1, 2))
+        same = _equal_pairs(cells)
         norm2 = same / (h * h) - 2.0 * cross / h + reference @ reference
         outside = norm2 - np.einsum("ij,ij->i", z, z)
         # Below 1e-12 it is rounding (a one-month difference in one cell is ≥ 2/H²).
@@ -206,6 +206,23 @@ class BradleyTerryRanker(BaseEstimator):
         inside = np.einsum("ij,ij->i", z @ self.span_cov_, z)
         var = float(self.prior_scale) ** 2 * outside + np.maximum(inside, 0.0)
         return mean, np.sqrt(var)
+
+
+def _equal_pairs(cells: np.ndarray) -> np.ndarray:
+    """Per row, the ordered pairs (s, t) of positions holding the same cell: Σ counts².
+
+    Compared all against all for a patient's H months; for a cohort's n·H
+    patient-months, counted on the sorted row instead (the same integers).
+    """
+    n, h = cells.shape
+    if h <= 32:
+        return (cells[:, :, None] == cells[:, None, :]).sum(axis=(1, 2))
+    ordered = np.sort(cells, axis=1)
+    starts = np.ones((n, h), dtype=bool)
+    starts[:, 1:] = ordered[:, 1:] != ordered[:, :-1]
+    run = np.cumsum(starts, axis=1) - 1 + (np.arange(n) * h)[:, None]
+    counts = np.bincount(run.ravel(), minlength=n * h)
+    return (counts * counts).reshape(n, h).sum(axis=1)
 
 
 def expected_improvement(mean, std) -> np.ndarray:

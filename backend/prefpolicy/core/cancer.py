@@ -82,12 +82,18 @@ class Trajectory:
         State and survival probability at months 0 … H.
     dose : ndarray of shape (…, H)
         Dose given at months 0 … H−1.
+    cohort : bool, default=False
+        True when the last axis before the months is a cohort of patients
+        treated by the same policy (:mod:`~prefpolicy.core.cohort`): the arrays
+        are then of shape (…, n, H+1), indexing picks policies, and
+        :meth:`score` is the cohort's aggregate.
     """
 
     tumor: np.ndarray
     toxicity: np.ndarray
     dose: np.ndarray
     survival: np.ndarray
+    cohort: bool = False
 
     @property
     def horizon(self) -> int:
@@ -95,7 +101,13 @@ class Trajectory:
 
     @property
     def batch_shape(self) -> tuple[int, ...]:
-        return self.dose.shape[:-1]
+        """The policies' axes (a cohort's patient axis excluded)."""
+        return self.dose.shape[:-2] if self.cohort else self.dose.shape[:-1]
+
+    @property
+    def n_patients(self) -> int:
+        """Patients treated by each policy: the cohort's size, or 1."""
+        return self.dose.shape[-2] if self.cohort else 1
 
     def __len__(self) -> int:
         if not self.batch_shape:
@@ -105,18 +117,47 @@ class Trajectory:
     def __getitem__(self, index) -> Trajectory:
         if not self.batch_shape:
             raise TypeError("a single trajectory cannot be indexed")
-        return Trajectory(
-            self.tumor[index], self.toxicity[index], self.dose[index], self.survival[index]
-        )
+        return Trajectory(self.tumor[index], self.toxicity[index], self.dose[index],
+                          self.survival[index], self.cohort)
+
+    def patient(self, k: int) -> Trajectory:
+        """Patient ``k``'s own trajectory (of every policy in the batch)."""
+        if not self.cohort:
+            raise TypeError("a single patient's trajectory has no cohort to pick from")
+        return Trajectory(self.tumor[..., k, :], self.toxicity[..., k, :], self.dose[..., k, :],
+                          self.survival[..., k, :])
+
+    def patient_scores(self) -> np.ndarray:
+        """The paper's criterion per patient, shape batch + (n,) (batch + (1,) for one patient)."""
+        peaks = np.maximum(self.tumor, self.toxicity).max(axis=-1)
+        return peaks if self.cohort else peaks[..., None]
 
     def score(self) -> np.ndarray:
-        """The paper's criterion, lower is better: max over t = 0…H of max(M_t, W_t)."""
-        return np.maximum(self.tumor, self.toxicity).max(axis=-1)
+        """The paper's criterion, lower is better: max over t = 0…H of max(M_t, W_t).
+
+        For a cohort, the mean over its patients of each one's criterion (the
+        worst patient's is :meth:`worst_score`).
+        """
+        peaks = np.maximum(self.tumor, self.toxicity).max(axis=-1)
+        return peaks.mean(axis=-1) if self.cohort else peaks
+
+    def worst_score(self) -> np.ndarray:
+        """The worst patient's criterion (the criterion itself for one patient)."""
+        return self.patient_scores().max(axis=-1)
 
     def to_dict(self) -> dict[str, list]:
-        """Columns as plain lists (one trajectory), the dose of month H being None."""
+        """Columns as plain lists (one trajectory), the dose of month H being None.
+
+        A cohort's columns are lists of one list per patient, and ``patients``
+        gives their number.
+        """
         if self.batch_shape:
             raise ValueError("to_dict takes one trajectory; index the batch first")
+        if self.cohort:
+            return {"month": list(range(self.horizon + 1)), "patients": self.n_patients,
+                    "tumor": self.tumor.tolist(), "toxicity": self.toxicity.tolist(),
+                    "dose": [row + [None] for row in self.dose.tolist()],
+                    "survival": self.survival.tolist()}
         return {
             "month": list(range(self.horizon + 1)),
             "tumor": self.tumor.tolist(),
@@ -126,7 +167,81 @@ class Trajectory:
         }
 
 
-class CancerTreatment:
+class _Simulator:
+    """The transition, hazard and rollout loop shared by one patient and a cohort.
+
+    Subclasses set ``_m0``, ``_w0`` (initial states, broadcast over the batch),
+    ``_p`` (the model's coefficients as attributes, broadcast like the states),
+    ``_p_months`` (the same, broadcast against a months axis), ``_patients``
+    (the extra batch axis of a cohort, or ``()``) and ``horizon``.
+    """
+
+    horizon: int
+    _patients: tuple[int, ...] = ()
+
+    def step(self, tumor, toxicity, dose) -> tuple[np.ndarray, np.ndarray]:
+        """One month of the transition model, elementwise over arrays of states."""
+        p = self._p
+        m = np.asarray(tumor, dtype=float)
+        w = np.asarray(toxicity, dtype=float)
+        d = np.asarray(dose, dtype=float)
+        w_next = np.maximum(0.0, w + p.a1 * np.maximum(m, self._m0) + p.b1 * (d - p.d1))
+        growth = p.a2 * np.maximum(w, self._w0) - p.b2 * (d - p.d2)
+        m_next = np.maximum(0.0, m + growth * (m > 0))
+        return m_next, w_next
+
+    def survival(self, tumor, toxicity) -> np.ndarray:
+        """Survival curve S_0 … S_H from states of shape (…, H+1)."""
+        p = self._p_months
+        m = np.asarray(tumor, dtype=float)
+        w = np.asarray(toxicity, dtype=float)
+        with np.errstate(over="ignore"):  # a hazard of inf is survival 0, its limit
+            hazard = np.exp(p.mu0 + p.mu1 * w[..., 1:] + p.mu2 * m[..., 1:])
+        cumulative = np.concatenate(
+            [np.zeros(m.shape[:-1] + (1,)), np.cumsum(hazard, axis=-1)], axis=-1
+        )
+        return np.exp(-cumulative)
+
+    def rollout_doses(self, doses) -> Trajectory:
+        """Simulate an open-loop schedule of shape (H,) or a batch of shape (P, H)."""
+        d = np.asarray(doses, dtype=float)
+        if d.ndim not in (1, 2) or d.shape[-1] != self.horizon:
+            raise ValueError(
+                f"doses must have shape ({self.horizon},) or (P, {self.horizon}) for a "
+                f"{self.horizon}-month horizon, got {d.shape}"
+            )
+        if not np.all(np.isfinite(d)):
+            raise ValueError("doses contain NaN or infinity")
+        if np.any((d < 0) | (d > 1)):
+            raise ValueError("doses must lie in [0, 1]")
+        if self._patients:  # every patient gets the schedule
+            d = np.broadcast_to(d[..., None, :], d.shape[:-1] + self._patients + d.shape[-1:])
+        return self._simulate(lambda t, m, w: d[..., t], d.shape[:-1])
+
+    def rollout(self, params) -> Trajectory:
+        """Simulate MLP policies of shape (41,) or (P, 41) in closed loop."""
+        theta = _policy.check_params(params)
+        choose = _policy.dose_function(theta, patients=self._patients[0] if self._patients
+                                       else None)
+        return self._simulate(lambda t, m, w: choose(m, w), theta.shape[:-1] + self._patients)
+
+    def _simulate(self, choose_dose, batch: tuple[int, ...]) -> Trajectory:
+        h = self.horizon
+        tumor = np.empty(batch + (h + 1,))
+        toxicity = np.empty(batch + (h + 1,))
+        dose = np.empty(batch + (h,))
+        tumor[..., 0] = self._m0
+        toxicity[..., 0] = self._w0
+        for t in range(h):
+            dose[..., t] = choose_dose(t, tumor[..., t], toxicity[..., t])
+            tumor[..., t + 1], toxicity[..., t + 1] = self.step(
+                tumor[..., t], toxicity[..., t], dose[..., t]
+            )
+        return Trajectory(tumor, toxicity, dose, self.survival(tumor, toxicity),
+                          cohort=bool(self._patients))
+
+
+class CancerTreatment(_Simulator):
     """The simulated patient: rolls out dose schedules or MLP policies.
 
     Parameters
@@ -162,6 +277,8 @@ class CancerTreatment:
         self.toxicity0 = float(toxicity0)
         self.horizon = int(horizon)
         self.model = ModelParams(**model_params)
+        self._m0, self._w0 = self.tumor0, self.toxicity0
+        self._p = self._p_months = self.model
 
     def __repr__(self) -> str:
         changed = {k: v for k, v in asdict(self.model).items()
@@ -175,59 +292,3 @@ class CancerTreatment:
         return {"tumor0": self.tumor0, "toxicity0": self.toxicity0,
                 "horizon": self.horizon, **asdict(self.model)}
 
-    def step(self, tumor, toxicity, dose) -> tuple[np.ndarray, np.ndarray]:
-        """One month of the transition model, elementwise over arrays of states."""
-        p = self.model
-        m = np.asarray(tumor, dtype=float)
-        w = np.asarray(toxicity, dtype=float)
-        d = np.asarray(dose, dtype=float)
-        w_next = np.maximum(0.0, w + p.a1 * np.maximum(m, self.tumor0) + p.b1 * (d - p.d1))
-        growth = p.a2 * np.maximum(w, self.toxicity0) - p.b2 * (d - p.d2)
-        m_next = np.maximum(0.0, m + growth * (m > 0))
-        return m_next, w_next
-
-    def survival(self, tumor, toxicity) -> np.ndarray:
-        """Survival curve S_0 … S_H from states of shape (…, H+1)."""
-        p = self.model
-        m = np.asarray(tumor, dtype=float)
-        w = np.asarray(toxicity, dtype=float)
-        with np.errstate(over="ignore"):  # a hazard of inf is survival 0, its limit
-            hazard = np.exp(p.mu0 + p.mu1 * w[..., 1:] + p.mu2 * m[..., 1:])
-        cumulative = np.concatenate(
-            [np.zeros(m.shape[:-1] + (1,)), np.cumsum(hazard, axis=-1)], axis=-1
-        )
-        return np.exp(-cumulative)
-
-    def rollout_doses(self, doses) -> Trajectory:
-        """Simulate an open-loop schedule of shape (H,) or a batch of shape (P, H)."""
-        d = np.asarray(doses, dtype=float)
-        if d.ndim not in (1, 2) or d.shape[-1] != self.horizon:
-            raise ValueError(
-                f"doses must have shape ({self.horizon},) or (P, {self.horizon}) for a "
-                f"{self.horizon}-month horizon, got {d.shape}"
-            )
-        if not np.all(np.isfinite(d)):
-            raise ValueError("doses contain NaN or infinity")
-        if np.any((d < 0) | (d > 1)):
-            raise ValueError("doses must lie in [0, 1]")
-        return self._simulate(lambda t, m, w: d[..., t], d.shape[:-1])
-
-    def rollout(self, params) -> Trajectory:
-        """Simulate MLP policies of shape (41,) or (P, 41) in closed loop."""
-        theta = _policy.check_params(params)
-        choose = _policy.dose_function(theta)
-        return self._simulate(lambda t, m, w: choose(m, w), theta.shape[:-1])
-
-    def _simulate(self, choose_dose, batch: tuple[int, ...]) -> Trajectory:
-        h = self.horizon
-        tumor = np.empty(batch + (h + 1,))
-        toxicity = np.empty(batch + (h + 1,))
-        dose = np.empty(batch + (h,))
-        tumor[..., 0] = self.tumor0
-        toxicity[..., 0] = self.toxicity0
-        for t in range(h):
-            dose[..., t] = choose_dose(t, tumor[..., t], toxicity[..., t])
-            tumor[..., t + 1], toxicity[..., t + 1] = self.step(
-                tumor[..., t], toxicity[..., t], dose[..., t]
-            )
-        return Trajectory(tumor, toxicity, dose, self.survival(tumor, toxicity))

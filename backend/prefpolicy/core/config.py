@@ -14,6 +14,7 @@ from dataclasses import asdict, dataclass, field, fields, replace
 import numpy as np
 
 from .cancer import CancerTreatment
+from .cohort import DEFAULT_DISTRIBUTION, MAX_PATIENTS, Cohort, check_distribution, draw_patients
 from .features import BinLayout
 from .policy import N_PARAMS
 from .queries import QUERY_MODES
@@ -102,6 +103,13 @@ class LearnerConfig:
         Keyword arguments of :class:`~prefpolicy.core.cancer.CancerTreatment`.
     bins : mapping, default={}
         Keyword arguments of :class:`~prefpolicy.core.features.BinLayout`.
+    cohort : mapping, default={}
+        Empty: one patient, ``patient``.  Else a virtual cohort
+        (:mod:`~prefpolicy.core.cohort`) treated by every policy: ``size``
+        patients (1 … 64) drawn from ``distribution`` (default M_0, W_0 ~
+        U(0, 2), Zhao et al. 2009) over the settings of ``patient``, with a
+        generator of their own seeded from the run's seed; or the ``patients``
+        given, each a mapping of settings over those of ``patient``.
     """
 
     method: str = DEFAULT_METHOD
@@ -123,6 +131,7 @@ class LearnerConfig:
     initial_params: tuple[float, ...] | None = None
     patient: Mapping = field(default_factory=dict)
     bins: Mapping = field(default_factory=dict)
+    cohort: Mapping = field(default_factory=dict)
 
     def __post_init__(self):
         if self.method not in METHODS:
@@ -156,6 +165,29 @@ class LearnerConfig:
             object.__setattr__(self, "initial_params", _check_initial(self.initial_params))
         CancerTreatment(**self.patient)  # validates
         BinLayout(**self.bins)
+        _check_cohort(self.cohort, self.patient)
+
+    def simulator(self, seed: int) -> CancerTreatment | Cohort:
+        """The patient, or the cohort of a run with this seed (the same one every time)."""
+        patients = self.cohort_patients(seed)
+        if patients is None:
+            return CancerTreatment(**self.patient)
+        return Cohort(patients, horizon=self.patient.get("horizon", 12))
+
+    def cohort_patients(self, seed: int) -> list[dict] | None:
+        """The cohort's patients (settings without the horizon), or None for one patient.
+
+        Drawn patients come from a generator of their own, seeded by the run's
+        seed and a fixed stream number: they never shift the learner's draws.
+        """
+        if not self.cohort:
+            return None
+        base = {k: v for k, v in self.patient.items() if k != "horizon"}
+        if "patients" in self.cohort:
+            return [{**base, **dict(p)} for p in self.cohort["patients"]]
+        rng = np.random.default_rng([COHORT_STREAM, int(seed)])
+        distribution = self.cohort.get("distribution", DEFAULT_DISTRIBUTION)
+        return draw_patients(int(self.cohort["size"]), distribution, rng, base)
 
     @property
     def svm_C(self) -> float:
@@ -180,6 +212,7 @@ class LearnerConfig:
     def to_dict(self) -> dict:
         data = asdict(self)
         data["patient"], data["bins"] = dict(self.patient), dict(self.bins)
+        data["cohort"] = _plain(self.cohort)
         if self.initial_params is not None:
             data["initial_params"] = list(self.initial_params)
         return data
@@ -191,6 +224,58 @@ class LearnerConfig:
         if unknown:
             raise ValueError(f"unknown learner setting(s): {', '.join(unknown)}")
         return cls(**data)
+
+
+# Seeds the cohort's own generator together with the run's seed.
+COHORT_STREAM = 0xC0401
+COHORT_KEYS = ("size", "distribution", "patients")
+
+
+def _check_cohort(cohort, patient: Mapping) -> None:
+    if not isinstance(cohort, Mapping):
+        raise ValueError("cohort must be a mapping such as {\"size\": 16}")
+    if not cohort:
+        return
+    unknown = sorted(set(cohort) - set(COHORT_KEYS))
+    if unknown:
+        raise ValueError(f"unknown cohort setting(s): {', '.join(unknown)}; "
+                         f"known: {', '.join(COHORT_KEYS)}")
+    size = cohort.get("size")
+    if size is not None and (isinstance(size, bool) or not isinstance(size, int)
+                             or not 1 <= size <= MAX_PATIENTS):
+        raise ValueError(f"cohort.size must be an integer in [1, {MAX_PATIENTS}], got {size!r}")
+    if "patients" in cohort:
+        if "distribution" in cohort:
+            raise ValueError("cohort: give either patients or a distribution to draw them from")
+        patients = cohort["patients"]
+        if isinstance(patients, (str, bytes, Mapping)) or not isinstance(patients, (list, tuple)) \
+                or not 1 <= len(patients) <= MAX_PATIENTS:
+            raise ValueError(f"cohort.patients must be a list of 1 … {MAX_PATIENTS} patients")
+        if size is not None and size != len(patients):
+            raise ValueError(f"cohort.size is {size} but {len(patients)} patients are given")
+        base = {k: v for k, v in patient.items() if k != "horizon"}
+        for k, one in enumerate(patients):
+            if not isinstance(one, Mapping):
+                raise ValueError(f"cohort.patients[{k}] must be a mapping of patient settings")
+            if "horizon" in one:
+                raise ValueError(f"cohort.patients[{k}].horizon: the horizon is the session's")
+            try:
+                CancerTreatment(**{**base, **dict(one)})
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f"cohort.patients[{k}]: {exc}") from None
+        return
+    if size is None:
+        raise ValueError("cohort.size is required to draw a cohort (1 … 64 patients)")
+    check_distribution(cohort.get("distribution", DEFAULT_DISTRIBUTION))
+
+
+def _plain(value):
+    """A mapping's nested tuples as lists, for JSON round trips."""
+    if isinstance(value, Mapping):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    return value
 
 
 def _check_initial(values) -> tuple[float, ...]:

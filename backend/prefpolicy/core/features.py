@@ -122,16 +122,22 @@ def visited_cells(trajectory: Trajectory, layout: BinLayout | None = None) -> np
 
     μ(π) is the one-hot of these cells averaged over the months; code that
     needs only ⟨v, μ⟩ for a few vectors v can sum v over the cells instead of
-    building the (mostly zero) features.
+    building the (mostly zero) features.  For a cohort the shape is (…, n·H),
+    patient by patient: the average over all of them is the mean over the
+    patients of each one's μ.
     """
     layout = layout or BinLayout()
     h = trajectory.horizon
-    return layout.index(*layout.bins(trajectory.tumor[..., :h], trajectory.toxicity[..., :h],
-                                     trajectory.dose))
+    cells = layout.index(*layout.bins(trajectory.tumor[..., :h], trajectory.toxicity[..., :h],
+                                      trajectory.dose))
+    return cells.reshape(cells.shape[:-2] + (-1,)) if trajectory.cohort else cells
 
 
 def visitation(trajectory: Trajectory, layout: BinLayout | None = None) -> np.ndarray:
     """μ(π): fraction of months t = 0 … H−1 spent in each (tumor, toxicity, dose) cell.
+
+    For a cohort, the fraction of its patient-months: the mean over the
+    patients of each one's μ.
 
     Parameters
     ----------
@@ -146,9 +152,8 @@ def visitation(trajectory: Trajectory, layout: BinLayout | None = None) -> np.nd
         Non-negative, each row summing to one.
     """
     layout = layout or BinLayout()
-    h = trajectory.horizon
     cells = visited_cells(trajectory, layout)
-    batch = cells.shape[:-1]
+    batch, h = cells.shape[:-1], cells.shape[-1]
     flat = cells.reshape(-1, h)
     n = layout.n_features
     # One bincount over (policy, cell) pairs counts every policy at once.

@@ -38,7 +38,7 @@ from sklearn.metrics.pairwise import rbf_kernel
 
 from . import queries
 from .bayes import BradleyTerryRanker, expected_improvement
-from .cancer import CancerTreatment, Trajectory
+from .cancer import Trajectory
 from .config import CENTRES, DEFAULT_C, METHODS, LearnerConfig, constant_dose_params
 from .features import BinLayout, visitation, visited_cells
 from .policy import N_PARAMS
@@ -98,7 +98,8 @@ class Learner:
         self._propose()
 
     def _setup(self) -> None:
-        self.env = CancerTreatment(**self.config.patient)
+        # One patient, or a cohort treated by every policy (μ and the score are its means).
+        self.env = self.config.simulator(self.seed)
         self.layout = BinLayout(**self.config.bins)
         self._graph = PreferenceGraph()
         self._params = np.empty((0, N_PARAMS))

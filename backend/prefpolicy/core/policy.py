@@ -87,16 +87,21 @@ def dose(params, tumor, toxicity) -> np.ndarray:
     return dose_function(params)(tumor, toxicity)
 
 
-def dose_function(params):
+def dose_function(params, patients: int | None = None):
     """``dose`` with the parameters bound: ``f(tumor, toxicity)`` → doses.
 
     The parameters are validated and laid out once, one contiguous column per
-    weight, so that a rollout's months cost only the arithmetic.
+    weight, so that a rollout's months cost only the arithmetic.  With
+    ``patients``, the states carry a last axis of that many patients, each
+    treated by every policy: f takes and gives arrays of shape (…, patients).
     """
     theta = check_params(params)
     batch = theta.shape[:-1]
     columns = np.ascontiguousarray(np.moveaxis(theta, -1, 0))  # (41, …)
-    hidden = columns[: N_HIDDEN * N_INPUTS].reshape((N_HIDDEN, N_INPUTS) + batch)
+    shape = batch
+    if patients is not None:
+        columns, shape, batch = columns[..., None], batch + (1,), batch + (int(patients),)
+    hidden = columns[: N_HIDDEN * N_INPUTS].reshape((N_HIDDEN, N_INPUTS) + shape)
     out_w, out_b = columns[N_HIDDEN * N_INPUTS : N_PARAMS - 1], columns[N_PARAMS - 1]
 
     def choose(tumor, toxicity) -> np.ndarray:

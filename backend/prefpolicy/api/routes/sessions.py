@@ -16,7 +16,9 @@ def create_session(body: SessionIn, service: ServiceDep, user: UserDep) -> dict:
         user, name=body.name, patient=body.patient.model_dump(), horizon=body.horizon,
         method=body.method, query_mode=body.query_mode, ranking_size=body.ranking_size,
         seed=body.seed, expert=body.expert.model_dump(), start=body.start.model_dump(),
-        settings=body.settings, display=body.model_dump(
+        settings=body.settings,
+        cohort=body.cohort.model_dump(exclude_none=True) if body.cohort else None,
+        display=body.model_dump(
             include={"survival_month", "reference", "planned_answers"}, exclude_none=True))
 
 
