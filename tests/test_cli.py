@@ -99,7 +99,28 @@ def test_reproduce_runs_variants_of_a_method_from_a_constant_start(tmp_path):
     assert "PPL-Parametric (γ = 5e5)" in summary and "start: constant:dose=0.3" in summary
 
 
+def test_reproduce_on_a_cohort_reports_the_held_out_patients(tmp_path):
+    from prefpolicy.core.cohort import Cohort
+    from prefpolicy.core.experiment import held_out_patients
+
+    out = tmp_path / "fig"
+    proc = run("reproduce", "--runs", "2", "--calls", "3", "--jobs", "1", "--out", str(out),
+               "--methods", "ppl,es", "--cohort", "3", "--held-out", "50")
+    assert "Generalisation: the recommended policy on 50 held-out patients" in proc.stdout
+    report = json.loads((out / "generalisation.json").read_text())
+    assert report["training"].startswith("a cohort of 3 patients")
+    # The figures are the recommended policies' own on the held-out cohort.
+    best = json.loads((out / "best_policies.json").read_text())
+    traj = Cohort(held_out_patients(50, 0)).rollout([r["params"] for r in best["ppl"]])
+    assert report["methods"]["ppl"]["mean"] == pytest.approx(float(traj.score().mean()))
+    assert report["methods"]["ppl"]["worst"] == pytest.approx(float(traj.worst_score().mean()))
+    constant = Cohort(held_out_patients(50, 0)).rollout_doses([0.5] * 12)
+    assert report["constant"]["mean"] == pytest.approx(float(constant.score()))
+    assert "| constant dose 0.5 |" in (out / "summary.md").read_text()
+
+
 @pytest.mark.parametrize("args, message", [
+    (("--cohort", "65"), "cohort.size must be an integer in [1, 64]"),
     (("--methods", "ppl,sgd"), "unknown method sgd"),
     (("--expert", "psychic"), "unknown expert"),
     (("--expert", "mistake:epsilon=x"), "must be a number"),

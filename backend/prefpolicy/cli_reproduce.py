@@ -55,6 +55,13 @@ def reproduce(
         help="First policy of every run: random (the paper's, common to all methods of a "
              "run) or constant:dose=D.")] = "random",
     out: Annotated[Path, typer.Option(help="Output folder.")] = Path("figure1"),
+    cohort: Annotated[Optional[int], typer.Option(
+        help="Train every run on a virtual cohort of this many patients (1 … 64; M0, W0 ~ "
+             "U(0, 2), drawn per run) instead of the one default patient.")] = None,
+    held_out: Annotated[Optional[int], typer.Option(
+        min=0, max=100_000,
+        help="Test the recommended policies on this many held-out patients (M0, W0 ~ "
+             "U(0, 2)); default 1000 with --cohort, else 0 (none).")] = None,
     scheduler: Annotated[Optional[str], typer.Option(
         help="Run the batch on a Dask cluster: its scheduler's address (tcp://host:8786); "
              "needs the dask extra. The results equal a local run's.")] = None,
@@ -85,6 +92,8 @@ def reproduce(
             overrides["initial_params"] = constant_dose_params(dose).tolist()
         elif first != {"kind": "random"}:
             fail(f"--start must be random or constant:dose=D, got {start!r}")
+        if cohort is not None:
+            overrides["cohort"] = {"size": cohort}
         config = LearnerConfig(query_mode=query_mode, **overrides)
         for method in chosen:
             method_config(config, method)
@@ -112,11 +121,29 @@ def reproduce(
             "wall time": f"{wall:.1f} s"}
     if scheduler is not None:
         meta["Dask scheduler"] = scheduler
+    training = ("one patient (M0 1.3, W0 0)" if cohort is None else
+                f"a cohort of {cohort} patients drawn per run (M0, W0 ~ U(0, 2))")
+    meta["trained on"] = training
     env = CancerTreatment(**config.patient)
     references = {"constant dose 0.5": float(env.rollout_doses([0.5] * env.horizon).score())}
-    paths = write_reproduction(results, out, meta, references)
-    typer.echo(summary_markdown(results, meta, references))
+    if cohort is not None:
+        references = {}  # the one patient's figure says nothing of a cohort's scores
+    held_out = (1000 if cohort is not None else 0) if held_out is None else held_out
+    report = None
+    if held_out:
+        report = _generalisation(results, held_out, seed, env.horizon, training)
+    paths = write_reproduction(results, out, meta, references, report)
+    typer.echo(summary_markdown(results, meta, references, report))
     typer.echo("written: " + ", ".join(str(p) for p in paths.values()))
+
+
+def _generalisation(results, size: int, seed: int, horizon: int, training: str) -> dict:
+    from .core.experiment import constant_generalisation, generalisation, held_out_patients
+
+    patients = held_out_patients(size, seed)
+    return {"patients": size, "seed": seed, "training": training,
+            "methods": generalisation(results, patients, horizon),
+            "constant": {"dose": 0.5, **constant_generalisation(0.5, patients, horizon)}}
 
 
 def _dask_backend(stack, address: str) -> int:

@@ -45,8 +45,25 @@ def _table(head: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
             *("| " + " | ".join(row) + " |" for row in rows)]
 
 
+def generalisation_markdown(report: Mapping) -> list[str]:
+    """The held-out table: each method's recommended policies, and the constant dose."""
+    methods, constant = report["methods"], report["constant"]
+    lines = ["", f"## Generalisation: the recommended policy on {report['patients']} held-out "
+             "patients", "", f"Trained on {report['training']}; the held-out patients are drawn "
+             "from M0, W0 ~ U(0, 2), never trained on.  Per method, the mean over runs of the "
+             "cohort's mean score and of its worst patient's score (± their standard "
+             "deviation over runs); lower is better.", ""]
+    rows = [[method_name(m), f"{r['mean']:.3f} ± {r['mean_sd']:.3f}",
+             f"{r['worst']:.3f} ± {r['worst_sd']:.3f}", f"{r['best_run_mean']:.3f}"]
+            for m, r in methods.items()]
+    rows += [[f"constant dose {constant['dose']:g}", f"{constant['mean']:.3f}",
+              f"{constant['worst']:.3f}", "—"]]
+    return lines + _table(["policy", "mean score", "worst patient", "best run's mean"], rows)
+
+
 def summary_markdown(results: Sequence[RunResult], meta: Mapping,
-                     references: Mapping[str, float] | None = None) -> str:
+                     references: Mapping[str, float] | None = None,
+                     generalisation: Mapping | None = None) -> str:
     rows = summary_rows(results)
     methods = list(curves(results))
     reference = reference_method(results)
@@ -78,12 +95,16 @@ def summary_markdown(results: Sequence[RunResult], meta: Mapping,
                     [[method_name(m), f"{done[m]['cured']} / {done[m]['runs']}",
                       f"{done[m]['clicks']:.0f}", f"{done[m]['conflicts']:.2f}"]
                      for m in methods])
+    if generalisation is not None:
+        lines += generalisation_markdown(generalisation)
     return "\n".join(lines) + "\n"
 
 
 def write_reproduction(results: Sequence[RunResult], out: Path, meta: Mapping,
-                       references: Mapping[str, float] | None = None) -> dict[str, Path]:
-    """Write runs.csv, best_policies.json, figure1.html and summary.md into ``out``.
+                       references: Mapping[str, float] | None = None,
+                       generalisation: Mapping | None = None) -> dict[str, Path]:
+    """Write runs.csv, best_policies.json, figure1.html and summary.md into ``out``, and
+    generalisation.json when the policies were tested on held-out patients.
 
     ``references`` (label → score) are reference treatments drawn and listed beside the runs.
     """
@@ -93,5 +114,8 @@ def write_reproduction(results: Sequence[RunResult], out: Path, meta: Mapping,
     write_runs_csv(results, paths["runs.csv"])
     write_best_policies(results, paths["best_policies.json"])
     write_figure(results, paths["figure1.html"], references)
-    paths["summary.md"].write_text(summary_markdown(results, meta, references))
+    paths["summary.md"].write_text(summary_markdown(results, meta, references, generalisation))
+    if generalisation is not None:
+        paths["generalisation.json"] = out / "generalisation.json"
+        paths["generalisation.json"].write_text(json.dumps(generalisation, indent=1))
     return paths

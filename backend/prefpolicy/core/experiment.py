@@ -20,6 +20,7 @@ import numpy as np
 from joblib import Parallel, delayed
 from scipy import stats
 
+from .cohort import DEFAULT_DISTRIBUTION, Cohort, draw_patients
 from .config import METHODS
 from .experts import make_expert
 from .learner import Learner, LearnerConfig
@@ -27,6 +28,9 @@ from .learner import Learner, LearnerConfig
 CHECKPOINTS = (5, 10, 20, 40)
 REFERENCE = "ppl-ei"
 CURED = 2.0  # a best score below it: the tumor is gone early (the optimum is about 1.945)
+# Seeds the held-out cohort's generator with the batch seed; a training cohort's
+# generator has another stream number (see LearnerConfig.cohort_patients).
+HELD_OUT_STREAM = 0x4E1D
 
 
 @dataclass(frozen=True)
@@ -179,3 +183,35 @@ def outcomes(results: Sequence[RunResult], cured: float = CURED) -> dict[str, di
             "conflicts": float(np.mean([r.n_conflicts for r in own])),
         }
     return out
+
+
+def held_out_patients(size: int, seed: int = 0, distribution: Mapping | None = None,
+                      base: Mapping | None = None) -> list[dict]:
+    """A cohort of ``size`` patients to test policies on, never trained on: drawn from
+    ``distribution`` (Zhao's M_0, W_0 ~ U(0, 2) by default) with a stream of its own."""
+    rng = np.random.default_rng([HELD_OUT_STREAM, int(seed)])
+    return draw_patients(size, distribution or DEFAULT_DISTRIBUTION, rng, base)
+
+
+def generalisation(results: Sequence[RunResult], patients: Sequence[Mapping],
+                   horizon: int = 12) -> dict[str, dict]:
+    """Per method, each run's recommended policy treating ``patients``: the mean over runs
+    of the cohort's mean score and of its worst patient's score, with their spread."""
+    cohort = Cohort(patients, horizon)
+    out: dict[str, dict] = {}
+    for method in curves(results):
+        params = np.stack([r.best_params for r in results if r.method == method])
+        traj = cohort.rollout(params)
+        mean, worst = traj.score(), traj.worst_score()
+        out[method] = {"runs": len(params), "patients": len(patients),
+                       "mean": float(mean.mean()), "mean_sd": float(mean.std()),
+                       "worst": float(worst.mean()), "worst_sd": float(worst.std()),
+                       "best_run_mean": float(mean.min())}
+    return out
+
+
+def constant_generalisation(dose: float, patients: Sequence[Mapping], horizon: int = 12) -> dict:
+    """The constant dose ``dose`` treating ``patients``: their mean and worst score."""
+    traj = Cohort(patients, horizon).rollout_doses(np.full(horizon, float(dose)))
+    return {"patients": len(patients), "mean": float(traj.score()),
+            "worst": float(traj.worst_score())}
