@@ -4,7 +4,7 @@
 
 import { h } from "./dom.js";
 
-const COLORS = {
+export const COLORS = {
   tumor: "#c0392b",
   toxicity: "#8e44ad",
   dose: "rgba(41, 128, 185, 0.45)",
@@ -39,7 +39,7 @@ function base(title, height) {
   };
 }
 
-async function draw(el, data, layout) {
+export async function draw(el, data, layout) {
   // plotly sizes a chart to its container when drawn: wait until the view has
   // put the element in the page (a chart drawn detached gets a default width).
   for (let frame = 0; !el.isConnected && frame < 10; frame += 1) {
@@ -84,7 +84,7 @@ export function survivalRange(trajectories) {
  * and `survivalMonth` marks the month whose survival the captions give.
  */
 export function trajectoryChart(el, traj, { title = "", range, height = 360, legend = true,
-  reference = null, survival = null, survivalMonth = null } = {}) {
+  reference = null, survival = null, survivalMonth = null, fan = null, label = null } = {}) {
   const months = traj.month;
   const horizon = months[months.length - 1];
   const treated = months.slice(0, horizon);
@@ -92,8 +92,11 @@ export function trajectoryChart(el, traj, { title = "", range, height = 360, leg
   // lines are drawn above the bars (plotly draws an overlaying axis on top).
   const data = [
     { type: "bar", x: treated, y: traj.dose.slice(0, horizon), name: "dose", yaxis: "y",
-      marker: { color: COLORS.dose }, hovertemplate: "dose %{y:.2f}<extra></extra>" },
+      marker: { color: COLORS.dose }, error_y: fan?.doseError,
+      hovertemplate: `${fan ? "median " : ""}dose %{y:.2f}<extra></extra>` },
   ];
+  // A cohort's 10–90% bands go under every line; its worst and chosen patients above.
+  if (fan) data.push(...fan.bands);
   if (reference) {
     data.push(
       { type: "scatter", mode: "lines", x: months, y: reference.tumor, name: "reference tumor",
@@ -116,14 +119,29 @@ export function trajectoryChart(el, traj, { title = "", range, height = 360, leg
     { type: "scatter", mode: "lines", x: months, y: traj.survival, name: "survival",
       xaxis: "x2", yaxis: "y3", line: { color: COLORS.survival, width: 2 },
       hovertemplate: "survival %{y:.3f}<extra></extra>" });
+  if (fan) data.push(...fan.lines);
   if (survivalMonth !== null && survivalMonth <= horizon) {
     data.push({ type: "scatter", mode: "markers", x: [survivalMonth], y: [traj.survival[survivalMonth]],
       name: `survival at month ${survivalMonth}`, xaxis: "x2", yaxis: "y3", cliponaxis: false,
       marker: { size: 8, color: COLORS.survival, line: { color: "#ffffff", width: 1 } },
       hovertemplate: `survival at month ${survivalMonth}: %{y:.3f}<extra></extra>` });
   }
+  const layout = trajectoryLayout({ title, height, legend, horizon,
+    range: range || sizeRange([traj]), survival: survival || survivalRange([traj]) });
+  el.setAttribute("role", "img");
+  el.setAttribute("aria-label", label ||
+    `${title ? `${title}: ` : ""}${describeTrajectory(traj, survivalMonth)}`);
+  return draw(el, data, layout);
+}
+
+/**
+ * The layout of a treatment's chart: dose bars on the base axis (right, 0–1), tumor and
+ * toxicity on the axis overlaying it, survival in a panel underneath; a function of the
+ * chart's width, which sets the month ticks.
+ */
+export function trajectoryLayout({ title, height, legend, horizon, range, survival }) {
   const xrange = [-0.5, horizon + 0.5];
-  const layout = (width) => ({
+  return (width) => ({
     ...base(title, height),
     margin: { l: 56, r: 52, t: legend ? 44 : 34, b: 44 },
     bargap: 0.3,
@@ -135,14 +153,11 @@ export function trajectoryChart(el, traj, { title = "", range, height = 360, leg
       title: { text: "month", standoff: 4 }, ...monthTicks(horizon, width) },
     yaxis: { domain: [0.36, 1], side: "right", range: [0, 1], dtick: 0.25, showgrid: false,
       zeroline: false, title: { text: "dose" } },
-    yaxis2: { overlaying: "y", side: "left", range: range || sizeRange([traj]), gridcolor: GRID,
+    yaxis2: { overlaying: "y", side: "left", range, gridcolor: GRID,
       zeroline: false, title: { text: "tumor, toxicity" } },
-    yaxis3: { domain: [0, 0.24], range: survival || survivalRange([traj]), nticks: 3,
+    yaxis3: { domain: [0, 0.24], range: survival, nticks: 3,
       gridcolor: GRID, zeroline: false, title: { text: "survival" } },
   });
-  el.setAttribute("role", "img");
-  el.setAttribute("aria-label", `${title ? `${title}: ` : ""}${describeTrajectory(traj, survivalMonth)}`);
-  return draw(el, data, layout);
 }
 
 /** One legend for charts drawn side by side (each chart then draws none). */
@@ -164,15 +179,20 @@ export function describeTrajectory(traj, survivalMonth = null) {
     `mean dose ${mean.toFixed(2)}, survival at month ${month} ${traj.survival[month].toFixed(3)}`;
 }
 
-/** The policy's dose over (tumor, toxicity), with the path its own patient takes. */
-export function doseMapChart(el, map, traj, { height = 420 } = {}) {
+/** The policy's dose over (tumor, toxicity), with the path its own patient takes; for a
+ * cohort, every patient's path thin (`paths`) and `traj` (named `pathName`) on top. */
+export function doseMapChart(el, map, traj, { height = 420, paths = null, pathName = "patient's path" } = {}) {
+  const others = (paths || []).map((p, k) => ({ type: "scatter", mode: "lines", x: p.tumor, y: p.toxicity,
+    name: "every patient's path", legendgroup: "paths", showlegend: k === 0, cliponaxis: false,
+    line: { color: "rgba(230, 126, 34, 0.35)", width: 1 }, hoverinfo: "skip" }));
   const data = [
     { type: "heatmap", x: map.tumor, y: map.toxicity, z: map.dose, zmin: 0, zmax: 1,
       colorscale: [[0, "#f7fbff"], [0.25, "#c6dbef"], [0.5, "#6baed6"], [0.75, "#2171b5"], [1, "#08306b"]],
       colorbar: { title: { text: "dose" }, thickness: 14, len: 0.9 },
       hovertemplate: "tumor %{x:.2f}<br>toxicity %{y:.2f}<br>dose %{z:.2f}<extra></extra>" },
+    ...others,
     { type: "scatter", mode: "lines+markers", x: traj.tumor, y: traj.toxicity,
-      name: "patient's path, month 0 →", line: { color: COLORS.path, width: 2.5 }, cliponaxis: false,
+      name: `${pathName}, month 0 →`, line: { color: COLORS.path, width: 2.5 }, cliponaxis: false,
       marker: { size: traj.month.map((m) => (m === 0 ? 12 : 7)), color: COLORS.path,
         symbol: traj.month.map((m) => (m === 0 ? "diamond" : "circle")), line: { color: "#ffffff", width: 1 } },
       text: traj.month.map((m) => `month ${m}`),

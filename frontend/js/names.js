@@ -34,7 +34,8 @@ export function describeSession(session) {
     METHOD_NAMES[session.method] || session.method,
     session.query_mode === "ranking" ? `${mode} of ${session.ranking_size}` : mode,
     expertName(session.expert),
-    `M₀ = ${session.patient.tumor0}, W₀ = ${session.patient.toxicity0}`,
+    session.cohort ? `cohort of ${session.cohort.size} patients`
+      : `M₀ = ${session.patient.tumor0}, W₀ = ${session.patient.toxicity0}`,
     `${session.horizon} months`,
     startName(session.start),
     `seed ${session.seed}`,

@@ -7,6 +7,7 @@ import { h, append, fmt, saveBlob } from "../dom.js";
 import { trajectoryChart, doseMapChart, describeTrajectory, progressChart, sizeRange,
   survivalRange } from "../charts.js";
 import { showError, showNotice } from "../notify.js";
+import { cohortCourses, fanLabel, fanOptions, patientStrip, patientTable } from "../cohort.js";
 
 export async function mount(root, ctx) {
   const section = h("section", { class: "view best-view", "aria-labelledby": "best-heading" },
@@ -28,9 +29,28 @@ export async function mount(root, ctx) {
   section.querySelector(".loading").remove();
   const { outcome, progress, reference } = best;
   const trajectory = h("div", { class: "chart" });
+  const title = "The recommended treatment";
+  const drawTreatment = (patient) => trajectoryChart(trajectory, best.trajectory, { title, height: 420,
+    range: sizeRange(shown), survival: survivalRange(shown), survivalMonth: outcome.survival_month,
+    reference: reference?.trajectory ?? null,
+    fan: best.cohort ? fanOptions(best.cohort, best.trajectory.month, patient) : null,
+    label: best.cohort ? fanLabel(title, best.cohort, best.outcome) : null });
+  let strip = null;
+  const renderStrip = (selected) => {
+    const next = patientStrip(best.cohort.patients, { selected, worst: best.cohort.worst, onPick: (k) => {
+      renderStrip(k);
+      drawTreatment(k);
+      strip.querySelector(".patient-chip.is-selected")?.focus();
+    } });
+    if (strip) strip.replaceWith(next);
+    strip = next;
+  };
+  if (best.cohort) renderStrip(null);
   const doseMap = h("div", { class: "chart" });
   const progressEl = h("div", { class: "chart" });
-  const shown = [best.trajectory, ...(reference ? [reference.trajectory] : [])];
+  const { cohort } = best;
+  const shown = [best.trajectory, ...(reference ? [reference.trajectory] : []),
+    ...(cohort ? cohortCourses(cohort) : [])];
   append(section, [
     progress.done ? h("div", { class: "callout callout-done", "data-done": "" },
       h("strong", {}, `Done: the ${progress.planned_answers} planned answers are given. `),
@@ -55,14 +75,23 @@ export async function mount(root, ctx) {
       fact(`Survival at month ${outcome.survival_month}`, fmt(outcome.survival),
         reference ? `${fmt(reference.outcome.survival)} for the reference.` : null),
       fact("Months alive on average", `${fmt(outcome.rmst, 1)} of ${best.trajectory.month.length - 1}`,
-        "Restricted mean survival time within the treatment.")),
+        "Restricted mean survival time within the treatment."),
+      cohort ? fact("Worst patient's peak", fmt(outcome.worst_score, 2),
+        `Patient ${cohort.worst + 1} of ${cohort.size}` +
+        (reference ? `; ${fmt(reference.outcome.worst_score, 2)} for the reference.` : ".")) : null),
+    cohort ? h("div", { class: "cohort-strip", "data-cohort": "" },
+      h("p", { class: "hint" }, `The figures are means over the ${cohort.size} patients of the cohort. ` +
+        "The line is their median, the band the middle 80%, the thin red line the worst patient."),
+      strip) : null,
     h("div", { class: "best-grid" },
       h("figure", { class: "chart-card" }, trajectory,
         h("figcaption", {}, describeTrajectory(best.trajectory, outcome.survival_month),
           reference ? `; thin grey: the reference, ${reference.label}` : "")),
       h("figure", { class: "chart-card" }, doseMap,
         h("figcaption", {}, "The dose the policy gives in every state; " +
-          "the line is the path of this patient, month by month."))),
+          (cohort ? "the thin lines are the paths of every patient, the bold one the worst patient's."
+            : "the line is the path of this patient, month by month.")))),
+    cohort ? h("div", { class: "patient-table-wrap" }, patientTable(cohort)) : null,
     h("figure", { class: "chart-card wide" }, progressEl,
       h("figcaption", {}, history.entries.length
         ? "The recommended treatment after each answer: its peaks and its survival figure" +
@@ -74,10 +103,13 @@ export async function mount(root, ctx) {
       h("p", { class: "hint" }, "θ[0:30] hidden weights (10 rows of tumor, toxicity, bias), " +
         "θ[30:40] output weights, θ[40] output bias."),
       h("pre", { class: "code" }, JSON.stringify(best.params.map((x) => Number(x.toPrecision(6))))))]);
-  trajectoryChart(trajectory, best.trajectory, { title: "The recommended treatment", height: 420,
-    range: sizeRange(shown), survival: survivalRange(shown), survivalMonth: outcome.survival_month,
-    reference: reference?.trajectory ?? null });
-  doseMapChart(doseMap, best.dose_map, best.trajectory, { height: 420 });
+  drawTreatment(null);
+  if (cohort) {
+    doseMapChart(doseMap, best.dose_map, cohort.patients[cohort.worst].trajectory, { height: 420,
+      paths: cohort.patients.map((p) => p.trajectory), pathName: `worst patient (${cohort.worst + 1})` });
+  } else {
+    doseMapChart(doseMap, best.dose_map, best.trajectory, { height: 420 });
+  }
   progressChart(progressEl, history.entries.map((e) => ({ answers: e.seq + 1, ...e.best_outcome })),
     reference?.outcome ?? null);
   return undefined;

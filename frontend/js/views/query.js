@@ -8,6 +8,7 @@
 import { api } from "../api.js";
 import { h, append, clear, fmt } from "../dom.js";
 import { trajectoryChart, trajectoryLegend, sizeRange, survivalRange, purge } from "../charts.js";
+import { cohortCourses, fanLabel, fanOptions, patientStrip } from "../cohort.js";
 import { present } from "../presentation.js";
 import { RankingEditor } from "../ranking.js";
 import { showError, showNotice, clearAlerts, clearNotice, announce } from "../notify.js";
@@ -107,11 +108,13 @@ class QueryView {
     this.renderConflicts(query);
     this.undoButton.disabled = query.n_answers === 0;
     const shown = present(this.session.id, query.id, query.policies);
-    const trajectories = shown.map((p) => p.trajectory);
+    const trajectories = shown.flatMap((p) => [p.trajectory, ...(p.cohort ? cohortCourses(p.cohort) : [])]);
     if (query.reference) trajectories.push(query.reference.trajectory);
     const range = { size: sizeRange(trajectories), survival: survivalRange(trajectories) };
+    this.charts = [];
     if (query.kind === "pair" && shown.length === 2) this.renderPair(shown, range);
     else this.renderRanking(shown, range, query);
+    if (shown[0]?.cohort) this.body.prepend(this.cohortStrip(shown[0].cohort));
     this.body.classList.remove("fresh");
     void this.body.offsetWidth; // restart the fade-in: the new query must look new
     this.body.classList.add("fresh");
@@ -157,10 +160,36 @@ class QueryView {
     const chart = h("div", { class: "chart" });
     const fig = h("figure", { class: `chart-card ${extraClass}`.trim(), dataset: { label: policy.label, policyId: String(policy.id) } },
       chart, h("figcaption", {}, caption(policy.outcome), seenCue(policy.seen)));
-    trajectoryChart(chart, policy.trajectory, { title: `Treatment ${policy.label}`, range: range.size,
-      survival: range.survival, survivalMonth: policy.outcome.survival_month, height, legend: false,
-      reference: this.query.reference?.trajectory ?? null });
+    const draw = () => {
+      const title = `Treatment ${policy.label}`;
+      trajectoryChart(chart, policy.trajectory, { title, range: range.size,
+        survival: range.survival, survivalMonth: policy.outcome.survival_month, height, legend: false,
+        reference: this.query.reference?.trajectory ?? null,
+        fan: policy.cohort ? fanOptions(policy.cohort, policy.trajectory.month, this.patient ?? null) : null,
+        label: policy.cohort ? fanLabel(title, policy.cohort, policy.outcome) : null });
+    };
+    draw();
+    this.charts.push(draw);
     return fig;
+  }
+
+  /** A cohort session's strip: pick a patient to draw their own course on every chart. */
+  cohortStrip(cohort) {
+    const holder = h("div", { class: "cohort-strip", "data-cohort": "" },
+      h("p", { class: "hint" }, `Each treatment is given to the same ${cohort.size} virtual patients: ` +
+        "the line is their median, the shaded band holds the middle 80% of them (10th to 90th " +
+        "percentile), the thin red line is the worst patient."));
+    const render = () => {
+      holder.querySelector(".patient-strip")?.remove();
+      holder.append(patientStrip(cohort.patients, { selected: this.patient ?? null, onPick: (k) => {
+        this.patient = k;
+        render();
+        for (const draw of this.charts) draw();
+        holder.querySelector(".patient-chip.is-selected")?.focus();
+      } }));
+    };
+    render();
+    return holder;
   }
 
   noteField() {
@@ -184,7 +213,7 @@ class QueryView {
       onclick: () => this.answerPair(which) },
     h("span", { class: "btn-answer-text" }, text), h("span", { class: "keys", "aria-hidden": "true" }, keys));
     append(this.body, [
-      h("p", { class: "hint" }, "Which treatment would you rather give this patient? " +
+      h("p", { class: "hint" }, `Which treatment would you rather give ${first.cohort ? "these patients" : "this patient"}? ` +
         "Both charts share their axes. Keys: ← or 1 for A, → or 2 for B, = or 0 if you can't decide."),
       h("div", { class: "answer-bar", role: "group", "aria-label": "Your answer" },
         button("first", `${first.label} is better`, "← 1", "btn-primary"),
@@ -328,9 +357,11 @@ function stat(name, value) {
 
 /** A treatment's figures in one line: the peaks, survival at the session's month, months alive. */
 export function caption(outcome) {
-  return `peak tumor ${fmt(outcome.peak_tumor)} · peak toxicity ${fmt(outcome.peak_toxicity)} · ` +
+  const text = `peak tumor ${fmt(outcome.peak_tumor)} · peak toxicity ${fmt(outcome.peak_toxicity)} · ` +
     `survival at month ${outcome.survival_month} ${fmt(outcome.survival)} · ` +
     `${fmt(outcome.rmst, 1)} months alive`;
+  if (!(outcome.patients > 1)) return text;
+  return `mean of ${outcome.patients} patients: ${text} · worst patient's peak ${fmt(outcome.worst_score)}`;
 }
 
 function shortCaption(outcome) {

@@ -20,7 +20,7 @@ export async function mount(root, ctx) {
     h("div", { class: "view-head" },
       h("h1", { tabindex: "-1" }, "Sessions"),
       h("p", { class: "lead" },
-        "Each session teaches one dosing policy for one simulated patient from an expert's answers.")),
+        "Each session teaches one dosing policy, for one simulated patient or a virtual cohort, from an expert's answers.")),
     h("div", { class: "sessions-grid" }, listCard, form)));
   if (ctx.focusForm) form.querySelector("input").focus();
   await refreshList(listCard.querySelector(".session-list"), ctx);
@@ -206,6 +206,21 @@ function creationForm(ctx) {
     else if (!survivalMonth.dataset.edited) survivalMonth.value = String(Math.min(6, months));
   });
   survivalMonth.addEventListener("input", () => { survivalMonth.dataset.edited = "1"; });
+  const patientsSelect = select("patients", [
+    ["one", "One patient"], ["cohort", "A virtual cohort"],
+  ], "one");
+  const cohortSize = number("cohort_size", 16, { min: 1, max: 64, step: 1 });
+  const cohortField = field("Patients in the cohort", cohortSize,
+    "From 1 to 64, with M₀ and W₀ drawn uniformly from 0 to 2 (seeded by the session).");
+  cohortField.hidden = true;
+  cohortSize.disabled = true;
+  const initialFields = [number("tumor0", 1.3, { min: 0, step: 0.1 }), number("toxicity0", 0, { min: 0, step: 0.1 })];
+  patientsSelect.addEventListener("change", () => {
+    cohortField.hidden = patientsSelect.value !== "cohort";
+    cohortSize.disabled = cohortField.hidden;
+    // A cohort draws its patients' initial states; the fields would say nothing.
+    for (const input of initialFields) input.disabled = !cohortField.hidden;
+  });
   const rankingSize = number("ranking_size", 4, { min: 2, max: 20, step: 1 });
   const rankingField = field("Policies per ranking", rankingSize, "The new one included.");
   rankingField.hidden = true;
@@ -262,8 +277,11 @@ function creationForm(ctx) {
       autocomplete: "off", placeholder: "e.g. Ward 3, patient 12" })),
     h("fieldset", {}, h("legend", {}, "Patient"),
       h("div", { class: "field-row" },
-        field("Initial tumor size M₀", number("tumor0", 1.3, { min: 0, step: 0.1 })),
-        field("Initial toxicity W₀", number("toxicity0", 0, { min: 0, step: 0.1 })),
+        field("Treat", patientsSelect, "A cohort's treatments are judged over all its patients."),
+        cohortField),
+      h("div", { class: "field-row" },
+        field("Initial tumor size M₀", initialFields[0]),
+        field("Initial toxicity W₀", initialFields[1]),
         field("Horizon (months)", horizon))),
     h("fieldset", {}, h("legend", {}, "Learning"),
       h("div", { class: "field-row" },
@@ -304,12 +322,13 @@ function body(form) {
   };
   const out = {
     name: String(data.get("name") || ""),
-    patient: { tumor0: num("tumor0"), toxicity0: num("toxicity0") },
+    patient: data.get("patients") === "cohort" ? {} : { tumor0: num("tumor0"), toxicity0: num("toxicity0") },
     horizon: num("horizon"),
     method: data.get("method"),
     query_mode: data.get("query_mode"),
   };
   if (out.query_mode === "ranking") out.ranking_size = num("ranking_size");
+  if (data.get("patients") === "cohort") out.cohort = { size: num("cohort_size") };
   const seed = num("seed");
   if (seed !== undefined) out.seed = seed;
   if (data.get("expert") === "emulated") {

@@ -1,0 +1,127 @@
+"""A cohort session in the browser: every treatment as a fan over the patients with the
+worst patient drawn, a strip to follow one patient, and the recommendation per patient."""
+
+import re
+
+import pytest
+
+pytest.importorskip("playwright.sync_api", reason="browser tests need Playwright for Python")
+
+from app_driver import open_view, screenshot, wait_for_query
+from factories import FAST
+from playwright.sync_api import expect
+
+WIDTHS = [1400, 800]
+
+
+@pytest.fixture(params=WIDTHS, ids=lambda w: f"{w}px")
+def wide(request, page):
+    page.set_viewport_size({"width": request.param, "height": 900})
+    page.width = request.param
+    return page
+
+
+def cohort_session(live_server, answers=0, **body):
+    http = live_server.client()
+    response = http.post("/api/sessions", json={"name": "Cohort", "seed": 4, "settings": FAST,
+                                                "cohort": {"size": 6}, **body})
+    assert response.status_code == 201, response.text
+    sid = response.json()["id"]
+    if answers:
+        assert http.post(f"/api/sessions/{sid}/auto", json={"n": answers}).status_code == 200
+    return sid, http
+
+
+def trace_names(locator):
+    return locator.evaluate("el => el.data.map((t) => t.name)")
+
+
+def test_each_treatment_is_a_fan_with_its_worst_patient_and_one_can_be_followed(wide, live_server):
+    sid, http = cohort_session(live_server, answers=2)
+    wide.goto(f"/#/sessions/{sid}/query")
+    wait_for_query(wide, 2)
+    query = http.get(f"/api/sessions/{sid}/query").json()
+    figures = wide.locator(".query-view figure.chart-card")
+    expect(figures).to_have_count(2)
+    for k in range(2):
+        fig = figures.nth(k)
+        shown = next(p for p in query["policies"] if p["id"] == int(fig.get_attribute("data-policy-id")))
+        names = set(trace_names(fig.locator(".js-plotly-plot")))
+        worst = shown["cohort"]["worst"] + 1
+        assert {"tumor 10–90% of patients", "toxicity 10–90% of patients",
+                "survival 10–90% of patients", f"worst patient ({worst}) tumor"} <= names
+        expect(fig.locator("figcaption")).to_contain_text(
+            f"mean of 6 patients: peak tumor {shown['outcome']['peak_tumor']:.2f}")
+        expect(fig.locator("figcaption")).to_contain_text(
+            f"worst patient's peak {shown['outcome']['worst_score']:.2f}")
+        # The line drawn is the cohort's median; the band is its 10th to 90th percentile.
+        data = fig.locator(".js-plotly-plot").evaluate("el => el.data")
+        tumor = next(t for t in data if t["name"] == "tumor")
+        assert tumor["y"] == shown["cohort"]["band"]["tumor"]["p50"]
+        band = next(t for t in data if t["name"] == "tumor 10–90% of patients")
+        assert band["y"] == shown["cohort"]["band"]["tumor"]["p90"]
+    strip = wide.locator("[data-cohort] .patient-strip")
+    expect(strip.locator("button")).to_have_count(7)  # "none" and the six patients
+    strip.get_by_role("button", name="3", exact=True).click()
+    expect(strip.get_by_role("button", name="3", exact=True)).to_have_attribute("aria-pressed", "true")
+    for k in range(2):
+        fig = figures.nth(k)
+        data = fig.locator(".js-plotly-plot").evaluate("el => el.data")
+        own = next(t for t in data if t["name"] == "patient 3 tumor")
+        shown = next(p for p in query["policies"] if p["id"] == int(fig.get_attribute("data-policy-id")))
+        assert own["y"] == shown["cohort"]["patients"][2]["trajectory"]["tumor"]
+    screenshot(wide, f"cohort-query-{wide.width}", docs="screenshot-cohort.png" if wide.width == 1400 else None)
+    strip.get_by_role("button", name="none").click()
+    assert "patient 3 tumor" not in trace_names(figures.first.locator(".js-plotly-plot"))
+    # An answer keeps the view working: the next query is drawn as a fan too.
+    wide.get_by_role("button", name=re.compile(r"^A is better")).click()
+    wait_for_query(wide, 3)
+    assert "tumor 10–90% of patients" in trace_names(figures.first.locator(".js-plotly-plot"))
+
+
+def test_the_recommendation_shows_every_patient_and_their_paths(wide, live_server):
+    sid, http = cohort_session(live_server, answers=3)
+    wide.goto(f"/#/sessions/{sid}/query")
+    wait_for_query(wide, 3)
+    open_view(wide, "Best policy")
+    best = http.get(f"/api/sessions/{sid}/best").json()
+    cohort = best["cohort"]
+    table = wide.locator("[data-patients]")
+    rows = table.locator("tbody tr")
+    expect(rows).to_have_count(6)
+    order = sorted(cohort["patients"], key=lambda p: -p["outcome"]["score"])
+    assert [int(r) for r in rows.evaluate_all("els => els.map(e => e.dataset.patient)")] == [
+        p["index"] for p in order]
+    expect(rows.first.locator("th")).to_have_text(f"{cohort['worst'] + 1} (worst)")
+    expect(rows.first.locator("td").nth(2)).to_have_text(f"{order[0]['outcome']['score']:.2f}")
+    expect(wide.locator(".best-view .fact", has_text="Worst patient's peak")).to_contain_text(
+        f"{best['outcome']['worst_score']:.2f}")
+    plots = wide.locator(".best-view .js-plotly-plot")
+    dose_map = plots.nth(1).evaluate("el => el.data")
+    paths = [t for t in dose_map if t.get("legendgroup") == "paths"]
+    assert len(paths) == 6
+    assert paths[1]["x"] == cohort["patients"][1]["trajectory"]["tumor"]
+    assert f"worst patient ({cohort['worst'] + 1}), month 0 →" in [t.get("name") for t in dose_map]
+    assert "tumor 10–90% of patients" in trace_names(plots.first)
+    wide.locator(".best-view .patient-strip").get_by_role("button", name="2", exact=True).click()
+    assert "patient 2 tumor" in trace_names(plots.first)
+    table_box = table.bounding_box()
+    assert table_box["x"] + table_box["width"] <= wide.width  # nothing clipped at 800 px
+
+
+def test_a_cohort_session_is_created_from_the_form(page, live_server):
+    page.goto("/#/new")
+    form = page.locator("form.new-session")
+    form.get_by_label("Name", exact=True).fill("Cohort from the form")
+    form.get_by_label("Treat", exact=True).select_option("cohort")
+    expect(form.get_by_label("Initial tumor size M₀")).to_be_disabled()
+    form.get_by_label("Patients in the cohort").fill("5")
+    form.get_by_text("Advanced settings").click()
+    form.get_by_label("Self-training rounds").fill("3")
+    form.get_by_role("button", name="Create session").click()
+    expect(page).to_have_url(re.compile(r"#/sessions/[^/]+/query$"))
+    wait_for_query(page, 0)
+    sid = page.url.split("#/sessions/")[1].split("/")[0]
+    session = live_server.client().get(f"/api/sessions/{sid}").json()
+    assert session["cohort"]["size"] == 5 and session["cohort"]["spec"] == {"size": 5}
+    expect(page.locator("[data-cohort] .patient-strip button")).to_have_count(6)
