@@ -239,6 +239,11 @@ def markdown(results: dict) -> str:
                      f"{_num(row['exponent_from_previous'])} |")
     fitted = ", ".join(f"{m} {_num(k)}" for m, k in learner["fitted_exponent"].items())
     lines += ["", f"Exponent k fitted over all sizes (least squares on log–log): {fitted}."]
+    if results.get("cohort"):
+        from .bench_cohort import markdown as cohort_table
+
+        lines += ["", "## One expert call with a cohort of n patients", "",
+                  cohort_table(results["cohort"])]
     if results.get("api"):
         from .bench_api import markdown as api_table
 

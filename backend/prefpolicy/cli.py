@@ -251,6 +251,11 @@ def bench(
     results["simulator"] = b.simulator_throughput(repeats=5 if quick else 50)
     load["learner"] = b.load_average()
     results["learner"] = b.learner_iterations(archive_sizes, repeats=repeats, progress=say)
+    from .bench_cohort import cohort_calls
+
+    say("cohorts: one expert call with 1, 16 and 64 patients …")
+    results["cohort"] = cohort_calls((1, 4) if quick else (1, 16, 64), repeats=repeats,
+                                     calls=3 if quick else 10, progress=say)
     if api:
         from .bench_api import answer_latency, auth_costs
         from .bench_load import throughput_comparison

@@ -167,6 +167,10 @@ class Trajectory:
         }
 
 
+# Policy × patient lanes simulated at once by a cohort's rollout (see _Simulator.rollout).
+_LANES = 4096
+
+
 class _Simulator:
     """The transition, hazard and rollout loop shared by one patient and a cohort.
 
@@ -221,6 +225,15 @@ class _Simulator:
     def rollout(self, params) -> Trajectory:
         """Simulate MLP policies of shape (41,) or (P, 41) in closed loop."""
         theta = _policy.check_params(params)
+        n = self._patients[0] if self._patients else 1
+        if self._patients and theta.ndim == 2 and len(theta) * n > _LANES and len(theta) > 1:
+            # A cohort multiplies the lanes of every month's arithmetic; in blocks that
+            # stay in cache the same elementwise operations run several times faster.
+            block = max(1, _LANES // n)
+            parts = [self.rollout(theta[i:i + block]) for i in range(0, len(theta), block)]
+            return Trajectory(*(np.concatenate([getattr(p, name) for p in parts])
+                                for name in ("tumor", "toxicity", "dose", "survival")),
+                              cohort=bool(self._patients))
         choose = _policy.dose_function(theta, patients=self._patients[0] if self._patients
                                        else None)
         return self._simulate(lambda t, m, w: choose(m, w), theta.shape[:-1] + self._patients)
