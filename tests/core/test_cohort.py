@@ -114,3 +114,14 @@ def test_a_malformed_cohort_is_refused_naming_it(cohort, fragment):
     with pytest.raises(ValueError) as caught:
         LearnerConfig(cohort=cohort)
     assert fragment in str(caught.value)
+
+
+def test_a_large_cohort_simulated_in_blocks_gives_every_patient_their_own_course():
+    theta = random_params(np.random.default_rng(4), 150)  # 150 × 64 lanes: several blocks
+    patients = _patients(n=64, seed=9)
+    traj = Cohort(patients).rollout(theta)
+    assert traj.tumor.shape == (150, 64, 13)
+    for k in (0, 31, 63):
+        own = CancerTreatment(**patients[k]).rollout(theta)
+        for name in FIELDS:
+            assert np.array_equal(getattr(traj.patient(k), name), getattr(own, name)), name
