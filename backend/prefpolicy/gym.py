@@ -26,7 +26,9 @@ equals ``CancerTreatment.rollout`` bit for bit):
 ``reset(seed=…, options={"patient": {"tumor0": 1.3, "toxicity0": 0.0}})`` treats a
 given patient (any model parameter a1 … mu2 too); without one, a patient is drawn
 from the cohort distribution of Zhao, Kosorok & Zeng (2009): M_0 and W_0 i.i.d.
-uniform on (0, 2).  A ``patient`` given to the constructor is used at every reset.
+uniform on (0, 2), or from ``distribution`` (a session's ``cohort.distribution``, e.g.
+``{"tumor0": [0, 2], "toxicity0": [0, 2], "a2": [0.1, 0.2]}``).  A ``patient`` given
+to the constructor is used at every reset.
 """
 
 from __future__ import annotations
@@ -38,9 +40,10 @@ import numpy as np
 from gymnasium import spaces
 
 from .core.cancer import CancerTreatment
+from .core.cohort import DEFAULT_DISTRIBUTION, check_distribution, draw_patients
 
 ENV_ID = "prefpolicy/CancerTreatment-v0"
-COHORT = (0.0, 2.0)  # M_0 and W_0 are drawn uniformly from this interval
+COHORT = DEFAULT_DISTRIBUTION["tumor0"]  # M_0 and W_0 are drawn uniformly from this interval
 
 
 class CancerTreatmentEnv(gymnasium.Env):
@@ -49,10 +52,12 @@ class CancerTreatmentEnv(gymnasium.Env):
     metadata = {"render_modes": []}
 
     def __init__(self, horizon: int = 12, patient: Mapping | None = None,
-                 sample_death: bool = False):
+                 sample_death: bool = False, distribution: Mapping | None = None):
         CancerTreatment(horizon=horizon, **dict(patient or {}))  # refuses bad settings now
         self.horizon = int(horizon)
         self.patient = None if patient is None else dict(patient)
+        # The cohort a reset draws from, as a session's cohort.distribution.
+        self.distribution = check_distribution(distribution or DEFAULT_DISTRIBUTION)
         self.sample_death = bool(sample_death)
         # Unbounded above in principle (a tumor left alone keeps growing): the largest float.
         self.observation_space = spaces.Box(low=0.0, high=np.finfo(np.float64).max, shape=(2,),
@@ -68,8 +73,7 @@ class CancerTreatmentEnv(gymnasium.Env):
             raise ValueError(f"unknown reset option(s) {', '.join(unknown)}; known: patient")
         patient = options.get("patient", self.patient)
         if patient is None:
-            m0, w0 = self.np_random.uniform(*COHORT, size=2)
-            patient = {"tumor0": float(m0), "toxicity0": float(w0)}
+            patient = draw_patients(1, self.distribution, self.np_random)[0]
         if not isinstance(patient, Mapping):
             raise ValueError(f"options.patient must be a mapping such as "
                              f"{{'tumor0': 1.3, 'toxicity0': 0.0}}, got {patient!r}")

@@ -106,3 +106,19 @@ def test_a_step_out_of_an_episode_is_refused():
     env.step([0.5])
     with pytest.raises(RuntimeError, match="has ended"):
         env.step([0.5])
+
+
+def test_reset_draws_from_a_sessions_cohort_distribution_as_the_session_does():
+    from prefpolicy.core.cohort import draw_patients
+
+    spec = {"tumor0": [0.5, 1.0], "toxicity0": [0.0, 0.1], "a2": [0.1, 0.2]}
+    env = CancerTreatmentEnv(distribution=spec)
+    drawn = np.array([env.reset(seed=s)[0] for s in range(100)])
+    assert (drawn[:, 0] >= 0.5).all() and (drawn[:, 0] <= 1.0).all()
+    assert (drawn[:, 1] <= 0.1).all()
+    # The patient of a reset is draw_patients' first, from the episode's generator.
+    env.reset(seed=11)
+    expected = draw_patients(1, spec, np.random.default_rng(11))[0]
+    assert env.sim.model.a2 == expected["a2"] and env.sim.tumor0 == expected["tumor0"]
+    with pytest.raises(ValueError, match="cohort.distribution.mass: not a patient setting"):
+        CancerTreatmentEnv(distribution={"mass": [0, 1]})
