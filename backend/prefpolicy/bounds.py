@@ -118,6 +118,12 @@ def check_config(config: LearnerConfig) -> LearnerConfig:
     if config.budget > MAX_BUDGET:
         raise OutOfBounds("rounds", f"× offspring is {config.budget}; the limit is {MAX_BUDGET}")
     _check_cohort(config.cohort)
+    work = proposal_work(config)
+    if work > MAX_WORK:  # a cohort multiplies a proposal's simulation by its patients
+        raise OutOfBounds("cohort.size", (
+            f"{n_patients(config)} patients × rounds × offspring × horizon is {work:,} "
+            f"policy-months per proposal; the limit for one request is {MAX_WORK:,}: "
+            "choose fewer patients, a smaller self-training budget or a shorter horizon"))
     return config
 
 

@@ -103,3 +103,12 @@ def test_a_patient_of_the_cohort_whose_model_diverges_is_named():
     traj = {"patients": 2, **{k: [finite[k], diverging[k]] for k in finite}}
     with pytest.raises(Invalid, match="the model of cohort patient 1 diverges under policy 3"):
         _check_finite([{"pid": 3, "score": 1.0, "trajectory": traj}])
+
+
+def test_a_cohort_whose_proposals_would_cost_too_much_is_refused_at_creation(client):
+    response = client.post("/api/sessions", json={
+        "name": "x", "horizon": 120, "cohort": {"size": 64},
+        "settings": {"rounds": 500, "offspring": 10}})
+    assert response.status_code == 422
+    assert "cohort.size" in response.json()["detail"]
+    assert "64 patients × rounds × offspring × horizon is 38,400,000" in response.json()["detail"]
