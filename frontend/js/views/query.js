@@ -6,9 +6,10 @@
 // the expert judges treatments, not the learner's bookkeeping.
 
 import { api } from "../api.js";
-import { h, append, clear, fmt } from "../dom.js";
+import { h, append, clear } from "../dom.js";
 import { trajectoryChart, trajectoryLegend, sizeRange, survivalRange, purge } from "../charts.js";
 import { cohortCourses, fanLabel, fanOptions, patientStrip } from "../cohort.js";
+import { caption, seenCue, seenText, shortCaption } from "../captions.js";
 import { present } from "../presentation.js";
 import { RankingEditor } from "../ranking.js";
 import { showError, showNotice, clearAlerts, clearNotice, announce } from "../notify.js";
@@ -353,30 +354,6 @@ function stat(name, value) {
   const text = value === 1 ? SINGULAR[name] || name : name;
   return h("span", { class: "stat", dataset: { stat: name.replace(/ /g, "-"), value: String(value) } },
     h("strong", {}, String(value)), ` ${text}`);
-}
-
-/** A treatment's figures in one line: the peaks, survival at the session's month, months alive. */
-export function caption(outcome) {
-  const text = `peak tumor ${fmt(outcome.peak_tumor)} · peak toxicity ${fmt(outcome.peak_toxicity)} · ` +
-    `survival at month ${outcome.survival_month} ${fmt(outcome.survival)} · ` +
-    `${fmt(outcome.rmst, 1)} months alive`;
-  if (!(outcome.patients > 1)) return text;
-  return `mean of ${outcome.patients} patients: ${text} · worst patient's peak ${fmt(outcome.worst_score)}`;
-}
-
-function shortCaption(outcome) {
-  return `peaks: tumor ${fmt(outcome.peak_tumor)}, toxicity ${fmt(outcome.peak_toxicity)}; ` +
-    `survival ${fmt(outcome.survival)} at month ${outcome.survival_month}`;
-}
-
-const ORDINAL = ["", "1st", "2nd", "3rd"];
-
-function seenText(seen) {
-  return `seen before: ranked ${ORDINAL[seen.rank] || `${seen.rank}th`} of ${seen.of} in query ${seen.query_id + 1}`;
-}
-
-function seenCue(seen) {
-  return seen ? h("span", { class: "seen-cue", "data-seen": "" }, ` · ${seenText(seen)}`) : null;
 }
 
 function describeKind(query) {

@@ -1,0 +1,27 @@
+// A treatment's figures and its "seen before" cue in one line, for charts and cards.
+
+import { h, fmt } from "./dom.js";
+
+/** A treatment's figures in one line: the peaks, survival at the session's month, months alive. */
+export function caption(outcome) {
+  const text = `peak tumor ${fmt(outcome.peak_tumor)} · peak toxicity ${fmt(outcome.peak_toxicity)} · ` +
+    `survival at month ${outcome.survival_month} ${fmt(outcome.survival)} · ` +
+    `${fmt(outcome.rmst, 1)} months alive`;
+  if (!(outcome.patients > 1)) return text;
+  return `mean of ${outcome.patients} patients: ${text} · worst patient's peak ${fmt(outcome.worst_score)}`;
+}
+
+export function shortCaption(outcome) {
+  return `peaks: tumor ${fmt(outcome.peak_tumor)}, toxicity ${fmt(outcome.peak_toxicity)}; ` +
+    `survival ${fmt(outcome.survival)} at month ${outcome.survival_month}`;
+}
+
+const ORDINAL = ["", "1st", "2nd", "3rd"];
+
+export function seenText(seen) {
+  return `seen before: ranked ${ORDINAL[seen.rank] || `${seen.rank}th`} of ${seen.of} in query ${seen.query_id + 1}`;
+}
+
+export function seenCue(seen) {
+  return seen ? h("span", { class: "seen-cue", "data-seen": "" }, ` · ${seenText(seen)}`) : null;
+}
