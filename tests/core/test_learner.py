@@ -150,6 +150,54 @@ def test_save_restore_continue_equals_an_uninterrupted_run(method, mode):
 
 
 @pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("mode", ["pair", "archive"])
+def test_a_compact_state_restores_exactly_at_every_answer(method, mode):
+    """Without its params and answers, a state restores with them to the same learner
+    (J_t, fitted again, included) and continues exactly as the original."""
+    config = LearnerConfig(method=method, query_mode=mode, **FAST)
+    oracle = OracleExpert()
+    straight = Learner(config, seed=11)
+    saved = []
+    for _ in range(14):
+        saved.append((straight.compact_state(), straight.state_dict()))
+        straight.tell(oracle.answer(straight.ask()))
+    params = straight.state_dict()["params"]
+    answers = straight.state_dict()["answers"]
+    for k, (compact, full) in enumerate(saved):
+        compact = json.loads(json.dumps(compact))
+        assert "params" not in compact and "answers" not in compact
+        resumed = Learner.from_state(compact, params=params, answers=answers)
+        assert resumed.state_dict() == full
+        for answer in answers[k:]:
+            resumed.tell(answer)
+        assert resumed.state_dict() == straight.state_dict()
+        assert resumed.ask() == straight.ask()
+
+
+def test_a_compact_state_keeps_its_size_as_the_run_grows():
+    learner = Learner(LearnerConfig(method="ppl-parametric", query_mode="archive", **FAST), 2)
+    sizes = []
+    for _ in range(3):
+        drive(learner, OracleExpert(), learner.n_calls + 10)
+        sizes.append(len(json.dumps(learner.compact_state())))
+    assert max(sizes) - min(sizes) < 20  # digits of σ and α, not policies or answers
+
+
+def test_a_compact_state_refuses_answers_it_was_not_saved_with():
+    config = LearnerConfig(method="ppl", query_mode="pair", **FAST)
+    learner = drive(Learner(config, seed=3), OracleExpert(), 4)
+    state = learner.compact_state()
+    full = learner.state_dict()
+    with pytest.raises(ValueError, match="needs the params and the answers"):
+        Learner.from_state(state)
+    with pytest.raises(ValueError, match="policies and"):
+        Learner.from_state(state, params=full["params"], answers=full["answers"][:-1])
+    reversed_answers = [[list(level) for level in reversed(a)] for a in full["answers"]]
+    with pytest.raises(ValueError, match="order it was saved with differs"):
+        Learner.from_state(state, params=full["params"], answers=reversed_answers)
+
+
+@pytest.mark.parametrize("method", METHODS)
 def test_a_run_is_a_pure_function_of_config_seed_and_answers(method):
     config = LearnerConfig(method=method, query_mode="ranking", **FAST)
     original = drive(Learner(config, seed=5), OracleExpert(), 10)

@@ -41,3 +41,25 @@ def test_consistent_pairs_never_contradict_and_the_order_respects_them(orders):
     assert sorted(order) == list(range(6))
     for a, b in np.argwhere(reach):
         assert position[a] < position[b]
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.lists(st.lists(st.lists(st.integers(0, 11), min_size=1, max_size=4, unique=True),
+                         min_size=1, max_size=5), max_size=8))
+def test_adding_answers_at_once_builds_the_graph_one_by_one_does(raw):
+    # Rankings over distinct ids, small (plain Python) and large (numpy) alike.
+    answers = []
+    for levels in raw:
+        seen, ranking = set(), []
+        for level in levels:
+            level = tuple(p for p in level if p not in seen)
+            seen.update(level)
+            if level:
+                ranking.append(level)
+        answers.append(tuple(ranking))
+    one, many = PreferenceGraph(3), PreferenceGraph(3)
+    for answer in answers:
+        one.add(answer)
+    many.add_all(answers)
+    assert one.n == many.n and np.array_equal(one._adj, many._adj)
+    assert np.array_equal(one.closure(), many.closure()) and one.cycles() == many.cycles()

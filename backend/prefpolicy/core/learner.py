@@ -18,8 +18,10 @@
 A run is a pure function of its :class:`LearnerConfig`, its seed and the
 answers it is told: all random draws come from one ``numpy.random.Generator``
 seeded at construction, and they happen only when a policy is proposed.  The
-state is plain data (:meth:`Learner.state_dict`) that restores to a learner
-continuing exactly as the original would.
+state is plain data that restores to a learner continuing exactly as the
+original would: whole (:meth:`Learner.state_dict`), or without the policies'
+parameters and the answers, for a caller that keeps them anyway
+(:meth:`Learner.compact_state`; see :mod:`~prefpolicy.core.saving`).
 
 Usage::
 
@@ -31,7 +33,7 @@ Usage::
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Sequence
 
 import numpy as np
 from sklearn.metrics.pairwise import rbf_kernel
@@ -45,11 +47,11 @@ from .policy import N_PARAMS
 from .preferences import AnswerError, PreferenceGraph, Ranking, linear_extension, normalize_ranking
 from .queries import Query
 from .ranking import KernelRankSVM, LinearRankSVM
+from .saving import FULL_STATE_VERSION, STATE_VERSION, Saving
 
-__all__ = ["CENTRES", "DEFAULT_C", "METHODS", "Learner", "LearnerConfig",
-           "constant_dose_params", "exploration"]
+__all__ = ["CENTRES", "DEFAULT_C", "FULL_STATE_VERSION", "METHODS", "STATE_VERSION", "Learner",
+           "LearnerConfig", "constant_dose_params", "exploration"]
 
-STATE_VERSION = 1
 
 
 def exploration(x: np.ndarray, archive: np.ndarray) -> np.ndarray:
@@ -63,7 +65,7 @@ def exploration(x: np.ndarray, archive: np.ndarray) -> np.ndarray:
     return (dist / denom).min(axis=1)
 
 
-class Learner:
+class Learner(Saving):
     """One learning run; see the module docstring.
 
     Parameters
@@ -83,6 +85,8 @@ class Learner:
         self.answers: list[Ranking] = []
         self.n_comparisons = 0
         self._utility: np.ndarray | None = None
+        # Set by a restore that left J_t out: what its last fit saw, to fit it again when read.
+        self._pending_fit: tuple | None = None
         self._posterior: BradleyTerryRanker | None = None
         self._improved = False
         self._es_queue = np.empty((0, N_PARAMS))
@@ -143,6 +147,7 @@ class Learner:
         posterior mean), else None."""
         if self.config.method not in ("ppl", "ppl-ei"):
             return None
+        self._ensure_utility()
         return np.zeros(self.layout.n_features) if self._utility is None else self._utility.copy()
 
     def utility(self, pids) -> np.ndarray:
@@ -213,12 +218,17 @@ class Learner:
         pairs = pairs[(pairs < n).all(axis=1)]
         if before_fit is not None:
             before_fit(n, len(pairs))
+        self._fit_on(n, pairs, self.answers)
+
+    def _fit_on(self, n: int, pairs: np.ndarray, answers: Sequence[Ranking]) -> None:
+        """Fit J_t on the first ``n`` policies, the pairs of C and (ppl-ei) the answers' ties."""
         cfg = self.config
+        self._pending_fit = None
         if cfg.method == "ppl":
             model = LinearRankSVM(C=cfg.svm_C).fit(self._features[:n], pairs=pairs)
             self._utility = model.coef_
         elif cfg.method == "ppl-ei":
-            ties = self._tie_pairs(n) if cfg.tie_scale is not None else None
+            ties = self._tie_pairs(n, answers) if cfg.tie_scale is not None else None
             self._posterior = BradleyTerryRanker(
                 prior_scale=cfg.prior_scale, tie_scale=cfg.tie_scale).fit(
                 self._features[:n], pairs=pairs, ties=ties)
@@ -228,13 +238,20 @@ class Learner:
             model = KernelRankSVM(C=cfg.svm_C, gamma=cfg.gamma).fit(self._features[:n], pairs=pairs)
             self._utility = model.alpha_
 
-    def _tie_pairs(self, n: int) -> np.ndarray:
+    @staticmethod
+    def _tie_pairs(n: int, answers: Sequence[Ranking]) -> np.ndarray:
         """Pairs of placed policies that some answer put in one level (each pair once)."""
-        ties = {(min(a, b), max(a, b)) for answer in self.answers for level in answer
+        ties = {(min(a, b), max(a, b)) for answer in answers for level in answer
                 for i, a in enumerate(level) for b in level[i + 1:] if a < n and b < n}
         return np.array(sorted(ties), dtype=np.intp).reshape(-1, 2)
 
+    def _ensure_utility(self) -> None:
+        """Fit J_t again if a restore left it out: the fit is deterministic, so it is the same."""
+        if self._pending_fit is not None:
+            self._fit_on(*self._pending_fit)
+
     def _evaluate(self, x: np.ndarray) -> np.ndarray:
+        self._ensure_utility()
         if self._utility is None or self.config.method == "es":
             return np.zeros(len(x))
         if self.config.method in ("ppl", "ppl-ei"):
@@ -326,52 +343,3 @@ class Learner:
         if not 0 <= int(pid) < len(self._params):
             raise AnswerError(f"no policy {pid} in this run (ids 0 … {len(self._params) - 1})")
         return int(pid)
-
-    # ------------------------------------------------------------------ state
-    def state_dict(self) -> dict:
-        """Everything needed to continue the run, as JSON-compatible plain data."""
-        return {
-            "version": STATE_VERSION,
-            "config": self.config.to_dict(),
-            "seed": self.seed,
-            "rng": self._rng.bit_generator.state,
-            "params": self._params.tolist(),
-            "n_archive": self._n_archive,
-            "answers": [[list(level) for level in answer] for answer in self.answers],
-            "n_comparisons": self.n_comparisons,
-            "sigma": self.sigma,
-            "alpha": self.alpha,
-            "best": self.best,
-            "improved": self._improved,
-            "placement": self._placement.to_dict(),
-            "utility": None if self._utility is None else self._utility.tolist(),
-            "es": {"queue": self._es_queue.tolist(), "improved": self._es_improved},
-        }
-
-    @classmethod
-    def from_state(cls, state: Mapping) -> Learner:
-        """Rebuild a learner from :meth:`state_dict` output."""
-        if state.get("version") != STATE_VERSION:
-            raise ValueError(f"unsupported learner state version {state.get('version')!r}")
-        self = cls.__new__(cls)
-        self.config = LearnerConfig.from_dict(state["config"])
-        self.seed = int(state["seed"])
-        self._setup()
-        self._rng = np.random.default_rng()
-        self._rng.bit_generator.state = state["rng"]
-        self._append(np.asarray(state["params"], dtype=float).reshape(-1, N_PARAMS))
-        self._n_archive = int(state["n_archive"])
-        self.answers = [tuple(tuple(level) for level in a) for a in state["answers"]]
-        for answer in self.answers:
-            self._graph.add(answer)
-        self.n_comparisons = int(state["n_comparisons"])
-        self.sigma, self.alpha = float(state["sigma"]), float(state["alpha"])
-        self.best = int(state["best"])
-        self._improved = bool(state["improved"])
-        self._placement = queries.Placement.from_dict(state["placement"])
-        utility = state["utility"]
-        self._utility = None if utility is None else np.asarray(utility, dtype=float)
-        self._posterior = None  # refitted by the next placement, before it is needed
-        self._es_queue = np.asarray(state["es"]["queue"], dtype=float).reshape(-1, N_PARAMS)
-        self._es_improved = bool(state["es"]["improved"])
-        return self

@@ -20,6 +20,8 @@ import numpy as np
 from scipy.sparse.csgraph import connected_components
 
 Ranking = tuple[tuple[int, ...], ...]
+# Answers of more policies than this are expanded into pairs by numpy (see add_all).
+SMALL_ANSWER = 8
 
 
 class AnswerError(ValueError):
@@ -96,6 +98,29 @@ class PreferenceGraph:
 
     def add(self, ranking: Ranking) -> None:
         pairs = strict_pairs(ranking)
+        if len(pairs):
+            self.grow(int(pairs.max()) + 1)
+            self._adj[pairs[:, 0], pairs[:, 1]] = True
+            self._closure = None
+
+    def add_all(self, rankings: Iterable[Ranking]) -> None:
+        """Add many answers at once: the same graph as :meth:`add` one by one.
+
+        An edge set does not depend on the order it is built in; what costs
+        in :meth:`add` is numpy's overhead on one tiny answer after another
+        (a restored learner has hundreds), so small answers are expanded in
+        plain Python and the graph is written once.
+        """
+        small: list[tuple[int, int]] = []
+        large = []
+        for ranking in rankings:
+            if sum(len(level) for level in ranking) > SMALL_ANSWER:
+                large.append(strict_pairs(ranking))
+                continue
+            for i, level in enumerate(ranking):
+                lower = [b for below in ranking[i + 1:] for b in below]
+                small.extend((a, b) for a in level for b in lower)
+        pairs = np.concatenate([np.array(small, dtype=np.int64).reshape(-1, 2), *large])
         if len(pairs):
             self.grow(int(pairs.max()) + 1)
             self._adj[pairs[:, 0], pairs[:, 1]] = True
