@@ -114,6 +114,9 @@ class PreferenceGraph:
         small: list[tuple[int, int]] = []
         large = []
         for ranking in rankings:
+            if len(ranking) == 2 and len(ranking[0]) == len(ranking[1]) == 1:
+                small.append((ranking[0][0], ranking[1][0]))  # a pair query's answer
+                continue
             if sum(len(level) for level in ranking) > SMALL_ANSWER:
                 large.append(strict_pairs(ranking))
                 continue
