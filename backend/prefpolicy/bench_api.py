@@ -32,9 +32,12 @@ from .bench_load import oracle_answer, p95
 def _tell_seconds(app, sid: str, ranking, repeats: int) -> list[float]:
     """The learner's own share: ``tell`` alone, on the learner rebuilt from the latest snapshot."""
     from .core.learner import Learner
+    from .records import _learner
 
     with app.state.service.db.read() as repo:
-        state = repo.latest_snapshot(sid).state
+        row = repo.session("bench", sid)
+        # Whole, so that every repeat starts from the same state with no database read.
+        state = _learner(repo, row, repo.n_answers(sid)).state_dict()
     times = []
     for _ in range(repeats):
         learner = Learner.from_state(state)

@@ -12,7 +12,7 @@ from .checks import check_display, check_expert, check_noise, learner_errors
 from .core.learner import Learner, LearnerConfig
 from .errors import Invalid
 from .outcomes import outcome
-from .records import _record, _session, _step, _write, new_session_id, refused
+from .records import _record, _session, _step, _write, new_session_id, refused, utilities
 from .replay import in_words, rerun
 from .store.models import utcnow
 from .views import display_of, policy_view, session_view
@@ -34,7 +34,7 @@ class Exchange:
             row = _session(repo, user, sid)
             answers = repo.answers(sid)
             summaries = repo.summaries(sid)
-            utilities = repo.utilities(sid)
+            weights = utilities(summaries, repo.utilities(sid))
             policies = repo.policies(sid)
         queries = [{"id": k, **{key: summaries[k]["query"][key]
                                 for key in ("kind", "step", "candidate", "policies")}}
@@ -51,7 +51,7 @@ class Exchange:
                 "source": a.source, "expert": a.expert, "answered_at": a.created_at,
                 **{key: summaries[a.seq + 1][key]
                    for key in ("sigma", "alpha", "best", "n_calls", "n_comparisons")},
-                "utility": utilities[a.seq + 1], "note": a.note,
+                "utility": weights[a.seq + 1], "note": a.note,
             } for a in answers],
         }
 

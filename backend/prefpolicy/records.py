@@ -11,7 +11,7 @@ from contextlib import contextmanager
 from datetime import datetime
 
 from .bounds import FitMeter, OutOfBounds
-from .core.learner import Learner, LearnerConfig
+from .core.learner import FULL_STATE_VERSION, Learner, LearnerConfig
 from .core.preferences import AnswerError, normalize_ranking
 from .errors import Conflict, Invalid, NotFound
 from .store import Repository
@@ -30,13 +30,40 @@ def _session(repo: Repository, user: str, sid: str):
 def _learner(repo: Repository, row, n: int) -> Learner:
     """The learner after ``n`` answers: the latest snapshot, plus any answers it lacks."""
     snapshot = repo.latest_snapshot(row.id, at_most=n)
+    start = 0 if snapshot is None else snapshot.seq
+    old = snapshot is not None and snapshot.state.get("version") == FULL_STATE_VERSION
+    rankings = repo.rankings(row.id, n) if start < n or not old else []
     if snapshot is None:
-        learner, start = Learner(LearnerConfig.from_dict(row.config), row.seed), 0
+        learner = Learner(LearnerConfig.from_dict(row.config), row.seed)
+    elif old:
+        learner = Learner.from_state(snapshot.state)
     else:
-        learner, start = Learner.from_state(snapshot.state), snapshot.seq
-    for answer in repo.answers(row.id)[start:n] if start < n else ():
-        learner.tell(answer.ranking)
+        # A compact state: the parameters and the answers are the tables' (append-only).
+        learner = Learner.from_state(snapshot.state, answers=rankings,
+                                     params=repo.params(row.id, snapshot.state["n_policies"]))
+    for ranking in rankings[start:n]:
+        learner.tell(ranking)
     return learner
+
+
+def utility_seq(summary: Mapping) -> int:
+    """The snapshot that holds the J_t of the one summed up: the one whose answer last
+    refitted it, where the open placement began (see :class:`~prefpolicy.store.models.SnapshotRow`)."""
+    return summary["n_answers"] - summary["query"]["step"]
+
+
+def utility_at(repo: Repository, row, seq: int) -> list | None:
+    """J_t's weights as shown after ``seq`` answers (rebuilt when no snapshot keeps them)."""
+    summary = repo.summary(row.id, seq)
+    if summary is None:
+        weights = _learner(repo, row, seq).utility_weights()
+        return None if weights is None else weights.tolist()
+    return repo.utility(row.id, utility_seq(summary))
+
+
+def utilities(summaries: Mapping[int, Mapping], stored: Mapping[int, list | None]) -> dict:
+    """J_t's weights after every number of answers, from every snapshot's stored ones."""
+    return {seq: stored[utility_seq(summary)] for seq, summary in summaries.items()}
 
 
 def summarize(learner: Learner) -> dict:
@@ -57,10 +84,15 @@ def _summary_at(repo: Repository, row, seq: int) -> dict:
 
 
 def _record(learner: Learner, first_pid: int) -> dict:
-    """What to store of the learner after its latest answer, and the policies it proposed since."""
+    """What to store of the learner after its latest answer, and the policies it proposed since.
+
+    J_t's weights only where they changed, and the state without what the
+    tables keep: each record has a size that does not grow with the session.
+    """
     summary = summarize(learner)
-    weights = learner.utility_weights()
-    return {"summary": summary, "state": learner.state_dict(),
+    refitted = summary["query"]["step"] == 0
+    weights = learner.utility_weights() if refitted else None
+    return {"summary": summary, "state": learner.compact_state(),
             "utility": None if weights is None else weights.tolist(),
             "policies": [_policy_row(learner, pid, summary["n_answers"])
                          for pid in range(first_pid, summary["query"]["candidate"] + 1)]}

@@ -37,7 +37,7 @@ from .describe import utility_regions
 from .errors import Conflict, Invalid, NotFound, ServiceError
 from .exchange import Exchange
 from .records import (_answered, _learner, _record, _session, _step, _summary_at, _write,
-                      log_version, new_session_id, refused)
+                      log_version, new_session_id, refused, utility_at)
 from .replay import _logged, emulated_answer, rerun
 from .store import Database, IntegrityError
 from .store.models import LOCAL_USER, utcnow
@@ -281,9 +281,7 @@ class Service(Exchange):
         with self.db.read() as repo:
             row = _session(repo, user, sid)
             n = repo.n_answers(sid)
-            snapshot = repo.snapshot(sid, n)
-            weights = snapshot.utility if snapshot is not None else \
-                _learner(repo, row, n).utility_weights()
+            weights = utility_at(repo, row, n)
         method = row.config["method"]
         if method not in ("ppl", "ppl-ei"):
             return {"method": method, "n_answers": n, "weights": None, "layout": None,

@@ -181,14 +181,28 @@ class PolicyRow(Base):
 
 
 class SnapshotRow(Base):
-    """The learner after ``seq`` answers (a cache of the log) and a summary of it."""
+    """The learner after ``seq`` answers (a cache of the log) and a summary of it.
+
+    One is stored with every answer, so each must not grow with the session
+    (else a session's snapshots grow with the square of its length):
+
+    * ``state`` is ``Learner.compact_state()`` (version 2), restored with the
+      session's policies' parameters and its answers.  Version 1, the whole
+      ``Learner.state_dict()``, is the form of databases from before; it still
+      restores as it is.
+    * ``utility`` is J_t's weights over the visitation features as shown
+      (``ppl``, ``ppl-ei``; else null).  J_t changes only when a candidate is
+      placed, which opens the next query at step 0; a snapshot whose query is at
+      step s > 0 has the J_t of snapshot ``seq − s`` and, from version 2 on,
+      leaves its own ``utility`` null.
+    """
 
     __tablename__ = "snapshots"
 
     session_id: Mapped[str] = mapped_column(
         ForeignKey("sessions.id", ondelete="CASCADE"), primary_key=True)
     seq: Mapped[int] = mapped_column(Integer, primary_key=True)
-    state: Mapped[dict] = mapped_column(JSON)  # Learner.state_dict()
+    state: Mapped[dict] = mapped_column(JSON)  # Learner.compact_state()
     # What the read endpoints show (open query, σ, α, best, conflicts), so that
     # they need not rebuild a learner; J_t's weights apart, being large.
     summary: Mapped[dict] = mapped_column(JSON)

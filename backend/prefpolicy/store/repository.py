@@ -22,7 +22,7 @@ from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from datetime import datetime
 
-from sqlalchemy import delete, exists, func, or_, select, text
+from sqlalchemy import Text, cast, delete, exists, func, or_, select, text
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -240,6 +240,12 @@ class Repository:
         return list(self._s.scalars(select(AnswerRow).where(AnswerRow.session_id == sid)
                                     .order_by(AnswerRow.seq)))
 
+    def rankings(self, sid: str, below: int) -> list[list]:
+        """The rankings of the first ``below`` answers, in log order (what a learner is told)."""
+        return list(self._s.scalars(select(AnswerRow.ranking)
+                                    .where(AnswerRow.session_id == sid, AnswerRow.seq < below)
+                                    .order_by(AnswerRow.seq)))
+
     def add_answer(self, **fields) -> None:
         self._s.add(AnswerRow(**fields))
         # Flush now: a lost race surfaces here as an IntegrityError on (session_id, seq).
@@ -275,9 +281,21 @@ class Repository:
         return self._s.scalar(select(SnapshotRow.summary).where(SnapshotRow.session_id == sid,
                                                                 SnapshotRow.seq == seq))
 
+    def utility(self, sid: str, seq: int) -> list | None:
+        return self._s.scalar(select(SnapshotRow.utility).where(SnapshotRow.session_id == sid,
+                                                                SnapshotRow.seq == seq))
+
     def utilities(self, sid: str) -> dict[int, list | None]:
         return dict(self._s.execute(select(SnapshotRow.seq, SnapshotRow.utility)
                                     .where(SnapshotRow.session_id == sid)).all())
+
+    def snapshot_bytes(self, sid: str) -> int:
+        """Characters of the session's snapshots as stored (their JSON texts), for benchmarks."""
+        size = (func.length(cast(SnapshotRow.state, Text))
+                + func.length(cast(SnapshotRow.summary, Text))
+                + func.coalesce(func.length(cast(SnapshotRow.utility, Text)), 0))
+        return int(self._s.scalar(select(func.coalesce(func.sum(size), 0))
+                                  .where(SnapshotRow.session_id == sid)))
 
     def add_snapshot(self, sid: str, seq: int, *, state: dict, summary: dict,
                      utility: list | None) -> None:
@@ -306,6 +324,12 @@ class Repository:
         if pids is not None:
             query = query.where(PolicyRow.pid.in_([int(p) for p in pids]))
         return {row.pid: row for row in self._s.scalars(query.order_by(PolicyRow.pid))}
+
+    def params(self, sid: str, below: int) -> list[list]:
+        """The parameters of policies 0 … ``below`` − 1, by id (not their trajectories)."""
+        return list(self._s.scalars(select(PolicyRow.params)
+                                    .where(PolicyRow.session_id == sid, PolicyRow.pid < below)
+                                    .order_by(PolicyRow.pid)))
 
     def add_policies(self, sid: str, rows: Sequence[dict]) -> None:
         self._s.add_all(PolicyRow(session_id=sid, **row) for row in rows)
