@@ -1,0 +1,196 @@
+"""Snapshots: their total size grows linearly with a session, old whole (version 1) ones
+still restore and continue exactly, undo is exact, and migration 0004 compacts a
+database of version 1 snapshots (and expands it again) keeping every session as it was."""
+
+import json
+
+import pytest
+from alembic import command
+from factories import FAST, db_url
+
+from prefpolicy.core.learner import Learner, LearnerConfig
+from prefpolicy.records import _learner, _step, summarize
+from prefpolicy.replay import emulated_answer
+from prefpolicy.service import Service
+from prefpolicy.store import Database, upgrade
+from prefpolicy.store.migrate import alembic_config
+
+USER = "tester"
+ORACLE = {"kind": "oracle"}
+
+
+def service_at(url: str, revision: str = "head") -> Service:
+    upgrade(url, revision)
+    return Service(Database(url))
+
+
+def create(service: Service, method: str = "ppl-ei", mode: str = "pair", seed: int = 3) -> str:
+    return service.create_session(USER, name="s", patient={}, horizon=12, method=method,
+                                  query_mode=mode, seed=seed, settings=FAST,
+                                  expert={"kind": "emulated", "noise": ORACLE})["id"]
+
+
+def whole_record(learner: Learner) -> dict:
+    """A snapshot as every one was stored before version 2: the whole learner, J_t's weights."""
+    weights = learner.utility_weights()
+    return {"state": learner.state_dict(), "summary": summarize(learner),
+            "utility": None if weights is None else weights.tolist()}
+
+
+def old_session(service: Service, method: str, mode: str, n: int, seed: int = 3) -> str:
+    """A session of ``n`` emulated answers stored as the service stored them before version 2."""
+    sid = create(service, method, mode, seed)
+    with service.db.read() as repo:
+        row = repo.session(USER, sid)
+    learner = Learner(LearnerConfig.from_dict(row.config), row.seed)
+    with service.db.write() as repo:
+        repo.delete_snapshots_after(sid, -1)
+        repo.add_snapshot(sid, 0, **whole_record(learner))
+        for _ in range(n):
+            answer, record = _step(learner, emulated_answer(ORACLE, row.seed, learner),
+                                   source="auto", expert=ORACLE)
+            repo.add_answer(session_id=sid, **answer)
+            repo.add_policies(sid, record["policies"])
+            repo.add_snapshot(sid, len(learner.answers), **whole_record(learner))
+    return sid
+
+
+def snapshot_rows(service: Service, sid: str) -> dict:
+    with service.db.read() as repo:
+        return {seq: (repo.snapshot(sid, seq).state, repo.snapshot(sid, seq).utility)
+                for seq in sorted(repo.summaries(sid))}
+
+
+def stored_bytes(service: Service, sid: str) -> int:
+    with service.db.read() as repo:
+        return repo.snapshot_bytes(sid)
+
+
+def learners(service: Service, sid: str) -> list[dict]:
+    """The whole state of the learner rebuilt after 0, 1, … answers."""
+    with service.db.read() as repo:
+        row = repo.session(USER, sid)
+        return [_learner(repo, row, k).state_dict() for k in range(repo.n_answers(sid) + 1)]
+
+
+def views(service: Service, sid: str) -> dict:
+    """What the read endpoints show of a session, apart from its id and times."""
+    export = service.export(USER, sid)
+    for answer in export["answers"]:
+        answer.pop("answered_at")
+    history = service.history(USER, sid)
+    for entry in history["entries"]:
+        entry.pop("answered_at")
+    return {"policies": export["policies"], "queries": export["queries"],
+            "answers": export["answers"], "history": history["entries"],
+            "utility": service.utility(USER, sid), "best": service.best(USER, sid),
+            "query": {k: v for k, v in service.query(USER, sid).items() if k != "session_id"},
+            "replay": service.replay(USER, sid)}
+
+
+def test_a_sessions_snapshots_grow_linearly_with_its_answers(tmp_path):
+    """Three times the answers, at most about three times the bytes (3.05 if each
+    snapshot had the same size).  The whole learner after every answer, as before
+    version 2, grows with the square: the same measure tells them apart."""
+    service = service_at(db_url(tmp_path))
+    sid = create(service)
+    service.auto(USER, sid, 20)
+    third = stored_bytes(service, sid)
+    service.auto(USER, sid, 40)
+    assert stored_bytes(service, sid) / third < 3.3
+    old = stored_bytes(service, old_session(service, "ppl-ei", "pair", 60)) / \
+        stored_bytes(service, old_session(service, "ppl-ei", "pair", 20))
+    assert old > 3.6
+    assert all(state["version"] == 2 and "params" not in state and "answers" not in state
+               for state, _ in snapshot_rows(service, sid).values())
+
+
+@pytest.mark.parametrize("method, mode", [("ppl-ei", "pair"), ("ppl", "ranking"),
+                                          ("ppl-parametric", "pair"), ("es", "archive")])
+def test_an_old_snapshot_restores_and_continues_as_a_compact_one(tmp_path, method, mode):
+    service = service_at(db_url(tmp_path))
+    old = old_session(service, method, mode, 7)
+    new = create(service, method, mode)
+    service.auto(USER, new, 7)
+    assert learners(service, old) == learners(service, new)
+    assert views(service, old) == views(service, new)
+    for sid in (old, new):
+        service.auto(USER, sid, 5)
+    assert views(service, old) == views(service, new)
+    assert views(service, new)["replay"]["identical"]
+
+
+@pytest.mark.parametrize("mode", ["pair", "ranking"])
+def test_undoing_several_answers_is_never_having_given_them(tmp_path, mode):
+    service = service_at(db_url(tmp_path))
+    undone, straight = create(service, mode=mode), create(service, mode=mode)
+    service.auto(USER, undone, 11)
+    for _ in range(5):
+        service.undo(USER, undone)
+    service.auto(USER, straight, 6)
+    assert learners(service, undone) == learners(service, straight)
+    assert snapshot_rows(service, undone) == snapshot_rows(service, straight)
+    for sid in (undone, straight):
+        service.auto(USER, sid, 4)
+    assert views(service, undone) == views(service, straight)
+
+
+SESSIONS = [("ppl-ei", "pair", 9), ("ppl", "ranking", 5), ("ppl-parametric", "archive", 5),
+            ("es", "pair", 6)]
+
+
+def test_upgrading_a_database_of_old_snapshots_keeps_every_session(tmp_path):
+    url = db_url(tmp_path)
+    service = service_at(url, "0003")
+    sids = [old_session(service, method, mode, n) for method, mode, n in SESSIONS]
+    before = {sid: (snapshot_rows(service, sid), views(service, sid), stored_bytes(service, sid))
+              for sid in sids}
+    service.db.dispose()
+    upgrade(url)
+    service = Service(Database(url))
+    for sid in sids:
+        rows, shown, size = before[sid]
+        assert all(state["version"] == 2 for state, _ in snapshot_rows(service, sid).values())
+        assert stored_bytes(service, sid) < size / 2
+        assert views(service, sid) == shown
+        # Every compacted snapshot restores to the whole learner it replaced, J_t included.
+        assert learners(service, sid) == [state for state, _ in rows.values()]
+    service.db.dispose()
+    command.downgrade(alembic_config(url), "0003")
+    service = Service(Database(url))
+    for sid in sids:
+        assert snapshot_rows(service, sid) == before[sid][0]
+    service.db.dispose()
+
+
+def test_downgrading_stores_new_sessions_as_the_old_code_did(tmp_path):
+    url = db_url(tmp_path)
+    service = service_at(url)
+    pairs = []
+    for method, mode, n in SESSIONS:
+        new = create(service, method, mode)
+        service.auto(USER, new, n)
+        pairs.append((new, old_session(service, method, mode, n)))
+    service.db.dispose()
+    command.downgrade(alembic_config(url), "0003")
+    service = Service(Database(url))
+    for new, old in pairs:
+        assert snapshot_rows(service, new) == snapshot_rows(service, old)
+    service.db.dispose()
+
+
+def test_an_old_snapshot_that_does_not_match_its_log_is_left_whole(tmp_path):
+    url = db_url(tmp_path)
+    service = service_at(url, "0003")
+    sid = old_session(service, "ppl", "pair", 4)
+    with service.db.write() as repo:
+        snapshot = repo.snapshot(sid, 2)
+        state = json.loads(json.dumps(snapshot.state))
+        state["params"][0][0] += 1.0
+        snapshot.state = state
+    service.db.dispose()
+    upgrade(url)
+    service = Service(Database(url))
+    versions = {seq: state["version"] for seq, (state, _) in snapshot_rows(service, sid).items()}
+    assert versions == {0: 2, 1: 2, 2: 1, 3: 2, 4: 2}
+    service.db.dispose()
