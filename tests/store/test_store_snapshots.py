@@ -139,8 +139,9 @@ SESSIONS = [("ppl-ei", "pair", 9), ("ppl", "ranking", 5), ("ppl-parametric", "ar
             ("es", "pair", 6)]
 
 
-def test_upgrading_a_database_of_old_snapshots_keeps_every_session(tmp_path):
-    url = db_url(tmp_path)
+@pytest.mark.parametrize("backend", ["sqlite", "postgresql"])
+def test_upgrading_a_database_of_old_snapshots_keeps_every_session(tmp_path, request, backend):
+    url = db_url(tmp_path) if backend == "sqlite" else request.getfixturevalue("pg_url")
     service = service_at(url, "0003")
     sids = [old_session(service, method, mode, n) for method, mode, n in SESSIONS]
     before = {sid: (snapshot_rows(service, sid), views(service, sid), stored_bytes(service, sid))
