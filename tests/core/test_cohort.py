@@ -125,3 +125,19 @@ def test_a_large_cohort_simulated_in_blocks_gives_every_patient_their_own_course
         own = CancerTreatment(**patients[k]).rollout(theta)
         for name in FIELDS:
             assert np.array_equal(getattr(traj.patient(k), name), getattr(own, name)), name
+
+
+@pytest.mark.parametrize("method", ["ppl-ei", "ppl"])
+def test_a_cohort_learner_restores_from_its_compact_state(method):
+    config = LearnerConfig(method=method, cohort={"size": 3}, **FAST)
+    learner, oracle = Learner(config, seed=8), OracleExpert()
+    for _ in range(4):
+        learner.tell(oracle.answer(learner.ask()))
+    compact = learner.compact_state()
+    full = learner.state_dict()
+    resumed = Learner.from_state(compact, params=full["params"], answers=full["answers"])
+    assert resumed.state_dict() == full
+    answer = oracle.answer(learner.ask())
+    learner.tell(answer)
+    resumed.tell(answer)
+    assert resumed.state_dict() == learner.state_dict()
