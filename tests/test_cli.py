@@ -156,12 +156,15 @@ def test_bench_quick_writes_every_figure_to_json_and_markdown(tmp_path):
     assert results["reproduce"]["seconds"] > 0
     assert all(results["auth"][f"{k}_ms"] > 0 for k in ("health", "token", "login_ok",
                                                        "login_wrong"))
-    assert set(results["load_average"]) == {"start", "learner", "api", "throughput", "reproduce",
-                                            "end"}
+    assert set(results["load_average"]) == {"start", "learner", "api", "throughput", "storage",
+                                            "reproduce", "end"}
+    assert [r["patients"] for r in results["cohort"]] == [1, 4]
+    assert [r["answers"] for r in results["storage"]] == [5, 10]
+    assert results["storage"][1]["snapshot_bytes"] > results["storage"][0]["snapshot_bytes"]
     table = out.with_suffix(".md").read_text()
     for heading in ("## Simulator", "## One expert call", "## REST API: answer",
                     "concurrent clients", "## `prefpolicy reproduce`", "load average",
-                    "## Credentials"):
+                    "## Credentials", "## One expert call with a cohort", "## Session storage"):
         assert heading in table
     assert "| ppl | 5 |" in table
 
@@ -169,10 +172,11 @@ def test_bench_quick_writes_every_figure_to_json_and_markdown(tmp_path):
 def test_bench_without_api_and_reproduce(tmp_path):
     out = tmp_path / "bench.json"
     run("bench", "--sizes", "3,4", "--repeats", "1", "--no-api", "--no-reproduce",
-        "--out", str(out))
+        "--no-storage", "--no-cohort", "--out", str(out))
     results = json.loads(out.read_text())
     assert [r["archive"] for r in results["learner"]["rows"]] == [3, 4, 3, 4, 3, 4]
     assert "api" not in results and "throughput" not in results and "reproduce" not in results
+    assert "storage" not in results and "cohort" not in results
 
 
 # ---------------------------------------------------------------------------- users

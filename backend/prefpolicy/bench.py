@@ -30,6 +30,7 @@ LEARNER_METHODS = ("ppl-ei", "ppl", "ppl-parametric")
 GROWTH_REPORT_EVERY = 25
 LOAD_POINTS = {"start": "at the start", "learner": "before the learner",
                "api": "before the API latency", "throughput": "before the API throughput",
+               "storage": "before the session storage",
                "reproduce": "before reproduce", "end": "at the end"}
 
 
@@ -267,6 +268,10 @@ def markdown(results: dict) -> str:
         clients = results["throughput"][0]["clients"]
         lines += ["", f"## REST API under {clients} concurrent clients", "",
                   throughput_markdown(results["throughput"])]
+    if results.get("storage"):
+        from .bench_storage import markdown as storage_table
+
+        lines += ["", "## Session storage", "", storage_table(results["storage"])]
     if results.get("reproduce"):
         rep = results["reproduce"]
         cpu = f", {rep['cpu_seconds']:.0f} CPU-seconds" if rep.get("cpu_seconds") else ""

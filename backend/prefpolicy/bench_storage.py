@@ -75,3 +75,18 @@ def snapshot_bytes(sizes: Sequence[int] = (40, 400), method: str = "ppl-ei",
     for row in rows:
         row["ratio_to_smallest"] = row["snapshot_bytes"] / rows[0]["snapshot_bytes"]
     return rows
+
+
+def markdown(rows: Sequence[dict]) -> str:
+    first = rows[0]
+    lines = [f"One {first['method']} session in {first['query_mode']} mode answered by its "
+             "emulated oracle through the service, on a temporary SQLite file: the characters of "
+             "every stored snapshot (state, summary, J_t's weights), and the median time to "
+             "rebuild the learner after the latest answer as a request does.", "",
+             "| answers | policies | snapshot bytes | × the smallest | bytes per answer "
+             "| restore ms |", "|---:|---:|---:|---:|---:|---:|"]
+    for row in rows:
+        lines.append(f"| {row['answers']} | {row['policies']} | {row['snapshot_bytes']:,} | "
+                     f"{row['ratio_to_smallest']:.2f} | {row['bytes_per_answer']:,.0f} | "
+                     f"{row['restore_seconds'] * 1e3:.1f} |")
+    return "\n".join(lines)

@@ -224,6 +224,10 @@ def bench(
              "of a 2-worker (and a 1-worker) server under 20 concurrent clients.")] = True,
     reproduce: Annotated[bool, typer.Option(
         help="Also time `prefpolicy reproduce` with its defaults.")] = True,
+    cohort: Annotated[bool, typer.Option(
+        help="Also time one expert call with cohorts of 1, 16 and 64 patients.")] = True,
+    storage: Annotated[bool, typer.Option(
+        help="Also measure one session's snapshot bytes after 40 and 400 answers.")] = True,
     throughput_db: Annotated[Optional[str], typer.Option(
         help="Database of the throughput server (default: a temporary SQLite file); "
              "its sessions are left there.")] = None,
@@ -251,11 +255,12 @@ def bench(
     results["simulator"] = b.simulator_throughput(repeats=5 if quick else 50)
     load["learner"] = b.load_average()
     results["learner"] = b.learner_iterations(archive_sizes, repeats=repeats, progress=say)
-    from .bench_cohort import cohort_calls
+    if cohort:
+        from .bench_cohort import cohort_calls
 
-    say("cohorts: one expert call with 1, 16 and 64 patients …")
-    results["cohort"] = cohort_calls((1, 4) if quick else (1, 16, 64), repeats=repeats,
-                                     calls=3 if quick else 10, progress=say)
+        say("cohorts: one expert call with 1, 16 and 64 patients …")
+        results["cohort"] = cohort_calls((1, 4) if quick else (1, 16, 64), repeats=repeats,
+                                         calls=3 if quick else 10, progress=say)
     if api:
         from .bench_api import answer_latency, auth_costs
         from .bench_load import throughput_comparison
@@ -273,6 +278,12 @@ def bench(
         load["throughput"] = b.load_average()
         results["throughput"] = throughput_comparison(**clients, db_url=throughput_db,
                                                       progress=say)
+    if storage:
+        from .bench_storage import snapshot_bytes
+
+        say("storage: one session's snapshots after 40 and 400 answers …")
+        load["storage"] = b.load_average()
+        results["storage"] = snapshot_bytes((5, 10) if quick else (40, 400))
     if reproduce:
         say("prefpolicy reproduce …")
         load["reproduce"] = b.load_average()
