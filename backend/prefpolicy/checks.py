@@ -11,7 +11,7 @@ import numpy as np
 
 from . import bounds, outcomes
 from .bounds import OutOfBounds, check_config
-from .core.config import constant_dose_params
+from .core.config import DEFAULT_SOLVER, constant_dose_params
 from .core.experts import expert_spec, make_expert
 from .core.learner import LearnerConfig
 from .core.preferences import AnswerError
@@ -28,7 +28,9 @@ def learner_config(*, method: str, query_mode: str, ranking_size: int, patient: 
         raise Invalid(f"settings.{clash[0]} is set by the top-level field, not in settings")
     settings = _integral(settings)
     try:
-        config = LearnerConfig.from_dict({**settings, "method": method, "query_mode": query_mode,
+        # A new session gets today's solver; from_dict reads a config without one as stored.
+        config = LearnerConfig.from_dict({"solver": DEFAULT_SOLVER, **settings,
+                                          "method": method, "query_mode": query_mode,
                                           "ranking_size": ranking_size, "patient": dict(patient),
                                           "cohort": dict(cohort or {})})
     except (TypeError, ValueError) as exc:
@@ -59,7 +61,7 @@ def _named(message: str) -> str:
     field = name.split("[")[0]
     if field in bounds.PATIENT:
         return f"{_request_field('patient.' + name)} {rest}"
-    if field in bounds.SETTINGS or field in ("initial_params", "centre"):
+    if field in bounds.SETTINGS or field in ("initial_params", "centre", "solver"):
         return f"{_request_field(name)} {rest}"
     return message
 

@@ -149,7 +149,8 @@ def test_every_learner_setting_has_a_range():
     from prefpolicy.core.config import LearnerConfig
 
     numeric = {f.name for f in fields(LearnerConfig)} - {
-        "method", "query_mode", "centre", "patient", "bins", "initial_params", "cohort"}
+        "method", "query_mode", "centre", "patient", "bins", "initial_params", "cohort",
+        "solver"}
     assert numeric == set(bounds.SETTINGS)
     assert json.dumps(bounds.table())  # plain data
 

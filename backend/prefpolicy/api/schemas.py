@@ -23,6 +23,7 @@ from pydantic import (
 
 from .. import bounds
 from ..core.cohort import DRAWABLE, MAX_PATIENTS
+from ..core.config import SOLVERS
 from ..outcomes import MAX_PLANNED, PLANNED_ANSWERS, REFERENCE_DOSE, SURVIVAL_MONTH
 from ..store.models import MAX_NOTE
 from .responses import (  # noqa: F401  (every body of the API, importable from here)
@@ -116,6 +117,9 @@ def settings_schema() -> dict:
              for name, (low, high) in bounds.SETTINGS.items()
              if name != "ranking_size"}  # a top-level field of the body
     props["centre"] = {"enum": ["fixed", "moving"], "title": "centre"}
+    props["solver"] = {"enum": list(SOLVERS), "title": "solver",
+                       "description": "How ppl and ppl-parametric solve the RankSVM problem (P): "
+                                      "exactly (the default) or with liblinear."}
     props["initial_params"] = {"type": "array", "items": _number("θ_k", *bounds.PARAMETER),
                                "minItems": N_PARAMS, "maxItems": N_PARAMS,
                                "title": "initial_params"}

@@ -22,6 +22,14 @@ from .queries import QUERY_MODES
 METHODS = ("ppl-ei", "ppl", "ppl-parametric", "es")
 DEFAULT_METHOD = "ppl-ei"
 CENTRES = ("fixed", "moving")
+# Solvers of the RankSVM problem (P) of ppl and ppl-parametric: the same problem,
+# solved exactly (certified by the optimality conditions of every pair), or by
+# liblinear's dual coordinate descent, which may stop at max_iter short of the optimum.
+SOLVERS = ("exact", "liblinear")
+DEFAULT_SOLVER = "exact"
+# The solver of every config stored before the setting existed: read back with it,
+# such a session replays exactly as it was recorded.
+STORED_SOLVER = "liblinear"
 # RankSVM C by method, chosen on 41-run sweeps of C over 0.01 … 1e5 (see
 # docs/figure1.md): PPL improves steadily with C up to about 1e3 and then
 # levels off; PPL-Parametric shows no trend and does best, by a little, at 10.
@@ -82,6 +90,10 @@ class LearnerConfig:
     gamma : float, default=1e-3
         Gaussian kernel width of ``ppl-parametric`` (``PAPER_GAMMA`` = 5e5 is
         the paper's "σ = 10⁻³" read as a kernel width).
+    solver : {"exact", "liblinear"}, default="exact"
+        How ``ppl`` and ``ppl-parametric`` solve the RankSVM problem (P):
+        exactly, or with liblinear (the solver of sessions stored before this
+        setting, which :meth:`from_dict` reads back with it).
     centre : {"fixed", "moving"}, default="fixed"
         ``fixed``: all self-training offspring perturb the current best
         policy; ``moving``: after each round the centre moves to the best
@@ -125,6 +137,7 @@ class LearnerConfig:
     C: float | None = None
     gamma: float = 1e-3
     centre: str = "fixed"
+    solver: str = DEFAULT_SOLVER
     prior_scale: float = 3.0
     restart_share: float = 0.5
     tie_scale: float | None = None
@@ -141,6 +154,8 @@ class LearnerConfig:
                              f"expected one of {', '.join(QUERY_MODES)}")
         if self.centre not in CENTRES:
             raise ValueError(f"centre must be one of {', '.join(CENTRES)}, got {self.centre!r}")
+        if self.solver not in SOLVERS:
+            raise ValueError(f"solver must be one of {', '.join(SOLVERS)}, got {self.solver!r}")
         for name in ("ranking_size", "rounds", "offspring"):
             value = getattr(self, name)
             if name == "rounds" and value is None:
@@ -219,10 +234,14 @@ class LearnerConfig:
 
     @classmethod
     def from_dict(cls, data: Mapping) -> LearnerConfig:
+        """The config of a stored dict (:meth:`to_dict`); one without ``solver`` was
+        stored before the setting existed and is read with ``STORED_SOLVER``."""
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(data) - known)
         if unknown:
             raise ValueError(f"unknown learner setting(s): {', '.join(unknown)}")
+        if "solver" not in data:  # stored before the setting existed
+            data = {**data, "solver": STORED_SOLVER}
         return cls(**data)
 
 
