@@ -19,7 +19,11 @@ from sklearn.metrics.pairwise import rbf_kernel
 from sklearn.svm import LinearSVC
 from sklearn.utils.validation import check_is_fitted, validate_data
 
-__all__ = ["LinearRankSVM", "KernelRankSVM", "pairs_from_levels"]
+from .ranking_exact import distinct_pairs, row_labels, solve_exact
+
+__all__ = ["LinearRankSVM", "KernelRankSVM", "pairs_from_levels", "SOLVERS"]
+
+SOLVERS = ("liblinear", "exact")
 
 
 def _as_levels(y, n_samples=None):
@@ -85,6 +89,8 @@ def _check_params(est):
             raise ValueError(f"{name} must be a positive finite number, got {value!r}.")
     if not isinstance(est.max_iter, numbers.Integral) or est.max_iter < 1:
         raise ValueError(f"max_iter must be a positive integer, got {est.max_iter!r}.")
+    if not isinstance(est.solver, str) or est.solver not in SOLVERS:
+        raise ValueError(f"solver must be one of {SOLVERS}, got {est.solver!r}.")
 
 
 class _RankerMixin:
@@ -118,8 +124,7 @@ class _RankerMixin:
         pairs = _check_pairs(X.shape[0], y, pairs)
         # Identical rows give a zero difference whose slack is the constant 1;
         # detected in input space, where equality is exact.
-        _, row_id = np.unique(X, axis=0, return_inverse=True)
-        row_id = row_id.ravel()
+        row_id, _ = row_labels(X)
         pairs = pairs[row_id[pairs[:, 0]] != row_id[pairs[:, 1]]]
         self.n_pairs_ = int(pairs.shape[0])
         self._fit(X, pairs)
@@ -169,7 +174,7 @@ class _RankerMixin:
 
 
 class LinearRankSVM(_RankerMixin, BaseEstimator):
-    """Linear RankSVM solving problem (P) with liblinear.
+    """Linear RankSVM solving problem (P).
 
     Parameters
     ----------
@@ -179,6 +184,16 @@ class LinearRankSVM(_RankerMixin, BaseEstimator):
         Stopping tolerance of the liblinear dual solver.
     max_iter : int, default=1000
         Maximum number of liblinear iterations.
+    solver : {"liblinear", "exact"}, default="liblinear"
+        How (P) is solved. ``"liblinear"`` hands a working set of pair
+        differences to liblinear's dual coordinate descent, which stops at
+        ``tol`` or ``max_iter``.  ``"exact"`` finds the partition of the
+        pairs into margin > 1, = 1 and < 1 of the optimum and solves the
+        linear system it implies (see :mod:`prefpolicy.core.ranking_exact`);
+        its answer is certified by the optimality conditions of every pair,
+        and ``tol`` and ``max_iter`` only matter if it falls back to
+        liblinear.  Both solve the same problem; liblinear, being the
+        default, keeps earlier fits reproducible bit for bit.
 
     Attributes
     ----------
@@ -189,22 +204,35 @@ class LinearRankSVM(_RankerMixin, BaseEstimator):
     n_pairs_ : int
         Number of pairs of (P) (pairs of identical rows are dropped).
     n_active_pairs_ : int
-        Pairs the working set finally handed to liblinear; the others hold
+        Pairs the working set finally handed to liblinear (``"exact"``: the
+        pairs with a nonzero multiplier, all of margin ≤ 1); the others hold
         with margin ≥ 1 at the solution.
     n_rounds_ : int
-        Solves of the working set.
+        Solves of the working set (``"exact"``: interior-point iterations
+        plus partition solves).
     converged_ : bool
-        False when liblinear stopped at ``max_iter`` in some round.
+        False when liblinear stopped at ``max_iter`` in some round
+        (``"exact"``: when no certified solution was found).
+    kkt_violation_ : float
+        ``"exact"`` only, NaN for liblinear: the largest violation of an
+        optimality condition of (P) at the solution, in units of its rounding
+        tolerance (≤ 1 means certified).
+    fallback_ : bool
+        True when ``"exact"`` could not certify a solution and the answer
+        comes from liblinear at ``tol=1e-10``; always False for liblinear.
     """
 
-    def __init__(self, C=1.0, tol=1e-4, max_iter=1000):
+    def __init__(self, C=1.0, tol=1e-4, max_iter=1000, solver="liblinear"):
         self.C = C
         self.tol = tol
         self.max_iter = max_iter
+        self.solver = solver
 
     def _fit(self, X, pairs):
         self.coef_ = np.zeros(X.shape[1])
         self.converged_, self.n_rounds_, self.n_active_pairs_ = True, 0, 0
+        self.kkt_violation_ = 0.0 if self.solver == "exact" else np.nan
+        self.fallback_ = False
         if self.n_pairs_ == 0:
             return
 
@@ -219,18 +247,37 @@ class LinearRankSVM(_RankerMixin, BaseEstimator):
         # problem is posed on the distinct rows; pairs that become identical
         # have identical constraints and optimal slacks, so each distinct pair
         # enters once with its multiplicity as weight: again the same objective.
-        used = np.unique(pairs)
-        distinct, inverse = np.unique(X[used], axis=0, return_inverse=True)
-        row = np.empty(X.shape[0], dtype=np.intp)
-        row[used] = inverse.ravel()
-        local, weight = np.unique(row[pairs], axis=0, return_counts=True)
+        if self.solver == "exact":
+            distinct, local, weight = distinct_pairs(X, pairs)
+        else:
+            used = np.unique(pairs)
+            distinct, inverse = np.unique(X[used], axis=0, return_inverse=True)
+            row = np.empty(X.shape[0], dtype=np.intp)
+            row[used] = inverse.ravel()
+            local, weight = np.unique(row[pairs], axis=0, return_counts=True)
         U, s, Vt = linalg.svd(distinct, full_matrices=False, check_finite=False)
         keep = s > s[0] * max(len(distinct), X.shape[1]) * np.finfo(np.float64).eps
         Z = U[:, keep] * s[keep]
-        v = self._solve_working_set(Z, local, weight.astype(np.float64))
+        if self.solver == "exact":
+            v = self._solve_exact(Z, local, weight.astype(np.float64))
+        else:
+            v = self._solve_working_set(Z, local, weight.astype(np.float64))
         self.coef_ = Vt[keep].T @ v
 
-    def _solve_working_set(self, Z, pairs, weight):
+    def _solve_exact(self, Z, pairs, weight):
+        found = solve_exact(Z, pairs, self.C * weight)
+        self.n_rounds_ = found.n_steps
+        self.kkt_violation_ = found.kkt_violation
+        self.converged_ = found.certified
+        if found.certified:
+            self.n_active_pairs_ = int(weight[found.alpha > 0].sum())
+            return found.v
+        # Never a wrong answer: liblinear run to a tight tolerance instead.
+        self.fallback_ = True
+        return self._solve_working_set(Z, pairs, weight, tol=min(self.tol, 1e-10),
+                                       max_iter=max(self.max_iter, 1_000_000))
+
+    def _solve_working_set(self, Z, pairs, weight, tol=None, max_iter=None):
         """Solve (P) on the rows of Z, handing liblinear only the pairs that matter.
 
         A total order of t policies implies t(t-1)/2 pairs, but at the optimum
@@ -252,7 +299,7 @@ class LinearRankSVM(_RankerMixin, BaseEstimator):
         self.converged_ = True
         while True:
             self.n_rounds_ += 1
-            v = self._solve(Z, pairs[active], weight[active])
+            v = self._solve(Z, pairs[active], weight[active], tol, max_iter)
             utility = Z @ v
             margin = utility[pairs[:, 0]] - utility[pairs[:, 1]]
             violated = ~active & (margin < 1.0 - self._margin_tol)
@@ -265,7 +312,7 @@ class LinearRankSVM(_RankerMixin, BaseEstimator):
     # looser than this on the pairs it sees.
     _margin_tol = 1e-6
 
-    def _solve(self, Z, pairs, weight):
+    def _solve(self, Z, pairs, weight, tol=None, max_iter=None):
         if len(pairs) == 1:
             # One constraint of weight c: w = a d minimises
             # 1/2 a^2 ||d||^2 + C c max(0, 1 - a ||d||^2).
@@ -283,7 +330,9 @@ class LinearRankSVM(_RankerMixin, BaseEstimator):
         for start in range(0, len(local), 8192):  # no second (n_pairs, r) temporary
             D[start:start + 8192] -= Z[local[start:start + 8192, 1]]
         svc = LinearSVC(C=self.C, loss="hinge", dual=True, fit_intercept=False,
-                        tol=self.tol, max_iter=self.max_iter, random_state=0)
+                        tol=self.tol if tol is None else tol,
+                        max_iter=self.max_iter if max_iter is None else max_iter,
+                        random_state=0)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", ConvergenceWarning)
             v = svc.fit(D, labels, sample_weight=weight).coef_.ravel()
@@ -308,6 +357,9 @@ class KernelRankSVM(_RankerMixin, BaseEstimator):
         Stopping tolerance of the liblinear dual solver.
     max_iter : int, default=1000
         Maximum number of liblinear iterations.
+    solver : {"liblinear", "exact"}, default="liblinear"
+        Solver of the linear problem on the empirical kernel map, see
+        :class:`LinearRankSVM`.
 
     Attributes
     ----------
@@ -325,11 +377,12 @@ class KernelRankSVM(_RankerMixin, BaseEstimator):
         Number of pairs handed to the solver (pairs of identical rows are dropped).
     """
 
-    def __init__(self, C=1.0, gamma=1e-3, tol=1e-4, max_iter=1000):
+    def __init__(self, C=1.0, gamma=1e-3, tol=1e-4, max_iter=1000, solver="liblinear"):
         self.C = C
         self.gamma = gamma
         self.tol = tol
         self.max_iter = max_iter
+        self.solver = solver
 
     def _fit(self, X, pairs):
         # Representer theorem: the optimal f is a combination of k(., x_i) over
@@ -344,7 +397,8 @@ class KernelRankSVM(_RankerMixin, BaseEstimator):
         # A copy, so that refilling the caller's archive buffer cannot move the utility.
         self.X_fit_ = X.copy()
         self.components_ = U / np.sqrt(lam)
-        self.linear_ = LinearRankSVM(C=self.C, tol=self.tol, max_iter=self.max_iter)
+        self.linear_ = LinearRankSVM(C=self.C, tol=self.tol, max_iter=self.max_iter,
+                                     solver=self.solver)
         # On the training set Phi(X) = K U diag(lam)^-1/2 = U diag(lam)^1/2.
         self.linear_.fit(U * np.sqrt(lam), pairs=pairs)
         self.alpha_ = self.components_ @ self.linear_.coef_

@@ -1,0 +1,209 @@
+import numpy as np
+import pytest
+from scipy.optimize import lsq_linear
+from sklearn.metrics.pairwise import rbf_kernel
+from sklearn.utils.estimator_checks import parametrize_with_checks
+
+from prefpolicy.core import ranking
+from prefpolicy.core.cancer import CancerTreatment
+from prefpolicy.core.features import BinLayout, visitation
+from prefpolicy.core.policy import random_params
+from prefpolicy.core.ranking import KernelRankSVM, LinearRankSVM, pairs_from_levels
+
+# liblinear run to convergence: the reference on small problems.
+TIGHT = dict(tol=1e-10, max_iter=1_000_000)
+C_VALUES = [1e-3, 1.0, 1e3, 1e6]
+
+
+def objective(w, X, pairs, C):
+    u = X @ w
+    return 0.5 * w @ w + C * np.maximum(0.0, 1.0 - (u[pairs[:, 0]] - u[pairs[:, 1]])).sum()
+
+
+def certificate(w, X, pairs, C, tol=1e-7):
+    """Optimality of w for (P), checked without the solver's multipliers.
+
+    Pairs with margin clearly below 1 must carry alpha = C, those above 1
+    alpha = 0; multipliers in [0, C] for the pairs on the margin must then
+    make w = sum alpha (x_i - x_j).  Returns the relative residual of the
+    best such multipliers and the duality gap they give.
+    """
+    # In an orthonormal basis of the row space, where w must lie.
+    _, s, Vt = np.linalg.svd(X, full_matrices=False)
+    basis = Vt[s > s[0] * max(X.shape) * np.finfo(float).eps].T
+    outside = np.linalg.norm(w - basis @ (basis.T @ w)) / max(np.linalg.norm(w), 1e-300)
+    X, w = X @ basis, basis.T @ w
+    D = X[pairs[:, 0]] - X[pairs[:, 1]]
+    keep = np.abs(D).sum(axis=1) > 0  # a pair of identical rows has a constant slack
+    D = D[keep]
+    m = D @ w
+    scale = 1.0 + np.abs(D).max() * np.linalg.norm(w)
+    upper = m < 1.0 - tol * scale
+    free = np.abs(m - 1.0) <= tol * scale
+    alpha = np.where(upper, C, 0.0)
+    target = w - D.T @ alpha
+    if free.any():
+        fit = lsq_linear(D[free].T, target, bounds=(0.0, C), method="bvls", tol=1e-14)
+        alpha[free] = fit.x
+    residual = np.linalg.norm(D.T @ alpha - w) / max(np.linalg.norm(w), 1e-300) + outside
+    primal = 0.5 * w @ w + C * np.maximum(0.0, 1.0 - m).sum()
+    dual = alpha.sum() - 0.5 * np.sum((D.T @ alpha) ** 2)
+    return residual, (primal - dual) / max(1.0, abs(primal))
+
+
+def total_order(rng):
+    X = rng.standard_normal((14, 5))
+    return X, pairs_from_levels(X @ rng.standard_normal(5) + 0.5 * rng.standard_normal(14))
+
+
+def with_ties(rng):
+    X = rng.standard_normal((16, 4))
+    return X, pairs_from_levels(rng.integers(0, 4, 16))
+
+
+def partial_order(rng):
+    X = rng.standard_normal((15, 6))
+    pairs = pairs_from_levels(rng.permutation(15))
+    return X, pairs[rng.random(len(pairs)) < 0.3]
+
+
+def duplicate_rows(rng):
+    base = rng.standard_normal((7, 3))
+    X = base[rng.integers(0, 7, 18)]
+    return X, pairs_from_levels(rng.permutation(18))
+
+
+def single_pair(rng):
+    return rng.standard_normal((5, 3)), np.array([[3, 1]])
+
+
+def multiplicities(rng):
+    X = rng.standard_normal((10, 4))
+    pairs = pairs_from_levels(rng.permutation(10))
+    return X, pairs[rng.integers(0, len(pairs), 60)]
+
+
+def low_rank(rng):
+    # 20 items in a 3-d subspace: many dependent differences, a non-unique dual.
+    X = rng.standard_normal((20, 3)) @ rng.standard_normal((3, 8))
+    return X, pairs_from_levels(rng.integers(0, 6, 20))
+
+
+def lattice(rng):
+    # Visitation-like counts: repeated difference vectors, exact ties in margins.
+    X = rng.multinomial(6, np.ones(5) / 5, size=18) / 6.0
+    return X, pairs_from_levels(rng.permutation(18))
+
+
+CASES = [total_order, with_ties, partial_order, duplicate_rows, single_pair,
+         multiplicities, low_rank, lattice]
+
+
+@pytest.mark.parametrize("C", C_VALUES)
+@pytest.mark.parametrize("case", CASES)
+def test_exact_is_optimal(case, C):
+    rng = np.random.default_rng(CASES.index(case))
+    X, pairs = case(rng)
+    exact = LinearRankSVM(C=C, solver="exact").fit(X, pairs=pairs)
+    assert exact.converged_ and not exact.fallback_ and exact.kkt_violation_ <= 1.0
+    residual, gap = certificate(exact.coef_, X, pairs, C)
+    assert residual < 1e-6 and gap < 1e-8
+    # Near the hard margin liblinear crawls; capped, it is still an upper bound.
+    reference = LinearRankSVM(C=C, **(TIGHT if C < 1e5 else dict(tol=1e-10, max_iter=20_000)))
+    reference.fit(X, pairs=pairs)
+    ours, theirs = objective(exact.coef_, X, pairs, C), objective(reference.coef_, X, pairs, C)
+    assert ours <= theirs + 1e-6 * abs(theirs)
+    if reference.converged_:
+        # The same ranking of the training rows, wherever liblinear's is clear.
+        u, r = X @ exact.coef_, X @ reference.coef_
+        clear = np.abs(r[:, None] - r[None, :]) > 1e-4 * (1.0 + np.abs(r).max())
+        assert np.array_equal(np.sign(u[:, None] - u[None, :])[clear],
+                              np.sign(r[:, None] - r[None, :])[clear])
+
+
+@pytest.mark.parametrize("C", [1.0, 1000.0])
+@pytest.mark.parametrize("partial", [False, True])
+def test_exact_on_visitation_vectors(C, partial):
+    traj = CancerTreatment().rollout(random_params(np.random.default_rng(0), 80))
+    X = visitation(traj, BinLayout())
+    pairs = pairs_from_levels(-traj.score())
+    if partial:
+        pairs = pairs[np.random.default_rng(1).random(len(pairs)) < 0.1]
+    model = LinearRankSVM(C=C, solver="exact").fit(X, pairs=pairs)
+    assert model.converged_ and not model.fallback_
+    residual, gap = certificate(model.coef_, X, pairs, C)
+    assert residual < 1e-6 and gap < 1e-8
+    assert 0 < model.n_active_pairs_ <= len(pairs) and model.n_rounds_ > 0
+
+
+def test_exact_matches_the_single_pair_closed_form():
+    X = np.array([[1.0, 2.0, 0.0], [0.0, 0.0, 1.0], [3.0, 3.0, 3.0]])
+    for C in (0.01, 10.0):
+        model = LinearRankSVM(C=C, solver="exact").fit(X, pairs=[[0, 1]])
+        d = X[0] - X[1]
+        np.testing.assert_allclose(model.coef_, min(C, 1 / (d @ d)) * d, rtol=1e-12)
+
+
+@pytest.mark.parametrize("Estimator", [LinearRankSVM, KernelRankSVM])
+def test_exact_without_pairs_gives_zero_utility(Estimator):
+    X = np.random.default_rng(5).standard_normal((6, 4))
+    for fitted in (Estimator(solver="exact").fit(X, np.ones(6)),
+                   Estimator(solver="exact").fit(X, pairs=np.empty((0, 2), dtype=int))):
+        assert fitted.n_pairs_ == 0
+        np.testing.assert_array_equal(fitted.decision_function(X), np.zeros(6))
+
+
+@pytest.mark.parametrize("Estimator", [LinearRankSVM, KernelRankSVM])
+@pytest.mark.parametrize("solver", ["fast", "", None, 1])
+def test_unknown_solver_raises(Estimator, solver):
+    with pytest.raises(ValueError, match="solver"):
+        Estimator(solver=solver).fit(np.eye(3), [0, 1, 2])
+
+
+def test_liblinear_reports_no_certificate():
+    model = LinearRankSVM().fit(np.eye(3), [0, 1, 2])
+    assert np.isnan(model.kkt_violation_) and not model.fallback_
+
+
+def test_uncertified_exact_falls_back_to_tight_liblinear(monkeypatch):
+    rng = np.random.default_rng(11)
+    X, pairs = total_order(rng)
+
+    solve = ranking.solve_exact
+
+    def give_up(Z, local, bound):
+        found = solve(Z, local, bound)
+        return found._replace(certified=False, kkt_violation=np.inf)
+
+    monkeypatch.setattr(ranking, "solve_exact", give_up)
+    model = LinearRankSVM(C=10.0, solver="exact").fit(X, pairs=pairs)
+    assert model.fallback_ and model.converged_
+    reference = LinearRankSVM(C=10.0, **TIGHT).fit(X, pairs=pairs)
+    np.testing.assert_allclose(model.coef_, reference.coef_, rtol=1e-6, atol=1e-9)
+
+
+def kernel_objective(model, X, pairs, C):
+    K = rbf_kernel(X, gamma=model.gamma)
+    f = K @ model.alpha_
+    return 0.5 * model.alpha_ @ K @ model.alpha_ + C * np.maximum(
+        0.0, 1.0 - (f[pairs[:, 0]] - f[pairs[:, 1]])).sum()
+
+
+@pytest.mark.parametrize("C", [0.1, 10.0, 1e4])
+def test_kernel_exact_is_optimal_in_the_rkhs(C):
+    rng = np.random.default_rng(12)
+    X = rng.standard_normal((18, 5))
+    pairs = pairs_from_levels(rng.integers(0, 5, 18))
+    exact = KernelRankSVM(C=C, gamma=0.1, solver="exact").fit(X, pairs=pairs)
+    reference = KernelRankSVM(C=C, gamma=0.1, **TIGHT).fit(X, pairs=pairs)
+    assert exact.linear_.solver == "exact" and exact.linear_.converged_
+    ours, theirs = kernel_objective(exact, X, pairs, C), kernel_objective(reference, X, pairs, C)
+    assert ours <= theirs + 1e-6 * abs(theirs)
+    phi = rbf_kernel(X, gamma=0.1) @ exact.components_
+    residual, gap = certificate(exact.linear_.coef_, phi, pairs, C)
+    assert residual < 1e-6 and gap < 1e-8
+
+
+@parametrize_with_checks([LinearRankSVM(solver="exact"), KernelRankSVM(solver="exact")])
+def test_sklearn_compatible_exact(estimator, check):
+    check(estimator)
