@@ -18,6 +18,7 @@ from sklearn.exceptions import ConvergenceWarning
 from sklearn.metrics.pairwise import rbf_kernel
 from sklearn.svm import LinearSVC
 from sklearn.utils.validation import check_is_fitted, validate_data
+from threadpoolctl import threadpool_limits
 
 from .ranking_exact import distinct_pairs, row_labels, solve_exact
 
@@ -91,6 +92,13 @@ def _check_params(est):
         raise ValueError(f"max_iter must be a positive integer, got {est.max_iter!r}.")
     if not isinstance(est.solver, str) or est.solver not in SOLVERS:
         raise ValueError(f"solver must be one of {SOLVERS}, got {est.solver!r}.")
+
+
+def _reduced_basis(distinct):
+    """Z = coordinates of the rows in an orthonormal basis of their span, and that basis."""
+    U, s, Vt = linalg.svd(distinct, full_matrices=False, check_finite=False)
+    keep = s > s[0] * max(distinct.shape) * np.finfo(np.float64).eps
+    return U[:, keep] * s[keep], Vt[keep].T
 
 
 class _RankerMixin:
@@ -248,21 +256,21 @@ class LinearRankSVM(_RankerMixin, BaseEstimator):
         # have identical constraints and optimal slacks, so each distinct pair
         # enters once with its multiplicity as weight: again the same objective.
         if self.solver == "exact":
-            distinct, local, weight = distinct_pairs(X, pairs)
+            # Many small dense products: threads cost more in handovers than
+            # they gain, and far more on a busy machine.
+            with threadpool_limits(1, user_api="blas"):
+                distinct, local, weight = distinct_pairs(X, pairs)
+                Z, basis = _reduced_basis(distinct)
+                v = self._solve_exact(Z, local, weight.astype(np.float64))
         else:
             used = np.unique(pairs)
             distinct, inverse = np.unique(X[used], axis=0, return_inverse=True)
             row = np.empty(X.shape[0], dtype=np.intp)
             row[used] = inverse.ravel()
             local, weight = np.unique(row[pairs], axis=0, return_counts=True)
-        U, s, Vt = linalg.svd(distinct, full_matrices=False, check_finite=False)
-        keep = s > s[0] * max(len(distinct), X.shape[1]) * np.finfo(np.float64).eps
-        Z = U[:, keep] * s[keep]
-        if self.solver == "exact":
-            v = self._solve_exact(Z, local, weight.astype(np.float64))
-        else:
+            Z, basis = _reduced_basis(distinct)
             v = self._solve_working_set(Z, local, weight.astype(np.float64))
-        self.coef_ = Vt[keep].T @ v
+        self.coef_ = basis @ v
 
     def _solve_exact(self, Z, pairs, weight):
         found = solve_exact(Z, pairs, self.C * weight)

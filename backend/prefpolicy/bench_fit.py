@@ -1,0 +1,56 @@
+"""Speed of the RankSVM fit on real visitation vectors: exact solver against liblinear."""
+
+from __future__ import annotations
+
+import statistics
+import time
+import warnings
+from collections.abc import Sequence
+
+import numpy as np
+
+from .core.cancer import CancerTreatment
+from .core.features import BinLayout, visitation
+from .core.policy import random_params
+from .core.ranking import LinearRankSVM, pairs_from_levels
+
+# liblinear needs seconds from a few hundred policies on: one timing there.
+LIBLINEAR_REPEATS_ABOVE = 200
+
+
+def _objective(w, X, pairs, C):
+    u = X @ w
+    return float(0.5 * w @ w + C * np.maximum(0.0, 1.0 - (u[pairs[:, 0]] - u[pairs[:, 1]])).sum())
+
+
+def ranking_fit(sizes: Sequence[int] = (50, 200, 400), repeats: int = 5, C: float = 1000.0,
+                partial_fraction: float = 0.1, seed: int = 0) -> list[dict]:
+    """Median fit time and objective of (P), exact vs liblinear, full and partial orders.
+
+    The archive holds ``size`` random policies rolled out in the simulator;
+    the full order ranks them by their true score, the partial one keeps a
+    random ``partial_fraction`` of its pairs.  liblinear is timed once above
+    ``LIBLINEAR_REPEATS_ABOVE`` policies.
+    """
+    rows = []
+    for size in sizes:
+        traj = CancerTreatment().rollout(random_params(np.random.default_rng(seed), size))
+        X = visitation(traj, BinLayout())
+        full = pairs_from_levels(-traj.score())
+        keep = np.random.default_rng(seed + 1).random(len(full)) < partial_fraction
+        for order, pairs in (("full", full), ("partial", full[keep])):
+            for solver in ("exact", "liblinear"):
+                n = repeats if solver == "exact" or size <= LIBLINEAR_REPEATS_ABOVE else 1
+                times = []
+                for _ in range(n):
+                    model = LinearRankSVM(C=C, solver=solver)
+                    start = time.perf_counter()
+                    with warnings.catch_warnings():
+                        warnings.simplefilter("ignore")
+                        model.fit(X, pairs=pairs)
+                    times.append(time.perf_counter() - start)
+                rows.append({"archive": size, "pairs": int(len(pairs)), "order": order,
+                             "solver": solver, "seconds": statistics.median(times),
+                             "objective": _objective(model.coef_, X, pairs, C),
+                             "converged": bool(model.converged_)})
+    return rows
