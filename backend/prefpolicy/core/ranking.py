@@ -25,6 +25,8 @@ from .ranking_exact import distinct_pairs, row_labels, solve_exact
 __all__ = ["LinearRankSVM", "KernelRankSVM", "pairs_from_levels", "SOLVERS"]
 
 SOLVERS = ("liblinear", "exact")
+# liblinear iterations when the exact solver cannot certify its answer.
+FALLBACK_MAX_ITER = 100_000
 
 
 def _as_levels(y, n_samples=None):
@@ -226,8 +228,10 @@ class LinearRankSVM(_RankerMixin, BaseEstimator):
         optimality condition of (P) at the solution, in units of its rounding
         tolerance (≤ 1 means certified).
     fallback_ : bool
-        True when ``"exact"`` could not certify a solution and the answer
-        comes from liblinear at ``tol=1e-10``; always False for liblinear.
+        True when ``"exact"`` could not certify a solution; the answer is
+        then liblinear's at ``tol=1e-10`` or the best uncertified candidate,
+        whichever is lower on (P), and ``converged_`` is liblinear's.
+        Always False for liblinear.
     """
 
     def __init__(self, C=1.0, tol=1e-4, max_iter=1000, solver="liblinear"):
@@ -280,10 +284,18 @@ class LinearRankSVM(_RankerMixin, BaseEstimator):
         if found.certified:
             self.n_active_pairs_ = int(weight[found.alpha > 0].sum())
             return found.v
-        # Never a wrong answer: liblinear run to a tight tolerance instead.
+        # Never a wrong answer: liblinear run to a tight tolerance, or the
+        # best uncertified candidate where that is lower still on (P).
         self.fallback_ = True
-        return self._solve_working_set(Z, pairs, weight, tol=min(self.tol, 1e-10),
-                                       max_iter=max(self.max_iter, 1_000_000))
+        v = self._solve_working_set(Z, pairs, weight, tol=min(self.tol, 1e-10),
+                                    max_iter=max(self.max_iter, FALLBACK_MAX_ITER))
+
+        def objective(v):
+            u = Z @ v
+            slack = np.maximum(0.0, 1.0 - (u[pairs[:, 0]] - u[pairs[:, 1]]))
+            return 0.5 * v @ v + self.C * weight @ slack
+
+        return found.v if objective(found.v) < objective(v) else v
 
     def _solve_working_set(self, Z, pairs, weight, tol=None, max_iter=None):
         """Solve (P) on the rows of Z, handing liblinear only the pairs that matter.

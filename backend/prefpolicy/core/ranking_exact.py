@@ -115,6 +115,14 @@ class _Pairs:
         i, j = (self.i, self.j) if mask is None else (self.i[mask], self.j[mask])
         return np.bincount(i, values, self.t) - np.bincount(j, values, self.t)
 
+    def lengths(self, chunk=4096):
+        """||z_i - z_j||^2 of every pair, a chunk of differences at a time."""
+        out = np.empty(len(self.i))
+        for start in range(0, len(out), chunk):
+            D = self.Z[self.i[start:start + chunk]] - self.Z[self.j[start:start + chunk]]
+            out[start:start + chunk] = np.einsum("ij,ij->i", D, D)
+        return out
+
     def transpose(self, values, mask=None):
         """D.T values."""
         return self.Z.T @ self.items(values, mask)
@@ -182,13 +190,17 @@ class _Pairs:
         def pinv(x):
             return V @ ((V.T @ x) / lam)
 
-        v0 = v_upper + self.transpose(a0, free)
+        v = v_upper + self.transpose(a0, free)
+        alpha[free] = a0
         resid = np.zeros(len(self.b))
-        resid[free] = wts * (1.0 - self.margins(v0)[free])
-        My = pinv(self.transpose(resid))
-        y = pinv(My)
-        alpha[free] = a0 + wts * self.margins(y)[free]
-        return v0 + My, alpha
+        # Refinement: the residual left by rounding and by the dropped
+        # eigenvalues is solved for again.
+        for _ in range(3):
+            resid[free] = wts * (1.0 - self.margins(v)[free])
+            My = pinv(self.transpose(resid))
+            alpha[free] += wts * self.margins(pinv(My))[free]
+            v = v + My
+        return v, alpha
 
     def violations(self, v, alpha, margin):
         """Per-pair violation of the optimality conditions in tolerance units."""
@@ -225,29 +237,11 @@ class _InteriorPoint:
         self.s = np.full(len(b), 10.0)
         self.z = self.s.copy()
         self.v = self.sub.transpose(self.a)
+        self.lengths = None
 
     @property
     def gap(self):
         return self.a @ self.s + (self.sub.b - self.a) @ self.z
-
-    def grow(self, join, margin):
-        """Add the pairs ``join`` (indices), whose margins are ``margin``.
-
-        Each starts with the average complementarity mu of the others and
-        no dual residual: s - z = m - 1, a s = (b - a) z = mu.
-        """
-        b = self.all_bound[join]
-        mu = self.gap / (2 * len(self.a))
-        delta = mu / b
-        s = np.maximum(margin - 1.0, 0.0) + delta
-        z = np.maximum(1.0 - margin, 0.0) + delta
-        a = b * z / (s + z)
-        self.index = np.concatenate((self.index, join))
-        self.sub = _Pairs(self.Z, self.all_pairs[self.index], self.all_bound[self.index])
-        self.a = np.concatenate((self.a, a))
-        self.s = np.concatenate((self.s, s))
-        self.z = np.concatenate((self.z, z))
-        self.v = self.sub.transpose(self.a)
 
     def step(self):
         """One iteration; False when the Newton system became singular."""
@@ -288,8 +282,13 @@ class _InteriorPoint:
     def crossover(self):
         """The exact solution of the partition the iterate points to, if any."""
         sub, a = self.sub, self.a
-        lower = a / sub.b < self.s
-        upper = (sub.b - a) / sub.b < self.z
+        # Along the central path a s = (b - a) z = mu -> 0: a multiplier
+        # tends to its bound when its distance from it, counted in margin
+        # units as a ||d||^2, falls below the margin excess s (or slack z).
+        if self.lengths is None:
+            self.lengths = sub.lengths()
+        lower = a * self.lengths < self.s
+        upper = (sub.b - a) * self.lengths < self.z
         v, alpha_sub = sub.solve_partition(~lower & ~upper, upper, a)
         return v, alpha_sub, (lower.tobytes(), upper.tobytes())
 
@@ -306,7 +305,7 @@ def _initial_set(pairs, bound, size):
     return distance <= np.partition(distance, size)[size]
 
 
-def _corrected(everything, free, upper, alpha0, tries=3):
+def _corrected(everything, free, upper, alpha0, tries=8):
     """Re-solve a partition after moving the pairs that break their condition.
 
     Meant for an almost right partition, where a few moves finish the job.
@@ -319,8 +318,10 @@ def _corrected(everything, free, upper, alpha0, tries=3):
             return v, alpha, float(viol.max())
         bad = viol > 1.0
         lower = ~free & ~upper
-        to_lower = bad & free & (alpha < 0.0)
-        to_upper = bad & free & (alpha > everything.b)
+        # A free pair off margin 1 means the system had no solution: it
+        # belongs to the bound on its side.
+        to_lower = bad & free & ((alpha < 0.0) | (m > 1.0))
+        to_upper = bad & free & ((alpha > everything.b) | (m < 1.0)) & ~to_lower
         to_free = bad & ((lower & (m < 1.0)) | (upper & (m > 1.0)))
         free = (free & ~to_lower & ~to_upper) | to_free
         upper = (upper & ~to_free) | to_upper
@@ -328,7 +329,7 @@ def _corrected(everything, free, upper, alpha0, tries=3):
     return None
 
 
-def solve_exact(Z, pairs, bound, *, max_iter=400, loose_gap=0.05, reach=2.0):
+def solve_exact(Z, pairs, bound, *, max_iter=400, loose_gap=0.01, reach=1.0):
     """Solve (P) on the rows of ``Z`` exactly, certified by its KKT conditions.
 
     Parameters
@@ -341,10 +342,10 @@ def solve_exact(Z, pairs, bound, *, max_iter=400, loose_gap=0.05, reach=2.0):
         ``C`` times the weight of each pair: the bound on its multiplier.
     max_iter : int, default=400
         Interior-point iterations at most, over all working sets.
-    loose_gap : float, default=0.05
+    loose_gap : float, default=0.01
         Relative duality gap at which a working set is first checked against
         the pairs left out.
-    reach : float, default=2.0
+    reach : float, default=1.0
         Left-out pairs with a margin below ``1 + reach`` join the working set.
 
     Returns
@@ -359,10 +360,28 @@ def solve_exact(Z, pairs, bound, *, max_iter=400, loose_gap=0.05, reach=2.0):
     work = _initial_set(pairs, bound, 4 * Z.shape[0])
     steps = 0
     best = (np.zeros(Z.shape[1]), np.zeros(len(bound)), np.inf)
+
+    def check(v, alpha_sub, index):
+        """A certified solution from a crossover, or None and the margins."""
+        nonlocal best
+        alpha = np.zeros(len(bound))
+        alpha[index] = alpha_sub
+        upper = alpha >= bound
+        found = _corrected(everything, (alpha > 0.0) & ~upper, upper, alpha)
+        if found is not None:
+            v, alpha, worst = found
+            return ExactSolution(v, np.clip(alpha, 0.0, bound), True, worst, steps), None
+        m = everything.margins(v)
+        worst = float(everything.violations(v, alpha, m).max())
+        if worst < best[2]:
+            best = (v, alpha, worst)
+        return None, m
+
     while steps < max_iter:
         ipm = _InteriorPoint(Z, pairs, bound, work)
         checked = work.all()
         previous = None
+        m = None
         while steps < max_iter:
             gap = ipm.gap / (1.0 + ipm.a.sum())
             if not checked and gap <= loose_gap:
@@ -371,33 +390,30 @@ def solve_exact(Z, pairs, bound, *, max_iter=400, loose_gap=0.05, reach=2.0):
                 if join.any():
                     work |= join
                     break
+            key = None
             if gap <= 1e-3:
                 v, alpha_sub, key = ipm.crossover()
-                # The same partition twice in a row is worth checking.
-                if key == previous:
+                # A partition that holds still between iterations is worth
+                # checking, and so is any once the gap is down to rounding.
+                if key == previous or gap <= 1e-7:
                     steps += 1
-                    free = np.zeros(len(bound), dtype=bool)
-                    upper = free.copy()
-                    alpha = np.zeros(len(bound))
-                    alpha[ipm.index] = alpha_sub
-                    upper[ipm.index] = alpha_sub >= ipm.sub.b
-                    free[ipm.index] = (alpha_sub < ipm.sub.b) & (alpha_sub > 0.0)
-                    found = _corrected(everything, free, upper, alpha)
+                    found, m = check(v, alpha_sub, ipm.index)
                     if found is not None:
-                        v, alpha, worst = found
-                        return ExactSolution(v, np.clip(alpha, 0.0, bound), True, worst, steps)
-                    m = everything.margins(v)
-                    worst = float(everything.violations(v, alpha, m).max())
-                    if worst < best[2]:
-                        best = (v, alpha, worst)
-                    join = ~work & (m < 1.0 + reach)
-                    if join.any():
-                        work |= join
+                        return found
+                    if (~work & (m < 1.0 + reach)).any():
                         break
+                    m = None
                 previous = key
-            if not ipm.step():
-                steps = max_iter
-                break
             steps += 1
+            if not ipm.step():
+                if key is not None and key != previous:
+                    found, m = check(v, alpha_sub, ipm.index)
+                    if found is not None:
+                        return found
+                if m is None or not (~work & (m < 1.0 + reach)).any():
+                    steps = max_iter
+                break
+        if m is not None:
+            work |= m < 1.0 + reach
     v, alpha, worst = best
     return ExactSolution(v, np.clip(alpha, 0.0, bound), False, worst, steps)
