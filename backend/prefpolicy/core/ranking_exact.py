@@ -316,7 +316,9 @@ def _corrected(everything, free, upper, alpha0, tries=8):
         viol = everything.violations(v, alpha, m)
         if viol.max() <= 1.0:
             return v, alpha, float(viol.max())
-        bad = viol > 1.0
+        # Only the worst offenders move: an inconsistent system spreads its
+        # residual over many pairs that are right.
+        bad = viol >= 0.5 * viol.max()
         lower = ~free & ~upper
         # A free pair off margin 1 means the system had no solution: it
         # belongs to the bound on its side.
