@@ -119,8 +119,9 @@ class BradleyTerryRanker(BaseEstimator):
         i, j = (pairs[:, 0], pairs[:, 1]) if len(pairs) else (np.empty(0, np.intp),) * 2
 
         def neg_log_post(v):
-            m = Z[i] @ v - Z[j] @ v
+            # Margins from the utilities, never the (pairs, rank) rows Z[i].
             f = Z @ v
+            m = f[i] - f[j]
             return (0.5 * prior_prec * v @ v + np.logaddexp(0.0, -m).sum()
                     + 0.5 * f @ tie_lap @ f)
 
