@@ -388,10 +388,14 @@ def solve_exact(Z, pairs, bound, *, max_iter=400, loose_gap=0.01, reach=1.0):
             gap = ipm.gap / (1.0 + ipm.a.sum())
             if not checked and gap <= loose_gap:
                 checked = True
-                join = ~work & (everything.margins(ipm.v) < 1.0 + reach)
-                if join.any():
-                    work |= join
+                m = everything.margins(ipm.v)
+                # Restart only for pairs already below margin 1, but take in
+                # those close to it as well.
+                if (~work & (m < 1.0)).any():
+                    work |= m < 1.0 + reach
+                    m = None
                     break
+                m = None
             key = None
             if gap <= 1e-3:
                 v, alpha_sub, key = ipm.crossover()
