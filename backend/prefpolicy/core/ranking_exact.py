@@ -28,7 +28,7 @@ interior-point systems are rank x rank through the item Laplacian.
 from typing import NamedTuple
 
 import numpy as np
-from scipy import linalg, sparse
+from scipy import linalg
 
 __all__ = ["ExactSolution", "distinct_pairs", "row_labels", "solve_exact"]
 
@@ -104,6 +104,7 @@ class _Pairs:
         self.b = bound
         self.t, self.r = Z.shape
         self.z_norm = float(np.sqrt(np.einsum("ij,ij->i", Z, Z).max()))
+        self._cells = None
 
     def margins(self, v):
         """D v."""
@@ -130,18 +131,16 @@ class _Pairs:
     def gram(self, values, mask=None):
         """D.T diag(values) D, through the item Laplacian."""
         t = self.t
-        i, j = (self.i, self.j) if mask is None else (self.i[mask], self.j[mask])
-        if 8 * len(i) < t * t:
-            # Few pairs: the Laplacian is sparse, and so is its product with Z.
-            diag = np.bincount(i, values, t) + np.bincount(j, values, t)
-            lap = sparse.csr_array((np.concatenate((-values, -values)),
-                                    (np.concatenate((i, j)), np.concatenate((j, i)))),
-                                   shape=(t, t))
-            LZ = lap @ self.Z + diag[:, None] * self.Z
-            return self.Z.T @ LZ
-        flat = np.bincount(i * t + i, values, t * t) + np.bincount(j * t + j, values, t * t)
-        flat -= np.bincount(i * t + j, values, t * t) + np.bincount(j * t + i, values, t * t)
-        return self.Z.T @ (flat.reshape(t, t) @ self.Z)
+        if mask is None:
+            if self._cells is None:
+                i, j = self.i, self.j
+                self._cells = np.concatenate((i * t + i, j * t + j, i * t + j, j * t + i))
+            cells = self._cells
+        else:
+            i, j = self.i[mask], self.j[mask]
+            cells = np.concatenate((i * t + i, j * t + j, i * t + j, j * t + i))
+        lap = np.bincount(cells, np.concatenate((values, values, -values, -values)), t * t)
+        return self.Z.T @ (lap.reshape(t, t) @ self.Z)
 
     def solve_partition(self, free, upper, alpha0):
         """v and alpha with alpha_U = b, alpha_L = 0 and margin exactly 1 on F.
