@@ -273,7 +273,7 @@ class _InteriorPoint:
         mu_aff = ((a + step * da) @ (s + step * ds) + (ba - step * da) @ (z + step * dz)) / (2 * n)
         target = (mu_aff / mu) ** 3 * mu
         da, ds, dz = direction(target - a * s - da * ds, target - ba * z + da * dz)
-        step = 0.995 * longest(da, ds, dz)
+        step = 0.9995 * longest(da, ds, dz)
         self.a, self.s, self.z = a + step * da, s + step * ds, z + step * dz
         self.v = pairs.transpose(self.a)
         return True
