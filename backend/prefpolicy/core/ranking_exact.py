@@ -182,7 +182,7 @@ class _Pairs:
         room = np.minimum(a0, bf - a0)
         wts = np.maximum(room, 1e-3 * bf) ** 2 / bf
         M = self.gram(wts, free)
-        lam, V = linalg.eigh(M)
+        lam, V = np.linalg.eigh(M)
         keep = lam > lam[-1] * self.r * 64 * _EPS
         V, lam = V[:, keep], lam[keep]
 
