@@ -278,8 +278,8 @@ class _InteriorPoint:
         self.v = pairs.transpose(self.a)
         return True
 
-    def crossover(self):
-        """The exact solution of the partition the iterate points to, if any."""
+    def partition(self):
+        """The free and upper pairs the iterate points to, and a key of them."""
         sub, a = self.sub, self.a
         # Along the central path a s = (b - a) z = mu -> 0: a multiplier
         # tends to its bound when its distance from it, counted in margin
@@ -288,8 +288,11 @@ class _InteriorPoint:
             self.lengths = sub.lengths()
         lower = a * self.lengths < self.s
         upper = (sub.b - a) * self.lengths < self.z
-        v, alpha_sub = sub.solve_partition(~lower & ~upper, upper, a)
-        return v, alpha_sub, (lower.tobytes(), upper.tobytes())
+        return ~lower & ~upper, upper, (lower.tobytes(), upper.tobytes())
+
+    def crossover(self, free, upper):
+        """The exact solution of a partition of the working set."""
+        return self.sub.solve_partition(free, upper, self.a)
 
 
 def _initial_set(pairs, bound, size):
@@ -395,14 +398,15 @@ def solve_exact(Z, pairs, bound, *, max_iter=400, loose_gap=0.01, reach=1.0):
                     m = None
                     break
                 m = None
-            key = None
+            key, tried = None, False
             if gap <= 1e-3:
-                v, alpha_sub, key = ipm.crossover()
+                free, upper, key = ipm.partition()
                 # A partition that holds still between iterations is worth
-                # checking, and so is any once the gap is down to rounding.
+                # solving, and so is any once the gap is down to rounding.
                 if key == previous or gap <= 1e-7:
                     steps += 1
-                    found, m = check(v, alpha_sub, ipm.index)
+                    tried = True
+                    found, m = check(*ipm.crossover(free, upper), ipm.index)
                     if found is not None:
                         return found
                     if (~work & (m < 1.0 + reach)).any():
@@ -411,8 +415,9 @@ def solve_exact(Z, pairs, bound, *, max_iter=400, loose_gap=0.01, reach=1.0):
                 previous = key
             steps += 1
             if not ipm.step():
-                if key is not None and key != previous:
-                    found, m = check(v, alpha_sub, ipm.index)
+                # The last iterate the Newton systems allow.
+                if key is not None and not tried:
+                    found, m = check(*ipm.crossover(free, upper), ipm.index)
                     if found is not None:
                         return found
                 if m is None or not (~work & (m < 1.0 + reach)).any():
