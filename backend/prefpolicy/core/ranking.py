@@ -26,7 +26,7 @@ __all__ = ["LinearRankSVM", "KernelRankSVM", "pairs_from_levels", "SOLVERS"]
 
 SOLVERS = ("liblinear", "exact")
 # liblinear iterations when the exact solver cannot certify its answer.
-FALLBACK_MAX_ITER = 100_000
+FALLBACK_MAX_ITER = 10_000
 
 
 def _as_levels(y, n_samples=None):
@@ -229,8 +229,9 @@ class LinearRankSVM(_RankerMixin, BaseEstimator):
         tolerance (≤ 1 means certified).
     fallback_ : bool
         True when ``"exact"`` could not certify a solution; the answer is
-        then liblinear's at ``tol=1e-10`` or the best uncertified candidate,
-        whichever is lower on (P), and ``converged_`` is liblinear's.
+        then liblinear's at ``tol=1e-10`` (at least ``FALLBACK_MAX_ITER``
+        iterations) or the best uncertified candidate, whichever is lower on
+        (P), and ``converged_`` is liblinear's.
         Always False for liblinear.
     """
 

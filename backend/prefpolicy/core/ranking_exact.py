@@ -233,6 +233,9 @@ class _InteriorPoint:
         # In the middle of the box with a uniform s = z: the products a s and
         # (b - a) z start equal, whatever the spread of the bounds.
         self.a = 0.5 * b
+        # b - a is carried along, not recomputed: near the bound of a large
+        # C it would cancel to nothing.
+        self.room = b - self.a
         self.s = np.full(len(b), 10.0)
         self.z = self.s.copy()
         self.v = self.sub.transpose(self.a)
@@ -240,14 +243,14 @@ class _InteriorPoint:
 
     @property
     def gap(self):
-        return self.a @ self.s + (self.sub.b - self.a) @ self.z
+        return self.a @ self.s + self.room @ self.z
 
     def step(self):
         """One iteration; False when the Newton system became singular."""
         pairs, a, s, z = self.sub, self.a, self.s, self.z
         b = pairs.b
         n = len(b)
-        ba = b - a
+        ba = self.room
         resid = pairs.margins(self.v) - 1.0 - s + z
         inv = 1.0 / (s / a + z / ba)
         H = pairs.gram(inv)
@@ -275,6 +278,7 @@ class _InteriorPoint:
         da, ds, dz = direction(target - a * s - da * ds, target - ba * z + da * dz)
         step = 0.9995 * longest(da, ds, dz)
         self.a, self.s, self.z = a + step * da, s + step * ds, z + step * dz
+        self.room = ba - step * da
         self.v = pairs.transpose(self.a)
         return True
 
@@ -287,7 +291,7 @@ class _InteriorPoint:
         if self.lengths is None:
             self.lengths = sub.lengths()
         lower = a * self.lengths < self.s
-        upper = (sub.b - a) * self.lengths < self.z
+        upper = self.room * self.lengths < self.z
         return ~lower & ~upper, upper, (lower.tobytes(), upper.tobytes())
 
     def crossover(self, free, upper):
