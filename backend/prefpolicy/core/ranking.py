@@ -20,7 +20,8 @@ from sklearn.svm import LinearSVC
 from sklearn.utils.validation import check_is_fitted, validate_data
 from threadpoolctl import threadpool_limits
 
-from .ranking_exact import distinct_pairs, row_labels, solve_exact
+from .ranking_exact import solve_exact
+from .ranking_rows import distinct_pairs, row_labels
 
 __all__ = ["LinearRankSVM", "KernelRankSVM", "pairs_from_levels", "SOLVERS"]
 

@@ -30,44 +30,9 @@ from typing import NamedTuple
 import numpy as np
 from scipy import linalg
 
-__all__ = ["ExactSolution", "distinct_pairs", "row_labels", "solve_exact"]
+__all__ = ["ExactSolution", "solve_exact"]
 
 _EPS = np.finfo(np.float64).eps
-
-
-def row_labels(X):
-    """Label rows so that two labels are equal exactly when the rows are.
-
-    Returns the labels and the first row of each label.  Hashing the bytes
-    is much faster than sorting rows; adding 0.0 turns -0.0 into 0.0, so
-    that byte equality is float equality (X is finite).
-    """
-    seen = {}
-    labels = np.fromiter((seen.setdefault(row.tobytes(), k) for k, row in
-                          enumerate(np.ascontiguousarray(X + 0.0))),
-                         dtype=np.intp, count=X.shape[0])
-    first = np.fromiter(seen.values(), dtype=np.intp, count=len(seen))
-    return np.searchsorted(first, labels), first
-
-
-def distinct_pairs(X, pairs):
-    """The distinct rows used by ``pairs``, the pairs on them and their counts.
-
-    The same reduction as np.unique on rows and on pairs, in no particular
-    order, without sorting rows.
-    """
-    labels, first = row_labels(X)
-    used, local = np.unique(labels[pairs], return_inverse=True)
-    local = local.reshape(pairs.shape)
-    t = len(used)
-    code = local[:, 0] * t + local[:, 1]
-    if t * t <= 4 * len(code) + 1024:
-        counts = np.bincount(code, minlength=t * t)
-        code = np.flatnonzero(counts)
-        counts = counts[code]
-    else:
-        code, counts = np.unique(code, return_counts=True)
-    return X[first[used]], np.column_stack((code // t, code % t)), counts
 
 
 class ExactSolution(NamedTuple):
