@@ -26,8 +26,6 @@ from .ranking_rows import distinct_pairs, row_labels
 __all__ = ["LinearRankSVM", "KernelRankSVM", "pairs_from_levels", "SOLVERS"]
 
 SOLVERS = ("liblinear", "exact")
-# liblinear iterations when the exact solver cannot certify its answer.
-FALLBACK_MAX_ITER = 10_000
 
 
 def _as_levels(y, n_samples=None):
@@ -230,9 +228,9 @@ class LinearRankSVM(_RankerMixin, BaseEstimator):
         tolerance (≤ 1 means certified).
     fallback_ : bool
         True when ``"exact"`` could not certify a solution; the answer is
-        then liblinear's at ``tol=1e-10`` (at least ``FALLBACK_MAX_ITER``
-        iterations) or the best uncertified candidate, whichever is lower on
-        (P), and ``converged_`` is liblinear's.
+        then liblinear's at ``tol=1e-10`` within ``max_iter`` or the best
+        uncertified candidate, whichever is lower on (P), and ``converged_``
+        is liblinear's.
         Always False for liblinear.
     """
 
@@ -289,8 +287,8 @@ class LinearRankSVM(_RankerMixin, BaseEstimator):
         # Never a wrong answer: liblinear run to a tight tolerance, or the
         # best uncertified candidate where that is lower still on (P).
         self.fallback_ = True
-        v = self._solve_working_set(Z, pairs, weight, tol=min(self.tol, 1e-10),
-                                    max_iter=max(self.max_iter, FALLBACK_MAX_ITER))
+        # Within max_iter, so that it costs no more than liblinear would.
+        v = self._solve_working_set(Z, pairs, weight, tol=min(self.tol, 1e-10))
 
         def objective(v):
             u = Z @ v
