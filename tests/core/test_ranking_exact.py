@@ -176,7 +176,8 @@ def test_uncertified_exact_falls_back_to_tight_liblinear(monkeypatch):
         return found._replace(certified=False, kkt_violation=np.inf)
 
     monkeypatch.setattr(ranking, "solve_exact", give_up)
-    model = LinearRankSVM(C=10.0, solver="exact").fit(X, pairs=pairs)
+    # The fallback runs liblinear at tol=1e-10 within the estimator's max_iter.
+    model = LinearRankSVM(C=10.0, solver="exact", max_iter=1_000_000).fit(X, pairs=pairs)
     assert model.fallback_ and model.converged_
     reference = LinearRankSVM(C=10.0, **TIGHT).fit(X, pairs=pairs)
     np.testing.assert_allclose(model.coef_, reference.coef_, rtol=1e-6, atol=1e-9)
