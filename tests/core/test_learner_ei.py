@@ -132,3 +132,17 @@ def test_a_snapshot_stored_before_ppl_ei_restores_and_continues_exactly(method):
         learner.tell(answer["ranking"])
     for p in doc["policies"]:
         assert learner.params(p["id"]).tobytes() == np.asarray(p["params"]).tobytes()
+
+
+BEFORE_EXACT = Path(__file__).parent.parent / "fixtures" / "ppl-ei-before-exact-solver.json"
+
+
+@pytest.mark.parametrize("case", json.loads(BEFORE_EXACT.read_text())["cases"],
+                         ids=lambda c: c["config"]["query_mode"])
+def test_ppl_ei_runs_recorded_before_the_faster_line_search_replay_bit_for_bit(case):
+    learner = Learner(LearnerConfig.from_dict(case["config"]), seed=case["seed"])
+    for answer in case["answers"]:
+        learner.tell(answer)
+    assert [[x.hex() for x in row] for row in learner._params.tolist()] == case["params"]
+    assert [float(x).hex() for x in learner.utility_weights()] == case["utility"]
+    assert learner.best == case["best"]
