@@ -66,6 +66,15 @@ DOSE = (MIN_DOSE, MAX_DOSE)
 # policies, ppl-ei's Newton steps FIT_NS × policies³; each refit adds FIT_NS_FIXED.
 FIT_NS = {"ppl": 150, "ppl-parametric": 300, "ppl-ei": 15}
 FIT_NS_FIXED = 10_000_000
+# The exact solver (``solver="exact"``, new sessions' default), measured the same way
+# (learner-grown archives up to 400, the oracle's and a random total order, every fit
+# certified): an interior point of some 50 steps, each a rank × rank system and a pass
+# over the pairs, so FIT_NS_EXACT_PAIR × pairs + FIT_NS_EXACT_CUBE[method] × policies³.
+# Above EXACT_CERTAIN_C a full order may not certify and falls back to liblinear within
+# its max_iter, so such a refit is priced as both.
+FIT_NS_EXACT_PAIR = 2_000
+FIT_NS_EXACT_CUBE = {"ppl": 2, "ppl-parametric": 60}
+EXACT_CERTAIN_C = 1e4
 
 
 class OutOfBounds(ValueError):
@@ -176,7 +185,11 @@ def fit_ns(config: LearnerConfig, archive: int, pairs: int) -> int:
         units = pairs * archive
     else:
         units = archive ** 3
-    return FIT_NS_FIXED + per_unit * units
+    liblinear = per_unit * units
+    if config.method == "ppl-ei" or config.solver != "exact":
+        return FIT_NS_FIXED + liblinear
+    exact = FIT_NS_EXACT_PAIR * pairs + FIT_NS_EXACT_CUBE[config.method] * archive ** 3
+    return FIT_NS_FIXED + exact + (liblinear if config.svm_C > EXACT_CERTAIN_C else 0)
 
 
 class FitMeter:

@@ -158,8 +158,8 @@ def test_every_learner_setting_has_a_range():
 # A ppl session whose refits the work model prices high: 5,000 visitation features, and
 # every pair of the archive in C after each answer.
 COSTLY_FITS = {"method": "ppl", "query_mode": "archive",
-               "settings": {**FAST, "bins": {"tumor_bins": 50, "toxicity_bins": 10,
-                                             "dose_bins": 10}}}
+               "settings": {**FAST, "solver": "liblinear",
+                            "bins": {"tumor_bins": 50, "toxicity_bins": 10, "dose_bins": 10}}}
 
 
 def test_auto_stops_before_a_refit_beyond_the_work_of_one_request(client):
@@ -191,7 +191,7 @@ def test_import_is_held_to_the_refits_of_one_request(client):
 
 
 def test_the_work_model_counts_every_refit():
-    config = bounds.LearnerConfig(method="ppl")
+    config = bounds.LearnerConfig(method="ppl", solver="liblinear")
     meter = bounds.FitMeter(config, "answers", reserved_ns=1_000)
     meter(10, 45)
     meter(11, 55)
@@ -200,4 +200,22 @@ def test_the_work_model_counts_every_refit():
     assert bounds.fit_ns(config, 11, 55) == bounds.FIT_NS_FIXED + 150 * 55 * 490
     assert bounds.fit_ns(bounds.LearnerConfig(method="es"), 100, 4950) == 0
     with pytest.raises(bounds.OutOfBounds, match="on 400 policies and 79,800 pairs"):
-        bounds.FitMeter(bounds.LearnerConfig(method="ppl-parametric"), "ranking")(400, 79_800)
+        bounds.FitMeter(bounds.LearnerConfig(method="ppl-parametric", solver="liblinear"),
+                        "ranking")(400, 79_800)
+
+
+def test_the_exact_solver_is_priced_by_its_own_model_and_its_fallback_above_certain_c():
+    exact = bounds.LearnerConfig(method="ppl")
+    assert exact.solver == "exact"
+    assert bounds.fit_ns(exact, 400, 79_800) == (
+        bounds.FIT_NS_FIXED + bounds.FIT_NS_EXACT_PAIR * 79_800 + 2 * 400 ** 3)
+    # Far below liblinear's model on a full order of 400: the archive can grow further.
+    assert bounds.fit_ns(exact, 400, 79_800) < bounds.fit_ns(
+        bounds.LearnerConfig(method="ppl", solver="liblinear"), 400, 79_800) / 10
+    # A C where certification may fail costs the liblinear fallback on top.
+    huge_c = bounds.LearnerConfig(method="ppl", C=1e6)
+    assert bounds.fit_ns(huge_c, 400, 79_800) == bounds.fit_ns(exact, 400, 79_800) + (
+        150 * 79_800 * 490)
+    bounds.FitMeter(bounds.LearnerConfig(method="ppl-parametric"), "ranking")(400, 79_800)
+    with pytest.raises(bounds.OutOfBounds, match="on 450 policies"):
+        bounds.FitMeter(bounds.LearnerConfig(method="ppl-parametric"), "ranking")(450, 101_025)
