@@ -73,7 +73,7 @@ FIT_NS_FIXED = 10_000_000
 # Above EXACT_CERTAIN_C a full order may not certify and falls back to liblinear within
 # its max_iter, so such a refit is priced as both.
 FIT_NS_EXACT_PAIR = 2_000
-FIT_NS_EXACT_CUBE = {"ppl": 2, "ppl-parametric": 60}
+FIT_NS_EXACT_CUBE = {"ppl": 2, "ppl-parametric": 120}
 EXACT_CERTAIN_C = 1e4
 
 

@@ -216,6 +216,6 @@ def test_the_exact_solver_is_priced_by_its_own_model_and_its_fallback_above_cert
     huge_c = bounds.LearnerConfig(method="ppl", C=1e6)
     assert bounds.fit_ns(huge_c, 400, 79_800) == bounds.fit_ns(exact, 400, 79_800) + (
         150 * 79_800 * 490)
-    bounds.FitMeter(bounds.LearnerConfig(method="ppl-parametric"), "ranking")(400, 79_800)
-    with pytest.raises(bounds.OutOfBounds, match="on 450 policies"):
-        bounds.FitMeter(bounds.LearnerConfig(method="ppl-parametric"), "ranking")(450, 101_025)
+    bounds.FitMeter(bounds.LearnerConfig(method="ppl-parametric"), "ranking")(300, 44_850)
+    with pytest.raises(bounds.OutOfBounds, match="on 400 policies"):
+        bounds.FitMeter(bounds.LearnerConfig(method="ppl-parametric"), "ranking")(400, 79_800)
