@@ -89,8 +89,10 @@ def grow_states(method: str, sizes: Sequence[int], query_mode: str = "archive", 
 def measure_iteration(method: str, size: int, state: dict, repeats: int) -> dict:
     """Seconds for one expert call (fit J_t, then self-train) from ``state``.
 
-    The state is restored before every repeat so that all repeats do the same
-    work; the restore itself is timed apart and subtracted.
+    The state is restored before every repeat, untimed, so that all repeats do
+    the same work; the restore itself is timed apart.  (A difference of two
+    medians, restore + tell less restore, is swamped by the restore's noise
+    once the restore costs about as much as the call.)
     """
     learner = Learner.from_state(state)
     answer = OracleExpert().answer(learner.ask())
@@ -98,9 +100,14 @@ def measure_iteration(method: str, size: int, state: dict, repeats: int) -> dict
         warnings.simplefilter("ignore")
         Learner.from_state(state).tell(answer)  # untimed: lazy imports and first-call set-up
         restore = _median_seconds(lambda: Learner.from_state(state), repeats)
-        total = _median_seconds(lambda: Learner.from_state(state).tell(answer), repeats)
+        calls = []
+        for _ in range(repeats):
+            fresh = Learner.from_state(state)
+            start = time.perf_counter()
+            fresh.tell(answer)
+            calls.append(time.perf_counter() - start)
     return {"method": method, "archive": size, "pairs": len(learner.constraints()),
-            "seconds": max(total - restore, 0.0), "restore_seconds": restore,
+            "seconds": statistics.median(calls), "restore_seconds": restore,
             "repeats": repeats}
 
 

@@ -75,6 +75,11 @@ FIT_NS_FIXED = 10_000_000
 FIT_NS_EXACT_PAIR = 2_000
 FIT_NS_EXACT_CUBE = {"ppl": 2, "ppl-parametric": 120}
 EXACT_CERTAIN_C = 1e4
+# What every answer of an ``auto`` or an import costs beyond the learner: the
+# learner's restore, the rows it writes and the views it renders, measured at about
+# 24 ms for one patient and 46 ms for 64 (the cohort's courses are stored and drawn).
+ANSWER_NS = 25_000_000
+PATIENT_ANSWER_NS = 400_000
 
 
 class OutOfBounds(ValueError):
@@ -200,6 +205,16 @@ class FitMeter:
 
     def __init__(self, config: LearnerConfig, what: str, reserved_ns: int = 0):
         self.config, self.what, self.ns, self.fits = config, what, reserved_ns, 0
+
+    def answer(self) -> None:
+        """Count one more answer's own cost (:data:`ANSWER_NS`), or refuse it."""
+        cost = ANSWER_NS + PATIENT_ANSWER_NS * n_patients(self.config)
+        if self.ns + cost > MAX_REQUEST_NS:
+            raise OutOfBounds(self.what, (
+                f"would take the request past the {MAX_REQUEST_NS / 1e9:g} s it may take: "
+                f"each answer costs about {cost / 1e6:.0f} ms of storage and views beside "
+                "the learner's work"))
+        self.ns += cost
 
     def __call__(self, archive: int, pairs: int) -> None:
         cost = fit_ns(self.config, archive, pairs)

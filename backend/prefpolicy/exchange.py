@@ -131,6 +131,7 @@ class Exchange:
             meter = FitMeter(config, "answers", simulation_ns)
 
             def tell(_k: int, learner_now: Learner, answer: Mapping) -> None:
+                meter.answer()
                 steps.append(_step(learner_now, answer["ranking"], source=answer["source"],
                                    expert=answer.get("expert"), note=answer.get("note"),
                                    created_at=answer["answered_at"], meter=meter))

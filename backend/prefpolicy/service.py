@@ -203,6 +203,7 @@ class Service(Exchange):
 
         for given in range(n):
             try:
+                meter.answer()
                 # Reloaded every time: another client may have answered or undone in between.
                 self._advance(user, sid, decide, view=False)
             except OutOfBounds as exc:

@@ -219,3 +219,13 @@ def test_the_exact_solver_is_priced_by_its_own_model_and_its_fallback_above_cert
     bounds.FitMeter(bounds.LearnerConfig(method="ppl-parametric"), "ranking")(300, 44_850)
     with pytest.raises(bounds.OutOfBounds, match="on 400 policies"):
         bounds.FitMeter(bounds.LearnerConfig(method="ppl-parametric"), "ranking")(400, 79_800)
+
+
+def test_auto_counts_each_answers_own_cost_and_stops_before_five_seconds_of_them(client):
+    sid = make_session(client, settings={"rounds": 1, "offspring": 1})["id"]
+    response = client.post(f"/api/sessions/{sid}/auto", json={"n": 200})
+    assert response.status_code == 200, response.text
+    per_answer = bounds.ANSWER_NS + bounds.PATIENT_ANSWER_NS
+    # The answers' own cost alone allows 196; the refits of J_t take some more.
+    assert 150 < response.json()["n_answers"] <= bounds.MAX_REQUEST_NS // per_answer < 200
+    assert "each answer costs about 25 ms" in response.headers["Prefpolicy-Auto-Stopped"]
