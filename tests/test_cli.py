@@ -156,15 +156,18 @@ def test_bench_quick_writes_every_figure_to_json_and_markdown(tmp_path):
     assert results["reproduce"]["seconds"] > 0
     assert all(results["auth"][f"{k}_ms"] > 0 for k in ("health", "token", "login_ok",
                                                        "login_wrong"))
-    assert set(results["load_average"]) == {"start", "learner", "api", "throughput", "storage",
-                                            "reproduce", "end"}
+    assert set(results["load_average"]) == {"start", "learner", "fit", "api", "throughput",
+                                            "storage", "reproduce", "end"}
+    assert {(r["archive"], r["solver"]) for r in results["fit"]} == {
+        (10, "exact"), (10, "liblinear"), (20, "exact"), (20, "liblinear")}
     assert [r["patients"] for r in results["cohort"]] == [1, 4]
     assert [r["answers"] for r in results["storage"]] == [5, 10]
     assert results["storage"][1]["snapshot_bytes"] > results["storage"][0]["snapshot_bytes"]
     table = out.with_suffix(".md").read_text()
     for heading in ("## Simulator", "## One expert call", "## REST API: answer",
                     "concurrent clients", "## `prefpolicy reproduce`", "load average",
-                    "## Credentials", "## One expert call with a cohort", "## Session storage"):
+                    "## Credentials", "## One expert call with a cohort", "## Session storage",
+                    "## RankSVM fit of problem (P)"):
         assert heading in table
     assert "| ppl | 5 |" in table
 

@@ -30,7 +30,7 @@ LEARNER_METHODS = ("ppl-ei", "ppl", "ppl-parametric")
 GROWTH_REPORT_EVERY = 25
 LOAD_POINTS = {"start": "at the start", "learner": "before the learner",
                "api": "before the API latency", "throughput": "before the API throughput",
-               "storage": "before the session storage",
+               "storage": "before the session storage", "fit": "before the RankSVM fit",
                "reproduce": "before reproduce", "end": "at the end"}
 
 
@@ -247,6 +247,10 @@ def markdown(results: dict) -> str:
                      f"{_num(row['exponent_from_previous'])} |")
     fitted = ", ".join(f"{m} {_num(k)}" for m, k in learner["fitted_exponent"].items())
     lines += ["", f"Exponent k fitted over all sizes (least squares on log–log): {fitted}."]
+    if results.get("fit"):
+        from .bench_fit import markdown as fit_table
+
+        lines += ["", "## RankSVM fit of problem (P)", "", fit_table(results["fit"])]
     if results.get("cohort"):
         from .bench_cohort import markdown as cohort_table
 

@@ -54,3 +54,22 @@ def ranking_fit(sizes: Sequence[int] = (50, 200, 400), repeats: int = 5, C: floa
                              "objective": _objective(model.coef_, X, pairs, C),
                              "converged": bool(model.converged_)})
     return rows
+
+
+def markdown(rows: Sequence[dict]) -> str:
+    """The fit table: per archive and order, both solvers and liblinear's objective gap."""
+    lines = ["Random policies rolled out in the simulator, their visitation vectors under the "
+             "full order of their true scores or a random tenth of its pairs, C = 1000, one BLAS "
+             "thread; medians (liblinear timed once above 200 policies).", "",
+             "| archive | order | pairs | exact (ms) | liblinear (ms) | × | liblinear's objective "
+             "vs exact | liblinear converged |", "|---:|---|---:|---:|---:|---:|---:|---|"]
+    by_key = {(r["archive"], r["order"], r["solver"]): r for r in rows}
+    for (size, order, solver), exact in by_key.items():
+        if solver != "exact":
+            continue
+        lib = by_key[(size, order, "liblinear")]
+        gap = (lib["objective"] - exact["objective"]) / abs(exact["objective"])
+        lines.append(f"| {size} | {order} | {exact['pairs']:,} | {exact['seconds'] * 1e3:,.1f} | "
+                     f"{lib['seconds'] * 1e3:,.1f} | {lib['seconds'] / exact['seconds']:.1f} | "
+                     f"{gap:+.2%} | {'yes' if lib['converged'] else 'no'} |")
+    return "\n".join(lines)

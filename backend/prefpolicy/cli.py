@@ -255,6 +255,11 @@ def bench(
     results["simulator"] = b.simulator_throughput(repeats=5 if quick else 50)
     load["learner"] = b.load_average()
     results["learner"] = b.learner_iterations(archive_sizes, repeats=repeats, progress=say)
+    from .bench_fit import ranking_fit
+
+    say("RankSVM fit: exact against liblinear …")
+    load["fit"] = b.load_average()
+    results["fit"] = ranking_fit((10, 20) if quick else (50, 200, 400), repeats=repeats)
     if cohort:
         from .bench_cohort import cohort_calls
 
