@@ -118,16 +118,26 @@ class PreferenceGraph:
                 small.append((ranking[0][0], ranking[1][0]))  # a pair query's answer
                 continue
             if sum(len(level) for level in ranking) > SMALL_ANSWER:
-                large.append(strict_pairs(ranking))
+                large.append(ranking)
                 continue
             for i, level in enumerate(ranking):
                 lower = [b for below in ranking[i + 1:] for b in below]
                 small.extend((a, b) for a in level for b in lower)
-        pairs = np.concatenate([np.array(small, dtype=np.int64).reshape(-1, 2), *large])
-        if len(pairs):
-            self.grow(int(pairs.max()) + 1)
-            self._adj[pairs[:, 0], pairs[:, 1]] = True
-            self._closure = None
+        pairs = np.array(small, dtype=np.int64).reshape(-1, 2)
+        top = max([int(pairs.max()) if len(pairs) else -1]
+                  + [max(p for level in r for p in level) for r in large])
+        if top < 0:
+            return
+        self.grow(top + 1)
+        self._adj[pairs[:, 0], pairs[:, 1]] = True
+        # An answer ranking the archive states all its n² pairs: written as one block
+        # of the adjacency matrix (the same edges, without n² index pairs).
+        for ranking in large:
+            ids = np.array([pid for level in ranking for pid in level], dtype=np.int64)
+            rank = np.repeat(np.arange(len(ranking)), [len(level) for level in ranking])
+            block = np.ix_(ids, ids)
+            self._adj[block] |= rank[:, None] < rank[None, :]
+        self._closure = None
 
     def cycles(self) -> list[list[int]]:
         """Groups of policies that the answers order in a circle, smallest id first."""
