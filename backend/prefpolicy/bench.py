@@ -100,15 +100,21 @@ def measure_iteration(method: str, size: int, state: dict, repeats: int) -> dict
         warnings.simplefilter("ignore")
         Learner.from_state(state).tell(answer)  # untimed: lazy imports and first-call set-up
         restore = _median_seconds(lambda: Learner.from_state(state), repeats)
-        calls = []
-        for _ in range(repeats):
-            fresh = Learner.from_state(state)
-            start = time.perf_counter()
-            fresh.tell(answer)
-            calls.append(time.perf_counter() - start)
+        calls = tell_seconds(state, answer, repeats)
     return {"method": method, "archive": size, "pairs": len(learner.constraints()),
             "seconds": statistics.median(calls), "restore_seconds": restore,
             "repeats": repeats}
+
+
+def tell_seconds(state: dict, ranking, repeats: int) -> list[float]:
+    """``tell(ranking)`` timed alone, each time on a learner freshly restored from ``state``."""
+    times = []
+    for _ in range(repeats):
+        learner = Learner.from_state(state)
+        start = time.perf_counter()
+        learner.tell(ranking)
+        times.append(time.perf_counter() - start)
+    return times
 
 
 def add_growth(rows: list[dict]) -> list[dict]:

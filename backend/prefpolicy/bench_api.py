@@ -31,20 +31,14 @@ from .bench_load import oracle_answer, p95
 
 def _tell_seconds(app, sid: str, ranking, repeats: int) -> list[float]:
     """The learner's own share: ``tell`` alone, on the learner rebuilt from the latest snapshot."""
-    from .core.learner import Learner
+    from .bench import tell_seconds
     from .records import _learner
 
     with app.state.service.db.read() as repo:
         row = repo.session("bench", sid)
         # Whole, so that every repeat starts from the same state with no database read.
         state = _learner(repo, row, repo.n_answers(sid)).state_dict()
-    times = []
-    for _ in range(repeats):
-        learner = Learner.from_state(state)
-        start = time.perf_counter()
-        learner.tell(ranking)
-        times.append(time.perf_counter() - start)
-    return times
+    return tell_seconds(state, ranking, repeats)
 
 
 def _in_process_client(tmp: str, password: str | None = None, **settings):

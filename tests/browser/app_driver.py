@@ -149,3 +149,8 @@ def place_all(page: Page) -> None:
         expect(submit).to_be_disabled()
         buttons.first.click()
     expect(submit).to_be_enabled()
+
+
+def trace_names(locator) -> list[str]:
+    """The names of the traces of a plotly chart."""
+    return locator.evaluate("el => el.data.map((t) => t.name)")

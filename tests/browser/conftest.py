@@ -159,3 +159,15 @@ def page(browser, live_server):
 def signed_out_page(browser, live_server):
     """A page of a browser nobody signed in."""
     yield from _page(browser, live_server, signed_in=False)
+
+
+# The layouts a view is checked at: a wide screen, and a narrow window.
+WIDTHS = [1400, 800]
+
+
+@pytest.fixture(params=WIDTHS, ids=lambda w: f"{w}px")
+def wide(request, page):
+    """``page`` at each of WIDTHS (``page.width`` says which)."""
+    page.set_viewport_size({"width": request.param, "height": 900})
+    page.width = request.param
+    return page

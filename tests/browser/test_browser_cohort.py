@@ -7,18 +7,9 @@ import pytest
 
 pytest.importorskip("playwright.sync_api", reason="browser tests need Playwright for Python")
 
-from app_driver import open_view, screenshot, wait_for_query
+from app_driver import open_view, screenshot, trace_names, wait_for_query
 from factories import FAST
 from playwright.sync_api import expect
-
-WIDTHS = [1400, 800]
-
-
-@pytest.fixture(params=WIDTHS, ids=lambda w: f"{w}px")
-def wide(request, page):
-    page.set_viewport_size({"width": request.param, "height": 900})
-    page.width = request.param
-    return page
 
 
 def cohort_session(live_server, answers=0, **body):
@@ -30,10 +21,6 @@ def cohort_session(live_server, answers=0, **body):
     if answers:
         assert http.post(f"/api/sessions/{sid}/auto", json={"n": answers}).status_code == 200
     return sid, http
-
-
-def trace_names(locator):
-    return locator.evaluate("el => el.data.map((t) => t.name)")
 
 
 def test_each_treatment_is_a_fan_with_its_worst_patient_and_one_can_be_followed(wide, live_server):

@@ -11,18 +11,9 @@ import pytest
 
 pytest.importorskip("playwright.sync_api", reason="browser tests need Playwright for Python")
 
-from app_driver import card_ids, open_view, place_all, screenshot, wait_for_query
+from app_driver import card_ids, open_view, place_all, screenshot, trace_names, wait_for_query
 from factories import FAST
 from playwright.sync_api import expect
-
-WIDTHS = [1400, 800]
-
-
-@pytest.fixture(params=WIDTHS, ids=lambda w: f"{w}px")
-def wide(request, page):
-    page.set_viewport_size({"width": request.param, "height": 900})
-    page.width = request.param
-    return page
 
 
 def new_session(live_server, answers=0, **body):
@@ -32,10 +23,6 @@ def new_session(live_server, answers=0, **body):
     if answers:
         assert http.post(f"/api/sessions/{sid}/auto", json={"n": answers}).status_code == 200
     return sid, http
-
-
-def trace_names(locator):
-    return locator.evaluate("el => el.data.map((t) => t.name)")
 
 
 def test_survival_at_the_sessions_month_tells_treatments_apart(wide, live_server):

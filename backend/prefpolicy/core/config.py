@@ -18,6 +18,7 @@ from .cohort import DEFAULT_DISTRIBUTION, MAX_PATIENTS, Cohort, check_distributi
 from .features import BinLayout
 from .policy import N_PARAMS
 from .queries import QUERY_MODES
+from .ranking_base import SOLVERS
 
 METHODS = ("ppl-ei", "ppl", "ppl-parametric", "es")
 DEFAULT_METHOD = "ppl-ei"
@@ -25,7 +26,6 @@ CENTRES = ("fixed", "moving")
 # Solvers of the RankSVM problem (P) of ppl and ppl-parametric: the same problem,
 # solved exactly (certified by the optimality conditions of every pair), or by
 # liblinear's dual coordinate descent, which may stop at max_iter short of the optimum.
-SOLVERS = ("exact", "liblinear")
 DEFAULT_SOLVER = "exact"
 # The solver of every config stored before the setting existed: read back with it,
 # such a session replays exactly as it was recorded.
