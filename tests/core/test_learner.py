@@ -2,6 +2,7 @@
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -296,3 +297,19 @@ def test_utility_of_policies_is_the_learned_linear_function():
     assert learner.utility(3) == pytest.approx([mu @ weights])
     es = drive(Learner(LearnerConfig(method="es", query_mode="archive"), seed=4), OracleExpert(), 4)
     assert np.all(es.utility([0, 1, 2]) == 0) and es.utility_weights() is None
+
+
+EXACT_V1 = Path(__file__).parent.parent / "fixtures" / "exact-solver-v1.json"
+
+
+@pytest.mark.parametrize("case", json.loads(EXACT_V1.read_text())["cases"],
+                         ids=lambda c: f"{c['config']['method']}-{c['config']['query_mode']}")
+def test_exact_solver_runs_recorded_before_its_speed_ups_replay_bit_for_bit(case):
+    # Sessions created with solver="exact" must keep their policies and J_t to
+    # the last bit, whatever the solver's path to its certified partition.
+    learner = Learner(LearnerConfig.from_dict(case["config"]), seed=case["seed"])
+    for answer in case["answers"]:
+        learner.tell(answer)
+    assert [[x.hex() for x in row] for row in learner._params.tolist()] == case["params"]
+    assert [float(x).hex() for x in learner.utility(range(len(case["params"])))] == case["utility"]
+    assert learner.best == case["best"]
