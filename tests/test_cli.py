@@ -149,7 +149,7 @@ def test_bench_quick_writes_every_figure_to_json_and_markdown(tmp_path):
         ("ppl-parametric", 3), ("ppl-parametric", 5)]
     assert rows[0]["exponent_from_previous"] is None and "exponent_from_previous" in rows[1]
     assert {(r["query_mode"], r["archive"]) for r in results["api"]} == {
-        ("archive", 3), ("archive", 5), ("ranking", 3), ("ranking", 5)}
+        (mode, size) for mode in ("pair", "ranking", "archive") for size in (3, 5)}
     (load,) = results["throughput"]
     assert load["workers"] == 2 and load["errors"] == 0
     assert load["answers"] == load["clients"] * load["answers_per_client"]

@@ -21,7 +21,7 @@ import statistics
 import tempfile
 import time
 import warnings
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 from threadpoolctl import threadpool_limits
@@ -56,21 +56,35 @@ def _in_process_client(tmp: str, password: str | None = None, **settings):
     return TestClient(app, headers={"Authorization": f"Bearer {token}"}), token
 
 
-def answer_latency(sizes: Sequence[int] = (10, 50, 200), query_modes: Sequence[str] = ("archive",),
-                   repeats: int = 20, method: str = "ppl") -> list[dict]:
-    """Median and 95th percentile of answer → next query, in ms, per (mode, archive size)."""
+# The issue's latency targets: pair and ranking modes to 400, archive mode
+# (the whole archive shown) to 200.
+DEFAULT_PLAN = {"pair": (10, 50, 200, 400), "ranking": (10, 50, 200, 400),
+                "archive": (10, 50, 200)}
+# Answers one ``auto`` request may give while a session grows to a size.
+GROW_STEP = 20
+
+
+def answer_latency(plan: Mapping[str, Sequence[int]] = DEFAULT_PLAN, repeats: int = 20,
+                   method: str = "ppl") -> list[dict]:
+    """Median and 95th percentile of answer → next query, in ms, per (mode, archive size).
+
+    ``plan`` maps each query mode to its archive sizes; one session per mode
+    grows through them.
+    """
     rows = []
     with tempfile.TemporaryDirectory() as tmp, warnings.catch_warnings():
         warnings.simplefilter("ignore")
         client, _ = _in_process_client(tmp)
-        for mode in query_modes:
+        for mode, sizes in plan.items():
             session = client.post("/api/sessions", json={
                 "name": f"bench {mode}", "method": method, "query_mode": mode, "seed": 0,
                 "expert": {"kind": "emulated"}}).json()
             sid = session["id"]
             for size in sorted(sizes):
-                while client.get(f"/api/sessions/{sid}").json()["n_calls"] < size:
-                    client.post(f"/api/sessions/{sid}/auto", json={"n": 1})
+                while (calls := client.get(f"/api/sessions/{sid}").json()["n_calls"]) < size:
+                    grown = client.post(f"/api/sessions/{sid}/auto",
+                                        json={"n": min(GROW_STEP, size - calls)})
+                    assert grown.status_code == 200, grown.text
                 query = client.get(f"/api/sessions/{sid}/query").json()
                 body = {"query_id": query["id"], "ranking": oracle_answer(query)}
                 times = []
@@ -136,16 +150,25 @@ def markdown(rows: Sequence[dict]) -> str:
     return "\n".join(lines)
 
 
+def parse_plan(text: str) -> dict[str, tuple[int, ...]]:
+    """``pair=10,50;archive=10,200`` → {"pair": (10, 50), "archive": (10, 200)}."""
+    plan = {}
+    for part in filter(None, (p.strip() for p in text.split(";"))):
+        mode, _, sizes = part.partition("=")
+        plan[mode.strip()] = tuple(int(s) for s in sizes.split(","))
+    return plan
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--sizes", default="10,50,200")
-    parser.add_argument("--modes", default="archive,ranking")
+    parser.add_argument("--plan", default=";".join(f"{m}={','.join(map(str, s))}"
+                                                   for m, s in DEFAULT_PLAN.items()),
+                        help="query modes and their archive sizes, e.g. pair=10,400;archive=200")
     parser.add_argument("--repeats", type=int, default=20)
     parser.add_argument("--out", type=Path, help="Also write the table to this markdown file.")
     args = parser.parse_args(argv)
     with threadpool_limits(limits=1):  # as the server runs
-        rows = answer_latency([int(s) for s in args.sizes.split(",")], args.modes.split(","),
-                              args.repeats)
+        rows = answer_latency(parse_plan(args.plan), args.repeats)
     table = markdown(rows)
     print(table)
     if args.out is not None:

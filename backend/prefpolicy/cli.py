@@ -192,7 +192,6 @@ def serve(
 
 
 BENCH_SIZES = "10,50,200,400"
-BENCH_API_SIZES = "10,50,200"
 QUICK_SIZES = "3,5"
 # --quick exercises every measurement at a toy scale, for a test.
 QUICK_REPRODUCE = ("--runs", "2", "--calls", "4", "--methods", "ppl,es", "--jobs", "1")
@@ -216,7 +215,9 @@ def bench(
     sizes: Annotated[Optional[str], typer.Option(
         help=f"Archive sizes for the learner iteration [default: {BENCH_SIZES}].")] = None,
     api_sizes: Annotated[Optional[str], typer.Option(
-        help=f"Archive sizes for the API latency [default: {BENCH_API_SIZES}].")] = None,
+        help="Archive sizes for the API latency, in pair, ranking and archive modes "
+             "[default: 10,50,200,400 in pair and ranking modes, 10,50,200 in archive mode]."
+    )] = None,
     repeats: Annotated[Optional[int], typer.Option(
         min=1, help="Repeats per figure, medians reported [default: 5].")] = None,
     api: Annotated[bool, typer.Option(
@@ -241,8 +242,11 @@ def bench(
     from . import bench as b
 
     archive_sizes = _sizes(sizes or (QUICK_SIZES if quick else BENCH_SIZES), "--sizes")
-    latency_sizes = _sizes(api_sizes or (QUICK_SIZES if quick else BENCH_API_SIZES),
-                           "--api-sizes")
+    if api_sizes or quick:
+        chosen = _sizes(api_sizes or QUICK_SIZES, "--api-sizes")
+        latency_plan = {mode: chosen for mode in ("pair", "ranking", "archive")}
+    else:
+        from .bench_api import DEFAULT_PLAN as latency_plan
     repeats = repeats or (1 if quick else 5)
     say = partial(typer.echo, err=True)
     results: dict = {"machine": f"{platform.machine()}, {os.cpu_count()} cores, "
@@ -272,7 +276,7 @@ def bench(
 
         say("API: answer → next query …")
         load["api"] = b.load_average()
-        results["api"] = answer_latency(latency_sizes, ("archive", "ranking"), repeats * 4)
+        results["api"] = answer_latency(latency_plan, repeats * 4)
         say("API: credentials …")
         results["auth"] = auth_costs(repeats=3 if quick else 20)
         if quick:
