@@ -11,7 +11,7 @@ import numpy as np
 
 from . import bounds, outcomes
 from .bounds import OutOfBounds, check_config
-from .core.config import DEFAULT_SOLVER, constant_dose_params
+from .core.config import DEFAULT_SOLVER, SOLVER_REVISION, constant_dose_params
 from .core.experts import expert_spec, make_expert
 from .core.learner import LearnerConfig
 from .core.preferences import AnswerError
@@ -29,7 +29,8 @@ def learner_config(*, method: str, query_mode: str, ranking_size: int, patient: 
     settings = _integral(settings)
     try:
         # A new session gets today's solver; from_dict reads a config without one as stored.
-        config = LearnerConfig.from_dict({"solver": DEFAULT_SOLVER, **settings,
+        config = LearnerConfig.from_dict({"solver": DEFAULT_SOLVER,
+                                          "solver_revision": SOLVER_REVISION, **settings,
                                           "method": method, "query_mode": query_mode,
                                           "ranking_size": ranking_size, "patient": dict(patient),
                                           "cohort": dict(cohort or {})})
@@ -61,7 +62,8 @@ def _named(message: str) -> str:
     field = name.split("[")[0]
     if field in bounds.PATIENT:
         return f"{_request_field('patient.' + name)} {rest}"
-    if field in bounds.SETTINGS or field in ("initial_params", "centre", "solver"):
+    if field in bounds.SETTINGS or field in ("initial_params", "centre", "solver",
+                                             "solver_revision"):
         return f"{_request_field(name)} {rest}"
     return message
 

@@ -150,7 +150,7 @@ def test_every_learner_setting_has_a_range():
 
     numeric = {f.name for f in fields(LearnerConfig)} - {
         "method", "query_mode", "centre", "patient", "bins", "initial_params", "cohort",
-        "solver"}
+        "solver", "solver_revision"}
     assert numeric == set(bounds.SETTINGS)
     assert json.dumps(bounds.table())  # plain data
 
@@ -229,3 +229,15 @@ def test_auto_counts_each_answers_own_cost_and_stops_before_five_seconds_of_them
     # The answers' own cost alone allows 196; the refits of J_t take some more.
     assert 150 < response.json()["n_answers"] <= bounds.MAX_REQUEST_NS // per_answer < 200
     assert "each answer costs about 25 ms" in response.headers["Prefpolicy-Auto-Stopped"]
+
+
+def test_a_new_session_gets_the_latest_solver_revision_and_may_ask_for_the_first(client):
+    latest = make_session(client, method="ppl", settings=FAST)
+    doc = client.get(f"/api/sessions/{latest['id']}/export").json()
+    assert doc["session"]["config"]["solver"] == "exact"
+    assert doc["session"]["config"]["solver_revision"] == 2
+    first = make_session(client, method="ppl", settings={**FAST, "solver_revision": 1})
+    doc = client.get(f"/api/sessions/{first['id']}/export").json()
+    assert doc["session"]["config"]["solver_revision"] == 1
+    refused(client, {"method": "ppl", "settings": {**FAST, "solver_revision": 3}},
+            "solver_revision")

@@ -255,6 +255,15 @@ def test_bad_configurations_are_refused(kwargs, message):
         LearnerConfig(**kwargs)
 
 
+def test_a_config_stored_before_solver_revisions_reads_as_revision_1():
+    stored = LearnerConfig(method="ppl").to_dict()
+    assert stored["solver_revision"] == 2  # new configs: the latest
+    del stored["solver_revision"]
+    assert LearnerConfig.from_dict(stored).solver_revision == 1
+    with pytest.raises(ValueError, match="solver_revision must be one of 1, 2"):
+        LearnerConfig(solver_revision=3)
+
+
 def test_config_round_trips_through_a_dict():
     config = LearnerConfig(method="ppl-parametric", patient={"tumor0": 2.0}, bins={"dose_bins": 5})
     assert LearnerConfig.from_dict(json.loads(json.dumps(config.to_dict()))) == config

@@ -4,7 +4,7 @@ from scipy.optimize import lsq_linear
 from sklearn.metrics.pairwise import rbf_kernel
 from sklearn.utils.estimator_checks import parametrize_with_checks
 
-from prefpolicy.core import ranking
+from prefpolicy.core import ranking, ranking_exact, ranking_ipm
 from prefpolicy.core.cancer import CancerTreatment
 from prefpolicy.core.features import BinLayout, visitation
 from prefpolicy.core.policy import random_params
@@ -99,12 +99,13 @@ CASES = [total_order, with_ties, partial_order, duplicate_rows, single_pair,
          multiplicities, low_rank, lattice]
 
 
+@pytest.mark.parametrize("revision", [1, 2])
 @pytest.mark.parametrize("C", C_VALUES)
 @pytest.mark.parametrize("case", CASES)
-def test_exact_is_optimal(case, C):
+def test_exact_is_optimal(case, C, revision):
     rng = np.random.default_rng(CASES.index(case))
     X, pairs = case(rng)
-    exact = LinearRankSVM(C=C, solver="exact").fit(X, pairs=pairs)
+    exact = LinearRankSVM(C=C, solver="exact", revision=revision).fit(X, pairs=pairs)
     assert exact.converged_ and not exact.fallback_ and exact.kkt_violation_ <= 1.0
     residual, gap = certificate(exact.coef_, X, pairs, C)
     assert residual < 1e-6 and gap < 1e-8
@@ -171,8 +172,8 @@ def test_uncertified_exact_falls_back_to_tight_liblinear(monkeypatch):
 
     solve = ranking.solve_exact
 
-    def give_up(Z, local, bound):
-        found = solve(Z, local, bound)
+    def give_up(Z, local, bound, **options):
+        found = solve(Z, local, bound, **options)
         return found._replace(certified=False, kkt_violation=np.inf)
 
     monkeypatch.setattr(ranking, "solve_exact", give_up)
@@ -208,3 +209,62 @@ def test_kernel_exact_is_optimal_in_the_rkhs(C):
 @parametrize_with_checks([LinearRankSVM(solver="exact"), KernelRankSVM(solver="exact")])
 def test_sklearn_compatible_exact(estimator, check):
     check(estimator)
+
+
+def drifting_policies(t=210, seed=5):
+    """Policy parameters along a random walk, fully ordered by a noisy score: the
+    kernel problem of PPL-Parametric, where most of the 21,945 pairs end at C."""
+    rng = np.random.default_rng(seed)
+    theta = np.cumsum(rng.normal(scale=0.15, size=(t, 41)), axis=0)
+    score = theta[:, 0] + 0.3 * np.sin(theta[:, 1]) + 0.5 * rng.normal(size=t)
+    return theta, pairs_from_levels(score)
+
+
+def test_revision_2_certifies_a_large_degenerate_fit_by_its_duality_gap():
+    X, pairs = drifting_policies()
+    assert len(pairs) >= ranking_exact.SHRINK_ABOVE  # large enough to shrink
+    first = KernelRankSVM(C=10.0, gamma=1e-3, solver="exact", revision=1).fit(X, pairs=pairs)
+    second = KernelRankSVM(C=10.0, gamma=1e-3, solver="exact", revision=2).fit(X, pairs=pairs)
+    assert first.linear_.kkt_violation_ <= 1.0 and np.isnan(first.linear_.duality_gap_)
+    fit = second.linear_
+    assert fit.converged_ and not fit.fallback_
+    # No partition passed here: the certificate is the gap.
+    assert fit.kkt_violation_ > 1.0 and 0.0 <= fit.duality_gap_ <= ranking_exact.GAP_TOL
+    best = kernel_objective(first, X, pairs, 10.0)
+    ours = kernel_objective(second, X, pairs, 10.0)
+    # Within the gap of the optimum, and never below it beyond rounding.
+    assert best * (1 - 1e-12) <= ours <= best * (1 + ranking_exact.GAP_TOL)
+    u, r = second.decision_function(X), first.decision_function(X)
+    clear = np.abs(r[:, None] - r[None, :]) > 1e-4 * (1.0 + np.abs(r).max())
+    assert np.array_equal(np.sign(u[:, None] - u[None, :])[clear],
+                          np.sign(r[:, None] - r[None, :])[clear])
+
+
+def test_pairs_frozen_wrongly_by_shrinking_still_give_the_optimum(monkeypatch):
+    X, pairs = drifting_policies()
+    reference = KernelRankSVM(C=10.0, gamma=1e-3, solver="exact", revision=1).fit(X, pairs=pairs)
+    runs = []
+    start, shrink = ranking_ipm.InteriorPoint.__init__, ranking_ipm.InteriorPoint.shrink
+
+    def counted(self, *args, **kwargs):
+        runs.append(1)
+        start(self, *args, **kwargs)
+
+    monkeypatch.setattr(ranking_ipm.InteriorPoint, "__init__", counted)
+    KernelRankSVM(C=10.0, gamma=1e-3, solver="exact").fit(X, pairs=pairs)
+    normal = len(runs)
+    # Freezing early and on a loose test: some pairs land at the wrong bound.
+    monkeypatch.setattr(ranking_exact, "SHRINK_GAP", 1.0)
+    monkeypatch.setattr(ranking_ipm.InteriorPoint, "shrink",
+                        lambda self, ratio=1e-3: shrink(self, ratio=3.0))
+    runs.clear()
+    rash = KernelRankSVM(C=10.0, gamma=1e-3, solver="exact").fit(X, pairs=pairs)
+    assert len(runs) > normal  # the gap stayed open, and the solver started again
+    assert rash.linear_.converged_ and not rash.linear_.fallback_
+    best = kernel_objective(reference, X, pairs, 10.0)
+    assert kernel_objective(rash, X, pairs, 10.0) <= best * (1 + ranking_exact.GAP_TOL)
+
+
+def test_unknown_revision_raises():
+    with pytest.raises(ValueError, match="revision must be one of"):
+        LinearRankSVM(solver="exact", revision=3).fit(np.eye(3), pairs=[[0, 1]])

@@ -24,6 +24,7 @@ from pydantic import (
 from .. import bounds
 from ..core.cohort import DRAWABLE, MAX_PATIENTS
 from ..core.config import SOLVERS
+from ..core.ranking_exact import REVISIONS
 from ..outcomes import MAX_PLANNED, PLANNED_ANSWERS, REFERENCE_DOSE, SURVIVAL_MONTH
 from ..store.models import MAX_NOTE
 from .responses import (  # noqa: F401  (every body of the API, importable from here)
@@ -120,6 +121,11 @@ def settings_schema() -> dict:
     props["solver"] = {"enum": list(SOLVERS), "title": "solver",
                        "description": "How ppl and ppl-parametric solve the RankSVM problem (P): "
                                       "exactly (the default) or with liblinear."}
+    props["solver_revision"] = {
+        "enum": list(REVISIONS), "title": "solver_revision",
+        "description": "Revision of the exact solver: 2 (the default) also accepts a duality "
+                       "gap of at most 1e-10 of the objective and is faster on large archives; "
+                       "1 replays sessions created before revisions were recorded."}
     props["initial_params"] = {"type": "array", "items": _number("θ_k", *bounds.PARAMETER),
                                "minItems": N_PARAMS, "maxItems": N_PARAMS,
                                "title": "initial_params"}

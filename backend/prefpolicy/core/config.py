@@ -19,6 +19,7 @@ from .features import BinLayout
 from .policy import N_PARAMS
 from .queries import QUERY_MODES
 from .ranking_base import SOLVERS
+from .ranking_exact import REVISIONS
 
 METHODS = ("ppl-ei", "ppl", "ppl-parametric", "es")
 DEFAULT_METHOD = "ppl-ei"
@@ -30,6 +31,10 @@ DEFAULT_SOLVER = "exact"
 # The solver of every config stored before the setting existed: read back with it,
 # such a session replays exactly as it was recorded.
 STORED_SOLVER = "liblinear"
+# Revision of the exact solver for new configs, and for every config stored
+# before revisions were recorded (those replay bit for bit with revision 1).
+SOLVER_REVISION = 2
+STORED_SOLVER_REVISION = 1
 # RankSVM C by method, chosen on 41-run sweeps of C over 0.01 … 1e5 (see
 # docs/figure1.md): PPL improves steadily with C up to about 1e3 and then
 # levels off; PPL-Parametric shows no trend and does best, by a little, at 10.
@@ -94,6 +99,13 @@ class LearnerConfig:
         How ``ppl`` and ``ppl-parametric`` solve the RankSVM problem (P):
         exactly, or with liblinear (the solver of sessions stored before this
         setting, which :meth:`from_dict` reads back with it).
+    solver_revision : {1, 2}, default=2
+        Revision of the exact solver (see
+        :func:`prefpolicy.core.ranking_exact.solve_exact`): 2 also accepts an
+        iterate whose duality gap is at most 1e-10 of the objective, and is
+        several times faster on large, degenerate problems; 1 is the first
+        revision, which :meth:`from_dict` reads a config stored without this
+        setting with, so that its session replays bit for bit.
     centre : {"fixed", "moving"}, default="fixed"
         ``fixed``: all self-training offspring perturb the current best
         policy; ``moving``: after each round the centre moves to the best
@@ -138,6 +150,7 @@ class LearnerConfig:
     gamma: float = 1e-3
     centre: str = "fixed"
     solver: str = DEFAULT_SOLVER
+    solver_revision: int = SOLVER_REVISION
     prior_scale: float = 3.0
     restart_share: float = 0.5
     tie_scale: float | None = None
@@ -156,6 +169,9 @@ class LearnerConfig:
             raise ValueError(f"centre must be one of {', '.join(CENTRES)}, got {self.centre!r}")
         if self.solver not in SOLVERS:
             raise ValueError(f"solver must be one of {', '.join(SOLVERS)}, got {self.solver!r}")
+        if isinstance(self.solver_revision, bool) or self.solver_revision not in REVISIONS:
+            raise ValueError(f"solver_revision must be one of {', '.join(map(str, REVISIONS))}, "
+                             f"got {self.solver_revision!r}")
         for name in ("ranking_size", "rounds", "offspring"):
             value = getattr(self, name)
             if name == "rounds" and value is None:
@@ -235,13 +251,16 @@ class LearnerConfig:
     @classmethod
     def from_dict(cls, data: Mapping) -> LearnerConfig:
         """The config of a stored dict (:meth:`to_dict`); one without ``solver`` was
-        stored before the setting existed and is read with ``STORED_SOLVER``."""
+        stored before the setting existed and is read with ``STORED_SOLVER``, one
+        without ``solver_revision`` with ``STORED_SOLVER_REVISION``."""
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(data) - known)
         if unknown:
             raise ValueError(f"unknown learner setting(s): {', '.join(unknown)}")
         if "solver" not in data:  # stored before the setting existed
             data = {**data, "solver": STORED_SOLVER}
+        if "solver_revision" not in data:
+            data = {**data, "solver_revision": STORED_SOLVER_REVISION}
         return cls(**data)
 
 

@@ -226,7 +226,8 @@ class Learner(Saving):
         cfg = self.config
         self._pending_fit = None
         if cfg.method == "ppl":
-            model = LinearRankSVM(C=cfg.svm_C, solver=cfg.solver).fit(
+            model = LinearRankSVM(C=cfg.svm_C, solver=cfg.solver,
+                                  revision=cfg.solver_revision).fit(
                 self._features[:n], pairs=pairs)
             self._utility = model.coef_
         elif cfg.method == "ppl-ei":
@@ -237,7 +238,8 @@ class Learner(Saving):
             # Before the first answer J is the prior's mean, 0, as for ``ppl``.
             self._utility = self._posterior.coef_ if len(pairs) else None
         else:
-            model = KernelRankSVM(C=cfg.svm_C, gamma=cfg.gamma, solver=cfg.solver).fit(
+            model = KernelRankSVM(C=cfg.svm_C, gamma=cfg.gamma, solver=cfg.solver,
+                                  revision=cfg.solver_revision).fit(
                 self._features[:n], pairs=pairs)
             self._utility = model.alpha_
 

@@ -52,6 +52,11 @@ class LinearRankSVM(RankerMixin, BaseEstimator):
         and ``tol`` and ``max_iter`` only matter if it falls back to
         liblinear.  Both solve the same problem; liblinear, being the
         default, keeps earlier fits reproducible bit for bit.
+    revision : {1, 2}, default=2
+        Revision of the ``"exact"`` solver (:func:`~prefpolicy.core.ranking_exact.solve_exact`):
+        2 also accepts a duality gap of at most ``GAP_TOL`` (1e-10) of the
+        objective over every pair, and needs far fewer iterations on large,
+        degenerate problems; 1 replays fits made with it bit for bit.
 
     Attributes
     ----------
@@ -74,7 +79,11 @@ class LinearRankSVM(RankerMixin, BaseEstimator):
     kkt_violation_ : float
         ``"exact"`` only, NaN for liblinear: the largest violation of an
         optimality condition of (P) at the solution, in units of its rounding
-        tolerance (≤ 1 means certified).
+        tolerance (≤ 1 means certified by them).
+    duality_gap_ : float
+        ``"exact"`` revision 2 only, else NaN: the relative duality gap
+        (P(w) - D(alpha)) / P(w) over every pair, which bounds how far the
+        objective lies above the optimum.
     fallback_ : bool
         True when ``"exact"`` could not certify a solution; the answer is
         then liblinear's at ``tol=1e-10`` within ``max_iter`` or the best
@@ -83,16 +92,18 @@ class LinearRankSVM(RankerMixin, BaseEstimator):
         Always False for liblinear.
     """
 
-    def __init__(self, C=1.0, tol=1e-4, max_iter=1000, solver="liblinear"):
+    def __init__(self, C=1.0, tol=1e-4, max_iter=1000, solver="liblinear", revision=2):
         self.C = C
         self.tol = tol
         self.max_iter = max_iter
         self.solver = solver
+        self.revision = revision
 
     def _fit(self, X, pairs):
         self.coef_ = np.zeros(X.shape[1])
         self.converged_, self.n_rounds_, self.n_active_pairs_ = True, 0, 0
         self.kkt_violation_ = 0.0 if self.solver == "exact" else np.nan
+        self.duality_gap_ = 0.0 if self.solver == "exact" and self.revision >= 2 else np.nan
         self.fallback_ = False
         if self.n_pairs_ == 0:
             return
@@ -126,9 +137,10 @@ class LinearRankSVM(RankerMixin, BaseEstimator):
         self.coef_ = basis @ v
 
     def _solve_exact(self, Z, pairs, weight):
-        found = solve_exact(Z, pairs, self.C * weight)
+        found = solve_exact(Z, pairs, self.C * weight, revision=self.revision)
         self.n_rounds_ = found.n_steps
         self.kkt_violation_ = found.kkt_violation
+        self.duality_gap_ = found.gap
         self.converged_ = found.certified
         if found.certified:
             self.n_active_pairs_ = int(weight[found.alpha > 0].sum())
@@ -229,6 +241,8 @@ class KernelRankSVM(RankerMixin, BaseEstimator):
     solver : {"liblinear", "exact"}, default="liblinear"
         Solver of the linear problem on the empirical kernel map, see
         :class:`LinearRankSVM`.
+    revision : {1, 2}, default=2
+        Revision of the ``"exact"`` solver, see :class:`LinearRankSVM`.
 
     Attributes
     ----------
@@ -246,12 +260,14 @@ class KernelRankSVM(RankerMixin, BaseEstimator):
         Number of pairs handed to the solver (pairs of identical rows are dropped).
     """
 
-    def __init__(self, C=1.0, gamma=1e-3, tol=1e-4, max_iter=1000, solver="liblinear"):
+    def __init__(self, C=1.0, gamma=1e-3, tol=1e-4, max_iter=1000, solver="liblinear",
+                 revision=2):
         self.C = C
         self.gamma = gamma
         self.tol = tol
         self.max_iter = max_iter
         self.solver = solver
+        self.revision = revision
 
     def _fit(self, X, pairs):
         # Representer theorem: the optimal f is a combination of k(., x_i) over
@@ -267,7 +283,7 @@ class KernelRankSVM(RankerMixin, BaseEstimator):
         self.X_fit_ = X.copy()
         self.components_ = U / np.sqrt(lam)
         self.linear_ = LinearRankSVM(C=self.C, tol=self.tol, max_iter=self.max_iter,
-                                     solver=self.solver)
+                                     solver=self.solver, revision=self.revision)
         # On the training set Phi(X) = K U diag(lam)^-1/2 = U diag(lam)^1/2.
         self.linear_.fit(U * np.sqrt(lam), pairs=pairs)
         self.alpha_ = self.components_ @ self.linear_.coef_

@@ -6,6 +6,7 @@ import numbers
 import numpy as np
 from sklearn.utils.validation import check_is_fitted, validate_data
 
+from .ranking_exact import REVISIONS
 from .ranking_rows import row_labels
 
 SOLVERS = ("liblinear", "exact")
@@ -76,6 +77,8 @@ def _check_params(est):
         raise ValueError(f"max_iter must be a positive integer, got {est.max_iter!r}.")
     if not isinstance(est.solver, str) or est.solver not in SOLVERS:
         raise ValueError(f"solver must be one of {SOLVERS}, got {est.solver!r}.")
+    if isinstance(est.revision, bool) or est.revision not in REVISIONS:
+        raise ValueError(f"revision must be one of {REVISIONS}, got {est.revision!r}.")
 
 
 class RankerMixin:

@@ -1,0 +1,168 @@
+"""The pair differences D of problem (P), applied without ever being formed.
+
+Row k of D is z_i - z_j for the pair k = (i, j) of rows of Z.  Margins D v are
+differences of the utilities Z v, products D.T x land on the items with
+bincount, and D.T diag(w) D goes through the item Laplacian: nothing of size
+n_pairs x rank is built.
+"""
+
+import numpy as np
+from scipy import linalg
+
+__all__ = ["PairDifferences"]
+
+_EPS = np.finfo(np.float64).eps
+
+
+class PairDifferences:
+    """The pair differences of Z, applied without ever being formed."""
+
+    def __init__(self, Z, pairs, bound, revision=1):
+        self.Z = Z
+        self.i, self.j = pairs[:, 0], pairs[:, 1]
+        self.b = bound
+        self.t, self.r = Z.shape
+        self.z_norm = float(np.sqrt(np.einsum("ij,ij->i", Z, Z).max()))
+        self.revision = revision
+        self._cells = None
+
+    def margins(self, v):
+        """D v."""
+        u = self.Z @ v
+        return u[self.i] - u[self.j]
+
+    def items(self, values, mask=None):
+        """E.T values: what the pairs carry onto their two items."""
+        i, j = (self.i, self.j) if mask is None else (self.i[mask], self.j[mask])
+        return np.bincount(i, values, self.t) - np.bincount(j, values, self.t)
+
+    def lengths(self, chunk=4096):
+        """||z_i - z_j||^2 of every pair, a chunk of differences at a time."""
+        if self.revision >= 2 and self.t <= 2000:
+            # Through the items' Gram matrix: t^2 r instead of n_pairs r.  Only
+            # a heuristic's scale (which bound a multiplier heads for), where
+            # the cancellation of nearly equal items does no harm.
+            G = self.Z @ self.Z.T
+            sq = np.diag(G)
+            return np.maximum(sq[self.i] + sq[self.j] - 2.0 * G[self.i, self.j], 0.0)
+        out = np.empty(len(self.i))
+        for start in range(0, len(out), chunk):
+            D = self.Z[self.i[start:start + chunk]] - self.Z[self.j[start:start + chunk]]
+            out[start:start + chunk] = np.einsum("ij,ij->i", D, D)
+        return out
+
+    def transpose(self, values, mask=None):
+        """D.T values."""
+        return self.Z.T @ self.items(values, mask)
+
+    def gram(self, values, mask=None):
+        """D.T diag(values) D, through the item Laplacian."""
+        t = self.t
+        if self.revision >= 2:
+            # One bincount of the pairs instead of four: the Laplacian is the
+            # degrees less the weights W + W.T.
+            if mask is None:
+                if self._cells is None:
+                    self._cells = self.i * t + self.j
+                cells, i, j, w = self._cells, self.i, self.j, values
+            else:
+                i, j, w = self.i[mask], self.j[mask], values
+                cells = i * t + j
+            W = np.bincount(cells, w, t * t).reshape(t, t)
+            lap = -(W + W.T)
+            lap[np.diag_indices(t)] += np.bincount(i, w, t) + np.bincount(j, w, t)
+            return self.Z.T @ (lap @ self.Z)
+        if mask is None:
+            if self._cells is None:
+                i, j = self.i, self.j
+                self._cells = np.concatenate((i * t + i, j * t + j, i * t + j, j * t + i))
+            cells = self._cells
+        else:
+            i, j = self.i[mask], self.j[mask]
+            cells = np.concatenate((i * t + i, j * t + j, i * t + j, j * t + i))
+        lap = np.bincount(cells, np.concatenate((values, values, -values, -values)), t * t)
+        return self.Z.T @ (lap.reshape(t, t) @ self.Z)
+
+    def solve_partition(self, free, upper, alpha0):
+        """v and alpha with alpha_U = b, alpha_L = 0 and margin exactly 1 on F.
+
+        ``alpha0`` are approximate multipliers: when the free differences are
+        dependent, the multipliers of F are not unique (v is) and the ones
+        closest to ``alpha0`` are returned.
+        """
+        alpha = np.where(upper, self.b, 0.0)
+        v_upper = self.transpose(alpha)
+        n_free = int(free.sum())
+        if n_free == 0:
+            return v_upper, alpha
+        rhs = 1.0 - self.margins(v_upper)[free]
+        if n_free <= self.r:
+            D = self.Z[self.i[free]] - self.Z[self.j[free]]
+            G = D @ D.T
+            try:
+                a_free = linalg.cho_solve(linalg.cho_factor(G), rhs)
+            except linalg.LinAlgError:
+                a_free = None
+            # A factor that exists only through rounding fails the first
+            # check; nearly dependent differences, the second: their unique
+            # multipliers are far from any admissible ones.
+            bf = self.b[free]
+            if a_free is not None and np.linalg.norm(G @ a_free - rhs) <= (
+                    1e-10 * np.linalg.norm(rhs) + 1e-12) and np.all(
+                    (a_free >= -1e-9 * bf) & (a_free <= (1 + 1e-9) * bf)):
+                alpha[free] = a_free
+                return v_upper + D.T @ a_free, alpha
+        # Dependent or nearly dependent differences: v is unique, alpha_F is
+        # not.  alpha_F = a0 + W D y is the admissible change from the
+        # interior-point multipliers a0 smallest in the W^-1 norm (W is small
+        # near a bound, so those barely move).  With v0 = v_U + D.T a0 and
+        # M = D.T W D, v = v0 + M y and D v = 1 give, multiplied by D.T W,
+        # M^2 y = q = D.T W (1 - D v0): M y = M^+ q and y = M^+ M^+ q.
+        a0 = alpha0[free]
+        bf = self.b[free]
+        room = np.minimum(a0, bf - a0)
+        wts = np.maximum(room, 1e-3 * bf) ** 2 / bf
+        M = self.gram(wts, free)
+        lam, V = np.linalg.eigh(M)
+        keep = lam > lam[-1] * self.r * 64 * _EPS
+        V, lam = V[:, keep], lam[keep]
+
+        def pinv(x):
+            return V @ ((V.T @ x) / lam)
+
+        v = v_upper + self.transpose(a0, free)
+        alpha[free] = a0
+        resid = np.zeros(len(self.b))
+        # Refinement: the residual left by rounding and by the dropped
+        # eigenvalues is solved for again.
+        for _ in range(3):
+            resid[free] = wts * (1.0 - self.margins(v)[free])
+            My = pinv(self.transpose(resid))
+            alpha[free] += wts * self.margins(pinv(My))[free]
+            v = v + My
+        return v, alpha
+
+    def relative_gap(self, v, alpha, margin):
+        """(P(v) - D(alpha)) / P(v) for v = D.T alpha: P(v) - P* <= this * P(v).
+
+        With v = D.T alpha, P(v) - D(alpha) = ||v||^2 - sum alpha + sum b
+        max(0, 1 - m), summed as such to keep the rounding of the large terms
+        out of the difference of the two objectives.
+        """
+        hinge = self.b @ np.maximum(0.0, 1.0 - margin)
+        primal = 0.5 * (v @ v) + hinge
+        return (v @ v - alpha.sum() + hinge) / max(primal, 1e-300)
+
+    def violations(self, v, alpha, margin):
+        """Per-pair violation of the optimality conditions in tolerance units."""
+        # A margin is a difference of utilities summed from multipliers up to
+        # C * weight: its rounding grows with the largest utility term.
+        carried = np.abs(self.Z).T @ self.items(np.abs(alpha))
+        scale = self.z_norm * (np.linalg.norm(v) + np.linalg.norm(carried))
+        tol = 1e-9 + 1e4 * _EPS * scale
+        gap = 1.0 - margin
+        low = alpha <= 0.0
+        top = alpha >= self.b
+        bad = np.where(low, gap, np.where(top, -gap, np.abs(gap)))
+        beyond = np.maximum(-alpha, alpha - self.b) / self.b
+        return np.maximum(bad / tol, beyond / 1e-9)
