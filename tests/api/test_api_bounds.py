@@ -216,9 +216,16 @@ def test_the_exact_solver_is_priced_by_its_own_model_and_its_fallback_above_cert
     huge_c = bounds.LearnerConfig(method="ppl", C=1e6)
     assert bounds.fit_ns(huge_c, 400, 79_800) == bounds.fit_ns(exact, 400, 79_800) + (
         150 * 79_800 * 490)
-    bounds.FitMeter(bounds.LearnerConfig(method="ppl-parametric"), "ranking")(300, 44_850)
+    first = bounds.LearnerConfig(method="ppl-parametric", solver_revision=1)
+    bounds.FitMeter(first, "ranking")(300, 44_850)
     with pytest.raises(bounds.OutOfBounds, match="on 400 policies"):
-        bounds.FitMeter(bounds.LearnerConfig(method="ppl-parametric"), "ranking")(400, 79_800)
+        bounds.FitMeter(first, "ranking")(400, 79_800)
+    # Revision 2 is priced by its own, lower model: 400 fits, 700 does not.
+    latest = bounds.LearnerConfig(method="ppl-parametric")
+    assert latest.solver_revision == 2
+    bounds.FitMeter(latest, "ranking")(400, 79_800)
+    with pytest.raises(bounds.OutOfBounds, match="on 700 policies"):
+        bounds.FitMeter(latest, "ranking")(700, 244_650)
 
 
 def test_auto_counts_each_answers_own_cost_and_stops_before_five_seconds_of_them(client):

@@ -20,6 +20,15 @@ partition ("crossover") and the answer is accepted only when every pair
 satisfies its condition, to rounding.  The interior point runs on a working
 set of pairs, grown from those whose margin comes near 1.
 
+Revision 2 has a second certificate: the duality gap.  For v = D.T alpha with
+alpha in [0, b], P(v) - P* <= P(v) - D(alpha), so an iterate whose gap over
+every pair is at most GAP_TOL of P(v) is that close to the optimum in
+objective, whatever its partition.  That is what ends the large, degenerate
+fits of PPL-Parametric (most pairs at C, thousands on the margin in a space of
+a few hundred dimensions), whose partitions rarely pass; their working sets
+also shrink, the pairs whose multiplier has settled at a bound being frozen
+there, and a gap that does not close undoes it.
+
 Nothing of size n_pairs x rank is formed: margins are differences of the
 utilities Z v, sums over pairs land on the items with bincount, and the
 interior-point systems are rank x rank through the item Laplacian.
