@@ -119,6 +119,8 @@ DEGENERATE = 10
 # Revision 2 shrinks working sets of at least this many pairs, first at this gap.
 SHRINK_ABOVE = 20_000
 SHRINK_GAP = 1e-4
+# Revision 2's working set starts with every pair when there are at most this many.
+SMALL = 5_000
 REVISIONS = (1, 2)
 
 
@@ -163,7 +165,10 @@ def solve_exact(Z, pairs, bound, *, max_iter=400, loose_gap=0.01, reach=1.0, rev
     # Most pairs of a total order end with margins far above 1 and multiplier
     # 0: the interior point runs on a working set, restarted with the pairs
     # whose margin came near 1, and the answer is checked on every pair.
-    work = _initial_set(pairs, bound, 4 * Z.shape[0])
+    # Revision 2 takes every pair of a small problem at once: the steps cost
+    # about the same, and no restart is needed.
+    work = (np.ones(len(pairs), dtype=bool) if late and len(pairs) <= SMALL
+            else _initial_set(pairs, bound, 4 * Z.shape[0]))
     steps = 0
     best = (np.zeros(Z.shape[1]), np.zeros(len(bound)), np.inf)
 
