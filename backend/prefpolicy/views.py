@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
+from contextlib import closing
 
 from scipy import special
 
@@ -74,16 +75,23 @@ def outcome_view(trajectory: Mapping, display: Mapping) -> dict:
     return described(trajectory, display["survival_month"])
 
 
-def seen_before(answers: Sequence, pids: Sequence[int]) -> dict[int, dict]:
-    """For each of ``pids`` shown by an earlier query: the last one, and its rank there."""
+def seen_before(latest_first: Iterable, since: Mapping[int, int]) -> dict[int, dict]:
+    """For each policy of ``since`` shown by an earlier query: the last one, and its rank there.
+
+    ``latest_first`` holds (seq, query id, ranking, shown) of the earlier
+    answers, the latest first; ``since`` maps each policy to the answers given
+    when it was proposed, before which no answer can show it.  The search stops
+    once every policy is found or proposed later than the answers left.
+    """
     seen: dict[int, dict] = {}
-    wanted = set(pids)
-    for a in answers:
+    for seq, query_id, ranking, shown in latest_first:
+        if all(pid in seen or seq < first for pid, first in since.items()):
+            break
         above = 0  # a tie shares its place: 1, 2, 2, 4
-        for level in a.ranking:
+        for level in ranking:
             for pid in level:
-                if pid in wanted:
-                    seen[pid] = {"query_id": a.query_id, "rank": above + 1, "of": len(a.shown)}
+                if pid in since and pid not in seen:
+                    seen[pid] = {"query_id": query_id, "rank": above + 1, "of": len(shown)}
             above += len(level)
     return seen
 
@@ -101,8 +109,10 @@ def query_view(repo: Repository, row, summary: Mapping) -> dict:
     stored = repo.policies(row.id, query["policies"])
     display = display_of(row)
     # In archive mode every policy is shown every time: "seen before" would say nothing.
-    seen = {} if query["kind"] == "archive" else seen_before(
-        repo.answers(row.id)[: query["id"]], query["policies"])
+    seen = {}
+    if query["kind"] != "archive":
+        with closing(repo.shown_rankings(row.id, query["id"])) as earlier:
+            seen = seen_before(earlier, {pid: stored[pid].first_seq for pid in query["policies"]})
     asked = row.config["ranking_size"]
     explain = None
     if query["kind"] == "ranking" and len(query["policies"]) < asked:

@@ -181,3 +181,24 @@ def test_a_tie_shares_its_place_in_the_seen_before_cue(client):
     for p in again:
         assert p["seen"] == {"query_id": query["id"], "rank": 3 if p["id"] == ids[2] else 1,
                              "of": 3}
+
+
+def test_seen_before_is_the_last_showing_in_the_whole_log(client):
+    # Pair mode shows archive policies again and again: the cue must name the
+    # latest earlier answer that ranked each shown policy, found by reading the
+    # log from its end.
+    sid = make_session(client, query_mode="pair")["id"]
+    client.post(f"/api/sessions/{sid}/auto", json={"n": 40})
+    query = client.get(f"/api/sessions/{sid}/query").json()
+    answers = client.get(f"/api/sessions/{sid}/export").json()["answers"]
+    for shown in query["policies"]:
+        expected = None
+        for k, answer in enumerate(answers):
+            above = 0
+            for level in answer["ranking"]:
+                if shown["id"] in level:
+                    expected = {"query_id": k, "rank": above + 1,
+                                "of": sum(map(len, answer["ranking"]))}
+                above += len(level)
+        assert shown["seen"] == expected
+    assert any(p["seen"] is not None for p in query["policies"])

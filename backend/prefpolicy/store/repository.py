@@ -246,6 +246,23 @@ class Repository:
                                     .where(AnswerRow.session_id == sid, AnswerRow.seq < below)
                                     .order_by(AnswerRow.seq)))
 
+    def shown_rankings(self, sid: str, below: int) -> Iterator[tuple[int, int, list, list]]:
+        """(seq, query id, ranking, shown) of the first ``below`` answers, latest first.
+
+        The columns alone, read as the caller goes (a Core result streams its
+        rows): a caller that stops early does not decode the rest of the log.
+        """
+        table = AnswerRow.__table__
+        result = self._s.connection().execute(
+            select(table.c.seq, table.c.query_id, table.c.ranking, table.c.shown)
+            .where(table.c.session_id == sid, table.c.seq < below)
+            .order_by(table.c.seq.desc()))
+        try:
+            for row in result:
+                yield tuple(row)
+        finally:
+            result.close()
+
     def add_answer(self, **fields) -> None:
         self._s.add(AnswerRow(**fields))
         # Flush now: a lost race surfaces here as an IntegrityError on (session_id, seq).
