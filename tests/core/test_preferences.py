@@ -63,3 +63,33 @@ def test_adding_answers_at_once_builds_the_graph_one_by_one_does(raw):
     many.add_all(answers)
     assert one.n == many.n and np.array_equal(one._adj, many._adj)
     assert np.array_equal(one.closure(), many.closure()) and one.cycles() == many.cycles()
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 12), st.floats(0.0, 0.5), st.floats(0.0, 0.5))
+def test_archive_answers_that_extend_each_other_build_the_graph_one_by_one_does(
+        seed, n_answers, tie_share, noise):
+    # Archive mode: answer k ranks policies 0 … 9 + k, mostly as the one before did
+    # (the blocks within a later one are skipped), sometimes tied or reordered.
+    rng = np.random.default_rng(seed)
+    score = rng.permutation(9 + n_answers).astype(float)
+    answers = []
+    for k in range(n_answers):
+        ids = np.arange(9 + k)
+        seen = score[ids] + noise * 20 * rng.standard_normal(len(ids))
+        order = ids[np.argsort(-seen, kind="stable")]
+        levels, current = [], [int(order[0])]
+        for pid in order[1:]:
+            if rng.random() < tie_share:
+                current.append(int(pid))
+            else:
+                levels.append(tuple(current))
+                current = [int(pid)]
+        levels.append(tuple(current))
+        answers.append(tuple(levels))
+    one, many = PreferenceGraph(), PreferenceGraph()
+    for answer in answers:
+        one.add(answer)
+    many.add_all(answers)
+    assert np.array_equal(one._adj, many._adj)
+    assert np.array_equal(one.closure(), many.closure()) and one.cycles() == many.cycles()

@@ -16,6 +16,8 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 
+from itertools import chain
+
 import numpy as np
 from scipy.sparse.csgraph import connected_components
 
@@ -74,6 +76,23 @@ def strict_pairs(ranking: Ranking) -> np.ndarray:
     return np.stack([ids[better], ids[worse]], axis=1).reshape(-1, 2)
 
 
+def _within(ids: np.ndarray, rank: np.ndarray, level_of: np.ndarray) -> bool:
+    """Whether every pair one answer states (``ids`` at levels ``rank``, best first)
+    is also stated by another, whose level of each policy is ``level_of`` (-1: not
+    shown): then each level of the first lies wholly above the next one in the other."""
+    other = level_of[ids]
+    if (other < 0).any():
+        return False
+    n_levels = int(rank[-1]) + 1  # levels 0, 1, …: none empty
+    lowest = np.full(n_levels, np.iinfo(np.int64).max)
+    highest = np.full(n_levels, -1)
+    np.minimum.at(lowest, rank, other)
+    np.maximum.at(highest, rank, other)
+    # Levels a < b of the first need every other-level of a below every one of b;
+    # for consecutive levels that is highest[a] < lowest[a + 1], and it chains.
+    return bool(np.all(highest[:-1] < lowest[1:]))
+
+
 class PreferenceGraph:
     """Directed "is preferred to" graph over policies 0 … n−1."""
 
@@ -117,26 +136,35 @@ class PreferenceGraph:
             if len(ranking) == 2 and len(ranking[0]) == len(ranking[1]) == 1:
                 small.append((ranking[0][0], ranking[1][0]))  # a pair query's answer
                 continue
-            if sum(len(level) for level in ranking) > SMALL_ANSWER:
-                large.append(ranking)
+            sizes = [len(level) for level in ranking if level]
+            if sum(sizes) > SMALL_ANSWER:
+                ids = np.fromiter(chain.from_iterable(ranking), dtype=np.int64, count=sum(sizes))
+                large.append((ids, np.repeat(np.arange(len(sizes)), sizes)))
                 continue
             for i, level in enumerate(ranking):
                 lower = [b for below in ranking[i + 1:] for b in below]
                 small.extend((a, b) for a in level for b in lower)
         pairs = np.array(small, dtype=np.int64).reshape(-1, 2)
         top = max([int(pairs.max()) if len(pairs) else -1]
-                  + [max(p for level in r for p in level) for r in large])
+                  + [int(ids.max()) for ids, _ in large])
         if top < 0:
             return
         self.grow(top + 1)
         self._adj[pairs[:, 0], pairs[:, 1]] = True
         # An answer ranking the archive states all its n² pairs: written as one block
-        # of the adjacency matrix (the same edges, without n² index pairs).
-        for ranking in large:
-            ids = np.array([pid for level in ranking for pid in level], dtype=np.int64)
-            rank = np.repeat(np.arange(len(ranking)), [len(level) for level in ranking])
+        # of the adjacency matrix (the same edges, without n² index pairs).  A
+        # consistent expert's answers in archive mode each extend the one before,
+        # so most blocks lie within a later one: those are not written again.
+        # Later answers come first, so that each is checked against one written.
+        written: list[np.ndarray] = []  # the level of each policy in a written answer
+        for ids, rank in reversed(large):
+            if any(_within(ids, rank, level_of) for level_of in written[-2:]):
+                continue
             block = np.ix_(ids, ids)
             self._adj[block] |= rank[:, None] < rank[None, :]
+            level_of = np.full(top + 1, -1, dtype=np.int64)
+            level_of[ids] = rank
+            written.append(level_of)
         self._closure = None
 
     def cycles(self) -> list[list[int]]:
