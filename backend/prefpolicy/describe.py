@@ -32,7 +32,7 @@ def schedule(doses: Sequence[float | None]) -> str:
             runs[-1][2].append(x)
         else:
             runs.append([t, t, [x]])
-    level = [float(np.mean(r[2])) for r in runs]
+    level = [sum(r[2]) / len(r[2]) for r in runs]
     if len(runs) <= 3:
         parts = [f"about {v:.1f} in {_months(a, b)}" for (a, b, _), v in zip(runs, level)]
         return parts[0] + "".join(f", then {p.removeprefix('about ')}" for p in parts[1:])
