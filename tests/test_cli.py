@@ -156,8 +156,10 @@ def test_bench_quick_writes_every_figure_to_json_and_markdown(tmp_path):
     assert results["reproduce"]["seconds"] > 0
     assert all(results["auth"][f"{k}_ms"] > 0 for k in ("health", "token", "login_ok",
                                                        "login_wrong"))
-    assert set(results["load_average"]) == {"start", "learner", "fit", "api", "throughput",
-                                            "storage", "reproduce", "end"}
+    assert set(results["load_average"]) == {"start", "learner", "fit", "cohort", "api",
+                                            "throughput", "storage", "reproduce", "end"}
+    assert set(results["elapsed_seconds"]) == set(results["load_average"])
+    assert results["elapsed_seconds"]["end"] >= results["elapsed_seconds"]["reproduce"] > 0
     assert {(r["archive"], r["solver"]) for r in results["fit"]} == {
         (10, "exact"), (10, "liblinear"), (20, "exact"), (20, "liblinear")}
     assert [r["patients"] for r in results["cohort"]] == [1, 4]

@@ -31,7 +31,8 @@ GROWTH_REPORT_EVERY = 25
 LOAD_POINTS = {"start": "at the start", "learner": "before the learner",
                "api": "before the API latency", "throughput": "before the API throughput",
                "storage": "before the session storage", "fit": "before the RankSVM fit",
-               "reproduce": "before reproduce", "end": "at the end"}
+               "reproduce": "before reproduce", "cohort": "before the cohorts",
+               "end": "at the end"}
 
 
 def load_average() -> list[float]:
@@ -227,12 +228,17 @@ def markdown(results: dict) -> str:
     lines = ["# Benchmarks", "",
              "Written by `prefpolicy bench`; medians over repeats, one BLAS thread per process.",
              f"Machine: {results['machine']}.", "",
-             "The machine's load average as the parts began: a load above the number of "
-             "cores means other work shared the machine and slowed these figures.", "",
-             "| when | 1 min | 5 min | 15 min |", "|---|---:|---:|---:|"]
+             "The machine's load average as the parts began, and the time into the bench: "
+             "a load above the number of cores means other work shared the machine and "
+             "slowed these figures.", "",
+             "| when | s into the bench | 1 min | 5 min | 15 min |", "|---|---:|---:|---:|---:|"]
+    elapsed = results.get("elapsed_seconds", {})
     for point, values in results.get("load_average", {}).items():
         cells = " | ".join(f"{v:.2f}" for v in values) if values else "– | – | –"
-        lines.append(f"| {LOAD_POINTS.get(point, point)} | {cells} |")
+        at = f"{elapsed[point]:,.0f}" if point in elapsed else "–"
+        lines.append(f"| {LOAD_POINTS.get(point, point)} | {at} | {cells} |")
+    if "end" in elapsed:
+        lines += ["", f"The whole bench took {elapsed['end'] / 60:.1f} minutes."]
     lines += ["", "## Simulator", "",
               f"{sim['policy_months_per_second']:,.0f} policy-months per second "
               f"({sim['batch']} MLP policies × 12 months in {sim['seconds'] * 1e3:.2f} ms).", ""]

@@ -60,8 +60,9 @@ def _in_process_client(tmp: str, password: str | None = None, **settings):
 # (the whole archive shown) to 200.
 DEFAULT_PLAN = {"pair": (10, 50, 200, 400), "ranking": (10, 50, 200, 400),
                 "archive": (10, 50, 200)}
-# Answers one ``auto`` request may give while a session grows to a size.
-GROW_STEP = 20
+# Answers one ``auto`` request may give while a session grows to a size (the most
+# it takes; the service stops it earlier where its work would pass a request's).
+GROW_STEP = 200
 
 
 def answer_latency(plan: Mapping[str, Sequence[int]] = DEFAULT_PLAN, repeats: int = 20,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import time
 import os
 from functools import partial
 from pathlib import Path
@@ -251,23 +252,31 @@ def bench(
     say = partial(typer.echo, err=True)
     results: dict = {"machine": f"{platform.machine()}, {os.cpu_count()} cores, "
                                 f"Python {platform.python_version()}",
-                     "quick": quick, "repeats": repeats, "load_average": {}}
+                     "quick": quick, "repeats": repeats, "load_average": {},
+                     "elapsed_seconds": {}}
     # Noted before each part: the machine may be busy with other work.
-    load = results["load_average"]
-    load["start"] = b.load_average()
+    load, elapsed = results["load_average"], results["elapsed_seconds"]
+    began = time.perf_counter()
+
+    def mark(point: str) -> None:
+        load[point] = b.load_average()
+        elapsed[point] = round(time.perf_counter() - began, 1)
+
+    mark("start")
     say("simulator …")
     results["simulator"] = b.simulator_throughput(repeats=5 if quick else 50)
-    load["learner"] = b.load_average()
+    mark("learner")
     results["learner"] = b.learner_iterations(archive_sizes, repeats=repeats, progress=say)
     from .bench_fit import ranking_fit
 
     say("RankSVM fit: exact against liblinear …")
-    load["fit"] = b.load_average()
+    mark("fit")
     results["fit"] = ranking_fit((10, 20) if quick else (50, 200, 400), repeats=repeats)
     if cohort:
         from .bench_cohort import cohort_calls
 
         say("cohorts: one expert call with 1, 16 and 64 patients …")
+        mark("cohort")
         results["cohort"] = cohort_calls((1, 4) if quick else (1, 16, 64), repeats=repeats,
                                          calls=3 if quick else 10, progress=say)
     if api:
@@ -275,7 +284,7 @@ def bench(
         from .bench_load import throughput_comparison
 
         say("API: answer → next query …")
-        load["api"] = b.load_average()
+        mark("api")
         results["api"] = answer_latency(latency_plan, repeats * 4)
         say("API: credentials …")
         results["auth"] = auth_costs(repeats=3 if quick else 20)
@@ -284,20 +293,20 @@ def bench(
                        "settings": QUICK_SETTINGS}
         else:  # 1 worker is the baseline of the ratio
             clients = {"clients": 20, "answers": 20, "workers": (1, 2), "repeats": 3}
-        load["throughput"] = b.load_average()
+        mark("throughput")
         results["throughput"] = throughput_comparison(**clients, db_url=throughput_db,
                                                       progress=say)
     if storage:
         from .bench_storage import snapshot_bytes
 
         say("storage: one session's snapshots after 40 and 400 answers …")
-        load["storage"] = b.load_average()
+        mark("storage")
         results["storage"] = snapshot_bytes((5, 10) if quick else (40, 400))
     if reproduce:
         say("prefpolicy reproduce …")
-        load["reproduce"] = b.load_average()
+        mark("reproduce")
         results["reproduce"] = b.reproduce_wall_time(QUICK_REPRODUCE if quick else ())
-    load["end"] = b.load_average()
+    mark("end")
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(results, indent=1))
     table = b.markdown(results)
