@@ -188,10 +188,19 @@ class PreferenceGraph:
         return self._closure
 
     def _compute_closure(self) -> np.ndarray:
+        # Without cycles the closure of the whole graph is the answer; a pair of
+        # policies reaching each other is what tells a cycle, and only then are
+        # the components found and their edges left out.
+        reach = self._reach(self._adj.copy())
+        if not (reach & reach.T).any():
+            return reach
         adj = self._adj.copy()
         for group in self.cycles():
             adj[np.ix_(group, group)] = False
-        reach = adj
+        return self._reach(adj)
+
+    @staticmethod
+    def _reach(reach: np.ndarray) -> np.ndarray:
         # Repeated squaring: after k rounds, paths of length up to 2^k are covered.
         while True:
             step = reach | ((reach.astype(np.float32) @ reach.astype(np.float32)) > 0)

@@ -27,8 +27,14 @@ def distinct_pairs(X, pairs):
     order, without sorting rows.
     """
     labels, first = row_labels(X)
-    used, local = np.unique(labels[pairs], return_inverse=True)
-    local = local.reshape(pairs.shape)
+    # np.unique(labels[pairs], return_inverse=True) without sorting the pairs:
+    # the labels in use, in order, and each pair's positions among them.
+    ends = labels[pairs]
+    in_use = np.zeros(len(first), dtype=bool)
+    in_use[ends.ravel()] = True
+    used = np.flatnonzero(in_use)
+    position = np.cumsum(in_use) - 1
+    local = position[ends]
     t = len(used)
     code = local[:, 0] * t + local[:, 1]
     if t * t <= 4 * len(code) + 1024:
