@@ -93,3 +93,12 @@ def test_archive_answers_that_extend_each_other_build_the_graph_one_by_one_does(
     many.add_all(answers)
     assert np.array_equal(one._adj, many._adj)
     assert np.array_equal(one.closure(), many.closure()) and one.cycles() == many.cycles()
+
+
+def test_a_large_answer_of_one_level_states_nothing_and_grows_nothing():
+    answers = [tuple((i,) for i in range(9)), (tuple(range(10)),)]  # all ten tied
+    one, many = PreferenceGraph(), PreferenceGraph()
+    for answer in answers:
+        one.add(answer)
+    many.add_all(answers)
+    assert one.n == many.n == 9 and np.array_equal(one._adj, many._adj)

@@ -137,6 +137,8 @@ class PreferenceGraph:
                 small.append((ranking[0][0], ranking[1][0]))  # a pair query's answer
                 continue
             sizes = [len(level) for level in ranking if level]
+            if len(sizes) < 2:
+                continue  # one level states no pair (and, as in add, grows nothing)
             if sum(sizes) > SMALL_ANSWER:
                 ids = np.fromiter(chain.from_iterable(ranking), dtype=np.int64, count=sum(sizes))
                 large.append((ids, np.repeat(np.arange(len(sizes)), sizes)))
