@@ -148,10 +148,14 @@ def solve_exact(Z, pairs, bound, *, max_iter=400, loose_gap=0.01, reach=1.0, rev
         degenerate problems): also an iterate whose duality gap over every
         pair is at most ``GAP_TOL`` of the objective, which bounds its
         objective within that share of the optimum; a partition is tried
-        again only once the gap fell tenfold since the last one failed; a
-        working set grows only for pairs below margin 1, and to every pair
-        once it would hold half of them.  Revision 1 is kept so that fits
-        made with it replay bit for bit.
+        again only once the gap fell tenfold since the last one failed, and
+        not at all with more than ``DEGENERATE`` free pairs per dimension; a
+        problem of at most ``SMALL`` pairs starts with all of them; a working
+        set grows only for pairs below margin 1, and to every pair once it
+        would hold half of them; one of at least ``SHRINK_ABOVE`` pairs
+        freezes the pairs whose multiplier settled at a bound (undone if the
+        gap then stays open).  Revision 1 is kept so that fits made with it
+        replay bit for bit.
 
     Returns
     -------
