@@ -23,10 +23,10 @@ from pydantic import (
 
 from .. import bounds
 from ..core.cohort import DRAWABLE, MAX_PATIENTS
-from ..core.config import SOLVERS
-from ..core.ranking_exact import REVISIONS
+from ..core.policy import N_PARAMS
 from ..outcomes import MAX_PLANNED, PLANNED_ANSWERS, REFERENCE_DOSE, SURVIVAL_MONTH
 from ..store.models import MAX_NOTE
+from .ranges import patient_schema, settings_schema
 from .responses import (  # noqa: F401  (every body of the API, importable from here)
     Method,
     QueryMode,
@@ -57,7 +57,6 @@ from .responses import (  # noqa: F401  (every body of the API, importable from 
 )
 
 NoiseKind = Literal["oracle", "stochastic", "mistake", "equal", "myopic", "skip"]
-N_PARAMS = 41
 MAX_AUTO = 200
 # Policies one answer may rank: far more than a person can order, far less than
 # what would make normalising a ranking cost anything.  (Archive-mode sessions
@@ -95,53 +94,11 @@ class Body(NoNul):
 
 
 # ==================================================================== requests
-def _number(name: str, low, high, *, integer: bool = False, open_low: bool = False) -> dict:
-    low_key = "exclusiveMinimum" if open_low else "minimum"
-    return {"type": "integer" if integer else "number", low_key: low, "maximum": high,
-            "title": name}
-
-
-def _patient_schema(schema: dict) -> None:
-    """The documented schema of a patient: the two initial values and every model
-    parameter with its range (:mod:`prefpolicy.bounds`), nothing else."""
-    for name, (low, high) in bounds.PATIENT.items():
-        if name != "horizon":
-            schema["properties"].setdefault(name, {}).update(_number(name, low, high))
-    schema["additionalProperties"] = False
-
-
-def settings_schema() -> dict:
-    """The documented schema of ``settings``: every learner setting with its range.
-    The service checks the same ranges (with messages that name them) at every entry."""
-    props = {name: _number(name, low, high, integer=name in ("ranking_size", "rounds", "offspring"),
-                           open_low=name in bounds.OPEN_LOW)
-             for name, (low, high) in bounds.SETTINGS.items()
-             if name != "ranking_size"}  # a top-level field of the body
-    props["centre"] = {"enum": ["fixed", "moving"], "title": "centre"}
-    props["solver"] = {"enum": list(SOLVERS), "title": "solver",
-                       "description": "How ppl and ppl-parametric solve the RankSVM problem (P): "
-                                      "exactly (the default) or with liblinear."}
-    props["solver_revision"] = {
-        "enum": list(REVISIONS), "title": "solver_revision",
-        "description": "Revision of the exact solver: 2 (the default) also accepts a duality "
-                       "gap of at most 1e-10 of the objective and is faster on large archives; "
-                       "1 replays sessions created before revisions were recorded."}
-    props["initial_params"] = {"type": "array", "items": _number("θ_k", *bounds.PARAMETER),
-                               "minItems": N_PARAMS, "maxItems": N_PARAMS,
-                               "title": "initial_params"}
-    props["bins"] = {"type": "object", "title": "bins", "additionalProperties": False,
-                     "properties": {name: _number(name, low, high, integer=name.endswith("_bins"))
-                                    for name, (low, high) in bounds.BINS.items()}}
-    return {"type": "object", "properties": props, "additionalProperties": False,
-            "description": "Advanced learner settings (LearnerConfig fields); unknown keys are "
-                           "refused.  Ranges: see the README's table."}
-
-
 class PatientIn(NoNul):
     """The simulated patient's initial state; any model parameter (a1 … mu2) may be added."""
 
     model_config = ConfigDict(extra="allow", allow_inf_nan=False,
-                              json_schema_extra=_patient_schema)
+                              json_schema_extra=patient_schema)
 
     # The upper bounds are the service's (its message names the range); the schema shows them.
     tumor0: float = Field(1.3, ge=0, description="Initial tumor size M_0.",

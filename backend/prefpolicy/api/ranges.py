@@ -1,0 +1,53 @@
+"""The documented JSON Schema of the numbers a request may send, each with its range
+(:mod:`prefpolicy.bounds`): a patient's settings and the learner's ``settings``."""
+
+from __future__ import annotations
+
+from .. import bounds
+from ..core.config import SOLVERS
+from ..core.policy import N_PARAMS
+from ..core.ranking_exact import REVISIONS
+
+__all__ = ["number_schema", "patient_schema", "settings_schema"]
+
+
+def number_schema(name: str, low, high, *, integer: bool = False, open_low: bool = False) -> dict:
+    low_key = "exclusiveMinimum" if open_low else "minimum"
+    return {"type": "integer" if integer else "number", low_key: low, "maximum": high,
+            "title": name}
+
+
+def patient_schema(schema: dict) -> None:
+    """The documented schema of a patient: the two initial values and every model
+    parameter with its range (:mod:`prefpolicy.bounds`), nothing else."""
+    for name, (low, high) in bounds.PATIENT.items():
+        if name != "horizon":
+            schema["properties"].setdefault(name, {}).update(number_schema(name, low, high))
+    schema["additionalProperties"] = False
+
+
+def settings_schema() -> dict:
+    """The documented schema of ``settings``: every learner setting with its range.
+    The service checks the same ranges (with messages that name them) at every entry."""
+    props = {name: number_schema(name, low, high, integer=name in ("ranking_size", "rounds", "offspring"),
+                           open_low=name in bounds.OPEN_LOW)
+             for name, (low, high) in bounds.SETTINGS.items()
+             if name != "ranking_size"}  # a top-level field of the body
+    props["centre"] = {"enum": ["fixed", "moving"], "title": "centre"}
+    props["solver"] = {"enum": list(SOLVERS), "title": "solver",
+                       "description": "How ppl and ppl-parametric solve the RankSVM problem (P): "
+                                      "exactly (the default) or with liblinear."}
+    props["solver_revision"] = {
+        "enum": list(REVISIONS), "title": "solver_revision",
+        "description": "Revision of the exact solver: 2 (the default) also accepts a duality "
+                       "gap of at most 1e-10 of the objective and is faster on large archives; "
+                       "1 replays sessions created before revisions were recorded."}
+    props["initial_params"] = {"type": "array", "items": number_schema("θ_k", *bounds.PARAMETER),
+                               "minItems": N_PARAMS, "maxItems": N_PARAMS,
+                               "title": "initial_params"}
+    props["bins"] = {"type": "object", "title": "bins", "additionalProperties": False,
+                     "properties": {name: number_schema(name, low, high, integer=name.endswith("_bins"))
+                                    for name, (low, high) in bounds.BINS.items()}}
+    return {"type": "object", "properties": props, "additionalProperties": False,
+            "description": "Advanced learner settings (LearnerConfig fields); unknown keys are "
+                           "refused.  Ranges: see the README's table."}
