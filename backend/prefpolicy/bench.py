@@ -43,7 +43,8 @@ def load_average() -> list[float]:
         return []
 
 
-def _median_seconds(fn: Callable[[], object], repeats: int) -> float:
+def median_seconds(fn: Callable[[], object], repeats: int) -> float:
+    """The median wall time of ``repeats`` calls of ``fn``."""
     times = []
     for _ in range(repeats):
         start = time.perf_counter()
@@ -56,7 +57,7 @@ def simulator_throughput(batch: int = 220, repeats: int = 50) -> dict:
     """Policy-months simulated per second, MLP policies in closed loop."""
     env = CancerTreatment()
     theta = random_params(np.random.default_rng(0), batch)
-    seconds = _median_seconds(lambda: env.rollout(theta), repeats)
+    seconds = median_seconds(lambda: env.rollout(theta), repeats)
     return {"batch": batch, "seconds": seconds,
             "policy_months_per_second": batch * env.horizon / seconds}
 
@@ -100,7 +101,7 @@ def measure_iteration(method: str, size: int, state: dict, repeats: int) -> dict
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         Learner.from_state(state).tell(answer)  # untimed: lazy imports and first-call set-up
-        restore = _median_seconds(lambda: Learner.from_state(state), repeats)
+        restore = median_seconds(lambda: Learner.from_state(state), repeats)
         calls = tell_seconds(state, answer, repeats)
     return {"method": method, "archive": size, "pairs": len(learner.constraints()),
             "seconds": statistics.median(calls), "restore_seconds": restore,

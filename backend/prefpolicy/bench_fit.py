@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import statistics
-import time
 import warnings
 from collections.abc import Sequence
 
 import numpy as np
 
+from .bench import median_seconds
 from .core.cancer import CancerTreatment
 from .core.features import BinLayout, visitation
 from .core.policy import random_params
@@ -41,16 +40,12 @@ def ranking_fit(sizes: Sequence[int] = (50, 200, 400), repeats: int = 5, C: floa
         for order, pairs in (("full", full), ("partial", full[keep])):
             for solver in ("exact", "liblinear"):
                 n = repeats if solver == "exact" or size <= LIBLINEAR_REPEATS_ABOVE else 1
-                times = []
-                for _ in range(n):
-                    model = LinearRankSVM(C=C, solver=solver)
-                    start = time.perf_counter()
-                    with warnings.catch_warnings():
-                        warnings.simplefilter("ignore")
-                        model.fit(X, pairs=pairs)
-                    times.append(time.perf_counter() - start)
+                model = LinearRankSVM(C=C, solver=solver)
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    seconds = median_seconds(lambda: model.fit(X, pairs=pairs), n)
                 rows.append({"archive": size, "pairs": int(len(pairs)), "order": order,
-                             "solver": solver, "seconds": statistics.median(times),
+                             "solver": solver, "seconds": seconds,
                              "objective": _objective(model.coef_, X, pairs, C),
                              "converged": bool(model.converged_)})
     return rows

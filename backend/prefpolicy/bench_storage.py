@@ -11,7 +11,6 @@ as a request does (read the latest snapshot and what it refers to, restore).
 
 from __future__ import annotations
 
-import statistics
 import tempfile
 import time
 import warnings
@@ -19,6 +18,7 @@ from collections.abc import Sequence
 
 from threadpoolctl import threadpool_limits
 
+from .bench import median_seconds
 from .records import _learner
 from .service import Service
 from .store import Database, upgrade
@@ -28,15 +28,13 @@ RESTORE_REPEATS = 7
 
 
 def _restore_seconds(service: Service, sid: str, repeats: int) -> float:
-    def once() -> float:
-        start = time.perf_counter()
+    def once() -> None:
         with service.db.read() as repo:
             row = repo.session(USER, sid)
             _learner(repo, row, repo.n_answers(sid))
-        return time.perf_counter() - start
 
     once()  # untimed: lazy imports and first-call set-up
-    return statistics.median(once() for _ in range(repeats))
+    return median_seconds(once, repeats)
 
 
 def snapshot_bytes(sizes: Sequence[int] = (40, 400), method: str = "ppl-ei",

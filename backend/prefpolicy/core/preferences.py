@@ -14,8 +14,8 @@ are left out until the expert resolves it.
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Iterable, Sequence
-
 from itertools import chain
 
 import numpy as np
@@ -158,9 +158,10 @@ class PreferenceGraph:
         # consistent expert's answers in archive mode each extend the one before,
         # so most blocks lie within a later one: those are not written again.
         # Later answers come first, so that each is checked against one written.
-        written: list[np.ndarray] = []  # the level of each policy in a written answer
+        # The level of each policy in the last two answers written.
+        written: deque[np.ndarray] = deque(maxlen=2)
         for ids, rank in reversed(large):
-            if any(_within(ids, rank, level_of) for level_of in written[-2:]):
+            if any(_within(ids, rank, level_of) for level_of in written):
                 continue
             block = np.ix_(ids, ids)
             self._adj[block] |= rank[:, None] < rank[None, :]

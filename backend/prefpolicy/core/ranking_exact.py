@@ -89,13 +89,14 @@ def _corrected(everything, free, upper, alpha0, tries=8):
     """Re-solve a partition after moving the pairs that break their condition.
 
     Meant for an almost right partition, where a few moves finish the job.
+    Returns v, alpha, the worst violation and the margins, or None.
     """
     for _ in range(tries):
         v, alpha = everything.solve_partition(free, upper, alpha0)
         m = everything.margins(v)
         viol = everything.violations(v, alpha, m)
         if viol.max() <= 1.0:
-            return v, alpha, float(viol.max())
+            return v, alpha, float(viol.max()), m
         # Only the worst offenders move: an inconsistent system spreads its
         # residual over many pairs that are right.
         bad = viol >= 0.5 * viol.max()
@@ -184,9 +185,9 @@ def solve_exact(Z, pairs, bound, *, max_iter=400, loose_gap=0.01, reach=1.0, rev
         upper = alpha >= bound
         found = _corrected(everything, (alpha > 0.0) & ~upper, upper, alpha)
         if found is not None:
-            v, alpha, worst = found
+            v, alpha, worst, m = found
             alpha = np.clip(alpha, 0.0, bound)
-            gap = everything.relative_gap(v, alpha, everything.margins(v)) if late else np.nan
+            gap = everything.relative_gap(v, alpha, m) if late else np.nan
             return ExactSolution(v, alpha, True, worst, steps, gap), None
         m = everything.margins(v)
         worst = float(everything.violations(v, alpha, m).max())
@@ -215,6 +216,16 @@ def solve_exact(Z, pairs, bound, *, max_iter=400, loose_gap=0.01, reach=1.0, rev
             work[:] = True
 
     may_shrink = late
+
+    def start_again(ipm):
+        """After a shrunk working set ends with the gap open: its margins, and no more
+        shrinking unless left-out pairs explain the gap."""
+        nonlocal may_shrink
+        m = everything.margins(ipm.v)
+        if not needed(m):
+            may_shrink = False
+        return m
+
     while steps < max_iter:
         ipm = InteriorPoint(Z, pairs, bound, work, revision)
         checked = work.all()
@@ -265,9 +276,7 @@ def solve_exact(Z, pairs, bound, *, max_iter=400, loose_gap=0.01, reach=1.0, rev
                 if ipm.shrunk and gap <= 1e-13:
                     # The working set is solved but the gap over every pair
                     # stays open: a pair was frozen wrongly, or left out.
-                    m = everything.margins(ipm.v)
-                    if not needed(m):
-                        may_shrink = False
+                    m = start_again(ipm)
                     break
             steps += 1
             if not ipm.step():
@@ -277,9 +286,7 @@ def solve_exact(Z, pairs, bound, *, max_iter=400, loose_gap=0.01, reach=1.0, rev
                     if found is not None:
                         return found
                 if ipm.shrunk:
-                    m = everything.margins(ipm.v)
-                    if not needed(m):
-                        may_shrink = False
+                    m = start_again(ipm)
                     break
                 if m is None or not needed(m):
                     steps = max_iter

@@ -58,30 +58,28 @@ class PairDifferences:
     def gram(self, values, mask=None):
         """D.T diag(values) D, through the item Laplacian."""
         t = self.t
+        i, j = (self.i, self.j) if mask is None else (self.i[mask], self.j[mask])
         if self.revision >= 2:
             # One bincount of the pairs instead of four: the Laplacian is the
             # degrees less the weights W + W.T.
-            if mask is None:
-                if self._cells is None:
-                    self._cells = self.i * t + self.j
-                cells, i, j, w = self._cells, self.i, self.j, values
-            else:
-                i, j, w = self.i[mask], self.j[mask], values
-                cells = i * t + j
-            W = np.bincount(cells, w, t * t).reshape(t, t)
+            W = np.bincount(self._cells_of(mask, lambda: i * t + j), values, t * t)
+            W = W.reshape(t, t)
             lap = -(W + W.T)
-            lap[np.diag_indices(t)] += np.bincount(i, w, t) + np.bincount(j, w, t)
-            return self.Z.T @ (lap @ self.Z)
-        if mask is None:
-            if self._cells is None:
-                i, j = self.i, self.j
-                self._cells = np.concatenate((i * t + i, j * t + j, i * t + j, j * t + i))
-            cells = self._cells
+            lap[np.diag_indices(t)] += np.bincount(i, values, t) + np.bincount(j, values, t)
         else:
-            i, j = self.i[mask], self.j[mask]
-            cells = np.concatenate((i * t + i, j * t + j, i * t + j, j * t + i))
-        lap = np.bincount(cells, np.concatenate((values, values, -values, -values)), t * t)
-        return self.Z.T @ (lap.reshape(t, t) @ self.Z)
+            cells = self._cells_of(mask, lambda: np.concatenate(
+                (i * t + i, j * t + j, i * t + j, j * t + i)))
+            lap = np.bincount(cells, np.concatenate((values, values, -values, -values)), t * t)
+            lap = lap.reshape(t, t)
+        return self.Z.T @ (lap @ self.Z)
+
+    def _cells_of(self, mask, make):
+        """The Laplacian's cells of the pairs (all of them kept for the next call)."""
+        if mask is not None:
+            return make()
+        if self._cells is None:
+            self._cells = make()
+        return self._cells
 
     def solve_partition(self, free, upper, alpha0):
         """v and alpha with alpha_U = b, alpha_L = 0 and margin exactly 1 on F.
