@@ -308,11 +308,15 @@ def test_utility_of_policies_is_the_learned_linear_function():
     assert np.all(es.utility([0, 1, 2]) == 0) and es.utility_weights() is None
 
 
-EXACT_V1 = Path(__file__).parent.parent / "fixtures" / "exact-solver-v1.json"
+FIXTURES = Path(__file__).parent.parent / "fixtures"
+# Revision 1 (configs stored without solver_revision) and revision 2, each
+# recorded before the next one existed.
+EXACT_RUNS = [case for name in ("exact-solver-v1.json", "exact-solver-v2.json")
+              for case in json.loads((FIXTURES / name).read_text())["cases"]]
 
 
-@pytest.mark.parametrize("case", json.loads(EXACT_V1.read_text())["cases"],
-                         ids=lambda c: f"{c['config']['method']}-{c['config']['query_mode']}")
+@pytest.mark.parametrize("case", EXACT_RUNS, ids=lambda c: "-".join(
+    (c["config"]["method"], c["config"]["query_mode"], f"r{c['config'].get('solver_revision', 1)}")))
 def test_exact_solver_runs_recorded_before_its_speed_ups_replay_bit_for_bit(case):
     # Sessions created with solver="exact" must keep their policies and J_t to
     # the last bit, whatever the solver's path to its certified partition.
