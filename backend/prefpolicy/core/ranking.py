@@ -8,6 +8,7 @@ Both estimators solve the primal problem (P) of the preference-based RL paper,
 with no intercept (a constant offset cannot change any ranking).
 """
 
+import functools
 import warnings
 
 import numpy as np
@@ -16,13 +17,20 @@ from sklearn.base import BaseEstimator
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.metrics.pairwise import rbf_kernel
 from sklearn.svm import LinearSVC
-from threadpoolctl import threadpool_limits
+from threadpoolctl import ThreadpoolController
 
 from .ranking_base import SOLVERS, RankerMixin, pairs_from_levels
 from .ranking_exact import solve_exact
 from .ranking_rows import distinct_pairs
 
 __all__ = ["LinearRankSVM", "KernelRankSVM", "pairs_from_levels", "SOLVERS"]
+
+@functools.cache
+def _threads():
+    """The process's thread pools, found once: finding them reads the loaded
+    libraries, which costs milliseconds, more than a small fit."""
+    return ThreadpoolController()
+
 
 def _reduced_basis(distinct):
     """Z = coordinates of the rows in an orthonormal basis of their span, and that basis."""
@@ -122,7 +130,7 @@ class LinearRankSVM(RankerMixin, BaseEstimator):
         if self.solver == "exact":
             # Many small dense products: threads cost more in handovers than
             # they gain, and far more on a busy machine.
-            with threadpool_limits(1, user_api="blas"):
+            with _threads().limit(limits=1, user_api="blas"):
                 distinct, local, weight = distinct_pairs(X, pairs)
                 Z, basis = _reduced_basis(distinct)
                 v = self._solve_exact(Z, local, weight.astype(np.float64))
