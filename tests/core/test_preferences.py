@@ -26,6 +26,34 @@ def test_closure_is_transitive():
                                                      (2, 3)}
 
 
+def _reach_by_search(adj):
+    """Every node each node reaches along the edges, by a plain depth-first search."""
+    n = len(adj)
+    out = np.zeros((n, n), dtype=bool)
+    for start in range(n):
+        stack = list(np.flatnonzero(adj[start]))
+        while stack:
+            node = stack.pop()
+            if not out[start, node]:
+                out[start, node] = True
+                stack.extend(np.flatnonzero(adj[node]))
+    return out
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(1, 40), st.floats(0.0, 0.6), st.integers(0, 2**32 - 1))
+def test_the_closure_is_what_a_search_reaches_in_sparse_dense_and_cyclic_graphs(n, density,
+                                                                                  seed):
+    # Below and above the density where one squaring starts the closure, with
+    # and without cycles, and long chains (density 0 plus a path).
+    rng = np.random.default_rng(seed)
+    adj = rng.random((n, n)) < density
+    if density < 0.05:
+        order = rng.permutation(n)
+        adj[order[:-1], order[1:]] = True
+    assert np.array_equal(PreferenceGraph._reach(adj.copy()), _reach_by_search(adj))
+
+
 @settings(max_examples=50, deadline=None)
 @given(st.lists(st.permutations(range(6)), min_size=1, max_size=4))
 def test_consistent_pairs_never_contradict_and_the_order_respects_them(orders):

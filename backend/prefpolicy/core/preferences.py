@@ -24,6 +24,9 @@ from scipy.sparse.csgraph import connected_components
 Ranking = tuple[tuple[int, ...], ...]
 # Answers of more policies than this are expanded into pairs by numpy (see add_all).
 SMALL_ANSWER = 8
+# A graph with an edge in at least one of this many cells has its closure
+# started by one squaring of its adjacency matrix (see PreferenceGraph._reach).
+DENSE = 8
 
 
 class AnswerError(ValueError):
@@ -204,12 +207,28 @@ class PreferenceGraph:
 
     @staticmethod
     def _reach(reach: np.ndarray) -> np.ndarray:
-        # Repeated squaring: after k rounds, paths of length up to 2^k are covered.
-        while True:
+        """The transitive closure of an adjacency matrix (its own, cycles and all).
+
+        One squaring closes most graphs of archive answers, each of which
+        states every pair of its levels (it is tried on graphs with an edge in
+        at least one of ``DENSE`` cells); what is left open, and the sparse
+        graphs of pair answers, are closed by Warshall's algorithm on rows packed
+        eight policies to a byte: a row that reaches k takes on what k
+        reaches.  n steps of n / 8 bytes a row, against log2(path length)
+        n^3 products of squaring.
+        """
+        n = reach.shape[0]
+        if DENSE * np.count_nonzero(reach) >= n * n:
             step = reach | ((reach.astype(np.float32) @ reach.astype(np.float32)) > 0)
             if np.array_equal(step, reach):
                 return reach
             reach = step
+        packed = np.packbits(reach, axis=1)
+        for k in range(n):
+            rows = np.flatnonzero(packed[:, k >> 3] & (0x80 >> (k & 7)))
+            if len(rows):
+                packed[rows] |= packed[k]
+        return np.unpackbits(packed, axis=1, count=n).astype(bool)
 
     def pairs(self) -> np.ndarray:
         """The constraint set C as (better, worse) rows, in a fixed order."""
