@@ -18,6 +18,7 @@ A read transaction sees one snapshot of the database, as it does on SQLite
 
 from __future__ import annotations
 
+import json
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from datetime import datetime
@@ -242,9 +243,19 @@ class Repository:
 
     def rankings(self, sid: str, below: int) -> list[list]:
         """The rankings of the first ``below`` answers, in log order (what a learner is told)."""
-        return list(self._s.scalars(select(AnswerRow.ranking)
-                                    .where(AnswerRow.session_id == sid, AnswerRow.seq < below)
-                                    .order_by(AnswerRow.seq)))
+        return self._json_rows(AnswerRow.ranking, AnswerRow.seq, AnswerRow.session_id == sid,
+                               AnswerRow.seq < below)
+
+    def _json_rows(self, column, order, *where) -> list:
+        """A JSON column of many rows, in ``order``, decoded in one go.
+
+        Its text is read through Core and parsed as one JSON array: the same
+        values as the ORM's, which decodes row by row at tens of microseconds
+        each (a session's log has thousands).
+        """
+        texts = self._s.connection().execute(
+            select(cast(column, Text)).where(*where).order_by(order)).scalars().all()
+        return json.loads("[" + ",".join(texts) + "]")
 
     def shown_rankings(self, sid: str, below: int) -> Iterator[tuple[int, int, list, list]]:
         """(seq, query id, ranking, shown) of the first ``below`` answers, latest first.
@@ -344,9 +355,8 @@ class Repository:
 
     def params(self, sid: str, below: int) -> list[list]:
         """The parameters of policies 0 … ``below`` − 1, by id (not their trajectories)."""
-        return list(self._s.scalars(select(PolicyRow.params)
-                                    .where(PolicyRow.session_id == sid, PolicyRow.pid < below)
-                                    .order_by(PolicyRow.pid)))
+        return self._json_rows(PolicyRow.params, PolicyRow.pid, PolicyRow.session_id == sid,
+                               PolicyRow.pid < below)
 
     def add_policies(self, sid: str, rows: Sequence[dict]) -> None:
         self._s.add_all(PolicyRow(session_id=sid, **row) for row in rows)
