@@ -22,6 +22,7 @@ import tempfile
 import time
 import warnings
 from collections.abc import Mapping, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 
 from threadpoolctl import threadpool_limits
@@ -41,9 +42,10 @@ def _tell_seconds(app, sid: str, ranking, repeats: int) -> list[float]:
     return tell_seconds(state, ranking, repeats)
 
 
+@contextmanager
 def _in_process_client(tmp: str, password: str | None = None, **settings):
-    """A TestClient of an app on a SQLite file in ``tmp``, and an API token of its user
-    ``bench`` (sent by the client)."""
+    """A TestClient of an app on a SQLite file in ``tmp``, started as a server starts
+    it, and an API token of its user ``bench`` (sent by the client)."""
     with warnings.catch_warnings():
         # Starlette would prefer another HTTP client than httpx; this one works.
         warnings.filterwarnings("ignore", message="Using `httpx` with `starlette.testclient`")
@@ -53,7 +55,8 @@ def _in_process_client(tmp: str, password: str | None = None, **settings):
 
     app = create_app(Settings(database_url=f"sqlite:///{tmp}/bench.sqlite", **settings))
     token = app.state.accounts.add_user("bench", password)
-    return TestClient(app, headers={"Authorization": f"Bearer {token}"}), token
+    with TestClient(app, headers={"Authorization": f"Bearer {token}"}) as client:
+        yield client, token
 
 
 # The issue's latency targets: pair and ranking modes to 400, archive mode
@@ -72,35 +75,40 @@ def answer_latency(plan: Mapping[str, Sequence[int]] = DEFAULT_PLAN, repeats: in
     ``plan`` maps each query mode to its archive sizes; one session per mode
     grows through them.
     """
-    rows = []
     with tempfile.TemporaryDirectory() as tmp, warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        client, _ = _in_process_client(tmp)
-        for mode, sizes in plan.items():
-            session = client.post("/api/sessions", json={
-                "name": f"bench {mode}", "method": method, "query_mode": mode, "seed": 0,
-                "expert": {"kind": "emulated"}}).json()
-            sid = session["id"]
-            for size in sorted(sizes):
-                while (calls := client.get(f"/api/sessions/{sid}").json()["n_calls"]) < size:
-                    grown = client.post(f"/api/sessions/{sid}/auto",
-                                        json={"n": min(GROW_STEP, size - calls)})
-                    assert grown.status_code == 200, grown.text
-                query = client.get(f"/api/sessions/{sid}/query").json()
-                body = {"query_id": query["id"], "ranking": oracle_answer(query)}
-                times = []
-                for _ in range(repeats):
-                    start = time.perf_counter()
-                    response = client.post(f"/api/sessions/{sid}/answers", json=body)
-                    times.append(time.perf_counter() - start)
-                    assert response.status_code == 200, response.text
-                    client.post(f"/api/sessions/{sid}/undo")
-                tell = statistics.median(_tell_seconds(client.app, sid, body["ranking"], repeats))
-                median = statistics.median(times)
-                rows.append({"query_mode": mode, "archive": size, "shown": len(query["policies"]),
-                             "median_ms": 1000 * median, "p95_ms": 1000 * p95(times),
-                             "tell_ms": 1000 * tell, "tell_share": tell / median,
-                             "repeats": repeats})
+        with _in_process_client(tmp) as (client, _):
+            return _latencies(client, plan, repeats, method)
+
+
+def _latencies(client, plan: Mapping[str, Sequence[int]], repeats: int,
+               method: str) -> list[dict]:
+    rows = []
+    for mode, sizes in plan.items():
+        session = client.post("/api/sessions", json={
+            "name": f"bench {mode}", "method": method, "query_mode": mode, "seed": 0,
+            "expert": {"kind": "emulated"}}).json()
+        sid = session["id"]
+        for size in sorted(sizes):
+            while (calls := client.get(f"/api/sessions/{sid}").json()["n_calls"]) < size:
+                grown = client.post(f"/api/sessions/{sid}/auto",
+                                    json={"n": min(GROW_STEP, size - calls)})
+                assert grown.status_code == 200, grown.text
+            query = client.get(f"/api/sessions/{sid}/query").json()
+            body = {"query_id": query["id"], "ranking": oracle_answer(query)}
+            times = []
+            for _ in range(repeats):
+                start = time.perf_counter()
+                response = client.post(f"/api/sessions/{sid}/answers", json=body)
+                times.append(time.perf_counter() - start)
+                assert response.status_code == 200, response.text
+                client.post(f"/api/sessions/{sid}/undo")
+            tell = statistics.median(_tell_seconds(client.app, sid, body["ranking"], repeats))
+            median = statistics.median(times)
+            rows.append({"query_mode": mode, "archive": size, "shown": len(query["policies"]),
+                         "median_ms": 1000 * median, "p95_ms": 1000 * p95(times),
+                         "tell_ms": 1000 * tell, "tell_share": tell / median,
+                         "repeats": repeats})
     return rows
 
 
@@ -115,30 +123,34 @@ def auth_costs(repeats: int = 20) -> dict:
     from .accounts import SignInPolicy
 
     password = "benchmark password"
-    anonymous = {"Authorization": ""}
     with tempfile.TemporaryDirectory() as tmp, warnings.catch_warnings():
         warnings.simplefilter("ignore")
         # No lock-out here: the wrong passwords are timed, not limited.
         policy = SignInPolicy(max_failures_per_name=10**9, max_failures_per_client=10**9)
-        client, _ = _in_process_client(tmp, password, sign_in=policy)
-        calls = {
-            "health": lambda: client.get("/api/health", headers=anonymous),
-            "token": lambda: client.get("/api/auth/me"),
-            "login_ok": lambda: client.post("/api/auth/login", headers=anonymous,
-                                            json={"name": "bench", "password": password}),
-            "login_wrong": lambda: client.post("/api/auth/login", headers=anonymous,
-                                               json={"name": "bench", "password": "wrong!!"}),
-        }
-        result = {"repeats": repeats}
-        for name, call in calls.items():
-            call()  # warm-up
-            times = []
-            for _ in range(repeats):
-                start = time.perf_counter()
-                call()
-                times.append(time.perf_counter() - start)
-                client.cookies.clear()
-            result[f"{name}_ms"] = 1000 * statistics.median(times)
+        with _in_process_client(tmp, password, sign_in=policy) as (client, _):
+            return _auth_times(client, password, repeats)
+
+
+def _auth_times(client, password: str, repeats: int) -> dict:
+    anonymous = {"Authorization": ""}
+    calls = {
+        "health": lambda: client.get("/api/health", headers=anonymous),
+        "token": lambda: client.get("/api/auth/me"),
+        "login_ok": lambda: client.post("/api/auth/login", headers=anonymous,
+                                        json={"name": "bench", "password": password}),
+        "login_wrong": lambda: client.post("/api/auth/login", headers=anonymous,
+                                           json={"name": "bench", "password": "wrong!!"}),
+    }
+    result = {"repeats": repeats}
+    for name, call in calls.items():
+        call()  # warm-up
+        times = []
+        for _ in range(repeats):
+            start = time.perf_counter()
+            call()
+            times.append(time.perf_counter() - start)
+            client.cookies.clear()
+        result[f"{name}_ms"] = 1000 * statistics.median(times)
     return result
 
 

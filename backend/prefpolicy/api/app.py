@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import logging
 from contextlib import asynccontextmanager
 
@@ -67,6 +68,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(_app: FastAPI):
+        # What the server starts with (modules, routes, the app: hundreds of
+        # thousands of objects) lives as long as it does.  Frozen, it leaves
+        # the collector's full sweeps, which otherwise walked all of it every
+        # few requests: 80-90 ms added to one answer in four in pair mode.
+        gc.freeze()
         yield
         db.dispose()
 
