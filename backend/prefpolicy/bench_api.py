@@ -25,9 +25,8 @@ from collections.abc import Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 
-from threadpoolctl import threadpool_limits
-
 from .bench_load import oracle_answer, p95
+from .threads import one_thread
 
 
 def _tell_seconds(app, sid: str, ranking, repeats: int) -> list[float]:
@@ -180,7 +179,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--repeats", type=int, default=20)
     parser.add_argument("--out", type=Path, help="Also write the table to this markdown file.")
     args = parser.parse_args(argv)
-    with threadpool_limits(limits=1):  # as the server runs
+    with one_thread():  # as the server runs
         rows = answer_latency(parse_plan(args.plan), args.repeats)
     table = markdown(rows)
     print(table)

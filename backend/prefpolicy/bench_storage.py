@@ -16,12 +16,12 @@ import time
 import warnings
 from collections.abc import Sequence
 
-from threadpoolctl import threadpool_limits
 
 from .bench import median_seconds
 from .records import _learner
 from .service import Service
 from .store import Database, upgrade
+from .threads import one_thread
 
 USER = "bench"
 RESTORE_REPEATS = 7
@@ -42,7 +42,7 @@ def snapshot_bytes(sizes: Sequence[int] = (40, 400), method: str = "ppl-ei",
                    settings: dict | None = None) -> list[dict]:
     """Total snapshot characters and restore time of one session at each number of answers."""
     rows = []
-    with tempfile.TemporaryDirectory() as tmp, threadpool_limits(limits=1), \
+    with tempfile.TemporaryDirectory() as tmp, one_thread(), \
             warnings.catch_warnings():
         warnings.simplefilter("ignore")
         url = f"sqlite:///{tmp}/bench.sqlite"

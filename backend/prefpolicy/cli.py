@@ -315,12 +315,9 @@ def bench(
 
 
 def main() -> None:
-    # The problems solved here are small: with several BLAS threads per process
-    # they run many times slower (thread start-up dominates), and parallelism
-    # comes from processes (joblib workers, server workers) instead.
-    from threadpoolctl import threadpool_limits
+    from .threads import one_thread
 
-    with threadpool_limits(limits=1):
+    with one_thread():
         app()
 
 
