@@ -24,6 +24,14 @@ def service_at(url: str, revision: str = "head") -> Service:
     return Service(Database(url))
 
 
+def at_0003(service: Service, url: str) -> Service:
+    """The database taken down to revision 0003, the schema of the code that stored
+    whole snapshots (old sessions are written at head: the code writes head's schema)."""
+    service.db.dispose()
+    command.downgrade(alembic_config(url), "0003")
+    return Service(Database(url))
+
+
 def create(service: Service, method: str = "ppl-ei", mode: str = "pair", seed: int = 3) -> str:
     return service.create_session(USER, name="s", patient={}, horizon=12, method=method,
                                   query_mode=mode, seed=seed, settings=FAST,
@@ -142,10 +150,13 @@ SESSIONS = [("ppl-ei", "pair", 9), ("ppl", "ranking", 5), ("ppl-parametric", "ar
 @pytest.mark.parametrize("backend", ["sqlite", "postgresql"])
 def test_upgrading_a_database_of_old_snapshots_keeps_every_session(tmp_path, request, backend):
     url = db_url(tmp_path) if backend == "sqlite" else request.getfixturevalue("pg_url")
-    service = service_at(url, "0003")
+    service = service_at(url)
     sids = [old_session(service, method, mode, n) for method, mode, n in SESSIONS]
     before = {sid: (snapshot_rows(service, sid), views(service, sid), stored_bytes(service, sid))
               for sid in sids}
+    service = at_0003(service, url)
+    # Whole snapshots go down to 0003 as they are.
+    assert all(snapshot_rows(service, sid) == before[sid][0] for sid in sids)
     service.db.dispose()
     upgrade(url)
     service = Service(Database(url))
@@ -182,16 +193,43 @@ def test_downgrading_stores_new_sessions_as_the_old_code_did(tmp_path):
 
 def test_an_old_snapshot_that_does_not_match_its_log_is_left_whole(tmp_path):
     url = db_url(tmp_path)
-    service = service_at(url, "0003")
+    service = service_at(url)
     sid = old_session(service, "ppl", "pair", 4)
     with service.db.write() as repo:
         snapshot = repo.snapshot(sid, 2)
         state = json.loads(json.dumps(snapshot.state))
         state["params"][0][0] += 1.0
         snapshot.state = state
-    service.db.dispose()
+    at_0003(service, url).db.dispose()
     upgrade(url)
     service = Service(Database(url))
     versions = {seq: state["version"] for seq, (state, _) in snapshot_rows(service, sid).items()}
     assert versions == {0: 2, 1: 2, 2: 1, 3: 2, 4: 2}
+    service.db.dispose()
+
+
+def test_upgrade_0005_fills_every_snapshots_best_from_its_summary(tmp_path):
+    from sqlalchemy import text
+
+    url = db_url(tmp_path)
+    service = service_at(url)
+    sid = create(service, "ppl", "pair")
+    service.auto(USER, sid, 12)
+    with service.db.read() as repo:
+        from_summaries = [s["best"] for _, s in sorted(repo.summaries(sid).items())]
+        assert repo.best_history(sid) == from_summaries
+    assert len(set(from_summaries)) > 1  # the best changed along the way
+    shown = views(service, sid)
+    service.db.dispose()
+    command.downgrade(alembic_config(url), "0004")
+    upgrade(url)
+    service = Service(Database(url))
+    with service.db.read() as repo:
+        assert repo.best_history(sid) == from_summaries
+    assert views(service, sid) == shown
+    # A row without it (written by code from before the column) is read from the summaries.
+    with service.db.write() as repo:
+        repo._s.execute(text("UPDATE snapshots SET best = NULL WHERE seq = 3"))
+    with service.db.read() as repo:
+        assert repo.best_history(sid) == from_summaries
     service.db.dispose()

@@ -299,11 +299,18 @@ class Repository:
                                     .where(SnapshotRow.session_id == sid)).all())
 
     def best_history(self, sid: str) -> list[int]:
-        """The best policy after 0, 1, … answers (read inside the JSON, not whole summaries)."""
-        best = SnapshotRow.summary["best"].as_integer()
-        return [b for _, b in self._s.execute(select(SnapshotRow.seq, best)
-                                              .where(SnapshotRow.session_id == sid)
-                                              .order_by(SnapshotRow.seq)).all()]
+        """The best policy after 0, 1, … answers.
+
+        Read from the column's index; from the summaries if a row lacks it
+        (one written by code from before the column).
+        """
+        for best in (SnapshotRow.best, SnapshotRow.summary["best"].as_integer()):
+            history = list(self._s.connection().execute(
+                select(best).where(SnapshotRow.session_id == sid)
+                .order_by(SnapshotRow.seq)).scalars())
+            if None not in history:
+                break
+        return history
 
     def summary(self, sid: str, seq: int) -> dict | None:
         return self._s.scalar(select(SnapshotRow.summary).where(SnapshotRow.session_id == sid,
@@ -328,7 +335,7 @@ class Repository:
     def add_snapshot(self, sid: str, seq: int, *, state: dict, summary: dict,
                      utility: list | None) -> None:
         self._s.add(SnapshotRow(session_id=sid, seq=seq, state=state, summary=summary,
-                                utility=utility))
+                                utility=utility, best=summary.get("best")))
         self._s.flush()
 
     def delete_snapshots_after(self, sid: str, seq: int) -> None:
