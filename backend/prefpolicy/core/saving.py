@@ -115,7 +115,7 @@ class Saving:
         self._rng.bit_generator.state = state["rng"]
         self._append(np.asarray(params, dtype=float).reshape(-1, N_PARAMS))
         self._n_archive = int(state["n_archive"])
-        self.answers = [tuple(tuple(level) for level in a) for a in answers]
+        self.answers = [tuple(map(tuple, a)) for a in answers]
         self.n_comparisons = int(state["n_comparisons"])
         self.sigma, self.alpha = float(state["sigma"]), float(state["alpha"])
         self.best = int(state["best"])
