@@ -70,13 +70,15 @@ FIT_NS_FIXED = 10_000_000
 # (learner-grown archives up to 400, the oracle's and a random total order, every fit
 # certified): an interior point of some 50 steps, each a rank × rank system and a pass
 # over the pairs, so FIT_NS_EXACT_PAIR × pairs + FIT_NS_EXACT_CUBE[revision][method] ×
-# policies³.  Revision 2 (new sessions' default) measured 13.5-14.8 ns × policies³ for
-# PPL-Parametric from 100 to 200 policies and 8.5-9.6 from 300 to 400 (shrunk working
-# sets, the duality gap as certificate), revision 1 up to 120.
+# policies³.  Revision 2 measured 13.5-14.8 ns × policies³ for PPL-Parametric from
+# 100 to 200 policies and 8.5-9.6 from 300 to 400 (shrunk working sets, the duality
+# gap as certificate), revision 1 up to 120; revision 3 (new sessions' default: the
+# squared hinge's start) 12.5-13.4 at 200 and 10.6-12.0 at 400.
 # Above EXACT_CERTAIN_C a full order may not certify and falls back to liblinear within
 # its max_iter, so such a refit is priced as both.
 FIT_NS_EXACT_PAIR = 2_000
-FIT_NS_EXACT_CUBE = {1: {"ppl": 2, "ppl-parametric": 120}, 2: {"ppl": 2, "ppl-parametric": 20}}
+FIT_NS_EXACT_CUBE = {1: {"ppl": 2, "ppl-parametric": 120}, 2: {"ppl": 2, "ppl-parametric": 20},
+                     3: {"ppl": 2, "ppl-parametric": 20}}
 EXACT_CERTAIN_C = 1e4
 # What every answer of an ``auto`` or an import costs beyond the learner: the
 # learner's restore, the rows it writes and the views it renders, measured at about

@@ -99,7 +99,7 @@ CASES = [total_order, with_ties, partial_order, duplicate_rows, single_pair,
          multiplicities, low_rank, lattice]
 
 
-@pytest.mark.parametrize("revision", [1, 2])
+@pytest.mark.parametrize("revision", ranking_exact.REVISIONS)
 @pytest.mark.parametrize("C", C_VALUES)
 @pytest.mark.parametrize("case", CASES)
 def test_exact_is_optimal(case, C, revision):
@@ -251,14 +251,15 @@ def test_pairs_frozen_wrongly_by_shrinking_still_give_the_optimum(monkeypatch):
         start(self, *args, **kwargs)
 
     monkeypatch.setattr(ranking_ipm.InteriorPoint, "__init__", counted)
-    KernelRankSVM(C=10.0, gamma=1e-3, solver="exact").fit(X, pairs=pairs)
+    # Revision 2: revision 3 starts this problem from a working set too small to shrink.
+    KernelRankSVM(C=10.0, gamma=1e-3, solver="exact", revision=2).fit(X, pairs=pairs)
     normal = len(runs)
     # Freezing early and on a loose test: some pairs land at the wrong bound.
     monkeypatch.setattr(ranking_exact, "SHRINK_GAP", 1.0)
     monkeypatch.setattr(ranking_ipm.InteriorPoint, "shrink",
                         lambda self, ratio=1e-3: shrink(self, ratio=3.0))
     runs.clear()
-    rash = KernelRankSVM(C=10.0, gamma=1e-3, solver="exact").fit(X, pairs=pairs)
+    rash = KernelRankSVM(C=10.0, gamma=1e-3, solver="exact", revision=2).fit(X, pairs=pairs)
     assert len(runs) > normal  # the gap stayed open, and the solver started again
     assert rash.linear_.converged_ and not rash.linear_.fallback_
     best = kernel_objective(reference, X, pairs, 10.0)
@@ -267,4 +268,38 @@ def test_pairs_frozen_wrongly_by_shrinking_still_give_the_optimum(monkeypatch):
 
 def test_unknown_revision_raises():
     with pytest.raises(ValueError, match="revision must be one of"):
-        LinearRankSVM(solver="exact", revision=3).fit(np.eye(3), pairs=[[0, 1]])
+        LinearRankSVM(solver="exact", revision=4).fit(np.eye(3), pairs=[[0, 1]])
+
+
+def test_revision_3_starts_a_large_fit_from_the_squared_hinge(monkeypatch):
+    # 150 random policies under the order of their scores: 11,175 pairs, more
+    # than revision 2 takes in at once, in a space of fewer dimensions than pairs.
+    traj = CancerTreatment().rollout(random_params(np.random.default_rng(2), 150))
+    X = visitation(traj, BinLayout())
+    pairs = pairs_from_levels(-traj.score())
+    assert len(pairs) > ranking_exact.SMALL
+    working_sets = []
+    start = ranking_ipm.InteriorPoint.__init__
+
+    def counted(self, *args, **kwargs):
+        start(self, *args, **kwargs)
+        working_sets.append(len(self.index))
+
+    monkeypatch.setattr(ranking_ipm.InteriorPoint, "__init__", counted)
+    fits = {}
+    for revision in ranking_exact.REVISIONS:
+        working_sets.clear()
+        fits[revision] = LinearRankSVM(C=1000.0, solver="exact", revision=revision).fit(
+            X, pairs=pairs), list(working_sets)
+    third, sets = fits[3]
+    assert third.converged_ and not third.fallback_
+    # One working set, where revision 2 starts over as its set grows.
+    assert len(sets) == 1 < len(fits[2][1])
+    best = objective(fits[1][0].coef_, X, pairs, 1000.0)
+    assert best * (1 - 1e-12) <= objective(third.coef_, X, pairs, 1000.0) <= best * (
+        1 + ranking_exact.GAP_TOL)
+    residual, gap = certificate(third.coef_, X, pairs, 1000.0)
+    assert residual < 1e-6 and gap < 1e-8
+    # A feature no policy visits is left out of the basis: its weight is exactly 0.
+    unused = ~(X != 0).any(axis=0)
+    assert unused.sum() > X.shape[1] // 2 and np.all(third.coef_[unused] == 0.0)

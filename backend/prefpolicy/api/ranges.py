@@ -39,9 +39,10 @@ def settings_schema() -> dict:
                                       "exactly (the default) or with liblinear."}
     props["solver_revision"] = {
         "enum": list(REVISIONS), "title": "solver_revision",
-        "description": "Revision of the exact solver: 2 (the default) also accepts a duality "
-                       "gap of at most 1e-10 of the objective and is faster on large archives; "
-                       "1 replays sessions created before revisions were recorded."}
+        "description": "Revision of the exact solver: 3 (the default) starts large fits from "
+                       "the squared hinge's solution; 2 also accepts a duality gap of at most "
+                       "1e-10 of the objective and is faster on large archives than 1, which "
+                       "replays sessions created before revisions were recorded."}
     props["initial_params"] = {"type": "array", "items": number_schema("θ_k", *bounds.PARAMETER),
                                "minItems": N_PARAMS, "maxItems": N_PARAMS,
                                "title": "initial_params"}

@@ -32,8 +32,19 @@ def _threads():
     return ThreadpoolController()
 
 
-def _reduced_basis(distinct):
-    """Z = coordinates of the rows in an orthonormal basis of their span, and that basis."""
+def _reduced_basis(distinct, revision=1):
+    """Z = coordinates of the rows in an orthonormal basis of their span, and that basis.
+
+    From revision 3 on, the features that are 0 in every row are left out of
+    the decomposition (their basis rows are 0 anyway): visitation vectors use
+    a third of theirs, and the SVD costs in proportion to the square of them.
+    """
+    used = np.flatnonzero(distinct.any(axis=0)) if revision >= 3 else None
+    if used is not None and 0 < len(used) < distinct.shape[1]:
+        Z, part = _reduced_basis(distinct[:, used])
+        basis = np.zeros((distinct.shape[1], part.shape[1]))
+        basis[used] = part
+        return Z, basis
     U, s, Vt = linalg.svd(distinct, full_matrices=False, check_finite=False)
     keep = s > s[0] * max(distinct.shape) * np.finfo(np.float64).eps
     return U[:, keep] * s[keep], Vt[keep].T
@@ -60,11 +71,14 @@ class LinearRankSVM(RankerMixin, BaseEstimator):
         and ``tol`` and ``max_iter`` only matter if it falls back to
         liblinear.  Both solve the same problem; liblinear, being the
         default, keeps earlier fits reproducible bit for bit.
-    revision : {1, 2}, default=2
+    revision : {1, 2, 3}, default=3
         Revision of the ``"exact"`` solver (:func:`~prefpolicy.core.ranking_exact.solve_exact`):
         2 also accepts a duality gap of at most ``GAP_TOL`` (1e-10) of the
         objective over every pair, and needs far fewer iterations on large,
-        degenerate problems; 1 replays fits made with it bit for bit.
+        degenerate problems; 3 starts a large problem's working set from the
+        squared hinge's solution and leaves the features that are 0 in every
+        row out of the reduced basis; 1 and 2 replay fits made with them bit
+        for bit.
 
     Attributes
     ----------
@@ -100,7 +114,7 @@ class LinearRankSVM(RankerMixin, BaseEstimator):
         Always False for liblinear.
     """
 
-    def __init__(self, C=1.0, tol=1e-4, max_iter=1000, solver="liblinear", revision=2):
+    def __init__(self, C=1.0, tol=1e-4, max_iter=1000, solver="liblinear", revision=3):
         self.C = C
         self.tol = tol
         self.max_iter = max_iter
@@ -132,7 +146,7 @@ class LinearRankSVM(RankerMixin, BaseEstimator):
             # they gain, and far more on a busy machine.
             with _threads().limit(limits=1, user_api="blas"):
                 distinct, local, weight = distinct_pairs(X, pairs)
-                Z, basis = _reduced_basis(distinct)
+                Z, basis = _reduced_basis(distinct, self.revision)
                 v = self._solve_exact(Z, local, weight.astype(np.float64))
         else:
             used = np.unique(pairs)
@@ -249,7 +263,7 @@ class KernelRankSVM(RankerMixin, BaseEstimator):
     solver : {"liblinear", "exact"}, default="liblinear"
         Solver of the linear problem on the empirical kernel map, see
         :class:`LinearRankSVM`.
-    revision : {1, 2}, default=2
+    revision : {1, 2, 3}, default=3
         Revision of the ``"exact"`` solver, see :class:`LinearRankSVM`.
 
     Attributes
@@ -269,7 +283,7 @@ class KernelRankSVM(RankerMixin, BaseEstimator):
     """
 
     def __init__(self, C=1.0, gamma=1e-3, tol=1e-4, max_iter=1000, solver="liblinear",
-                 revision=2):
+                 revision=3):
         self.C = C
         self.gamma = gamma
         self.tol = tol

@@ -29,6 +29,13 @@ a few hundred dimensions), whose partitions rarely pass; their working sets
 also shrink, the pairs whose multiplier has settled at a bound being frozen
 there, and a gap that does not close undoes it.
 
+Revision 3 starts a large problem's working set where it will end: with the
+pairs near margin 1 at the optimum of the same problem with the squared hinge,
+which Newton's method finds in a few linear systems
+(:mod:`prefpolicy.core.ranking_start`).  Revision 2's working sets, grown from
+near neighbours, start over two or three times on a full order of a few
+hundred items.
+
 Nothing of size n_pairs x rank is formed: margins are differences of the
 utilities Z v, sums over pairs land on the items with bincount, and the
 interior-point systems are rank x rank through the item Laplacian.
@@ -40,6 +47,7 @@ import numpy as np
 
 from .ranking_ipm import InteriorPoint
 from .ranking_pairs import PairDifferences
+from .ranking_start import near_neighbours, squared_hinge
 
 __all__ = ["ExactSolution", "solve_exact", "GAP_TOL", "REVISIONS"]
 
@@ -71,18 +79,6 @@ class ExactSolution(NamedTuple):
     kkt_violation: float
     n_steps: int
     gap: float = float("nan")
-
-
-def _initial_set(pairs, bound, size):
-    """Pairs between near neighbours of an order by wins, about ``size`` of them."""
-    if len(pairs) <= size:
-        return np.ones(len(pairs), dtype=bool)
-    t = int(pairs.max()) + 1
-    wins = np.bincount(pairs[:, 0], weights=bound, minlength=t)
-    position = np.empty(t, dtype=np.intp)
-    position[np.argsort(-wins, kind="stable")] = np.arange(t)
-    distance = np.abs(position[pairs[:, 0]] - position[pairs[:, 1]])
-    return distance <= np.partition(distance, size)[size]
 
 
 def _corrected(everything, free, upper, alpha0, tries=8):
@@ -122,10 +118,13 @@ SHRINK_ABOVE = 20_000
 SHRINK_GAP = 1e-4
 # Revision 2's working set starts with every pair when there are at most this many.
 SMALL = 5_000
-REVISIONS = (1, 2)
+# Revision 3 starts a large problem's working set from the squared hinge's
+# margins, with the pairs below 1 + this.
+START_REACH = 0.5
+REVISIONS = (1, 2, 3)
 
 
-def solve_exact(Z, pairs, bound, *, max_iter=400, loose_gap=0.01, reach=1.0, revision=2):
+def solve_exact(Z, pairs, bound, *, max_iter=400, loose_gap=0.01, reach=1.0, revision=3):
     """Solve (P) on the rows of ``Z`` exactly, certified by its KKT conditions.
 
     Parameters
@@ -143,7 +142,7 @@ def solve_exact(Z, pairs, bound, *, max_iter=400, loose_gap=0.01, reach=1.0, rev
         the pairs left out.
     reach : float, default=1.0
         Left-out pairs with a margin below ``1 + reach`` join the working set.
-    revision : {1, 2}, default=2
+    revision : {1, 2, 3}, default=3
         1: the solution of a partition, certified by every pair's optimality
         condition, is the only answer.  2 (fewer iterations on large,
         degenerate problems): also an iterate whose duality gap over every
@@ -155,8 +154,14 @@ def solve_exact(Z, pairs, bound, *, max_iter=400, loose_gap=0.01, reach=1.0, rev
         set grows only for pairs below margin 1, and to every pair once it
         would hold half of them; one of at least ``SHRINK_ABOVE`` pairs
         freezes the pairs whose multiplier settled at a bound (undone if the
-        gap then stays open).  Revision 1 is kept so that fits made with it
-        replay bit for bit.
+        gap then stays open).  3: as 2, and a problem of more than ``SMALL``
+        pairs starts its working set with the pairs below margin 1 +
+        ``START_REACH`` at the squared hinge's optimum
+        (:func:`~prefpolicy.core.ranking_start.squared_hinge`), which seldom
+        needs to grow, where 2 starts it from near neighbours in an order by
+        wins and grows it two or three times, each time starting over.
+        Revisions 1 and 2 are kept so that fits made with them replay bit for
+        bit.
 
     Returns
     -------
@@ -172,8 +177,12 @@ def solve_exact(Z, pairs, bound, *, max_iter=400, loose_gap=0.01, reach=1.0, rev
     # whose margin came near 1, and the answer is checked on every pair.
     # Revision 2 takes every pair of a small problem at once: the steps cost
     # about the same, and no restart is needed.
-    work = (np.ones(len(pairs), dtype=bool) if late and len(pairs) <= SMALL
-            else _initial_set(pairs, bound, 4 * Z.shape[0]))
+    if late and len(pairs) <= SMALL:
+        work = np.ones(len(pairs), dtype=bool)
+    elif revision >= 3:
+        work = squared_hinge(everything, START_REACH)
+    else:
+        work = near_neighbours(pairs, bound, 4 * Z.shape[0])
     steps = 0
     best = (np.zeros(Z.shape[1]), np.zeros(len(bound)), np.inf)
 
