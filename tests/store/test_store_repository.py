@@ -122,3 +122,31 @@ def test_deleting_a_session_deletes_its_log(db):
     with db.read() as repo:
         assert repo.n_answers("s1") == 0 and repo.n_policies("s1") == 0
         assert repo.latest_snapshot("s1") is None
+
+
+def test_writers_of_other_processes_wait_on_the_lock_file_beside_the_database(db, tmp_path):
+    """Writers queue on an flock of ``<database>-write.lock``: one held by another
+    process holds back a write here until it is released (and then it succeeds)."""
+    import subprocess
+    import sys
+    import time
+
+    with db.write() as repo:
+        add_session(repo)
+    lock_file = tmp_path / "test.sqlite-write.lock"
+    assert lock_file.exists()
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import fcntl, sys, time\n"
+         "f = open(sys.argv[1], 'a')\nfcntl.flock(f, fcntl.LOCK_EX)\n"
+         "print('held', flush=True)\ntime.sleep(0.6)\n", str(lock_file)],
+        stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        began = time.monotonic()
+        with db.write() as repo:
+            add_answer(repo)
+        assert time.monotonic() - began >= 0.4
+    finally:
+        holder.wait(timeout=10)
+    with db.read() as repo:
+        assert repo.n_answers("s1") == 1

@@ -14,11 +14,19 @@ process outlives restarts of a database server, which close its connections.
 from __future__ import annotations
 
 import json
+import os
+import threading
+from contextlib import AbstractContextManager, nullcontext
 from functools import partial
 
 from sqlalchemy import Engine, create_engine, event
 from sqlalchemy.engine import make_url
 from sqlalchemy.pool import StaticPool
+
+try:
+    import fcntl
+except ImportError:  # not a POSIX system
+    fcntl = None
 
 BUSY_TIMEOUT_MS = 30_000
 WRITE_OPTION = "prefpolicy_write"
@@ -63,6 +71,61 @@ def reader(engine: Engine) -> Engine:
 def writer(engine: Engine) -> Engine:
     """The same engine (and pool) whose transactions are write transactions."""
     return engine.execution_options(**{WRITE_OPTION: True})
+
+
+class _FileWriteLock:
+    """One writer at a time on a SQLite file, queued in the kernel, not polled.
+
+    The threads of a process take a lock of the process, then the process an
+    exclusive ``flock`` of a file beside the database, held until the write
+    transaction ends.  Waiters are woken the moment the writer before is
+    done; in SQLite's busy handler they sleep up to 100 ms at a time however
+    soon it is, and the unlucky ones wait seconds under 20 concurrent
+    clients.  Without ``fcntl`` (not a POSIX system) only the threads queue.
+    """
+
+    def __init__(self, database: str):
+        self._path = database + "-write.lock"
+        self._threads = threading.RLock()
+        self._depth = 0
+        self._fd: int | None = None
+        self._pid: int | None = None
+
+    def __enter__(self) -> None:
+        self._threads.acquire()
+        try:
+            if self._depth == 0 and fcntl is not None:
+                if self._pid != os.getpid():  # a forked child needs its own open file
+                    self._fd, self._pid = os.open(self._path, os.O_RDWR | os.O_CREAT, 0o600), \
+                        os.getpid()
+                fcntl.flock(self._fd, fcntl.LOCK_EX)
+            self._depth += 1
+        except BaseException:
+            self._threads.release()
+            raise
+
+    def __exit__(self, *exc) -> None:
+        try:
+            self._depth -= 1
+            if self._depth == 0 and fcntl is not None:
+                fcntl.flock(self._fd, fcntl.LOCK_UN)
+        finally:
+            self._threads.release()
+
+
+_WRITE_LOCKS: dict[str, _FileWriteLock] = {}
+_LOCKS_LOCK = threading.Lock()
+
+
+def write_lock(engine: Engine) -> AbstractContextManager:
+    """What a write transaction holds, beyond the database's own lock: for a SQLite
+    file, its :class:`_FileWriteLock` (one per file and process); elsewhere nothing,
+    rows are locked and writers to different sessions run in parallel."""
+    if engine.dialect.name != "sqlite" or engine.url.database in (None, "", ":memory:"):
+        return nullcontext()
+    path = os.path.abspath(engine.url.database)
+    with _LOCKS_LOCK:
+        return _WRITE_LOCKS.setdefault(path, _FileWriteLock(path))
 
 
 def _sqlite_connect(dbapi_connection, _record) -> None:

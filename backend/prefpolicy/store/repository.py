@@ -27,7 +27,7 @@ from sqlalchemy import Text, cast, delete, exists, func, or_, select, text
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, sessionmaker
 
-from .engine import make_engine, reader, writer
+from .engine import make_engine, reader, write_lock, writer
 from .models import (
     AnswerRow,
     LoginFailure,
@@ -51,6 +51,7 @@ class Database:
         # Rows stay readable after commit: the service builds responses from them.
         self._read = sessionmaker(reader(self.engine), expire_on_commit=False)
         self._write = sessionmaker(writer(self.engine), expire_on_commit=False)
+        self._write_lock = write_lock(self.engine)
 
     @contextmanager
     def read(self) -> Iterator[Repository]:
@@ -59,7 +60,7 @@ class Database:
 
     @contextmanager
     def write(self) -> Iterator[Repository]:
-        with self._write() as session, session.begin():
+        with self._write_lock, self._write() as session, session.begin():
             yield Repository(session, write=True)
 
     def dispose(self) -> None:
