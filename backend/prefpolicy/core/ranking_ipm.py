@@ -99,15 +99,17 @@ class InteriorPoint:
         resid = pairs.margins(self.v) - 1.0 - s + z
         inv = 1.0 / (s / a + z / ba)
         H = pairs.gram(inv)
-        H[np.diag_indices_from(H)] += 1.0
+        H.flat[:: H.shape[0] + 1] += 1.0
         try:
-            factor = linalg.cho_factor(H)
+            # Finite by construction: scipy's checks of every call cost more than a
+            # small system's solve.
+            factor = linalg.cho_factor(H, check_finite=False)
         except linalg.LinAlgError:
             return False
 
         def direction(r1, r2):
             w = inv * (-resid + r1 / a - r2 / ba)
-            da = w - inv * pairs.margins(linalg.cho_solve(factor, pairs.transpose(w)))
+            da = w - inv * pairs.margins(linalg.cho_solve(factor, pairs.transpose(w), check_finite=False))
             return da, (r1 - s * da) / a, (r2 + z * da) / ba
 
         def longest(da, ds, dz):

@@ -98,7 +98,8 @@ class PairDifferences:
             D = self.Z[self.i[free]] - self.Z[self.j[free]]
             G = D @ D.T
             try:
-                a_free = linalg.cho_solve(linalg.cho_factor(G), rhs)
+                a_free = linalg.cho_solve(linalg.cho_factor(G, check_finite=False), rhs,
+                                          check_finite=False)
             except linalg.LinAlgError:
                 a_free = None
             # A factor that exists only through rounding fails the first

@@ -40,9 +40,10 @@ def squared_hinge(everything: PairDifferences, reach, max_iter=12):
             break
         below = now
         H = 2.0 * everything.gram(b[below], below)
-        H[np.diag_indices_from(H)] += 1.0
+        H.flat[:: H.shape[0] + 1] += 1.0
         try:
-            v = linalg.cho_solve(linalg.cho_factor(H), 2.0 * everything.transpose(b[below], below))
+            v = linalg.cho_solve(linalg.cho_factor(H, check_finite=False),
+                                 2.0 * everything.transpose(b[below], below), check_finite=False)
         except linalg.LinAlgError:
             break
     return everything.margins(v) < 1.0 + reach
