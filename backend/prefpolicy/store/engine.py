@@ -6,7 +6,8 @@ transaction that reads and then writes would otherwise start as a reader and
 fail to upgrade ("database is locked") when another writer got there first.
 pysqlite's own transaction handling is disabled so that SQLAlchemy emits the
 BEGIN (see SQLAlchemy's "Serializable isolation / Savepoints / Transactional
-DDL" notes for pysqlite).  Other databases are used as they come, except
+DDL" notes for pysqlite); the writers of a SQLite file queue on a lock file
+beside it (:func:`write_lock`).  Other databases are used as they come, except
 that a pooled connection is tested before use (``pool_pre_ping``): a server
 process outlives restarts of a database server, which close its connections.
 """
