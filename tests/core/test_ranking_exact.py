@@ -303,3 +303,21 @@ def test_revision_3_starts_a_large_fit_from_the_squared_hinge(monkeypatch):
     # A feature no policy visits is left out of the basis: its weight is exactly 0.
     unused = ~(X != 0).any(axis=0)
     assert unused.sum() > X.shape[1] // 2 and np.all(third.coef_[unused] == 0.0)
+
+
+@pytest.mark.parametrize("C", [1e-3, 1.0, 1e6])
+@pytest.mark.parametrize("order", ["full", "ties", "partial", "duplicated"])
+def test_revision_3_finds_revision_1s_optimum_on_large_orders(order, C):
+    traj = CancerTreatment().rollout(random_params(np.random.default_rng(7), 160))
+    X = visitation(traj, BinLayout())
+    rng = np.random.default_rng(1)
+    full = pairs_from_levels(-traj.score())
+    pairs = {"full": full, "ties": pairs_from_levels(np.round(-traj.score(), 1)),
+             "partial": full[rng.random(len(full)) < 0.6],
+             "duplicated": full[rng.integers(0, len(full), 3 * len(full))]}[order]
+    assert len(pairs) > ranking_exact.SMALL
+    first = LinearRankSVM(C=C, solver="exact", revision=1).fit(X, pairs=pairs)
+    third = LinearRankSVM(C=C, solver="exact", revision=3).fit(X, pairs=pairs)
+    assert third.converged_ and not third.fallback_
+    best = objective(first.coef_, X, pairs, C)
+    assert abs(objective(third.coef_, X, pairs, C) - best) <= ranking_exact.GAP_TOL * best
