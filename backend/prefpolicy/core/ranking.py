@@ -103,7 +103,7 @@ class LinearRankSVM(RankerMixin, BaseEstimator):
         optimality condition of (P) at the solution, in units of its rounding
         tolerance (≤ 1 means certified by them).
     duality_gap_ : float
-        ``"exact"`` revision 2 only, else NaN: the relative duality gap
+        ``"exact"`` revisions 2 and 3 only, else NaN: the relative duality gap
         (P(w) - D(alpha)) / P(w) over every pair, which bounds how far the
         objective lies above the optimum.
     fallback_ : bool
