@@ -36,6 +36,7 @@ from .core.policy import dose_map
 from .describe import utility_regions
 from .errors import Conflict, Invalid, NotFound, ServiceError
 from .exchange import Exchange
+from .learners import LearnerCache
 from .records import (_answered, _learner, _record, _session, _step, _summary_at, _write,
                       log_version, new_session_id, refused, utility_at)
 from .replay import _logged, emulated_answer, rerun
@@ -61,8 +62,9 @@ LIVE_ADVICE = ("; with this solver the session cannot grow further here (export 
 class Service(Exchange):
     """The operations of the REST API, over one database."""
 
-    def __init__(self, db: Database):
+    def __init__(self, db: Database, learners: LearnerCache | None = None):
         self.db = db
+        self.learners = LearnerCache() if learners is None else learners
 
     # ================================================================ sessions
     def create_session(self, user: str, *, name: str, patient: Mapping, horizon: int,
@@ -148,18 +150,26 @@ class Service(Exchange):
                 if query_id is not None and query_id != n:
                     return _answered(repo, row, n, query_id, ranking)
                 version = log_version(repo, sid, n)
-                with learner_errors():
-                    learner = _learner(repo, row, n)
+                learner = self.learners.take(sid, version)
+                if learner is None:
+                    with learner_errors():
+                        learner = _learner(repo, row, n)
             answer, record = decide(row, learner)
+            written = None
             try:
                 with self.db.write() as repo:
                     row = _session(repo, user, sid)
                     if log_version(repo, sid, repo.n_answers(sid)) == version:
                         summary = _write(repo, row.id, record, answer)
-                        return query_view(repo, row, summary) if view else None
+                        written = log_version(repo, sid, n + 1)
+                        response = query_view(repo, row, summary) if view else None
             except IntegrityError:
                 # A writer that did not queue on the session's row stored answer n first.
-                pass
+                written = None
+            if written is not None:
+                # Committed: the learner is the one the log's new version restores to.
+                self.learners.put(sid, written, learner)
+                return response
         raise Conflict(f"session {sid} kept changing while the answer was computed; "
                        f"reload the open query and answer again")
 

@@ -1,0 +1,82 @@
+"""A server process keeps the learner each session's last answer left: sessions answered
+through it are stored exactly as sessions whose every answer rebuilt the learner."""
+
+import pytest
+from factories import FAST, db_url
+
+from prefpolicy.bench_load import oracle_answer
+from prefpolicy.learners import LearnerCache
+from prefpolicy.service import Service
+from prefpolicy.store import Database, upgrade
+
+USER = "tester"
+
+
+def stored(service: Service, sid: str) -> tuple:
+    """The session's log, snapshots and policies, as exported, without times and ids."""
+    doc = service.export(USER, sid)
+    for answer in doc["answers"]:
+        answer.pop("answered_at")
+    doc["session"].pop("id")
+    doc["session"].pop("created_at", None)
+    with service.db.read() as repo:
+        states = [(s.seq, s.state, s.summary, s.utility) for s in
+                  (repo.snapshot(sid, k) for k in sorted(repo.summaries(sid)))]
+        policies = [(p.pid, p.params, p.trajectory) for p in repo.policies(sid).values()]
+    return doc["answers"], states, policies
+
+
+def drive(service: Service, sid: str, steps) -> None:
+    for step in steps:
+        if step == "undo":
+            service.undo(USER, sid)
+        elif step == "auto":
+            service.auto(USER, sid, 3)
+        else:
+            query = service.query(USER, sid)
+            ranking = oracle_answer(query)
+            if step == "other":  # another answer than the oracle's: the reverse order
+                ranking = ranking[::-1]
+            service.answer(USER, sid, query["id"], ranking)
+
+
+STEPS = ["a"] * 6 + ["undo", "other", "a", "auto", "undo", "undo", "a", "a", "auto", "a"]
+
+
+@pytest.mark.parametrize("method,mode", [("ppl", "pair"), ("ppl", "archive"),
+                                         ("ppl-ei", "ranking"), ("ppl-parametric", "pair")])
+def test_a_kept_learner_stores_the_session_a_rebuilt_one_does(tmp_path, method, mode):
+    url = db_url(tmp_path)
+    upgrade(url)
+    db = Database(url)
+    kept, rebuilt = Service(db), Service(db, LearnerCache(size=0))
+    sids = [service.create_session(USER, name="s", patient={}, horizon=12, method=method,
+                                   query_mode=mode, seed=5, settings=FAST)["id"]
+            for service in (kept, rebuilt)]
+    for service, sid in zip((kept, rebuilt), sids):
+        drive(service, sid, STEPS)
+    assert kept.learners.hits >= 8 and rebuilt.learners.hits == 0
+    assert stored(kept, sids[0]) == stored(rebuilt, sids[1])
+    db.dispose()
+
+
+def test_two_processes_answering_one_session_each_see_the_others_answers(tmp_path):
+    # Two services on one database stand for two server processes: each keeps the
+    # learner of its own last answer, which the other's answers make stale.
+    url = db_url(tmp_path)
+    upgrade(url)
+    first, second = Service(Database(url)), Service(Database(url))
+    alone = Service(Database(url), LearnerCache(size=0))
+    sid = first.create_session(USER, name="s", patient={}, horizon=12, method="ppl",
+                               query_mode="pair", seed=6, settings=FAST)["id"]
+    reference = alone.create_session(USER, name="s", patient={}, horizon=12, method="ppl",
+                                     query_mode="pair", seed=6, settings=FAST)["id"]
+    turns = [first, first, second, first, second, second, first, first]
+    for service in turns:
+        drive(service, sid, ["a"])
+    drive(first, sid, ["undo"])
+    drive(second, sid, ["other", "a"])
+    drive(first, sid, ["a"])
+    drive(alone, reference, ["a"] * len(turns) + ["undo", "other", "a", "a"])
+    assert first.learners.misses >= 3  # it noticed the other's answers
+    assert stored(first, sid) == stored(alone, reference)
