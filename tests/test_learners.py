@@ -80,3 +80,21 @@ def test_two_processes_answering_one_session_each_see_the_others_answers(tmp_pat
     drive(alone, reference, ["a"] * len(turns) + ["undo", "other", "a", "a"])
     assert first.learners.misses >= 3  # it noticed the other's answers
     assert stored(first, sid) == stored(alone, reference)
+
+
+def test_the_cache_keeps_the_latest_within_its_sessions_and_policies(tmp_path):
+    url = db_url(tmp_path)
+    upgrade(url)
+    service = Service(Database(url), LearnerCache(size=3, policies=12))
+    sids = [service.create_session(USER, name="s", patient={}, horizon=12, method="ppl",
+                                   query_mode="archive", seed=k, settings=FAST)["id"]
+            for k in range(4)]
+    for sid in sids:
+        drive(service, sid, ["a", "a"])  # 3 calls each: 4 policies
+    cache = service.learners
+    assert list(cache._items) == sids[1:] and cache._held == 12  # three sessions
+    drive(service, sids[3], ["a"])  # 5 policies: the oldest left goes
+    assert list(cache._items) == sids[2:] and cache._held == 9
+    hits = cache.hits
+    drive(service, sids[0], ["a"])  # dropped: rebuilt, then kept again
+    assert cache.hits == hits and sids[0] in cache._items

@@ -20,17 +20,20 @@ from .core.learner import Learner
 
 __all__ = ["LearnerCache"]
 
-# Sessions whose learner a server process keeps (a learner of 400 policies holds
-# about 3 MB).
-SIZE = 16
+# What a server process keeps at most: learners of this many sessions, of this
+# many policies in all (a learner holds about 17 kB per policy: 6.7 MB at 400,
+# so about 100 MB in all), the least recently used going first.
+SIZE = 64
+POLICIES = 6_000
 
 
 class LearnerCache:
     """Learners by session, each with the version of the log it was told."""
 
-    def __init__(self, size: int = SIZE):
-        self.size = size
+    def __init__(self, size: int = SIZE, policies: int = POLICIES):
+        self.size, self.policies = size, policies
         self._items: OrderedDict[str, tuple[tuple, Learner]] = OrderedDict()
+        self._held = 0  # policies of the learners kept
         self._lock = threading.Lock()
         self.hits = self.misses = 0
 
@@ -39,6 +42,8 @@ class LearnerCache:
         leaves the cache either way."""
         with self._lock:
             kept = self._items.pop(sid, None)
+            if kept is not None:
+                self._held -= _weight(kept[1])
             if kept is not None and kept[0] == version:
                 self.hits += 1
                 return kept[1]
@@ -46,10 +51,19 @@ class LearnerCache:
             return None
 
     def put(self, sid: str, version: tuple, learner: Learner) -> None:
-        if self.size <= 0:
+        if self.size <= 0 or _weight(learner) > self.policies:
             return
         with self._lock:
+            old = self._items.pop(sid, None)
+            if old is not None:
+                self._held -= _weight(old[1])
             self._items[sid] = (version, learner)
-            self._items.move_to_end(sid)
-            while len(self._items) > self.size:
-                self._items.popitem(last=False)
+            self._held += _weight(learner)
+            while len(self._items) > self.size or self._held > self.policies:
+                _, (_, dropped) = self._items.popitem(last=False)
+                self._held -= _weight(dropped)
+
+
+def _weight(learner: Learner) -> int:
+    """The policies a learner holds: the archive and the open candidate."""
+    return learner.n_calls + 1
