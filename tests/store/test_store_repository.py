@@ -150,3 +150,13 @@ def test_writers_of_other_processes_wait_on_the_lock_file_beside_the_database(db
         holder.wait(timeout=10)
     with db.read() as repo:
         assert repo.n_answers("s1") == 1
+
+
+def test_a_database_server_gets_a_pool_as_large_as_a_busy_process_needs():
+    # A process serves up to 40 requests at once; with SQLAlchemy's default pool of 5,
+    # most requests under load opened a connection (a new PostgreSQL backend) each.
+    from prefpolicy.store.engine import POOL_OVERFLOW, POOL_SIZE, make_engine
+
+    engine = make_engine("postgresql+psycopg://user:secret@127.0.0.1:1/none")
+    assert engine.pool.size() == POOL_SIZE >= 20 and engine.pool._max_overflow == POOL_OVERFLOW
+    engine.dispose()

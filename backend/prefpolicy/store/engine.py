@@ -30,6 +30,13 @@ except ImportError:  # not a POSIX system
     fcntl = None
 
 BUSY_TIMEOUT_MS = 30_000
+# Connections a server process keeps open to a database server, and opens beyond
+# them at peaks (closed again when returned).  A request holds one while it reads
+# or writes, and a process serves up to 40 requests at once: with SQLAlchemy's
+# default of 5 most requests under load opened a connection of their own, a new
+# server process each time on PostgreSQL.
+POOL_SIZE = 20
+POOL_OVERFLOW = 10
 WRITE_OPTION = "prefpolicy_write"
 
 _dumps = partial(json.dumps, separators=(",", ":"))
@@ -47,7 +54,7 @@ def make_engine(url: str) -> Engine:
             # One shared connection, or every checkout would see its own empty database.
             kwargs["poolclass"] = StaticPool
     else:
-        kwargs["pool_pre_ping"] = True
+        kwargs.update(pool_pre_ping=True, pool_size=POOL_SIZE, max_overflow=POOL_OVERFLOW)
     engine = create_engine(parsed, **kwargs)
     if sqlite:
         event.listen(engine, "connect", _sqlite_connect)
