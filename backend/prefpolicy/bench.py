@@ -275,7 +275,11 @@ def markdown(results: dict) -> str:
         lines += ["", "## REST API: answer → next query", "",
                   "An in-process app on a temporary SQLite file, ppl with the default "
                   f"self-training budget; median and p95 of {results['api'][0]['repeats']} "
-                  "timed answers per row, each undone before the next.", "",
+                  "timed answers per row, each undone before the next (so the learner is "
+                  "rebuilt for each), and of as many answers given in a row, as an expert "
+                  "gives them (the server keeps the learner between them; the archive grows "
+                  "by them, a policy per answer in archive and ranking modes), undone after.",
+                  "",
                   api_table(results["api"])]
     if results.get("auth"):
         auth = results["auth"]

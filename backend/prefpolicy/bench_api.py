@@ -104,11 +104,30 @@ def _latencies(client, plan: Mapping[str, Sequence[int]], repeats: int,
                 client.post(f"/api/sessions/{sid}/undo")
             tell = statistics.median(_tell_seconds(client.app, sid, body["ranking"], repeats))
             median = statistics.median(times)
+            in_a_row = _answers_in_a_row(client, sid, query, repeats)
             rows.append({"query_mode": mode, "archive": size, "shown": len(query["policies"]),
                          "median_ms": 1000 * median, "p95_ms": 1000 * p95(times),
                          "tell_ms": 1000 * tell, "tell_share": tell / median,
-                         "repeats": repeats})
+                         "in_a_row_median_ms": 1000 * statistics.median(in_a_row),
+                         "in_a_row_p95_ms": 1000 * p95(in_a_row), "repeats": repeats})
     return rows
+
+
+def _answers_in_a_row(client, sid: str, query: dict, repeats: int) -> list[float]:
+    """``repeats`` answers timed one after the other, as an expert gives them (the
+    server keeps the learner between them), after one untimed; all undone after."""
+    times = []
+    for k in range(repeats + 1):
+        body = {"query_id": query["id"], "ranking": oracle_answer(query)}
+        start = time.perf_counter()
+        response = client.post(f"/api/sessions/{sid}/answers", json=body)
+        if k:
+            times.append(time.perf_counter() - start)
+        assert response.status_code == 200, response.text
+        query = response.json()
+    for _ in range(repeats + 1):
+        client.post(f"/api/sessions/{sid}/undo")
+    return times
 
 
 def auth_costs(repeats: int = 20) -> dict:
@@ -155,10 +174,12 @@ def _auth_times(client, password: str, repeats: int) -> dict:
 
 def markdown(rows: Sequence[dict]) -> str:
     lines = ["| query mode | archive size | policies shown | median (ms) | p95 (ms) "
-             "| of which learner.tell (ms) | tell / request |",
-             "|---|---:|---:|---:|---:|---:|---:|"]
+             "| of which learner.tell (ms) | tell / request | in a row: median (ms) "
+             "| in a row: p95 (ms) |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     lines += [f"| {r['query_mode']} | {r['archive']} | {r['shown']} | {r['median_ms']:.1f} | "
-              f"{r['p95_ms']:.1f} | {r['tell_ms']:.1f} | {r['tell_share']:.2f} |" for r in rows]
+              f"{r['p95_ms']:.1f} | {r['tell_ms']:.1f} | {r['tell_share']:.2f} | "
+              f"{r['in_a_row_median_ms']:.1f} | {r['in_a_row_p95_ms']:.1f} |" for r in rows]
     return "\n".join(lines)
 
 
