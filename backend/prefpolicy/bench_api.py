@@ -94,15 +94,12 @@ def _latencies(client, plan: Mapping[str, Sequence[int]], repeats: int,
                                     json={"n": min(GROW_STEP, size - calls)})
                 assert grown.status_code == 200, grown.text
             query = client.get(f"/api/sessions/{sid}/query").json()
-            body = {"query_id": query["id"], "ranking": oracle_answer(query)}
             times = []
             for _ in range(repeats):
-                start = time.perf_counter()
-                response = client.post(f"/api/sessions/{sid}/answers", json=body)
-                times.append(time.perf_counter() - start)
-                assert response.status_code == 200, response.text
+                times.append(_timed_answer(client, sid, query)[0])
                 client.post(f"/api/sessions/{sid}/undo")
-            tell = statistics.median(_tell_seconds(client.app, sid, body["ranking"], repeats))
+            tell = statistics.median(_tell_seconds(client.app, sid, oracle_answer(query),
+                                                   repeats))
             median = statistics.median(times)
             in_a_row = _answers_in_a_row(client, sid, query, repeats)
             rows.append({"query_mode": mode, "archive": size, "shown": len(query["policies"]),
@@ -113,18 +110,24 @@ def _latencies(client, plan: Mapping[str, Sequence[int]], repeats: int,
     return rows
 
 
+def _timed_answer(client, sid: str, query: dict) -> tuple[float, dict]:
+    """The oracle's answer to ``query``: its seconds, and the next query."""
+    body = {"query_id": query["id"], "ranking": oracle_answer(query)}
+    start = time.perf_counter()
+    response = client.post(f"/api/sessions/{sid}/answers", json=body)
+    seconds = time.perf_counter() - start
+    assert response.status_code == 200, response.text
+    return seconds, response.json()
+
+
 def _answers_in_a_row(client, sid: str, query: dict, repeats: int) -> list[float]:
     """``repeats`` answers timed one after the other, as an expert gives them (the
     server keeps the learner between them), after one untimed; all undone after."""
+    _, query = _timed_answer(client, sid, query)
     times = []
-    for k in range(repeats + 1):
-        body = {"query_id": query["id"], "ranking": oracle_answer(query)}
-        start = time.perf_counter()
-        response = client.post(f"/api/sessions/{sid}/answers", json=body)
-        if k:
-            times.append(time.perf_counter() - start)
-        assert response.status_code == 200, response.text
-        query = response.json()
+    for _ in range(repeats):
+        seconds, query = _timed_answer(client, sid, query)
+        times.append(seconds)
     for _ in range(repeats + 1):
         client.post(f"/api/sessions/{sid}/undo")
     return times

@@ -16,7 +16,6 @@ import time
 import warnings
 from collections.abc import Sequence
 
-
 from .bench import median_seconds
 from .records import _learner
 from .service import Service

@@ -271,12 +271,17 @@ def test_unknown_revision_raises():
         LinearRankSVM(solver="exact", revision=4).fit(np.eye(3), pairs=[[0, 1]])
 
 
+def random_policies(seed, t):
+    """The visitation vectors of ``t`` random policies and their true scores."""
+    traj = CancerTreatment().rollout(random_params(np.random.default_rng(seed), t))
+    return visitation(traj, BinLayout()), traj.score()
+
+
 def test_revision_3_starts_a_large_fit_from_the_squared_hinge(monkeypatch):
     # 150 random policies under the order of their scores: 11,175 pairs, more
     # than revision 2 takes in at once, in a space of fewer dimensions than pairs.
-    traj = CancerTreatment().rollout(random_params(np.random.default_rng(2), 150))
-    X = visitation(traj, BinLayout())
-    pairs = pairs_from_levels(-traj.score())
+    X, score = random_policies(2, 150)
+    pairs = pairs_from_levels(-score)
     assert len(pairs) > ranking_exact.SMALL
     working_sets = []
     start = ranking_ipm.InteriorPoint.__init__
@@ -308,11 +313,10 @@ def test_revision_3_starts_a_large_fit_from_the_squared_hinge(monkeypatch):
 @pytest.mark.parametrize("C", [1e-3, 1.0, 1e6])
 @pytest.mark.parametrize("order", ["full", "ties", "partial", "duplicated"])
 def test_revision_3_finds_revision_1s_optimum_on_large_orders(order, C):
-    traj = CancerTreatment().rollout(random_params(np.random.default_rng(7), 160))
-    X = visitation(traj, BinLayout())
+    X, score = random_policies(7, 160)
     rng = np.random.default_rng(1)
-    full = pairs_from_levels(-traj.score())
-    pairs = {"full": full, "ties": pairs_from_levels(np.round(-traj.score(), 1)),
+    full = pairs_from_levels(-score)
+    pairs = {"full": full, "ties": pairs_from_levels(np.round(-score, 1)),
              "partial": full[rng.random(len(full)) < 0.6],
              "duplicated": full[rng.integers(0, len(full), 3 * len(full))]}[order]
     assert len(pairs) > ranking_exact.SMALL
