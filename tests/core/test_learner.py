@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from floats import assert_replayed
 
 from prefpolicy.core.experts import OracleExpert
 from prefpolicy.core.learner import METHODS, Learner, LearnerConfig, exploration
@@ -309,20 +310,23 @@ def test_utility_of_policies_is_the_learned_linear_function():
 
 
 FIXTURES = Path(__file__).parent.parent / "fixtures"
-# Revision 1 (configs stored without solver_revision) and revision 2, each
-# recorded before the next one existed.
-EXACT_RUNS = [case for name in ("exact-solver-v1.json", "exact-solver-v2.json")
-              for case in json.loads((FIXTURES / name).read_text())["cases"]]
+# Revision 1 (configs stored without solver_revision), 2 and 3, each recorded
+# before the next one existed.
+EXACT_RUNS = [dict(case, environment=doc.get("environment"))
+              for name in ("exact-solver-v1.json", "exact-solver-v2.json", "exact-solver-v3.json")
+              for doc in [json.loads((FIXTURES / name).read_text())] for case in doc["cases"]]
 
 
 @pytest.mark.parametrize("case", EXACT_RUNS, ids=lambda c: "-".join(
     (c["config"]["method"], c["config"]["query_mode"], f"r{c['config'].get('solver_revision', 1)}")))
 def test_exact_solver_runs_recorded_before_its_speed_ups_replay_bit_for_bit(case):
     # Sessions created with solver="exact" must keep their policies and J_t to
-    # the last bit, whatever the solver's path to its certified partition.
+    # the last bit, whatever the solver's path to its certified partition (J_t
+    # on another CPU than the recording's: to rounding, see tests/floats.py).
     learner = Learner(LearnerConfig.from_dict(case["config"]), seed=case["seed"])
     for answer in case["answers"]:
         learner.tell(answer)
     assert [[x.hex() for x in row] for row in learner._params.tolist()] == case["params"]
-    assert [float(x).hex() for x in learner.utility(range(len(case["params"])))] == case["utility"]
+    assert_replayed(learner.utility(range(len(case["params"]))), case["utility"],
+                    case["environment"])
     assert learner.best == case["best"]

@@ -5,6 +5,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from floats import assert_replayed
 
 from prefpolicy.core.bayes import BradleyTerryRanker
 from prefpolicy.core.cancer import CancerTreatment
@@ -144,5 +145,5 @@ def test_ppl_ei_runs_recorded_before_the_faster_line_search_replay_bit_for_bit(c
     for answer in case["answers"]:
         learner.tell(answer)
     assert [[x.hex() for x in row] for row in learner._params.tolist()] == case["params"]
-    assert [float(x).hex() for x in learner.utility_weights()] == case["utility"]
+    assert_replayed(learner.utility_weights(), case["utility"])
     assert learner.best == case["best"]
