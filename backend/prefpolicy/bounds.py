@@ -78,7 +78,7 @@ FIT_NS_FIXED = 10_000_000
 # its max_iter, so such a refit is priced as both.
 FIT_NS_EXACT_PAIR = 2_000
 FIT_NS_EXACT_CUBE = {1: {"ppl": 2, "ppl-parametric": 120}, 2: {"ppl": 2, "ppl-parametric": 20},
-                     3: {"ppl": 2, "ppl-parametric": 20}}
+                     3: {"ppl": 2, "ppl-parametric": 20}, 4: {"ppl": 2, "ppl-parametric": 20}}
 EXACT_CERTAIN_C = 1e4
 # What every answer of an ``auto`` or an import costs beyond the learner: the
 # learner's restore, the rows it writes and the views it renders, measured at about

@@ -220,9 +220,9 @@ def test_the_exact_solver_is_priced_by_its_own_model_and_its_fallback_above_cert
     bounds.FitMeter(first, "ranking")(300, 44_850)
     with pytest.raises(bounds.OutOfBounds, match="on 400 policies"):
         bounds.FitMeter(first, "ranking")(400, 79_800)
-    # Revisions 2 and 3 are priced by their own, lower model: 400 fits, 700 does not.
+    # Revisions 2, 3 and 4 are priced by their own, lower model: 400 fits, 700 does not.
     latest = bounds.LearnerConfig(method="ppl-parametric")
-    assert latest.solver_revision == 3
+    assert latest.solver_revision == 4
     bounds.FitMeter(latest, "ranking")(400, 79_800)
     with pytest.raises(bounds.OutOfBounds, match="on 700 policies"):
         bounds.FitMeter(latest, "ranking")(700, 244_650)
@@ -242,9 +242,9 @@ def test_a_new_session_gets_the_latest_solver_revision_and_may_ask_for_the_first
     latest = make_session(client, method="ppl", settings=FAST)
     doc = client.get(f"/api/sessions/{latest['id']}/export").json()
     assert doc["session"]["config"]["solver"] == "exact"
-    assert doc["session"]["config"]["solver_revision"] == 3
+    assert doc["session"]["config"]["solver_revision"] == 4
     first = make_session(client, method="ppl", settings={**FAST, "solver_revision": 1})
     doc = client.get(f"/api/sessions/{first['id']}/export").json()
     assert doc["session"]["config"]["solver_revision"] == 1
-    refused(client, {"method": "ppl", "settings": {**FAST, "solver_revision": 4}},
+    refused(client, {"method": "ppl", "settings": {**FAST, "solver_revision": 5}},
             "solver_revision")

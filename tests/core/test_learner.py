@@ -258,11 +258,11 @@ def test_bad_configurations_are_refused(kwargs, message):
 
 def test_a_config_stored_before_solver_revisions_reads_as_revision_1():
     stored = LearnerConfig(method="ppl").to_dict()
-    assert stored["solver_revision"] == 3  # new configs: the latest
+    assert stored["solver_revision"] == 4  # new configs: the latest
     del stored["solver_revision"]
     assert LearnerConfig.from_dict(stored).solver_revision == 1
-    with pytest.raises(ValueError, match="solver_revision must be one of 1, 2, 3"):
-        LearnerConfig(solver_revision=4)
+    with pytest.raises(ValueError, match="solver_revision must be one of 1, 2, 3, 4"):
+        LearnerConfig(solver_revision=5)
 
 
 def test_config_round_trips_through_a_dict():

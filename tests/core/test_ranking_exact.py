@@ -1,10 +1,11 @@
 import numpy as np
 import pytest
+from scipy import linalg
 from scipy.optimize import lsq_linear
 from sklearn.metrics.pairwise import rbf_kernel
 from sklearn.utils.estimator_checks import parametrize_with_checks
 
-from prefpolicy.core import ranking, ranking_exact, ranking_ipm
+from prefpolicy.core import ranking, ranking_exact, ranking_ipm, ranking_pairs
 from prefpolicy.core.cancer import CancerTreatment
 from prefpolicy.core.features import BinLayout, visitation
 from prefpolicy.core.policy import random_params
@@ -268,7 +269,7 @@ def test_pairs_frozen_wrongly_by_shrinking_still_give_the_optimum(monkeypatch):
 
 def test_unknown_revision_raises():
     with pytest.raises(ValueError, match="revision must be one of"):
-        LinearRankSVM(solver="exact", revision=4).fit(np.eye(3), pairs=[[0, 1]])
+        LinearRankSVM(solver="exact", revision=5).fit(np.eye(3), pairs=[[0, 1]])
 
 
 def random_policies(seed, t):
@@ -296,23 +297,25 @@ def test_revision_3_starts_a_large_fit_from_the_squared_hinge(monkeypatch):
         working_sets.clear()
         fits[revision] = LinearRankSVM(C=1000.0, solver="exact", revision=revision).fit(
             X, pairs=pairs), list(working_sets)
-    third, sets = fits[3]
-    assert third.converged_ and not third.fallback_
-    # One working set, where revision 2 starts over as its set grows.
-    assert len(sets) == 1 < len(fits[2][1])
     best = objective(fits[1][0].coef_, X, pairs, 1000.0)
-    assert best * (1 - 1e-12) <= objective(third.coef_, X, pairs, 1000.0) <= best * (
-        1 + ranking_exact.GAP_TOL)
-    residual, gap = certificate(third.coef_, X, pairs, 1000.0)
-    assert residual < 1e-6 and gap < 1e-8
-    # A feature no policy visits is left out of the basis: its weight is exactly 0.
     unused = ~(X != 0).any(axis=0)
-    assert unused.sum() > X.shape[1] // 2 and np.all(third.coef_[unused] == 0.0)
+    for revision in (3, 4):
+        later, sets = fits[revision]
+        assert later.converged_ and not later.fallback_
+        # One working set, where revision 2 starts over as its set grows.
+        assert len(sets) == 1 < len(fits[2][1])
+        assert best * (1 - 1e-12) <= objective(later.coef_, X, pairs, 1000.0) <= best * (
+            1 + ranking_exact.GAP_TOL)
+        residual, gap = certificate(later.coef_, X, pairs, 1000.0)
+        assert residual < 1e-6 and gap < 1e-8
+        # A feature no policy visits is left out of the basis: its weight is exactly 0.
+        assert unused.sum() > X.shape[1] // 2 and np.all(later.coef_[unused] == 0.0)
 
 
+@pytest.mark.parametrize("revision", [3, 4])
 @pytest.mark.parametrize("C", [1e-3, 1.0, 1e6])
 @pytest.mark.parametrize("order", ["full", "ties", "partial", "duplicated"])
-def test_revision_3_finds_revision_1s_optimum_on_large_orders(order, C):
+def test_later_revisions_find_revision_1s_optimum_on_large_orders(order, C, revision):
     X, score = random_policies(7, 160)
     rng = np.random.default_rng(1)
     full = pairs_from_levels(-score)
@@ -321,7 +324,71 @@ def test_revision_3_finds_revision_1s_optimum_on_large_orders(order, C):
              "duplicated": full[rng.integers(0, len(full), 3 * len(full))]}[order]
     assert len(pairs) > ranking_exact.SMALL
     first = LinearRankSVM(C=C, solver="exact", revision=1).fit(X, pairs=pairs)
-    third = LinearRankSVM(C=C, solver="exact", revision=3).fit(X, pairs=pairs)
-    assert third.converged_ and not third.fallback_
+    later = LinearRankSVM(C=C, solver="exact", revision=revision).fit(X, pairs=pairs)
+    assert later.converged_ and not later.fallback_
     best = objective(first.coef_, X, pairs, C)
-    assert abs(objective(third.coef_, X, pairs, C) - best) <= ranking_exact.GAP_TOL * best
+    assert abs(objective(later.coef_, X, pairs, C) - best) <= ranking_exact.GAP_TOL * best
+
+
+def test_revision_4_solves_in_the_features_used_and_multiplies_sparse_rows(monkeypatch):
+    # 200 random policies: 128 features used by 156 distinct rows, a twentieth
+    # of their entries nonzero.
+    X, score = random_policies(3, 200)
+    pairs = pairs_from_levels(-score)
+    seen = []
+    solve = ranking_exact.solve_exact
+
+    def recorded(Z, *args, **kwargs):
+        seen.append((Z, ranking_pairs.SparseRows.of(Z, kwargs["revision"])))
+        return solve(Z, *args, **kwargs)
+
+    monkeypatch.setattr(ranking, "solve_exact", recorded)
+    fourth = LinearRankSVM(C=1000.0, solver="exact", revision=4).fit(X, pairs=pairs)
+    third = LinearRankSVM(C=1000.0, solver="exact", revision=3).fit(X, pairs=pairs)
+    (Z4, rows4), (Z3, rows3) = seen
+    used = (X != 0).any(axis=0)
+    # The features used themselves, not an SVD basis of fewer dimensions.
+    assert Z4.shape[1] == used.sum() <= Z4.shape[0] and Z3.shape[1] < Z4.shape[1]
+    assert rows4 is not None and rows3 is None
+    assert np.array_equal(rows4.rows.toarray(), Z4)
+    assert fourth.converged_ and not fourth.fallback_
+    best = objective(third.coef_, X, pairs, 1000.0)
+    assert abs(objective(fourth.coef_, X, pairs, 1000.0) - best) <= ranking_exact.GAP_TOL * best
+    # More features than distinct rows: the SVD basis, of at most as many dimensions as rows.
+    small, small_score = random_policies(3, 40)
+    seen.clear()
+    LinearRankSVM(C=1000.0, solver="exact", revision=4).fit(small, pairs=pairs_from_levels(
+        -small_score))
+    assert seen[0][0].shape[1] <= seen[0][0].shape[0] < (small != 0).any(axis=0).sum()
+
+
+def test_sparse_rows_give_the_dense_products():
+    rng = np.random.default_rng(5)
+    Z = rng.random((30, 12)) * (rng.random((30, 12)) < 0.1)
+    pairs = np.array([(i, j) for i in range(30) for j in range(i)])
+    values = rng.random(len(pairs))
+    dense = ranking_pairs.PairDifferences(Z, pairs, values, revision=4)
+    rows = ranking_pairs.SparseRows.of(Z, 4)
+    assert rows is not None and ranking_pairs.SparseRows.of(Z, 3) is None
+    assert ranking_pairs.SparseRows.of(rng.random((30, 12)), 4) is None  # dense rows
+    sparse = ranking_pairs.PairDifferences(Z, pairs, values, revision=4, rows=rows)
+    v = rng.normal(size=12)
+    np.testing.assert_allclose(sparse.margins(v), dense.margins(v), rtol=1e-13, atol=1e-13)
+    np.testing.assert_allclose(sparse.transpose(values), dense.transpose(values), rtol=1e-13)
+    np.testing.assert_allclose(sparse.gram(values), dense.gram(values), rtol=1e-12, atol=1e-12)
+    half = np.arange(len(pairs)) % 2 == 0
+    np.testing.assert_allclose(sparse.subset(half).gram(values[half]),
+                               dense.gram(values[half], half), rtol=1e-12, atol=1e-12)
+
+
+def test_the_direct_cholesky_calls_give_scipys_bits():
+    rng = np.random.default_rng(6)
+    A = rng.normal(size=(40, 40))
+    H = A @ A.T + np.eye(40)
+    b = rng.normal(size=40)
+    factor = ranking_pairs.cho_factor(H)
+    assert factor.tobytes() == linalg.cho_factor(H, check_finite=False)[0].tobytes()
+    assert ranking_pairs.cho_solve(factor, b).tobytes() == linalg.cho_solve(
+        (factor, False), b, check_finite=False).tobytes()
+    with pytest.raises(linalg.LinAlgError):
+        ranking_pairs.cho_factor(-H)

@@ -33,7 +33,7 @@ DEFAULT_SOLVER = "exact"
 STORED_SOLVER = "liblinear"
 # Revision of the exact solver for new configs, and for every config stored
 # before revisions were recorded (those replay bit for bit with revision 1).
-SOLVER_REVISION = 3
+SOLVER_REVISION = 4
 STORED_SOLVER_REVISION = 1
 # RankSVM C by method, chosen on 41-run sweeps of C over 0.01 … 1e5 (see
 # docs/figure1.md): PPL improves steadily with C up to about 1e3 and then
@@ -99,7 +99,7 @@ class LearnerConfig:
         How ``ppl`` and ``ppl-parametric`` solve the RankSVM problem (P):
         exactly, or with liblinear (the solver of sessions stored before this
         setting, which :meth:`from_dict` reads back with it).
-    solver_revision : {1, 2, 3}, default=3
+    solver_revision : {1, 2, 3, 4}, default=4
         Revision of the exact solver (see
         :func:`prefpolicy.core.ranking_exact.solve_exact`): 2 also accepts an
         iterate whose duality gap is at most 1e-10 of the objective, and is

@@ -32,6 +32,23 @@ def _threads():
     return ThreadpoolController()
 
 
+def _coordinates(distinct, revision):
+    """Z and its basis as :func:`_reduced_basis`, or, from revision 4 on, the
+    features used themselves when there are no more of them than rows.
+
+    The optimum of (P) is the same in any coordinates that keep ||w||: the
+    features used are such coordinates, with w = 0 on the others.  They keep
+    the rows' sparsity, which the solver's products use, and need no SVD.
+    """
+    if revision >= 4:
+        used = np.flatnonzero(distinct.any(axis=0))
+        if 0 < len(used) <= distinct.shape[0]:
+            basis = np.zeros((distinct.shape[1], len(used)))
+            basis[used, np.arange(len(used))] = 1.0
+            return np.ascontiguousarray(distinct[:, used]), basis
+    return _reduced_basis(distinct, revision)
+
+
 def _reduced_basis(distinct, revision=1):
     """Z = coordinates of the rows in an orthonormal basis of their span, and that basis.
 
@@ -71,14 +88,17 @@ class LinearRankSVM(RankerMixin, BaseEstimator):
         and ``tol`` and ``max_iter`` only matter if it falls back to
         liblinear.  Both solve the same problem; liblinear, being the
         default, keeps earlier fits reproducible bit for bit.
-    revision : {1, 2, 3}, default=3
+    revision : {1, 2, 3, 4}, default=4
         Revision of the ``"exact"`` solver (:func:`~prefpolicy.core.ranking_exact.solve_exact`):
         2 also accepts a duality gap of at most ``GAP_TOL`` (1e-10) of the
         objective over every pair, and needs far fewer iterations on large,
         degenerate problems; 3 starts a large problem's working set from the
         squared hinge's solution and leaves the features that are 0 in every
-        row out of the reduced basis; 1 and 2 replay fits made with them bit
-        for bit.
+        row out of the reduced basis; 4 solves in the coordinates of the
+        features used when there are no more of them than distinct rows (no
+        SVD), multiplies sparse rows as such, and adds centrality correctors
+        to the interior point; 1, 2 and 3 replay fits made with them bit for
+        bit.
 
     Attributes
     ----------
@@ -114,7 +134,7 @@ class LinearRankSVM(RankerMixin, BaseEstimator):
         Always False for liblinear.
     """
 
-    def __init__(self, C=1.0, tol=1e-4, max_iter=1000, solver="liblinear", revision=3):
+    def __init__(self, C=1.0, tol=1e-4, max_iter=1000, solver="liblinear", revision=4):
         self.C = C
         self.tol = tol
         self.max_iter = max_iter
@@ -146,7 +166,7 @@ class LinearRankSVM(RankerMixin, BaseEstimator):
             # they gain, and far more on a busy machine.
             with _threads().limit(limits=1, user_api="blas"):
                 distinct, local, weight = distinct_pairs(X, pairs)
-                Z, basis = _reduced_basis(distinct, self.revision)
+                Z, basis = _coordinates(distinct, self.revision)
                 v = self._solve_exact(Z, local, weight.astype(np.float64))
         else:
             used = np.unique(pairs)
@@ -263,7 +283,7 @@ class KernelRankSVM(RankerMixin, BaseEstimator):
     solver : {"liblinear", "exact"}, default="liblinear"
         Solver of the linear problem on the empirical kernel map, see
         :class:`LinearRankSVM`.
-    revision : {1, 2, 3}, default=3
+    revision : {1, 2, 3, 4}, default=4
         Revision of the ``"exact"`` solver, see :class:`LinearRankSVM`.
 
     Attributes
@@ -283,7 +303,7 @@ class KernelRankSVM(RankerMixin, BaseEstimator):
     """
 
     def __init__(self, C=1.0, gamma=1e-3, tol=1e-4, max_iter=1000, solver="liblinear",
-                 revision=3):
+                 revision=4):
         self.C = C
         self.gamma = gamma
         self.tol = tol

@@ -36,6 +36,12 @@ which Newton's method finds in a few linear systems
 near neighbours, start over two or three times on a full order of a few
 hundred items.
 
+Revision 4 makes each iteration cheaper and takes fewer of them: the rows are
+the features used themselves where that is no larger a system (the visitation
+vectors' dozen nonzeros then multiply as a sparse matrix, and no SVD is
+needed), and the interior point adds Gondzio's centrality correctors, two more
+solves with the factor it already has.
+
 Nothing of size n_pairs x rank is formed: margins are differences of the
 utilities Z v, sums over pairs land on the items with bincount, and the
 interior-point systems are rank x rank through the item Laplacian.
@@ -46,7 +52,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .ranking_ipm import InteriorPoint
-from .ranking_pairs import PairDifferences
+from .ranking_pairs import PairDifferences, SparseRows
 from .ranking_start import near_neighbours, squared_hinge
 
 __all__ = ["ExactSolution", "solve_exact", "GAP_TOL", "REVISIONS"]
@@ -121,10 +127,10 @@ SMALL = 5_000
 # Revision 3 starts a large problem's working set from the squared hinge's
 # margins, with the pairs below 1 + this.
 START_REACH = 0.5
-REVISIONS = (1, 2, 3)
+REVISIONS = (1, 2, 3, 4)
 
 
-def solve_exact(Z, pairs, bound, *, max_iter=400, loose_gap=0.01, reach=1.0, revision=3):
+def solve_exact(Z, pairs, bound, *, max_iter=400, loose_gap=0.01, reach=1.0, revision=4):
     """Solve (P) on the rows of ``Z`` exactly, certified by its KKT conditions.
 
     Parameters
@@ -142,7 +148,7 @@ def solve_exact(Z, pairs, bound, *, max_iter=400, loose_gap=0.01, reach=1.0, rev
         the pairs left out.
     reach : float, default=1.0
         Left-out pairs with a margin below ``1 + reach`` join the working set.
-    revision : {1, 2, 3}, default=3
+    revision : {1, 2, 3, 4}, default=4
         1: the solution of a partition, certified by every pair's optimality
         condition, is the only answer.  2 (fewer iterations on large,
         degenerate problems): also an iterate whose duality gap over every
@@ -160,8 +166,12 @@ def solve_exact(Z, pairs, bound, *, max_iter=400, loose_gap=0.01, reach=1.0, rev
         (:func:`~prefpolicy.core.ranking_start.squared_hinge`), which seldom
         needs to grow, where 2 starts it from near neighbours in an order by
         wins and grows it two or three times, each time starting over.
-        Revisions 1 and 2 are kept so that fits made with them replay bit for
-        bit.
+        4: as 3, and rows of few nonzeros multiply as a sparse matrix
+        (:class:`~prefpolicy.core.ranking_pairs.SparseRows`), and the interior
+        point of a problem of at least ``CORRECT_FROM`` dimensions takes up to
+        ``CORRECTORS`` centrality correctors per iteration
+        (:mod:`prefpolicy.core.ranking_ipm`).  Revisions 1, 2 and 3 are kept
+        so that fits made with them replay bit for bit.
 
     Returns
     -------
@@ -171,7 +181,8 @@ def solve_exact(Z, pairs, bound, *, max_iter=400, loose_gap=0.01, reach=1.0, rev
     if revision not in REVISIONS:
         raise ValueError(f"revision must be one of {REVISIONS}, got {revision!r}")
     late = revision >= 2
-    everything = PairDifferences(Z, pairs, bound, revision)
+    rows = SparseRows.of(Z, revision)
+    everything = PairDifferences(Z, pairs, bound, revision, rows)
     # Most pairs of a total order end with margins far above 1 and multiplier
     # 0: the interior point runs on a working set, restarted with the pairs
     # whose margin came near 1, and the answer is checked on every pair.
@@ -236,7 +247,7 @@ def solve_exact(Z, pairs, bound, *, max_iter=400, loose_gap=0.01, reach=1.0, rev
         return m
 
     while steps < max_iter:
-        ipm = InteriorPoint(Z, pairs, bound, work, revision)
+        ipm = InteriorPoint(Z, pairs, bound, work, revision, rows)
         checked = work.all()
         previous = None
         retry_below = np.inf

@@ -4,9 +4,14 @@ dual box QP of a working set of pairs (see :mod:`prefpolicy.core.ranking_exact`)
 import numpy as np
 from scipy import linalg
 
-from .ranking_pairs import PairDifferences
+from .ranking_pairs import PairDifferences, cho_factor, cho_solve
 
 __all__ = ["InteriorPoint"]
+
+# Revision 4's centrality correctors per iteration, at most, in problems of at
+# least CORRECT_FROM dimensions (below, a factorisation costs about a solve).
+CORRECTORS = 2
+CORRECT_FROM = 100
 
 
 class InteriorPoint:
@@ -18,11 +23,11 @@ class InteriorPoint:
     solved by Woodbury through I + D.T Sigma^-1 D, a rank x rank matrix.
     """
 
-    def __init__(self, Z, pairs, bound, work, revision=1):
+    def __init__(self, Z, pairs, bound, work, revision=1, rows=None):
         self.Z, self.all_pairs, self.all_bound = Z, pairs, bound
         self.index = np.flatnonzero(work)
-        self.revision = revision
-        self.sub = PairDifferences(Z, pairs[self.index], bound[self.index], revision)
+        self.revision, self.rows = revision, rows
+        self.sub = PairDifferences(Z, pairs[self.index], bound[self.index], revision, rows)
         b = self.sub.b
         # In the middle of the box with a uniform s = z: the products a s and
         # (b - a) z start equal, whatever the spread of the bounds.
@@ -84,7 +89,7 @@ class InteriorPoint:
         self.frozen_sum += float(b[up].sum())
         self.index = self.index[keep]
         self.sub = PairDifferences(self.Z, self.all_pairs[self.index], self.all_bound[self.index],
-                          self.revision)
+                                   self.revision, self.rows)
         self.a, self.s, self.z = self.a[keep], self.s[keep], self.z[keep]
         self.room, self.lengths = self.room[keep], self.lengths[keep]
         self.v = self.sub.transpose(self.a) + self.v_frozen
@@ -103,13 +108,13 @@ class InteriorPoint:
         try:
             # Finite by construction: scipy's checks of every call cost more than a
             # small system's solve.
-            factor = linalg.cho_factor(H, check_finite=False)
+            factor = cho_factor(H)
         except linalg.LinAlgError:
             return False
 
         def direction(r1, r2):
             w = inv * (-resid + r1 / a - r2 / ba)
-            da = w - inv * pairs.margins(linalg.cho_solve(factor, pairs.transpose(w), check_finite=False))
+            da = w - inv * pairs.margins(cho_solve(factor, pairs.transpose(w)))
             return da, (r1 - s * da) / a, (r2 + z * da) / ba
 
         def longest(da, ds, dz):
@@ -122,14 +127,43 @@ class InteriorPoint:
         mu = (a @ s + ba @ z) / (2 * n)
         mu_aff = ((a + step * da) @ (s + step * ds) + (ba - step * da) @ (z + step * dz)) / (2 * n)
         target = (mu_aff / mu) ** 3 * mu
-        da, ds, dz = direction(target - a * s - da * ds, target - ba * z + da * dz)
-        step = 0.9995 * longest(da, ds, dz)
+        r1, r2 = target - a * s - da * ds, target - ba * z + da * dz
+        da, ds, dz = direction(r1, r2)
+        step = longest(da, ds, dz)
+        if self.revision >= 4 and H.shape[0] >= CORRECT_FROM:
+            da, ds, dz, step = self._centred(direction, longest, (r1, r2), (da, ds, dz), step,
+                                             target)
+        step = 0.9995 * step
         self.a, self.s, self.z = a + step * da, s + step * ds, z + step * dz
         self.room = ba - step * da
         self.v = pairs.transpose(self.a)
         if self.v_frozen is not None:
             self.v = self.v + self.v_frozen
         return True
+
+    def _centred(self, direction, longest, rhs, move, step, target):
+        """Revision 4: Gondzio's centrality correctors on the same factor.
+
+        Each one aims at a longer step whose complementarity products all lie
+        within [0.1, 10] times the target; it is kept while it lengthens the
+        step by at least 1 %, and costs two solves, not a factorisation.
+        """
+        a, s, z, ba = self.a, self.s, self.z, self.room
+        r1, r2 = rhs
+        for _ in range(CORRECTORS):
+            want = min(1.0, 1.5 * step + 0.1)
+            da, ds, dz = move
+            pa = (a + want * da) * (s + want * ds)
+            pz = (ba - want * da) * (z + want * dz)
+            low, high = 0.1 * target, 10.0 * target
+            c1 = np.maximum(np.clip(pa, low, high) - pa, -high)
+            c2 = np.maximum(np.clip(pz, low, high) - pz, -high)
+            better = direction(r1 + c1, r2 + c2)
+            longer = longest(*better)
+            if longer < 1.01 * step:
+                break
+            move, step, r1, r2 = better, longer, r1 + c1, r2 + c2
+        return (*move, step)
 
     def partition(self):
         """The free and upper pairs the iterate points to, and a key of them."""

@@ -3,22 +3,66 @@
 Row k of D is z_i - z_j for the pair k = (i, j) of rows of Z.  Margins D v are
 differences of the utilities Z v, products D.T x land on the items with
 bincount, and D.T diag(w) D goes through the item Laplacian: nothing of size
-n_pairs x rank is built.
+n_pairs x rank is built.  From revision 4 on, rows of few nonzeros (visitation
+vectors have a dozen at most) are multiplied as a sparse matrix.
 """
 
 import numpy as np
-from scipy import linalg
+from scipy import linalg, sparse
+from scipy.linalg import lapack
 
-__all__ = ["PairDifferences"]
+__all__ = ["PairDifferences", "SparseRows", "cho_factor", "cho_solve"]
 
 _EPS = np.finfo(np.float64).eps
+
+
+def cho_factor(H):
+    """scipy.linalg.cho_factor(H, check_finite=False)[0], called straight.
+
+    The same LAPACK calls with the same arguments, so the same bits, without
+    scipy's checks and batch wrappers, which cost more than a small solve.
+    """
+    c, info = lapack.dpotrf(H, lower=0, clean=0, overwrite_a=0)
+    if info > 0:
+        raise linalg.LinAlgError(f"{info}-th leading minor of the array is not positive definite")
+    if info < 0:
+        raise ValueError(f"illegal value in argument {-info} of potrf")
+    return c
+
+
+def cho_solve(c, b):
+    """scipy.linalg.cho_solve((c, False), b, check_finite=False), called straight."""
+    x, info = lapack.dpotrs(c, b, lower=0, overwrite_b=0)
+    if info != 0:
+        raise ValueError(f"illegal value in argument {-info} of potrs")
+    return x
+
+# Revision 4 multiplies rows as a sparse matrix when at most this share of their
+# entries is nonzero.
+SPARSE = 0.15
+
+
+class SparseRows:
+    """Z as compressed rows and compressed columns, for the products of revision 4."""
+
+    def __init__(self, Z):
+        self.rows = sparse.csr_matrix(Z)
+        self.columns = self.rows.T.tocsr()
+
+    @classmethod
+    def of(cls, Z, revision):
+        """Z's sparse form where the revision uses one and Z is sparse enough, else None."""
+        if revision < 4 or Z.size == 0 or np.count_nonzero(Z) > SPARSE * Z.size:
+            return None
+        return cls(Z)
 
 
 class PairDifferences:
     """The pair differences of Z, applied without ever being formed."""
 
-    def __init__(self, Z, pairs, bound, revision=1):
+    def __init__(self, Z, pairs, bound, revision=1, rows=None):
         self.Z = Z
+        self.rows = rows
         self.i, self.j = pairs[:, 0], pairs[:, 1]
         self.b = bound
         self.t, self.r = Z.shape
@@ -28,8 +72,13 @@ class PairDifferences:
 
     def margins(self, v):
         """D v."""
-        u = self.Z @ v
+        u = self.Z @ v if self.rows is None else self.rows.rows @ v
         return u[self.i] - u[self.j]
+
+    def subset(self, index):
+        """The differences of the pairs ``index`` only, on the same rows."""
+        return PairDifferences(self.Z, np.column_stack((self.i[index], self.j[index])),
+                               self.b[index], self.revision, self.rows)
 
     def items(self, values, mask=None):
         """E.T values: what the pairs carry onto their two items."""
@@ -53,6 +102,8 @@ class PairDifferences:
 
     def transpose(self, values, mask=None):
         """D.T values."""
+        if self.rows is not None:
+            return self.rows.columns @ self.items(values, mask)
         return self.Z.T @ self.items(values, mask)
 
     def gram(self, values, mask=None):
@@ -71,6 +122,11 @@ class PairDifferences:
                 (i * t + i, j * t + j, i * t + j, j * t + i)))
             lap = np.bincount(cells, np.concatenate((values, values, -values, -values)), t * t)
             lap = lap.reshape(t, t)
+        if self.rows is not None:
+            # Z.T (L Z) as (Z.T (Z.T L).T): L is symmetric, and the sparse
+            # factor comes first in both products.
+            cols = self.rows.columns
+            return cols @ (cols @ lap).T
         return self.Z.T @ (lap @ self.Z)
 
     def _cells_of(self, mask, make):
@@ -98,8 +154,7 @@ class PairDifferences:
             D = self.Z[self.i[free]] - self.Z[self.j[free]]
             G = D @ D.T
             try:
-                a_free = linalg.cho_solve(linalg.cho_factor(G, check_finite=False), rhs,
-                                          check_finite=False)
+                a_free = cho_solve(cho_factor(G), rhs)
             except linalg.LinAlgError:
                 a_free = None
             # A factor that exists only through rounding fails the first

@@ -5,7 +5,7 @@ margin 1, the only ones that shape the solution."""
 import numpy as np
 from scipy import linalg
 
-from .ranking_pairs import PairDifferences
+from .ranking_pairs import PairDifferences, cho_factor, cho_solve
 
 __all__ = ["near_neighbours", "squared_hinge"]
 
@@ -42,8 +42,7 @@ def squared_hinge(everything: PairDifferences, reach, max_iter=12):
         H = 2.0 * everything.gram(b[below], below)
         H.flat[:: H.shape[0] + 1] += 1.0
         try:
-            v = linalg.cho_solve(linalg.cho_factor(H, check_finite=False),
-                                 2.0 * everything.transpose(b[below], below), check_finite=False)
+            v = cho_solve(cho_factor(H), 2.0 * everything.transpose(b[below], below))
         except linalg.LinAlgError:
             break
     return everything.margins(v) < 1.0 + reach
