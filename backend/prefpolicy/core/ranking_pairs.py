@@ -176,6 +176,8 @@ class PairDifferences:
         bf = self.b[free]
         room = np.minimum(a0, bf - a0)
         wts = np.maximum(room, 1e-3 * bf) ** 2 / bf
+        if self.revision >= 4:
+            return self._solve_dependent(free, alpha, v_upper, a0, wts)
         M = self.gram(wts, free)
         lam, V = np.linalg.eigh(M)
         keep = lam > lam[-1] * self.r * 64 * _EPS
@@ -194,6 +196,27 @@ class PairDifferences:
             My = pinv(self.transpose(resid))
             alpha[free] += wts * self.margins(pinv(My))[free]
             v = v + My
+        return v, alpha
+
+    def _solve_dependent(self, free, alpha, v, a0, wts):
+        """Revision 4's solve of dependent free differences: as revision 3's,
+        with the free pairs' differences formed, which the pseudo-inverse and
+        its refinement then apply in place of passes over every pair."""
+        D = self.Z[self.i[free]] - self.Z[self.j[free]]
+        lam, V = np.linalg.eigh((D.T * wts) @ D)
+        keep = lam > lam[-1] * self.r * 64 * _EPS
+        V, lam = V[:, keep], lam[keep]
+
+        def pinv(x):
+            return V @ ((V.T @ x) / lam)
+
+        v = v + D.T @ a0
+        a = a0.copy()
+        for _ in range(3):
+            My = pinv(D.T @ (wts * (1.0 - D @ v)))
+            a += wts * (D @ pinv(My))
+            v = v + My
+        alpha[free] = a
         return v, alpha
 
     def relative_gap(self, v, alpha, margin):
