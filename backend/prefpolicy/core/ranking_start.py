@@ -9,6 +9,9 @@ from .ranking_pairs import PairDifferences, cho_factor, cho_solve
 
 __all__ = ["near_neighbours", "squared_hinge"]
 
+# Revision 4's line search steps at most this many times Newton's.
+LONGEST = 64.0
+
 
 def near_neighbours(pairs, bound, size):
     """Pairs between near neighbours of an order by wins, about ``size`` of them."""
@@ -29,20 +32,70 @@ def squared_hinge(everything: PairDifferences, reach, max_iter=12):
     smooth loss, and its optimum is found by Newton's method: on the pairs A
     below margin 1, (I + 2 D_A.T B D_A) v = 2 D_A.T b, until A holds still
     (or ``max_iter`` systems).  Its margins sort the pairs much like the
-    hinge's: a working set that seldom needs to grow.
+    hinge's: a working set that seldom needs to grow.  From revision 4 on, a
+    Newton point that leaves A is not taken as such but through an exact line
+    search (:func:`_line_search`), which halves the systems.
     """
     b = everything.b
     v = np.zeros(everything.r)
+    m = everything.margins(v)
     below = None
+    searched = everything.revision >= 4
     for _ in range(max_iter):
-        now = everything.margins(v) < 1.0
+        now = m < 1.0
         if below is not None and np.array_equal(now, below):
             break
         below = now
         H = 2.0 * everything.gram(b[below], below)
         H.flat[:: H.shape[0] + 1] += 1.0
         try:
-            v = cho_solve(cho_factor(H), 2.0 * everything.transpose(b[below], below))
+            point = cho_solve(cho_factor(H), 2.0 * everything.transpose(b[below], below))
         except linalg.LinAlgError:
             break
-    return everything.margins(v) < 1.0 + reach
+        if not searched:
+            v, m = point, everything.margins(point)
+            continue
+        reached = everything.margins(point)
+        if np.array_equal(reached < 1.0, below):
+            v, m = point, reached  # the optimum: its own active set
+            break
+        step = _line_search(v, point - v, m, reached - m, b)
+        v, m = v + step * (point - v), m + step * (reached - m)
+    return m < 1.0 + reach
+
+
+def _line_search(v, p, m, q, b, max_iter=10):
+    """The step in (0, LONGEST] that minimises the squared hinge's objective along p.
+
+    Its derivative, v.p + t p.p - 2 sum_k b_k (1 - m_k - t q_k)_+ q_k, is
+    piecewise linear and increasing in t: Newton's method on it, kept inside
+    a bracket of its root, ends when the pairs below margin 1 hold still.
+    """
+    vp, pp = v @ p, p @ p
+
+    def slope(t):
+        return vp + t * pp - 2.0 * (b * np.maximum(1.0 - m - t * q, 0.0)) @ q
+
+    # Newton's points from a set A larger than the optimum's fall short of it:
+    # the step may be longer than 1, up to LONGEST.
+    low, high = 0.0, 1.0
+    while slope(high) < 0.0:
+        if high >= LONGEST:
+            return high
+        low, high = high, 2.0 * high
+    t = high
+    for _ in range(max_iter):
+        on = m + t * q < 1.0
+        bq = b[on] * q[on]
+        # The root of the linear piece of the pairs ``on``.
+        root = -(vp - 2.0 * bq @ (1.0 - m[on])) / (pp + 2.0 * bq @ q[on])
+        if not low < root < high:
+            root = 0.5 * (low + high)
+        if np.array_equal(m + root * q < 1.0, on):
+            return root
+        if slope(root) > 0.0:
+            high = root
+        else:
+            low = root
+        t = root
+    return t
