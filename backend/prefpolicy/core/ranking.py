@@ -141,7 +141,7 @@ class LinearRankSVM(RankerMixin, BaseEstimator):
         self.solver = solver
         self.revision = revision
 
-    def _fit(self, X, pairs):
+    def _fit(self, X, pairs, labels=None):
         self.coef_ = np.zeros(X.shape[1])
         self.converged_, self.n_rounds_, self.n_active_pairs_ = True, 0, 0
         self.kkt_violation_ = 0.0 if self.solver == "exact" else np.nan
@@ -165,7 +165,7 @@ class LinearRankSVM(RankerMixin, BaseEstimator):
             # Many small dense products: threads cost more in handovers than
             # they gain, and far more on a busy machine.
             with _threads().limit(limits=1, user_api="blas"):
-                distinct, local, weight = distinct_pairs(X, pairs)
+                distinct, local, weight = distinct_pairs(X, pairs, labels)
                 Z, basis = _coordinates(distinct, self.revision)
                 v = self._solve_exact(Z, local, weight.astype(np.float64))
         else:
@@ -311,7 +311,7 @@ class KernelRankSVM(RankerMixin, BaseEstimator):
         self.solver = solver
         self.revision = revision
 
-    def _fit(self, X, pairs):
+    def _fit(self, X, pairs, labels=None):
         # Representer theorem: the optimal f is a combination of k(., x_i) over
         # the training points. With K = U diag(lam) U.T, the map
         # Phi(x) = k(x, X) U diag(lam)^-1/2 turns f = Phi(.) @ v into

@@ -112,10 +112,10 @@ class RankerMixin:
         pairs = _check_pairs(X.shape[0], y, pairs)
         # Identical rows give a zero difference whose slack is the constant 1;
         # detected in input space, where equality is exact.
-        row_id, _ = row_labels(X)
-        pairs = pairs[row_id[pairs[:, 0]] != row_id[pairs[:, 1]]]
+        labels = row_labels(X)
+        pairs = pairs[labels[0][pairs[:, 0]] != labels[0][pairs[:, 1]]]
         self.n_pairs_ = int(pairs.shape[0])
-        self._fit(X, pairs)
+        self._fit(X, pairs, labels)
         return self
 
     def decision_function(self, X):

@@ -20,13 +20,13 @@ def row_labels(X):
     return np.searchsorted(first, labels), first
 
 
-def distinct_pairs(X, pairs):
+def distinct_pairs(X, pairs, labels=None):
     """The distinct rows used by ``pairs``, the pairs on them and their counts.
 
     The same reduction as np.unique on rows and on pairs, in no particular
-    order, without sorting rows.
+    order, without sorting rows.  ``labels``, if given, is ``row_labels(X)``.
     """
-    labels, first = row_labels(X)
+    labels, first = row_labels(X) if labels is None else labels
     # np.unique(labels[pairs], return_inverse=True) without sorting the pairs:
     # the labels in use, in order, and each pair's positions among them.
     ends = labels[pairs]
