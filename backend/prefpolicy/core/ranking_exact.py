@@ -87,14 +87,16 @@ class ExactSolution(NamedTuple):
     gap: float = float("nan")
 
 
-def _corrected(everything, free, upper, alpha0, tries=8):
+def _corrected(everything, free, upper, alpha0, tries=8, solved=None):
     """Re-solve a partition after moving the pairs that break their condition.
 
     Meant for an almost right partition, where a few moves finish the job.
+    ``solved``, if given, is this partition's solution already (v, alpha).
     Returns v, alpha, the worst violation and the margins, or None.
     """
     for _ in range(tries):
-        v, alpha = everything.solve_partition(free, upper, alpha0)
+        v, alpha = everything.solve_partition(free, upper, alpha0) if solved is None else solved
+        solved = None
         m = everything.margins(v)
         viol = everything.violations(v, alpha, m)
         if viol.max() <= 1.0:
@@ -203,7 +205,12 @@ def solve_exact(Z, pairs, bound, *, max_iter=400, loose_gap=0.01, reach=1.0, rev
         alpha = np.zeros(len(bound))
         alpha[index] = alpha_sub
         upper = alpha >= bound
-        found = _corrected(everything, (alpha > 0.0) & ~upper, upper, alpha)
+        # Revision 4: multipliers within their bounds make the working set's
+        # solution that of the same partition of every pair, the pairs left
+        # out at 0: it is checked as it is, not solved for again.
+        inside = revision >= 4 and bool(np.all((alpha_sub >= 0.0) & (alpha_sub <= bound[index])))
+        found = _corrected(everything, (alpha > 0.0) & ~upper, upper, alpha,
+                           solved=(v, alpha) if inside else None)
         if found is not None:
             v, alpha, worst, m = found
             alpha = np.clip(alpha, 0.0, bound)
