@@ -68,7 +68,7 @@ class PairDifferences:
         self.t, self.r = Z.shape
         self.z_norm = float(np.sqrt(np.einsum("ij,ij->i", Z, Z).max()))
         self.revision = revision
-        self._cells = None
+        self._cells = self._cells4 = None
 
     def margins(self, v):
         """D v."""
@@ -110,7 +110,9 @@ class PairDifferences:
         """D.T diag(values) D, through the item Laplacian."""
         t = self.t
         i, j = (self.i, self.j) if mask is None else (self.i[mask], self.j[mask])
-        if self.revision >= 2:
+        if self.revision >= 4:
+            lap = self._laplacian(values, mask, i, j)
+        elif self.revision >= 2:
             # One bincount of the pairs instead of four: the Laplacian is the
             # degrees less the weights W + W.T.
             W = np.bincount(self._cells_of(mask, lambda: i * t + j), values, t * t)
@@ -128,6 +130,22 @@ class PairDifferences:
             cols = self.rows.columns
             return cols @ (cols @ lap).T
         return self.Z.T @ (lap @ self.Z)
+
+    def _laplacian(self, values, mask, i, j):
+        """Revision 4's item Laplacian: four cells a pair for a few pairs (one
+        pass over t x t), else W + W.T less its row sums on the diagonal."""
+        t = self.t
+        if mask is None and 4 * len(i) <= t * t:
+            if self._cells4 is None:
+                self._cells4 = np.concatenate((i * t + i, j * t + j, i * t + j, j * t + i))
+            weights = np.concatenate((values, values, -values, -values))
+            return np.bincount(self._cells4, weights, t * t).reshape(t, t)
+        W = np.bincount(self._cells_of(mask, lambda: i * t + j), values, t * t).reshape(t, t)
+        lap = W + W.T
+        degrees = lap.sum(axis=1)
+        np.negative(lap, out=lap)
+        lap.flat[:: t + 1] += degrees
+        return lap
 
     def _cells_of(self, mask, make):
         """The Laplacian's cells of the pairs (all of them kept for the next call)."""
