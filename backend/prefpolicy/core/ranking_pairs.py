@@ -77,8 +77,10 @@ class PairDifferences:
 
     def subset(self, index):
         """The differences of the pairs ``index`` only, on the same rows."""
-        return PairDifferences(self.Z, np.column_stack((self.i[index], self.j[index])),
-                               self.b[index], self.revision, self.rows)
+        part = object.__new__(PairDifferences)
+        part.__dict__.update(self.__dict__, i=self.i[index], j=self.j[index], b=self.b[index],
+                             _cells=None, _cells4=None)
+        return part
 
     def items(self, values, mask=None):
         """E.T values: what the pairs carry onto their two items."""

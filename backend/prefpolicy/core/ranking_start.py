@@ -46,10 +46,15 @@ def squared_hinge(everything: PairDifferences, reach, max_iter=12):
         if below is not None and np.array_equal(now, below):
             break
         below = now
-        H = 2.0 * everything.gram(b[below], below)
+        if searched:  # the pairs below once, for both products
+            part = everything.subset(below)
+            H, rhs = 2.0 * part.gram(part.b), 2.0 * part.transpose(part.b)
+        else:
+            H = 2.0 * everything.gram(b[below], below)
+            rhs = 2.0 * everything.transpose(b[below], below)
         H.flat[:: H.shape[0] + 1] += 1.0
         try:
-            point = cho_solve(cho_factor(H), 2.0 * everything.transpose(b[below], below))
+            point = cho_solve(cho_factor(H), rhs)
         except linalg.LinAlgError:
             break
         if not searched:
@@ -72,30 +77,35 @@ def _line_search(v, p, m, q, b, max_iter=10):
     a bracket of its root, ends when the pairs below margin 1 hold still.
     """
     vp, pp = v @ p, p @ p
+    bq = b * q
+    bqq, bqm = bq * q, bq * (1.0 - m)
 
-    def slope(t):
-        return vp + t * pp - 2.0 * (b * np.maximum(1.0 - m - t * q, 0.0)) @ q
+    def pieces(t):
+        """The pairs below margin 1 at step t, and the derivative's line there."""
+        on = (m + t * q < 1.0).astype(np.float64)
+        return on, vp - 2.0 * (on @ bqm), pp + 2.0 * (on @ bqq)
 
     # Newton's points from a set A larger than the optimum's fall short of it:
     # the step may be longer than 1, up to LONGEST.
     low, high = 0.0, 1.0
-    while slope(high) < 0.0:
+    while True:
+        on, offset, rate = pieces(high)
+        if offset + high * rate >= 0.0:
+            break
         if high >= LONGEST:
             return high
         low, high = high, 2.0 * high
     t = high
     for _ in range(max_iter):
-        on = m + t * q < 1.0
-        bq = b[on] * q[on]
-        # The root of the linear piece of the pairs ``on``.
-        root = -(vp - 2.0 * bq @ (1.0 - m[on])) / (pp + 2.0 * bq @ q[on])
+        root = -offset / rate  # where the line of the pairs ``on`` meets 0
         if not low < root < high:
             root = 0.5 * (low + high)
-        if np.array_equal(m + root * q < 1.0, on):
+        now, offset, rate = pieces(root)
+        if np.array_equal(now, on):
             return root
-        if slope(root) > 0.0:
+        if offset + root * rate > 0.0:
             high = root
         else:
             low = root
-        t = root
+        on, t = now, root
     return t
