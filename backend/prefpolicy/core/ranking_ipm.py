@@ -8,8 +8,11 @@ from .ranking_pairs import PairDifferences, cho_factor, cho_solve
 
 __all__ = ["InteriorPoint"]
 
-# Revision 4's centrality correctors per iteration, at most, in problems of at
-# least CORRECT_FROM dimensions (below, a factorisation costs about a solve).
+# Revision 4's centrality correctors per iteration, at most, in problems of dense
+# rows and at least CORRECT_FROM dimensions, where a factorisation costs many
+# solves (sparse rows' Laplacian products, or a small system, cost about as much
+# as the correctors save: measured at 400 visitation vectors, 53-54 ms with 0, 1
+# or 2 of them; PPL-Parametric's kernel map at 400, 579 ms without, 314 with 2).
 CORRECTORS = 2
 CORRECT_FROM = 100
 
@@ -130,7 +133,7 @@ class InteriorPoint:
         r1, r2 = target - a * s - da * ds, target - ba * z + da * dz
         da, ds, dz = direction(r1, r2)
         step = longest(da, ds, dz)
-        if self.revision >= 4 and H.shape[0] >= CORRECT_FROM:
+        if self.revision >= 4 and self.rows is None and H.shape[0] >= CORRECT_FROM:
             da, ds, dz, step = self._centred(direction, longest, (r1, r2), (da, ds, dz), step,
                                              target)
         step = 0.9995 * step
