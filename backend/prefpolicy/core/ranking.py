@@ -96,9 +96,10 @@ class LinearRankSVM(RankerMixin, BaseEstimator):
         squared hinge's solution and leaves the features that are 0 in every
         row out of the reduced basis; 4 solves in the coordinates of the
         features used when there are no more of them than distinct rows (no
-        SVD), multiplies sparse rows as such, and adds centrality correctors
-        to the interior point; 1, 2 and 3 replay fits made with them bit for
-        bit.
+        SVD), multiplies sparse rows as such, takes the squared hinge's
+        Newton points through a line search, and adds centrality correctors
+        to the interior point on dense rows; 1, 2 and 3 replay fits made with
+        them bit for bit.
 
     Attributes
     ----------

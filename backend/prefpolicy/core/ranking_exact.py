@@ -39,8 +39,11 @@ hundred items.
 Revision 4 makes each iteration cheaper and takes fewer of them: the rows are
 the features used themselves where that is no larger a system (the visitation
 vectors' dozen nonzeros then multiply as a sparse matrix, and no SVD is
-needed), and the interior point adds Gondzio's centrality correctors, two more
-solves with the factor it already has.
+needed); the squared hinge's Newton points go through an exact line search
+(half the systems); on dense rows, where a factorisation costs many solves, the
+interior point adds Gondzio's centrality correctors, two more solves with the
+factor it already has; and a partition of dependent free pairs is solved with
+their differences formed.
 
 Nothing of size n_pairs x rank is formed: margins are differences of the
 utilities Z v, sums over pairs land on the items with bincount, and the
@@ -169,8 +172,9 @@ def solve_exact(Z, pairs, bound, *, max_iter=400, loose_gap=0.01, reach=1.0, rev
         needs to grow, where 2 starts it from near neighbours in an order by
         wins and grows it two or three times, each time starting over.
         4: as 3, and rows of few nonzeros multiply as a sparse matrix
-        (:class:`~prefpolicy.core.ranking_pairs.SparseRows`), and the interior
-        point of a problem of at least ``CORRECT_FROM`` dimensions takes up to
+        (:class:`~prefpolicy.core.ranking_pairs.SparseRows`), the squared
+        hinge's start takes a line search, and the interior point of a problem
+        of dense rows and at least ``CORRECT_FROM`` dimensions takes up to
         ``CORRECTORS`` centrality correctors per iteration
         (:mod:`prefpolicy.core.ranking_ipm`).  Revisions 1, 2 and 3 are kept
         so that fits made with them replay bit for bit.
