@@ -30,7 +30,7 @@ def test_the_line_search_finds_the_minimum_along_the_direction():
         assert squared_hinge_objective(v + step * p, m + step * q, b) <= best.fun * (1 + 1e-12)
 
 
-def test_revision_4s_squared_hinge_finds_the_same_working_set_in_fewer_systems(monkeypatch):
+def test_revision_4s_line_search_finds_the_same_working_set_in_fewer_systems(monkeypatch):
     traj = CancerTreatment().rollout(random_params(np.random.default_rng(4), 250))
     X = visitation(traj, BinLayout())
     distinct, local, weight = distinct_pairs(X, pairs_from_levels(-traj.score()))
@@ -47,6 +47,12 @@ def test_revision_4s_squared_hinge_finds_the_same_working_set_in_fewer_systems(m
     for revision in (3, 4):
         systems.clear()
         pairs = ranking_pairs.PairDifferences(Z, local, 1000.0 * weight, revision)
-        found[revision] = ranking_start.squared_hinge(pairs, 0.5), len(systems)
+        found[revision] = ranking_start.squared_hinge(pairs, 0.5, max_iter=12), len(systems)
     assert np.array_equal(found[3][0], found[4][0])
     assert found[4][1] < found[3][1]
+    # By default revision 4 stops after START_SYSTEMS, with the pairs below 1.5 then.
+    systems.clear()
+    early = ranking_start.squared_hinge(ranking_pairs.PairDifferences(Z, local, 1000.0 * weight, 4),
+                                        0.5)
+    assert len(systems) == ranking_start.START_SYSTEMS < found[4][1]
+    assert early.sum() > found[4][0].sum()

@@ -11,6 +11,11 @@ __all__ = ["near_neighbours", "squared_hinge"]
 
 # Revision 4's line search steps at most this many times Newton's.
 LONGEST = 64.0
+# Revision 4's start stops after this many systems, converged or not: on 36
+# problems (random visitation vectors of 100 to 400 policies, full orders and
+# ties, C = 1, 1000 and 1e5) the fits took 859 systems in all, starts included,
+# and 8 restarts of the interior point, against 1,040 and 14 with 12 systems.
+START_SYSTEMS = 3
 
 
 def near_neighbours(pairs, bound, size):
@@ -25,17 +30,20 @@ def near_neighbours(pairs, bound, size):
     return distance <= np.partition(distance, size)[size]
 
 
-def squared_hinge(everything: PairDifferences, reach, max_iter=12):
+def squared_hinge(everything: PairDifferences, reach, max_iter=None):
     """The pairs within ``reach`` of margin 1 at the squared hinge's optimum.
 
     min 1/2 ||v||^2 + sum_k b_k max(0, 1 - m_k)^2 is the same problem with a
     smooth loss, and its optimum is found by Newton's method: on the pairs A
     below margin 1, (I + 2 D_A.T B D_A) v = 2 D_A.T b, until A holds still
-    (or ``max_iter`` systems).  Its margins sort the pairs much like the
-    hinge's: a working set that seldom needs to grow.  From revision 4 on, a
-    Newton point that leaves A is not taken as such but through an exact line
-    search (:func:`_line_search`), which halves the systems.
+    (or ``max_iter`` systems: 12, from revision 4 on ``START_SYSTEMS``).  Its
+    margins sort the pairs much like the hinge's: a working set that seldom
+    needs to grow.  From revision 4 on, a Newton point that leaves A is not
+    taken as such but through an exact line search (:func:`_line_search`),
+    which halves the systems to convergence.
     """
+    if max_iter is None:
+        max_iter = 12 if everything.revision < 4 else START_SYSTEMS
     b = everything.b
     v = np.zeros(everything.r)
     m = everything.margins(v)
