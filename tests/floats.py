@@ -9,20 +9,17 @@ environment are compared to ``RTOL`` everywhere.
 """
 
 import numpy as np
-import scipy
-import scipy.linalg  # noqa: F401 (its BLAS, loaded as it is in a fit)
-from threadpoolctl import threadpool_info
+
+from prefpolicy.threads import kernels
 
 # The largest difference seen between two CPUs' replays of the recorded runs
 # was 1.5e-13 of the largest value.
 RTOL = 1e-11
 
 
-def environment() -> dict:
-    """The libraries and the BLAS kernel this process computes with."""
-    blas = sorted(f"{i['internal_api']} {i['version']} {i.get('architecture')}"
-                  for i in threadpool_info() if i["user_api"] == "blas")
-    return {"numpy": np.__version__, "scipy": scipy.__version__, "blas": blas}
+def environment() -> str:
+    """The libraries and the BLAS kernels this process computes with."""
+    return kernels()
 
 
 def assert_replayed(values, recorded_hex, recorded_environment=None):

@@ -241,6 +241,7 @@ def bench(
     import platform
 
     from . import bench as b
+    from .threads import kernels
 
     archive_sizes = _sizes(sizes or (QUICK_SIZES if quick else BENCH_SIZES), "--sizes")
     if api_sizes or quick:
@@ -251,7 +252,7 @@ def bench(
     repeats = repeats or (1 if quick else 5)
     say = partial(typer.echo, err=True)
     results: dict = {"machine": f"{platform.machine()}, {os.cpu_count()} cores, "
-                                f"Python {platform.python_version()}",
+                                f"Python {platform.python_version()}, {kernels()}",
                      "quick": quick, "repeats": repeats, "load_average": {},
                      "elapsed_seconds": {}}
     # Noted before each part: the machine may be busy with other work.
