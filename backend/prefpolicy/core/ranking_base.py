@@ -113,9 +113,12 @@ class RankerMixin:
         # Identical rows give a zero difference whose slack is the constant 1;
         # detected in input space, where equality is exact.
         labels = row_labels(X)
-        pairs = pairs[labels[0][pairs[:, 0]] != labels[0][pairs[:, 1]]]
+        ends = labels[0][pairs]
+        keep = ends[:, 0] != ends[:, 1]
+        if not keep.all():
+            pairs, ends = pairs[keep], ends[keep]
         self.n_pairs_ = int(pairs.shape[0])
-        self._fit(X, pairs, labels)
+        self._fit(X, pairs, (*labels, ends))
         return self
 
     def decision_function(self, X):

@@ -24,17 +24,19 @@ def distinct_pairs(X, pairs, labels=None):
     """The distinct rows used by ``pairs``, the pairs on them and their counts.
 
     The same reduction as np.unique on rows and on pairs, in no particular
-    order, without sorting rows.  ``labels``, if given, is ``row_labels(X)``.
+    order, without sorting rows.  ``labels``, if given, is ``row_labels(X)``
+    and the labels of the pairs' ends, ``labels[pairs]``.
     """
-    labels, first = row_labels(X) if labels is None else labels
+    labels, first, ends = (*row_labels(X), None) if labels is None else labels
+    if ends is None:
+        ends = labels[pairs]
     # np.unique(labels[pairs], return_inverse=True) without sorting the pairs:
     # the labels in use, in order, and each pair's positions among them.
-    ends = labels[pairs]
     in_use = np.zeros(len(first), dtype=bool)
     in_use[ends.ravel()] = True
     used = np.flatnonzero(in_use)
-    position = np.cumsum(in_use) - 1
-    local = position[ends]
+    # Every label in use (the usual case): the positions are the labels.
+    local = ends if len(used) == len(first) else (np.cumsum(in_use) - 1)[ends]
     t = len(used)
     code = local[:, 0] * t + local[:, 1]
     if t * t <= 4 * len(code) + 1024:
@@ -43,4 +45,4 @@ def distinct_pairs(X, pairs, labels=None):
         counts = counts[code]
     else:
         code, counts = np.unique(code, return_counts=True)
-    return X[first[used]], np.column_stack((code // t, code % t)), counts
+    return X[first[used]], np.column_stack(np.divmod(code, t)), counts
