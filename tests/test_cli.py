@@ -160,6 +160,9 @@ def test_bench_quick_writes_every_figure_to_json_and_markdown(tmp_path):
                                             "throughput", "storage", "reproduce", "end"}
     assert set(results["elapsed_seconds"]) == set(results["load_average"])
     assert results["elapsed_seconds"]["end"] >= results["elapsed_seconds"]["reproduce"] > 0
+    assert set(results["speed"]) == {"start", "end"}
+    assert all(s["python_loop_ms"] > 0 and s["matmul_gflops"] > 0 for s in results["speed"].values())
+    assert "openblas" in results["machine"].lower()
     assert {(r["archive"], r["solver"]) for r in results["fit"]} == {
         (10, "exact"), (10, "liblinear"), (20, "exact"), (20, "liblinear")}
     assert [r["patients"] for r in results["cohort"]] == [1, 4]
@@ -169,7 +172,7 @@ def test_bench_quick_writes_every_figure_to_json_and_markdown(tmp_path):
     for heading in ("## Simulator", "## One expert call", "## REST API: answer",
                     "concurrent clients", "## `prefpolicy reproduce`", "load average",
                     "## Credentials", "## One expert call with a cohort", "## Session storage",
-                    "## RankSVM fit of problem (P)"):
+                    "## RankSVM fit of problem (P)", "matrix product at"):
         assert heading in table
     assert "| ppl | 5 |" in table
 

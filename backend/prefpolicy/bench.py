@@ -14,6 +14,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import timeit
 import warnings
 from collections.abc import Callable, Sequence
 
@@ -41,6 +42,25 @@ def load_average() -> list[float]:
         return [round(x, 2) for x in os.getloadavg()]
     except (AttributeError, OSError):
         return []
+
+
+def speed() -> dict:
+    """How fast this machine runs now: a pure-Python loop and a matrix product.
+
+    The same machine has been seen to run both twice as slow from one hour to
+    the next, with a low load average: two benches compare only as these do.
+    """
+    def loop():
+        total = 0
+        for k in range(1_000_000):
+            total += k
+        return total
+
+    A = np.random.default_rng(0).random((500, 500))
+    python = min(timeit.repeat(loop, number=1, repeat=3))
+    product = min(timeit.repeat(lambda: A @ A, number=5, repeat=3)) / 5
+    return {"python_loop_ms": round(python * 1e3, 1),
+            "matmul_gflops": round(2 * 500 ** 3 / product / 1e9, 1)}
 
 
 def median_seconds(fn: Callable[[], object], repeats: int) -> float:
@@ -240,6 +260,15 @@ def markdown(results: dict) -> str:
         lines.append(f"| {LOAD_POINTS.get(point, point)} | {at} | {cells} |")
     if "end" in elapsed:
         lines += ["", f"The whole bench took {elapsed['end'] / 60:.1f} minutes."]
+    if results.get("speed"):
+        at = results["speed"]
+        first = at.get("start", {})
+        last = at.get("end", first)
+        lines += ["", "The machine's speed at the start and at the end (compare benches by these "
+                  "before their figures): a pure-Python loop of 10⁶ additions in "
+                  f"{first.get('python_loop_ms')} / {last.get('python_loop_ms')} ms, a 500 × 500 "
+                  f"matrix product at {first.get('matmul_gflops')} / {last.get('matmul_gflops')} "
+                  "GFlop/s on one thread."]
     lines += ["", "## Simulator", "",
               f"{sim['policy_months_per_second']:,.0f} policy-months per second "
               f"({sim['batch']} MLP policies × 12 months in {sim['seconds'] * 1e3:.2f} ms).", ""]

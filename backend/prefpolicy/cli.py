@@ -253,7 +253,7 @@ def bench(
     say = partial(typer.echo, err=True)
     results: dict = {"machine": f"{platform.machine()}, {os.cpu_count()} cores, "
                                 f"Python {platform.python_version()}, {kernels()}",
-                     "quick": quick, "repeats": repeats, "load_average": {},
+                     "quick": quick, "repeats": repeats, "load_average": {}, "speed": {},
                      "elapsed_seconds": {}}
     # Noted before each part: the machine may be busy with other work.
     load, elapsed = results["load_average"], results["elapsed_seconds"]
@@ -264,6 +264,7 @@ def bench(
         elapsed[point] = round(time.perf_counter() - began, 1)
 
     mark("start")
+    results["speed"]["start"] = b.speed()
     say("simulator …")
     results["simulator"] = b.simulator_throughput(repeats=5 if quick else 50)
     mark("learner")
@@ -308,6 +309,7 @@ def bench(
         mark("reproduce")
         results["reproduce"] = b.reproduce_wall_time(QUICK_REPRODUCE if quick else ())
     mark("end")
+    results["speed"]["end"] = b.speed()
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(results, indent=1))
     table = b.markdown(results)
