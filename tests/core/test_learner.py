@@ -310,10 +310,11 @@ def test_utility_of_policies_is_the_learned_linear_function():
 
 
 FIXTURES = Path(__file__).parent.parent / "fixtures"
-# Revision 1 (configs stored without solver_revision), 2 and 3, each recorded
+# Revision 1 (configs stored without solver_revision), 2, 3 and 4, each recorded
 # before the next one existed.
 EXACT_RUNS = [dict(case, environment=doc.get("environment"))
-              for name in ("exact-solver-v1.json", "exact-solver-v2.json", "exact-solver-v3.json")
+              for name in ("exact-solver-v1.json", "exact-solver-v2.json", "exact-solver-v3.json",
+                           "exact-solver-v4.json")
               for doc in [json.loads((FIXTURES / name).read_text())] for case in doc["cases"]]
 
 

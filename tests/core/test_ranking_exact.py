@@ -1,5 +1,9 @@
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
+from floats import assert_replayed
 from scipy import linalg
 from scipy.optimize import lsq_linear
 from sklearn.metrics.pairwise import rbf_kernel
@@ -392,3 +396,22 @@ def test_the_direct_cholesky_calls_give_scipys_bits():
         (factor, False), b, check_finite=False).tobytes()
     with pytest.raises(linalg.LinAlgError):
         ranking_pairs.cho_factor(-H)
+
+
+FOURTH = json.loads((Path(__file__).parent.parent / "fixtures" / "exact-solver-v4.json").read_text())
+
+
+@pytest.mark.parametrize("fit", FOURTH["fits"], ids=lambda f: f"{f['kind']}-{f['policies']}-{f['order']}")
+def test_revision_4_fits_recorded_replay_bit_for_bit(fit):
+    # Large enough for the paths the learner's small fixtures never reach: the
+    # sparse rows and the squared-hinge start, and the kernel's correctors.
+    X, score = random_policies(fit["seed"], fit["policies"])
+    full = pairs_from_levels(-score)
+    pairs = {"full": full, "ties": pairs_from_levels(np.round(-score, 1)),
+             "partial": full[np.random.default_rng(fit["seed"]).random(len(full)) < 0.5]}[
+        fit["order"]]
+    assert len(pairs) > ranking_exact.SMALL
+    model = (LinearRankSVM(C=fit["C"], solver="exact", revision=4) if fit["kind"] == "linear"
+             else KernelRankSVM(C=fit["C"], gamma=1e-3, solver="exact", revision=4))
+    model.fit(X, pairs=pairs)
+    assert_replayed(model.decision_function(X), fit["utility"], FOURTH["environment"])
