@@ -37,6 +37,7 @@ def cho_solve(c, b):
         raise ValueError(f"illegal value in argument {-info} of potrs")
     return x
 
+
 # Revision 4 multiplies rows as a sparse matrix when at most this share of their
 # entries is nonzero.
 SPARSE = 0.15
