@@ -3,7 +3,7 @@
 BLAS kernels and numpy's vector loops are chosen by the CPU they run on, and
 sum in different orders: the same code gives results that differ in their
 last bits from one CPU (or library build) to another.  A fixture records the
-environment it was made in; its floats must be equal to the last bit there,
+environment it was made in (:func:`prefpolicy.threads.kernels`); its floats must be equal to the last bit there,
 and within ``RTOL`` of their largest elsewhere.  Fixtures recorded without an
 environment are compared to ``RTOL`` everywhere.
 """
@@ -17,15 +17,10 @@ from prefpolicy.threads import kernels
 RTOL = 1e-11
 
 
-def environment() -> str:
-    """The libraries and the BLAS kernels this process computes with."""
-    return kernels()
-
-
 def assert_replayed(values, recorded_hex, recorded_environment=None):
     """``values`` equal the recorded floats: bit for bit in the recording's environment."""
     got = [float(x).hex() for x in values]
-    if recorded_environment == environment():
+    if recorded_environment == kernels():
         assert got == recorded_hex
         return
     want = np.array([float.fromhex(x) for x in recorded_hex])

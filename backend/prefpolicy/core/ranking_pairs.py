@@ -199,14 +199,7 @@ class PairDifferences:
         wts = np.maximum(room, 1e-3 * bf) ** 2 / bf
         if self.revision >= 4:
             return self._solve_dependent(free, alpha, v_upper, a0, wts)
-        M = self.gram(wts, free)
-        lam, V = np.linalg.eigh(M)
-        keep = lam > lam[-1] * self.r * 64 * _EPS
-        V, lam = V[:, keep], lam[keep]
-
-        def pinv(x):
-            return V @ ((V.T @ x) / lam)
-
+        pinv = self._pseudo_inverse(self.gram(wts, free))
         v = v_upper + self.transpose(a0, free)
         alpha[free] = a0
         resid = np.zeros(len(self.b))
@@ -219,18 +212,19 @@ class PairDifferences:
             v = v + My
         return v, alpha
 
+    def _pseudo_inverse(self, M):
+        """x -> M^+ x for the symmetric M, its eigenvalues at rounding level dropped."""
+        lam, V = np.linalg.eigh(M)
+        keep = lam > lam[-1] * self.r * 64 * _EPS
+        V, lam = V[:, keep], lam[keep]
+        return lambda x: V @ ((V.T @ x) / lam)
+
     def _solve_dependent(self, free, alpha, v, a0, wts):
         """Revision 4's solve of dependent free differences: as revision 3's,
         with the free pairs' differences formed, which the pseudo-inverse and
         its refinement then apply in place of passes over every pair."""
         D = self.Z[self.i[free]] - self.Z[self.j[free]]
-        lam, V = np.linalg.eigh((D.T * wts) @ D)
-        keep = lam > lam[-1] * self.r * 64 * _EPS
-        V, lam = V[:, keep], lam[keep]
-
-        def pinv(x):
-            return V @ ((V.T @ x) / lam)
-
+        pinv = self._pseudo_inverse((D.T * wts) @ D)
         v = v + D.T @ a0
         a = a0.copy()
         for _ in range(3):
