@@ -171,6 +171,12 @@ def progress(best_after: Sequence[int], planned: int) -> dict:
     (k = 0 … n)."""
     n = len(best_after) - 1
     changed = max((k for k in range(1, n + 1) if best_after[k] != best_after[k - 1]), default=0)
+    return progress_since(n, changed, planned)
+
+
+def progress_since(n: int, changed: int, planned: int) -> dict:
+    """Where a session stands after ``n`` answers, the best policy last changed
+    by answer ``changed`` (0 if never)."""
     since = n - changed
     return {"n_answers": n, "planned_answers": planned, "done": n >= planned,
             "answers_since_better": since,

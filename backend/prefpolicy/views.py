@@ -10,7 +10,7 @@ from scipy import special
 from .core.cancer import CancerTreatment
 from .core.config import LearnerConfig
 from .describe import comparison
-from .outcomes import (central_course, cohort_view, described, display_settings, progress,
+from .outcomes import (central_course, cohort_view, described, display_settings, progress_since,
                        reference_view)
 from .store import Repository
 
@@ -67,7 +67,8 @@ def display_of(row) -> dict:
 
 def progress_view(repo: Repository, row, n_answers: int, display: Mapping) -> dict:
     """Progress after ``n_answers`` answers (a replayed response shows it as it was)."""
-    return progress(repo.best_history(row.id)[: n_answers + 1], display["planned_answers"])
+    return progress_since(n_answers, repo.best_change(row.id, n_answers),
+                          display["planned_answers"])
 
 
 def outcome_view(trajectory: Mapping, display: Mapping) -> dict:

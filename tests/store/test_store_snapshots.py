@@ -233,3 +233,42 @@ def test_upgrade_0005_fills_every_snapshots_best_from_its_summary(tmp_path):
     with service.db.read() as repo:
         assert repo.best_history(sid) == from_summaries
     service.db.dispose()
+
+
+@pytest.mark.parametrize("backend", ["sqlite", "postgresql"])
+def test_the_log_read_latest_first_is_every_answer_across_its_batches(tmp_path, request,
+                                                                        backend):
+    # The "seen before" cue reads the log from its end in batches of 16, 64, … rows.
+    url = db_url(tmp_path) if backend == "sqlite" else request.getfixturevalue("pg_url")
+    service = service_at(url)
+    sid = create(service, "ppl", "pair")
+    service.auto(USER, sid, 90)
+    with service.db.read() as repo:
+        answers = repo.answers(sid)
+        assert len(answers) >= 90
+        for below in (0, 1, 16, 17, 80, 81, len(answers)):
+            latest_first = list(repo.shown_rankings(sid, below))
+            assert latest_first == [(a.seq, a.query_id, a.ranking, a.shown)
+                                    for a in reversed(answers[:below])]
+    service.db.dispose()
+
+
+def test_progress_reads_the_last_change_of_the_best_as_the_whole_history_says(tmp_path):
+    from sqlalchemy import text
+
+    from prefpolicy.outcomes import progress, progress_since
+
+    service = service_at(db_url(tmp_path))
+    sid = create(service, "ppl", "pair")
+    service.auto(USER, sid, 30)
+    for lacking in (None, 5):
+        if lacking is not None:  # a row from before the column: read from the summaries
+            with service.db.write() as repo:
+                repo._s.execute(text(f"UPDATE snapshots SET best = NULL WHERE seq = {lacking}"))
+        with service.db.read() as repo:
+            history = [s["best"] for _, s in sorted(repo.summaries(sid).items())]
+            assert len(set(history)) > 1
+            for n in range(len(history)):
+                expected = progress(history[: n + 1], 20)
+                assert progress_since(n, repo.best_change(sid, n), 20) == expected
+    service.db.dispose()

@@ -19,6 +19,7 @@ from collections.abc import Iterable, Sequence
 from itertools import chain
 
 import numpy as np
+from scipy import sparse
 from scipy.sparse.csgraph import connected_components
 
 Ranking = tuple[tuple[int, ...], ...]
@@ -180,7 +181,10 @@ class PreferenceGraph:
     def _components(self) -> list[list[int]]:
         if self.n == 0:
             return []
-        count, labels = connected_components(self._adj, directed=True, connection="strong")
+        # Handed over as a sparse matrix: scipy's check of a dense one masks
+        # every cell of it, ten times the search itself at a few hundred policies.
+        count, labels = connected_components(sparse.csr_matrix(self._adj), directed=True,
+                                             connection="strong")
         groups: list[list[int]] = [[] for _ in range(count)]
         for node, label in enumerate(labels):
             groups[label].append(node)

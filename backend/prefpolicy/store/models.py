@@ -199,8 +199,8 @@ class SnapshotRow(Base):
     """
 
     __tablename__ = "snapshots"
-    # Progress reads every snapshot's best: from this index alone, not from rows
-    # that carry a learner's state each.
+    # Progress finds the last change of the best from this index alone, not from
+    # rows that carry a learner's state each.
     __table_args__ = (Index("ix_snapshots_progress", "session_id", "seq", "best"),)
 
     session_id: Mapped[str] = mapped_column(
@@ -211,8 +211,8 @@ class SnapshotRow(Base):
     # they need not rebuild a learner; J_t's weights apart, being large.
     summary: Mapped[dict] = mapped_column(JSON)
     utility: Mapped[list | None] = mapped_column(JSON, nullable=True)
-    # The summary's best policy, where progress reads it for every snapshot of a
-    # session (null only in a row written by code from before revision 0005).
+    # The summary's best policy, where progress finds its last change (null only
+    # in a row written by code from before revision 0005).
     # Deferred: no one loads it with a row, so rows also read from a database
     # migrated no further than 0004.
     best: Mapped[int | None] = mapped_column(Integer, nullable=True, deferred=True)

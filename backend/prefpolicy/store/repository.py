@@ -261,19 +261,26 @@ class Repository:
     def shown_rankings(self, sid: str, below: int) -> Iterator[tuple[int, int, list, list]]:
         """(seq, query id, ranking, shown) of the first ``below`` answers, latest first.
 
-        The columns alone, read as the caller goes (a Core result streams its
-        rows): a caller that stops early does not decode the rest of the log.
+        Read as the caller goes, in batches that grow (16, 64, 256, … rows),
+        each batch's JSON text parsed in one go: a caller that stops early
+        decodes little of the log, and one that reads it all pays one parse
+        per batch, not the ORM's per row.
         """
         table = AnswerRow.__table__
-        result = self._s.connection().execute(
-            select(table.c.seq, table.c.query_id, table.c.ranking, table.c.shown)
-            .where(table.c.session_id == sid, table.c.seq < below)
-            .order_by(table.c.seq.desc()))
-        try:
-            for row in result:
-                yield tuple(row)
-        finally:
-            result.close()
+        top, size = below, 16
+        while top > 0:
+            rows = self._s.connection().execute(
+                select(table.c.seq, table.c.query_id, cast(table.c.ranking, Text),
+                       cast(table.c.shown, Text))
+                .where(table.c.session_id == sid, table.c.seq < top)
+                .order_by(table.c.seq.desc()).limit(size)).all()
+            if not rows:
+                return
+            rankings = json.loads("[" + ",".join(row[2] for row in rows) + "]")
+            shown = json.loads("[" + ",".join(row[3] for row in rows) + "]")
+            for (seq, query_id, _, _), ranking, policies in zip(rows, rankings, shown):
+                yield seq, query_id, ranking, policies
+            top, size = rows[-1][0], 4 * size
 
     def add_answer(self, **fields) -> None:
         self._s.add(AnswerRow(**fields))
@@ -312,6 +319,21 @@ class Repository:
             if None not in history:
                 break
         return history
+
+    def best_change(self, sid: str, n: int) -> int:
+        """The number of answers after which the best policy last changed, up to ``n``
+        (0 if it never did): one past the latest snapshot whose best differs from
+        the one after ``n`` answers, found by the index alone."""
+        rows = (SnapshotRow.session_id == sid, SnapshotRow.seq <= n)
+        if self._s.scalar(select(func.count()).where(*rows, SnapshotRow.best.is_(None))):
+            history = self.best_history(sid)[: n + 1]
+            return max((k for k in range(1, len(history)) if history[k] != history[k - 1]),
+                       default=0)
+        now = select(SnapshotRow.best).where(SnapshotRow.session_id == sid,
+                                             SnapshotRow.seq == n).scalar_subquery()
+        other = self._s.scalar(select(func.max(SnapshotRow.seq)).where(
+            *rows, SnapshotRow.best != now))
+        return 0 if other is None else other + 1
 
     def summary(self, sid: str, seq: int) -> dict | None:
         return self._s.scalar(select(SnapshotRow.summary).where(SnapshotRow.session_id == sid,
