@@ -8,30 +8,40 @@ from .links import query_links
 router = APIRouter(prefix="/api/sessions/{session_id}", tags=["queries"])
 
 
+def _query_json(view: dict, headers: dict | None = None) -> Response:
+    """A query as :class:`QueryOut` says, its JSON written by pydantic in one pass.
+
+    FastAPI's own path turns the model into Python objects and encodes those
+    again: 15 ms of an answer's response in archive mode at 200 policies.
+    """
+    body = QueryOut.model_validate(view).model_dump_json()
+    return Response(body, media_type="application/json", headers=headers)
+
+
 @router.get("/query", response_model=QueryOut, responses={200: query_links(), **errors(404)})
-def open_query(session_id: str, service: ServiceDep, user: UserDep) -> dict:
+def open_query(session_id: str, service: ServiceDep, user: UserDep) -> Response:
     """The open query: the policies to rank, the new one first."""
-    return service.query(user, session_id)
+    return _query_json(service.query(user, session_id))
 
 
 @router.post("/answers", response_model=QueryOut,
              responses={200: query_links(), **errors(404, 409, 413, 415, 422)})
-def answer(session_id: str, body: AnswerIn, service: ServiceDep, user: UserDep) -> dict:
+def answer(session_id: str, body: AnswerIn, service: ServiceDep, user: UserDep) -> Response:
     """Answer the open query; returns the next one.
 
     Idempotent per query id: the same answer again returns the same response;
     a different answer to an answered query is 409; a ranking that does not
     order exactly the shown policies is 422.
     """
-    return service.answer(user, session_id, body.query_id, body.ranking, source=body.source,
-                          note=body.note)
+    return _query_json(service.answer(user, session_id, body.query_id, body.ranking,
+                                      source=body.source, note=body.note))
 
 
 @router.post("/undo", response_model=QueryOut,
              responses={200: query_links(), **errors(404, 409)})
-def undo(session_id: str, service: ServiceDep, user: UserDep) -> dict:
+def undo(session_id: str, service: ServiceDep, user: UserDep) -> Response:
     """Drop the last answer; returns the query it answered, open again."""
-    return service.undo(user, session_id)
+    return _query_json(service.undo(user, session_id))
 
 
 STOPPED = "Prefpolicy-Auto-Stopped"
@@ -42,8 +52,7 @@ STOPPED = "Prefpolicy-Auto-Stopped"
                                                "why the run stopped.",
                                 "schema": {"type": "string"}}}},
     **errors(404, 413, 415, 422)})
-def auto(session_id: str, body: AutoIn, service: ServiceDep, user: UserDep,
-         response: Response) -> dict:
+def auto(session_id: str, body: AutoIn, service: ServiceDep, user: UserDep) -> Response:
     """Let an emulated expert answer `n` queries; returns the open query after them.
 
     Each answer is stored as it is given (source "auto"); the expert's draws
@@ -55,6 +64,4 @@ def auto(session_id: str, body: AutoIn, service: ServiceDep, user: UserDep,
     """
     noise = body.noise.model_dump(exclude_none=True) if body.noise is not None else None
     view = service.auto(user, session_id, body.n, noise)
-    if view.get("auto_stopped"):
-        response.headers[STOPPED] = view["auto_stopped"]
-    return view
+    return _query_json(view, {STOPPED: view["auto_stopped"]} if view.get("auto_stopped") else None)
