@@ -37,9 +37,10 @@ def schedule(doses: Sequence[float | None]) -> str:
         parts = [f"about {v:.1f} in {_months(a, b)}" for (a, b, _), v in zip(runs, level)]
         return parts[0] + "".join(f", then {p.removeprefix('about ')}" for p in parts[1:])
     first, last = runs[0], runs[-1]
-    steps = np.diff(level)
+    # In plain Python: numpy's overhead on a dozen numbers is most of the time here.
+    steps = [b - a for a, b in zip(level, level[1:])]
     start = f"about {level[0]:.1f} in {_months(first[0], first[1])}, then "
-    if np.all(steps < 0) or np.all(steps > 0):
+    if all(s < 0 for s in steps) or all(s > 0 for s in steps):
         trend = "tapering" if steps[0] < 0 else "rising"
         return f"{start}{trend} to {level[-1]:.1f} by month {last[0]}"
     return (f"{start}varying between {min(d):.1f} and {max(d):.1f}, ending at "

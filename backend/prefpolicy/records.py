@@ -176,8 +176,8 @@ def _answered(repo: Repository, row, n: int, query_id: int, ranking) -> dict:
 def log_version(repo: Repository, sid: str, n: int) -> tuple:
     """What identifies a log of ``n`` answers: an undo followed by another answer
     gives the same count but another last answer (its row and its time)."""
-    last = repo.answer(sid, n - 1) if n else None
-    return (n, None) if last is None else (n, last.id, last.created_at)
+    last = repo.answer_stamp(sid, n - 1) if n else None
+    return (n, None) if last is None else (n, *last)
 
 
 def new_session_id() -> str:

@@ -107,7 +107,7 @@ def shown_view(pids: Sequence[int], best: int) -> list[dict]:
 def query_view(repo: Repository, row, summary: Mapping) -> dict:
     """The open query as shown: trajectories come from the store, as first demonstrated."""
     query = summary["query"]
-    stored = repo.policies(row.id, query["policies"])
+    stored = repo.shown(row.id, query["policies"])
     display = display_of(row)
     # In archive mode every policy is shown every time: "seen before" would say nothing.
     seen = {}

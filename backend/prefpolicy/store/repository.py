@@ -22,8 +22,9 @@ import json
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from datetime import datetime
+from typing import NamedTuple
 
-from sqlalchemy import Text, cast, delete, exists, func, or_, select, text
+from sqlalchemy import Text, case, cast, delete, exists, func, or_, select, text
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -39,7 +40,14 @@ from .models import (
     utcnow,
 )
 
-__all__ = ["Database", "IntegrityError", "Repository"]
+__all__ = ["Database", "IntegrityError", "Repository", "Shown"]
+
+
+class Shown(NamedTuple):
+    """A policy as a query shows it."""
+
+    first_seq: int  # the answers given when it was proposed
+    trajectory: dict  # Trajectory.to_dict()
 
 
 class Database:
@@ -238,6 +246,13 @@ class Repository:
         return self._s.scalar(select(AnswerRow).where(AnswerRow.session_id == sid,
                                                       AnswerRow.seq == seq))
 
+    def answer_stamp(self, sid: str, seq: int) -> tuple | None:
+        """(row id, time) of answer ``seq``, or None: what tells two logs of one length
+        apart, without loading the answer."""
+        row = self._s.execute(select(AnswerRow.id, AnswerRow.created_at).where(
+            AnswerRow.session_id == sid, AnswerRow.seq == seq)).first()
+        return None if row is None else tuple(row)
+
     def answers(self, sid: str) -> list[AnswerRow]:
         return list(self._s.scalars(select(AnswerRow).where(AnswerRow.session_id == sid)
                                     .order_by(AnswerRow.seq)))
@@ -323,16 +338,17 @@ class Repository:
     def best_change(self, sid: str, n: int) -> int:
         """The number of answers after which the best policy last changed, up to ``n``
         (0 if it never did): one past the latest snapshot whose best differs from
-        the one after ``n`` answers, found by the index alone."""
-        rows = (SnapshotRow.session_id == sid, SnapshotRow.seq <= n)
-        if self._s.scalar(select(func.count()).where(*rows, SnapshotRow.best.is_(None))):
+        the one after ``n`` answers, found by the index alone in one query."""
+        now = select(SnapshotRow.best).where(SnapshotRow.session_id == sid,
+                                             SnapshotRow.seq == n).scalar_subquery()
+        lacking, other = self._s.execute(
+            select(func.count(case((SnapshotRow.best.is_(None), 1))),
+                   func.max(case((SnapshotRow.best != now, SnapshotRow.seq))))
+            .where(SnapshotRow.session_id == sid, SnapshotRow.seq <= n)).one()
+        if lacking:  # rows from before the column: their summaries say it
             history = self.best_history(sid)[: n + 1]
             return max((k for k in range(1, len(history)) if history[k] != history[k - 1]),
                        default=0)
-        now = select(SnapshotRow.best).where(SnapshotRow.session_id == sid,
-                                             SnapshotRow.seq == n).scalar_subquery()
-        other = self._s.scalar(select(func.max(SnapshotRow.seq)).where(
-            *rows, SnapshotRow.best != now))
         return 0 if other is None else other + 1
 
     def summary(self, sid: str, seq: int) -> dict | None:
@@ -382,6 +398,19 @@ class Repository:
         if pids is not None:
             query = query.where(PolicyRow.pid.in_([int(p) for p in pids]))
         return {row.pid: row for row in self._s.scalars(query.order_by(PolicyRow.pid))}
+
+    def shown(self, sid: str, pids: Sequence[int]) -> dict[int, Shown]:
+        """What a query shows of policies ``pids``: when each was proposed and its
+        treatment, read through Core and parsed in one go (an archive-mode query
+        shows them all)."""
+        table = PolicyRow.__table__
+        rows = self._s.connection().execute(
+            select(table.c.pid, table.c.first_seq, cast(table.c.trajectory, Text))
+            .where(table.c.session_id == sid, table.c.pid.in_([int(p) for p in pids]))
+            .order_by(table.c.pid)).all()
+        courses = json.loads("[" + ",".join(row[2] for row in rows) + "]")
+        return {pid: Shown(first_seq, course)
+                for (pid, first_seq, _), course in zip(rows, courses)}
 
     def params(self, sid: str, below: int) -> list[list]:
         """The parameters of policies 0 … ``below`` − 1, by id (not their trajectories)."""
