@@ -112,7 +112,7 @@ def query_view(repo: Repository, row, summary: Mapping) -> dict:
     # In archive mode every policy is shown every time: "seen before" would say nothing.
     seen = {}
     if query["kind"] != "archive":
-        with closing(repo.shown_rankings(row.id, query["id"])) as earlier:
+        with closing(repo.shown_rankings(row.id, query["id"], query["policies"])) as earlier:
             seen = seen_before(earlier, {pid: stored[pid].first_seq for pid in query["policies"]})
     asked = row.config["ranking_size"]
     explain = None

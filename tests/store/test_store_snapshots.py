@@ -250,6 +250,14 @@ def test_the_log_read_latest_first_is_every_answer_across_its_batches(tmp_path, 
             latest_first = list(repo.shown_rankings(sid, below))
             assert latest_first == [(a.seq, a.query_id, a.ranking, a.shown)
                                     for a in reversed(answers[:below])]
+        # Only the answers that show one of some policies: ids whose digits are
+        # part of others' (1 in 10, 11, …) are told apart.
+        pids = sorted({p for a in answers for p in a.shown})
+        assert len(pids) > 11
+        for showing in ([1], [0, 1], [pids[-1]], [1, 10, 11], [10_000]):
+            latest_first = list(repo.shown_rankings(sid, len(answers), showing))
+            assert latest_first == [(a.seq, a.query_id, a.ranking, a.shown)
+                                    for a in reversed(answers) if set(a.shown) & set(showing)]
     service.db.dispose()
 
 

@@ -273,28 +273,38 @@ class Repository:
             select(cast(column, Text)).where(*where).order_by(order)).scalars().all()
         return json.loads("[" + ",".join(texts) + "]")
 
-    def shown_rankings(self, sid: str, below: int) -> Iterator[tuple[int, int, list, list]]:
-        """(seq, query id, ranking, shown) of the first ``below`` answers, latest first.
+    def shown_rankings(self, sid: str, below: int, showing: Sequence[int] | None = None
+                       ) -> Iterator[tuple[int, int, list, list]]:
+        """(seq, query id, ranking, shown) of the first ``below`` answers, latest first;
+        only those that show one of the policies ``showing``, if given.
 
         Read as the caller goes, in batches that grow (16, 64, 256, … rows),
         each batch's JSON text parsed in one go: a caller that stops early
         decodes little of the log, and one that reads it all pays one parse
-        per batch, not the ORM's per row.
+        per batch, not the ORM's per row.  ``showing`` is matched by the
+        database on the ranking's text (each id's digits), so that rows which
+        cannot show them are not even sent; a row that only looks as if it
+        might (id 18 in 118) is checked here.
         """
         table = AnswerRow.__table__
+        ranking = cast(table.c.ranking, Text)
+        where = [table.c.session_id == sid]
+        if showing is not None:
+            wanted = {int(p) for p in showing}
+            where.append(or_(*(ranking.like(f"%{p}%") for p in sorted(wanted))))
         top, size = below, 16
         while top > 0:
             rows = self._s.connection().execute(
-                select(table.c.seq, table.c.query_id, cast(table.c.ranking, Text),
-                       cast(table.c.shown, Text))
-                .where(table.c.session_id == sid, table.c.seq < top)
+                select(table.c.seq, table.c.query_id, ranking, cast(table.c.shown, Text))
+                .where(*where, table.c.seq < top)
                 .order_by(table.c.seq.desc()).limit(size)).all()
             if not rows:
                 return
             rankings = json.loads("[" + ",".join(row[2] for row in rows) + "]")
             shown = json.loads("[" + ",".join(row[3] for row in rows) + "]")
-            for (seq, query_id, _, _), ranking, policies in zip(rows, rankings, shown):
-                yield seq, query_id, ranking, policies
+            for (seq, query_id, _, _), levels, policies in zip(rows, rankings, shown):
+                if showing is None or not wanted.isdisjoint(policies):
+                    yield seq, query_id, levels, policies
             top, size = rows[-1][0], 4 * size
 
     def add_answer(self, **fields) -> None:
