@@ -130,3 +130,31 @@ def test_a_large_answer_of_one_level_states_nothing_and_grows_nothing():
         one.add(answer)
     many.add_all(answers)
     assert one.n == many.n == 9 and np.array_equal(one._adj, many._adj)
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(2, 40), st.floats(0.0, 0.3),
+       st.sampled_from([1, 2, 4, 12]))
+def test_a_closure_extended_answer_by_answer_is_the_one_computed_afresh(seed, n_answers, noise,
+                                                                       size):
+    # Pair and ranking answers, a noisy expert's (cycles come and go), told one by
+    # one or a few at a time with the closure read in between: the cached closure is
+    # extended edge by edge, and must be what a new graph of the same answers computes.
+    rng = np.random.default_rng(seed)
+    truth = rng.permutation(30)
+    answers, graph = [], PreferenceGraph()
+    while len(answers) < n_answers:
+        shown = rng.choice(30, size=min(size + 1, 30), replace=False)
+        score = truth[shown] + noise * 30 * rng.standard_normal(len(shown))
+        answers.append(tuple((int(p),) for p in shown[np.argsort(score)]))
+        if rng.random() < 0.5:
+            graph.add(answers[-1])
+        else:
+            graph.add_all(answers[-1:])
+        if rng.random() < 0.2:  # sometimes several answers before the closure is read
+            continue
+        fresh = PreferenceGraph()
+        fresh.add_all(answers)
+        graph.grow(fresh.n)
+        assert np.array_equal(graph.closure(), fresh.closure())
+        assert np.array_equal(graph.pairs(), fresh.pairs())

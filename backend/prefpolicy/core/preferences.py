@@ -28,6 +28,10 @@ SMALL_ANSWER = 8
 # A graph with an edge in at least one of this many cells has its closure
 # started by one squaring of its adjacency matrix (see PreferenceGraph._reach).
 DENSE = 8
+# An answer of at most this many pairs extends a known closure of a graph without
+# cycles, edge by edge, instead of computing it again (a pair answer has one
+# pair, a ranking of 4 six; Warshall's algorithm costs about as much as 250).
+EXTEND_AT_MOST = 64
 
 
 class AnswerError(ValueError):
@@ -103,6 +107,7 @@ class PreferenceGraph:
     def __init__(self, n: int = 0):
         self._adj = np.zeros((n, n), dtype=bool)
         self._closure: np.ndarray | None = None  # cached until the graph changes
+        self._acyclic = False  # whether the cached closure is of a graph without cycles
 
     @property
     def n(self) -> int:
@@ -124,7 +129,30 @@ class PreferenceGraph:
         if len(pairs):
             self.grow(int(pairs.max()) + 1)
             self._adj[pairs[:, 0], pairs[:, 1]] = True
-            self._closure = None
+            self._closure = self._extended(pairs)
+
+    def _extended(self, pairs: np.ndarray) -> np.ndarray | None:
+        """The cached closure with the edges ``pairs`` added (already in the graph),
+        or None, to be computed again, where that does not hold or cost less.
+
+        An edge a → b gives every policy that reaches a (and a) every one that b
+        reaches (and b), and closes a cycle exactly when b already reaches a:
+        cycles change which preferences count, so the closure is then left to
+        :meth:`_compute_closure`.  The same matrix either way.
+        """
+        if self._closure is None or not self._acyclic or len(pairs) > EXTEND_AT_MOST:
+            return None
+        reach = self._closure.copy()
+        for a, b in pairs.tolist():
+            if reach[b, a]:
+                return None
+            if reach[a, b]:
+                continue
+            above = np.append(np.flatnonzero(reach[:, a]), a)
+            below = np.append(np.flatnonzero(reach[b]), b)
+            reach[np.ix_(above, below)] = True
+        reach.setflags(write=False)
+        return reach
 
     def add_all(self, rankings: Iterable[Ranking]) -> None:
         """Add many answers at once: the same graph as :meth:`add` one by one.
@@ -172,7 +200,7 @@ class PreferenceGraph:
             level_of = np.full(top + 1, -1, dtype=np.int64)
             level_of[ids] = rank
             written.append(level_of)
-        self._closure = None
+        self._closure = None if large else self._extended(pairs)
 
     def cycles(self) -> list[list[int]]:
         """Groups of policies that the answers order in a circle, smallest id first."""
@@ -202,7 +230,8 @@ class PreferenceGraph:
         # policies reaching each other is what tells a cycle, and only then are
         # the components found and their edges left out.
         reach = self._reach(self._adj.copy())
-        if not (reach & reach.T).any():
+        self._acyclic = not (reach & reach.T).any()
+        if self._acyclic:
             return reach
         adj = self._adj.copy()
         for group in self.cycles():
