@@ -160,3 +160,25 @@ def test_a_database_server_gets_a_pool_as_large_as_a_busy_process_needs():
     engine = make_engine("postgresql+psycopg://user:secret@127.0.0.1:1/none")
     assert engine.pool.size() == POOL_SIZE >= 20 and engine.pool._max_overflow == POOL_OVERFLOW
     engine.dispose()
+
+
+def test_json_columns_read_as_json_reads_them_to_the_bit():
+    import json
+    import math
+
+    import numpy as np
+
+    from prefpolicy.store.repository import loads
+
+    rng = np.random.default_rng(0)
+    floats = (rng.standard_normal(5000) * 10.0 ** rng.integers(-300, 300, 5000)).tolist()
+    floats += [5e-324, 1e-310, 1.7976931348623157e308, -0.0, 0.1, 1 / 3, 1e16, 123456789.0]
+    for value in (floats, [2**63 - 1, -(2**63), 0, -1], {"é": "\u00e9", "n": None, "t": True},
+                  {"s": "\ud800"}, [[3], [1, 2]], {"digits": "1234567890123456789012"}):
+        text = json.dumps(value)
+        assert repr(loads(text)) == repr(json.loads(text)) == repr(value)
+    # What json.dumps writes and orjson refuses: still read.
+    special = loads(json.dumps([math.nan, math.inf, -math.inf]))
+    assert math.isnan(special[0]) and special[1:] == [math.inf, -math.inf]
+    assert np.array_equal(np.array(loads(json.dumps(floats))).view(np.int64),
+                          np.array(floats).view(np.int64))

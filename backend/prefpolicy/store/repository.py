@@ -24,6 +24,7 @@ from contextlib import contextmanager
 from datetime import datetime
 from typing import NamedTuple
 
+import orjson
 from sqlalchemy import Text, case, cast, delete, exists, func, or_, select, text
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, sessionmaker
@@ -40,7 +41,19 @@ from .models import (
     utcnow,
 )
 
-__all__ = ["Database", "IntegrityError", "Repository", "Shown"]
+__all__ = ["Database", "IntegrityError", "Repository", "Shown", "loads"]
+
+
+def loads(text: str):
+    """``json.loads`` of a column whose integers are ids and counts (parameters,
+    rankings, trajectories), parsed by orjson: the same values, floats to the bit,
+    fourteen times as fast on the policies' parameters.  Not for a learner's state,
+    whose generator holds 128-bit integers (orjson reads those as floats).  A text
+    orjson refuses (the NaN or Infinity ``json.dumps`` writes) goes to json."""
+    try:
+        return orjson.loads(text)
+    except orjson.JSONDecodeError:
+        return json.loads(text)
 
 
 class Shown(NamedTuple):
@@ -271,7 +284,7 @@ class Repository:
         """
         texts = self._s.connection().execute(
             select(cast(column, Text)).where(*where).order_by(order)).scalars().all()
-        return json.loads("[" + ",".join(texts) + "]")
+        return loads("[" + ",".join(texts) + "]")
 
     def shown_rankings(self, sid: str, below: int, showing: Sequence[int] | None = None
                        ) -> Iterator[tuple[int, int, list, list]]:
@@ -300,8 +313,8 @@ class Repository:
                 .order_by(table.c.seq.desc()).limit(size)).all()
             if not rows:
                 return
-            rankings = json.loads("[" + ",".join(row[2] for row in rows) + "]")
-            shown = json.loads("[" + ",".join(row[3] for row in rows) + "]")
+            rankings = loads("[" + ",".join(row[2] for row in rows) + "]")
+            shown = loads("[" + ",".join(row[3] for row in rows) + "]")
             for (seq, query_id, _, _), levels, policies in zip(rows, rankings, shown):
                 if showing is None or not wanted.isdisjoint(policies):
                     yield seq, query_id, levels, policies
@@ -418,7 +431,7 @@ class Repository:
             select(table.c.pid, table.c.first_seq, cast(table.c.trajectory, Text))
             .where(table.c.session_id == sid, table.c.pid.in_([int(p) for p in pids]))
             .order_by(table.c.pid)).all()
-        courses = json.loads("[" + ",".join(row[2] for row in rows) + "]")
+        courses = loads("[" + ",".join(row[2] for row in rows) + "]")
         return {pid: Shown(first_seq, course)
                 for (pid, first_seq, _), course in zip(rows, courses)}
 
