@@ -38,6 +38,17 @@ def cho_solve(c, b):
     return x
 
 
+def _four_cells(i, j, t):
+    """The cells (i, i), (j, j), (i, j), (j, i) of each pair in a flat t x t matrix."""
+    return np.concatenate((i * t + i, j * t + j, i * t + j, j * t + i))
+
+
+def _four_cell_laplacian(cells, values, t):
+    """The item Laplacian summed from :func:`_four_cells`: +w on the diagonal, -w off it."""
+    weights = np.concatenate((values, values, -values, -values))
+    return np.bincount(cells, weights, t * t).reshape(t, t)
+
+
 # Revision 4 multiplies rows as a sparse matrix when at most this share of their
 # entries is nonzero.
 SPARSE = 0.15
@@ -123,10 +134,8 @@ class PairDifferences:
             lap = -(W + W.T)
             lap[np.diag_indices(t)] += np.bincount(i, values, t) + np.bincount(j, values, t)
         else:
-            cells = self._cells_of(mask, lambda: np.concatenate(
-                (i * t + i, j * t + j, i * t + j, j * t + i)))
-            lap = np.bincount(cells, np.concatenate((values, values, -values, -values)), t * t)
-            lap = lap.reshape(t, t)
+            lap = _four_cell_laplacian(self._cells_of(mask, lambda: _four_cells(i, j, t)),
+                                       values, t)
         if self.rows is not None:
             # Z.T (L Z) as (Z.T (Z.T L).T): L is symmetric, and the sparse
             # factor comes first in both products.
@@ -140,9 +149,8 @@ class PairDifferences:
         t = self.t
         if mask is None and 4 * len(i) <= t * t:
             if self._cells4 is None:
-                self._cells4 = np.concatenate((i * t + i, j * t + j, i * t + j, j * t + i))
-            weights = np.concatenate((values, values, -values, -values))
-            return np.bincount(self._cells4, weights, t * t).reshape(t, t)
+                self._cells4 = _four_cells(i, j, t)
+            return _four_cell_laplacian(self._cells4, values, t)
         W = np.bincount(self._cells_of(mask, lambda: i * t + j), values, t * t).reshape(t, t)
         lap = W + W.T
         degrees = lap.sum(axis=1)
