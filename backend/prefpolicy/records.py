@@ -27,6 +27,14 @@ def _session(repo: Repository, user: str, sid: str):
     return row
 
 
+def _session_log(repo: Repository, user: str, sid: str) -> tuple:
+    """The session's row and its log's version (:func:`log_version`), in one query."""
+    found = repo.session_log(user, sid) if len(sid) <= 32 and "\x00" not in sid else None
+    if found is None:
+        raise NotFound(f"no session {sid!r}")
+    return found
+
+
 def _learner(repo: Repository, row, n: int) -> Learner:
     """The learner after ``n`` answers: the latest snapshot, plus any answers it lacks."""
     snapshot = repo.latest_snapshot(row.id, at_most=n)

@@ -37,8 +37,8 @@ from .describe import utility_regions
 from .errors import Conflict, Invalid, NotFound, ServiceError
 from .exchange import Exchange
 from .learners import LearnerCache
-from .records import (_answered, _learner, _record, _session, _step, _summary_at, _write,
-                      log_version, new_session_id, refused, utility_at)
+from .records import (_answered, _learner, _record, _session, _session_log, _step, _summary_at,
+                      _write, log_version, new_session_id, refused, utility_at)
 from .replay import _logged, emulated_answer, rerun
 from .store import Database, IntegrityError
 from .store.models import LOCAL_USER, utcnow
@@ -112,8 +112,8 @@ class Service(Exchange):
     # ================================================================ queries
     def query(self, user: str, sid: str) -> dict:
         with self.db.read() as repo:
-            row = _session(repo, user, sid)
-            return query_view(repo, row, _summary_at(repo, row, repo.n_answers(sid)))
+            row, (n, *_) = _session_log(repo, user, sid)
+            return query_view(repo, row, _summary_at(repo, row, n))
 
     def answer(self, user: str, sid: str, query_id: int, ranking, source: str = "human",
                note: str | None = None) -> dict:
@@ -145,11 +145,10 @@ class Service(Exchange):
         """
         for _ in range(RETRIES):
             with self.db.read() as repo:
-                row = _session(repo, user, sid)
-                n = repo.n_answers(sid)
+                row, version = _session_log(repo, user, sid)
+                n = version[0]
                 if query_id is not None and query_id != n:
                     return _answered(repo, row, n, query_id, ranking)
-                version = log_version(repo, sid, n)
                 learner = self.learners.take(sid, version)
                 if learner is None:
                     with learner_errors():
@@ -158,20 +157,34 @@ class Service(Exchange):
             written = None
             try:
                 with self.db.write() as repo:
-                    row = _session(repo, user, sid)
-                    if log_version(repo, sid, repo.n_answers(sid)) == version:
+                    row, now = _session_log(repo, user, sid)
+                    if now == version:
                         summary = _write(repo, row.id, record, answer)
                         written = log_version(repo, sid, n + 1)
-                        response = query_view(repo, row, summary) if view else None
             except IntegrityError:
                 # A writer that did not queue on the session's row stored answer n first.
                 written = None
             if written is not None:
                 # Committed: the learner is the one the log's new version restores to.
                 self.learners.put(sid, written, learner)
-                return response
+                return self._next_query(user, sid, row, summary, written) if view else None
         raise Conflict(f"session {sid} kept changing while the answer was computed; "
                        f"reload the open query and answer again")
+
+    def _next_query(self, user: str, sid: str, row, summary: Mapping, written: tuple) -> dict:
+        """The query after an answer just committed, read once the write lock is released.
+
+        It shows only rows of that answer and earlier ones, which later answers
+        leave alone: while the answer is still in the log (``written``, its
+        version, still names it) the view is the one the write transaction would
+        have read.  Undone in between, the answer's policies may be gone: then
+        the session is shown as it is now, as a reload would.
+        """
+        with self.db.read() as repo:
+            if log_version(repo, sid, written[0]) == written:
+                return query_view(repo, row, summary)
+            row, (n, *_) = _session_log(repo, user, sid)
+            return query_view(repo, row, _summary_at(repo, row, n))
 
     def undo(self, user: str, sid: str) -> dict:
         """Drop the last answer; the open query is again the one it answered."""

@@ -9,13 +9,18 @@ from __future__ import annotations
 from collections.abc import Sequence
 from datetime import datetime
 
-from sqlalchemy import delete, exists, func, or_, select
+from sqlalchemy import bindparam, delete, exists, func, or_, select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from .models import LoginFailure, SessionRow, TokenRow, User, utcnow
 
 __all__ = ["AccountRows"]
+
+# Every request's look-up, built once (see the repository's statements).
+_TOKEN = (select(TokenRow, User).join(User, User.id == TokenRow.user_id)
+          .where(TokenRow.digest == bindparam("digest"), TokenRow.kind == bindparam("kind"),
+                 or_(TokenRow.expires_at.is_(None), TokenRow.expires_at > bindparam("now"))))
 
 
 class AccountRows:
@@ -80,10 +85,7 @@ class AccountRows:
 
     def token(self, digest: str, kind: str, now: datetime) -> tuple[TokenRow, User] | None:
         """The unexpired token of ``kind`` with this digest, and its user."""
-        row = self._s.execute(
-            select(TokenRow, User).join(User, User.id == TokenRow.user_id)
-            .where(TokenRow.digest == digest, TokenRow.kind == kind,
-                   or_(TokenRow.expires_at.is_(None), TokenRow.expires_at > now))).first()
+        row = self._s.execute(_TOKEN, {"digest": digest, "kind": kind, "now": now}).first()
         return None if row is None else (row[0], row[1])
 
     def tokens(self, user_id: int, kind: str) -> list[TokenRow]:

@@ -25,7 +25,7 @@ from contextlib import contextmanager
 from typing import NamedTuple
 
 import orjson
-from sqlalchemy import Text, case, cast, delete, func, or_, select, text
+from sqlalchemy import Text, bindparam, case, cast, delete, func, insert, or_, select, text
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -46,6 +46,39 @@ def loads(text: str):
         return orjson.loads(text)
     except orjson.JSONDecodeError:
         return json.loads(text)
+
+
+# The statements of an answer's path, built once with parameters.  SQLAlchemy
+# compiles a statement once per shape anyway, but building one and computing
+# its cache key costs Python hundreds of microseconds, and an answer runs about
+# fifteen; a built statement keeps its key.
+_ANSWERS, _POLICIES, _SNAPSHOTS = AnswerRow.__table__, PolicyRow.__table__, SnapshotRow.__table__
+_COUNT = (select(func.count()).select_from(_ANSWERS)
+          .where(_ANSWERS.c.session_id == bindparam("sid")).scalar_subquery())
+_LAST = (_ANSWERS.c.session_id == SessionRow.id) & (_ANSWERS.c.seq == _COUNT - 1)
+_OWNED = (SessionRow.id == bindparam("sid")) & (User.name == bindparam("owner"))
+_SESSION_LOG = (select(SessionRow, _COUNT, _ANSWERS.c.id, _ANSWERS.c.created_at)
+                .join(User, User.id == SessionRow.owner_id).outerjoin(_ANSWERS, _LAST)
+                .where(_OWNED))
+_SESSION_LOCKED = (select(SessionRow).join(User, User.id == SessionRow.owner_id).where(_OWNED)
+                   .with_for_update(of=SessionRow, key_share=True))
+_LOG_VERSION = (select(_COUNT, _ANSWERS.c.id, _ANSWERS.c.created_at).select_from(SessionRow)
+                .outerjoin(_ANSWERS, _LAST).where(SessionRow.id == bindparam("sid")))
+_ANSWER_STAMP = select(_ANSWERS.c.id, _ANSWERS.c.created_at).where(
+    _ANSWERS.c.session_id == bindparam("sid"), _ANSWERS.c.seq == bindparam("seq"))
+_BEST_NOW = select(_SNAPSHOTS.c.best).where(
+    _SNAPSHOTS.c.session_id == bindparam("sid"), _SNAPSHOTS.c.seq == bindparam("n")
+).scalar_subquery()
+_BEST_CHANGE = select(
+    func.count(case((_SNAPSHOTS.c.best.is_(None), 1))),
+    func.max(case((_SNAPSHOTS.c.best != _BEST_NOW, _SNAPSHOTS.c.seq)))
+).where(_SNAPSHOTS.c.session_id == bindparam("sid"), _SNAPSHOTS.c.seq <= bindparam("n"))
+_SHOWN = (select(_POLICIES.c.pid, _POLICIES.c.first_seq, cast(_POLICIES.c.trajectory, Text))
+          .where(_POLICIES.c.session_id == bindparam("sid"),
+                 _POLICIES.c.pid.in_(bindparam("pids", expanding=True)))
+          .order_by(_POLICIES.c.pid))
+_INSERT_ANSWER, _INSERT_POLICIES, _INSERT_SNAPSHOT = \
+    insert(_ANSWERS), insert(_POLICIES), insert(_SNAPSHOTS)
 
 
 class Shown(NamedTuple):
@@ -113,6 +146,25 @@ class Repository(AccountRows):
             query = query.with_for_update(of=SessionRow, key_share=True)
         return self._s.scalar(query)
 
+    def session_log(self, owner: str, sid: str) -> tuple[SessionRow, tuple] | None:
+        """The session ``sid`` if ``owner`` owns it (locked as by :meth:`session`), with
+        its log's version in the same query: (n answers, the last one's row id and
+        time), or (0, None) — what :func:`~prefpolicy.records.log_version` reads."""
+        keys = {"sid": sid, "owner": owner}
+        if self._write:
+            # The lock first, then the log: at READ COMMITTED, a statement that
+            # waited for the lock re-reads only the locked row when it gets it, and
+            # would count the answers as they were before the writer it waited for.
+            row = self._s.scalar(_SESSION_LOCKED, keys)
+            found = None if row is None else \
+                (row, *self._s.connection().execute(_LOG_VERSION, keys).one())
+        else:
+            found = self._s.execute(_SESSION_LOG, keys).first()
+        if found is None:
+            return None
+        row, n, last, at = found
+        return row, (n, None) if last is None else (n, last, at)
+
     def sessions(self, owner: str) -> list[tuple[SessionRow, dict]]:
         """The owner's sessions, newest first, each with its latest snapshot's summary."""
         latest = (select(SnapshotRow.session_id, func.max(SnapshotRow.seq).label("seq"))
@@ -145,8 +197,7 @@ class Repository(AccountRows):
     def answer_stamp(self, sid: str, seq: int) -> tuple | None:
         """(row id, time) of answer ``seq``, or None: what tells two logs of one length
         apart, without loading the answer."""
-        row = self._s.execute(select(AnswerRow.id, AnswerRow.created_at).where(
-            AnswerRow.session_id == sid, AnswerRow.seq == seq)).first()
+        row = self._s.connection().execute(_ANSWER_STAMP, {"sid": sid, "seq": seq}).first()
         return None if row is None else tuple(row)
 
     def answers(self, sid: str) -> list[AnswerRow]:
@@ -204,9 +255,8 @@ class Repository(AccountRows):
             top, size = rows[-1][0], 4 * size
 
     def add_answer(self, **fields) -> None:
-        self._s.add(AnswerRow(**fields))
-        # Flush now: a lost race surfaces here as an IntegrityError on (session_id, seq).
-        self._s.flush()
+        # Written now: a lost race surfaces here as an IntegrityError on (session_id, seq).
+        self._s.connection().execute(_INSERT_ANSWER, fields)
 
     def delete_answer(self, sid: str, seq: int) -> None:
         self._s.execute(delete(AnswerRow).where(AnswerRow.session_id == sid,
@@ -245,12 +295,7 @@ class Repository(AccountRows):
         """The number of answers after which the best policy last changed, up to ``n``
         (0 if it never did): one past the latest snapshot whose best differs from
         the one after ``n`` answers, found by the index alone in one query."""
-        now = select(SnapshotRow.best).where(SnapshotRow.session_id == sid,
-                                             SnapshotRow.seq == n).scalar_subquery()
-        lacking, other = self._s.execute(
-            select(func.count(case((SnapshotRow.best.is_(None), 1))),
-                   func.max(case((SnapshotRow.best != now, SnapshotRow.seq))))
-            .where(SnapshotRow.session_id == sid, SnapshotRow.seq <= n)).one()
+        lacking, other = self._s.connection().execute(_BEST_CHANGE, {"sid": sid, "n": n}).one()
         if lacking:  # rows from before the column: their summaries say it
             history = self.best_history(sid)[: n + 1]
             return max((k for k in range(1, len(history)) if history[k] != history[k - 1]),
@@ -279,9 +324,9 @@ class Repository(AccountRows):
 
     def add_snapshot(self, sid: str, seq: int, *, state: dict, summary: dict,
                      utility: list | None) -> None:
-        self._s.add(SnapshotRow(session_id=sid, seq=seq, state=state, summary=summary,
-                                utility=utility, best=summary.get("best")))
-        self._s.flush()
+        self._s.connection().execute(_INSERT_SNAPSHOT, {
+            "session_id": sid, "seq": seq, "state": state, "summary": summary,
+            "utility": utility, "best": summary.get("best")})
 
     def delete_snapshots_after(self, sid: str, seq: int) -> None:
         self._s.execute(delete(SnapshotRow).where(SnapshotRow.session_id == sid,
@@ -309,11 +354,8 @@ class Repository(AccountRows):
         """What a query shows of policies ``pids``: when each was proposed and its
         treatment, read through Core and parsed in one go (an archive-mode query
         shows them all)."""
-        table = PolicyRow.__table__
         rows = self._s.connection().execute(
-            select(table.c.pid, table.c.first_seq, cast(table.c.trajectory, Text))
-            .where(table.c.session_id == sid, table.c.pid.in_([int(p) for p in pids]))
-            .order_by(table.c.pid)).all()
+            _SHOWN, {"sid": sid, "pids": [int(p) for p in pids]}).all()
         courses = loads("[" + ",".join(row[2] for row in rows) + "]")
         return {pid: Shown(first_seq, course)
                 for (pid, first_seq, _), course in zip(rows, courses)}
@@ -324,8 +366,9 @@ class Repository(AccountRows):
                                PolicyRow.pid < below)
 
     def add_policies(self, sid: str, rows: Sequence[dict]) -> None:
-        self._s.add_all(PolicyRow(session_id=sid, **row) for row in rows)
-        self._s.flush()
+        if rows:
+            self._s.connection().execute(_INSERT_POLICIES,
+                                         [{"session_id": sid, **row} for row in rows])
 
     def delete_policies_after(self, sid: str, seq: int) -> None:
         """Drop the policies proposed after ``seq`` answers."""
