@@ -133,13 +133,14 @@ _cookie = _DeclaredCookie(name=COOKIE, auto_error=False, scheme_name="SignInCook
                           description="The browser's sign-in (POST /api/auth/login).")
 
 
-def current_identity(request: Request, _b: Annotated[object, Depends(_bearer)],
-                     _c: Annotated[object, Depends(_cookie)]) -> Identity:
+async def current_identity(request: Request, _b: Annotated[object, Depends(_bearer)],
+                           _c: Annotated[object, Depends(_cookie)]) -> Identity:
+    # async: it only reads what AuthGate recorded (no hop to the thread pool)
     identity = getattr(request.state, "identity", None)
     if identity is None:  # a route outside AuthGate's reach: refuse rather than serve
         raise Unauthorized(NO_CREDENTIALS)
     return identity
 
 
-def current_user(identity: Annotated[Identity, Depends(current_identity)]) -> str:
+async def current_user(identity: Annotated[Identity, Depends(current_identity)]) -> str:
     return identity.name

@@ -1,4 +1,8 @@
-"""Dependencies shared by the routers."""
+"""Dependencies shared by the routers.
+
+Each is ``async``: it only reads the request, and FastAPI runs a plain ``def``
+dependency in the thread pool, a hop between threads for every one of them on
+every request."""
 
 from __future__ import annotations
 
@@ -11,11 +15,11 @@ from ..service import Service
 from .auth import current_identity, current_user
 
 
-def get_service(request: Request) -> Service:
+async def get_service(request: Request) -> Service:
     return request.app.state.service
 
 
-def get_accounts(request: Request) -> Accounts:
+async def get_accounts(request: Request) -> Accounts:
     return request.app.state.accounts
 
 
