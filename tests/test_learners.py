@@ -98,3 +98,34 @@ def test_the_cache_keeps_the_latest_within_its_sessions_and_policies(tmp_path):
     hits = cache.hits
     drive(service, sids[0], ["a"])  # dropped: rebuilt, then kept again
     assert cache.hits == hits and sids[0] in cache._items
+
+
+def test_an_answer_undone_before_its_response_is_read_returns_the_session_as_it_is(tmp_path):
+    # The next query is read after the answer's commit: another client's undo can
+    # come in between (here, from the moment the answer commits) and take away the
+    # policies that query would show.  The response is then the open query now.
+    from sqlalchemy import event
+
+    url = db_url(tmp_path)
+    upgrade(url)
+    service, other = Service(Database(url)), Service(Database(url))
+    sid = service.create_session(USER, name="s", patient={}, horizon=12, method="ppl",
+                                 query_mode="pair", seed=8, settings=FAST)["id"]
+    drive(service, sid, ["a", "a"])
+    armed = []
+
+    @event.listens_for(service.db._write, "after_commit")
+    def undo_at_once(_session):
+        if armed:
+            armed.clear()
+            other.undo(USER, sid)
+
+    query = service.query(USER, sid)
+    armed.append(True)
+    response = service.answer(USER, sid, query["id"], oracle_answer(query))
+    assert not armed  # the undo did come in between
+    assert response == service.query(USER, sid)
+    assert (response["id"], response["n_answers"]) == (query["id"], 2)
+    # Untouched, the same answer's response is the query after it.
+    again = service.answer(USER, sid, query["id"], oracle_answer(query))
+    assert again["id"] == query["id"] + 1 and again == service.query(USER, sid)
