@@ -153,6 +153,8 @@ def test_bench_quick_writes_every_figure_to_json_and_markdown(tmp_path):
     (load,) = results["throughput"]
     assert load["workers"] == 2 and load["errors"] == 0
     assert load["answers"] == load["clients"] * load["answers_per_client"]
+    assert load["client"] == "asyncio"
+    assert load["client_cpu_ms_per_request"] > 0 and load["server_cpu_ms_per_request"] > 0
     assert results["reproduce"]["seconds"] > 0
     assert all(results["auth"][f"{k}_ms"] > 0 for k in ("health", "token", "login_ok",
                                                        "login_wrong"))

@@ -1,24 +1,29 @@
 """The REST API under load (``prefpolicy bench``), never asserted in tests.
 
 ``throughput``: a real ``prefpolicy serve --workers N`` on a temporary SQLite
-file, loopback only, and concurrent clients (threads, one httpx client each),
-each driving its own session with a scripted oracle for a fixed number of
-answers; every request is timed.  The run is bounded in requests (clients ×
-answers) and in time (a deadline, after which clients stop).
+file, loopback only, and concurrent clients, each driving its own session with
+a scripted oracle for a fixed number of answers; every request is timed.  The
+run is bounded in requests (clients × answers) and in time (a deadline, after
+which clients stop).  The clients are, by default, the lean ones of
+:mod:`~prefpolicy.load_client` on one event loop (``client="asyncio"``), or
+httpx clients in threads (``client="httpx"``), which take far more of the
+cores the server runs on; the CPU both sides spend is measured.
 """
 
 from __future__ import annotations
 
+import asyncio
 import os
-import socket
 import statistics
-import subprocess
-import sys
 import tempfile
 import threading
 import time
 from collections.abc import Sequence
-from pathlib import Path
+
+from .serve_process import REQUEST_TIMEOUT, ServeProcess, api_token, free_port
+
+__all__ = ["CLIENTS", "REQUEST_TIMEOUT", "ServeProcess", "api_token", "free_port",
+           "oracle_answer", "p95", "throughput", "throughput_comparison", "throughput_markdown"]
 
 
 def oracle_answer(query: dict) -> list[list[int]]:
@@ -33,138 +38,143 @@ def p95(values: Sequence[float]) -> float:
 
 
 # ---------------------------------------------------------------------------- throughput
-REQUEST_TIMEOUT = 120.0  # seconds; a request slower than this counts as an error
-
-
 class _Stop(Exception):
     """A client gives up its session: an error, or the run's deadline."""
 
 
-def free_port() -> int:
-    """A loopback port free at the time of asking."""
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return probe.getsockname()[1]
+def _script(k: int, answers: int, body: dict):
+    """One client's requests, as (kind, method, path, JSON body); each is sent the
+    parsed response: create a session, fetch its query, answer as the oracle."""
+    sid = (yield "create", "POST", "/api/sessions",
+           {**body, "name": f"client {k}", "seed": k})["id"]
+    query = yield "query", "GET", f"/api/sessions/{sid}/query", None
+    for _ in range(answers):
+        query = yield "answer", "POST", f"/api/sessions/{sid}/answers", {
+            "query_id": query["id"], "ranking": oracle_answer(query), "source": "script"}
 
 
-class ServeProcess:
-    """``prefpolicy serve`` in a child process on a free loopback port, up once it answers
-    /api/health (shared with the end-to-end tests); ``token`` is an API token of ``user``
-    (created, token-only, when missing)."""
+class _Timing:
+    """What each client does around a request: give up at the deadline, time the
+    request, record its outcome, give up on an error."""
 
-    def __init__(self, db_url: str, workers: int, workdir, timeout: float = 120.0,
-                 user: str = "bench"):
-        self.port = free_port()
-        self.url = f"http://127.0.0.1:{self.port}"
-        self.log = Path(workdir) / f"serve-{self.port}.log"
-        with open(self.log, "wb") as log:  # the child keeps its own handle
-            self.process = subprocess.Popen(
-                [sys.executable, "-m", "prefpolicy.cli", "serve", "--host", "127.0.0.1",
-                 "--port", str(self.port), "--db", db_url, "--workers", str(workers)],
-                cwd=workdir, stdout=log, stderr=subprocess.STDOUT)
-        self._wait_until_up(timeout)
-        self.token = api_token(db_url, user)
+    def __init__(self, deadline: float, record):
+        self.deadline, self.record = deadline, record
 
-    def client(self, timeout: float = REQUEST_TIMEOUT, **kwargs):
-        """An httpx client of this server, authenticated as the user."""
-        import httpx
+    def begin(self, kind: str) -> float:
+        if time.monotonic() > self.deadline:
+            self.record(kind, None, "deadline")
+            raise _Stop
+        return time.perf_counter()
 
-        return httpx.Client(base_url=self.url, timeout=timeout,
-                            headers={"Authorization": f"Bearer {self.token}"}, **kwargs)
+    def failed(self, kind: str, began: float, exc: Exception) -> _Stop:
+        self.record(kind, time.perf_counter() - began, type(exc).__name__)
+        return _Stop()
 
-    def _wait_until_up(self, timeout: float) -> None:
-        import httpx
-
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if self.process.poll() is not None:
-                raise RuntimeError(f"prefpolicy serve exited:\n{self.log.read_text()}")
-            try:
-                if httpx.get(f"{self.url}/api/health", timeout=2).status_code == 200:
-                    return
-            except httpx.TransportError:
-                pass
-            time.sleep(0.1)
-        self.stop()
-        raise RuntimeError(f"prefpolicy serve did not come up:\n{self.log.read_text()}")
-
-    def kill(self) -> None:
-        """SIGKILL: no shutdown handlers, no flushing — as a crash."""
-        self.process.kill()
-        self.process.wait(timeout=10)
-
-    def stop(self) -> None:
-        if self.process.poll() is None:
-            self.process.terminate()
-            try:
-                self.process.wait(timeout=30)
-            except subprocess.TimeoutExpired:
-                self.kill()
+    def answered(self, kind: str, began: float, status: int) -> None:
+        self.record(kind, time.perf_counter() - began, status)
+        if status >= 400:
+            raise _Stop
 
 
-def api_token(db_url: str, user: str) -> str:
-    """A new API token of ``user`` on the database, the user created when missing."""
-    from .accounts import Accounts
-    from .service import Conflict
-    from .store import Database
-
-    db = Database(db_url)
-    try:
-        accounts = Accounts(db)
-        try:
-            return accounts.add_user(user)
-        except Conflict:
-            return accounts.issue_token(user, "benchmark")[1]
-    finally:
-        db.dispose()
-
-
-def _drive_session(server: ServeProcess, k: int, answers: int, body: dict,
-                   start: threading.Barrier, deadline: float, record) -> None:
-    """One client: create a session, fetch its query, answer ``answers`` times as the oracle."""
+def _drive_thread(server: ServeProcess, k: int, answers: int, body: dict,
+                  start: threading.Barrier, timing: _Timing) -> None:
+    """One client in its own thread, with an httpx client."""
     import httpx
 
     with server.client() as http:
-        def call(kind: str, method: str, path: str, **kwargs) -> dict:
-            if time.monotonic() > deadline:
-                record(kind, None, "deadline")
-                raise _Stop
-            began = time.perf_counter()
+        def call(kind: str, method: str, path: str, json) -> dict:
+            began = timing.begin(kind)
             try:
-                response = http.request(method, path, **kwargs)
+                response = http.request(method, path, json=json)
             except httpx.HTTPError as exc:
-                record(kind, time.perf_counter() - began, type(exc).__name__)
-                raise _Stop from exc
-            record(kind, time.perf_counter() - began, response.status_code)
-            if response.status_code >= 400:
-                raise _Stop
+                raise timing.failed(kind, began, exc) from exc
+            timing.answered(kind, began, response.status_code)
             return response.json()
 
         start.wait()
+        script = _script(k, answers, body)
         try:
-            sid = call("create", "POST", "/api/sessions",
-                       json={**body, "name": f"client {k}", "seed": k})["id"]
-            query = call("query", "GET", f"/api/sessions/{sid}/query")
-            for _ in range(answers):
-                query = call("answer", "POST", f"/api/sessions/{sid}/answers",
-                             json={"query_id": query["id"], "ranking": oracle_answer(query),
-                                   "source": "script"})
-        except _Stop:
+            step = next(script)
+            while True:
+                step = script.send(call(*step))
+        except (_Stop, StopIteration):
             return
         except Exception as exc:  # a response the client could not read: an error too
-            record("client", None, type(exc).__name__)
+            timing.record("client", None, type(exc).__name__)
+
+
+def _run_threads(server: ServeProcess, clients: int, answers: int, body: dict,
+                 deadline: float, record) -> float:
+    start = threading.Barrier(clients + 1)
+    timing = _Timing(deadline, record)
+    threads = [threading.Thread(target=_drive_thread,
+                                args=(server, k, answers, body, start, timing))
+               for k in range(clients)]
+    for thread in threads:
+        thread.start()
+    start.wait()
+    began = time.perf_counter()
+    for thread in threads:
+        thread.join()
+    return time.perf_counter() - began
+
+
+async def _run_async(server: ServeProcess, clients: int, answers: int, body: dict,
+                     deadline: float, record) -> float:
+    from .load_client import Connection, HTTPError
+
+    start, timing = asyncio.Event(), _Timing(deadline, record)
+
+    async def drive(k: int) -> None:
+        http = Connection("127.0.0.1", server.port, {"Authorization": f"Bearer {server.token}"})
+
+        async def call(kind: str, method: str, path: str, json) -> dict:
+            began = timing.begin(kind)
+            try:
+                response = await asyncio.wait_for(http.request(method, path, json),
+                                                  REQUEST_TIMEOUT)
+            except (HTTPError, OSError, asyncio.TimeoutError) as exc:
+                raise timing.failed(kind, began, exc) from exc
+            timing.answered(kind, began, response.status)
+            return response.json()
+
+        await start.wait()
+        script = _script(k, answers, body)
+        try:
+            step = next(script)
+            while True:
+                step = script.send(await call(*step))
+        except (_Stop, StopIteration):
+            pass
+        except Exception as exc:  # a response the client could not read: an error too
+            timing.record("client", None, type(exc).__name__)
+        finally:
+            await http.close()
+
+    tasks = [asyncio.create_task(drive(k)) for k in range(clients)]
+    await asyncio.sleep(0)  # every client waits at the start
+    began = time.perf_counter()
+    start.set()
+    await asyncio.gather(*tasks)
+    return time.perf_counter() - began
+
+
+CLIENTS = ("asyncio", "httpx")
 
 
 def throughput(clients: int = 20, answers: int = 20, workers: int = 2,
                query_mode: str = "pair", settings: dict | None = None,
-               time_limit: float = 600.0, db_url: str | None = None) -> dict:
+               time_limit: float = 600.0, db_url: str | None = None,
+               client: str = "asyncio") -> dict:
     """One run: requests per second and answer latency of a real server under load.
 
     The server gets a temporary SQLite file unless ``db_url`` names a database
-    (its sessions stay there).
+    (its sessions stay there).  ``client`` is one of :data:`CLIENTS`.
     """
     from sqlalchemy.engine import make_url
 
+    if client not in CLIENTS:
+        raise ValueError(f"client: one of {', '.join(CLIENTS)}, not {client!r}")
     with tempfile.TemporaryDirectory() as tmp:
         url = db_url or f"sqlite:///{tmp}/bench.sqlite"
         server = ServeProcess(url, workers, tmp)
@@ -176,20 +186,17 @@ def throughput(clients: int = 20, answers: int = 20, workers: int = 2,
                 records.append((kind, seconds, outcome))
 
         body = {"method": "ppl", "query_mode": query_mode, "settings": dict(settings or {})}
-        start = threading.Barrier(clients + 1)
         deadline = time.monotonic() + time_limit
-        threads = [threading.Thread(target=_drive_session,
-                                    args=(server, k, answers, body, start, deadline, record))
-                   for k in range(clients)]
         load_before = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
         try:
-            for thread in threads:
-                thread.start()
-            start.wait()
-            began = time.perf_counter()
-            for thread in threads:
-                thread.join()
-            wall = time.perf_counter() - began
+            server_cpu, client_cpu = server.cpu_seconds(), time.process_time()
+            if client == "httpx":
+                wall = _run_threads(server, clients, answers, body, deadline, record)
+            else:
+                wall = asyncio.run(_run_async(server, clients, answers, body, deadline, record))
+            client_cpu = time.process_time() - client_cpu
+            after = server.cpu_seconds()
+            server_cpu = None if server_cpu is None or after is None else after - server_cpu
         finally:
             server.stop()
     ok = [isinstance(outcome, int) and outcome < 400 for _, _, outcome in records]
@@ -198,7 +205,7 @@ def throughput(clients: int = 20, answers: int = 20, workers: int = 2,
     return {
         "workers": workers, "clients": clients, "answers_per_client": answers,
         "database": make_url(url).get_backend_name() + ("" if db_url else " (temporary file)"),
-        "query_mode": query_mode, "settings": body["settings"] or "default",
+        "query_mode": query_mode, "settings": body["settings"] or "default", "client": client,
         "requests": len(done), "answers": len(answer_times),
         "errors": sum(1 for (_, _, outcome), good in zip(records, ok)
                       if not good and outcome != "deadline"),
@@ -207,6 +214,10 @@ def throughput(clients: int = 20, answers: int = 20, workers: int = 2,
         "answers_per_second": len(answer_times) / wall,
         "answer_median_ms": 1000 * statistics.median(answer_times) if answer_times else None,
         "answer_p95_ms": 1000 * p95(answer_times) if answer_times else None,
+        # Per request of the run (creations and first queries included).
+        "client_cpu_ms_per_request": 1000 * client_cpu / len(records) if records else None,
+        "server_cpu_ms_per_request": (1000 * server_cpu / len(records)
+                                      if records and server_cpu is not None else None),
         "load_before": round(load_before, 2) if load_before is not None else None,
     }
 
@@ -231,7 +242,8 @@ def throughput_comparison(workers: Sequence[int] = (1, 2), repeats: int = 3,
             **these[0],
             **{key: _median_or_none([r[key] for r in these])
                for key in ("seconds", "requests_per_second", "answers_per_second",
-                           "answer_median_ms", "answer_p95_ms", "load_before")},
+                           "answer_median_ms", "answer_p95_ms", "client_cpu_ms_per_request",
+                           "server_cpu_ms_per_request", "load_before")},
             "requests": sum(r["requests"] for r in these),
             "answers": sum(r["answers"] for r in these),
             "errors": sum(r["errors"] for r in these),
@@ -249,28 +261,38 @@ def _median_or_none(values: Sequence[float | None]) -> float | None:
     return statistics.median(values) if values else None
 
 
+CLIENT_WORDS = {
+    "asyncio": "client connections on one event loop in the bench's process (the lean "
+               "HTTP/1.1 clients of `prefpolicy.load_client`)",
+    "httpx": "client threads (one httpx client each)"}
+
+
 def throughput_markdown(rows: Sequence[dict]) -> str:
     first = rows[0]
     settings = first["settings"]
     budget = "the default self-training budget" if settings == "default" else \
         "self-training " + ", ".join(f"{k} = {v}" for k, v in settings.items())
     lines = [f"A real `prefpolicy serve --workers N` on {first['database']}, loopback only; "
-             f"{first['clients']} client threads (one httpx client each), each creating its own "
-             f"ppl session in `{first['query_mode']}` mode ({budget}) and answering "
+             f"{first['clients']} {CLIENT_WORDS[first.get('client', 'httpx')]}, each creating "
+             f"its own ppl session in `{first['query_mode']}` mode ({budget}) and answering "
              f"{first['answers_per_client']} queries as the oracle. Requests are the "
              "creation, the first query and the answers; latency is the answers'. "
              f"Medians of {first['repeats']} runs per row (runs alternate between the rows); "
              "requests and errors are totals over the runs. The clients share the cores "
-             "with the server.", "",
+             "with the server; the CPU each side spent is per request of the run "
+             "(the server's worker processes included).", "",
              "| workers | requests | errors | wall (s) | requests/s | answers/s "
              f"| answer median (ms) | answer p95 (ms) | × {first['workers']} worker"
-             f"{'s' if first['workers'] > 1 else ''} | load before |",
-             "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+             f"{'s' if first['workers'] > 1 else ''} | server CPU (ms/request) "
+             "| client CPU (ms/request) | load before |",
+             "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
         lines.append(f"| {r['workers']} | {r['requests']} | {r['errors']} | {r['seconds']:.1f} | "
                      f"{r['requests_per_second']:.1f} | {r['answers_per_second']:.1f} | "
                      f"{_fmt(r['answer_median_ms'])} | {_fmt(r['answer_p95_ms'])} | "
-                     f"{r['ratio_to_first']:.2f} | {_fmt(r['load_before'], 2)} |")
+                     f"{r['ratio_to_first']:.2f} | {_fmt(r.get('server_cpu_ms_per_request'))} | "
+                     f"{_fmt(r.get('client_cpu_ms_per_request'))} | "
+                     f"{_fmt(r['load_before'], 2)} |")
     return "\n".join(lines)
 
 

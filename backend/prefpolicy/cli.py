@@ -233,6 +233,10 @@ def bench(
     throughput_db: Annotated[Optional[str], typer.Option(
         help="Database of the throughput server (default: a temporary SQLite file); "
              "its sessions are left there.")] = None,
+    load_clients: Annotated[str, typer.Option(
+        help="The throughput's clients: 'asyncio' (lean HTTP/1.1 connections on one event "
+             "loop) or 'httpx' (a thread and an httpx client each, which take far more "
+             "of the server's cores).")] = "asyncio",
     quick: Annotated[bool, typer.Option(
         help=f"Toy scale, for a test: sizes {QUICK_SIZES}, one repeat, 4 clients, "
              "a small reproduce.")] = False,
@@ -243,6 +247,10 @@ def bench(
     from . import bench as b
     from .threads import kernels
 
+    from .bench_load import CLIENTS
+
+    if load_clients not in CLIENTS:
+        raise typer.BadParameter(f"one of {', '.join(CLIENTS)}", param_hint="--load-clients")
     archive_sizes = _sizes(sizes or (QUICK_SIZES if quick else BENCH_SIZES), "--sizes")
     if api_sizes or quick:
         chosen = _sizes(api_sizes or QUICK_SIZES, "--api-sizes")
@@ -297,7 +305,7 @@ def bench(
             clients = {"clients": 20, "answers": 20, "workers": (1, 2), "repeats": 3}
         mark("throughput")
         results["throughput"] = throughput_comparison(**clients, db_url=throughput_db,
-                                                      progress=say)
+                                                      client=load_clients, progress=say)
     if storage:
         from .bench_storage import snapshot_bytes
 
