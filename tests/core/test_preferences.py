@@ -158,3 +158,6 @@ def test_a_closure_extended_answer_by_answer_is_the_one_computed_afresh(seed, n_
         graph.grow(fresh.n)
         assert np.array_equal(graph.closure(), fresh.closure())
         assert np.array_equal(graph.pairs(), fresh.pairs())
+        # Cycles as the components of the whole graph say them, whatever is cached.
+        assert graph.cycles() == [sorted(group) for group in fresh._components()
+                                  if len(group) > 1]

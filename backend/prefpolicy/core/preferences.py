@@ -204,6 +204,8 @@ class PreferenceGraph:
 
     def cycles(self) -> list[list[int]]:
         """Groups of policies that the answers order in a circle, smallest id first."""
+        if self._closure is not None and self._acyclic:
+            return []  # the closure's own finding, kept as edges were added
         return [sorted(group) for group in self._components() if len(group) > 1]
 
     def _components(self) -> list[list[int]]:
