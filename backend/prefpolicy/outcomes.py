@@ -17,7 +17,9 @@ band of each month.
 
 from __future__ import annotations
 
+import json
 from collections.abc import Mapping, Sequence
+from functools import lru_cache
 
 import numpy as np
 
@@ -150,6 +152,19 @@ def reference_trajectory(config: Mapping, seed: int, reference: Mapping) -> dict
 
 
 def reference_view(config: Mapping, seed: int, display: Mapping) -> dict | None:
+    """The reference treatment as the views show it: a pure function of the session's
+    config and seed and what it displays, kept for the last sessions asked (every
+    query shows it).  The dict is shared between calls: read it, do not change it."""
+    return _reference_view(json.dumps(config, sort_keys=True), seed,
+                           json.dumps(display["reference"], sort_keys=True),
+                           display["survival_month"])
+
+
+@lru_cache(maxsize=256)
+def _reference_view(config: str, seed: int, reference: str, survival_month: int
+                    ) -> dict | None:
+    display = {"reference": json.loads(reference), "survival_month": survival_month}
+    config = json.loads(config)
     trajectory = reference_trajectory(config, seed, display["reference"])
     if trajectory is None:
         return None
