@@ -207,9 +207,9 @@ class Accounts:
         with self.db.read() as repo:
             for secret, kind, via in ((bearer, "api", "token"), (cookie, "browser", "cookie")):
                 if secret and secret.startswith(PREFIX[kind]):
-                    found = repo.token(digest(secret), kind, now)
-                    if found is not None:
-                        return Identity(found[1].name, via)
+                    name = repo.token_owner(digest(secret), kind, now)
+                    if name is not None:
+                        return Identity(name, via)
         return None
 
     def sign_in(self, name: str, password: str, client: str) -> str:

@@ -37,8 +37,8 @@ from .describe import utility_regions
 from .errors import Conflict, Invalid, NotFound, ServiceError
 from .exchange import Exchange
 from .learners import LearnerCache
-from .records import (_answered, _learner, _record, _session, _session_log, _step, _summary_at,
-                      _write, log_version, new_session_id, refused, utility_at)
+from .records import (_answered, _learner, _log_version_of, _record, _session, _session_log,
+                      _step, _summary_at, _write, log_version, new_session_id, refused, utility_at)
 from .replay import _logged, emulated_answer, rerun
 from .store import Database, IntegrityError
 from .store.models import LOCAL_USER, utcnow
@@ -157,9 +157,8 @@ class Service(Exchange):
             written = None
             try:
                 with self.db.write() as repo:
-                    row, now = _session_log(repo, user, sid)
-                    if now == version:
-                        summary = _write(repo, row.id, record, answer)
+                    if _log_version_of(repo, user, sid) == version:
+                        summary = _write(repo, sid, record, answer)
                         written = log_version(repo, sid, n + 1)
             except IntegrityError:
                 # A writer that did not queue on the session's row stored answer n first.
@@ -167,11 +166,11 @@ class Service(Exchange):
             if written is not None:
                 # Committed: the learner is the one the log's new version restores to.
                 self.learners.put(sid, written, learner)
-                return self._next_query(user, sid, row, summary, written) if view else None
+                return self._next_query(user, sid, summary, written) if view else None
         raise Conflict(f"session {sid} kept changing while the answer was computed; "
                        f"reload the open query and answer again")
 
-    def _next_query(self, user: str, sid: str, row, summary: Mapping, written: tuple) -> dict:
+    def _next_query(self, user: str, sid: str, summary: Mapping, written: tuple) -> dict:
         """The query after an answer just committed, read once the write lock is released.
 
         It shows only rows of that answer and earlier ones, which later answers
@@ -182,7 +181,7 @@ class Service(Exchange):
         """
         with self.db.read() as repo:
             if log_version(repo, sid, written[0]) == written:
-                return query_view(repo, row, summary)
+                return query_view(repo, _session(repo, user, sid), summary)
             row, (n, *_) = _session_log(repo, user, sid)
             return query_view(repo, row, _summary_at(repo, row, n))
 

@@ -18,9 +18,11 @@ from .models import LoginFailure, SessionRow, TokenRow, User, utcnow
 __all__ = ["AccountRows"]
 
 # Every request's look-up, built once (see the repository's statements).
-_TOKEN = (select(TokenRow, User).join(User, User.id == TokenRow.user_id)
-          .where(TokenRow.digest == bindparam("digest"), TokenRow.kind == bindparam("kind"),
-                 or_(TokenRow.expires_at.is_(None), TokenRow.expires_at > bindparam("now"))))
+_VALID = ((TokenRow.digest == bindparam("digest")) & (TokenRow.kind == bindparam("kind"))
+          & or_(TokenRow.expires_at.is_(None), TokenRow.expires_at > bindparam("now")))
+_TOKEN = select(TokenRow, User).join(User, User.id == TokenRow.user_id).where(_VALID)
+_TOKEN_OWNER = (select(User.__table__.c.name)
+                .join(TokenRow.__table__, User.id == TokenRow.user_id).where(_VALID))
 
 
 class AccountRows:
@@ -87,6 +89,11 @@ class AccountRows:
         """The unexpired token of ``kind`` with this digest, and its user."""
         row = self._s.execute(_TOKEN, {"digest": digest, "kind": kind, "now": now}).first()
         return None if row is None else (row[0], row[1])
+
+    def token_owner(self, digest: str, kind: str, now: datetime) -> str | None:
+        """The name of the user whose unexpired token of ``kind`` has this digest."""
+        return self._s.connection().execute(
+            _TOKEN_OWNER, {"digest": digest, "kind": kind, "now": now}).scalar()
 
     def tokens(self, user_id: int, kind: str) -> list[TokenRow]:
         return list(self._s.scalars(select(TokenRow).where(TokenRow.user_id == user_id,

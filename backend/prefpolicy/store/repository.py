@@ -60,10 +60,11 @@ _OWNED = (SessionRow.id == bindparam("sid")) & (User.name == bindparam("owner"))
 _SESSION_LOG = (select(SessionRow, _COUNT, _ANSWERS.c.id, _ANSWERS.c.created_at)
                 .join(User, User.id == SessionRow.owner_id).outerjoin(_ANSWERS, _LAST)
                 .where(_OWNED))
-_SESSION_LOCKED = (select(SessionRow).join(User, User.id == SessionRow.owner_id).where(_OWNED)
-                   .with_for_update(of=SessionRow, key_share=True))
+_SESSION_LOCKED = (select(SessionRow.id).join(User, User.id == SessionRow.owner_id)
+                   .where(_OWNED).with_for_update(of=SessionRow, key_share=True))
 _LOG_VERSION = (select(_COUNT, _ANSWERS.c.id, _ANSWERS.c.created_at).select_from(SessionRow)
-                .outerjoin(_ANSWERS, _LAST).where(SessionRow.id == bindparam("sid")))
+                .join(User, User.id == SessionRow.owner_id).outerjoin(_ANSWERS, _LAST)
+                .where(_OWNED))
 _ANSWER_STAMP = select(_ANSWERS.c.id, _ANSWERS.c.created_at).where(
     _ANSWERS.c.session_id == bindparam("sid"), _ANSWERS.c.seq == bindparam("seq"))
 _BEST_NOW = select(_SNAPSHOTS.c.best).where(
@@ -147,23 +148,31 @@ class Repository(AccountRows):
         return self._s.scalar(query)
 
     def session_log(self, owner: str, sid: str) -> tuple[SessionRow, tuple] | None:
-        """The session ``sid`` if ``owner`` owns it (locked as by :meth:`session`), with
-        its log's version in the same query: (n answers, the last one's row id and
-        time), or (0, None) — what :func:`~prefpolicy.records.log_version` reads."""
-        keys = {"sid": sid, "owner": owner}
-        if self._write:
-            # The lock first, then the log: at READ COMMITTED, a statement that
-            # waited for the lock re-reads only the locked row when it gets it, and
-            # would count the answers as they were before the writer it waited for.
-            row = self._s.scalar(_SESSION_LOCKED, keys)
-            found = None if row is None else \
-                (row, *self._s.connection().execute(_LOG_VERSION, keys).one())
-        else:
-            found = self._s.execute(_SESSION_LOG, keys).first()
+        """The session ``sid`` if ``owner`` owns it, with its log's version in the same
+        query: (n answers, the last one's row id and time), or (0, None) — what
+        :func:`~prefpolicy.records.log_version` reads.  Not locked: for reading."""
+        found = self._s.execute(_SESSION_LOG, {"sid": sid, "owner": owner}).first()
         if found is None:
             return None
         row, n, last, at = found
         return row, (n, None) if last is None else (n, last, at)
+
+    def log_version(self, owner: str, sid: str) -> tuple | None:
+        """The log's version of session ``sid`` if ``owner`` owns it, its row locked
+        first in a write transaction (see :meth:`session`): what an answer checks
+        before it is written, without loading the session."""
+        keys = {"sid": sid, "owner": owner}
+        connection = self._s.connection()
+        # The lock first, then the log: at READ COMMITTED, a statement that waited
+        # for the lock re-reads only the locked row when it gets it, and would
+        # count the answers as they were before the writer it waited for.
+        if self._write and connection.execute(_SESSION_LOCKED, keys).first() is None:
+            return None
+        found = connection.execute(_LOG_VERSION, keys).first()
+        if found is None:
+            return None
+        n, last, at = found
+        return (n, None) if last is None else (n, last, at)
 
     def sessions(self, owner: str) -> list[tuple[SessionRow, dict]]:
         """The owner's sessions, newest first, each with its latest snapshot's summary."""
