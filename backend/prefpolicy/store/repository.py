@@ -22,6 +22,7 @@ from __future__ import annotations
 import json
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
+from functools import lru_cache
 from typing import NamedTuple
 
 import orjson
@@ -60,6 +61,8 @@ _OWNED = (SessionRow.id == bindparam("sid")) & (User.name == bindparam("owner"))
 _SESSION_LOG = (select(SessionRow, _COUNT, _ANSWERS.c.id, _ANSWERS.c.created_at)
                 .join(User, User.id == SessionRow.owner_id).outerjoin(_ANSWERS, _LAST)
                 .where(_OWNED))
+_SESSION = select(SessionRow).join(User, User.id == SessionRow.owner_id).where(_OWNED)
+_SESSION_FOR_UPDATE = _SESSION.with_for_update(of=SessionRow, key_share=True)
 _SESSION_LOCKED = (select(SessionRow.id).join(User, User.id == SessionRow.owner_id)
                    .where(_OWNED).with_for_update(of=SessionRow, key_share=True))
 _LOG_VERSION = (select(_COUNT, _ANSWERS.c.id, _ANSWERS.c.created_at).select_from(SessionRow)
@@ -80,6 +83,17 @@ _SHOWN = (select(_POLICIES.c.pid, _POLICIES.c.first_seq, cast(_POLICIES.c.trajec
           .order_by(_POLICIES.c.pid))
 _INSERT_ANSWER, _INSERT_POLICIES, _INSERT_SNAPSHOT = \
     insert(_ANSWERS), insert(_POLICIES), insert(_SNAPSHOTS)
+
+
+@lru_cache(maxsize=64)
+def _shown_rankings(likes: int | None):
+    """The batch query of :meth:`Repository.shown_rankings`, matching ``likes`` ids."""
+    ranking = cast(_ANSWERS.c.ranking, Text)
+    where = [_ANSWERS.c.session_id == bindparam("sid"), _ANSWERS.c.seq < bindparam("top")]
+    if likes is not None:
+        where.append(or_(*(ranking.like(bindparam(f"like{k}")) for k in range(likes))))
+    return (select(_ANSWERS.c.seq, _ANSWERS.c.query_id, ranking, cast(_ANSWERS.c.shown, Text))
+            .where(*where).order_by(_ANSWERS.c.seq.desc()).limit(bindparam("size")))
 
 
 class Shown(NamedTuple):
@@ -141,11 +155,8 @@ class Repository(AccountRows):
         does not wait for inserts of rows that refer to the session.  SQLite
         renders no lock: its writers already queue for the whole database.
         """
-        query = (select(SessionRow).join(User, User.id == SessionRow.owner_id)
-                 .where(SessionRow.id == sid, User.name == owner))
-        if self._write:
-            query = query.with_for_update(of=SessionRow, key_share=True)
-        return self._s.scalar(query)
+        return self._s.scalar(_SESSION_FOR_UPDATE if self._write else _SESSION,
+                              {"sid": sid, "owner": owner})
 
     def session_log(self, owner: str, sid: str) -> tuple[SessionRow, tuple] | None:
         """The session ``sid`` if ``owner`` owns it, with its log's version in the same
@@ -242,24 +253,19 @@ class Repository(AccountRows):
         cannot show them are not even sent; a row that only looks as if it
         might (id 18 in 118) is checked here.
         """
-        table = AnswerRow.__table__
-        ranking = cast(table.c.ranking, Text)
-        where = [table.c.session_id == sid]
-        if showing is not None:
-            wanted = {int(p) for p in showing}
-            where.append(or_(*(ranking.like(f"%{p}%") for p in sorted(wanted))))
+        wanted = None if showing is None else {int(p) for p in showing}
+        statement = _shown_rankings(None if wanted is None else len(wanted))
+        keys = {"sid": sid, **{f"like{k}": f"%{p}%" for k, p in enumerate(sorted(wanted or ()))}}
         top, size = below, 16
         while top > 0:
             rows = self._s.connection().execute(
-                select(table.c.seq, table.c.query_id, ranking, cast(table.c.shown, Text))
-                .where(*where, table.c.seq < top)
-                .order_by(table.c.seq.desc()).limit(size)).all()
+                statement, {**keys, "top": top, "size": size}).all()
             if not rows:
                 return
             rankings = loads("[" + ",".join(row[2] for row in rows) + "]")
             shown = loads("[" + ",".join(row[3] for row in rows) + "]")
             for (seq, query_id, _, _), levels, policies in zip(rows, rankings, shown):
-                if showing is None or not wanted.isdisjoint(policies):
+                if wanted is None or not wanted.isdisjoint(policies):
                     yield seq, query_id, levels, policies
             top, size = rows[-1][0], 4 * size
 
