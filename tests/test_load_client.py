@@ -2,6 +2,7 @@
 read chunked bodies and closed connections right."""
 
 import asyncio
+from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 from factories import FAST, Server
@@ -10,7 +11,9 @@ from prefpolicy.load_client import Connection, HTTPError
 
 
 def run(coroutine):
-    return asyncio.run(coroutine)
+    # On a thread of its own: a test before may have left this thread's loop running.
+    with ThreadPoolExecutor(1) as thread:
+        return thread.submit(asyncio.run, coroutine).result()
 
 
 def test_a_lean_client_reads_the_server_as_httpx_does(tmp_path):

@@ -188,8 +188,16 @@ def serve(
     os.environ.update(PREFPOLICY_DB=url, PREFPOLICY_MIGRATE="0")
     for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ.setdefault(name, "1")
-    uvicorn.run("prefpolicy.api.app:app_from_env", factory=True, host=host, port=port,
-                workers=workers, forwarded_allow_ips=forwarded_allow_ips)
+    from . import workers as processes
+
+    if not processes.available():
+        uvicorn.run(processes.APP, factory=True, host=host, port=port, workers=workers,
+                    forwarded_allow_ips=forwarded_allow_ips)
+        return
+    try:
+        processes.serve(workers, host, port, forwarded_allow_ips=forwarded_allow_ips)
+    except processes.StartupFailed as exc:
+        fail(str(exc))
 
 
 BENCH_SIZES = "10,50,200,400"

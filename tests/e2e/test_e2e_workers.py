@@ -1,0 +1,88 @@
+"""``prefpolicy serve --workers 2`` on Linux: connections opened together are spread over
+the workers, a worker that dies is started again, and a killed server leaves none behind."""
+
+import os
+import signal
+import socket
+import time
+
+import pytest
+from factories import Server
+
+from prefpolicy import workers
+from prefpolicy.serve_process import _tree
+
+pytestmark = pytest.mark.skipif(not workers.available(), reason="SO_REUSEPORT spreads "
+                                "connections on Linux only")
+
+
+def children(server) -> list[int]:
+    """The server's worker processes: its descendants that listen (not the helpers)."""
+    return [pid for pid in _tree(server.process.pid)[1:] if connections(pid) is not None]
+
+
+def connections(pid: int) -> int | None:
+    """TCP connections the process holds open; None when it does not serve HTTP."""
+    try:
+        cmdline = open(f"/proc/{pid}/cmdline", "rb").read()
+    except OSError:
+        return None
+    if b"resource_tracker" in cmdline:
+        return None
+    count = 0
+    for fd in os.listdir(f"/proc/{pid}/fd"):
+        try:
+            count += os.readlink(f"/proc/{pid}/fd/{fd}").startswith("socket:")
+        except OSError:
+            pass
+    return count
+
+
+def alive(pid: int) -> bool:
+    try:
+        return open(f"/proc/{pid}/stat").read().split()[2] != "Z"
+    except OSError:
+        return False
+
+
+def test_connections_opened_together_reach_both_workers(tmp_path):
+    server = Server(f"sqlite:///{tmp_path / 'w.sqlite'}", tmp_path, workers=2)
+    try:
+        pids = children(server)
+        assert len(pids) == 2
+        before = {pid: connections(pid) for pid in pids}
+        opened = [socket.create_connection(("127.0.0.1", server.port)) for _ in range(32)]
+        request = f"GET /api/health HTTP/1.1\r\nHost: 127.0.0.1:{server.port}\r\n\r\n".encode()
+        for sock in opened:
+            sock.sendall(request)
+        for sock in opened:
+            assert sock.recv(4096).startswith(b"HTTP/1.1 200")
+        taken = {pid: connections(pid) - before[pid] for pid in pids}
+        assert sum(taken.values()) == 32 and min(taken.values()) >= 4, taken
+        for sock in opened:
+            sock.close()
+    finally:
+        server.stop()
+
+
+def test_a_dead_worker_is_replaced_and_a_killed_server_leaves_none(tmp_path):
+    server = Server(f"sqlite:///{tmp_path / 'w.sqlite'}", tmp_path, workers=2)
+    try:
+        first = children(server)
+        os.kill(first[0], signal.SIGKILL)
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            now = children(server)
+            if len(now) == 2 and first[0] not in now:
+                break
+            time.sleep(0.2)
+        assert len(now) == 2 and first[0] not in now
+        with server.client() as http:
+            assert all(http.get("/api/health").status_code == 200 for _ in range(10))
+        server.kill()
+        deadline = time.monotonic() + 10
+        while any(alive(pid) for pid in now) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not any(alive(pid) for pid in now)
+    finally:
+        server.stop()
