@@ -244,3 +244,26 @@ def test_commands_read_the_database_from_the_environment(tmp_path):
     db = f"sqlite:///{tmp_path / 'env.sqlite'}"
     run("users", "add", "clinician", "--no-password", env={"PREFPOLICY_DB": db})
     assert "clinician" in run("users", "list", "--db", db).stdout
+
+
+@pytest.mark.parametrize("workers", ["1", "2"])
+def test_serve_on_a_taken_port_fails_before_making_a_sign_in_link(tmp_path, workers):
+    import socket
+
+    from prefpolicy.store import Database
+
+    db = f"sqlite:///{tmp_path / 'taken.sqlite'}"
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = str(taken.getsockname()[1])
+        proc = run("serve", "--port", port, "--workers", workers, "--db", db, check=False)
+    assert proc.returncode == 2
+    assert f"cannot listen on 127.0.0.1:{port}" in proc.stderr and "signin=" not in proc.stderr
+    database = Database(db)
+    try:  # no link was made
+        with database.engine.connect() as connection:
+            assert connection.exec_driver_sql(
+                "SELECT count(*) FROM tokens WHERE kind = 'link'").scalar() == 0
+    finally:
+        database.dispose()

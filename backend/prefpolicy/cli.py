@@ -174,8 +174,14 @@ def serve(
 
     import uvicorn
 
+    from . import workers as processes
+
     url = db_url(db)
     migrate(url)
+    try:  # before a sign-in link is made: a server that cannot listen needs none
+        processes.check_free(host, port)
+    except processes.StartupFailed as exc:
+        fail(str(exc))
     _announce_first_start(url, host, port, public_url)
     if workers == 1:
         from .api import Settings, create_app
@@ -188,8 +194,6 @@ def serve(
     os.environ.update(PREFPOLICY_DB=url, PREFPOLICY_MIGRATE="0")
     for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ.setdefault(name, "1")
-    from . import workers as processes
-
     if not processes.available():
         uvicorn.run(processes.APP, factory=True, host=host, port=port, workers=workers,
                     forwarded_allow_ips=forwarded_allow_ips)

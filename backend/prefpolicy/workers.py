@@ -40,6 +40,20 @@ def available() -> bool:
     return hasattr(socket, "SO_REUSEPORT") and sys.platform.startswith("linux")
 
 
+def check_free(host: str, port: int) -> None:
+    """Raise :class:`StartupFailed` unless ``host:port`` can be bound now.
+
+    Without ``SO_REUSEPORT``: a socket that has it binds beside another
+    server's reuse-port sockets, and would share their connections."""
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    with socket.socket(family, socket.SOCK_STREAM) as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            probe.bind((host, port))
+        except OSError as exc:
+            raise StartupFailed(f"cannot listen on {host}:{port}: {exc.strerror or exc}") from exc
+
+
 def bind(host: str, port: int) -> socket.socket:
     """A TCP socket bound to ``host:port`` with ``SO_REUSEPORT`` (not yet listening)."""
     family = socket.AF_INET6 if ":" in host else socket.AF_INET
@@ -82,6 +96,7 @@ def serve(workers: int, host: str, port: int, **options) -> None:
     ``options`` go to ``uvicorn.Config``.  Raises :class:`StartupFailed` when the
     port cannot be bound, a worker cannot start the app, or the workers keep dying.
     """
+    check_free(host, port)
     try:
         guard = bind(host, port)
     except OSError as exc:
