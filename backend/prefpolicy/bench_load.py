@@ -20,10 +20,7 @@ import threading
 import time
 from collections.abc import Sequence
 
-from .serve_process import REQUEST_TIMEOUT, ServeProcess, api_token, free_port
-
-__all__ = ["CLIENTS", "REQUEST_TIMEOUT", "ServeProcess", "api_token", "free_port",
-           "oracle_answer", "p95", "throughput", "throughput_comparison", "throughput_markdown"]
+from .serve_process import REQUEST_TIMEOUT, ServeProcess
 
 
 def oracle_answer(query: dict) -> list[list[int]]:

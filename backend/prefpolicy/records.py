@@ -20,31 +20,26 @@ from .views import query_view
 
 
 def _session(repo: Repository, user: str, sid: str):
-    row = repo.session(user, sid) if _possible(sid) else None
-    if row is None:
-        raise NotFound(f"no session {sid!r}")
-    return row
+    return _owned(repo.session, user, sid)
 
 
 def _session_log(repo: Repository, user: str, sid: str) -> tuple:
     """The session's row and its log's version (:func:`log_version`), in one query."""
-    found = repo.session_log(user, sid) if _possible(sid) else None
-    if found is None:
-        raise NotFound(f"no session {sid!r}")
-    return found
+    return _owned(repo.session_log, user, sid)
 
 
 def _log_version_of(repo: Repository, user: str, sid: str) -> tuple:
     """The session's log version (locked in a write transaction), without its row."""
-    found = repo.log_version(user, sid) if _possible(sid) else None
+    return _owned(repo.log_version, user, sid)
+
+
+def _owned(find, user: str, sid: str):
+    """``find(user, sid)``, or NotFound when it finds nothing."""
+    # An id no session can have (too long, a NUL) is no session, not a database error.
+    found = find(user, sid) if len(sid) <= 32 and "\x00" not in sid else None
     if found is None:
         raise NotFound(f"no session {sid!r}")
     return found
-
-
-def _possible(sid: str) -> bool:
-    # An id no session can have (too long, a NUL) is no session, not a database error.
-    return len(sid) <= 32 and "\x00" not in sid
 
 
 def _learner(repo: Repository, row, n: int) -> Learner:

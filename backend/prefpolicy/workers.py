@@ -45,26 +45,22 @@ def check_free(host: str, port: int) -> None:
 
     Without ``SO_REUSEPORT``: a socket that has it binds beside another
     server's reuse-port sockets, and would share their connections."""
-    family = socket.AF_INET6 if ":" in host else socket.AF_INET
-    with socket.socket(family, socket.SOCK_STREAM) as probe:
-        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        try:
-            probe.bind((host, port))
-        except OSError as exc:
-            raise StartupFailed(f"cannot listen on {host}:{port}: {exc.strerror or exc}") from exc
+    bind(host, port, reuse_port=False).close()
 
 
-def bind(host: str, port: int) -> socket.socket:
-    """A TCP socket bound to ``host:port`` with ``SO_REUSEPORT`` (not yet listening)."""
+def bind(host: str, port: int, *, reuse_port: bool = True) -> socket.socket:
+    """A TCP socket bound to ``host:port``, with ``SO_REUSEPORT`` unless told not
+    (not yet listening); :class:`StartupFailed` when the port cannot be bound."""
     family = socket.AF_INET6 if ":" in host else socket.AF_INET
     sock = socket.socket(family, socket.SOCK_STREAM)
     try:
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEPORT, 1)
+        if reuse_port:
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEPORT, 1)
         sock.bind((host, port))
-    except OSError:
+    except OSError as exc:
         sock.close()
-        raise
+        raise StartupFailed(f"cannot listen on {host}:{port}: {exc.strerror or exc}") from exc
     return sock
 
 
@@ -97,10 +93,7 @@ def serve(workers: int, host: str, port: int, **options) -> None:
     port cannot be bound, a worker cannot start the app, or the workers keep dying.
     """
     check_free(host, port)
-    try:
-        guard = bind(host, port)
-    except OSError as exc:
-        raise StartupFailed(f"cannot listen on {host}:{port}: {exc.strerror or exc}") from exc
+    guard = bind(host, port)
     context = multiprocessing.get_context("spawn")
     stop = threading.Event()
 

@@ -96,6 +96,11 @@ def _shown_rankings(likes: int | None):
             .where(*where).order_by(_ANSWERS.c.seq.desc()).limit(bindparam("size")))
 
 
+def _version(n: int, last: int | None, at) -> tuple:
+    """A log's version as :func:`~prefpolicy.records.log_version` writes it."""
+    return (n, None) if last is None else (n, last, at)
+
+
 class Shown(NamedTuple):
     """A policy as a query shows it."""
 
@@ -165,8 +170,8 @@ class Repository(AccountRows):
         found = self._s.execute(_SESSION_LOG, {"sid": sid, "owner": owner}).first()
         if found is None:
             return None
-        row, n, last, at = found
-        return row, (n, None) if last is None else (n, last, at)
+        row, *head = found
+        return row, _version(*head)
 
     def log_version(self, owner: str, sid: str) -> tuple | None:
         """The log's version of session ``sid`` if ``owner`` owns it, its row locked
@@ -180,10 +185,7 @@ class Repository(AccountRows):
         if self._write and connection.execute(_SESSION_LOCKED, keys).first() is None:
             return None
         found = connection.execute(_LOG_VERSION, keys).first()
-        if found is None:
-            return None
-        n, last, at = found
-        return (n, None) if last is None else (n, last, at)
+        return None if found is None else _version(*found)
 
     def sessions(self, owner: str) -> list[tuple[SessionRow, dict]]:
         """The owner's sessions, newest first, each with its latest snapshot's summary."""
