@@ -113,10 +113,11 @@ class RankerMixin:
         # Identical rows give a zero difference whose slack is the constant 1;
         # detected in input space, where equality is exact.
         labels = row_labels(X)
-        ends = labels[0][pairs]
+        ends = labels[0].take(pairs)
         keep = ends[:, 0] != ends[:, 1]
         if not keep.all():
-            pairs, ends = pairs[keep], ends[keep]
+            # compress, not a boolean index: the same rows, several times faster.
+            pairs, ends = pairs.compress(keep, axis=0), ends.compress(keep, axis=0)
         self.n_pairs_ = int(pairs.shape[0])
         self._fit(X, pairs, (*labels, ends))
         return self

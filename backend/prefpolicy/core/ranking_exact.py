@@ -133,6 +133,10 @@ SMALL = 5_000
 # margins, with the pairs below 1 + this.
 START_REACH = 0.5
 REVISIONS = (1, 2, 3, 4)
+# The duality gap over every pair is computed only where the working set's own,
+# a lower bound of it, is at most this many times GAP_TOL: far above the
+# rounding of either, so that the answer is the same as without the shortcut.
+BOUND_MARGIN = 10.0
 
 
 def solve_exact(Z, pairs, bound, *, max_iter=400, loose_gap=0.01, reach=1.0, revision=4):
@@ -228,6 +232,8 @@ def solve_exact(Z, pairs, bound, *, max_iter=400, loose_gap=0.01, reach=1.0, rev
 
     def small_gap(ipm):
         """Revision 2: the iterate, certified by its duality gap over every pair, or None."""
+        if ipm.gap_bound() > BOUND_MARGIN * GAP_TOL:
+            return None  # the gap over every pair is larger still
         alpha = ipm.alpha(len(bound))
         m = everything.margins(ipm.v)
         gap = everything.relative_gap(ipm.v, alpha, m)

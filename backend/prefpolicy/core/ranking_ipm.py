@@ -30,7 +30,8 @@ class InteriorPoint:
         self.Z, self.all_pairs, self.all_bound = Z, pairs, bound
         self.index = np.flatnonzero(work)
         self.revision, self.rows = revision, rows
-        self.sub = PairDifferences(Z, pairs[self.index], bound[self.index], revision, rows)
+        self.sub = PairDifferences(Z, pairs.take(self.index, axis=0), bound.take(self.index),
+                                   revision, rows)
         b = self.sub.b
         # In the middle of the box with a uniform s = z: the products a s and
         # (b - a) z start equal, whatever the spread of the bounds.
@@ -61,6 +62,22 @@ class InteriorPoint:
     @property
     def shrunk(self):
         return self.v_frozen is not None
+
+    def gap_bound(self):
+        """A lower bound of the relative duality gap of (v, alpha) over every pair,
+        from the working set alone (0 where it bounds nothing).
+
+        The pairs left out have multiplier 0 and add their hinge h >= 0 to both
+        the gap N and the primal P of the working set's: (N + h) / (P + h) is at
+        least N / P when N <= P.  Frozen pairs are not counted: 0 when shrunk.
+        """
+        if self.shrunk:
+            return 0.0
+        v, sub = self.v, self.sub
+        vv = v @ v
+        hinge = sub.b @ np.maximum(0.0, 1.0 - sub.margins(v))
+        gap, primal = vv - self.a.sum() + hinge, 0.5 * vv + hinge
+        return gap / primal if 0.0 < gap <= primal else 0.0
 
     def alpha(self, n_pairs):
         """The multipliers of every pair: the working set's, b where frozen, 0 elsewhere."""

@@ -9,6 +9,7 @@ vectors have a dozen at most) are multiplied as a sparse matrix.
 
 import numpy as np
 from scipy import linalg, sparse
+from scipy.sparse import _sparsetools
 from scipy.linalg import lapack
 
 __all__ = ["PairDifferences", "SparseRows", "cho_factor", "cho_solve"]
@@ -49,17 +50,52 @@ def _four_cell_laplacian(cells, values, t):
     return np.bincount(cells, weights, t * t).reshape(t, t)
 
 
+def _picker(index):
+    """x -> x[index] for a boolean mask or integer positions, through compress or
+    take: the same elements, several times faster than indexing with an array."""
+    if index.dtype == bool:
+        return lambda x: x.compress(index, axis=0)
+    return lambda x: x.take(index, axis=0)
+
+
+def _csr_times(A, x):
+    """A @ x for a float CSR matrix A and a float vector or matrix x, as scipy's
+    _matmul_vector and _matmul_multivector compute it."""
+    M, N = A.shape
+    if x.ndim == 1:
+        out = np.zeros(M)
+        _sparsetools.csr_matvec(M, N, A.indptr, A.indices, A.data, x, out)
+        return out
+    out = np.zeros((M, x.shape[1]))
+    _sparsetools.csr_matvecs(M, N, x.shape[1], A.indptr, A.indices, A.data, x.ravel(),
+                             out.ravel())
+    return out
+
+
 # Revision 4 multiplies rows as a sparse matrix when at most this share of their
 # entries is nonzero.
 SPARSE = 0.15
 
 
 class SparseRows:
-    """Z as compressed rows and compressed columns, for the products of revision 4."""
+    """Z as compressed rows and compressed columns, for the products of revision 4.
+
+    The products call scipy's own CSR kernels straight, with the arguments
+    scipy's ``@`` gives them, so the same bits: its dispatch costs more than
+    a product of a few thousand nonzeros.
+    """
 
     def __init__(self, Z):
         self.rows = sparse.csr_matrix(Z)
         self.columns = self.rows.T.tocsr()
+
+    def times(self, x):
+        """Z @ x."""
+        return _csr_times(self.rows, x)
+
+    def transposed_times(self, x):
+        """Z.T @ x."""
+        return _csr_times(self.columns, x)
 
     @classmethod
     def of(cls, Z, revision):
@@ -84,19 +120,20 @@ class PairDifferences:
 
     def margins(self, v):
         """D v."""
-        u = self.Z @ v if self.rows is None else self.rows.rows @ v
-        return u[self.i] - u[self.j]
+        u = self.Z @ v if self.rows is None else self.rows.times(v)
+        return u.take(self.i) - u.take(self.j)
 
     def subset(self, index):
         """The differences of the pairs ``index`` only, on the same rows."""
         part = object.__new__(PairDifferences)
-        part.__dict__.update(self.__dict__, i=self.i[index], j=self.j[index], b=self.b[index],
+        pick = _picker(index)
+        part.__dict__.update(self.__dict__, i=pick(self.i), j=pick(self.j), b=pick(self.b),
                              _cells=None, _cells4=None)
         return part
 
     def items(self, values, mask=None):
         """E.T values: what the pairs carry onto their two items."""
-        i, j = (self.i, self.j) if mask is None else (self.i[mask], self.j[mask])
+        i, j = (self.i, self.j) if mask is None else (self.i.compress(mask), self.j.compress(mask))
         return np.bincount(i, values, self.t) - np.bincount(j, values, self.t)
 
     def lengths(self, chunk=4096):
@@ -107,7 +144,8 @@ class PairDifferences:
             # the cancellation of nearly equal items does no harm.
             G = self.Z @ self.Z.T
             sq = np.diag(G)
-            return np.maximum(sq[self.i] + sq[self.j] - 2.0 * G[self.i, self.j], 0.0)
+            return np.maximum(sq.take(self.i) + sq.take(self.j)
+                              - 2.0 * G.ravel().take(self.i * self.t + self.j), 0.0)
         out = np.empty(len(self.i))
         for start in range(0, len(out), chunk):
             D = self.Z[self.i[start:start + chunk]] - self.Z[self.j[start:start + chunk]]
@@ -117,13 +155,13 @@ class PairDifferences:
     def transpose(self, values, mask=None):
         """D.T values."""
         if self.rows is not None:
-            return self.rows.columns @ self.items(values, mask)
+            return self.rows.transposed_times(self.items(values, mask))
         return self.Z.T @ self.items(values, mask)
 
     def gram(self, values, mask=None):
         """D.T diag(values) D, through the item Laplacian."""
         t = self.t
-        i, j = (self.i, self.j) if mask is None else (self.i[mask], self.j[mask])
+        i, j = (self.i, self.j) if mask is None else (self.i.compress(mask), self.j.compress(mask))
         if self.revision >= 4:
             lap = self._laplacian(values, mask, i, j)
         elif self.revision >= 2:
@@ -139,8 +177,7 @@ class PairDifferences:
         if self.rows is not None:
             # Z.T (L Z) as (Z.T (Z.T L).T): L is symmetric, and the sparse
             # factor comes first in both products.
-            cols = self.rows.columns
-            return cols @ (cols @ lap).T
+            return self.rows.transposed_times(self.rows.transposed_times(lap).T)
         return self.Z.T @ (lap @ self.Z)
 
     def _laplacian(self, values, mask, i, j):
@@ -178,9 +215,9 @@ class PairDifferences:
         n_free = int(free.sum())
         if n_free == 0:
             return v_upper, alpha
-        rhs = 1.0 - self.margins(v_upper)[free]
+        rhs = 1.0 - self.margins(v_upper).compress(free)
         if n_free <= self.r:
-            D = self.Z[self.i[free]] - self.Z[self.j[free]]
+            D = self._free_differences(free)
             G = D @ D.T
             try:
                 a_free = cho_solve(cho_factor(G), rhs)
@@ -189,7 +226,7 @@ class PairDifferences:
             # A factor that exists only through rounding fails the first
             # check; nearly dependent differences, the second: their unique
             # multipliers are far from any admissible ones.
-            bf = self.b[free]
+            bf = self.b.compress(free)
             if a_free is not None and np.linalg.norm(G @ a_free - rhs) <= (
                     1e-10 * np.linalg.norm(rhs) + 1e-12) and np.all(
                     (a_free >= -1e-9 * bf) & (a_free <= (1 + 1e-9) * bf)):
@@ -201,8 +238,8 @@ class PairDifferences:
         # near a bound, so those barely move).  With v0 = v_U + D.T a0 and
         # M = D.T W D, v = v0 + M y and D v = 1 give, multiplied by D.T W,
         # M^2 y = q = D.T W (1 - D v0): M y = M^+ q and y = M^+ M^+ q.
-        a0 = alpha0[free]
-        bf = self.b[free]
+        a0 = alpha0.compress(free)
+        bf = self.b.compress(free)
         room = np.minimum(a0, bf - a0)
         wts = np.maximum(room, 1e-3 * bf) ** 2 / bf
         if self.revision >= 4:
@@ -214,11 +251,16 @@ class PairDifferences:
         # Refinement: the residual left by rounding and by the dropped
         # eigenvalues is solved for again.
         for _ in range(3):
-            resid[free] = wts * (1.0 - self.margins(v)[free])
+            resid[free] = wts * (1.0 - self.margins(v).compress(free))
             My = pinv(self.transpose(resid))
-            alpha[free] += wts * self.margins(pinv(My))[free]
+            alpha[free] += wts * self.margins(pinv(My)).compress(free)
             v = v + My
         return v, alpha
+
+    def _free_differences(self, free):
+        """The rows z_i - z_j of the pairs ``free``."""
+        Z = self.Z
+        return Z.take(self.i.compress(free), axis=0) - Z.take(self.j.compress(free), axis=0)
 
     def _pseudo_inverse(self, M):
         """x -> M^+ x for the symmetric M, its eigenvalues at rounding level dropped."""
@@ -231,7 +273,7 @@ class PairDifferences:
         """Revision 4's solve of dependent free differences: as revision 3's,
         with the free pairs' differences formed, which the pseudo-inverse and
         its refinement then apply in place of passes over every pair."""
-        D = self.Z[self.i[free]] - self.Z[self.j[free]]
+        D = self._free_differences(free)
         pinv = self._pseudo_inverse((D.T * wts) @ D)
         v = v + D.T @ a0
         a = a0.copy()
