@@ -338,8 +338,10 @@ def bench(
 
 
 def main() -> None:
+    from .allocator import keep_freed_memory
     from .threads import one_thread
 
+    keep_freed_memory()
     with one_thread():
         app()
 

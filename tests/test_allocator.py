@@ -1,0 +1,54 @@
+import json
+import subprocess
+import sys
+
+import pytest
+
+from prefpolicy import allocator
+
+# Refits of J_t on an archive of 300 random policies under their full order:
+# arrays of a few hundred KB to a few MB, allocated and freed again and again.
+REFITS = """
+import json, resource, sys
+import numpy as np
+if sys.argv[1] == "kept":
+    from prefpolicy.allocator import keep_freed_memory
+    assert keep_freed_memory()
+from prefpolicy.core.cancer import CancerTreatment
+from prefpolicy.core.features import BinLayout, visitation
+from prefpolicy.core.policy import random_params
+from prefpolicy.core.ranking import LinearRankSVM, pairs_from_levels
+traj = CancerTreatment().rollout(random_params(np.random.default_rng(0), 300))
+X, pairs = visitation(traj, BinLayout()), pairs_from_levels(-traj.score())
+model = LinearRankSVM(C=1000.0, solver="exact")
+model.fit(X, pairs=pairs)
+before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+for _ in range(3):
+    model.fit(X, pairs=pairs)
+print(json.dumps(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before))
+"""
+
+
+def page_faults(mode):
+    out = subprocess.run([sys.executable, "-c", REFITS, mode], check=True, capture_output=True,
+                         text=True, timeout=120)
+    return json.loads(out.stdout)
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's allocator")
+def test_freed_memory_is_kept_instead_of_paged_in_again():
+    default, kept = page_faults("default"), page_faults("kept")
+    assert default > 1000  # megabytes paged in again at every refit
+    assert kept < default / 20
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's allocator")
+def test_the_processes_started_later_get_the_setting(monkeypatch):
+    for name in allocator.ENVIRONMENT:
+        monkeypatch.delenv(name, raising=False)
+    assert allocator.keep_freed_memory()
+    probe = "import os, json; print(json.dumps({k: os.environ.get(k) for k in %r}))" % (
+        list(allocator.ENVIRONMENT),)
+    out = subprocess.run([sys.executable, "-c", probe], check=True, capture_output=True,
+                         text=True, timeout=60)
+    assert json.loads(out.stdout) == allocator.ENVIRONMENT
