@@ -11,24 +11,27 @@ def row_labels(X):
     """Label rows so that two labels are equal exactly when the rows are.
 
     Returns the labels, numbered in the order of each label's first row, and
-    the first row of each label.  Rows are grouped by a fixed projection of
-    theirs, which equal rows share, and each group is checked entry by entry
-    (float equality: -0.0 equals 0.0; X is finite): much faster than sorting
-    or hashing whole rows.  A group whose rows are not all equal, which a
-    projection makes unlikely but possible, sends the whole matrix to
-    :func:`_hashed_labels`.
+    the first row of each label.  Rows are grouped by a key that equal rows
+    share, and each group is checked entry by entry: much faster than sorting
+    or hashing whole rows.  The key sums the entries' bits times fixed odd
+    weights in integers modulo 2^63, exact in any order of summation; -0.0
+    differs from 0.0 in the top bit alone, which the modulus drops, so equal
+    floats give equal keys (X is finite).  A group whose rows are not all
+    equal, which such keys make unlikely but possible, sends the whole matrix
+    to :func:`_hashed_labels`.
     """
-    X = np.asarray(X)
+    X = np.ascontiguousarray(X, dtype=np.float64)
     if X.shape[0] == 0 or X.shape[1] == 0:
         return _hashed_labels(X)
-    # einsum sums every row in the same order, so equal rows get equal keys.
-    return _grouped_labels(X, np.einsum("ij,j->i", X, _projection(X.shape[1])))
+    key = (X.view(np.uint64) @ _weights(X.shape[1])) & np.uint64(2**63 - 1)
+    return _grouped_labels(X, key)
 
 
 @functools.lru_cache(maxsize=8)
-def _projection(n_features):
-    """Fixed weights, irregular enough that unequal rows seldom share a key."""
-    return np.random.default_rng(0x5eed).uniform(0.5, 1.5, n_features)
+def _weights(n_features):
+    """Fixed odd 64-bit weights, irregular enough that unequal rows seldom share a key."""
+    weights = np.random.default_rng(0x5eed).integers(0, 2**63, n_features, dtype=np.uint64)
+    return weights * np.uint64(2) + np.uint64(1)
 
 
 def _grouped_labels(X, key):
