@@ -1,4 +1,5 @@
 import json
+import os
 import subprocess
 import sys
 
@@ -29,9 +30,14 @@ print(json.dumps(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before))
 """
 
 
+def without_setting():
+    """This process's environment without the allocator's variables."""
+    return {k: v for k, v in os.environ.items() if k not in allocator.ENVIRONMENT}
+
+
 def page_faults(mode):
     out = subprocess.run([sys.executable, "-c", REFITS, mode], check=True, capture_output=True,
-                         text=True, timeout=120)
+                         text=True, timeout=120, env=without_setting())
     return json.loads(out.stdout)
 
 
@@ -45,10 +51,20 @@ def test_freed_memory_is_kept_instead_of_paged_in_again():
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's allocator")
 def test_the_processes_started_later_get_the_setting(monkeypatch):
     for name in allocator.ENVIRONMENT:
-        monkeypatch.delenv(name, raising=False)
+        monkeypatch.setenv(name, "")  # so that the variables are removed again after
+        monkeypatch.delenv(name)
     assert allocator.keep_freed_memory()
     probe = "import os, json; print(json.dumps({k: os.environ.get(k) for k in %r}))" % (
         list(allocator.ENVIRONMENT),)
     out = subprocess.run([sys.executable, "-c", probe], check=True, capture_output=True,
                          text=True, timeout=60)
     assert json.loads(out.stdout) == allocator.ENVIRONMENT
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's allocator")
+def test_a_threshold_the_user_set_is_left_alone(monkeypatch):
+    monkeypatch.setenv("MALLOC_TRIM_THRESHOLD_", "131072")
+    monkeypatch.setenv("MALLOC_MMAP_THRESHOLD_", "")
+    monkeypatch.delenv("MALLOC_MMAP_THRESHOLD_")
+    assert not allocator.keep_freed_memory()
+    assert "MALLOC_MMAP_THRESHOLD_" not in os.environ

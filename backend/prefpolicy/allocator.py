@@ -34,8 +34,9 @@ ENVIRONMENT = {"MALLOC_MMAP_THRESHOLD_": str(MMAP_THRESHOLD),
 
 def keep_freed_memory() -> bool:
     """Fix glibc's thresholds for this process and those it starts; False where
-    the C library is not glibc (nothing is changed)."""
-    if not sys.platform.startswith("linux"):
+    the C library is not glibc, or where either variable is set already (the
+    user's choice, which glibc applied at start-up: nothing is changed)."""
+    if not sys.platform.startswith("linux") or any(name in os.environ for name in ENVIRONMENT):
         return False
     try:
         libc = ctypes.CDLL(None)
@@ -47,6 +48,5 @@ def keep_freed_memory() -> bool:
     if not (mallopt(_M_MMAP_THRESHOLD, MMAP_THRESHOLD) and
             mallopt(_M_TRIM_THRESHOLD, TRIM_THRESHOLD)):
         return False
-    for name, value in ENVIRONMENT.items():
-        os.environ.setdefault(name, value)
+    os.environ.update(ENVIRONMENT)
     return True
