@@ -21,7 +21,7 @@ import ctypes
 import os
 import sys
 
-__all__ = ["keep_freed_memory", "MMAP_THRESHOLD", "TRIM_THRESHOLD"]
+__all__ = ["keep_freed_memory", "MMAP_THRESHOLD", "TRIM_THRESHOLD", "ENVIRONMENT"]
 
 # Blocks above 16 MB still get a mapping of their own, and given back when freed;
 # up to 64 MB of freed heap is kept.
@@ -40,10 +40,12 @@ def keep_freed_memory() -> bool:
         return False
     try:
         libc = ctypes.CDLL(None)
-        mallopt, version = libc.mallopt, libc.gnu_get_libc_version
-    except (OSError, AttributeError):
+    except OSError:
         return False
-    del version  # present in glibc only: musl's mallopt does nothing
+    # gnu_get_libc_version is glibc's alone: musl's mallopt does nothing.
+    if not hasattr(libc, "gnu_get_libc_version") or not hasattr(libc, "mallopt"):
+        return False
+    mallopt = libc.mallopt
     mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
     if not (mallopt(_M_MMAP_THRESHOLD, MMAP_THRESHOLD) and
             mallopt(_M_TRIM_THRESHOLD, TRIM_THRESHOLD)):

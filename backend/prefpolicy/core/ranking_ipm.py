@@ -73,11 +73,8 @@ class InteriorPoint:
         """
         if self.shrunk:
             return 0.0
-        v, sub = self.v, self.sub
-        vv = v @ v
-        hinge = sub.b @ np.maximum(0.0, 1.0 - sub.margins(v))
-        gap, primal = vv - self.a.sum() + hinge, 0.5 * vv + hinge
-        return gap / primal if 0.0 < gap <= primal else 0.0
+        gap = self.sub.relative_gap(self.v, self.a, self.sub.margins(self.v))
+        return gap if 0.0 < gap <= 1.0 else 0.0
 
     def alpha(self, n_pairs):
         """The multipliers of every pair: the working set's, b where frozen, 0 elsewhere."""

@@ -131,9 +131,15 @@ class PairDifferences:
                              _cells=None, _cells4=None)
         return part
 
+    def _ends(self, mask):
+        """The two items of every pair, or of the pairs ``mask`` only."""
+        if mask is None:
+            return self.i, self.j
+        return self.i.compress(mask), self.j.compress(mask)
+
     def items(self, values, mask=None):
         """E.T values: what the pairs carry onto their two items."""
-        i, j = (self.i, self.j) if mask is None else (self.i.compress(mask), self.j.compress(mask))
+        i, j = self._ends(mask)
         return np.bincount(i, values, self.t) - np.bincount(j, values, self.t)
 
     def lengths(self, chunk=4096):
@@ -161,7 +167,7 @@ class PairDifferences:
     def gram(self, values, mask=None):
         """D.T diag(values) D, through the item Laplacian."""
         t = self.t
-        i, j = (self.i, self.j) if mask is None else (self.i.compress(mask), self.j.compress(mask))
+        i, j = self._ends(mask)
         if self.revision >= 4:
             lap = self._laplacian(values, mask, i, j)
         elif self.revision >= 2:

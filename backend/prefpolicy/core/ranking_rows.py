@@ -44,8 +44,9 @@ def _grouped_labels(X, key):
         if not (X[left] == X[right]).all():
             return _hashed_labels(X)
     # Each run's first row (the smallest index: the sort is stable) names it.
-    starts = np.flatnonzero(np.concatenate(([True], ~same)))
-    run = np.cumsum(np.concatenate(([True], ~same))) - 1
+    new = np.concatenate(([True], ~same))
+    starts = np.flatnonzero(new)
+    run = np.cumsum(new) - 1
     owner = np.empty(len(key), dtype=np.intp)
     owner[order] = order[starts][run]
     first = np.sort(order[starts])
