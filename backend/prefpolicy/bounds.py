@@ -20,6 +20,7 @@ import math
 from .core.cohort import MAX_PATIENTS
 from .core.config import MAX_DOSE, MIN_DOSE, LearnerConfig
 from .core.features import BinLayout
+from .errors import brief
 
 # name: (low, high); a low bound in OPEN_LOW is excluded (the value must exceed it).
 SETTINGS = {
@@ -105,10 +106,10 @@ def _check(field: str, value, low, high, *, integer: bool = False,
     where = _range(low, high, open_low)
     if isinstance(value, bool) or not isinstance(value, (int, float)) or (
             integer and not isinstance(value, int)):
-        raise OutOfBounds(field, f"must be {kind} in {where}, got {value!r}")
+        raise OutOfBounds(field, f"must be {kind} in {where}, got {brief(value)}")
     inside = (value > low if open_low else value >= low) and value <= high
     if not (math.isfinite(value) and inside):
-        raise OutOfBounds(field, f"must be {kind} in {where}, got {value!r}")
+        raise OutOfBounds(field, f"must be {kind} in {where}, got {brief(value)}")
 
 
 def check_config(config: LearnerConfig) -> LearnerConfig:

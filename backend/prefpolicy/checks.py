@@ -15,7 +15,7 @@ from .core.config import DEFAULT_SOLVER, SOLVER_REVISION, constant_dose_params
 from .core.experts import expert_spec, make_expert
 from .core.learner import LearnerConfig
 from .core.preferences import AnswerError
-from .errors import Invalid, ServiceError
+from .errors import Invalid, ServiceError, brief
 
 TOP_LEVEL_SETTINGS = ("method", "query_mode", "ranking_size", "patient", "cohort")
 
@@ -100,7 +100,7 @@ def start_settings(start: Mapping, settings: Mapping) -> dict:
     if kind == "random":
         return dict(settings)
     if kind != "constant":
-        raise Invalid(f"start.kind must be random or constant, got {kind!r}")
+        raise Invalid(f"start.kind must be random or constant, got {brief(kind)}")
     if settings.get("initial_params") is not None:
         raise Invalid("settings.initial_params and a constant start both give the first policy; "
                       "send one of them")
@@ -124,17 +124,17 @@ def check_display(display: Mapping, horizon: int) -> dict:
     """What the session's pages show, each value in its range (the survival month
     within the horizon); the defaults for what is left out."""
     if not isinstance(display, Mapping):
-        raise Invalid(f"display must be an object, got {display!r}")
+        raise Invalid(f"display must be an object, got {brief(display)}")
     defaults = outcomes.display_settings(None, horizon)
     month = display.get("survival_month", defaults["survival_month"])
     if isinstance(month, bool) or not isinstance(month, int) or not 1 <= month <= horizon:
         raise Invalid(f"survival_month must be an integer in [1, {horizon}] (the horizon), "
-                      f"got {month!r}")
+                      f"got {brief(month)}")
     planned = display.get("planned_answers", defaults["planned_answers"])
     if isinstance(planned, bool) or not isinstance(planned, int) or \
             not 1 <= planned <= outcomes.MAX_PLANNED:
         raise Invalid(f"planned_answers must be an integer in [1, {outcomes.MAX_PLANNED}], "
-                      f"got {planned!r}")
+                      f"got {brief(planned)}")
     reference = display.get("reference") or defaults["reference"]
     kind = reference.get("kind") if isinstance(reference, Mapping) else None
     if kind == "none":
@@ -148,7 +148,7 @@ def check_display(display: Mapping, horizon: int) -> dict:
         reference = {"kind": "constant", "dose": float(dose)}
     else:
         raise Invalid(f"reference must be {{\"kind\": \"constant\", \"dose\": d}} or "
-                      f"{{\"kind\": \"none\"}}, got {reference!r}")
+                      f"{{\"kind\": \"none\"}}, got {brief(reference)}")
     return {"survival_month": month, "reference": reference, "planned_answers": planned}
 
 
@@ -156,7 +156,7 @@ def check_noise(noise: Mapping) -> dict:
     """An emulated expert spec core accepts, e.g. ``{"kind": "mistake", "epsilon": 0.1}``."""
     if not isinstance(noise, Mapping):
         raise Invalid(f"expert noise must be an object such as {{\"kind\": \"oracle\"}}, "
-                      f"got {noise!r}")
+                      f"got {brief(noise)}")
     spec = {k: v for k, v in noise.items() if v is not None}
     try:
         spec = expert_spec(spec)
@@ -169,10 +169,10 @@ def check_noise(noise: Mapping) -> dict:
 def check_expert(expert: Mapping) -> dict:
     if not isinstance(expert, Mapping):
         raise Invalid(f"expert must be an object such as {{\"kind\": \"human\"}}, "
-                      f"got {expert!r}")
+                      f"got {brief(expert)}")
     kind = expert.get("kind")
     if kind == "human":
         return {"kind": "human"}
     if kind == "emulated":
         return {"kind": "emulated", "noise": check_noise(expert.get("noise") or {"kind": "oracle"})}
-    raise Invalid(f"expert kind must be human or emulated, got {kind!r}")
+    raise Invalid(f"expert kind must be human or emulated, got {brief(kind)}")

@@ -5,6 +5,19 @@ not fit the session's current state) and :class:`Invalid` (the request itself is
 wrong).  The API maps them to 404, 409 and 422.
 """
 
+import reprlib
+
+_BRIEF = reprlib.Repr()
+_BRIEF.maxlevel, _BRIEF.maxstring, _BRIEF.maxother = 3, 80, 80
+_BRIEF.maxdict = _BRIEF.maxlist = 8
+
+
+def brief(value: object) -> str:
+    """``repr(value)`` for a refusal's message, cut short and nested at most three levels
+    (a client's value may be long or deep; the message only has to name it)."""
+    return _BRIEF.repr(value)
+
+
 class ServiceError(Exception):
     """A request the service refuses; the message names the problem."""
 

@@ -7,7 +7,14 @@ import csv
 import io
 from collections.abc import Mapping
 
-from .bounds import FitMeter, OutOfBounds, check_config, check_work
+from .bounds import (
+    ANSWER_NS,
+    MAX_REQUEST_NS,
+    FitMeter,
+    OutOfBounds,
+    check_config,
+    check_work,
+)
 from .checks import check_display, check_expert, check_noise, learner_errors
 from .core.learner import Learner, LearnerConfig
 from .errors import Invalid
@@ -19,6 +26,72 @@ from .views import display_of, policy_view, session_view
 
 EXPORT_FORMAT = "prefpolicy-session"
 EXPORT_VERSION = 1
+# An import re-runs its whole log in one request, and every answer costs about
+# ANSWER_NS (25 ms) of storage and views beside the learner's own work: 200 answers
+# fill the 5 s one request may take.  A longer session is exported whole but cannot be
+# imported in one request.
+MAX_IMPORT_ANSWERS = MAX_REQUEST_NS // ANSWER_NS
+# Each answer adds at most one policy to the archive; five times as many leaves room
+# for the start, the reference and what later versions add.
+MAX_IMPORT_POLICIES = 5 * MAX_IMPORT_ANSWERS
+MAX_IMPORT_RANKED = 1000 * MAX_IMPORT_ANSWERS  # ids in all the answers' rankings
+
+
+def import_size_error(body: bytes) -> str | None:
+    """Why the raw text of an export is too large to import, read before it is parsed,
+    or None.
+
+    Every answer of an export has one ``"query_id"`` key and every policy one
+    ``"first_query"``, and nothing else has either.  Their quoted forms cannot stand
+    inside a JSON string, whose quotes are escaped, so counting them counts answers and
+    policies (a key spelled with ``\\u`` escapes is missed, and left to
+    :func:`check_import_size` after the parse): some 10 ms for 64 MiB.
+    """
+    answers = body.count(b'"query_id"')
+    if answers > MAX_IMPORT_ANSWERS:
+        return (f"answers: the export has {answers:,} answers; an import re-runs at most "
+                f"{MAX_IMPORT_ANSWERS} in one request")
+    policies = body.count(b'"first_query"')
+    if policies > MAX_IMPORT_POLICIES:
+        return (f"policies: the export has {policies:,}; an import takes at most "
+                f"{MAX_IMPORT_POLICIES}")
+    return None
+
+
+def check_import_size(data: object) -> None:
+    """Refuse an export too large to import, from the lengths of its lists and its
+    config's work per proposal alone: run first, before any of it is validated entry by
+    entry or re-run, so that an edited export of 10⁵ answers costs no more than its
+    parse.  What is malformed is left to the full validation that follows."""
+    if not isinstance(data, Mapping):
+        return
+    answers = data.get("answers")
+    answers = answers if isinstance(answers, list) else []
+    if len(answers) > MAX_IMPORT_ANSWERS:
+        raise Invalid(f"answers: the export has {len(answers):,} answers; an import re-runs "
+                      f"at most {MAX_IMPORT_ANSWERS} in one request")
+    queries, policies = data.get("queries"), data.get("policies")
+    if isinstance(queries, list) and len(queries) > len(answers) + 1:
+        raise Invalid(f"queries: the export has {len(queries):,}; an export of "
+                      f"{len(answers)} answers has {len(answers) + 1}")
+    if isinstance(policies, list) and len(policies) > MAX_IMPORT_POLICIES:
+        raise Invalid(f"policies: the export has {len(policies):,}; an import takes at most "
+                      f"{MAX_IMPORT_POLICIES}")
+    ranked = sum(len(level) for a in answers if isinstance(a, Mapping)
+                 and isinstance(a.get("ranking"), list)
+                 for level in a["ranking"] if isinstance(level, list))
+    if ranked > MAX_IMPORT_RANKED:
+        raise Invalid(f"answers: the rankings hold {ranked:,} ids in all; an import takes at "
+                      f"most {MAX_IMPORT_RANKED:,}")
+    meta = data.get("session")
+    try:
+        config = check_config(LearnerConfig.from_dict(meta["config"])).resolved()
+    except Exception:  # noqa: BLE001 - a malformed config is the full validation's to name
+        return
+    try:
+        check_work(config, len(answers) + 1, "answers")
+    except OutOfBounds as exc:
+        raise Invalid(f"answers: {len(answers)} answers to re-run {exc}") from exc
 
 
 def copy_name(name: str) -> str:

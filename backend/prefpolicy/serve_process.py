@@ -65,10 +65,9 @@ class ServeProcess:
     def cpu_seconds(self) -> float | None:
         """CPU time of the server so far, its worker processes included (None without
         Linux's /proc)."""
-        try:
-            return sum(_cpu_seconds(pid) for pid in _tree(self.process.pid))
-        except OSError:
+        if not os.path.isdir("/proc/self/task"):
             return None
+        return sum(_cpu_seconds(pid) for pid in process_tree(self.process.pid))
 
     def kill(self) -> None:
         """SIGKILL: no shutdown handlers, no flushing — as a crash."""
@@ -84,21 +83,33 @@ class ServeProcess:
                 self.kill()
 
 
-def _tree(pid: int) -> list[int]:
-    """``pid`` and its descendants, from /proc."""
+def process_tree(pid: int) -> list[int]:
+    """``pid`` and its descendants, from /proc; a process or thread that ends while the
+    tree is read is left out (its files vanish between the listing and the read)."""
     found, todo = [], [pid]
     while todo:
         pid = todo.pop()
+        try:
+            tasks = os.listdir(f"/proc/{pid}/task")
+        except (FileNotFoundError, ProcessLookupError):
+            continue
         found.append(pid)
-        for task in os.listdir(f"/proc/{pid}/task"):
-            with open(f"/proc/{pid}/task/{task}/children") as children:
-                todo.extend(int(child) for child in children.read().split())
+        for task in tasks:
+            try:
+                with open(f"/proc/{pid}/task/{task}/children") as children:
+                    todo.extend(int(child) for child in children.read().split())
+            except (FileNotFoundError, ProcessLookupError):
+                continue
     return found
 
 
 def _cpu_seconds(pid: int) -> float:
-    with open(f"/proc/{pid}/stat") as stat:
-        fields = stat.read().rsplit(")", 1)[1].split()
+    """User and system CPU seconds of ``pid``; 0 for a process that has ended since."""
+    try:
+        with open(f"/proc/{pid}/stat") as stat:
+            fields = stat.read().rsplit(")", 1)[1].split()
+    except (FileNotFoundError, ProcessLookupError):
+        return 0.0
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 

@@ -10,7 +10,7 @@ import pytest
 from factories import Server
 
 from prefpolicy import workers
-from prefpolicy.serve_process import _tree
+from prefpolicy.serve_process import process_tree
 
 pytestmark = pytest.mark.skipif(not workers.available(), reason="SO_REUSEPORT spreads "
                                 "connections on Linux only")
@@ -18,7 +18,7 @@ pytestmark = pytest.mark.skipif(not workers.available(), reason="SO_REUSEPORT sp
 
 def children(server) -> list[int]:
     """The server's worker processes: its descendants that listen (not the helpers)."""
-    return [pid for pid in _tree(server.process.pid)[1:] if connections(pid) is not None]
+    return [pid for pid in process_tree(server.process.pid)[1:] if connections(pid) is not None]
 
 
 def connections(pid: int) -> int | None:
@@ -29,8 +29,12 @@ def connections(pid: int) -> int | None:
         return None
     if b"resource_tracker" in cmdline:
         return None
+    try:
+        fds = os.listdir(f"/proc/{pid}/fd")
+    except OSError:  # it ended since
+        return None
     count = 0
-    for fd in os.listdir(f"/proc/{pid}/fd"):
+    for fd in fds:
         try:
             count += os.readlink(f"/proc/{pid}/fd/{fd}").startswith("socket:")
         except OSError:

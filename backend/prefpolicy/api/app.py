@@ -14,14 +14,15 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from .. import __version__
 from ..accounts import Accounts, RateLimited, Unauthorized
+from ..exchange import MAX_IMPORT_ANSWERS, import_size_error
 from ..service import Conflict, Invalid, NotFound, Service, ServiceError
 from ..store import Database, upgrade
 from .auth import AuthGate, CrossOriginGuard
 from .frontend import mount_frontend
-from .limits import BodyLimits
+from .limits import MAX_DEPTH, MAX_IMPORT_VALUES, MAX_VALUES, BodyLimits
 from .routes import auth, exchange, health, policies, queries, sessions, tokens
 from .routes.errors import errors
-from .schemas import MAX_RANKED
+from .schemas import MAX_RANKED, WHOLE_BODY
 from .settings import Settings
 
 DESCRIPTION = """
@@ -45,7 +46,9 @@ Every route but `/api/health`, `/api/auth/login` and `/api/auth/link` needs one.
 - **413** a request body over the size limit ({body} bytes; {imports} bytes for
   import), refused before it is parsed.
 - **415** a request body that is not `application/json`.
-- **422** an invalid request: a malformed body; a ranking that does not order
+- **422** an invalid request: a malformed body; a body nested more than {depth}
+  levels deep or holding more than {values} values ({import_values} for import), or
+  an export of more than {answers} answers, refused before it is parsed; a ranking that does not order
   exactly the shown policies (an unknown id, an id twice, a shown policy left
   out) or carries more than {ranked} ids; bad learner settings; an export that
   does not reproduce.
@@ -76,8 +79,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         yield
         db.dispose()
 
-    description = DESCRIPTION.format(body=settings.max_body_bytes,
-                                     imports=settings.max_import_bytes, ranked=MAX_RANKED)
+    description = DESCRIPTION.format(
+        body=settings.max_body_bytes, imports=settings.max_import_bytes, ranked=MAX_RANKED,
+        depth=MAX_DEPTH, values=f"{MAX_VALUES:,}", import_values=f"{MAX_IMPORT_VALUES:,}",
+        answers=MAX_IMPORT_ANSWERS)
     app = FastAPI(title="prefpolicy", version=__version__, description=description,
                   lifespan=lifespan)
     app.state.settings = settings
@@ -91,7 +96,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     mount_frontend(app)
     # The last added runs first: cross-site check, then credentials, then body limits.
     app.add_middleware(BodyLimits, default=settings.max_body_bytes,
-                       overrides={("POST", "/api/sessions/import"): settings.max_import_bytes})
+                       overrides={("POST", "/api/sessions/import"): settings.max_import_bytes},
+                       values={("POST", "/api/sessions/import"): MAX_IMPORT_VALUES},
+                       prechecks={("POST", "/api/sessions/import"): import_size_error})
     app.add_middleware(AuthGate, accounts=accounts)
     app.add_middleware(CrossOriginGuard, trusted_origins=settings.trusted_origins)
     app.add_exception_handler(ServiceError, _service_error)
@@ -119,7 +126,8 @@ def _service_error(_request: Request, exc: ServiceError) -> JSONResponse:
 def _validation_error(_request: Request, exc: RequestValidationError) -> JSONResponse:
     problems = [{"loc": [str(p) for p in e["loc"]], "msg": e["msg"], "type": e["type"]}
                 for e in exc.errors()]
-    detail = "; ".join(f"{_where(p['loc'])}: {p['msg']}" for p in problems)
+    detail = "; ".join(p["msg"] if p["type"] == WHOLE_BODY else f"{_where(p['loc'])}: {p['msg']}"
+                       for p in problems)
     return JSONResponse({"detail": detail, "errors": problems}, status_code=422)
 
 

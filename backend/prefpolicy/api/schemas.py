@@ -20,10 +20,13 @@ from pydantic import (
     field_validator,
     model_validator,
 )
+from pydantic_core import PydanticCustomError
 
 from .. import bounds
 from ..core.cohort import DRAWABLE, MAX_PATIENTS
 from ..core.policy import N_PARAMS
+from ..errors import Invalid
+from ..exchange import check_import_size
 from ..outcomes import MAX_PLANNED, PLANNED_ANSWERS, REFERENCE_DOSE, SURVIVAL_MONTH
 from ..store.models import MAX_NOTE
 from .ranges import patient_schema, settings_schema
@@ -64,17 +67,27 @@ MAX_AUTO = 200
 MAX_RANKED = 1000
 
 
+# The type of a validation error about the body as a whole, whose message names its field.
+WHOLE_BODY = "whole_body"
+
 # Ids fit the database's 32-bit integer columns (a larger one would be an error there).
 MAX_ID = 2**31 - 1
 
 
 def _has_nul(value: Any) -> bool:
-    if isinstance(value, str):
-        return "\x00" in value
-    if isinstance(value, dict):
-        return any(_has_nul(k) or _has_nul(v) for k, v in value.items())
-    if isinstance(value, list):
-        return any(_has_nul(v) for v in value)
+    # A loop over a stack, not recursion: the body limits bound the depth, and this
+    # walk must not be the next thing to meet Python's recursion limit.
+    todo = [value]
+    while todo:
+        item = todo.pop()
+        if isinstance(item, str):
+            if "\x00" in item:
+                return True
+        elif isinstance(item, dict):
+            todo.extend(item.keys())
+            todo.extend(item.values())
+        elif isinstance(item, list):
+            todo.extend(item)
     return False
 
 
@@ -314,7 +327,20 @@ class ExportAnswer(Exported):
 
 
 class ExportDoc(Exported):
-    """A whole session: enough to rebuild it and check that its log reproduces it."""
+    """A whole session: enough to rebuild it and check that its log reproduces it.
+
+    Its size is checked first, from the lengths of its lists, before any entry is
+    validated (:func:`~prefpolicy.exchange.check_import_size`)."""
+
+    @model_validator(mode="before")
+    @classmethod
+    def _not_too_large(cls, data: Any) -> Any:
+        try:
+            check_import_size(data)
+        except Invalid as exc:
+            # Its own type: the message names the field itself (see the app's handler).
+            raise PydanticCustomError(WHOLE_BODY, str(exc)) from exc
+        return data
 
     format: Literal["prefpolicy-session"]
     version: Literal[1]
