@@ -7,7 +7,7 @@ from pathlib import Path
 from fastapi.testclient import TestClient
 
 from prefpolicy.api import Settings, create_app
-from prefpolicy.serve_process import ServeProcess
+from prefpolicy.bench.serve_process import ServeProcess
 
 # The learner's self-training budget does not matter to what these tests check.
 FAST = {"rounds": 3, "offspring": 5}

@@ -3,14 +3,14 @@
 BLAS kernels and numpy's vector loops are chosen by the CPU they run on, and
 sum in different orders: the same code gives results that differ in their
 last bits from one CPU (or library build) to another.  A fixture records the
-environment it was made in (:func:`prefpolicy.threads.kernels`); its floats must be equal to the last bit there,
+environment it was made in (:func:`prefpolicy.server.threads.kernels`); its floats must be equal to the last bit there,
 and within ``RTOL`` of their largest elsewhere.  Fixtures recorded without an
 environment are compared to ``RTOL`` everywhere.
 """
 
 import numpy as np
 
-from prefpolicy.threads import kernels
+from prefpolicy.server.threads import kernels
 
 # The largest difference seen between two CPUs' replays of the recorded runs
 # was 1.5e-13 of the largest value.

@@ -15,7 +15,7 @@ import subprocess
 import tempfile
 from pathlib import Path
 
-from prefpolicy.serve_process import free_port
+from prefpolicy.bench.serve_process import free_port
 
 SERVER_USER = "postgres"  # created by Debian's postgresql package
 

@@ -1,6 +1,6 @@
 // plotly figures of the app, drawn with the vendored plotly.js (window.Plotly).
 // The colours and the layout of a trajectory follow the server's charts
-// (prefpolicy.charts), so a treatment looks the same in the app and in reports.
+// (prefpolicy.reports.charts), so a treatment looks the same in the app and in reports.
 
 import { h } from "./dom.js";
 

@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from prefpolicy.api.limits import MAX_DEPTH, MAX_VALUES, json_shape
-from prefpolicy.exchange import MAX_IMPORT_ANSWERS, import_size_error
+from prefpolicy.service.exchange import MAX_IMPORT_ANSWERS, import_size_error
 
 DEPTHS = [MAX_DEPTH - 4, MAX_DEPTH + 1, 100, 400, 1000, 5000, 100_000]
 DEEP = "@deep@"  # where the deep value goes, in a body written by json.dumps

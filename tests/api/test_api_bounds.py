@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from factories import FAST, make_session, state_of
 
-from prefpolicy import bounds
-from prefpolicy.service import Invalid, learner_errors
+from prefpolicy.service import bounds
+from prefpolicy.service.sessions import Invalid, learner_errors
 
 
 def refused(client, body, fragment):
@@ -137,7 +137,7 @@ def test_an_arithmetic_failure_of_the_learner_is_a_refusal_naming_it():
 
 
 def test_the_readme_lists_every_range():
-    readme = (bounds.__file__.rsplit("/backend/", 1)[0] + "/README.md")
+    readme = (bounds.__file__.rsplit("/backend/", 1)[0] + "/docs/learner.md")  # the ranges table
     text = open(readme, encoding="utf-8").read()
     for name, where in bounds.table():
         assert f"| `{name}` | {where} |" in text, name

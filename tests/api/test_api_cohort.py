@@ -6,8 +6,8 @@ import pytest
 from factories import answer_open, make_session
 
 from prefpolicy.core.cancer import CancerTreatment
-from prefpolicy.errors import Invalid
-from prefpolicy.records import _check_finite
+from prefpolicy.service.errors import Invalid
+from prefpolicy.service.records import _check_finite
 
 
 def _ranked(query):

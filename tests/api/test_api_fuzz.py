@@ -66,7 +66,7 @@ def test_no_server_error_and_every_response_fits_the_schema(case):
             path["pid"] = 0
     if str(path.get("token_id")) == str(OWN_TOKEN_ID):
         path["token_id"] = OWN_TOKEN_ID + 1000  # revoking its own token would end the run
-    # The work of one request is bounded by counting it (prefpolicy.bounds), not by a
+    # The work of one request is bounded by counting it (prefpolicy.service.bounds), not by a
     # clock: an `auto` of 200 answers is about 5 s of one core, and several times that
     # on a machine busy with the browser tests beside it.  The timeout only catches a
     # request that never ends.

@@ -18,7 +18,7 @@ from factories import make_client, oracle_ranking
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from prefpolicy import bounds
+from prefpolicy.service import bounds
 from prefpolicy.core.learner import LearnerConfig
 
 EXAMPLES = 30

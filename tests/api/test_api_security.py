@@ -14,7 +14,7 @@ from datetime import timedelta
 import pytest
 from factories import answer_open, bearer, db_url, make_client, make_session, other_user, state_of
 
-from prefpolicy.accounts import SignInPolicy
+from prefpolicy.service.accounts import SignInPolicy
 from prefpolicy.api.auth import COOKIE, OPEN
 
 PASSWORD = "a long enough password"

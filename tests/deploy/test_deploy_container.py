@@ -19,7 +19,7 @@ from factories import make_client
 from sqlalchemy.engine import make_url
 from typer.testing import CliRunner
 
-from prefpolicy.cli import app as cli_app
+from prefpolicy.cli.main import app as cli_app
 
 ROOT = Path(__file__).resolve().parents[2]
 PORT = 8000

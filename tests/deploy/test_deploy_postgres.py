@@ -9,8 +9,8 @@ from alembic.migration import MigrationContext
 from factories import FAST, oracle_ranking, worst_first
 from sqlalchemy import create_engine, text
 
-from prefpolicy.records import _learner, _tell
-from prefpolicy.service import Conflict, Service
+from prefpolicy.service.records import learner_after, tell_and_write
+from prefpolicy.service.sessions import Conflict, Service
 from prefpolicy.store import Database, upgrade
 from prefpolicy.store.models import Base
 
@@ -103,7 +103,7 @@ def test_an_answer_that_loses_on_the_unique_key(service, pg_url, rival_rank, out
     def rival():
         # What a writer stores for answer 0, without taking the row lock.
         with service.db.write() as repo:
-            _tell(repo, row, _learner(repo, row, 0), rival_rank(query), source="script")
+            tell_and_write(repo, row, learner_after(repo, row, 0), rival_rank(query), source="script")
             stored.set()
             assert release.wait(60)
 
@@ -192,7 +192,7 @@ def test_hostile_input_is_a_4xx_on_postgresql(pg_client):
 
 
 def test_a_link_signs_in_once_under_a_race_on_postgresql(pg_url):
-    from prefpolicy.accounts import Accounts, Unauthorized
+    from prefpolicy.service.accounts import Accounts, Unauthorized
 
     upgrade(pg_url)
     db = Database(pg_url)

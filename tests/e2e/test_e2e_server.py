@@ -224,7 +224,7 @@ def test_parallel_wrong_passwords_do_not_outrun_the_rate_limit(tmp_path):
     db = f"sqlite:///{tmp_path / 'limit.sqlite'}"
     server = Server(db, tmp_path)
     try:
-        from prefpolicy.accounts import Accounts
+        from prefpolicy.service.accounts import Accounts
         from prefpolicy.store import Database
 
         store = Database(db)

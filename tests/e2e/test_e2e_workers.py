@@ -9,8 +9,8 @@ import time
 import pytest
 from factories import Server
 
-from prefpolicy import workers
-from prefpolicy.serve_process import process_tree
+from prefpolicy.server import workers
+from prefpolicy.bench.serve_process import process_tree
 
 pytestmark = pytest.mark.skipif(not workers.available(), reason="SO_REUSEPORT spreads "
                                 "connections on Linux only")

@@ -9,9 +9,9 @@ from alembic import command
 from factories import FAST, db_url
 
 from prefpolicy.core.learner import Learner, LearnerConfig
-from prefpolicy.records import _learner, _step, summarize
-from prefpolicy.replay import emulated_answer
-from prefpolicy.service import Service
+from prefpolicy.service.records import learner_after, tell_answer, summarize
+from prefpolicy.service.replay import emulated_answer
+from prefpolicy.service.sessions import Service
 from prefpolicy.store import Database, upgrade
 from prefpolicy.store.migrate import alembic_config
 
@@ -55,7 +55,7 @@ def old_session(service: Service, method: str, mode: str, n: int, seed: int = 3)
         repo.delete_snapshots_after(sid, -1)
         repo.add_snapshot(sid, 0, **whole_record(learner))
         for _ in range(n):
-            answer, record = _step(learner, emulated_answer(ORACLE, row.seed, learner),
+            answer, record = tell_answer(learner, emulated_answer(ORACLE, row.seed, learner),
                                    source="auto", expert=ORACLE)
             repo.add_answer(session_id=sid, **answer)
             repo.add_policies(sid, record["policies"])
@@ -78,12 +78,12 @@ def learners(service: Service, sid: str) -> list[dict]:
     """The whole state of the learner rebuilt after 0, 1, … answers."""
     with service.db.read() as repo:
         row = repo.session(USER, sid)
-        return [_learner(repo, row, k).state_dict() for k in range(repo.n_answers(sid) + 1)]
+        return [learner_after(repo, row, k).state_dict() for k in range(repo.n_answers(sid) + 1)]
 
 
 def views(service: Service, sid: str) -> dict:
     """What the read endpoints show of a session, apart from its id and times."""
-    export = service.export(USER, sid)
+    export = service.exchange.export(USER, sid)
     for answer in export["answers"]:
         answer.pop("answered_at")
     history = service.history(USER, sid)
@@ -264,7 +264,7 @@ def test_the_log_read_latest_first_is_every_answer_across_its_batches(tmp_path, 
 def test_progress_reads_the_last_change_of_the_best_as_the_whole_history_says(tmp_path):
     from sqlalchemy import text
 
-    from prefpolicy.outcomes import progress, progress_since
+    from prefpolicy.service.outcomes import progress, progress_since
 
     service = service_at(db_url(tmp_path))
     sid = create(service, "ppl", "pair")

@@ -13,9 +13,10 @@ from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from .. import __version__
-from ..accounts import Accounts, RateLimited, Unauthorized
-from ..exchange import MAX_IMPORT_ANSWERS, import_size_error
-from ..service import Conflict, Invalid, NotFound, Service, ServiceError
+from ..service.accounts import Accounts, RateLimited, Unauthorized
+from ..service.errors import Conflict, Invalid, NotFound, ServiceError
+from ..service.exchange import MAX_IMPORT_ANSWERS, import_size_error
+from ..service.sessions import Service
 from ..store import Database, upgrade
 from .auth import AuthGate, CrossOriginGuard
 from .frontend import mount_frontend

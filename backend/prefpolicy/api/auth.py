@@ -14,7 +14,7 @@ the request it had no right to make):
   cross-site request forgery.
 * :class:`AuthGate` answers 401 to every ``/api`` request without a valid
   Bearer token or sign-in cookie, except the open routes (health and
-  sign-in), and records the :class:`~prefpolicy.accounts.Identity` of the
+  sign-in), and records the :class:`~prefpolicy.service.accounts.Identity` of the
   others for :func:`current_identity`.
 """
 
@@ -29,7 +29,7 @@ from starlette.concurrency import run_in_threadpool
 from starlette.datastructures import Headers
 from starlette.types import ASGIApp, Receive, Scope, Send
 
-from ..accounts import Accounts, Identity, Unauthorized
+from ..service.accounts import Accounts, Identity, Unauthorized
 from .limits import reply
 
 COOKIE = "prefpolicy_session"

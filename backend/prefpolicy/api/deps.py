@@ -10,8 +10,8 @@ from typing import Annotated
 
 from fastapi import Depends, Request
 
-from ..accounts import Accounts, Identity
-from ..service import Service
+from ..service.accounts import Accounts, Identity
+from ..service.sessions import Service
 from .auth import current_identity, current_user
 
 

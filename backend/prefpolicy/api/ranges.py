@@ -1,12 +1,12 @@
 """The documented JSON Schema of the numbers a request may send, each with its range
-(:mod:`prefpolicy.bounds`): a patient's settings and the learner's ``settings``."""
+(:mod:`prefpolicy.service.bounds`): a patient's settings and the learner's ``settings``."""
 
 from __future__ import annotations
 
-from .. import bounds
 from ..core.config import SOLVERS
 from ..core.policy import N_PARAMS
-from ..core.ranking_exact import REVISIONS
+from ..core.ranking.exact import REVISIONS
+from ..service import bounds
 
 __all__ = ["number_schema", "patient_schema", "settings_schema"]
 
@@ -19,7 +19,7 @@ def number_schema(name: str, low, high, *, integer: bool = False, open_low: bool
 
 def patient_schema(schema: dict) -> None:
     """The documented schema of a patient: the two initial values and every model
-    parameter with its range (:mod:`prefpolicy.bounds`), nothing else."""
+    parameter with its range (:mod:`prefpolicy.service.bounds`), nothing else."""
     for name, (low, high) in bounds.PATIENT.items():
         if name != "horizon":
             schema["properties"].setdefault(name, {}).update(number_schema(name, low, high))

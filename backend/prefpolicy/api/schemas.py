@@ -22,41 +22,41 @@ from pydantic import (
 )
 from pydantic_core import PydanticCustomError
 
-from .. import bounds
 from ..core.cohort import DRAWABLE, MAX_PATIENTS
 from ..core.policy import N_PARAMS
-from ..errors import Invalid
-from ..exchange import check_import_size
-from ..outcomes import MAX_PLANNED, PLANNED_ANSWERS, REFERENCE_DOSE, SURVIVAL_MONTH
+from ..service import bounds
+from ..service.errors import Invalid
+from ..service.exchange import check_import_size
+from ..service.outcomes import MAX_PLANNED, PLANNED_ANSWERS, REFERENCE_DOSE, SURVIVAL_MONTH
 from ..store.models import MAX_NOTE
 from .ranges import patient_schema, settings_schema
 from .responses import (  # noqa: F401  (every body of the API, importable from here)
-    Method,
-    QueryMode,
-    Role,
-    Source,
-    Out,
-    TrajectoryOut,
-    ShownOut,
-    OutcomeOut,
-    SeenOut,
-    ReferenceOut,
-    ProgressOut,
+    BestOut,
     DisplayOut,
-    ShownPolicyOut,
-    QueryOut,
-    SessionOut,
+    DivergenceOut,
+    DoseMapOut,
+    HealthOut,
     HistoryEntryOut,
     HistoryOut,
-    PolicyOut,
+    Method,
+    Out,
+    OutcomeOut,
     PolicyFileOut,
-    DoseMapOut,
-    BestOut,
+    PolicyOut,
+    ProgressOut,
+    QueryMode,
+    QueryOut,
+    ReferenceOut,
     RegionOut,
-    UtilityOut,
-    DivergenceOut,
     ReplayOut,
-    HealthOut,
+    Role,
+    SeenOut,
+    SessionOut,
+    ShownOut,
+    ShownPolicyOut,
+    Source,
+    TrajectoryOut,
+    UtilityOut,
 )
 
 NoiseKind = Literal["oracle", "stochastic", "mistake", "equal", "myopic", "skip"]
@@ -330,7 +330,7 @@ class ExportDoc(Exported):
     """A whole session: enough to rebuild it and check that its log reproduces it.
 
     Its size is checked first, from the lengths of its lists, before any entry is
-    validated (:func:`~prefpolicy.exchange.check_import_size`)."""
+    validated (:func:`~prefpolicy.service.exchange.check_import_size`)."""
 
     @model_validator(mode="before")
     @classmethod

@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field
 
-from ..accounts import SignInPolicy
+from ..service.accounts import SignInPolicy
 
 DEFAULT_DB = "sqlite:///data/prefpolicy.sqlite"
 MiB = 1024 * 1024

@@ -167,11 +167,11 @@ class Trajectory:
         }
 
 
-# Policy × patient lanes simulated at once by a cohort's rollout (see _Simulator.rollout).
+# Policy × patient lanes simulated at once by a cohort's rollout (see Simulator.rollout).
 _LANES = 4096
 
 
-class _Simulator:
+class Simulator:
     """The transition, hazard and rollout loop shared by one patient and a cohort.
 
     Subclasses set ``_m0``, ``_w0`` (initial states, broadcast over the batch),
@@ -254,7 +254,7 @@ class _Simulator:
                           cohort=bool(self._patients))
 
 
-class CancerTreatment(_Simulator):
+class CancerTreatment(Simulator):
     """The simulated patient: rolls out dose schedules or MLP policies.
 
     Parameters

@@ -34,7 +34,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from .cancer import CancerTreatment, ModelParams, _Simulator
+from .cancer import CancerTreatment, ModelParams, Simulator
 
 MAX_PATIENTS = 64
 DEFAULT_DISTRIBUTION = {"tumor0": (0.0, 2.0), "toxicity0": (0.0, 2.0)}
@@ -86,7 +86,7 @@ def draw_patients(size: int, distribution: Mapping, rng: np.random.Generator,
     return patients
 
 
-class Cohort(_Simulator):
+class Cohort(Simulator):
     """Patients treated by the same policies, in one vectorised rollout.
 
     Parameters

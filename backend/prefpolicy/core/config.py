@@ -18,8 +18,8 @@ from .cohort import DEFAULT_DISTRIBUTION, MAX_PATIENTS, Cohort, check_distributi
 from .features import BinLayout
 from .policy import N_PARAMS
 from .queries import QUERY_MODES
-from .ranking_base import SOLVERS
-from .ranking_exact import REVISIONS
+from .ranking.base import SOLVERS
+from .ranking.exact import REVISIONS
 
 METHODS = ("ppl-ei", "ppl", "ppl-parametric", "es")
 DEFAULT_METHOD = "ppl-ei"
@@ -101,7 +101,7 @@ class LearnerConfig:
         setting, which :meth:`from_dict` reads back with it).
     solver_revision : {1, 2, 3, 4}, default=4
         Revision of the exact solver (see
-        :func:`prefpolicy.core.ranking_exact.solve_exact`): 2 also accepts an
+        :func:`prefpolicy.core.ranking.exact.solve_exact`): 2 also accepts an
         iterate whose duality gap is at most 1e-10 of the objective, and is
         several times faster on large, degenerate problems; 3 starts large
         problems from the squared hinge's solution, in fewer iterations; 1 is

@@ -46,7 +46,7 @@ from .features import BinLayout, visitation, visited_cells
 from .policy import N_PARAMS
 from .preferences import AnswerError, PreferenceGraph, Ranking, linear_extension, normalize_ranking
 from .queries import Query
-from .ranking import KernelRankSVM, LinearRankSVM
+from .ranking.estimators import KernelRankSVM, LinearRankSVM
 from .saving import FULL_STATE_VERSION, STATE_VERSION, Saving
 
 __all__ = ["CENTRES", "DEFAULT_C", "FULL_STATE_VERSION", "METHODS", "STATE_VERSION", "Learner",

@@ -97,7 +97,7 @@ def _shown_rankings(likes: int | None):
 
 
 def _version(n: int, last: int | None, at) -> tuple:
-    """A log's version as :func:`~prefpolicy.records.log_version` writes it."""
+    """A log's version as :func:`~prefpolicy.service.records.log_version` writes it."""
     return (n, None) if last is None else (n, last, at)
 
 
@@ -166,7 +166,7 @@ class Repository(AccountRows):
     def session_log(self, owner: str, sid: str) -> tuple[SessionRow, tuple] | None:
         """The session ``sid`` if ``owner`` owns it, with its log's version in the same
         query: (n answers, the last one's row id and time), or (0, None) — what
-        :func:`~prefpolicy.records.log_version` reads.  Not locked: for reading."""
+        :func:`~prefpolicy.service.records.log_version` reads.  Not locked: for reading."""
         found = self._s.execute(_SESSION_LOG, {"sid": sid, "owner": owner}).first()
         if found is None:
             return None

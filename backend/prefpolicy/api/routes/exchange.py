@@ -21,9 +21,9 @@ def export(session_id: str, service: ServiceDep, user: UserDep,
     """Download the session: JSON (importable) or CSV (seq, query_id, better_id, worse_id,
     tie, answered_at; a tied pair is listed in the order given)."""
     if format == "csv":
-        return Response(service.export_csv(user, session_id), media_type="text/csv",
+        return Response(service.exchange.export_csv(user, session_id), media_type="text/csv",
                         headers=_attachment(f"prefpolicy-{session_id}.csv"))
-    doc = ExportDoc.model_validate(service.export(user, session_id))
+    doc = ExportDoc.model_validate(service.exchange.export(user, session_id))
     return Response(doc.model_dump_json(), media_type="application/json",
                     headers=_attachment(f"prefpolicy-{session_id}.json"))
 
@@ -32,7 +32,7 @@ def export(session_id: str, service: ServiceDep, user: UserDep,
              responses={201: session_links(), **errors(413, 415, 422)})
 def import_session(body: ExportDoc, service: ServiceDep, user: UserDep) -> dict:
     """Rebuild a session from its JSON export; refused (422) unless its log reproduces it."""
-    return service.import_session(user, body.model_dump())
+    return service.exchange.import_session(user, body.model_dump())
 
 
 @router.get("/{session_id}/replay", response_model=ReplayOut, responses=errors(404))

@@ -1,0 +1,56 @@
+"""The cost of a cohort (``prefpolicy bench``): one expert call with n patients per policy.
+
+Self-training simulates every offspring on every patient, so an expert call should
+grow linearly in n; the table gives the time per call and the time per patient.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Sequence
+
+from ..core.experts import OracleExpert
+from ..core.learner import Learner, LearnerConfig
+from .timing import measure_iteration
+
+COHORT_SIZES = (1, 16, 64)
+
+
+def cohort_calls(sizes: Sequence[int] = COHORT_SIZES, method: str = "ppl-ei", calls: int = 10,
+                 repeats: int = 3, progress=None) -> list[dict]:
+    """One expert call (archive mode: every answer places a policy, the method's default
+    budget) after ``calls`` policies,
+    with a cohort of each size (1: the one default patient, no cohort)."""
+    rows = []
+    for n in sizes:
+        config = LearnerConfig(method=method, query_mode="archive",
+                               cohort={} if n == 1 else {"size": int(n)})
+        learner, oracle = Learner(config, seed=0), OracleExpert()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            while learner.n_calls < calls:
+                learner.tell(oracle.answer(learner.ask()))
+        row = measure_iteration(method, calls, learner.state_dict(), repeats)
+        row["patients"] = int(n)
+        rows.append(row)
+        if progress:
+            progress(f"{method} with {n} patients: {row['seconds'] * 1e3:.1f} ms per call")
+    first = rows[0]["seconds"] / rows[0]["patients"] if rows else 0.0
+    for row in rows:
+        per_patient = row["seconds"] / row["patients"]
+        row["seconds_per_patient"] = per_patient
+        row["per_patient_ratio"] = per_patient / first if first > 0 else None
+    return rows
+
+
+def markdown(rows: Sequence[dict]) -> str:
+    lines = [f"{rows[0]['method']} in archive mode with its default self-training budget, after "
+             f"{rows[0]['archive']} policies; median of {rows[0]['repeats']} calls from the same "
+             "state.  Linear growth in n keeps the time per patient flat.", "",
+             "| patients | ms per call | ms per patient | per patient, × one patient's |",
+             "|---:|---:|---:|---:|"]
+    for row in rows:
+        ratio = "–" if row["per_patient_ratio"] is None else f"{row['per_patient_ratio']:.2f}"
+        lines.append(f"| {row['patients']} | {row['seconds'] * 1e3:,.1f} | "
+                     f"{row['seconds_per_patient'] * 1e3:,.2f} | {ratio} |")
+    return "\n".join(lines)

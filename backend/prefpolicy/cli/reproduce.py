@@ -1,0 +1,163 @@
+"""``prefpolicy reproduce``: the paper's Figure 1 (and ppl-ei), locally or on a Dask cluster."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Optional
+
+import numpy as np
+import typer
+
+from ..core.cancer import CancerTreatment
+from .common import fail
+
+
+def _parse_spec(text: str, option: str) -> dict:
+    """``kind:name=value,…`` with numeric values, as ``{"kind": kind, name: value, …}``."""
+    kind, _, rest = text.partition(":")
+    spec: dict = {"kind": kind.strip()}
+    for item in filter(None, (part.strip() for part in rest.split(","))):
+        name, eq, value = item.partition("=")
+        if not eq:
+            fail(f"{option} parameters are name=value, got {item!r}")
+        try:
+            spec[name.strip()] = float(value)
+        except ValueError:
+            fail(f"{option} parameter {name.strip()} must be a number, got {value!r}")
+    return spec
+
+
+def _parse_expert(text: str) -> dict:
+    """``oracle``, ``mistake:epsilon=0.2``, ``stochastic:beta=5``, ``equal:delta=0.05``, …"""
+    return _parse_spec(text, "--expert")
+
+
+def reproduce(
+    runs: Annotated[int, typer.Option(min=1, help="Independent runs per method.")] = 41,
+    calls: Annotated[int, typer.Option(min=2, help="Expert calls (policies demonstrated) per run.")
+    ] = 60,
+    methods: Annotated[str, typer.Option(
+        help="Comma-separated methods, each optionally with settings of its own, "
+             "e.g. ppl-parametric:gamma=5e5 (the paper's kernel width) or "
+             "ppl-ei:prior_scale=1:rounds=100.")] = "ppl-ei,ppl,ppl-parametric,es",
+    expert: Annotated[str, typer.Option(
+        help="Emulated expert: oracle, stochastic:beta=B, mistake:epsilon=E, equal:delta=D, "
+             "myopic:gamma=G or skip:threshold=T.")
+    ] = "oracle",
+    query_mode: Annotated[str, typer.Option(help="pair, ranking or archive.")] = "archive",
+    jobs: Annotated[int, typer.Option(help="Parallel workers (-1: one per core).")] = -1,
+    seed: Annotated[int, typer.Option(help="Seed of the whole batch.")] = 0,
+    c: Annotated[Optional[float], typer.Option("--C", help="RankSVM C (default: the learner's).")
+    ] = None,
+    centre: Annotated[Optional[str], typer.Option(
+        help="Self-training centre, fixed or moving (default: the learner's).")] = None,
+    start: Annotated[str, typer.Option(
+        help="First policy of every run: random (the paper's, common to all methods of a "
+             "run) or constant:dose=D.")] = "random",
+    out: Annotated[Path, typer.Option(help="Output folder.")] = Path("figure1"),
+    cohort: Annotated[Optional[int], typer.Option(
+        help="Train every run on a virtual cohort of this many patients (1 … 64; M0, W0 ~ "
+             "U(0, 2), drawn per run) instead of the one default patient.")] = None,
+    held_out: Annotated[Optional[int], typer.Option(
+        min=0, max=100_000,
+        help="Test the recommended policies on this many held-out patients (M0, W0 ~ "
+             "U(0, 2)); default 1000 with --cohort, else 0 (none).")] = None,
+    scheduler: Annotated[Optional[str], typer.Option(
+        help="Run the batch on a Dask cluster: its scheduler's address (tcp://host:8786); "
+             "needs the dask extra. The results equal a local run's.")] = None,
+) -> None:
+    """Reproduce the paper's Figure 1: PPL vs (1+11)-ES vs PPL-Parametric, and ppl-ei."""
+    import contextlib
+    import time
+
+    from tqdm import tqdm
+
+    from ..core.config import constant_dose_params
+    from ..core.experiment import method_config, run_batch
+    from ..core.experts import make_expert
+    from ..core.learner import LearnerConfig
+    from ..reports.reproduction import summary_markdown, write_reproduction
+
+    chosen = [m.strip() for m in methods.split(",") if m.strip()]
+    if not chosen:
+        fail("--methods names no method")
+    if len(set(chosen)) != len(chosen):
+        fail("--methods names a method twice")
+    spec = _parse_expert(expert)
+    first = _parse_spec(start, "--start")
+    try:
+        overrides = {k: v for k, v in (("C", c), ("centre", centre)) if v is not None}
+        if first["kind"] == "constant" and set(first) <= {"kind", "dose"}:
+            dose = first.get("dose", 0.5)
+            overrides["initial_params"] = constant_dose_params(dose).tolist()
+        elif first != {"kind": "random"}:
+            fail(f"--start must be random or constant:dose=D, got {start!r}")
+        if cohort is not None:
+            overrides["cohort"] = {"size": cohort}
+        config = LearnerConfig(query_mode=query_mode, **overrides)
+        for method in chosen:
+            method_config(config, method)
+        make_expert(dict(spec), np.random.default_rng(0))
+    except ValueError as exc:
+        fail(str(exc))
+    total = runs * len(chosen)
+    cluster = contextlib.ExitStack()
+    if scheduler is not None:
+        jobs = _dask_backend(cluster, scheduler)
+    started = time.perf_counter()
+    with cluster, tqdm(total=total, desc="runs", unit="run") as bar:
+        def progress(stream):
+            for item in stream:
+                bar.update()
+                yield item
+
+        results = run_batch(chosen, runs, calls, config=config, expert=spec, seed=seed,
+                            jobs=jobs, progress=progress)
+    wall = time.perf_counter() - started
+    meta = {"runs per method": runs, "expert calls": calls, "expert": expert,
+            "query mode": query_mode, "start": start,
+            "C": config.C if config.C is not None else "per method (ppl 1000, ppl-parametric 10)",
+            "centre": config.centre, "seed": seed,
+            "wall time": f"{wall:.1f} s"}
+    if scheduler is not None:
+        meta["Dask scheduler"] = scheduler
+    training = ("one patient (M0 1.3, W0 0)" if cohort is None else
+                f"a cohort of {cohort} patients drawn per run (M0, W0 ~ U(0, 2))")
+    meta["trained on"] = training
+    env = CancerTreatment(**config.patient)
+    references = {"constant dose 0.5": float(env.rollout_doses([0.5] * env.horizon).score())}
+    if cohort is not None:
+        references = {}  # the one patient's figure says nothing of a cohort's scores
+    held_out = (1000 if cohort is not None else 0) if held_out is None else held_out
+    report = None
+    if held_out:
+        report = _generalisation(results, held_out, seed, env.horizon, training)
+    paths = write_reproduction(results, out, meta, references, report)
+    typer.echo(summary_markdown(results, meta, references, report))
+    typer.echo("written: " + ", ".join(str(p) for p in paths.values()))
+
+
+def _generalisation(results, size: int, seed: int, horizon: int, training: str) -> dict:
+    from ..core.experiment import constant_generalisation, generalisation, held_out_patients
+
+    patients = held_out_patients(size, seed)
+    return {"patients": size, "seed": seed, "training": training,
+            "methods": generalisation(results, patients, horizon),
+            "constant": {"dose": 0.5, **constant_generalisation(0.5, patients, horizon)}}
+
+
+def _dask_backend(stack, address: str) -> int:
+    """Send joblib's work to the Dask cluster at ``address`` (inside ``stack``); the jobs."""
+    try:
+        import joblib
+        from dask.distributed import Client
+    except ImportError:
+        fail("--scheduler needs Dask: pip install 'prefpolicy[dask]'")
+    try:
+        client = stack.enter_context(Client(address, timeout=15))
+    except (OSError, TimeoutError, ValueError) as exc:
+        fail(f"--scheduler: cannot reach a Dask scheduler at {address!r}: {exc}")
+    stack.enter_context(joblib.parallel_config(backend="dask"))
+    typer.echo(f"running on the Dask cluster at {address} "
+               f"({len(client.scheduler_info()['workers'])} workers)", err=True)
+    return -1

@@ -1,0 +1,2 @@
+"""plotly figures (:mod:`.charts`) and the files ``prefpolicy reproduce`` writes
+(:mod:`.reproduction`)."""

@@ -1,0 +1,248 @@
+"""The range of every number the service accepts in a session's settings, and the work
+one request may cost.
+
+The core takes any valid value (a researcher may simulate 500 months or a million
+offspring in Python); the service must not let one request cost minutes or give a
+500, so creation, import and every other entry point check a config here first,
+before the learner runs.  A refusal names the field and its range.
+
+The ranges are wide enough for every use we know of (the paper's kernel width
+γ = 5·10⁵, a budget of 5,000 offspring, 120 months) and narrow enough that no
+arithmetic of the learner overflows: σ and α grow by ``increase`` per success and
+shrink by ``increase ** (1 / failures)`` per failure, so both stay finite for
+thousands of answers.
+"""
+
+from __future__ import annotations
+
+import math
+
+from ..core.cohort import MAX_PATIENTS
+from ..core.config import MAX_DOSE, MIN_DOSE, LearnerConfig
+from ..core.features import BinLayout
+from .errors import brief
+
+# name: (low, high); a low bound in OPEN_LOW is excluded (the value must exceed it).
+SETTINGS = {
+    "ranking_size": (2, 20),
+    "rounds": (1, 1000),
+    "offspring": (1, 1000),
+    "sigma0": (1e-6, 100.0),
+    "alpha0": (1e-6, 1e6),
+    "increase": (1.0, 10.0),
+    "sigma_failures": (0.25, 100.0),
+    "alpha_failures": (0.25, 100.0),
+    "C": (1e-6, 1e6),
+    "gamma": (1e-9, 1e7),
+    "prior_scale": (1e-3, 1e3),
+    "restart_share": (0.0, 1.0),
+    "tie_scale": (1e-3, 1e3),
+}
+OPEN_LOW = {"increase"}
+PATIENT = {
+    "tumor0": (0.0, 100.0), "toxicity0": (0.0, 100.0), "horizon": (1, 120),
+    "a1": (-10.0, 10.0), "a2": (-10.0, 10.0), "b1": (-10.0, 10.0), "b2": (-10.0, 10.0),
+    "d1": (-10.0, 10.0), "d2": (-10.0, 10.0),
+    "mu0": (-100.0, 100.0), "mu1": (-100.0, 100.0), "mu2": (-100.0, 100.0),
+}
+BINS = {
+    "tumor_width": (1e-3, 1e3), "toxicity_width": (1e-3, 1e3),
+    "tumor_bins": (1, 50), "toxicity_bins": (1, 50), "dose_bins": (1, 100),
+}
+PARAMETER = (-1e3, 1e3)  # each of the 41 numbers of initial_params
+MAX_FEATURES = 5000       # tumor bins × toxicity bins × dose bins
+MAX_BUDGET = 5000         # rounds × offspring: policies simulated per proposal
+# One request may cost about 5 s of one core, counted (not timed) before the work
+# starts: the policy-months it simulates (a proposal is budget × horizon of them; an
+# import re-runs one proposal per answer, ``auto`` one per query) at SIM_NS each,
+# plus every refit of J_t as FIT_NS models it (see FitMeter).
+MAX_REQUEST_NS = 5_000_000_000
+SIM_NS = 400               # one policy-month with its features: 2.6 M/s measured
+MAX_WORK = MAX_REQUEST_NS // SIM_NS  # policy-months, when nothing else is counted
+DOSE = (MIN_DOSE, MAX_DOSE)
+# A refit of J_t, in nanoseconds of one core, as measured on archives of up to 300
+# policies that the learner grew itself under the oracle's and under a random
+# consistent order (the model's sum over a run is above the measured sum): ppl's
+# liblinear costs FIT_NS × pairs × features, the kernel solver FIT_NS × pairs ×
+# policies, ppl-ei's Newton steps FIT_NS × policies³; each refit adds FIT_NS_FIXED.
+FIT_NS = {"ppl": 150, "ppl-parametric": 300, "ppl-ei": 15}
+FIT_NS_FIXED = 10_000_000
+# The exact solver (``solver="exact"``, new sessions' default), measured the same way
+# (learner-grown archives up to 400, the oracle's and a random total order, every fit
+# certified): an interior point of some 50 steps, each a rank × rank system and a pass
+# over the pairs, so FIT_NS_EXACT_PAIR × pairs + FIT_NS_EXACT_CUBE[revision][method] ×
+# policies³.  Revision 2 measured 13.5-14.8 ns × policies³ for PPL-Parametric from
+# 100 to 200 policies and 8.5-9.6 from 300 to 400 (shrunk working sets, the duality
+# gap as certificate), revision 1 up to 120; revision 3 (new sessions' default: the
+# squared hinge's start) 12.5-13.4 at 200 and 10.6-12.0 at 400.
+# Above EXACT_CERTAIN_C a full order may not certify and falls back to liblinear within
+# its max_iter, so such a refit is priced as both.
+FIT_NS_EXACT_PAIR = 2_000
+FIT_NS_EXACT_CUBE = {1: {"ppl": 2, "ppl-parametric": 120}, 2: {"ppl": 2, "ppl-parametric": 20},
+                     3: {"ppl": 2, "ppl-parametric": 20}, 4: {"ppl": 2, "ppl-parametric": 20}}
+EXACT_CERTAIN_C = 1e4
+# What every answer of an ``auto`` or an import costs beyond the learner: the
+# learner's restore, the rows it writes and the views it renders, measured at about
+# 24 ms for one patient and 46 ms for 64 (the cohort's courses are stored and drawn).
+ANSWER_NS = 25_000_000
+PATIENT_ANSWER_NS = 400_000
+
+
+class OutOfBounds(ValueError):
+    """A setting outside its range; ``field`` is its path in the config."""
+
+    def __init__(self, field: str, message: str):
+        super().__init__(message)
+        self.field = field
+
+
+def _range(low, high, open_low: bool = False) -> str:
+    return f"{'(' if open_low else '['}{low:g}, {high:g}]"
+
+
+def check_number(field: str, value, low, high, *, integer: bool = False,
+                 open_low: bool = False) -> None:
+    kind = "an integer" if integer else "a number"
+    where = _range(low, high, open_low)
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or (
+            integer and not isinstance(value, int)):
+        raise OutOfBounds(field, f"must be {kind} in {where}, got {brief(value)}")
+    inside = (value > low if open_low else value >= low) and value <= high
+    if not (math.isfinite(value) and inside):
+        raise OutOfBounds(field, f"must be {kind} in {where}, got {brief(value)}")
+
+
+def check_config(config: LearnerConfig) -> LearnerConfig:
+    """``config`` if every number lies in its range and the work per proposal is
+    bounded; else :class:`OutOfBounds` naming the field (a path such as
+    ``sigma0``, ``patient.a1``, ``bins.dose_bins``)."""
+    for name, (low, high) in SETTINGS.items():
+        value = getattr(config, name)
+        if value is None:  # a method default, always inside
+            continue
+        check_number(name, value, low, high, integer=name in ("ranking_size", "rounds", "offspring"),
+               open_low=name in OPEN_LOW)
+    for name, value in config.patient.items():
+        if name in PATIENT:
+            check_number(f"patient.{name}", value, *PATIENT[name], integer=name == "horizon")
+    for name, value in config.bins.items():
+        if name in BINS:
+            check_number(f"bins.{name}", value, *BINS[name], integer=name.endswith("_bins"))
+    layout = BinLayout(**config.bins)
+    if layout.n_features > MAX_FEATURES:
+        raise OutOfBounds("bins", f"gives {layout.n_features} features (tumor × toxicity × dose "
+                                  f"bins); the limit is {MAX_FEATURES}")
+    if config.initial_params is not None:
+        for k, value in enumerate(config.initial_params):
+            check_number(f"initial_params[{k}]", value, *PARAMETER)
+    if config.budget > MAX_BUDGET:
+        raise OutOfBounds("rounds", f"× offspring is {config.budget}; the limit is {MAX_BUDGET}")
+    _check_cohort(config.cohort)
+    work = proposal_work(config)
+    if work > MAX_WORK:  # a cohort multiplies a proposal's simulation by its patients
+        raise OutOfBounds("cohort.size", (
+            f"{n_patients(config)} patients × rounds × offspring × horizon is {work:,} "
+            f"policy-months per proposal; the limit for one request is {MAX_WORK:,}: "
+            "choose fewer patients, a smaller self-training budget or a shorter horizon"))
+    return config
+
+
+def _check_cohort(cohort) -> None:
+    """A drawn cohort's ranges, and a given cohort's patients, inside the patient's ranges."""
+    for name, (low, high) in dict(cohort.get("distribution") or {}).items():
+        for end, value in (("low", low), ("high", high)):
+            check_number(f"cohort.distribution.{name} ({end})", value, *PATIENT[name])
+    for k, patient in enumerate(cohort.get("patients") or ()):
+        for name, value in patient.items():
+            if name in PATIENT:
+                check_number(f"cohort.patients[{k}].{name}", value, *PATIENT[name])
+
+
+def n_patients(config: LearnerConfig) -> int:
+    """Patients each policy treats: the cohort's size, or 1."""
+    cohort = config.cohort
+    if not cohort:
+        return 1
+    return len(cohort["patients"]) if "patients" in cohort else int(cohort["size"])
+
+
+def proposal_work(config: LearnerConfig) -> int:
+    """Policy-months one proposal simulates (one for ``es``: offspring are shown, not
+    searched), each patient of a cohort counted apart."""
+    horizon = int(config.patient.get("horizon", 12))
+    per_proposal = 1 if config.method == "es" else config.budget
+    return per_proposal * horizon * n_patients(config)
+
+
+def check_work(config: LearnerConfig, proposals: int, what: str) -> int:
+    """The nanoseconds of simulation a request of ``proposals`` proposals reserves;
+    refused when they exceed the request's (``MAX_WORK`` policy-months)."""
+    work = proposal_work(config) * max(int(proposals), 1)
+    if work > MAX_WORK:
+        raise OutOfBounds(what, f"would simulate {work:,} policy-months "
+                                f"({proposals} proposals of {proposal_work(config):,}); "
+                                f"the limit for one request is {MAX_WORK:,}")
+    return work * SIM_NS
+
+
+def fit_ns(config: LearnerConfig, archive: int, pairs: int) -> int:
+    """The modelled cost of one refit of J_t, in nanoseconds (0 for ``es``, which has none)."""
+    per_unit = FIT_NS.get(config.method)
+    if per_unit is None:
+        return 0
+    if config.method == "ppl":
+        units = pairs * BinLayout(**config.bins).n_features
+    elif config.method == "ppl-parametric":
+        units = pairs * archive
+    else:
+        units = archive ** 3
+    liblinear = per_unit * units
+    if config.method == "ppl-ei" or config.solver != "exact":
+        return FIT_NS_FIXED + liblinear
+    cube = FIT_NS_EXACT_CUBE[config.solver_revision][config.method]
+    exact = FIT_NS_EXACT_PAIR * pairs + cube * archive ** 3
+    return FIT_NS_FIXED + exact + (liblinear if config.svm_C > EXACT_CERTAIN_C else 0)
+
+
+class FitMeter:
+    """The refits of one request, counted as the learner is told answers
+    (``learner.tell(r, before_fit=meter)``) on top of the simulation the request
+    reserved (:func:`check_work`); a refit that would take the request past
+    ``MAX_REQUEST_NS`` is refused before it starts."""
+
+    def __init__(self, config: LearnerConfig, what: str, reserved_ns: int = 0):
+        self.config, self.what, self.ns, self.fits = config, what, reserved_ns, 0
+
+    def answer(self) -> None:
+        """Count one more answer's own cost (:data:`ANSWER_NS`), or refuse it."""
+        cost = ANSWER_NS + PATIENT_ANSWER_NS * n_patients(self.config)
+        if self.ns + cost > MAX_REQUEST_NS:
+            raise OutOfBounds(self.what, (
+                f"would take the request past the {MAX_REQUEST_NS / 1e9:g} s it may take: "
+                f"each answer costs about {cost / 1e6:.0f} ms of storage and views beside "
+                "the learner's work"))
+        self.ns += cost
+
+    def __call__(self, archive: int, pairs: int) -> None:
+        cost = fit_ns(self.config, archive, pairs)
+        if self.ns + cost > MAX_REQUEST_NS:
+            size = f"{archive} policies and {pairs:,} pairs"
+            which = (f"on {size}" if self.fits == 0 else
+                     f"for the {self.fits + 1}th time in this request, on {size}")
+            raise OutOfBounds(self.what, (
+                f"would refit the utility J_t {which}: about {(self.ns + cost) / 1e9:.1f} s "
+                f"of work, beyond the {MAX_REQUEST_NS / 1e9:g} s one request may take"))
+        self.ns += cost
+        self.fits += 1
+
+
+def table() -> list[tuple[str, str]]:
+    """(setting, range) rows for the README, in the order above."""
+    rows = [(f"settings.{k}", _range(*v, k in OPEN_LOW)) for k, v in SETTINGS.items()]
+    rows += [("settings.initial_params[k]", _range(*PARAMETER))]
+    rows += [(f"settings.bins.{k}", _range(*v)) for k, v in BINS.items()]
+    rows += [("horizon" if k == "horizon" else f"patient.{k}", _range(*v))
+             for k, v in PATIENT.items()]
+    rows += [("cohort.size", _range(1, MAX_PATIENTS))]
+    rows += [("start.dose", _range(*DOSE))]
+    return rows

@@ -1,0 +1,198 @@
+"""What a clinician reads off a treatment: its peaks, a survival figure that separates
+treatments, the reference treatment beside it, and the session's progress.
+
+Survival follows the simulator's hazard model (:mod:`prefpolicy.core.cancer`):
+λ_t = exp(μ0 + μ1·W_t + μ2·M_t) per month, S_t = exp(−Σ_{k=1..t} λ_k).  With the
+default μ0 = −4, μ1 = μ2 = 1, S at month 12 is near 0 for almost every treatment,
+so the figure shown is S at a chosen month (6 by default, set per session), with
+the restricted mean survival time: the expected months alive within the horizon,
+∫_0^H S(t) dt by the trapezoid rule on the monthly curve.
+
+A cohort's treatment (a stored trajectory with ``patients``: one list per patient)
+is read the same way per patient; its figures are the means over the patients
+(the mean survival curve is the cohort's survival), with the worst patient's
+score beside the mean, and it is drawn as a fan: the median and the 10–90%
+band of each month.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping, Sequence
+from functools import lru_cache
+
+import numpy as np
+
+from ..core.config import LearnerConfig
+from .describe import cohort_treatment, treatment
+
+SURVIVAL_MONTH = 6
+BAND = (10, 50, 90)  # the percentiles of a cohort's fan
+REFERENCE_DOSE = 0.5
+PLANNED_ANSWERS = 30
+MAX_PLANNED = 1000
+# "No better treatment found in the last N answers" is said from this many on.
+STALE_AFTER = 5
+
+
+def display_settings(display: Mapping | None, horizon: int) -> dict:
+    """A session's display settings, the defaults filled in (a session from before has none)."""
+    given = dict(display or {})
+    return {
+        "survival_month": min(int(given.get("survival_month", SURVIVAL_MONTH)), horizon),
+        "reference": dict(given.get("reference") or {"kind": "constant", "dose": REFERENCE_DOSE}),
+        "planned_answers": int(given.get("planned_answers", PLANNED_ANSWERS)),
+    }
+
+
+def is_cohort(trajectory: Mapping) -> bool:
+    return "patients" in trajectory
+
+
+def patient_course(trajectory: Mapping, k: int) -> dict:
+    """Patient ``k``'s course of a cohort's treatment, as one patient's trajectory."""
+    return {"month": trajectory["month"],
+            **{name: trajectory[name][k] for name in ("tumor", "toxicity", "dose", "survival")}}
+
+
+def _percentiles(trajectory: Mapping, name: str) -> np.ndarray:
+    values = np.array([[np.nan if v is None else v for v in row] for row in trajectory[name]])
+    return np.percentile(values, BAND, axis=0)
+
+
+def central_course(trajectory: Mapping) -> Mapping:
+    """The trajectory to draw as one line: a cohort's monthly median, else the trajectory."""
+    if not is_cohort(trajectory):
+        return trajectory
+    out = {"month": trajectory["month"]}
+    for name in ("tumor", "toxicity", "survival"):
+        out[name] = _percentiles(trajectory, name)[1].tolist()
+    out["dose"] = _percentiles(trajectory, "dose")[1][:-1].tolist() + [None]
+    return out
+
+
+def cohort_view(trajectory: Mapping, survival_month: int) -> dict | None:
+    """A cohort's fan (10th, 50th, 90th percentiles by month), its worst patient and
+    every patient's course and figures; None for one patient."""
+    if not is_cohort(trajectory):
+        return None
+    band = {}
+    for name in ("tumor", "toxicity", "dose", "survival"):
+        low, mid, high = (row.tolist() for row in _percentiles(trajectory, name))
+        if name == "dose":
+            low, mid, high = low[:-1], mid[:-1], high[:-1]
+        band[name] = {"p10": low, "p50": mid, "p90": high}
+    patients = []
+    for k in range(trajectory["patients"]):
+        course = patient_course(trajectory, k)
+        patients.append({"index": k, "tumor0": course["tumor"][0],
+                         "toxicity0": course["toxicity"][0], "trajectory": course,
+                         "outcome": _one_outcome(course, survival_month)})
+    worst = max(range(len(patients)), key=lambda k: patients[k]["outcome"]["score"])
+    return {"size": len(patients), "band": band, "worst": worst, "patients": patients}
+
+
+def outcome(trajectory: Mapping, survival_month: int) -> dict:
+    """The figures of one treatment (a stored trajectory), lower score better; for a
+    cohort the means over its patients, and the worst patient's score."""
+    if not is_cohort(trajectory):
+        return {**_one_outcome(trajectory, survival_month), "patients": 1,
+                "worst_score": max(max(trajectory["tumor"]), max(trajectory["toxicity"])),
+                "worst_patient": None, "tumor_free_share": None}
+    each = [_one_outcome(patient_course(trajectory, k), survival_month)
+            for k in range(trajectory["patients"])]
+    scores = [o["score"] for o in each]
+    worst = int(np.argmax(scores))
+
+    def mean(name):
+        return float(np.mean([o[name] for o in each]))
+
+    return {"score": mean("score"), "peak_tumor": mean("peak_tumor"),
+            "peak_toxicity": mean("peak_toxicity"), "final_tumor": mean("final_tumor"),
+            "tumor_free_month": None, "survival_month": each[0]["survival_month"],
+            "survival": mean("survival"), "rmst": mean("rmst"), "patients": len(each),
+            "worst_score": scores[worst], "worst_patient": worst,
+            "tumor_free_share": float(np.mean([o["tumor_free_month"] is not None
+                                               for o in each]))}
+
+
+def _one_outcome(trajectory: Mapping, survival_month: int) -> dict:
+    tumor, toxicity = trajectory["tumor"], trajectory["toxicity"]
+    survival = trajectory["survival"]
+    horizon = len(tumor) - 1
+    month = min(int(survival_month), horizon)
+    cleared = next((t for t, m in enumerate(tumor) if m == 0), None)
+    return {
+        "score": max(max(tumor), max(toxicity)),
+        "peak_tumor": max(tumor),
+        "peak_toxicity": max(toxicity),
+        "final_tumor": tumor[-1],
+        "tumor_free_month": cleared,
+        "survival_month": month,
+        "survival": survival[month],
+        "rmst": float(sum((survival[t] + survival[t + 1]) / 2 for t in range(horizon))),
+    }
+
+
+def described(trajectory: Mapping, survival_month: int) -> dict:
+    """:func:`outcome` with the sentence that says it."""
+    out = outcome(trajectory, survival_month)
+    if is_cohort(trajectory):
+        return {**out, "summary": cohort_treatment(central_course(trajectory), out)}
+    return {**out, "summary": treatment(trajectory, out)}
+
+
+def reference_trajectory(config: Mapping, seed: int, reference: Mapping) -> dict | None:
+    """The reference treatment's course for the session's patient or cohort (None: the
+    session has none)."""
+    if reference.get("kind") != "constant":
+        return None
+    env = LearnerConfig.from_dict(config).simulator(seed)
+    return env.rollout_doses(np.full(env.horizon, float(reference["dose"]))).to_dict()
+
+
+def reference_view(config: Mapping, seed: int, display: Mapping) -> dict | None:
+    """The reference treatment as the views show it: a pure function of the session's
+    config and seed and what it displays, kept for the last sessions asked (every
+    query shows it).  The dict is shared between calls: read it, do not change it."""
+    return _reference_view(json.dumps(config, sort_keys=True), seed,
+                           json.dumps(display["reference"], sort_keys=True),
+                           display["survival_month"])
+
+
+@lru_cache(maxsize=256)
+def _reference_view(config: str, seed: int, reference: str, survival_month: int
+                    ) -> dict | None:
+    display = {"reference": json.loads(reference), "survival_month": survival_month}
+    config = json.loads(config)
+    trajectory = reference_trajectory(config, seed, display["reference"])
+    if trajectory is None:
+        return None
+    dose = display["reference"]["dose"]
+    return {"kind": "constant", "dose": dose, "label": f"constant {dose:g}",
+            "trajectory": central_course(trajectory),
+            "outcome": described(trajectory, display["survival_month"]),
+            "cohort": cohort_band(trajectory, display["survival_month"])}
+
+
+def cohort_band(trajectory: Mapping, survival_month: int) -> dict | None:
+    """:func:`cohort_view` without the patients (what a reference line needs)."""
+    view = cohort_view(trajectory, survival_month)
+    return None if view is None else {k: v for k, v in view.items() if k != "patients"}
+
+
+def progress(best_after: Sequence[int], planned: int) -> dict:
+    """Where a session stands: ``best_after[k]`` is the best policy after k answers
+    (k = 0 … n)."""
+    n = len(best_after) - 1
+    changed = max((k for k in range(1, n + 1) if best_after[k] != best_after[k - 1]), default=0)
+    return progress_since(n, changed, planned)
+
+
+def progress_since(n: int, changed: int, planned: int) -> dict:
+    """Where a session stands after ``n`` answers, the best policy last changed
+    by answer ``changed`` (0 if never)."""
+    since = n - changed
+    return {"n_answers": n, "planned_answers": planned, "done": n >= planned,
+            "answers_since_better": since,
+            "stale": since >= STALE_AFTER}

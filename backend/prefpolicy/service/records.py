@@ -1,0 +1,208 @@
+"""The persistence steps of the service: find a session, rebuild its learner from the
+latest snapshot, tell it an answer, and write the answer, the snapshot and the new
+policies in the caller's transaction."""
+
+from __future__ import annotations
+
+import math
+import secrets
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from datetime import datetime
+
+from ..core.learner import FULL_STATE_VERSION, Learner, LearnerConfig
+from ..core.preferences import AnswerError, normalize_ranking
+from ..store import Repository
+from ..store.models import utcnow
+from .bounds import FitMeter, OutOfBounds
+from .errors import Conflict, Invalid, NotFound
+from .views import query_view
+
+
+def owned_session(repo: Repository, user: str, sid: str):
+    return _owned(repo.session, user, sid)
+
+
+def owned_session_log(repo: Repository, user: str, sid: str) -> tuple:
+    """The session's row and its log's version (:func:`log_version`), in one query."""
+    return _owned(repo.session_log, user, sid)
+
+
+def owned_log_version(repo: Repository, user: str, sid: str) -> tuple:
+    """The session's log version (locked in a write transaction), without its row."""
+    return _owned(repo.log_version, user, sid)
+
+
+def _owned(find, user: str, sid: str):
+    """``find(user, sid)``, or NotFound when it finds nothing."""
+    # An id no session can have (too long, a NUL) is no session, not a database error.
+    found = find(user, sid) if len(sid) <= 32 and "\x00" not in sid else None
+    if found is None:
+        raise NotFound(f"no session {sid!r}")
+    return found
+
+
+def learner_after(repo: Repository, row, n: int) -> Learner:
+    """The learner after ``n`` answers: the latest snapshot, plus any answers it lacks."""
+    snapshot = repo.latest_snapshot(row.id, at_most=n)
+    start = 0 if snapshot is None else snapshot.seq
+    old = snapshot is not None and snapshot.state.get("version") == FULL_STATE_VERSION
+    rankings = repo.rankings(row.id, n) if start < n or not old else []
+    if snapshot is None:
+        learner = Learner(LearnerConfig.from_dict(row.config), row.seed)
+    elif old:
+        learner = Learner.from_state(snapshot.state)
+    else:
+        # A compact state: the parameters and the answers are the tables' (append-only).
+        learner = Learner.from_state(snapshot.state, answers=rankings,
+                                     params=repo.params(row.id, snapshot.state["n_policies"]))
+    for ranking in rankings[start:n]:
+        learner.tell(ranking)
+    return learner
+
+
+def utility_seq(summary: Mapping) -> int:
+    """The snapshot that holds the J_t of the one summed up: the one whose answer last
+    refitted it, where the open placement began (see :class:`~prefpolicy.store.models.SnapshotRow`)."""
+    return summary["n_answers"] - summary["query"]["step"]
+
+
+def utility_at(repo: Repository, row, seq: int) -> list | None:
+    """J_t's weights as shown after ``seq`` answers (rebuilt when no snapshot keeps them)."""
+    summary = repo.summary(row.id, seq)
+    if summary is None:
+        weights = learner_after(repo, row, seq).utility_weights()
+        return None if weights is None else weights.tolist()
+    return repo.utility(row.id, utility_seq(summary))
+
+
+def utilities(summaries: Mapping[int, Mapping], stored: Mapping[int, list | None]) -> dict:
+    """J_t's weights after every number of answers, from every snapshot's stored ones."""
+    return {seq: stored[utility_seq(summary)] for seq, summary in summaries.items()}
+
+
+def summarize(learner: Learner) -> dict:
+    query = learner.ask()
+    return {
+        "query": {"id": query.index, "kind": query.kind, "step": query.step,
+                  "candidate": int(query.candidate), "policies": [int(p) for p in query.policies]},
+        "n_answers": len(learner.answers), "n_calls": learner.n_calls,
+        "n_comparisons": learner.n_comparisons, "best": int(learner.best),
+        "sigma": float(learner.sigma), "alpha": float(learner.alpha),
+        "conflicts": [[int(p) for p in group] for group in learner.conflicts],
+    }
+
+
+def summary_at(repo: Repository, row, seq: int) -> dict:
+    summary = repo.summary(row.id, seq)
+    return summary if summary is not None else summarize(learner_after(repo, row, seq))
+
+
+def learner_record(learner: Learner, first_pid: int) -> dict:
+    """What to store of the learner after its latest answer, and the policies it proposed since.
+
+    J_t's weights only where they changed, and the state without what the
+    tables keep: each record has a size that does not grow with the session.
+    """
+    summary = summarize(learner)
+    refitted = summary["query"]["step"] == 0
+    weights = learner.utility_weights() if refitted else None
+    return {"summary": summary, "state": learner.compact_state(),
+            "utility": None if weights is None else weights.tolist(),
+            "policies": [_policy_row(learner, pid, summary["n_answers"])
+                         for pid in range(first_pid, summary["query"]["candidate"] + 1)]}
+
+
+def tell_answer(learner: Learner, ranking, *, source: str, expert: Mapping | None = None,
+          created_at: datetime | None = None, meter: FitMeter | None = None,
+          note: str | None = None) -> tuple[dict, dict]:
+    """Tell the learner an answer: the answer's log row and the record of the learner after it.
+
+    ``meter`` counts the refit of J_t the answer leads to, and refuses it
+    (:class:`~prefpolicy.service.bounds.OutOfBounds`) when it would cost the request too much.
+    """
+    query = learner.ask()
+    try:
+        learner.tell(ranking, before_fit=meter)
+    except AnswerError as exc:
+        raise Invalid(f"ranking: {exc}") from exc
+    answer = {"seq": query.index, "query_id": query.index,
+              "shown": [int(p) for p in query.policies],
+              "ranking": [list(level) for level in learner.answers[-1]], "source": source,
+              "expert": None if expert is None else dict(expert),
+              "created_at": created_at or utcnow(), "note": note or None}
+    return answer, learner_record(learner, int(query.candidate) + 1)
+
+
+def write_record(repo: Repository, sid: str, record: dict, answer: dict | None = None) -> dict:
+    _check_finite(record["policies"])
+    if answer is not None:
+        repo.add_answer(session_id=sid, **answer)
+    repo.add_policies(sid, record["policies"])
+    repo.add_snapshot(sid, record["summary"]["n_answers"], state=record["state"],
+                      summary=record["summary"], utility=record["utility"])
+    return record["summary"]
+
+
+def _check_finite(policies: Sequence[Mapping]) -> None:
+    """Refuse a patient whose model leaves the floating-point range under some policy."""
+    for policy in policies:
+        traj = policy["trajectory"]
+        courses = [traj] if "patients" not in traj else [
+            {k: traj[k][i] for k in ("tumor", "toxicity", "survival")}
+            for i in range(traj["patients"])]
+        for k, course in enumerate(courses):
+            values = [*course["tumor"], *course["toxicity"], *course["survival"]]
+            if math.isfinite(policy["score"]) and all(math.isfinite(v) for v in values):
+                continue
+            who = "the patient's model" if len(courses) == 1 else \
+                f"the model of cohort patient {k}"
+            raise Invalid(f"{who} diverges under policy {policy['pid']}: tumor, toxicity or "
+                          "survival leave the range of numbers within the horizon; choose "
+                          "smaller model parameters, initial state or horizon")
+
+
+def tell_and_write(repo: Repository, row, learner: Learner, ranking, **how) -> dict:
+    answer, record = tell_answer(learner, ranking, **how)
+    return write_record(repo, row.id, record, answer)
+
+
+def _policy_row(learner: Learner, pid: int, first_seq: int) -> dict:
+    trajectory = learner.trajectory(pid)
+    return {"pid": pid, "first_seq": first_seq, "params": learner.params(pid).tolist(),
+            "trajectory": trajectory.to_dict(), "score": float(trajectory.score())}
+
+
+def answered_again(repo: Repository, row, n: int, query_id: int, ranking) -> dict:
+    """The response to an answer for a query other than the open one."""
+    if query_id > n:
+        raise Conflict(f"query {query_id} is not open; the open query is {n}")
+    stored = repo.answer(row.id, query_id)
+    try:
+        given = [list(level) for level in normalize_ranking(ranking, stored.shown)]
+    except AnswerError:
+        given = None
+    if given != stored.ranking:
+        raise Conflict(f"query {query_id} was already answered with {stored.ranking}; "
+                       f"the open query is {n}")
+    return query_view(repo, row, summary_at(repo, row, query_id + 1))
+
+
+def log_version(repo: Repository, sid: str, n: int) -> tuple:
+    """What identifies a log of ``n`` answers: an undo followed by another answer
+    gives the same count but another last answer (its row and its time)."""
+    last = repo.answer_stamp(sid, n - 1) if n else None
+    return (n, None) if last is None else (n, *last)
+
+
+def new_session_id() -> str:
+    return secrets.token_hex(8)
+
+
+@contextmanager
+def refused(advice: str) -> Iterator[None]:
+    """A refit beyond the work one request may cost, refused as a 422 naming it."""
+    try:
+        yield
+    except OutOfBounds as exc:
+        raise Invalid(f"{exc.field}: {exc}{advice}") from exc

@@ -1,0 +1,93 @@
+"""Re-running a session's log: the emulated expert's answers, drawn again, and the
+first divergence from what was stored."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+
+import numpy as np
+
+from ..core.experts import make_expert
+from ..core.learner import Learner, LearnerConfig
+from ..core.preferences import AnswerError
+from .errors import Invalid
+
+
+def emulated_answer(spec: Mapping, seed: int, learner: Learner):
+    """The emulated expert's answer to the open query: a pure function of the session."""
+    position = len(learner.answers)
+    return make_expert(dict(spec), np.random.default_rng([seed, 1, position])).answer(learner.ask())
+
+
+def rerun(config: LearnerConfig, seed: int, answers: Sequence[Mapping],
+          shown: Sequence[Sequence[int]], stored_params: Callable[[int], list | None], *,
+          learner: Learner | None = None,
+          on_answer: Callable[[int, Learner, Mapping], None] | None = None) -> dict | None:
+    """Tell ``answers`` to a new learner; return the first divergence from what was stored.
+
+    At every position k the learner's query must show ``shown[k]``, each policy
+    with exactly (bit for bit) ``stored_params(pid)``; an automatic answer must
+    be what its emulated expert answers again.  ``on_answer`` (if given) tells
+    the answer itself, else it is told here.
+    """
+    learner = learner or Learner(config, seed)
+    checked: set[int] = set()
+    for k in range(len(answers) + 1):
+        query = learner.ask()
+        got = [int(p) for p in query.policies]
+        if k < len(shown) and got != [int(p) for p in shown[k]]:
+            return _divergence(k, "shown policies", shown[k], got)
+        for pid in got:
+            if pid in checked:
+                continue
+            stored = stored_params(pid)
+            params = learner.params(pid)
+            if stored is None:
+                return _divergence(k, f"policy {pid} is not stored", None, params.tolist())
+            stored = np.asarray(stored, dtype=float)
+            if stored.shape != params.shape or stored.tobytes() != params.tobytes():
+                return _divergence(k, f"parameters of policy {pid}", stored.tolist(),
+                                   params.tolist())
+            checked.add(pid)
+        if k == len(answers):
+            return None
+        answer = answers[k]
+        if answer.get("source") == "auto" and answer.get("expert"):
+            again = [list(level) for level in emulated_answer(answer["expert"], seed, learner)]
+            if again != [list(level) for level in answer["ranking"]]:
+                return _divergence(k, "the emulated expert's answer", answer["ranking"], again)
+        try:
+            if on_answer is not None:
+                on_answer(k, learner, answer)
+            else:
+                learner.tell(answer["ranking"])
+        except (AnswerError, Invalid) as exc:
+            return _divergence(k, f"the answer no longer fits its query: {exc}",
+                               answer["ranking"], None)
+    return None
+
+
+def in_words(divergence: Mapping) -> str:
+    """Why an export does not reproduce, for the person who imports it."""
+    what, seq = divergence["what"], divergence["seq"]
+    if what.startswith("parameters of policy "):
+        detail = f"treatment {what.removeprefix('parameters of policy ')} differs from what " \
+                 f"the session's answers lead to"
+    elif what.endswith(" is not stored"):
+        detail = f"treatment {what.split()[1]} is missing from the file"
+    elif what == "shown policies":
+        detail = "it showed other treatments than the session's answers lead to"
+    elif what == "the emulated expert's answer":
+        detail = "its answer is not what the session's emulated expert answers"
+    else:
+        detail = what
+    return (f"This file does not reproduce its session at query {seq}: {detail}. It was "
+            f"changed after export, or is not an export of this program.")
+
+
+def _divergence(seq: int, what: str, expected, got) -> dict:
+    return {"seq": seq, "query_id": seq, "what": what, "expected": expected, "got": got}
+
+
+def logged_answer(answer) -> dict:
+    return {"ranking": answer.ranking, "source": answer.source, "expert": answer.expert}

@@ -1,0 +1,370 @@
+"""The operations on sessions, over one database: create, list, query, answer, undo,
+auto, replay, history, the best policy and its files.
+
+An answer reads the session and its latest snapshot, tells the learner the answer with
+no transaction open (the fit and the self-training: the long part), and writes the
+answer, the snapshot and the new policies in a short write transaction that first
+checks that the log has not moved meanwhile (optimistic concurrency, see
+``Service._advance``).  Nothing needs to be kept in memory between calls, so any server
+process can serve any request; the learner the last answer left is kept only as a cache
+(:mod:`.learners`).  ``auto`` is one such answer after another; an import re-runs the
+whole log before it opens its one transaction.
+
+A session is a pure function of its config, its seed and its answer log; the learner
+snapshot stored with each answer is a cache of that log, and the emulated expert's
+answer at log position k is drawn with ``default_rng([seed, 1, k])`` so that no random
+state needs storing either.
+
+The refusals are those of :mod:`.errors`; the checks of a request live in
+:mod:`.checks` and :mod:`.bounds`, the persistence steps in :mod:`.records`, log
+re-runs in :mod:`.replay`, export and import in :mod:`.exchange` (held as
+``service.exchange``) and what is shown in :mod:`.views`.
+"""
+
+from __future__ import annotations
+
+import secrets
+from collections.abc import Mapping
+
+import numpy as np
+
+from .. import __version__
+from ..core.features import BinLayout
+from ..core.learner import Learner, LearnerConfig
+from ..core.policy import dose_map
+from ..store import Database, IntegrityError
+from ..store.models import LOCAL_USER, utcnow
+from .bounds import FitMeter, OutOfBounds, check_work
+from .checks import (
+    check_display,
+    check_expert,
+    check_noise,
+    learner_config,
+    learner_errors,
+    start_settings,
+)
+from .describe import utility_regions
+from .errors import Conflict, Invalid, NotFound, ServiceError
+from .exchange import Exchange
+from .learners import LearnerCache
+from .records import (
+    answered_again,
+    learner_after,
+    learner_record,
+    log_version,
+    new_session_id,
+    owned_log_version,
+    owned_session,
+    owned_session_log,
+    refused,
+    summary_at,
+    tell_answer,
+    utility_at,
+    write_record,
+)
+from .replay import emulated_answer, logged_answer, rerun
+from .views import (
+    display_of,
+    outcome_view,
+    policy_document,
+    policy_view,
+    query_view,
+    recommendation_view,
+    session_view,
+    shown_view,
+)
+
+DOSE_MAP_POINTS = 29
+# Times an answer is worked out again when the log moved while it was computed.
+RETRIES = 3
+NO_UTILITY = {
+    "es": "the (1+λ)-ES learns no utility: every offspring is shown to the expert",
+    "ppl-parametric": "ppl-parametric learns J_t on the 41 policy parameters with a "
+                      "Gaussian-kernel RankSVM, so it has no weights over the visitation features",
+}
+
+
+LIVE_ADVICE = ("; with this solver the session cannot grow further here (export it to go on "
+               "in Python, where the learner has no such limit)")
+
+
+class Service:
+    """The operations of the REST API, over one database; export and import are its
+    ``exchange``'s (:class:`~prefpolicy.service.exchange.Exchange`)."""
+
+    def __init__(self, db: Database, learners: LearnerCache | None = None):
+        self.db = db
+        self.learners = LearnerCache() if learners is None else learners
+        self.exchange = Exchange(db)
+
+    # ================================================================ sessions
+    def create_session(self, user: str, *, name: str, patient: Mapping, horizon: int,
+                       method: str, query_mode: str, ranking_size: int = 4,
+                       seed: int | None = None, expert: Mapping | None = None,
+                       start: Mapping | None = None, settings: Mapping | None = None,
+                       display: Mapping | None = None, cohort: Mapping | None = None) -> dict:
+        if "horizon" in patient:
+            raise Invalid("patient.horizon: the horizon is the top-level field horizon")
+        display = check_display(display or {}, horizon)
+        start = dict(start or {"kind": "random"})
+        if start.get("kind") == "reference":
+            if display["reference"]["kind"] != "constant":
+                raise Invalid("start: the session has no reference treatment to start from")
+            start = {"kind": "constant", "dose": display["reference"]["dose"]}
+        settings = start_settings(start, settings or {})
+        config = learner_config(method=method, query_mode=query_mode, ranking_size=ranking_size,
+                                patient={**patient, "horizon": horizon}, settings=settings,
+                                cohort=cohort)
+        expert = check_expert(expert or {"kind": "human"})
+        # Drawn here, then stored: the session is reproducible from what is saved.
+        seed = secrets.randbelow(2**31) if seed is None else int(seed)
+        with learner_errors():
+            initial = learner_record(Learner(config, seed), 0)
+        with self.db.write() as repo:
+            row = repo.add_session(id=new_session_id(), owner_id=repo.ensure_user(user),
+                                   name=name, config=config.to_dict(), expert=expert, seed=seed,
+                                   created_at=utcnow(), display=display)
+            return session_view(row, write_record(repo, row.id, initial))
+
+    def sessions(self, user: str) -> list[dict]:
+        with self.db.read() as repo:
+            return [session_view(row, summary) for row, summary in repo.sessions(user)]
+
+    def session(self, user: str, sid: str) -> dict:
+        with self.db.read() as repo:
+            row = owned_session(repo, user, sid)
+            return session_view(row, summary_at(repo, row, repo.n_answers(sid)))
+
+    def delete_session(self, user: str, sid: str) -> None:
+        with self.db.write() as repo:
+            owned_session(repo, user, sid)
+            repo.delete_session(sid)
+
+    # ================================================================ queries
+    def query(self, user: str, sid: str) -> dict:
+        with self.db.read() as repo:
+            row, (n, *_) = owned_session_log(repo, user, sid)
+            return query_view(repo, row, summary_at(repo, row, n))
+
+    def answer(self, user: str, sid: str, query_id: int, ranking, source: str = "human",
+               note: str | None = None) -> dict:
+        """Record an answer to the open query and return the next one.
+
+        An answer to an already answered query returns that answer's response
+        again when it is the same answer, and is a :class:`Conflict` otherwise.
+        """
+        def decide(row, learner):
+            config = learner.config
+            with learner_errors(), refused(LIVE_ADVICE):
+                meter = FitMeter(config, "ranking", check_work(config, 1, "ranking"))
+                return tell_answer(learner, ranking, source=source, meter=meter, note=note)
+
+        return self._advance(user, sid, decide, query_id=query_id, ranking=ranking)
+
+    def _advance(self, user: str, sid: str, decide, *, query_id: int | None = None,
+                 ranking=None, view: bool = True) -> dict | None:
+        """One answer, the learner's work done with no transaction open.
+
+        The session and its latest snapshot are read, ``decide(row, learner)``
+        tells the learner the answer (the fit and the self-training: the long
+        part), and the result is written in a short transaction that first
+        checks that the log has not moved meanwhile (optimistic concurrency).
+        If it has, an answer to a given query is judged against what is stored
+        now, exactly as if it had come later (the same answer again: the same
+        response; another: 409); otherwise the work is done again on the new
+        state.  ``view=False`` returns nothing instead of the next query.
+        """
+        for _ in range(RETRIES):
+            with self.db.read() as repo:
+                row, version = owned_session_log(repo, user, sid)
+                n = version[0]
+                if query_id is not None and query_id != n:
+                    return answered_again(repo, row, n, query_id, ranking)
+                learner = self.learners.take(sid, version)
+                if learner is None:
+                    with learner_errors():
+                        learner = learner_after(repo, row, n)
+            answer, record = decide(row, learner)
+            written = None
+            try:
+                with self.db.write() as repo:
+                    if owned_log_version(repo, user, sid) == version:
+                        summary = write_record(repo, sid, record, answer)
+                        written = log_version(repo, sid, n + 1)
+            except IntegrityError:
+                # A writer that did not queue on the session's row stored answer n first.
+                written = None
+            if written is not None:
+                # Committed: the learner is the one the log's new version restores to.
+                self.learners.put(sid, written, learner)
+                return self._next_query(user, sid, summary, written) if view else None
+        raise Conflict(f"session {sid} kept changing while the answer was computed; "
+                       f"reload the open query and answer again")
+
+    def _next_query(self, user: str, sid: str, summary: Mapping, written: tuple) -> dict:
+        """The query after an answer just committed, read once the write lock is released.
+
+        It shows only rows of that answer and earlier ones, which later answers
+        leave alone: while the answer is still in the log (``written``, its
+        version, still names it) the view is the one the write transaction would
+        have read.  Undone in between, the answer's policies may be gone: then
+        the session is shown as it is now, as a reload would.
+        """
+        with self.db.read() as repo:
+            if log_version(repo, sid, written[0]) == written:
+                return query_view(repo, owned_session(repo, user, sid), summary)
+            row, (n, *_) = owned_session_log(repo, user, sid)
+            return query_view(repo, row, summary_at(repo, row, n))
+
+    def undo(self, user: str, sid: str) -> dict:
+        """Drop the last answer; the open query is again the one it answered."""
+        with self.db.write() as repo:
+            row = owned_session(repo, user, sid)
+            n = repo.n_answers(sid)
+            if n == 0:
+                raise Conflict(f"session {sid} has no answer to undo")
+            repo.delete_answer(sid, n - 1)
+            repo.delete_snapshots_after(sid, n - 1)
+            repo.delete_policies_after(sid, n - 1)
+            return query_view(repo, row, summary_at(repo, row, n - 1))
+
+    def auto(self, user: str, sid: str, n: int, noise: Mapping | None = None) -> dict:
+        """Let an emulated expert answer ``n`` queries; returns the open query after them.
+
+        The expert is ``noise`` if given, else the session's emulated expert,
+        else (human sessions) the oracle.  Each answer is its own transaction,
+        so that a long run never holds the database's write lock for long;
+        should it fail part-way, the answers given so far stay.
+        """
+        with self.db.read() as repo:
+            row = owned_session(repo, user, sid)
+        if noise is not None:
+            spec = check_noise(noise)
+        elif row.expert["kind"] == "emulated":
+            spec = dict(row.expert["noise"])
+        else:
+            spec = {"kind": "oracle"}
+        config = LearnerConfig.from_dict(row.config)
+        try:
+            meter, stopped = FitMeter(config, "n", check_work(config, n, "n")), None
+        except OutOfBounds as exc:
+            raise Invalid(f"{exc.field}: {exc}") from exc
+        def decide(row, learner):
+            with learner_errors():
+                return tell_answer(learner, emulated_answer(spec, row.seed, learner), source="auto",
+                             expert=spec, meter=meter)
+
+        for given in range(n):
+            try:
+                meter.answer()
+                # Reloaded every time: another client may have answered or undone in between.
+                self._advance(user, sid, decide, view=False)
+            except OutOfBounds as exc:
+                if given == 0:
+                    raise Invalid(f"n: the first answer {exc}{LIVE_ADVICE}") from exc
+                stopped = f"after {given} of {n} answers: the next {exc}"
+                break
+        with self.db.read() as repo:
+            row = owned_session(repo, user, sid)
+            view = query_view(repo, row, summary_at(repo, row, repo.n_answers(sid)))
+        return {**view, "auto_stopped": stopped}
+
+    # ================================================================ reading
+    def history(self, user: str, sid: str) -> dict:
+        with self.db.read() as repo:
+            row = owned_session(repo, user, sid)
+            answers = repo.answers(sid)
+            summaries = repo.summaries(sid)
+            emulated = row.expert["kind"] == "emulated"
+            display = display_of(row)
+            bests = {summaries[a.seq + 1]["best"] for a in answers}
+            best_rows = repo.policies(sid, sorted(bests))
+            outcomes = {pid: outcome_view(p.trajectory, display) for pid, p in best_rows.items()}
+            entries = []
+            for a in answers:
+                before, after = summaries[a.seq], summaries[a.seq + 1]
+                entries.append({
+                    "seq": a.seq, "query_id": a.query_id, "kind": before["query"]["kind"],
+                    "step": before["query"]["step"],
+                    "shown": shown_view(a.shown, before["best"]), "ranking": a.ranking,
+                    "source": a.source, "expert": a.expert, "answered_at": a.created_at,
+                    "sigma": after["sigma"], "alpha": after["alpha"],
+                    "n_calls": after["n_calls"], "n_comparisons": after["n_comparisons"],
+                    "best": after["best"], "conflicts": after["conflicts"],
+                    "best_score": best_rows[after["best"]].score if emulated else None,
+                    "best_outcome": outcomes[after["best"]], "note": a.note,
+                })
+            return {"session_id": sid, "emulated": emulated, "open_query_id": len(answers),
+                    "entries": entries}
+
+    def policy(self, user: str, sid: str, pid: int) -> dict:
+        with self.db.read() as repo:
+            owned_session(repo, user, sid)
+            policy = repo.policy(sid, pid)
+            if policy is None:
+                raise NotFound(f"session {sid} has no policy {pid} "
+                               f"(policies 0 … {repo.n_policies(sid) - 1})")
+            return policy_view(policy)
+
+    def policy_file(self, user: str, sid: str, pid: int) -> dict:
+        """A policy on its own: what running it needs, anywhere (see ``policy_document``)."""
+        with self.db.read() as repo:
+            row = owned_session(repo, user, sid)
+            policy = repo.policy(sid, pid)
+            if policy is None:
+                raise NotFound(f"session {sid} has no policy {pid} "
+                               f"(policies 0 … {repo.n_policies(sid) - 1})")
+            return policy_document(row, policy, display_of(row))
+
+    def best(self, user: str, sid: str) -> dict:
+        """The recommended policy, its treatment, and its dose over a (tumor, toxicity) grid."""
+        with self.db.read() as repo:
+            row = owned_session(repo, user, sid)
+            summary = summary_at(repo, row, repo.n_answers(sid))
+            policy = repo.policy(sid, summary["best"])
+            recommendation = recommendation_view(repo, row, policy, summary["n_answers"])
+        layout = BinLayout(**row.config["bins"])
+        tumor = np.linspace(0.0, layout.tumor_width * layout.tumor_bins, DOSE_MAP_POINTS)
+        toxicity = np.linspace(0.0, layout.toxicity_width * layout.toxicity_bins,
+                               DOSE_MAP_POINTS)
+        doses = dose_map(np.asarray(policy.params, dtype=float), tumor, toxicity)
+        return {**policy_view(policy), "n_answers": summary["n_answers"],
+                "dose_map": {"tumor": tumor.tolist(), "toxicity": toxicity.tolist(),
+                             "dose": doses.tolist()}, **recommendation}
+
+    def utility(self, user: str, sid: str) -> dict:
+        with self.db.read() as repo:
+            row = owned_session(repo, user, sid)
+            n = repo.n_answers(sid)
+            weights = utility_at(repo, row, n)
+        method = row.config["method"]
+        if method not in ("ppl", "ppl-ei"):
+            return {"method": method, "n_answers": n, "weights": None, "layout": None,
+                    "reason": NO_UTILITY[method], "regions": []}
+        layout = BinLayout(**row.config["bins"])
+        weights = np.asarray(weights, dtype=float).tolist()
+        return {"method": method, "n_answers": n, "weights": weights,
+                "layout": layout.to_dict(), "reason": None,
+                "regions": utility_regions(weights, layout)}
+
+    def health(self) -> dict:
+        with self.db.read() as repo:
+            repo.ping()
+        return {"status": "ok", "version": __version__, "database": self.db.engine.dialect.name}
+
+    # ================================================================ replay, export, import
+    def replay(self, user: str, sid: str) -> dict:
+        """Re-run the log from config and seed; compare every query with what was stored."""
+        with self.db.read() as repo:
+            row = owned_session(repo, user, sid)
+            answers = repo.answers(sid)
+            stored = {pid: p.params for pid, p in repo.policies(sid).items()}
+            open_query = summary_at(repo, row, len(answers))["query"]["policies"]
+        shown = [a.shown for a in answers] + [open_query]
+        divergence = rerun(LearnerConfig.from_dict(row.config), row.seed,
+                           [logged_answer(a) for a in answers], shown, stored.get)
+        return {"identical": divergence is None, "n_answers": len(answers),
+                "divergence": divergence}
+
+
+__all__ = ["Conflict", "Invalid", "LOCAL_USER", "NotFound", "Service", "ServiceError"]
