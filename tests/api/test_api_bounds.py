@@ -150,7 +150,7 @@ def test_every_learner_setting_has_a_range():
 
     numeric = {f.name for f in fields(LearnerConfig)} - {
         "method", "query_mode", "centre", "patient", "bins", "initial_params", "cohort",
-        "solver", "solver_revision"}
+        "solver", "solver_revision", "placement", "recommend"}
     assert numeric == set(bounds.SETTINGS)
     assert json.dumps(bounds.table())  # plain data
 

@@ -91,3 +91,29 @@ def test_a_session_exported_before_ppl_ei_imports_and_replays(client, method):
     policies = {p["id"]: p["params"] for p in doc["policies"]}
     for pid, params in policies.items():
         assert client.get(f"/api/sessions/{sid}/policies/{pid}").json()["params"] == params
+
+
+BEFORE_PLACEMENT = FIXTURE.parent / "sessions-before-placement.json"
+
+
+@pytest.mark.parametrize("case", ["ppl-ei pair", "ppl pair", "ppl-ei ranking"])
+def test_a_session_exported_before_the_placement_setting_replays_bit_for_bit(client, case):
+    doc = json.loads(BEFORE_PLACEMENT.read_text())[case]
+    assert "placement" not in doc["session"]["config"]
+    response = client.post("/api/sessions/import", json=doc)
+    assert response.status_code == 201, response.text  # the import re-ran every answer
+    sid = response.json()["id"]
+    assert client.get(f"/api/sessions/{sid}/replay").json() == \
+        {"identical": True, "n_answers": len(doc["answers"]), "divergence": None}
+    export = client.get(f"/api/sessions/{sid}/export").json()
+    assert export["session"]["config"]["placement"] == "binary"
+    assert [p["params"] for p in export["policies"]] == [p["params"] for p in doc["policies"]]
+    assert [a["ranking"] for a in export["answers"]] == [a["ranking"] for a in doc["answers"]]
+    assert [q["policies"] for q in export["queries"]] == [q["policies"] for q in doc["queries"]]
+
+
+def test_an_unknown_placement_is_a_422_naming_the_choices(client):
+    response = client.post("/api/sessions", json={"name": "x", "settings": {
+        "placement": "sometimes"}})
+    assert response.status_code == 422
+    assert "settings.placement must be one of binary, best" in response.json()["detail"]

@@ -61,7 +61,10 @@ def test_a_clinician_teaches_a_policy_in_pairs(page, live_server):
     answers.append([[b], [a]])
     assert [e["ranking"] for e in api("/history")["entries"]] == answers
     assert (stat(page, "answers"), stat(page, "comparisons")) == (7, 7)
-    assert stat(page, "treatments-shown") == api("")["n_calls"]
+    open_query = api("/query")
+    # Every treatment seen so far, the two on the screen included.
+    assert stat(page, "treatments-shown") == max(
+        open_query["n_calls"], *(p["id"] + 1 for p in open_query["policies"]))
     assert page.evaluate("window.sameDocument")  # no page reload along the way
 
     page.get_by_role("button", name="Undo last answer").click()

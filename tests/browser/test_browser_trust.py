@@ -66,6 +66,8 @@ def test_a_human_sessions_progress_is_shown_and_charted(wide, live_server):
     wide.goto(f"/#/sessions/{sid}/query")
     wait_for_query(wide, 0)
     expect(wide.locator('.stat[data-stat="answers"]')).to_have_text("Answer 1 of 30 planned")
+    # The first query shows the first treatment and a new one: two, not "1 shown".
+    expect(wide.locator('.stat[data-stat="treatments-shown"]')).to_have_text("2 treatments shown")
     for k in range(5):
         wide.get_by_role("button", name="A is better", exact=True).click()
         wait_for_query(wide, k + 1)
@@ -89,6 +91,8 @@ def test_a_session_that_finds_nothing_better_says_so_and_ends_when_planned(wide,
     wide.goto(f"/#/sessions/{sid}/query")
     wait_for_query(wide, 6)
     expect(wide.locator("[data-done]")).to_contain_text("The 6 planned answers are given.")
+    expect(wide.locator('.stat[data-stat="answers"]')).to_have_text(
+        "Answer 7: 1 beyond the 6 planned")
     if progress["stale"]:
         expect(wide.locator("[data-stale]")).to_have_text(
             f"No better treatment found in the last {progress['answers_since_better']} answers.")

@@ -3,7 +3,7 @@
 
 from __future__ import annotations
 
-from ..core.config import SOLVERS
+from ..core.config import PLACEMENTS, RECOMMENDS, SOLVERS
 from ..core.policy import N_PARAMS
 from ..core.ranking.exact import REVISIONS
 from ..service import bounds
@@ -34,6 +34,16 @@ def settings_schema() -> dict:
              for name, (low, high) in bounds.SETTINGS.items()
              if name != "ranking_size"}  # a top-level field of the body
     props["centre"] = {"enum": ["fixed", "moving"], "title": "centre"}
+    props["recommend"] = {
+        "enum": list(RECOMMENDS), "title": "recommend",
+        "description": "Which policy is the best: winner (the candidate once it beats the "
+                       "best, else the expert's first) or posterior (ppl-ei: the highest "
+                       "posterior mean utility after each refit, weighing every answer)."}
+    props["placement"] = {
+        "enum": list(PLACEMENTS), "title": "placement",
+        "description": "Pair mode: after a candidate loses to the best, binary goes on placing "
+                       "it in the archive's order (up to 1 + log2 n clicks); best stops "
+                       "there and proposes the next one (one click per proposal)."}
     props["solver"] = {"enum": list(SOLVERS), "title": "solver",
                        "description": "How ppl and ppl-parametric solve the RankSVM problem (P): "
                                       "exactly (the default) or with liblinear."}

@@ -4,10 +4,11 @@
 file, loopback only, and concurrent clients, each driving its own session with
 a scripted oracle for a fixed number of answers; every request is timed.  The
 run is bounded in requests (clients × answers) and in time (a deadline, after
-which clients stop).  The clients are, by default, the lean ones of
-:mod:`~prefpolicy.bench.load_client` on one event loop (``client="asyncio"``), or
-httpx clients in threads (``client="httpx"``), which take far more of the
-cores the server runs on; the CPU both sides spend is measured.
+which clients stop).  The clients are, by default, aiohttp clients of one
+connection each (:mod:`~prefpolicy.bench.load_client`) on one event loop
+(``client="asyncio"``), or httpx clients in threads (``client="httpx"``), which
+take far more of the cores the server runs on; the CPU both sides spend is
+measured.
 """
 
 from __future__ import annotations
@@ -185,6 +186,8 @@ def throughput(clients: int = 20, answers: int = 20, workers: int = 2,
         body = {"method": "ppl", "query_mode": query_mode, "settings": dict(settings or {})}
         deadline = time.monotonic() + time_limit
         load_before = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
+        if client == "asyncio":
+            from . import load_client  # noqa: F401  imported before the clock starts
         try:
             server_cpu, client_cpu = server.cpu_seconds(), time.process_time()
             if client == "httpx":
@@ -259,8 +262,8 @@ def _median_or_none(values: Sequence[float | None]) -> float | None:
 
 
 CLIENT_WORDS = {
-    "asyncio": "client connections on one event loop in the bench's process (the lean "
-               "HTTP/1.1 clients of `prefpolicy.bench.load_client`)",
+    "asyncio": "client connections on one event loop in the bench's process (aiohttp "
+               "clients of one connection each, `prefpolicy.bench.load_client`)",
     "httpx": "client threads (one httpx client each)"}
 
 

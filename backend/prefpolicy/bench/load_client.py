@@ -1,23 +1,34 @@
-"""The benchmark's own HTTP clients: many at once on one event loop, each on one
-keep-alive connection, at a fraction of a millisecond of CPU per request.
+"""The benchmark's own HTTP clients: many at once on one event loop, each an
+aiohttp session on one keep-alive connection.
 
 The load of ``prefpolicy bench`` runs on the server's machine, so what its
 clients spend on a request is taken from the server.  httpx clients in threads
 spent about 14 ms of CPU on each answer under 20 at once (a third of the two
-cores); these spend a few hundred microseconds.  They speak just the HTTP/1.1
-the bench needs: a request with a JSON body, a response with a Content-Length
-or chunked body, the connection kept open unless the server closes it.
+cores).  Under the bench's default load (20 clients × 20 answers, ppl pair
+mode, SQLite), aiohttp's client (3.14) spent 0.85–0.88 ms of CPU a request
+against 0.50–0.51 ms for the hand-written HTTP/1.1 client used before, while
+the server spent 11.0–11.6 ms a request; the throughput was the same within
+the noise (aiohttp's over the hand-written client's: 1.03 and 1.02 with one
+worker, 0.99 and 1.00 with two).  So a well-kept client serves.
+
+Each client has a connector of one connection (``limit=1``), kept alive: a
+client's requests stay on one connection, hence on one server process and its
+learner cache.  A shared connector sent 5–12% of a client's requests on
+another connection, which may reach the other process.  Bodies are JSON,
+written and read with orjson.  The time a request may take is bounded by the
+caller (the bench wraps each one in ``asyncio.wait_for``).
 """
 
 from __future__ import annotations
 
-import asyncio
-
+import aiohttp
 import orjson
+
+_JSON = {"Content-Type": "application/json"}
 
 
 class HTTPError(Exception):
-    """The server broke the connection or answered what is not HTTP/1.1."""
+    """The server broke the connection or answered what is not HTTP."""
 
 
 class Response:
@@ -35,53 +46,32 @@ class Connection:
 
     def __init__(self, host: str, port: int, headers: dict[str, str] | None = None):
         self.host, self.port = host, port
-        fixed = {"Host": f"{host}:{port}", **(headers or {})}
-        self._head = "".join(f"{k}: {v}\r\n" for k, v in fixed.items()).encode("latin-1")
-        self._reader: asyncio.StreamReader | None = None
-        self._writer: asyncio.StreamWriter | None = None
+        self._base = f"http://{host}:{port}"
+        self._headers = dict(headers or {})
+        self._session: aiohttp.ClientSession | None = None
+
+    def _open(self) -> aiohttp.ClientSession:
+        # Created here, in the running loop, not in __init__.
+        if self._session is None or self._session.closed:
+            self._session = aiohttp.ClientSession(
+                base_url=self._base, headers=self._headers,
+                connector=aiohttp.TCPConnector(limit=1),
+                timeout=aiohttp.ClientTimeout(total=None))
+        return self._session
 
     async def request(self, method: str, path: str, json=None) -> Response:
-        if self._writer is None:
-            self._reader, self._writer = await asyncio.open_connection(self.host, self.port)
-        body = b"" if json is None else orjson.dumps(json)
-        head = f"{method} {path} HTTP/1.1\r\n".encode("latin-1") + self._head
-        if json is not None:
-            head += b"Content-Type: application/json\r\n"
-        self._writer.write(head + b"Content-Length: %d\r\n\r\n" % len(body) + body)
+        session = self._open()
         try:
-            return await self._response()
-        except (asyncio.IncompleteReadError, ConnectionError, ValueError) as exc:
-            await self.close()
+            if json is None:
+                answer = session.request(method, path)
+            else:
+                answer = session.request(method, path, data=orjson.dumps(json), headers=_JSON)
+            async with answer as response:
+                return Response(response.status, await response.read())
+        except aiohttp.ClientError as exc:
             raise HTTPError(f"{method} {path}: {exc!r}") from exc
 
-    async def _response(self) -> Response:
-        reader = self._reader
-        lines = (await reader.readuntil(b"\r\n\r\n")).decode("latin-1").split("\r\n")
-        version, status = lines[0].split(" ", 2)[:2]
-        if not version.startswith("HTTP/1."):
-            raise ValueError(f"not an HTTP/1.1 response: {lines[0]!r}")
-        headers = {}
-        for line in lines[1:]:
-            name, sep, value = line.partition(":")
-            if sep:
-                headers[name.strip().lower()] = value.strip()
-        if headers.get("transfer-encoding", "").lower() == "chunked":
-            chunks = []
-            while size := int((await reader.readuntil(b"\r\n")).split(b";")[0], 16):
-                chunks.append(await reader.readexactly(size + 2))
-            await reader.readuntil(b"\r\n")  # no trailers are sent
-            body = b"".join(chunk[:-2] for chunk in chunks)
-        else:
-            body = await reader.readexactly(int(headers.get("content-length", 0)))
-        if headers.get("connection", "").lower() == "close":
-            await self.close()
-        return Response(int(status), body)
-
     async def close(self) -> None:
-        writer, self._reader, self._writer = self._writer, None, None
-        if writer is not None:
-            writer.close()
-            try:
-                await writer.wait_closed()
-            except (ConnectionError, OSError):
-                pass
+        session, self._session = self._session, None
+        if session is not None:
+            await session.close()

@@ -246,9 +246,9 @@ def bench(
         help="Database of the throughput server (default: a temporary SQLite file); "
              "its sessions are left there.")] = None,
     load_clients: Annotated[str, typer.Option(
-        help="The throughput's clients: 'asyncio' (lean HTTP/1.1 connections on one event "
-             "loop) or 'httpx' (a thread and an httpx client each, which take far more "
-             "of the server's cores).")] = "asyncio",
+        help="The throughput's clients: 'asyncio' (aiohttp clients on one event loop, "
+             "one connection each) or 'httpx' (a thread and an httpx client each, which "
+             "take far more of the server's cores).")] = "asyncio",
     quick: Annotated[bool, typer.Option(
         help=f"Toy scale, for a test: sizes {QUICK_SIZES}, one repeat, 4 clients, "
              "a small reproduce.")] = False,

@@ -36,6 +36,10 @@ def reproduce(
     runs: Annotated[int, typer.Option(min=1, help="Independent runs per method.")] = 41,
     calls: Annotated[int, typer.Option(min=2, help="Expert calls (policies demonstrated) per run.")
     ] = 60,
+    clicks: Annotated[Optional[int], typer.Option(
+        min=1, max=10_000,
+        help="Run each method until the expert has made this many clicks (one per pair "
+             "answered, k − 1 per ranking of k) instead of --calls expert calls.")] = None,
     methods: Annotated[str, typer.Option(
         help="Comma-separated methods, each optionally with settings of its own, "
              "e.g. ppl-parametric:gamma=5e5 (the paper's kernel width) or "
@@ -112,9 +116,10 @@ def reproduce(
                 yield item
 
         results = run_batch(chosen, runs, calls, config=config, expert=spec, seed=seed,
-                            jobs=jobs, progress=progress)
+                            jobs=jobs, progress=progress, clicks=clicks)
     wall = time.perf_counter() - started
-    meta = {"runs per method": runs, "expert calls": calls, "expert": expert,
+    budget = {"expert calls": calls} if clicks is None else {"clicks": clicks}
+    meta = {"runs per method": runs, **budget, "expert": expert,
             "query mode": query_mode, "start": start,
             "C": config.C if config.C is not None else "per method (ppl 1000, ppl-parametric 10)",
             "centre": config.centre, "seed": seed,

@@ -24,6 +24,11 @@ from .ranking.exact import REVISIONS
 METHODS = ("ppl-ei", "ppl", "ppl-parametric", "es")
 DEFAULT_METHOD = "ppl-ei"
 CENTRES = ("fixed", "moving")
+# How pair mode places a candidate that loses to the best (see LearnerConfig.placement).
+PLACEMENTS = ("binary", "best")
+# Which policy is the best (the recommendation, the centre of self-training, the one a
+# candidate is compared with first): see LearnerConfig.recommend.
+RECOMMENDS = ("winner", "posterior")
 # Solvers of the RankSVM problem (P) of ppl and ppl-parametric: the same problem,
 # solved exactly (certified by the optimality conditions of every pair), or by
 # liblinear's dual coordinate descent, which may stop at max_iter short of the optimum.
@@ -108,6 +113,21 @@ class LearnerConfig:
         the first revision, which :meth:`from_dict` reads a config stored
         without this setting with, so that its session replays bit for bit
         (as sessions stored with 2 do with 2).
+    placement : {"binary", "best"}, default="binary"
+        ``pair`` mode: how a candidate that loses its first comparison, against the
+        best, is placed.  ``binary`` (SPEC §5, and every session stored before the
+        setting) goes on comparing it, a binary insertion into the archive's order
+        (up to 1 + ⌈log₂ n⌉ clicks); ``best`` stops there: the candidate is known only
+        to be worse than the best, and the next one is proposed (one click each).
+        Other query modes place the candidate with one answer either way.
+    recommend : {"winner", "posterior"}, default="winner"
+        Which archive policy is the best: the recommendation, the centre of the
+        self-training and the first a candidate is compared with.  ``winner`` (the
+        paper's, and every session stored before the setting): the candidate once it
+        beats the best, else the policy the expert put first.  ``posterior``
+        (``ppl-ei`` only): after every refit of J_t, the archive policy of the
+        highest posterior mean utility, which weighs every answer, so that one wrong
+        click cannot crown a treatment the other answers rank lower.
     centre : {"fixed", "moving"}, default="fixed"
         ``fixed``: all self-training offspring perturb the current best
         policy; ``moving``: after each round the centre moves to the best
@@ -151,6 +171,8 @@ class LearnerConfig:
     C: float | None = None
     gamma: float = 1e-3
     centre: str = "fixed"
+    placement: str = "binary"
+    recommend: str = "winner"
     solver: str = DEFAULT_SOLVER
     solver_revision: int = SOLVER_REVISION
     prior_scale: float = 3.0
@@ -169,6 +191,15 @@ class LearnerConfig:
                              f"expected one of {', '.join(QUERY_MODES)}")
         if self.centre not in CENTRES:
             raise ValueError(f"centre must be one of {', '.join(CENTRES)}, got {self.centre!r}")
+        if self.placement not in PLACEMENTS:
+            raise ValueError(f"placement must be one of {', '.join(PLACEMENTS)}, "
+                             f"got {self.placement!r}")
+        if self.recommend not in RECOMMENDS:
+            raise ValueError(f"recommend must be one of {', '.join(RECOMMENDS)}, "
+                             f"got {self.recommend!r}")
+        if self.recommend == "posterior" and self.method != "ppl-ei":
+            raise ValueError(f"recommend=posterior needs ppl-ei's posterior utility; "
+                             f"{self.method} recommends the winner")
         if self.solver not in SOLVERS:
             raise ValueError(f"solver must be one of {', '.join(SOLVERS)}, got {self.solver!r}")
         if isinstance(self.solver_revision, bool) or self.solver_revision not in REVISIONS:

@@ -26,6 +26,8 @@ from .experts import make_expert
 from .learner import Learner, LearnerConfig
 
 CHECKPOINTS = (5, 10, 20, 40)
+# What a clinician pays: one click per pair answered, k − 1 per ranking of k.
+CLICK_CHECKPOINTS = (5, 10, 20, 40, 60, 100)
 REFERENCE = "ppl-ei"
 CURED = 2.0  # a best score below it: the tumor is gone early (the optimum is about 1.945)
 # Seeds the held-out cohort's generator with the batch seed; a training cohort's
@@ -36,7 +38,9 @@ HELD_OUT_STREAM = 0x4E1D
 @dataclass(frozen=True)
 class RunResult:
     """One run: ``best_scores[k]`` is the true score of the recommended policy
-    after ``k + 1`` expert calls (policies demonstrated)."""
+    after ``k + 1`` expert calls (policies demonstrated), and ``click_scores[c]`` its
+    true score once the expert has made ``c`` clicks (comparisons: the recommendation
+    of the last answer given within them; ``click_scores[0]`` is the first policy's)."""
 
     method: str
     run: int
@@ -44,6 +48,7 @@ class RunResult:
     best_params: np.ndarray
     n_comparisons: int
     n_conflicts: int
+    click_scores: np.ndarray | None = None
 
 
 def parse_method(spec: str) -> tuple[str, dict]:
@@ -82,50 +87,70 @@ def run_seeds(seed: int, run: int) -> tuple[int, int]:
 
 
 def run_once(config: LearnerConfig, run: int, calls: int, expert: Mapping | str | None = None,
-             seed: int = 0, label: str | None = None) -> RunResult:
-    """Let an emulated expert answer until ``calls`` policies have been demonstrated."""
-    if calls < 1:
+             seed: int = 0, label: str | None = None, clicks: int | None = None) -> RunResult:
+    """Let an emulated expert answer until ``calls`` policies have been demonstrated, or,
+    with ``clicks``, until the expert has made that many clicks (comparisons)."""
+    if clicks is None and calls < 1:
         raise ValueError(f"calls must be at least 1, got {calls}")
+    if clicks is not None and clicks < 1:
+        raise ValueError(f"clicks must be at least 1, got {clicks}")
     learner_seed, expert_seed = run_seeds(seed, run)
     learner = Learner(config, seed=learner_seed)
     judge = make_expert(expert, np.random.default_rng(expert_seed))
-    scores = [float(learner.trajectory(learner.best).score())]
-    while learner.n_calls < calls:
+    score = float(learner.trajectory(learner.best).score())
+    scores, by_click = [score], [score]
+
+    def more() -> bool:
+        return learner.n_calls < calls if clicks is None else learner.n_comparisons < clicks
+
+    while more():
         before = learner.n_calls
         learner.tell(judge.answer(learner.ask()))
+        score = float(learner.trajectory(learner.best).score())
+        # The clicks of this answer bought the recommendation it left; before its last
+        # click the clinician still had the one before.
+        gap = learner.n_comparisons - len(by_click)
+        by_click += [by_click[-1]] * gap + [score]
         if learner.n_calls > before:
-            scores.append(float(learner.trajectory(learner.best).score()))
+            scores.append(score)
     return RunResult(label or config.method, run, np.asarray(scores),
-                     learner.params(learner.best), learner.n_comparisons, len(learner.conflicts))
+                     learner.params(learner.best), learner.n_comparisons, len(learner.conflicts),
+                     np.asarray(by_click))
 
 
 def run_batch(methods: Sequence[str], runs: int, calls: int, *,
               config: LearnerConfig | None = None, expert: Mapping | str | None = None,
               seed: int = 0, jobs: int = 1,
-              progress: Callable[[Iterable], Iterable] | None = None) -> list[RunResult]:
+              progress: Callable[[Iterable], Iterable] | None = None,
+              clicks: int | None = None) -> list[RunResult]:
     """All ``runs`` × ``methods`` runs, in parallel over ``jobs`` workers.
 
     ``methods`` are method specs (see :func:`parse_method`), applied over
-    ``config``; ``progress`` wraps the stream of finished runs (e.g. ``tqdm``
+    ``config``; each run lasts ``calls`` expert calls, or ``clicks`` clicks when
+    given; ``progress`` wraps the stream of finished runs (e.g. ``tqdm``
     with a total); results come back sorted by method (in the order given) and run.
     """
     base = config or LearnerConfig(query_mode="archive")
     configs = {m: method_config(base, m) for m in methods}
     tasks = [(m, r) for m in methods for r in range(runs)]
     stream = Parallel(n_jobs=jobs, return_as="generator_unordered")(
-        delayed(run_once)(configs[m], r, calls, expert, seed, m) for m, r in tasks)
+        delayed(run_once)(configs[m], r, calls, expert, seed, m, clicks) for m, r in tasks)
     if progress is not None:
         stream = progress(stream)
     order = {m: i for i, m in enumerate(methods)}
     return sorted(stream, key=lambda res: (order[res.method], res.run))
 
 
-def curves(results: Sequence[RunResult]) -> dict[str, np.ndarray]:
-    """Per method, an array (runs, calls) of best scores."""
+def curves(results: Sequence[RunResult], per: str = "call") -> dict[str, np.ndarray]:
+    """Per method, an array (runs, calls) of best scores, or with ``per="click"`` (runs,
+    clicks + 1); runs of unequal length (a budget of the other unit) are cut to the
+    shortest of their method."""
     out: dict[str, list[np.ndarray]] = {}
     for res in results:
-        out.setdefault(res.method, []).append(res.best_scores)
-    return {m: np.vstack(rows) for m, rows in out.items()}
+        out.setdefault(res.method, []).append(
+            res.best_scores if per == "call" else res.click_scores)
+    return {m: np.vstack([row[: min(len(r) for r in rows)] for row in rows])
+            for m, rows in out.items()}
 
 
 def mean_band(values: np.ndarray, level: float = 0.95) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -148,24 +173,32 @@ def reference_method(results: Sequence[RunResult], reference: str | None = None)
 
 
 def summary_rows(results: Sequence[RunResult], reference: str | None = None,
-                 checkpoints: Sequence[int] = CHECKPOINTS) -> list[dict]:
-    """Mean best score per method at each checkpoint (and the last call), with
-    one-sided Mann–Whitney p-values of ``reference`` (see :func:`reference_method`)
-    being lower than each other method."""
-    by_method = curves(results)
+                 checkpoints: Sequence[int] | None = None, per: str = "call") -> list[dict]:
+    """Mean best score per method at each checkpoint (and the last call or click
+    every run reached), with one-sided Mann–Whitney p-values of ``reference`` (see
+    :func:`reference_method`) being lower than each other method.
+
+    ``per="call"`` counts expert calls (rows keyed ``calls``), ``per="click"`` clicks
+    (rows keyed ``clicks``; checkpoints :data:`CLICK_CHECKPOINTS` by default)."""
+    by_method = curves(results, per)
     reference = reference_method(results, reference)
-    last = min(v.shape[1] for v in by_method.values())
+    if checkpoints is None:
+        checkpoints = CHECKPOINTS if per == "call" else CLICK_CHECKPOINTS
+    # Column k of a per-call curve is after k + 1 calls; of a per-click one, after k clicks.
+    shift = 1 if per == "call" else 0
+    last = min(v.shape[1] for v in by_method.values()) - 1 + shift
     points = sorted({c for c in checkpoints if c <= last} | {last})
+    key = "calls" if per == "call" else "clicks"
     rows = []
-    for calls in points:
-        row: dict = {"calls": calls}
+    for point in points:
+        row: dict = {key: point}
         for method, values in by_method.items():
-            row[method] = float(values[:, calls - 1].mean())
+            row[method] = float(values[:, point - shift].mean())
         if reference in by_method:
-            ref = by_method[reference][:, calls - 1]
+            ref = by_method[reference][:, point - shift]
             for method, values in by_method.items():
                 if method != reference:
-                    test = stats.mannwhitneyu(ref, values[:, calls - 1], alternative="less")
+                    test = stats.mannwhitneyu(ref, values[:, point - shift], alternative="less")
                     row[f"p({reference}<{method})"] = float(test.pvalue)
         rows.append(row)
     return rows

@@ -182,7 +182,8 @@ class Learner(Saving):
         placement = self._placement
         if placement.step == 0:
             self._judge_best(answer, placement.candidate)
-        following = queries.advance(self.config.query_mode, placement, answer)
+        following = queries.advance(self.config.query_mode, placement, answer,
+                                   self.config.placement)
         if following is not None:
             self._placement = following
             return
@@ -207,7 +208,16 @@ class Learner(Saving):
             self.sigma = self._adapt(self.sigma, improved, cfg.sigma_failures)
             self.alpha = self._adapt(self.alpha, improved, cfg.alpha_failures)
             self._fit(before_fit)
+            if cfg.recommend == "posterior" and self._utility is not None:
+                self.best = self._posterior_best()
         self._propose()
+
+    def _posterior_best(self) -> int:
+        """The archive policy of the highest posterior mean utility; the best so far
+        where it ties with it."""
+        values = self._evaluate(self._features[: self._n_archive])
+        top = int(np.argmax(values))
+        return self.best if values[self.best] >= values[top] else top
 
     def _adapt(self, value: float, improved: bool, failures: float) -> float:
         c = self.config.increase

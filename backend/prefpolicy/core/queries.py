@@ -107,9 +107,13 @@ def _spread(items: tuple[int, ...], count: int) -> tuple[int, ...]:
     return tuple(items[k] for k in picks)
 
 
-def advance(mode: str, placement: Placement, ranking: Ranking) -> Placement | None:
-    """Next placement state after an answer, or None when the candidate is placed."""
-    if mode != "pair":
+def advance(mode: str, placement: Placement, ranking: Ranking,
+            rule: str = "binary") -> Placement | None:
+    """Next placement state after an answer, or None when the candidate is placed.
+
+    ``rule`` is the config's ``placement``: ``"best"`` places a pair-mode candidate
+    with its first answer, against the best, whatever it is."""
+    if mode != "pair" or rule == "best":
         return None
     cand = placement.candidate
     probe = _probe(placement)

@@ -19,13 +19,17 @@ from ..core.experiment import (
 from .charts import figure1, method_name
 
 
-def write_runs_csv(results: Sequence[RunResult], path: Path) -> None:
+def write_runs_csv(results: Sequence[RunResult], path: Path, per: str = "call") -> None:
+    """One row per run and expert call (``per="call"``: runs.csv) or per click
+    (``per="click"``: clicks.csv, from 0 clicks) with the recommendation's true score."""
+    column, first = ("calls", 1) if per == "call" else ("clicks", 0)
     with path.open("w", newline="") as fh:
         writer = csv.writer(fh)
-        writer.writerow(["method", "run", "calls", "best_score"])
+        writer.writerow(["method", "run", column, "best_score"])
         for res in results:
-            for k, score in enumerate(res.best_scores):
-                writer.writerow([res.method, res.run, k + 1, repr(float(score))])
+            scores = res.best_scores if per == "call" else res.click_scores
+            for k, score in enumerate(scores):
+                writer.writerow([res.method, res.run, k + first, repr(float(score))])
 
 
 def write_best_policies(results: Sequence[RunResult], path: Path) -> None:
@@ -84,6 +88,13 @@ def summary_markdown(results: Sequence[RunResult], meta: Mapping,
     lines += _table(["calls"] + [method_name(m) for m in methods] + tests,
                     [[str(row["calls"])] + [f"{row[m]:.3f}" for m in methods]
                      + [f"{row[t]:.2g}" for t in tests] for row in rows])
+    by_click = summary_rows(results, per="click")
+    lines += ["", "The same per click, what the clinician pays (one per pair answered, k − 1 "
+              "per ranking of k): the recommendation's mean score once the expert has made "
+              "that many clicks (the last row: the most every run reached).", ""]
+    lines += _table(["clicks"] + [method_name(m) for m in methods] + tests,
+                    [[str(row["clicks"])] + [f"{row[m]:.3f}" for m in methods]
+                     + [f"{row[t]:.2g}" for t in tests] for row in by_click])
     paper = [m for m in methods if m != "ppl" and not m.startswith("ppl-ei")]
     if reference != "ppl" and "ppl" in methods and paper:
         # The paper's claim is about PPL against its two baselines.
@@ -110,15 +121,17 @@ def summary_markdown(results: Sequence[RunResult], meta: Mapping,
 def write_reproduction(results: Sequence[RunResult], out: Path, meta: Mapping,
                        references: Mapping[str, float] | None = None,
                        generalisation: Mapping | None = None) -> dict[str, Path]:
-    """Write runs.csv, best_policies.json, figure1.html and summary.md into ``out``, and
+    """Write runs.csv, clicks.csv, best_policies.json, figure1.html and summary.md into
+    ``out``, and
     generalisation.json when the policies were tested on held-out patients.
 
     ``references`` (label → score) are reference treatments drawn and listed beside the runs.
     """
     out.mkdir(parents=True, exist_ok=True)
     paths = {name: out / name for name in
-             ("runs.csv", "best_policies.json", "figure1.html", "summary.md")}
+             ("runs.csv", "clicks.csv", "best_policies.json", "figure1.html", "summary.md")}
     write_runs_csv(results, paths["runs.csv"])
+    write_runs_csv(results, paths["clicks.csv"], per="click")
     write_best_policies(results, paths["best_policies.json"])
     write_figure(results, paths["figure1.html"], references)
     paths["summary.md"].write_text(summary_markdown(results, meta, references, generalisation))

@@ -62,7 +62,7 @@ def _named(message: str) -> str:
     field = name.split("[")[0]
     if field in bounds.PATIENT:
         return f"{_request_field('patient.' + name)} {rest}"
-    if field in bounds.SETTINGS or field in ("initial_params", "centre", "solver",
+    if field in bounds.SETTINGS or field in ("initial_params", "centre", "placement", "recommend", "solver",
                                              "solver_revision"):
         return f"{_request_field(name)} {rest}"
     return message

@@ -101,10 +101,8 @@ class QueryView {
     this.section.dataset.kind = query.kind;
     this.heading.textContent = query.kind === "pair" ? "Which treatment is better?" : "Rank these treatments";
     const { progress } = query;
-    clear(this.stats).append(
-      h("span", { class: "stat", dataset: { stat: "answers", value: String(progress.n_answers) } },
-        h("strong", {}, `Answer ${progress.n_answers + 1}`), ` of ${progress.planned_answers} planned`),
-      stat("treatments shown", query.n_calls), stat("comparisons", query.n_comparisons));
+    clear(this.stats).append(answerCounter(progress),
+      stat("treatments shown", treatmentsShown(query)), stat("comparisons", query.n_comparisons));
     this.renderProgress(progress);
     this.renderConflicts(query);
     this.undoButton.disabled = query.n_answers === 0;
@@ -349,6 +347,22 @@ class QueryView {
 }
 
 const SINGULAR = { "treatments shown": "treatment shown", comparisons: "comparison" };
+
+/** "Answer 12 of 30 planned"; past the plan, "Answer 33: 3 beyond the 30 planned". */
+function answerCounter(progress) {
+  const next = progress.n_answers + 1;
+  const planned = progress.planned_answers;
+  const beyond = next - planned;
+  return h("span", { class: "stat", dataset: { stat: "answers", value: String(progress.n_answers) } },
+    h("strong", {}, `Answer ${next}`),
+    beyond > 0 ? `: ${beyond} beyond the ${planned} planned` : ` of ${planned} planned`);
+}
+
+/** Distinct treatments the clinician has seen, this query's included (ids number them in
+ * the order they were first demonstrated; the first query shows the start and a new one). */
+function treatmentsShown(query) {
+  return Math.max(query.n_calls, ...query.policies.map((p) => p.id + 1));
+}
 
 function stat(name, value) {
   const text = value === 1 ? SINGULAR[name] || name : name;
