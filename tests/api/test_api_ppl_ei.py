@@ -37,6 +37,11 @@ def test_the_stored_config_writes_out_the_method_defaults(client):
     assert created["config"]["rounds"] == 400 and created["config"]["prior_scale"] == 3.0
     paper = client.post("/api/sessions", json={"name": "paper", "method": "ppl"}).json()
     assert (paper["config"]["rounds"], paper["config"]["C"]) == (20, 1000.0)
+    # New ppl-ei sessions confirm a pair-mode winner; the paper's ppl places as SPEC §5.
+    assert (created["config"]["placement"], paper["config"]["placement"]) == ("confirm", "binary")
+    chosen = client.post("/api/sessions", json={"name": "binary",
+                                                "settings": {"placement": "binary"}}).json()
+    assert chosen["config"]["placement"] == "binary"
 
 
 @pytest.mark.parametrize("body, field", [
@@ -116,4 +121,4 @@ def test_an_unknown_placement_is_a_422_naming_the_choices(client):
     response = client.post("/api/sessions", json={"name": "x", "settings": {
         "placement": "sometimes"}})
     assert response.status_code == 422
-    assert "settings.placement must be one of binary, best" in response.json()["detail"]
+    assert "settings.placement must be one of binary, best, confirm" in response.json()["detail"]

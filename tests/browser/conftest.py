@@ -27,6 +27,7 @@ import pytest
 
 from prefpolicy.api import Settings, create_app
 from prefpolicy.api.frontend import mount_frontend
+from prefpolicy.service.accounts import SignInPolicy
 
 # Debian's chromium package; Playwright's own browser download is not available here.
 CHROMIUM = Path(shutil.which("chromium") or "/usr/bin/chromium")
@@ -66,7 +67,12 @@ def live_server(tmp_path_factory):
     import uvicorn
 
     workdir = tmp_path_factory.mktemp("browser-server")
-    app = create_app(Settings(database_url=f"sqlite:///{workdir / 'app.sqlite'}"))
+    # Every test signs in from 127.0.0.1 on this one server: the per-address limit of
+    # failed sign-ins (tests/api/test_api_security.py) would otherwise count the wrong
+    # passwords of every test before, and of every repetition of the suite.
+    sign_in = SignInPolicy(max_failures_per_client=10_000)
+    app = create_app(Settings(database_url=f"sqlite:///{workdir / 'app.sqlite'}",
+                              sign_in=sign_in))
     mount_frontend(app)  # a no-op once create_app mounts the app itself
     # Port 0: the kernel picks a free port, read back once the server listens.
     server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=0, log_level="warning"))

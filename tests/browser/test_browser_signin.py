@@ -7,6 +7,7 @@ browser logs itself; the tests that start signed out allow that line.
 """
 
 import re
+import uuid
 
 import pytest
 
@@ -15,6 +16,10 @@ pytest.importorskip("playwright.sync_api", reason="browser tests need Playwright
 from app_driver import open_view, screenshot, sign_in
 from factories import FAST
 from playwright.sync_api import expect
+
+
+def unique(name: str) -> str:
+    return f"{name}-{uuid.uuid4().hex[:6]}"
 
 UNAUTHORIZED = r"status of 401"
 
@@ -31,11 +36,12 @@ def expect_signed_out(page):
 
 def test_sign_in_with_a_password_shows_only_ones_own_sessions(signed_out_page, live_server):
     page = signed_out_page
-    name, password = "dr-okafor", "oncology-ward-7"
+    # Names of their own: the server lives for the whole run (and its repetitions).
+    name, password = unique("dr-okafor"), "oncology-ward-7"
     token = live_server.add_user(name, password)
     mine = live_server.client(token).post("/api/sessions", json={
         "name": "Okafor's ward", "seed": 1, "settings": FAST}).json()
-    other_token = live_server.add_user("dr-lindqvist", "another-long-one")
+    other_token = live_server.add_user(unique("dr-lindqvist"), "another-long-one")
     theirs = live_server.client(other_token).post("/api/sessions", json={
         "name": "Lindqvist's ward", "seed": 1, "settings": FAST}).json()
 
@@ -131,7 +137,7 @@ def test_an_ended_sign_in_asks_again_and_returns_to_the_view(page, live_server):
 
 def test_too_many_failed_sign_ins_say_how_long_to_wait(signed_out_page, live_server):
     page = signed_out_page
-    name, password = "dr-moreau", "right-but-too-late"
+    name, password = unique("dr-moreau"), "right-but-too-late"
     live_server.add_user(name, password)
     # Someone guessed at this browser's sign-in before.
     for _ in range(live_server.app.state.accounts.policy.max_failures_per_name):

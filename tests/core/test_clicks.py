@@ -38,7 +38,7 @@ def test_a_config_stored_before_the_setting_reads_as_binary_placement():
     stored = LearnerConfig(method="ppl-ei").to_dict()
     del stored["placement"]
     assert LearnerConfig.from_dict(stored).placement == "binary"
-    with pytest.raises(ValueError, match="placement must be one of binary, best"):
+    with pytest.raises(ValueError, match="placement must be one of binary, best, confirm"):
         LearnerConfig(placement="sometimes")
 
 
@@ -71,3 +71,45 @@ def test_summary_rows_per_click_stop_at_the_clicks_every_run_reached():
     assert rows[1]["ppl"] == pytest.approx(np.mean(
         [by_run["ppl", k].click_scores[10] for k in range(3)]))
     assert "p(ppl-ei<ppl)" in rows[0]
+
+
+def test_a_winner_is_confirmed_against_the_runner_up_and_a_loser_placed_at_once():
+    learner = Learner(LearnerConfig(method="ppl-ei", query_mode="pair", placement="confirm",
+                                    recommend="posterior", **FAST), seed=5)
+    oracle = OracleExpert()
+    seen = {"won": 0, "lost": 0}
+    for _ in range(30):
+        query = learner.ask()
+        assert query.step == 0 and query.policies[1] == learner.best
+        order = learner.archive()
+        answer = oracle.answer(query)
+        learner.tell(answer)
+        won = answer[0] == [query.candidate] or answer[0] == (query.candidate,)
+        if won and len(order) > 1:
+            seen["won"] += 1
+            again = learner.ask()  # the same candidate, against the runner-up
+            assert (again.candidate, again.step) == (query.candidate, 1)
+            assert again.policies[1] == order[1]
+            learner.tell(oracle.answer(again))
+        else:
+            seen["lost"] += 1
+        assert learner.ask().step == 0  # placed: the next candidate is proposed
+    assert seen["won"] and seen["lost"]
+
+
+def test_the_posterior_recommendation_is_the_highest_posterior_mean():
+    learner = Learner(LearnerConfig(method="ppl-ei", query_mode="pair", recommend="posterior",
+                                    **FAST), seed=2)
+    judge = make_expert({"kind": "mistake", "epsilon": 0.3}, np.random.default_rng(0))
+    moved = 0
+    while learner.n_calls < 15:
+        before = learner.best
+        learner.tell(judge.answer(learner.ask()))
+        if learner.ask().step == 0:  # a placement ended: J_t was refitted
+            archive = range(learner.n_calls)
+            values = learner.utility(list(archive))
+            assert values[learner.best] == values.max()
+            moved += learner.best != before
+    assert moved
+    with pytest.raises(ValueError, match="recommend=posterior needs ppl-ei"):
+        LearnerConfig(method="ppl", recommend="posterior")

@@ -21,8 +21,8 @@ def children(server) -> list[int]:
     return [pid for pid in process_tree(server.process.pid)[1:] if connections(pid) is not None]
 
 
-def connections(pid: int) -> int | None:
-    """TCP connections the process holds open; None when it does not serve HTTP."""
+def sockets(pid: int) -> set[str] | None:
+    """The sockets the process holds open (their inodes); None when it does not serve HTTP."""
     try:
         cmdline = open(f"/proc/{pid}/cmdline", "rb").read()
     except OSError:
@@ -33,13 +33,21 @@ def connections(pid: int) -> int | None:
         fds = os.listdir(f"/proc/{pid}/fd")
     except OSError:  # it ended since
         return None
-    count = 0
+    found = set()
     for fd in fds:
         try:
-            count += os.readlink(f"/proc/{pid}/fd/{fd}").startswith("socket:")
+            target = os.readlink(f"/proc/{pid}/fd/{fd}")
         except OSError:
-            pass
-    return count
+            continue
+        if target.startswith("socket:"):
+            found.add(target)
+    return found
+
+
+def connections(pid: int) -> int | None:
+    """How many sockets the process holds open; None when it does not serve HTTP."""
+    held = sockets(pid)
+    return None if held is None else len(held)
 
 
 def alive(pid: int) -> bool:
@@ -54,14 +62,16 @@ def test_connections_opened_together_reach_both_workers(tmp_path):
     try:
         pids = children(server)
         assert len(pids) == 2
-        before = {pid: connections(pid) for pid in pids}
+        before = {pid: sockets(pid) for pid in pids}
         opened = [socket.create_connection(("127.0.0.1", server.port)) for _ in range(32)]
         request = f"GET /api/health HTTP/1.1\r\nHost: 127.0.0.1:{server.port}\r\n\r\n".encode()
         for sock in opened:
             sock.sendall(request)
         for sock in opened:
             assert sock.recv(4096).startswith(b"HTTP/1.1 200")
-        taken = {pid: connections(pid) - before[pid] for pid in pids}
+        # The sockets each worker opened since: a connection it held before (the start-up
+        # health check's, say) may close meanwhile, so totals would not subtract.
+        taken = {pid: len(sockets(pid) - before[pid]) for pid in pids}
         assert sum(taken.values()) == 32 and min(taken.values()) >= 4, taken
         for sock in opened:
             sock.close()

@@ -41,9 +41,11 @@ def settings_schema() -> dict:
                        "posterior mean utility after each refit, weighing every answer)."}
     props["placement"] = {
         "enum": list(PLACEMENTS), "title": "placement",
-        "description": "Pair mode: after a candidate loses to the best, binary goes on placing "
-                       "it in the archive's order (up to 1 + log2 n clicks); best stops "
-                       "there and proposes the next one (one click per proposal)."}
+        "description": "Pair mode, after a candidate's first comparison (against the best): "
+                       "binary places a winner and goes on placing a loser in the archive's "
+                       "order (up to 1 + log2 n clicks); best places either (one click a "
+                       "proposal); confirm places a loser and compares a winner once more, "
+                       "with the runner-up."}
     props["solver"] = {"enum": list(SOLVERS), "title": "solver",
                        "description": "How ppl and ppl-parametric solve the RankSVM problem (P): "
                                       "exactly (the default) or with liblinear."}

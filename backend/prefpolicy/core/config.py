@@ -24,11 +24,15 @@ from .ranking.exact import REVISIONS
 METHODS = ("ppl-ei", "ppl", "ppl-parametric", "es")
 DEFAULT_METHOD = "ppl-ei"
 CENTRES = ("fixed", "moving")
-# How pair mode places a candidate that loses to the best (see LearnerConfig.placement).
-PLACEMENTS = ("binary", "best")
+# How pair mode places a candidate after its first comparison (LearnerConfig.placement).
+PLACEMENTS = ("binary", "best", "confirm")
 # Which policy is the best (the recommendation, the centre of self-training, the one a
 # candidate is compared with first): see LearnerConfig.recommend.
 RECOMMENDS = ("winner", "posterior")
+# What new ppl-ei sessions of the service use where the core keeps the paper's default
+# (docs/clicks.md: per click better than binary placement at every checkpoint with an
+# exact expert, and far less hurt by an expert who errs).
+NEW_SESSION_SETTINGS = {"ppl-ei": {"placement": "confirm"}}
 # Solvers of the RankSVM problem (P) of ppl and ppl-parametric: the same problem,
 # solved exactly (certified by the optimality conditions of every pair), or by
 # liblinear's dual coordinate descent, which may stop at max_iter short of the optimum.
@@ -113,13 +117,17 @@ class LearnerConfig:
         the first revision, which :meth:`from_dict` reads a config stored
         without this setting with, so that its session replays bit for bit
         (as sessions stored with 2 do with 2).
-    placement : {"binary", "best"}, default="binary"
-        ``pair`` mode: how a candidate that loses its first comparison, against the
-        best, is placed.  ``binary`` (SPEC §5, and every session stored before the
-        setting) goes on comparing it, a binary insertion into the archive's order
-        (up to 1 + ⌈log₂ n⌉ clicks); ``best`` stops there: the candidate is known only
-        to be worse than the best, and the next one is proposed (one click each).
-        Other query modes place the candidate with one answer either way.
+    placement : {"binary", "best", "confirm"}, default="binary"
+        ``pair`` mode: how a candidate is placed after its first comparison, against
+        the best.  ``binary`` (SPEC §5, and every session stored before the setting):
+        a winner is placed, a loser compared on, a binary insertion into the
+        archive's order (up to 1 + ⌈log₂ n⌉ clicks).  ``best``: placed either way,
+        one click a proposal (a loser is known only to be worse than the best).
+        ``confirm``: a loser is placed, a winner (the new best) compared once more,
+        with the runner-up: every improvement then rests on two answers, and one
+        wrong click that crowned a worse candidate is met by a second that
+        contradicts it (the cycle they make is left out of J_t's constraints).
+        Other query modes place the candidate with one answer whatever this says.
     recommend : {"winner", "posterior"}, default="winner"
         Which archive policy is the best: the recommendation, the centre of the
         self-training and the first a candidate is compared with.  ``winner`` (the

@@ -112,9 +112,12 @@ def advance(mode: str, placement: Placement, ranking: Ranking,
     """Next placement state after an answer, or None when the candidate is placed.
 
     ``rule`` is the config's ``placement``: ``"best"`` places a pair-mode candidate
-    with its first answer, against the best, whatever it is."""
+    with its first answer, against the best, whatever it is; ``"confirm"`` places a
+    loser with that answer too, and asks a winner once more, against the runner-up."""
     if mode != "pair" or rule == "best":
         return None
+    if rule == "confirm":
+        return _confirmation(placement, ranking)
     cand = placement.candidate
     probe = _probe(placement)
     level = next(i for i, lv in enumerate(ranking) if cand in lv)
@@ -131,3 +134,16 @@ def advance(mode: str, placement: Placement, ranking: Ranking,
     if lo >= hi:
         return None
     return Placement(cand, placement.order, lo, hi, placement.step + 1)
+
+
+def _confirmation(placement: Placement, ranking: Ranking) -> Placement | None:
+    """The ``confirm`` rule: after a win against the best, one comparison with the
+    runner-up (``order[1]``, probed as the middle of [1, 2)); else placed."""
+    if placement.step > 0 or len(placement.order) < 2:
+        return None
+    cand, best = placement.candidate, placement.order[0]
+    level = next(i for i, lv in enumerate(ranking) if cand in lv)
+    other = next(i for i, lv in enumerate(ranking) if best in lv)
+    if level >= other:
+        return None
+    return Placement(cand, placement.order, 1, 2, 1)

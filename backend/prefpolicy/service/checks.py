@@ -9,7 +9,12 @@ from contextlib import contextmanager
 
 import numpy as np
 
-from ..core.config import DEFAULT_SOLVER, SOLVER_REVISION, constant_dose_params
+from ..core.config import (
+    DEFAULT_SOLVER,
+    NEW_SESSION_SETTINGS,
+    SOLVER_REVISION,
+    constant_dose_params,
+)
 from ..core.experts import expert_spec, make_expert
 from ..core.learner import LearnerConfig
 from ..core.preferences import AnswerError
@@ -28,9 +33,11 @@ def learner_config(*, method: str, query_mode: str, ranking_size: int, patient: 
         raise Invalid(f"settings.{clash[0]} is set by the top-level field, not in settings")
     settings = _integral(settings)
     try:
-        # A new session gets today's solver; from_dict reads a config without one as stored.
+        # A new session gets today's solver and its method's new-session settings;
+        # from_dict reads a config without them as it was stored.
         config = LearnerConfig.from_dict({"solver": DEFAULT_SOLVER,
-                                          "solver_revision": SOLVER_REVISION, **settings,
+                                          "solver_revision": SOLVER_REVISION,
+                                          **NEW_SESSION_SETTINGS.get(method, {}), **settings,
                                           "method": method, "query_mode": query_mode,
                                           "ranking_size": ranking_size, "patient": dict(patient),
                                           "cohort": dict(cohort or {})})
