@@ -150,7 +150,7 @@ def test_every_learner_setting_has_a_range():
 
     numeric = {f.name for f in fields(LearnerConfig)} - {
         "method", "query_mode", "centre", "patient", "bins", "initial_params", "cohort",
-        "solver", "solver_revision", "placement", "recommend"}
+        "solver", "solver_revision", "placement", "ranking_members", "recommend"}
     assert numeric == set(bounds.SETTINGS)
     assert json.dumps(bounds.table())  # plain data
 
@@ -229,7 +229,11 @@ def test_the_exact_solver_is_priced_by_its_own_model_and_its_fallback_above_cert
 
 
 def test_auto_counts_each_answers_own_cost_and_stops_before_five_seconds_of_them(client):
-    sid = make_session(client, settings={"rounds": 1, "offspring": 1})["id"]
+    # Binary placement: a loser's further answers refit nothing, so that the answers' own
+    # cost is most of what stops the run (with placement="confirm" nearly every answer
+    # refits J_t, and the refits stop it at about 125).
+    sid = make_session(client, settings={"rounds": 1, "offspring": 1,
+                                         "placement": "binary"})["id"]
     response = client.post(f"/api/sessions/{sid}/auto", json={"n": 200})
     assert response.status_code == 200, response.text
     per_answer = bounds.ANSWER_NS + bounds.PATIENT_ANSWER_NS

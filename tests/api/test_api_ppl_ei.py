@@ -39,6 +39,8 @@ def test_the_stored_config_writes_out_the_method_defaults(client):
     assert (paper["config"]["rounds"], paper["config"]["C"]) == (20, 1000.0)
     # New ppl-ei sessions confirm a pair-mode winner; the paper's ppl places as SPEC §5.
     assert (created["config"]["placement"], paper["config"]["placement"]) == ("confirm", "binary")
+    assert (created["config"]["ranking_members"], paper["config"]["ranking_members"]) == \
+        ("top", "spread")
     chosen = client.post("/api/sessions", json={"name": "binary",
                                                 "settings": {"placement": "binary"}}).json()
     assert chosen["config"]["placement"] == "binary"

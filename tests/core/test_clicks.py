@@ -113,3 +113,22 @@ def test_the_posterior_recommendation_is_the_highest_posterior_mean():
     assert moved
     with pytest.raises(ValueError, match="recommend=posterior needs ppl-ei"):
         LearnerConfig(method="ppl", recommend="posterior")
+
+
+def test_a_ranking_of_the_top_shows_the_next_best_not_the_worst():
+    spread = Learner(LearnerConfig(method="ppl-ei", query_mode="ranking", **FAST), seed=4)
+    top = Learner(LearnerConfig(method="ppl-ei", query_mode="ranking",
+                                ranking_members="top", **FAST), seed=4)
+    oracle = OracleExpert()
+    worst_every_time = True
+    for _ in range(10):
+        order = top.archive()
+        query = top.ask()
+        assert query.policies == (query.candidate, *order[:3])
+        spread_query = spread.ask()
+        worst_every_time &= spread.archive()[-1] in spread_query.policies
+        top.tell(oracle.answer(query))
+        spread.tell(oracle.answer(spread_query))
+    assert worst_every_time  # what "spread" does, and "top" does not
+    with pytest.raises(ValueError, match="ranking_members must be one of spread, top"):
+        LearnerConfig(ranking_members="worst")

@@ -3,7 +3,7 @@
 
 from __future__ import annotations
 
-from ..core.config import PLACEMENTS, RECOMMENDS, SOLVERS
+from ..core.config import PLACEMENTS, RANKING_MEMBERS, RECOMMENDS, SOLVERS
 from ..core.policy import N_PARAMS
 from ..core.ranking.exact import REVISIONS
 from ..service import bounds
@@ -34,6 +34,11 @@ def settings_schema() -> dict:
              for name, (low, high) in bounds.SETTINGS.items()
              if name != "ranking_size"}  # a top-level field of the body
     props["centre"] = {"enum": ["fixed", "moving"], "title": "centre"}
+    props["ranking_members"] = {
+        "enum": list(RANKING_MEMBERS), "title": "ranking_members",
+        "description": "Ranking mode: the archive policies shown beside the new one and the "
+                       "best: spread evenly along the archive's order (its worst included) "
+                       "or the next best ones (top)."}
     props["recommend"] = {
         "enum": list(RECOMMENDS), "title": "recommend",
         "description": "Which policy is the best: winner (the candidate once it beats the "

@@ -29,10 +29,14 @@ PLACEMENTS = ("binary", "best", "confirm")
 # Which policy is the best (the recommendation, the centre of self-training, the one a
 # candidate is compared with first): see LearnerConfig.recommend.
 RECOMMENDS = ("winner", "posterior")
+# Which archive policies a ranking query shows beside the best (LearnerConfig.ranking_members).
+RANKING_MEMBERS = ("spread", "top")
 # What new ppl-ei sessions of the service use where the core keeps the paper's default
-# (docs/clicks.md: per click better than binary placement at every checkpoint with an
-# exact expert, and far less hurt by an expert who errs).
-NEW_SESSION_SETTINGS = {"ppl-ei": {"placement": "confirm"}}
+# (docs/clicks.md: confirm is per click better than binary placement at every checkpoint
+# with an exact expert, and far less hurt by an expert who errs; a ranking of the top
+# does as well as the spread with an exact expert, better with one who errs, and does
+# not show the worst treatment every time).
+NEW_SESSION_SETTINGS = {"ppl-ei": {"placement": "confirm", "ranking_members": "top"}}
 # Solvers of the RankSVM problem (P) of ppl and ppl-parametric: the same problem,
 # solved exactly (certified by the optimality conditions of every pair), or by
 # liblinear's dual coordinate descent, which may stop at max_iter short of the optimum.
@@ -128,6 +132,10 @@ class LearnerConfig:
         wrong click that crowned a worse candidate is met by a second that
         contradicts it (the cycle they make is left out of J_t's constraints).
         Other query modes place the candidate with one answer whatever this says.
+    ranking_members : {"spread", "top"}, default="spread"
+        ``ranking`` mode: the archive policies shown beside the candidate and the
+        best.  ``spread`` (SPEC §5, and every session stored before the setting):
+        evenly along the archive's order, its worst included; ``top``: the next best.
     recommend : {"winner", "posterior"}, default="winner"
         Which archive policy is the best: the recommendation, the centre of the
         self-training and the first a candidate is compared with.  ``winner`` (the
@@ -180,6 +188,7 @@ class LearnerConfig:
     gamma: float = 1e-3
     centre: str = "fixed"
     placement: str = "binary"
+    ranking_members: str = "spread"
     recommend: str = "winner"
     solver: str = DEFAULT_SOLVER
     solver_revision: int = SOLVER_REVISION
@@ -202,6 +211,9 @@ class LearnerConfig:
         if self.placement not in PLACEMENTS:
             raise ValueError(f"placement must be one of {', '.join(PLACEMENTS)}, "
                              f"got {self.placement!r}")
+        if self.ranking_members not in RANKING_MEMBERS:
+            raise ValueError(f"ranking_members must be one of {', '.join(RANKING_MEMBERS)}, "
+                             f"got {self.ranking_members!r}")
         if self.recommend not in RECOMMENDS:
             raise ValueError(f"recommend must be one of {', '.join(RECOMMENDS)}, "
                              f"got {self.recommend!r}")

@@ -158,7 +158,8 @@ class Learner(Saving):
 
     def ask(self) -> Query:
         """The open query: which policies to show, candidate first."""
-        ids = queries.shown(self.config.query_mode, self._placement, self.config.ranking_size)
+        ids = queries.shown(self.config.query_mode, self._placement, self.config.ranking_size,
+                            self.config.ranking_members)
         return Query(index=len(self.answers), kind=self.config.query_mode,
                      candidate=self._placement.candidate, policies=ids,
                      trajectories=tuple(self._trajectories[i] for i in ids),

@@ -7,7 +7,8 @@
     of n costs at most 1 + ⌈log2 n⌉ clicks.
 ``ranking``
     The new policy with up to k − 1 archive policies (always the current
-    best, the others spread evenly along the archive's order), ordered at once.
+    best; the others spread evenly along the archive's order, or the next best
+    ones: ``ranking_members``), ordered at once.
 ``archive``
     The new policy with the whole archive (the paper's emulated setting).
 """
@@ -80,13 +81,21 @@ def start(candidate: int, order: list[int]) -> Placement:
     return Placement(candidate, tuple(order), 0, len(order), 0)
 
 
-def shown(mode: str, placement: Placement, ranking_size: int) -> tuple[int, ...]:
-    """The ids a query shows, candidate first."""
+def shown(mode: str, placement: Placement, ranking_size: int,
+          members: str = "spread") -> tuple[int, ...]:
+    """The ids a query shows, candidate first.
+
+    ``members`` is the config's ``ranking_members``: a ranking's others beside the best,
+    ``"spread"`` evenly along the archive's order (its worst included), ``"top"`` the
+    next best ones."""
     order = placement.order
     if mode == "archive":
         return (placement.candidate, *order)
     if mode == "ranking":
-        others = _spread(order[1:], ranking_size - 2)
+        if members == "top":
+            others = tuple(order[1:ranking_size - 1])
+        else:
+            others = _spread(order[1:], ranking_size - 2)
         return (placement.candidate, order[0], *others)
     if mode == "pair":
         return (placement.candidate, order[_probe(placement)])
