@@ -19,8 +19,8 @@ from starlette.datastructures import Headers
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 BODY_METHODS = {"POST", "PUT", "PATCH"}
-# The deepest request of the API nests 5 levels (settings.cohort.patients[k].tumor0);
-# an export 6.  Thirty-two leaves room for what later versions add.
+# A creation's cohort.patients[k] nests 4 levels deep, an export's
+# session.config.cohort.patients[k] 6.  Thirty-two leaves room for what later versions add.
 MAX_DEPTH = 32
 # Values (array items and object members) of one body: an ordinary request holds at most
 # a few thousand (a cohort of 64 patients, a ranking of 1000 ids); an import holds every
@@ -49,7 +49,8 @@ def json_shape(body: bytes) -> Shape:
     containers plus one) of the JSON text ``body``, without parsing it.
 
     Exact for valid JSON; for text that is not, a bound that the parser then refuses
-    anyway.  Linear in the size, in C loops (regex, translate, numpy): about 10 ms a MiB.
+    anyway.  Linear in the size, in C loops (regex, translate, numpy): 4 to 17 ms a MiB
+    as measured, more for a text of many short strings.
     """
     structure = _STRING.sub(b"", body).translate(None, _NOT_STRUCTURE)
     commas = structure.count(b",")
