@@ -8,8 +8,11 @@ binds the port itself with ``SO_REUSEPORT``, and the kernel spreads new
 connections over the workers' sockets.  The parent holds the port bound (not
 listening, so it takes no connection) for as long as it runs, starts the
 workers, starts a worker again when one dies (and gives up when one cannot
-start its app, or they keep dying), and stops them all on SIGINT or SIGTERM.  A worker dies with the parent (Linux's parent-death signal), so that
-a killed server leaves no process behind.  Where ``SO_REUSEPORT`` is missing,
+start its app, or they keep dying), and stops them all on SIGINT or SIGTERM, each
+finishing the requests under way.  A worker whose parent dies without stopping it (a
+crash, SIGKILL) is killed at once by Linux's parent-death signal, as its parent was:
+a graceful stop could take longer than any bound on a loaded machine, and a killed
+server must leave no process behind.  Where ``SO_REUSEPORT`` is missing,
 ``prefpolicy serve`` uses uvicorn's own workers (see :func:`available`).
 """
 
@@ -68,7 +71,7 @@ def _die_with_parent(parent: int) -> None:
     import ctypes
 
     PR_SET_PDEATHSIG = 1
-    ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
     if os.getppid() != parent:  # the parent died before the signal was asked for
         os._exit(0)
 
