@@ -26,6 +26,10 @@ def patient_schema(schema: dict) -> None:
     schema["additionalProperties"] = False
 
 
+def _choice(name: str, values, description: str) -> dict:
+    return {"enum": list(values), "title": name, "description": description}
+
+
 def settings_schema() -> dict:
     """The documented schema of ``settings``: every learner setting with its range.
     The service checks the same ranges (with messages that name them) at every entry."""
@@ -34,23 +38,21 @@ def settings_schema() -> dict:
              for name, (low, high) in bounds.SETTINGS.items()
              if name != "ranking_size"}  # a top-level field of the body
     props["centre"] = {"enum": ["fixed", "moving"], "title": "centre"}
-    props["ranking_members"] = {
-        "enum": list(RANKING_MEMBERS), "title": "ranking_members",
-        "description": "Ranking mode: the archive policies shown beside the new one and the "
-                       "best: spread evenly along the archive's order (its worst included) "
-                       "or the next best ones (top)."}
-    props["recommend"] = {
-        "enum": list(RECOMMENDS), "title": "recommend",
-        "description": "Which policy is the best: winner (the candidate once it beats the "
-                       "best, else the expert's first) or posterior (ppl-ei: the highest "
-                       "posterior mean utility after each refit, weighing every answer)."}
-    props["placement"] = {
-        "enum": list(PLACEMENTS), "title": "placement",
-        "description": "Pair mode, after a candidate's first comparison (against the best): "
-                       "binary places a winner and goes on placing a loser in the archive's "
-                       "order (up to 1 + log2 n clicks); best places either (one click a "
-                       "proposal); confirm places a loser and compares a winner once more, "
-                       "with the runner-up."}
+    props["ranking_members"] = _choice(
+        "ranking_members", RANKING_MEMBERS,
+        "Ranking mode: the archive policies shown beside the new one and the best: spread "
+        "evenly along the archive's order (its worst included) or the next best ones (top).")
+    props["recommend"] = _choice(
+        "recommend", RECOMMENDS,
+        "Which policy is the best: winner (the candidate once it beats the best, else the "
+        "expert's first) or posterior (ppl-ei: the highest posterior mean utility after "
+        "each refit, weighing every answer).")
+    props["placement"] = _choice(
+        "placement", PLACEMENTS,
+        "Pair mode, after a candidate's first comparison (against the best): binary places "
+        "a winner and goes on placing a loser in the archive's order (up to 1 + log2 n "
+        "clicks); best places either (one click a proposal); confirm places a loser and "
+        "compares a winner once more, with the runner-up.")
     props["solver"] = {"enum": list(SOLVERS), "title": "solver",
                        "description": "How ppl and ppl-parametric solve the RankSVM problem (P): "
                                       "exactly (the default) or with liblinear."}

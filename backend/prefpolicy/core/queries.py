@@ -129,8 +129,7 @@ def advance(mode: str, placement: Placement, ranking: Ranking,
         return _confirmation(placement, ranking)
     cand = placement.candidate
     probe = _probe(placement)
-    level = next(i for i, lv in enumerate(ranking) if cand in lv)
-    other_level = next(i for i, lv in enumerate(ranking) if placement.order[probe] in lv)
+    level, other_level = _level(ranking, cand), _level(ranking, placement.order[probe])
     if level == other_level:
         return None  # tied with the probe: placed beside it
     lo, hi = placement.lo, placement.hi
@@ -150,9 +149,11 @@ def _confirmation(placement: Placement, ranking: Ranking) -> Placement | None:
     runner-up (``order[1]``, probed as the middle of [1, 2)); else placed."""
     if placement.step > 0 or len(placement.order) < 2:
         return None
-    cand, best = placement.candidate, placement.order[0]
-    level = next(i for i, lv in enumerate(ranking) if cand in lv)
-    other = next(i for i, lv in enumerate(ranking) if best in lv)
-    if level >= other:
+    if _level(ranking, placement.candidate) >= _level(ranking, placement.order[0]):
         return None
-    return Placement(cand, placement.order, 1, 2, 1)
+    return Placement(placement.candidate, placement.order, 1, 2, 1)
+
+
+def _level(ranking: Ranking, pid: int) -> int:
+    """The level of ``ranking`` (0 the best) that holds ``pid``."""
+    return next(i for i, members in enumerate(ranking) if pid in members)

@@ -53,13 +53,16 @@ def import_size_error(body: bytes) -> str | None:
     ``"first_query"``, and nothing else has either.  Their quoted forms cannot stand
     inside a JSON string, whose quotes are escaped, so counting them counts answers and
     policies (a key spelled with ``\\u`` escapes is missed, and left to
-    :func:`check_import_size` after the parse): some 10 ms for 64 MiB.
+    :func:`check_import_size` after the parse): two scans of the bytes.
     """
-    answers = body.count(b'"query_id"')
+    return _count_error(body.count(b'"query_id"'), body.count(b'"first_query"'))
+
+
+def _count_error(answers: int, policies: int) -> str | None:
+    """Why an export of that many answers and policies is too large to import, or None."""
     if answers > MAX_IMPORT_ANSWERS:
         return (f"answers: the export has {answers:,} answers; an import re-runs at most "
                 f"{MAX_IMPORT_ANSWERS} in one request")
-    policies = body.count(b'"first_query"')
     if policies > MAX_IMPORT_POLICIES:
         return (f"policies: the export has {policies:,}; an import takes at most "
                 f"{MAX_IMPORT_POLICIES}")
@@ -73,18 +76,14 @@ def check_import_size(data: object) -> None:
     parse.  What is malformed is left to the full validation that follows."""
     if not isinstance(data, Mapping):
         return
-    answers = data.get("answers")
+    answers, queries, policies = (data.get(k) for k in ("answers", "queries", "policies"))
     answers = answers if isinstance(answers, list) else []
-    if len(answers) > MAX_IMPORT_ANSWERS:
-        raise Invalid(f"answers: the export has {len(answers):,} answers; an import re-runs "
-                      f"at most {MAX_IMPORT_ANSWERS} in one request")
-    queries, policies = data.get("queries"), data.get("policies")
+    problem = _count_error(len(answers), len(policies) if isinstance(policies, list) else 0)
+    if problem is not None:
+        raise Invalid(problem)
     if isinstance(queries, list) and len(queries) > len(answers) + 1:
         raise Invalid(f"queries: the export has {len(queries):,}; an export of "
                       f"{len(answers)} answers has {len(answers) + 1}")
-    if isinstance(policies, list) and len(policies) > MAX_IMPORT_POLICIES:
-        raise Invalid(f"policies: the export has {len(policies):,}; an import takes at most "
-                      f"{MAX_IMPORT_POLICIES}")
     ranked = sum(len(level) for a in answers if isinstance(a, Mapping)
                  and isinstance(a.get("ranking"), list)
                  for level in a["ranking"] if isinstance(level, list))
