@@ -25,3 +25,16 @@ export function seenText(seen) {
 export function seenCue(seen) {
   return seen ? h("span", { class: "seen-cue", "data-seen": "" }, ` · ${seenText(seen)}`) : null;
 }
+
+/** "practically the same as treatment B (#4)": a shown treatment no one could tell from another. */
+export function sameCue(sameAs, shown) {
+  if (sameAs === null || sameAs === undefined) return null;
+  const other = shown.find((p) => p.id === sameAs);
+  const name = other ? `treatment ${other.label} (#${sameAs})` : `treatment #${sameAs}`;
+  return h("span", { class: "same-cue", "data-same": String(sameAs) }, ` · practically the same as ${name}`);
+}
+
+/** "You can stop: …", from the posterior's chance that the next answers find a better treatment. */
+export function stopCallout(stop) {
+  return h("p", { class: "callout callout-done", "data-stop": "" }, stop.text);
+}

@@ -45,8 +45,10 @@ def settings_schema() -> dict:
     props["recommend"] = _choice(
         "recommend", RECOMMENDS,
         "Which policy is the best: winner (the candidate once it beats the best, else the "
-        "expert's first) or posterior (ppl-ei: the highest posterior mean utility after "
-        "each refit, weighing every answer).")
+        "expert's first), posterior (ppl-ei: the highest posterior mean utility after "
+        "each refit, weighing every answer) or evidence (ppl-ei: the best moves on with "
+        "the comparisons won; the recommendation is the policy every answer makes most "
+        "likely the best, with that probability).")
     props["placement"] = _choice(
         "placement", PLACEMENTS,
         "Pair mode, after a candidate's first comparison (against the best): binary places "

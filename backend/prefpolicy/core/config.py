@@ -20,6 +20,7 @@ from .policy import N_PARAMS
 from .queries import QUERY_MODES
 from .ranking.base import SOLVERS
 from .ranking.exact import REVISIONS
+from .sameness import MAX_TOLERANCE, TOLERANCE
 
 METHODS = ("ppl-ei", "ppl", "ppl-parametric", "es")
 DEFAULT_METHOD = "ppl-ei"
@@ -28,15 +29,18 @@ CENTRES = ("fixed", "moving")
 PLACEMENTS = ("binary", "best", "confirm")
 # Which policy is the best (the recommendation, the centre of self-training, the one a
 # candidate is compared with first): see LearnerConfig.recommend.
-RECOMMENDS = ("winner", "posterior")
+RECOMMENDS = ("winner", "posterior", "evidence")
 # Which archive policies a ranking query shows beside the best (LearnerConfig.ranking_members).
 RANKING_MEMBERS = ("spread", "top")
 # What new ppl-ei sessions of the service use where the core keeps the paper's default
 # (docs/clicks.md: confirm is per click better than binary placement at every checkpoint
 # with an exact expert, and far less hurt by an expert who errs; a ranking of the top
 # does as well as the spread with an exact expert, better with one who errs, and does
-# not show the worst treatment every time).
-NEW_SESSION_SETTINGS = {"ppl-ei": {"placement": "confirm", "ranking_members": "top"}}
+# not show the worst treatment every time; a treatment practically the same as one shown
+# is not proposed; the recommendation weighs every answer, so that an expert who errs
+# does not get a worse one as answers accumulate).
+NEW_SESSION_SETTINGS = {"ppl-ei": {"placement": "confirm", "ranking_members": "top",
+                                   "tolerance": TOLERANCE, "recommend": "evidence"}}
 # Solvers of the RankSVM problem (P) of ppl and ppl-parametric: the same problem,
 # solved exactly (certified by the optimality conditions of every pair), or by
 # liblinear's dual coordinate descent, which may stop at max_iter short of the optimum.
@@ -136,14 +140,18 @@ class LearnerConfig:
         ``ranking`` mode: the archive policies shown beside the candidate and the
         best.  ``spread`` (SPEC §5, and every session stored before the setting):
         evenly along the archive's order, its worst included; ``top``: the next best.
-    recommend : {"winner", "posterior"}, default="winner"
+    recommend : {"winner", "posterior", "evidence"}, default="winner"
         Which archive policy is the best: the recommendation, the centre of the
         self-training and the first a candidate is compared with.  ``winner`` (the
         paper's, and every session stored before the setting): the candidate once it
         beats the best, else the policy the expert put first.  ``posterior``
         (``ppl-ei`` only): after every refit of J_t, the archive policy of the
         highest posterior mean utility, which weighs every answer, so that one wrong
-        click cannot crown a treatment the other answers rank lower.
+        click cannot crown a treatment the other answers rank lower.  ``evidence``
+        (``ppl-ei`` only) leaves the best to the comparisons won, as ``winner``, and
+        recommends the placed policy every answer makes most likely the best
+        (:mod:`~prefpolicy.core.evidence`), with that probability: the search moves
+        on from the last win, the clinician is recommended what all the answers say.
     centre : {"fixed", "moving"}, default="fixed"
         ``fixed``: all self-training offspring perturb the current best
         policy; ``moving``: after each round the centre moves to the best
@@ -158,6 +166,13 @@ class LearnerConfig:
         ``ppl-ei``: τ of a Gaussian likelihood that two tied policies' utilities
         are close (⟨w, μ_i − μ_j⟩ ~ N(0, τ²)); None, the default, ignores ties
         as ``ppl`` does.
+    tolerance : float, optional
+        ``ppl-ei``: treatments practically the same within it
+        (:mod:`~prefpolicy.core.sameness`: peaks and survival curves within this
+        much) are not proposed again: of the self-training offspring, one
+        practically the same as a policy shown already is left out, unless all
+        are.  None, the default (and every session stored before the setting),
+        proposes any; in [0, 0.5].
     initial_params : sequence of 41 floats, optional
         θ of the first policy; by default a N(0, I) draw.  Zeros are the
         constant dose 0.5 (see :func:`constant_dose_params`).
@@ -195,6 +210,7 @@ class LearnerConfig:
     prior_scale: float = 3.0
     restart_share: float = 0.5
     tie_scale: float | None = None
+    tolerance: float | None = None
     initial_params: tuple[float, ...] | None = None
     patient: Mapping = field(default_factory=dict)
     bins: Mapping = field(default_factory=dict)
@@ -217,8 +233,8 @@ class LearnerConfig:
         if self.recommend not in RECOMMENDS:
             raise ValueError(f"recommend must be one of {', '.join(RECOMMENDS)}, "
                              f"got {self.recommend!r}")
-        if self.recommend == "posterior" and self.method != "ppl-ei":
-            raise ValueError(f"recommend=posterior needs ppl-ei's posterior utility; "
+        if self.recommend != "winner" and self.method != "ppl-ei":
+            raise ValueError(f"recommend={self.recommend} needs ppl-ei's posterior utility; "
                              f"{self.method} recommends the winner")
         if self.solver not in SOLVERS:
             raise ValueError(f"solver must be one of {', '.join(SOLVERS)}, got {self.solver!r}")
@@ -240,6 +256,8 @@ class LearnerConfig:
             _positive("C", self.C)
         if self.tie_scale is not None:
             _positive("tie_scale", self.tie_scale)
+        if self.tolerance is not None:
+            _check_tolerance(self.tolerance, self.method)
         share = self.restart_share
         if isinstance(share, bool) or not (isinstance(share, (int, float)) and 0 <= share <= 1):
             raise ValueError(f"restart_share must be a number in [0, 1], got {share!r}")
@@ -358,6 +376,15 @@ def _check_cohort(cohort, patient: Mapping) -> None:
     if size is None:
         raise ValueError("cohort.size is required to draw a cohort (1 … 64 patients)")
     check_distribution(cohort.get("distribution", DEFAULT_DISTRIBUTION))
+
+
+def _check_tolerance(value, method: str) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) \
+            or not 0 <= value <= MAX_TOLERANCE:
+        raise ValueError(f"tolerance must be a number in [0, {MAX_TOLERANCE}], got {value!r}")
+    if method != "ppl-ei":
+        raise ValueError(f"tolerance needs ppl-ei's proposals; {method} shows every "
+                         f"treatment it proposes")
 
 
 def _plain(value):

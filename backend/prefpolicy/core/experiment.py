@@ -97,7 +97,7 @@ def run_once(config: LearnerConfig, run: int, calls: int, expert: Mapping | str 
     learner_seed, expert_seed = run_seeds(seed, run)
     learner = Learner(config, seed=learner_seed)
     judge = make_expert(expert, np.random.default_rng(expert_seed))
-    score = float(learner.trajectory(learner.best).score())
+    score = float(learner.trajectory(learner.recommended).score())
     scores, by_click = [score], [score]
 
     def more() -> bool:
@@ -106,7 +106,7 @@ def run_once(config: LearnerConfig, run: int, calls: int, expert: Mapping | str 
     while more():
         before = learner.n_calls
         learner.tell(judge.answer(learner.ask()))
-        score = float(learner.trajectory(learner.best).score())
+        score = float(learner.trajectory(learner.recommended).score())
         # The clicks of this answer bought the recommendation it left; before its last
         # click the clinician still had the one before.
         gap = learner.n_comparisons - len(by_click)
@@ -114,8 +114,8 @@ def run_once(config: LearnerConfig, run: int, calls: int, expert: Mapping | str 
         if learner.n_calls > before:
             scores.append(score)
     return RunResult(label or config.method, run, np.asarray(scores),
-                     learner.params(learner.best), learner.n_comparisons, len(learner.conflicts),
-                     np.asarray(by_click))
+                     learner.params(learner.recommended), learner.n_comparisons,
+                     len(learner.conflicts), np.asarray(by_click))
 
 
 def run_batch(methods: Sequence[str], runs: int, calls: int, *,

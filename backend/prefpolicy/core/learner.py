@@ -36,9 +36,10 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 
 import numpy as np
+from scipy import special
 from sklearn.metrics.pairwise import rbf_kernel
 
-from . import queries
+from . import evidence, queries
 from .bayes import BradleyTerryRanker, expected_improvement
 from .cancer import Trajectory
 from .config import CENTRES, DEFAULT_C, METHODS, LearnerConfig, constant_dose_params
@@ -47,6 +48,7 @@ from .policy import N_PARAMS
 from .preferences import AnswerError, PreferenceGraph, Ranking, linear_extension, normalize_ranking
 from .queries import Query
 from .ranking.estimators import KernelRankSVM, LinearRankSVM
+from .sameness import practically_same
 from .saving import FULL_STATE_VERSION, STATE_VERSION, Saving
 
 __all__ = ["CENTRES", "DEFAULT_C", "FULL_STATE_VERSION", "METHODS", "STATE_VERSION", "Learner",
@@ -89,6 +91,7 @@ class Learner(Saving):
         self._pending_fit: tuple | None = None
         self._posterior: BradleyTerryRanker | None = None
         self._improved = False
+        self._recommendation: tuple | None = None  # (answers, policies, pid, probability)
         self._es_queue = np.empty((0, N_PARAMS))
         self._es_improved = False
         self._n_archive = 1
@@ -123,6 +126,59 @@ class Learner(Saving):
     @property
     def candidate(self) -> int:
         return self._placement.candidate
+
+    @property
+    def recommended(self) -> int:
+        """The policy recommended to the clinician: the best, or with
+        ``recommend="evidence"`` the one every answer makes most likely the best."""
+        return self.recommendation()[0]
+
+    def recommendation(self) -> tuple[int, float | None]:
+        """The recommended policy and the probability that it is the best of those
+        placed (:mod:`~prefpolicy.core.evidence`); None where the recommendation is the
+        best, from the comparisons won."""
+        if self.config.recommend != "evidence":
+            return self.best, None
+        # The placed policies, and a candidate that answers compared already.
+        shown = self._n_archive + (self._placement.step > 0)
+        key = (len(self.answers), shown)
+        if self._recommendation is None or self._recommendation[:2] != key:
+            pid, p = evidence.recommend(self._features[:shown], self.answers,
+                                        self.config.prior_scale, self.seed)
+            self._recommendation = (*key, pid, p)
+        return self._recommendation[2], self._recommendation[3]
+
+    def improvement_chance(self) -> float | None:
+        """``ppl-ei``: the posterior probability that the candidate on show is better
+        than the best (fitted on the answers up to its proposal); else None."""
+        if self.config.method != "ppl-ei":
+            return None
+        x = self._features[[self._placement.candidate]]
+        mean, std = self._last_posterior().difference_moments(x, self._features[self.best])
+        if std[0] > 0:
+            return float(special.ndtr(mean[0] / std[0]))
+        return float(mean[0] > 0)
+
+    def _last_posterior(self) -> BradleyTerryRanker:
+        """``ppl-ei``'s posterior as its last fit left it (fitted again after a restore,
+        the same deterministic fit, without touching J_t)."""
+        self._ensure_utility()
+        if self._posterior is None:
+            proposed = self.answers[: len(self.answers) - self._placement.step]
+            graph = PreferenceGraph(len(self._params))
+            graph.add_all(proposed)
+            n = self._n_archive
+            pairs = graph.pairs()
+            pairs = pairs[(pairs < n).all(axis=1)]
+            self._posterior = self._posterior_fit(n, pairs, proposed)
+        return self._posterior
+
+    def _posterior_fit(self, n: int, pairs: np.ndarray,
+                       answers: Sequence[Ranking]) -> BradleyTerryRanker:
+        cfg = self.config
+        ties = self._tie_pairs(n, answers) if cfg.tie_scale is not None else None
+        return BradleyTerryRanker(prior_scale=cfg.prior_scale, tie_scale=cfg.tie_scale).fit(
+            self._features[:n], pairs=pairs, ties=ties)
 
     def params(self, pid: int) -> np.ndarray:
         return self._params[self._check_id(pid)].copy()
@@ -159,7 +215,7 @@ class Learner(Saving):
     def ask(self) -> Query:
         """The open query: which policies to show, candidate first."""
         ids = queries.shown(self.config.query_mode, self._placement, self.config.ranking_size,
-                            self.config.ranking_members)
+                            self.config.ranking_members, self._same)
         return Query(index=len(self.answers), kind=self.config.query_mode,
                      candidate=self._placement.candidate, policies=ids,
                      trajectories=tuple(self._trajectories[i] for i in ids),
@@ -242,10 +298,7 @@ class Learner(Saving):
                 self._features[:n], pairs=pairs)
             self._utility = model.coef_
         elif cfg.method == "ppl-ei":
-            ties = self._tie_pairs(n, answers) if cfg.tie_scale is not None else None
-            self._posterior = BradleyTerryRanker(
-                prior_scale=cfg.prior_scale, tie_scale=cfg.tie_scale).fit(
-                self._features[:n], pairs=pairs, ties=ties)
+            self._posterior = self._posterior_fit(n, pairs, answers)
             # Before the first answer J is the prior's mean, 0, as for ``ppl``.
             self._utility = self._posterior.coef_ if len(pairs) else None
         else:
@@ -309,7 +362,14 @@ class Learner(Saving):
             traj = self.env.rollout(kids)
             mean, std = self._posterior.visit_difference_moments(
                 visited_cells(traj, self.layout), self._features[self.best])
-            k = int(np.argmax(expected_improvement(mean, std)))
+            value = expected_improvement(mean, std)
+            if cfg.tolerance is not None:
+                # A treatment practically the same as one shown already asks nothing new.
+                known = self._batch(range(self._n_archive))
+                same = practically_same(traj, known, cfg.tolerance).any(axis=1)
+                if not same.all():
+                    value = np.where(same, -np.inf, value)
+            k = int(np.argmax(value))
             self._append(kids[k : k + 1], traj[k : k + 1])
             return
         archive = self._features[: self._n_archive]
@@ -336,6 +396,22 @@ class Learner(Saving):
             if value[k] > centre_value:
                 centre, centre_value = kids[k], float(value[k])
         self._append(best_theta[None], best_traj)
+
+    @property
+    def _same(self) -> Callable[[int, int], bool] | None:
+        """Whether two policies' treatments are practically the same (None: no tolerance)."""
+        tol = self.config.tolerance
+        if tol is None:
+            return None
+        return lambda a, b: bool(practically_same(self._trajectories[a],
+                                                  self._trajectories[b], tol)[0, 0])
+
+    def _batch(self, pids) -> Trajectory:
+        """The treatments of policies ``pids`` as one batch."""
+        items = [self._trajectories[i] for i in pids]
+        return Trajectory(*(np.stack([getattr(t, name) for t in items])
+                            for name in ("tumor", "toxicity", "dose", "survival")),
+                          cohort=items[0].cohort)
 
     def _featurize(self, theta: np.ndarray, traj: Trajectory) -> np.ndarray:
         if self.config.method == "ppl-parametric":

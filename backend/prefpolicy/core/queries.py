@@ -15,6 +15,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -82,24 +83,40 @@ def start(candidate: int, order: list[int]) -> Placement:
 
 
 def shown(mode: str, placement: Placement, ranking_size: int,
-          members: str = "spread") -> tuple[int, ...]:
+          members: str = "spread",
+          same: Callable[[int, int], bool] | None = None) -> tuple[int, ...]:
     """The ids a query shows, candidate first.
 
     ``members`` is the config's ``ranking_members``: a ranking's others beside the best,
     ``"spread"`` evenly along the archive's order (its worst included), ``"top"`` the
-    next best ones."""
+    next best ones, leaving out any that ``same`` (if given) says is practically the
+    same as one chosen already."""
     order = placement.order
     if mode == "archive":
         return (placement.candidate, *order)
     if mode == "ranking":
         if members == "top":
-            others = tuple(order[1:ranking_size - 1])
+            others = _distinct_top(placement, ranking_size, same)
         else:
             others = _spread(order[1:], ranking_size - 2)
         return (placement.candidate, order[0], *others)
     if mode == "pair":
         return (placement.candidate, order[_probe(placement)])
     raise ValueError(f"unknown query mode {mode!r}; expected one of {', '.join(QUERY_MODES)}")
+
+
+def _distinct_top(placement: Placement, ranking_size: int,
+                  same: Callable[[int, int], bool] | None) -> tuple[int, ...]:
+    """The next best after the best, each unlike the ones chosen before it."""
+    if same is None:
+        return tuple(placement.order[1:ranking_size - 1])
+    chosen = [placement.candidate, placement.order[0]]
+    for pid in placement.order[1:]:
+        if len(chosen) >= ranking_size:
+            break
+        if not any(same(pid, other) for other in chosen):
+            chosen.append(pid)
+    return tuple(chosen[2:])
 
 
 def _probe(p: Placement) -> int:

@@ -131,6 +131,7 @@ class Saving:
         if utility is not _REFIT:
             self._utility = None if utility is None else np.asarray(utility, dtype=float)
         self._posterior = None  # refitted by the next placement, before it is needed
+        self._recommendation = None  # drawn again when read: the same figures
         self._es_queue = np.asarray(state["es"]["queue"], dtype=float).reshape(-1, N_PARAMS)
         self._es_improved = bool(state["es"]["improved"])
         return self

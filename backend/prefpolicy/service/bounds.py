@@ -20,6 +20,7 @@ import math
 from ..core.cohort import MAX_PATIENTS
 from ..core.config import MAX_DOSE, MIN_DOSE, LearnerConfig
 from ..core.features import BinLayout
+from ..core.sameness import MAX_TOLERANCE
 from .errors import brief
 
 # name: (low, high); a low bound in OPEN_LOW is excluded (the value must exceed it).
@@ -37,6 +38,7 @@ SETTINGS = {
     "prior_scale": (1e-3, 1e3),
     "restart_share": (0.0, 1.0),
     "tie_scale": (1e-3, 1e3),
+    "tolerance": (0.0, MAX_TOLERANCE),
 }
 OPEN_LOW = {"increase"}
 PATIENT = {

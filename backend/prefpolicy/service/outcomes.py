@@ -23,7 +23,10 @@ from functools import lru_cache
 
 import numpy as np
 
+from ..core.cancer import Trajectory
 from ..core.config import LearnerConfig
+from ..core.evidence import FEW, STOP_BELOW, stop_chance
+from ..core.sameness import TOLERANCE, practically_same
 from .describe import cohort_treatment, treatment
 
 SURVIVAL_MONTH = 6
@@ -196,3 +199,60 @@ def progress_since(n: int, changed: int, planned: int) -> dict:
     return {"n_answers": n, "planned_answers": planned, "done": n >= planned,
             "answers_since_better": since,
             "stale": since >= STALE_AFTER}
+
+
+def recommended(summary: Mapping) -> int:
+    """The policy a summary recommends (one stored before the key: its best)."""
+    return int(summary.get("recommended", summary["best"]))
+
+
+def stop_advice(summary: Mapping) -> dict | None:
+    """Whether the clinician can stop, from the posterior (``ppl-ei``; None for other
+    methods and summaries stored before the figure): the chance that the next
+    :data:`~prefpolicy.core.evidence.FEW` proposals find a better treatment."""
+    p = summary.get("improvement_chance")
+    if p is None or summary["query"]["step"] != 0:
+        return None
+    chance = stop_chance(p)
+    percent = max(1, round(100 * chance)) if chance >= 0.005 else 0
+    said = "below 1%" if percent == 0 else f"about {percent}%"
+    can_stop = chance < STOP_BELOW
+    if can_stop:
+        text = (f"You can stop: the chance that the next {FEW} treatments include a better "
+                f"one is {said}. You may go on answering.")
+    else:
+        text = f"The chance that the next {FEW} treatments include a better one is {said}."
+    return {"can_stop": can_stop, "chance": chance, "few": FEW, "text": text}
+
+
+def confidence_text(confidence: float | None, n_shown: int) -> str | None:
+    """How sure the recommendation is, in words (None: no figure)."""
+    if confidence is None:
+        return None
+    percent = min(99, max(1, round(100 * confidence)))
+    return (f"From all your answers, the probability that this is the best of the "
+            f"{n_shown} treatments shown is about {percent}%.")
+
+
+def as_trajectory(trajectory: Mapping) -> Trajectory:
+    """A stored trajectory (``Trajectory.to_dict``) as the core's, a batch of one."""
+    cohort = is_cohort(trajectory)
+    dose = [row[:-1] for row in trajectory["dose"]] if cohort else trajectory["dose"][:-1]
+    return Trajectory(*(np.asarray([values], dtype=float) for values in (
+        trajectory["tumor"], trajectory["toxicity"], dose, trajectory["survival"])),
+        cohort=cohort)
+
+
+def alike(shown: Sequence[tuple[int, Mapping]], tolerance: float | None) -> dict[int, int]:
+    """For each shown treatment (id, stored trajectory) practically the same as one
+    shown before it in the list, that one's id (the session's tolerance, else the
+    default one)."""
+    tol = TOLERANCE if tolerance is None else float(tolerance)
+    batches = [as_trajectory(traj) for _, traj in shown]
+    out: dict[int, int] = {}
+    for k in range(1, len(shown)):
+        for j in range(k):
+            if practically_same(batches[k], batches[j], tol)[0, 0]:
+                out[shown[k][0]] = shown[j][0]
+                break
+    return out

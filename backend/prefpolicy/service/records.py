@@ -83,6 +83,8 @@ def utilities(summaries: Mapping[int, Mapping], stored: Mapping[int, list | None
 
 def summarize(learner: Learner) -> dict:
     query = learner.ask()
+    recommended, confidence = learner.recommendation()
+    chance = learner.improvement_chance()
     return {
         "query": {"id": query.index, "kind": query.kind, "step": query.step,
                   "candidate": int(query.candidate), "policies": [int(p) for p in query.policies]},
@@ -90,6 +92,11 @@ def summarize(learner: Learner) -> dict:
         "n_comparisons": learner.n_comparisons, "best": int(learner.best),
         "sigma": float(learner.sigma), "alpha": float(learner.alpha),
         "conflicts": [[int(p) for p in group] for group in learner.conflicts],
+        # The policy recommended, and its probability of being the best (None: the
+        # best from the comparisons won, as every session before these keys).
+        "recommended": int(recommended), "confidence": confidence,
+        # ppl-ei: the posterior probability that the candidate on show is better.
+        "improvement_chance": chance,
     }
 
 

@@ -47,6 +47,7 @@ from .describe import utility_regions
 from .errors import Conflict, Invalid, NotFound, ServiceError
 from .exchange import Exchange
 from .learners import LearnerCache
+from .outcomes import recommended
 from .records import (
     answered_again,
     learner_after,
@@ -277,7 +278,7 @@ class Service:
             summaries = repo.summaries(sid)
             emulated = row.expert["kind"] == "emulated"
             display = display_of(row)
-            bests = {summaries[a.seq + 1]["best"] for a in answers}
+            bests = {recommended(summaries[a.seq + 1]) for a in answers}
             best_rows = repo.policies(sid, sorted(bests))
             outcomes = {pid: outcome_view(p.trajectory, display) for pid, p in best_rows.items()}
             entries = []
@@ -290,9 +291,10 @@ class Service:
                     "source": a.source, "expert": a.expert, "answered_at": a.created_at,
                     "sigma": after["sigma"], "alpha": after["alpha"],
                     "n_calls": after["n_calls"], "n_comparisons": after["n_comparisons"],
-                    "best": after["best"], "conflicts": after["conflicts"],
-                    "best_score": best_rows[after["best"]].score if emulated else None,
-                    "best_outcome": outcomes[after["best"]], "note": a.note,
+                    "best": after["best"], "recommended": recommended(after),
+                    "conflicts": after["conflicts"],
+                    "best_score": best_rows[recommended(after)].score if emulated else None,
+                    "best_outcome": outcomes[recommended(after)], "note": a.note,
                 })
             return {"session_id": sid, "emulated": emulated, "open_query_id": len(answers),
                     "entries": entries}
@@ -321,8 +323,8 @@ class Service:
         with self.db.read() as repo:
             row = owned_session(repo, user, sid)
             summary = summary_at(repo, row, repo.n_answers(sid))
-            policy = repo.policy(sid, summary["best"])
-            recommendation = recommendation_view(repo, row, policy, summary["n_answers"])
+            policy = repo.policy(sid, recommended(summary))
+            recommendation = recommendation_view(repo, row, policy, summary)
         layout = BinLayout(**row.config["bins"])
         tumor = np.linspace(0.0, layout.tumor_width * layout.tumor_bins, DOSE_MAP_POINTS)
         toxicity = np.linspace(0.0, layout.toxicity_width * layout.toxicity_bins,

@@ -12,12 +12,16 @@ from ..core.config import LearnerConfig
 from ..store import Repository
 from .describe import comparison
 from .outcomes import (
+    alike,
     central_course,
     cohort_view,
+    confidence_text,
     described,
     display_settings,
     progress_since,
+    recommended,
     reference_view,
+    stop_advice,
 )
 
 
@@ -120,6 +124,10 @@ def query_view(repo: Repository, row, summary: Mapping) -> dict:
     if query["kind"] != "archive":
         with closing(repo.shown_rankings(row.id, query["id"], query["policies"])) as earlier:
             seen = seen_before(earlier, {pid: stored[pid].first_seq for pid in query["policies"]})
+    # The candidate first, then the others as shown: each said to be practically the
+    # same as the first one before it that it is.
+    same = alike([(pid, stored[pid].trajectory) for pid in query["policies"]],
+                 row.config.get("tolerance"))
     asked = row.config["ranking_size"]
     explain = None
     if query["kind"] == "ranking" and len(query["policies"]) < asked:
@@ -130,22 +138,29 @@ def query_view(repo: Repository, row, summary: Mapping) -> dict:
         "candidate": query["candidate"], "best": summary["best"],
         "n_answers": summary["n_answers"], "n_calls": summary["n_calls"],
         "n_comparisons": summary["n_comparisons"], "conflicts": summary["conflicts"],
+        "recommended": recommended(summary),
         "policies": [{**shown, **treatment_view(stored[shown["id"]].trajectory, display),
-                      "seen": seen.get(shown["id"])}
+                      "seen": seen.get(shown["id"]), "same_as": same.get(shown["id"])}
                      for shown in shown_view(query["policies"], summary["best"])],
+        "stop": stop_advice(summary),
         "reference": reference_view(row.config, row.seed, display),
         "progress": progress_view(repo, row, summary["n_answers"], display),
         "explain": explain,
     }
 
 
-def recommendation_view(repo: Repository, row, policy, n_answers: int) -> dict:
-    """The best policy's figures, in words, beside the reference treatment."""
+def recommendation_view(repo: Repository, row, policy, summary: Mapping) -> dict:
+    """The recommended policy's figures, in words, beside the reference treatment; how
+    sure the recommendation is, and whether the clinician can stop."""
     display = display_of(row)
     shown = treatment_view(policy.trajectory, display)
     reference = reference_view(row.config, row.seed, display)
+    confidence = summary.get("confidence")
     return {**shown, "reference": reference, "comparison": comparison(shown["outcome"], reference),
-            "progress": progress_view(repo, row, n_answers, display)}
+            "progress": progress_view(repo, row, summary["n_answers"], display),
+            "confidence": confidence,
+            "confidence_text": confidence_text(confidence, summary["n_calls"]),
+            "stop": stop_advice(summary)}
 
 
 def policy_view(policy) -> dict:

@@ -7,6 +7,7 @@ import { h, append, fmt, saveBlob } from "../dom.js";
 import { trajectoryChart, doseMapChart, describeTrajectory, progressChart, sizeRange,
   survivalRange } from "../charts.js";
 import { showError, showNotice } from "../notify.js";
+import { stopCallout } from "../captions.js";
 import { cohortCourses, fanLabel, fanOptions, patientStrip, patientTable } from "../cohort.js";
 
 export async function mount(root, ctx) {
@@ -65,6 +66,8 @@ export async function mount(root, ctx) {
           `(treatment #${best.id}) gives `,
       h("strong", {}, outcome.summary), "."),
     best.comparison ? h("p", { class: "comparison", "data-comparison": "" }, capitalise(best.comparison), ".") : null,
+    best.confidence_text ? h("p", { class: "confidence", "data-confidence": "" }, best.confidence_text) : null,
+    best.stop?.can_stop ? stopCallout(best.stop) : null,
     progress.stale ? h("p", { class: "callout callout-info", "data-stale": "" },
       `No better treatment found in the last ${progress.answers_since_better} answers.`) : null,
     h("dl", { class: "facts" },

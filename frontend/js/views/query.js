@@ -9,7 +9,7 @@ import { api } from "../api.js";
 import { h, append, clear } from "../dom.js";
 import { trajectoryChart, trajectoryLegend, sizeRange, survivalRange, purge } from "../charts.js";
 import { cohortCourses, fanLabel, fanOptions, patientStrip } from "../cohort.js";
-import { caption, seenCue, seenText, shortCaption } from "../captions.js";
+import { caption, sameCue, seenCue, seenText, shortCaption, stopCallout } from "../captions.js";
 import { present } from "../presentation.js";
 import { RankingEditor } from "../ranking.js";
 import { showError, showNotice, clearAlerts, clearNotice, announce } from "../notify.js";
@@ -103,7 +103,7 @@ class QueryView {
     const { progress } = query;
     clear(this.stats).append(answerCounter(progress),
       stat("treatments shown", treatmentsShown(query)), stat("comparisons", query.n_comparisons));
-    this.renderProgress(progress);
+    this.renderProgress(progress, query.stop);
     this.renderConflicts(query);
     this.undoButton.disabled = query.n_answers === 0;
     const shown = present(this.session.id, query.id, query.policies);
@@ -125,9 +125,10 @@ class QueryView {
     this.firstRender = false;
   }
 
-  renderProgress(progress) {
+  renderProgress(progress, stop) {
     clear(this.progress);
     const parts = [];
+    if (stop?.can_stop) parts.push(stopCallout(stop));
     if (progress.done) {
       parts.push(h("div", { class: "callout callout-done", "data-done": "" },
         h("strong", {}, `The ${progress.planned_answers} planned answers are given.`),
@@ -158,7 +159,8 @@ class QueryView {
   figure(policy, range, height, extraClass = "") {
     const chart = h("div", { class: "chart" });
     const fig = h("figure", { class: `chart-card ${extraClass}`.trim(), dataset: { label: policy.label, policyId: String(policy.id) } },
-      chart, h("figcaption", {}, caption(policy.outcome), seenCue(policy.seen)));
+      chart, h("figcaption", {}, caption(policy.outcome), seenCue(policy.seen),
+        sameCue(policy.same_as, this.query.policies)));
     const draw = () => {
       const title = `Treatment ${policy.label}`;
       trajectoryChart(chart, policy.trajectory, { title, range: range.size,

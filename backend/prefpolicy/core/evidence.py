@@ -1,0 +1,100 @@
+"""The recommendation from everything the expert answered, and how sure it is.
+
+The search of ``ppl-ei`` moves on from the last comparison won: a candidate
+that beats the best becomes the centre of the next proposals, and the first
+treatment the next one is compared with.  That is what makes it fast, and
+what makes one wrong click costly: the treatment it crowned is recommended
+until a later answer dethrones it, and an expert who errs now and then
+crowns worse treatments ever more often as the better ones get rare.
+
+The recommendation of ``recommend="evidence"`` weighs every answer instead.
+The utilities of the policies shown are those of the Bayesian pairwise model
+of :mod:`~prefpolicy.core.bayes`, fitted on every comparison each answer
+stated, as often as it was stated (not on the transitive closure of the
+answers, which turns one wrong click into many constraints, nor with
+contradictions left out: a contradiction is two answers, both evidence).
+The recommendation is the policy of the highest posterior mean utility,
+and its probability of being the best of those shown is estimated by
+drawing the utilities from the Laplace posterior, with a generator of its
+own seeded by the run's seed and the number of answers: the same answers
+give the same figure, and the learner's own draws are never touched.
+
+When to stop (:func:`stop_chance`): the candidate on show is the one of
+thousands simulated that the posterior expects to improve most on the best.
+p, the posterior probability that it is better, is the search's own estimate
+of its chance; the chance that one of the next :data:`FEW` proposals is
+better is read as 1 − (1 − p)^FEW, as if each were as promising as this one
+(the search proposes the most promising first, so this errs on the side of
+going on).  Below :data:`STOP_BELOW` the clinician is told they can stop.
+Every candidate differs visibly from every treatment shown (the session's
+tolerance), so a better one is a difference the clinician can see.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from .bayes import BradleyTerryRanker
+from .preferences import Ranking, strict_pairs
+
+# The utility of policy i is ⟨w, μ_i⟩ + e_i, e_i ~ N(0, (ITEM_SCALE·s)²): a term of its
+# own beside the features', so that the answers about a policy weigh more than how
+# alike its visits are to others' (a linear utility alone recommended, with an exact
+# expert, other than the winner of every comparison: docs/clicks.md).
+ITEM_SCALE = 0.2
+# Seeds the draws of the probability of being best, with the run's seed and the answers.
+EVIDENCE_STREAM = 0xE71D
+# The probability of being best is drawn for the policies of the highest posterior mean
+# (the others' share is below what DRAWS can tell), this many times.
+SHORTLIST = 8
+DRAWS = 4000
+# "You can stop" once the chance that the next FEW proposals find a better treatment
+# is below STOP_BELOW (docs/clicks.md: how often that stops too early, measured).
+FEW = 5
+STOP_BELOW = 0.05
+
+
+def stated_pairs(answers: Sequence[Ranking], n: int) -> np.ndarray:
+    """Every (better, worse) pair of policies below ``n`` that each answer stated, with
+    repetitions, in the answers' order."""
+    rows = [strict_pairs(answer) for answer in answers]
+    pairs = np.concatenate(rows) if rows else np.empty((0, 2), dtype=np.int64)
+    return pairs[(pairs < n).all(axis=1)].reshape(-1, 2)
+
+
+def recommend(features: np.ndarray, answers: Sequence[Ranking], prior_scale: float,
+              seed: int) -> tuple[int, float]:
+    """The policy (a row of ``features``) the answers make most likely the best, and
+    the probability that it is the best of the rows."""
+    n = len(features)
+    pairs = stated_pairs(answers, n)
+    if n == 1 or len(pairs) == 0:
+        return 0, 1.0 / n
+    features = np.hstack([features, ITEM_SCALE * np.eye(n)])  # a term of each policy's own
+    model = BradleyTerryRanker(prior_scale=prior_scale).fit(features, pairs=pairs)
+    mean = features @ model.coef_
+    top = np.argsort(-mean, kind="stable")[:SHORTLIST]
+    z = features[top] @ model.basis_  # the shown policies lie in the basis's span
+    cov = z @ model.span_cov_ @ z.T
+    rng = np.random.default_rng([EVIDENCE_STREAM, int(seed), len(answers)])
+    draws = rng.multivariate_normal(mean[top], cov, size=DRAWS, method="cholesky") \
+        if _positive_definite(cov) else \
+        rng.multivariate_normal(mean[top], cov, size=DRAWS, method="eigh")
+    share = np.bincount(np.argmax(draws, axis=1), minlength=len(top)) / DRAWS
+    return int(top[0]), float(share[0])
+
+
+def _positive_definite(cov: np.ndarray) -> bool:
+    try:
+        np.linalg.cholesky(cov)
+    except np.linalg.LinAlgError:
+        return False
+    return True
+
+
+def stop_chance(p_better: float, few: int = FEW) -> float:
+    """The chance that one of the next ``few`` proposals is better than the best, from
+    ``p_better``, the posterior probability that the one on show is."""
+    return float(1.0 - (1.0 - p_better) ** few)
