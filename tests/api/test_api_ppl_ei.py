@@ -41,6 +41,10 @@ def test_the_stored_config_writes_out_the_method_defaults(client):
     assert (created["config"]["placement"], paper["config"]["placement"]) == ("confirm", "binary")
     assert (created["config"]["ranking_members"], paper["config"]["ranking_members"]) == \
         ("top", "spread")
+    # They leave out treatments practically the same as one shown, and recommend from
+    # every answer; ppl has neither.
+    assert (created["config"]["tolerance"], created["config"]["recommend"]) == (0.02, "evidence")
+    assert (paper["config"]["tolerance"], paper["config"]["recommend"]) == (None, "winner")
     chosen = client.post("/api/sessions", json={"name": "binary",
                                                 "settings": {"placement": "binary"}}).json()
     assert chosen["config"]["placement"] == "binary"
@@ -101,22 +105,30 @@ def test_a_session_exported_before_ppl_ei_imports_and_replays(client, method):
 
 
 BEFORE_PLACEMENT = FIXTURE.parent / "sessions-before-placement.json"
+BEFORE_EVIDENCE = FIXTURE.parent / "sessions-before-evidence.json"
+
+
+def _import_replays(client, doc) -> dict:
+    """Import an export (which re-runs every answer), check that it replays bit for bit
+    and keeps every policy, answer and query; its export again."""
+    response = client.post("/api/sessions/import", json=doc)
+    assert response.status_code == 201, response.text
+    sid = response.json()["id"]
+    assert client.get(f"/api/sessions/{sid}/replay").json() == \
+        {"identical": True, "n_answers": len(doc["answers"]), "divergence": None}
+    export = client.get(f"/api/sessions/{sid}/export").json()
+    assert [p["params"] for p in export["policies"]] == [p["params"] for p in doc["policies"]]
+    assert [a["ranking"] for a in export["answers"]] == [a["ranking"] for a in doc["answers"]]
+    assert [q["policies"] for q in export["queries"]] == [q["policies"] for q in doc["queries"]]
+    return export
 
 
 @pytest.mark.parametrize("case", ["ppl-ei pair", "ppl pair", "ppl-ei ranking"])
 def test_a_session_exported_before_the_placement_setting_replays_bit_for_bit(client, case):
     doc = json.loads(BEFORE_PLACEMENT.read_text())[case]
     assert "placement" not in doc["session"]["config"]
-    response = client.post("/api/sessions/import", json=doc)
-    assert response.status_code == 201, response.text  # the import re-ran every answer
-    sid = response.json()["id"]
-    assert client.get(f"/api/sessions/{sid}/replay").json() == \
-        {"identical": True, "n_answers": len(doc["answers"]), "divergence": None}
-    export = client.get(f"/api/sessions/{sid}/export").json()
+    export = _import_replays(client, doc)
     assert export["session"]["config"]["placement"] == "binary"
-    assert [p["params"] for p in export["policies"]] == [p["params"] for p in doc["policies"]]
-    assert [a["ranking"] for a in export["answers"]] == [a["ranking"] for a in doc["answers"]]
-    assert [q["policies"] for q in export["queries"]] == [q["policies"] for q in doc["queries"]]
 
 
 def test_an_unknown_placement_is_a_422_naming_the_choices(client):
@@ -124,3 +136,49 @@ def test_an_unknown_placement_is_a_422_naming_the_choices(client):
         "placement": "sometimes"}})
     assert response.status_code == 422
     assert "settings.placement must be one of binary, best, confirm" in response.json()["detail"]
+
+
+@pytest.mark.parametrize("case", ["ppl-ei pair", "ppl-ei ranking", "ppl pair"])
+def test_a_session_exported_before_the_tolerance_and_evidence_replays_bit_for_bit(client, case):
+    doc = json.loads(BEFORE_EVIDENCE.read_text())[case]
+    config = doc["session"]["config"]
+    assert "tolerance" not in config
+    export = _import_replays(client, doc)
+    assert (export["session"]["config"]["tolerance"], export["session"]["config"]["recommend"]) \
+        == (None, config["recommend"])
+    # The recommendation is the best of the comparisons won, as when it was recorded.
+    sid = export["session"]["id"]
+    best = client.get(f"/api/sessions/{sid}/best").json()
+    assert best["id"] == doc["answers"][-1]["best"]
+    assert best["confidence"] is None and best["confidence_text"] is None
+
+
+def test_a_new_session_says_how_sure_its_recommendation_is_and_when_to_stop(client):
+    sid = client.post("/api/sessions", json={"name": "stop", "seed": 3,
+                                             "settings": {"rounds": 20}}).json()["id"]
+    stops = []
+    for _ in range(40):
+        query = client.get(f"/api/sessions/{sid}/query").json()
+        assert query["recommended"] in [p["id"] for p in query["policies"]] or \
+            query["recommended"] < query["candidate"]
+        stops.append(query["stop"])
+        response = client.post(f"/api/sessions/{sid}/answers",
+                               json={"query_id": query["id"], "ranking": oracle_ranking(query)})
+        assert response.status_code in (200, 201), response.text
+    asked = [s for s in stops if s is not None]
+    assert asked and all(0 <= s["chance"] <= 1 and s["few"] == 5 for s in asked)
+    said = [s for s in asked if s["can_stop"]]
+    assert said, "an oracle's 40 answers never reached the stop"
+    assert said[-1]["text"].startswith("You can stop: the chance that the next 5 treatments ")
+    assert all(not s["text"].startswith("You can stop") for s in asked if not s["can_stop"])
+    best = client.get(f"/api/sessions/{sid}/best").json()
+    assert 0 < best["confidence"] <= 1
+    assert best["confidence_text"].startswith("From all your answers, the probability that "
+                                              "this is the best of the ")
+
+
+@pytest.mark.parametrize("value", [-0.1, 0.51, "wide"])
+def test_a_tolerance_outside_its_range_is_a_422_naming_it(client, value):
+    response = client.post("/api/sessions", json={"name": "x", "settings": {"tolerance": value}})
+    assert response.status_code == 422
+    assert "tolerance" in response.json()["detail"]

@@ -126,6 +126,19 @@ class ShownPolicyOut(ShownOut):
                                                            "for a cohort session.")
     seen: SeenOut | None = Field(description="Set when an earlier query showed it (not in "
                                              "archive mode, which shows every one).")
+    same_as: int | None = Field(
+        None, description="The id of a treatment shown before it in this query that it is "
+                          "practically the same as (peaks and survival within the session's "
+                          "tolerance, else 0.02), or null.")
+
+
+class StopOut(Out):
+    can_stop: bool = Field(description="True when the chance is below 5%: the page says "
+                                       "\"You can stop\"; answering may go on.")
+    chance: float = Field(description="The posterior's chance that one of the next `few` "
+                                      "treatments proposed is better than the best, in [0, 1].")
+    few: int = Field(description="How many next proposals the chance is about.")
+    text: str = Field(description="The advice in words.")
 
 
 class QueryOut(Out):
@@ -141,7 +154,12 @@ class QueryOut(Out):
     conflicts: list[list[int]] = Field(
         description="Groups of policies the answers order in a circle; their preferences "
                     "are left out of the utility until resolved.")
+    recommended: int = Field(description="The policy recommended now (the best, or with "
+                                         "recommend=evidence the one every answer makes "
+                                         "most likely the best).")
     policies: list[ShownPolicyOut]
+    stop: StopOut | None = Field(description="ppl-ei, at a new candidate: whether the "
+                                             "clinician can stop; else null.")
     reference: ReferenceOut | None
     progress: ProgressOut
     explain: str | None = Field(description="Why the query shows fewer treatments than asked.")
@@ -186,9 +204,13 @@ class HistoryEntryOut(Out):
     n_calls: int
     n_comparisons: int
     best: int
+    recommended: int = Field(description="The policy recommended after this answer (the best "
+                                         "but with recommend=evidence).")
     best_score: float | None = Field(
-        description="Emulated sessions: the true score of the best policy after this answer.")
-    best_outcome: OutcomeOut = Field(description="The best treatment's figures after this answer.")
+        description="Emulated sessions: the true score of the recommended policy after this "
+                    "answer.")
+    best_outcome: OutcomeOut = Field(description="The recommended treatment's figures after "
+                                                 "this answer.")
     note: str | None
     conflicts: list[list[int]]
 
@@ -223,6 +245,12 @@ class BestOut(PolicyOut):
     reference: ReferenceOut | None
     comparison: str | None = Field(description="The recommendation beside the reference.")
     progress: ProgressOut
+    confidence: float | None = Field(
+        None, description="recommend=evidence: the probability, from every answer, that this "
+                          "is the best of the treatments shown; else null.")
+    confidence_text: str | None = Field(None, description="The same in words.")
+    stop: StopOut | None = Field(None, description="Whether the clinician can stop (as the "
+                                                   "query says).")
 
 
 class RegionOut(Out):

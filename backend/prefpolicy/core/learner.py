@@ -186,6 +186,13 @@ class Learner(Saving):
     def trajectory(self, pid: int) -> Trajectory:
         return self._trajectories[self._check_id(pid)]
 
+    def treatments(self, pids) -> Trajectory:
+        """The treatments of policies ``pids`` as one batch."""
+        items = [self._trajectories[i] for i in pids]
+        return Trajectory(*(np.stack([getattr(t, name) for t in items])
+                            for name in ("tumor", "toxicity", "dose", "survival")),
+                          cohort=items[0].cohort)
+
     def archive(self) -> list[int]:
         """Ids of the placed policies, best first, consistent with the answers."""
         return linear_extension(self._graph_closure(), range(self._n_archive), self.best)
@@ -365,7 +372,7 @@ class Learner(Saving):
             value = expected_improvement(mean, std)
             if cfg.tolerance is not None:
                 # A treatment practically the same as one shown already asks nothing new.
-                known = self._batch(range(self._n_archive))
+                known = self.treatments(range(self._n_archive))
                 same = practically_same(traj, known, cfg.tolerance).any(axis=1)
                 if not same.all():
                     value = np.where(same, -np.inf, value)
@@ -405,13 +412,6 @@ class Learner(Saving):
             return None
         return lambda a, b: bool(practically_same(self._trajectories[a],
                                                   self._trajectories[b], tol)[0, 0])
-
-    def _batch(self, pids) -> Trajectory:
-        """The treatments of policies ``pids`` as one batch."""
-        items = [self._trajectories[i] for i in pids]
-        return Trajectory(*(np.stack([getattr(t, name) for t in items])
-                            for name in ("tumor", "toxicity", "dose", "survival")),
-                          cohort=items[0].cohort)
 
     def _featurize(self, theta: np.ndarray, traj: Trajectory) -> np.ndarray:
         if self.config.method == "ppl-parametric":
