@@ -49,7 +49,7 @@ def _pair_array(pairs, n: int, name: str) -> np.ndarray:
     return pairs
 
 
-def _laplacian(pairs: np.ndarray, weights: np.ndarray, n: int) -> np.ndarray:
+def laplacian(pairs: np.ndarray, weights: np.ndarray, n: int) -> np.ndarray:
     """Σ_k weights_k·(e_i − e_j)(e_i − e_j)ᵀ over pairs (i, j), as a dense n×n matrix."""
     i, j = pairs[:, 0], pairs[:, 1]
     flat = np.bincount(i * n + i, weights, n * n) + np.bincount(j * n + j, weights, n * n)
@@ -115,7 +115,7 @@ class BradleyTerryRanker(BaseEstimator):
         tie_lap = np.zeros((n, n))
         if len(ties):
             tau = float(self.tie_scale)
-            tie_lap = _laplacian(ties, np.full(len(ties), 1.0 / (tau * tau)), n)
+            tie_lap = laplacian(ties, np.full(len(ties), 1.0 / (tau * tau)), n)
         i, j = (pairs[:, 0], pairs[:, 1]) if len(pairs) else (np.empty(0, np.intp),) * 2
 
         def neg_log_post(v):
@@ -135,7 +135,7 @@ class BradleyTerryRanker(BaseEstimator):
             p_wrong = special.expit(-m)  # σ(−m): the gradient weight of each pair
             coeff = np.bincount(i, p_wrong, n) - np.bincount(j, p_wrong, n)
             grad = prior_prec * v - Z.T @ coeff + Z.T @ (tie_lap @ f)
-            lap = _laplacian(pairs, p_wrong * (1.0 - p_wrong), n) + tie_lap
+            lap = laplacian(pairs, p_wrong * (1.0 - p_wrong), n) + tie_lap
             hess = prior_prec * np.eye(r) + Z.T @ lap @ Z
             step = np.linalg.solve(hess, grad)
             decrement = float(grad @ step)
@@ -151,7 +151,7 @@ class BradleyTerryRanker(BaseEstimator):
             v, value = trial, trial_value
         f = Z @ v
         p = special.expit(f[i] - f[j])
-        lap = _laplacian(pairs, p * (1.0 - p), n) + tie_lap
+        lap = laplacian(pairs, p * (1.0 - p), n) + tie_lap
         hess = prior_prec * np.eye(r) + Z.T @ lap @ Z
         self.basis_ = basis
         self.span_cov_ = np.linalg.inv(hess)

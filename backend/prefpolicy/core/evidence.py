@@ -8,16 +8,26 @@ until a later answer dethrones it, and an expert who errs now and then
 crowns worse treatments ever more often as the better ones get rare.
 
 The recommendation of ``recommend="evidence"`` weighs every answer instead.
-The utilities of the policies shown are those of the Bayesian pairwise model
-of :mod:`~prefpolicy.core.bayes`, fitted on every comparison each answer
-stated, as often as it was stated (not on the transitive closure of the
-answers, which turns one wrong click into many constraints, nor with
-contradictions left out: a contradiction is two answers, both evidence).
-The recommendation is the policy of the highest posterior mean utility,
-and its probability of being the best of those shown is estimated by
-drawing the utilities from the Laplace posterior, with a generator of its
-own seeded by the run's seed and the number of answers: the same answers
-give the same figure, and the learner's own draws are never touched.
+The utilities u of the policies shown have the prior of
+:mod:`~prefpolicy.core.bayes`, u_i = ⟨w, μ_i⟩ with w ~ N(0, s²·I), plus a
+term of each policy's own, e_i ~ N(0, (ITEM_SCALE·s)²): the answers about a
+policy then weigh more than how alike its visits are to others' (with the
+features alone, an exact expert's winner was often not recommended).  Each
+comparison an answer stated counts, as often as it was stated (not the
+transitive closure of the answers, which turns one wrong click into many
+constraints, nor with contradictions left out: a contradiction is two
+answers, both evidence), with the likelihood of an expert who errs one
+time in ten whatever the difference (:data:`LAPSE`):
+
+    P(i stated above j) = LAPSE + (1 − 2·LAPSE)·σ(u_i − u_j),
+
+so that one wrong answer about two very different treatments is read as a
+slip, not as evidence that outweighs the others.  The recommendation is the
+policy of the highest utility at the posterior's mode, and its
+probability of being the best of those shown is estimated by drawing the
+utilities from the Laplace posterior, with a generator of its own seeded by
+the run's seed and the number of answers: the same answers give the same
+figure, and the learner's own draws are never touched.
 
 When to stop (:func:`stop_chance`): the candidate on show is the one of
 thousands simulated that the posterior expects to improve most on the best.
@@ -35,8 +45,9 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from scipy import special
 
-from .bayes import BradleyTerryRanker
+from .bayes import laplacian
 from .preferences import Ranking, strict_pairs
 
 # The utility of policy i is ⟨w, μ_i⟩ + e_i, e_i ~ N(0, (ITEM_SCALE·s)²): a term of its
@@ -44,6 +55,10 @@ from .preferences import Ranking, strict_pairs
 # alike its visits are to others' (a linear utility alone recommended, with an exact
 # expert, other than the winner of every comparison: docs/clicks.md).
 ITEM_SCALE = 0.2
+# The share of answers the model of the recommendation expects to be mistaken, whatever
+# the difference (docs/clicks.md: with 0.1, an expert erring one time in ten got a better
+# recommendation the more they answered, with the exact one within 0.003 of the logistic).
+LAPSE = 0.1
 # Seeds the draws of the probability of being best, with the run's seed and the answers.
 EVIDENCE_STREAM = 0xE71D
 # The probability of being best is drawn for the policies of the highest posterior mean
@@ -65,25 +80,73 @@ def stated_pairs(answers: Sequence[Ranking], n: int) -> np.ndarray:
 
 
 def recommend(features: np.ndarray, answers: Sequence[Ranking], prior_scale: float,
-              seed: int) -> tuple[int, float]:
+              seed: int, lapse: float | None = None) -> tuple[int, float]:
     """The policy (a row of ``features``) the answers make most likely the best, and
     the probability that it is the best of the rows."""
+    lapse = LAPSE if lapse is None else float(lapse)
     n = len(features)
     pairs = stated_pairs(answers, n)
     if n == 1 or len(pairs) == 0:
         return 0, 1.0 / n
-    features = np.hstack([features, ITEM_SCALE * np.eye(n)])  # a term of each policy's own
-    model = BradleyTerryRanker(prior_scale=prior_scale).fit(features, pairs=pairs)
-    mean = features @ model.coef_
+    s2 = float(prior_scale) ** 2
+    prior = s2 * (features @ features.T + ITEM_SCALE ** 2 * np.eye(n))
+    mean, cov = _lapse_posterior(prior, pairs, lapse)
     top = np.argsort(-mean, kind="stable")[:SHORTLIST]
-    z = features[top] @ model.basis_  # the shown policies lie in the basis's span
-    cov = z @ model.span_cov_ @ z.T
+    cov = cov[np.ix_(top, top)]
     rng = np.random.default_rng([EVIDENCE_STREAM, int(seed), len(answers)])
     draws = rng.multivariate_normal(mean[top], cov, size=DRAWS, method="cholesky") \
         if _positive_definite(cov) else \
         rng.multivariate_normal(mean[top], cov, size=DRAWS, method="eigh")
     share = np.bincount(np.argmax(draws, axis=1), minlength=len(top)) / DRAWS
     return int(top[0]), float(share[0])
+
+
+def _lapse_posterior(prior: np.ndarray, pairs: np.ndarray, lapse: float,
+                     max_iter: int = 100, tol: float = 1e-10) -> tuple[np.ndarray, np.ndarray]:
+    """Mode and Laplace covariance of the utilities u ~ N(0, prior) given that each
+    pair (i, j) was stated with probability lapse + (1 − 2·lapse)·σ(u_i − u_j).
+
+    Fisher scoring (the expected Hessian, positive definite where the exact one of a
+    lapse likelihood need not be) with backtracking; lapse = 0 is the logistic model.
+    """
+    n = len(prior)
+    i, j = pairs[:, 0], pairs[:, 1]
+    precision = np.linalg.inv(prior)
+    keep = 1.0 - 2.0 * lapse
+
+    def stated(u):
+        return lapse + keep * special.expit(u[i] - u[j])
+
+    def objective(u):
+        return 0.5 * u @ precision @ u - np.log(stated(u)).sum()
+
+    def weights(u):
+        sig = special.expit(u[i] - u[j])
+        slope = keep * sig * (1.0 - sig)
+        p = lapse + keep * sig
+        return slope / p, slope * slope / (p * (1.0 - p))
+
+    u = np.zeros(n)
+    value = objective(u)
+    for _ in range(max_iter):
+        g, w = weights(u)
+        grad = precision @ u - (np.bincount(i, g, n) - np.bincount(j, g, n))
+        hess = precision + laplacian(pairs, w, n)
+        step = np.linalg.solve(hess, grad)
+        decrement = float(grad @ step)
+        if decrement < tol:
+            break
+        t = 1.0
+        while True:
+            trial = u - t * step
+            trial_value = objective(trial)
+            if trial_value <= value - 0.25 * t * decrement or t < 1e-8:
+                break
+            t *= 0.5
+        u, value = trial, trial_value
+    _, w = weights(u)
+    cov = np.linalg.inv(precision + laplacian(pairs, w, n))
+    return u, 0.5 * (cov + cov.T)
 
 
 def _positive_definite(cov: np.ndarray) -> bool:
