@@ -69,6 +69,10 @@ DOSE = (MIN_DOSE, MAX_DOSE)
 # policies, ppl-ei's Newton steps FIT_NS × policies³; each refit adds FIT_NS_FIXED.
 FIT_NS = {"ppl": 150, "ppl-parametric": 300, "ppl-ei": 15}
 FIT_NS_FIXED = 10_000_000
+# recommend="evidence" (core/evidence.py): the utilities of the policies shown, n × n
+# solves of a Fisher-scoring fit, measured at 13 ms for 100 policies, 48 ms for 300,
+# 0.48 s for 1,000 and 2.4 s for 2,000 (1.3, 1.8, 0.48 and 0.30 ns × n³).
+EVIDENCE_NS_CUBE = 2
 # The exact solver (``solver="exact"``, new sessions' default), measured the same way
 # (learner-grown archives up to 400, the oracle's and a random total order, every fit
 # certified): an interior point of some 50 steps, each a rank × rank system and a pass
@@ -199,6 +203,9 @@ def fit_ns(config: LearnerConfig, archive: int, pairs: int) -> int:
     else:
         units = archive ** 3
     liblinear = per_unit * units
+    if config.method == "ppl-ei" and config.recommend == "evidence":
+        # The recommendation's own fit, after every answer: up to twice a refit.
+        liblinear += 2 * EVIDENCE_NS_CUBE * archive ** 3
     if config.method == "ppl-ei" or config.solver != "exact":
         return FIT_NS_FIXED + liblinear
     cube = FIT_NS_EXACT_CUBE[config.solver_revision][config.method]
