@@ -292,6 +292,9 @@ async function boot() {
   if (problem) showError(problem.message, { title: problem.title });
 }
 
+// How often an offline page asks whether the server is back.
+const RECONNECT_MS = 2000;
+
 function start() {
   document.querySelector("[data-skip]").addEventListener("click", (event) => {
     event.preventDefault();
@@ -305,10 +308,20 @@ function start() {
   window.addEventListener("hashchange", route);
   const status = document.getElementById("server-status");
   let version = "";
+  let polling = null;
   onConnection((yes) => {
     status.dataset.connection = yes ? "online" : "offline";
     status.textContent = yes ? `● connected${version ? ` · v${version}` : ""}`
-      : "● no connection to the server: retry once it is back";
+      : "● no connection to the server: trying again every few seconds";
+    if (!yes && polling === null) {
+      // Offline: ask the server's health until it answers (a success says online).
+      polling = setInterval(() => api.health().catch(() => {}), RECONNECT_MS);
+    } else if (yes && polling !== null) {
+      clearInterval(polling);
+      polling = null;
+      // A view that failed for want of the server loads again by itself.
+      if (document.querySelector("#alerts [data-offline]")) route();
+    }
   });
   boot();
   api.health().then((health) => {

@@ -21,7 +21,9 @@ export function showError(error, { title, action } = {}) {
   clear(region);
   const message = typeof error === "string" ? error : error.message || String(error);
   const heading = title || (error && error.status ? headline(error.status) : "Something went wrong");
-  const box = h("div", { class: "alert alert-error" },
+  // A request that could not reach the server: the page retries by itself once it is back.
+  const offline = error && error.status === 0 ? { "data-offline": "" } : {};
+  const box = h("div", { class: "alert alert-error", ...offline },
     h("div", { class: "alert-body" },
       h("strong", { class: "alert-title" }, heading),
       h("p", { class: "alert-detail" }, message)),

@@ -240,7 +240,7 @@ def test_a_narrow_window_clips_nothing(wide, live_server):
     expect(table.get_by_role("button", name=re.compile("^Delete")).first).to_be_in_viewport()
 
 
-def test_after_an_outage_the_header_says_so_and_every_view_retries(wide, live_server):
+def test_after_an_outage_the_header_says_so_and_every_view_recovers_by_itself(wide, live_server):
     sid, _ = new_session(live_server, answers=2)
     wide.goto(f"/#/sessions/{sid}/query")
     wait_for_query(wide, 2)
@@ -255,10 +255,13 @@ def test_after_an_outage_the_header_says_so_and_every_view_retries(wide, live_se
         expect(status).to_have_attribute("data-connection", "offline")
         alert = wide.get_by_role("alert")
         expect(alert).to_contain_text("Cannot reach the server")
+        expect(alert.get_by_role("button", name="Try again")).to_be_visible()
+        expect(status).to_contain_text("trying again every few seconds")
+        # The server is back: the page notices by itself and loads the view, no click.
         wide.unroute("**/api/**")
-        alert.get_by_role("button", name="Try again").click()
+        expect(status).to_have_attribute("data-connection", "online", timeout=10_000)
         expect(wide.locator(ready).first).to_be_visible()
-        expect(status).to_have_attribute("data-connection", "online")
+        expect(wide.locator("#alerts [data-offline]")).to_have_count(0)
 
 
 def test_a_session_can_start_from_its_reference(wide, live_server):

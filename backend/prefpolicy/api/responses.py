@@ -42,6 +42,7 @@ class FiguresOut(Out):
     tumor_free_month: int | None = Field(description="The first month the tumor is 0, if any.")
     survival_month: int
     survival: float = Field(description="Survival probability at survival_month.")
+    survival_end: float = Field(description="Survival probability at the end of the horizon.")
     rmst: float = Field(description="Expected months alive within the horizon (restricted "
                                     "mean survival time).")
 

@@ -113,7 +113,8 @@ def outcome(trajectory: Mapping, survival_month: int) -> dict:
     return {"score": mean("score"), "peak_tumor": mean("peak_tumor"),
             "peak_toxicity": mean("peak_toxicity"), "final_tumor": mean("final_tumor"),
             "tumor_free_month": None, "survival_month": each[0]["survival_month"],
-            "survival": mean("survival"), "rmst": mean("rmst"), "patients": len(each),
+            "survival": mean("survival"), "survival_end": mean("survival_end"),
+            "rmst": mean("rmst"), "patients": len(each),
             "worst_score": scores[worst], "worst_patient": worst,
             "tumor_free_share": float(np.mean([o["tumor_free_month"] is not None
                                                for o in each]))}
@@ -133,6 +134,7 @@ def _one_outcome(trajectory: Mapping, survival_month: int) -> dict:
         "tumor_free_month": cleared,
         "survival_month": month,
         "survival": survival[month],
+        "survival_end": survival[-1],
         "rmst": float(sum((survival[t] + survival[t + 1]) / 2 for t in range(horizon))),
     }
 

@@ -29,6 +29,7 @@ export async function mount(root, ctx) {
   if (!ctx.alive()) return undefined;
   section.querySelector(".loading").remove();
   const { outcome, progress, reference } = best;
+  const horizon = best.trajectory.month.length - 1;
   const trajectory = h("div", { class: "chart" });
   const title = "The recommended treatment";
   const drawTreatment = (patient) => trajectoryChart(trajectory, best.trajectory, { title, height: 420,
@@ -73,12 +74,16 @@ export async function mount(root, ctx) {
     h("dl", { class: "facts" },
       fact("Peak of max(tumor, toxicity)", fmt(outcome.score, 2),
         reference ? `${fmt(reference.outcome.score, 2)} for the reference; lower is better.` : "Lower is better."),
-      fact("Tumor at the end", fmt(outcome.final_tumor)),
-      fact("Peak toxicity", fmt(outcome.peak_toxicity)),
+      fact("Tumor at the end", fmt(outcome.final_tumor), forReference(reference, "final_tumor")),
+      fact("Peak toxicity", fmt(outcome.peak_toxicity), forReference(reference, "peak_toxicity")),
       fact(`Survival at month ${outcome.survival_month}`, fmt(outcome.survival),
-        reference ? `${fmt(reference.outcome.survival)} for the reference.` : null),
-      fact("Months alive on average", `${fmt(outcome.rmst, 1)} of ${best.trajectory.month.length - 1}`,
-        "Restricted mean survival time within the treatment."),
+        forReference(reference, "survival")),
+      outcome.survival_month < horizon
+        ? fact(`Survival at month ${horizon}, the end`, fmt(outcome.survival_end),
+          forReference(reference, "survival_end")) : null,
+      fact("Months alive on average", `${fmt(outcome.rmst, 1)} of ${horizon}`,
+        "Restricted mean survival time within the treatment" +
+        (reference ? `; ${fmt(reference.outcome.rmst, 1)} for the reference.` : ".")),
       cohort ? fact("Worst patient's peak", fmt(outcome.worst_score, 2),
         `Patient ${cohort.worst + 1} of ${cohort.size}` +
         (reference ? `; ${fmt(reference.outcome.worst_score, 2)} for the reference.` : ".")) : null),
@@ -113,8 +118,13 @@ export async function mount(root, ctx) {
   } else {
     doseMapChart(doseMap, best.dose_map, best.trajectory, { height: 420 });
   }
-  progressChart(progressEl, history.entries.map((e) => ({ answers: e.seq + 1, ...e.best_outcome })),
-    reference?.outcome ?? null);
+  // No answer yet: no chart of nothing (its caption says it appears after the first answer).
+  if (history.entries.length) {
+    progressChart(progressEl, history.entries.map((e) => ({ answers: e.seq + 1, ...e.best_outcome })),
+      reference?.outcome ?? null);
+  } else {
+    progressEl.remove();
+  }
   return undefined;
 }
 
@@ -142,6 +152,11 @@ export function retry(ctx) {
 
 export function capitalise(text) {
   return text.charAt(0).toUpperCase() + text.slice(1);
+}
+
+/** "1.30 for the reference." beside a fact card, where the session has a reference. */
+function forReference(reference, name) {
+  return reference ? `${fmt(reference.outcome[name])} for the reference.` : null;
 }
 
 function fact(term, value, hint) {

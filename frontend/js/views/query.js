@@ -279,10 +279,13 @@ class QueryView {
     const { first, second } = this.pair;
     const ranking = which === "first" ? [[first.id], [second.id]]
       : which === "second" ? [[second.id], [first.id]] : [[first.id, second.id]];
-    return this.submit(ranking);
+    const said = which === "tie"
+      ? `Recorded: can't decide between ${first.label} and ${second.label}. They are placed side ` +
+        "by side, and the learner learns no preference from it." : null;
+    return this.submit(ranking, said);
   }
 
-  async submit(ranking) {
+  async submit(ranking, said = null) {
     if (this.busy) return;
     const note = this.note?.value.trim() || null;
     await this.whileBusy("Retraining…", async () => {
@@ -290,6 +293,7 @@ class QueryView {
       // The draft stays as what was sent: undo reopens the query with this order.
       if (!this.ctx.alive()) return;
       this.render(next);
+      if (said) showNotice(said);
       announce(`Answer recorded. Next query: ${describeKind(next)}.`);
     }, "Your answer was not recorded");
   }
@@ -342,7 +346,10 @@ class QueryView {
       this.section.setAttribute("aria-busy", "false");
       this.busyIndicator.hidden = true;
       if (focusKey && this.ctx.alive() && !this.section.contains(document.activeElement)) {
-        this.section.querySelector(`[data-focus-key="${focusKey}"]`)?.focus();
+        // The same control, or (a ranking's Submit waits for the cards) the query's heading.
+        const same = this.section.querySelector(`[data-focus-key="${focusKey}"]`);
+        if (same && !same.disabled) same.focus();
+        else this.heading.focus({ preventScroll: true });
       }
     }
   }

@@ -1,0 +1,73 @@
+"""Trust, second round, at 1400 and 800 px: a reference value on every fact card and the
+survival at the end, no chart of nothing, a visible "Can't decide", and the focus after a
+ranking is sent."""
+
+import pytest
+
+pytest.importorskip("playwright.sync_api", reason="browser tests need Playwright for Python")
+
+from app_driver import place_all, wait_for_query
+from factories import FAST
+from playwright.sync_api import expect
+
+
+def new_session(live_server, answers=0, **body):
+    http = live_server.client()
+    sid = http.post("/api/sessions", json={"name": "Ward 9", "seed": 4, "settings": FAST,
+                                           **body}).json()["id"]
+    if answers:
+        assert http.post(f"/api/sessions/{sid}/auto", json={"n": answers}).status_code == 200
+    return sid, http
+
+
+def test_every_fact_card_has_the_reference_and_survival_at_the_end(wide, live_server):
+    sid, http = new_session(live_server, answers=4)
+    wide.goto(f"/#/sessions/{sid}/best")
+    best = http.get(f"/api/sessions/{sid}/best").json()
+    mine, ref = best["outcome"], best["reference"]["outcome"]
+    facts = wide.locator(".facts .fact")
+    expect(facts.first).to_be_visible()
+    for k in range(facts.count()):
+        if "Worst patient" not in facts.nth(k).locator("dt").inner_text():
+            expect(facts.nth(k).locator(".fact-hint")).to_contain_text("for the reference")
+    end = wide.locator(".fact", has_text="Survival at month 12, the end")
+    expect(end.locator("dd").first).to_have_text(f"{mine['survival_end']:.2f}")
+    expect(end.locator(".fact-hint")).to_have_text(f"{ref['survival_end']:.2f} for the reference.")
+    alive = wide.locator(".fact", has_text="Months alive on average")
+    expect(alive.locator(".fact-hint")).to_contain_text(f"{ref['rmst']:.1f} for the reference")
+
+
+def test_no_progress_chart_before_the_first_answer(wide, live_server):
+    sid, _ = new_session(live_server)
+    wide.goto(f"/#/sessions/{sid}/best")
+    expect(wide.locator("[data-recommendation]")).to_contain_text("No answer yet")
+    wide_card = wide.locator(".best-view figure.wide")
+    expect(wide_card.locator("figcaption")).to_have_text(
+        "Its course over the answers appears after the first answer.")
+    expect(wide_card.locator(".js-plotly-plot")).to_have_count(0)
+
+
+def test_cant_decide_says_what_was_recorded(wide, live_server):
+    sid, http = new_session(live_server)
+    wide.goto(f"/#/sessions/{sid}/query")
+    wait_for_query(wide, 0)
+    wide.get_by_role("button", name="Can't decide").click()
+    wait_for_query(wide, 1)
+    expect(wide.locator("#status .notice")).to_have_text(
+        "Recorded: can't decide between A and B. They are placed side by side, and the "
+        "learner learns no preference from it.")
+    answer = http.get(f"/api/sessions/{sid}/history").json()["entries"][0]
+    assert len(answer["ranking"]) == 1 and len(answer["ranking"][0]) == 2
+
+
+def test_after_a_ranking_is_sent_the_focus_is_on_the_next_querys_heading(wide, live_server):
+    sid, _ = new_session(live_server, answers=3, query_mode="ranking")
+    wide.goto(f"/#/sessions/{sid}/query")
+    wait_for_query(wide, 3)
+    place_all(wide)
+    submit = wide.get_by_role("button", name="Submit ranking")
+    submit.focus()
+    wide.keyboard.press("Enter")
+    wait_for_query(wide, 4)
+    focused = wide.evaluate("document.activeElement.tagName + '#' + document.activeElement.id")
+    assert focused == "H2#query-heading", focused
