@@ -154,3 +154,18 @@ def place_all(page: Page) -> None:
 def trace_names(locator) -> list[str]:
     """The names of the traces of a plotly chart."""
     return locator.evaluate("el => el.data.map((t) => t.name)")
+
+
+def new_session(live_server, answers: int = 0, name: str = "Ward 7", **body) -> tuple[str, object]:
+    """A session created over the API (seed 4, the fast settings), with ``answers``
+    given by its emulated expert; its id and an API client signed in as its user."""
+    from factories import FAST
+
+    http = live_server.client()
+    response = http.post("/api/sessions", json={"name": name, "seed": 4, "settings": FAST,
+                                                **body})
+    assert response.status_code == 201, response.text
+    sid = response.json()["id"]
+    if answers:
+        assert http.post(f"/api/sessions/{sid}/auto", json={"n": answers}).status_code == 200
+    return sid, http

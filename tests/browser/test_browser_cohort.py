@@ -7,20 +7,12 @@ import pytest
 
 pytest.importorskip("playwright.sync_api", reason="browser tests need Playwright for Python")
 
-from app_driver import open_view, screenshot, trace_names, wait_for_query
-from factories import FAST
+from app_driver import new_session, open_view, screenshot, trace_names, wait_for_query
 from playwright.sync_api import expect
 
 
 def cohort_session(live_server, answers=0, **body):
-    http = live_server.client()
-    response = http.post("/api/sessions", json={"name": "Cohort", "seed": 4, "settings": FAST,
-                                                "cohort": {"size": 6}, **body})
-    assert response.status_code == 201, response.text
-    sid = response.json()["id"]
-    if answers:
-        assert http.post(f"/api/sessions/{sid}/auto", json={"n": answers}).status_code == 200
-    return sid, http
+    return new_session(live_server, answers, name="Cohort", cohort={"size": 6}, **body)
 
 
 def test_each_treatment_is_a_fan_with_its_worst_patient_and_one_can_be_followed(wide, live_server):

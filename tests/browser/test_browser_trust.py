@@ -11,18 +11,16 @@ import pytest
 
 pytest.importorskip("playwright.sync_api", reason="browser tests need Playwright for Python")
 
-from app_driver import card_ids, open_view, place_all, screenshot, trace_names, wait_for_query
-from factories import FAST
+from app_driver import (
+    card_ids,
+    new_session,
+    open_view,
+    place_all,
+    screenshot,
+    trace_names,
+    wait_for_query,
+)
 from playwright.sync_api import expect
-
-
-def new_session(live_server, answers=0, **body):
-    http = live_server.client()
-    sid = http.post("/api/sessions", json={"name": "Ward 7", "seed": 4, "settings": FAST,
-                                           **body}).json()["id"]
-    if answers:
-        assert http.post(f"/api/sessions/{sid}/auto", json={"n": answers}).status_code == 200
-    return sid, http
 
 
 def test_survival_at_the_sessions_month_tells_treatments_apart(wide, live_server):

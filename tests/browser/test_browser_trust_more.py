@@ -6,18 +6,8 @@ import pytest
 
 pytest.importorskip("playwright.sync_api", reason="browser tests need Playwright for Python")
 
-from app_driver import place_all, wait_for_query
-from factories import FAST
+from app_driver import new_session, place_all, wait_for_query
 from playwright.sync_api import expect
-
-
-def new_session(live_server, answers=0, **body):
-    http = live_server.client()
-    sid = http.post("/api/sessions", json={"name": "Ward 9", "seed": 4, "settings": FAST,
-                                           **body}).json()["id"]
-    if answers:
-        assert http.post(f"/api/sessions/{sid}/auto", json={"n": answers}).status_code == 200
-    return sid, http
 
 
 def test_every_fact_card_has_the_reference_and_survival_at_the_end(wide, live_server):
