@@ -190,6 +190,7 @@ export function doseMapChart(el, map, traj, { height = 420, paths = null, pathNa
       colorscale: [[0, "#f7fbff"], [0.25, "#c6dbef"], [0.5, "#6baed6"], [0.75, "#2171b5"], [1, "#08306b"]],
       colorbar: { title: { text: "dose" }, thickness: 14, len: 0.9 },
       hovertemplate: "tumor %{x:.2f}<br>toxicity %{y:.2f}<br>dose %{z:.2f}<extra></extra>" },
+    ...unvisited(map),
     ...others,
     { type: "scatter", mode: "lines+markers", x: traj.tumor, y: traj.toxicity,
       name: `${pathName}, month 0 →`, line: { color: COLORS.path, width: 2.5 }, cliponaxis: false,
@@ -210,6 +211,15 @@ export function doseMapChart(el, map, traj, { height = 420, paths = null, pathNa
   el.setAttribute("aria-label", "Heatmap of the recommended policy's dose over tumor size and " +
     `toxicity, from ${Math.min(...map.dose.flat()).toFixed(2)} to ${Math.max(...map.dose.flat()).toFixed(2)}`);
   return draw(el, data, layout);
+}
+
+/** Grey over the states no treatment of the session reached (the API's `coverage`). */
+function unvisited(map) {
+  if (!map.coverage) return [];
+  const z = map.coverage.visited.map((row) => row.map((seen) => (seen ? null : 1)));
+  return [{ type: "heatmap", x: map.tumor, y: map.toxicity, z, zmin: 0, zmax: 1,
+    colorscale: [[0, "rgba(90, 90, 90, 0.55)"], [1, "rgba(90, 90, 90, 0.55)"]], showscale: false,
+    hoverinfo: "skip", name: "never visited", meta: "unvisited" }];
 }
 
 /**

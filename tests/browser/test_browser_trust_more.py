@@ -61,3 +61,30 @@ def test_after_a_ranking_is_sent_the_focus_is_on_the_next_querys_heading(wide, l
     wait_for_query(wide, 4)
     focused = wide.evaluate("document.activeElement.tagName + '#' + document.activeElement.id")
     assert focused == "H2#query-heading", focused
+
+
+def test_the_dose_map_shades_the_states_never_visited_and_the_export_says_so(wide, live_server):
+    import json
+    from pathlib import Path
+
+    sid, http = new_session(live_server, answers=6)
+    wide.goto(f"/#/sessions/{sid}/best")
+    best = http.get(f"/api/sessions/{sid}/best").json()
+    coverage = best["dose_map"]["coverage"]
+    assert 0 < coverage["share"] < 1
+    plot = wide.locator(".best-view .js-plotly-plot").nth(1)
+    expect(plot).to_be_visible()
+    shade = plot.evaluate("el => el.data.find((t) => t.meta === 'unvisited').z")
+    # Grey exactly where no treatment went.
+    assert [[v is not None for v in row] for row in shade] == \
+        [[not seen for seen in row] for row in coverage["visited"]]
+    unvisited = round(100 * (1 - coverage["share"]))
+    expect(wide.locator("[data-coverage]")).to_contain_text(
+        f"Shaded grey: the states no treatment of this session reached ({unvisited}% of the map)")
+    expect(wide.locator("[data-caveat]")).to_have_text(coverage["text"])
+    with wide.expect_download() as download:
+        wide.get_by_role("button", name="Export this policy").click()
+    policy = json.loads(Path(download.value.path()).read_text())
+    assert policy["caveat"] == coverage["text"]
+    assert policy["learned_on"] == {"tumor": coverage["tumor"], "toxicity": coverage["toxicity"],
+                                    "states": coverage["states"]}

@@ -232,10 +232,24 @@ class PolicyOut(Out):
     score: float = Field(description="max over months of max(tumor, toxicity); lower is better.")
 
 
+class CoverageOut(Out):
+    visited: list[list[bool]] = Field(
+        description="Per grid point (rows toxicity, columns tumor): whether a month of some "
+                    "treatment of the session (of some patient) lies within one grid step.")
+    share: float = Field(description="The share of the grid visited.")
+    tumor: list[float] | None = Field(description="The tumor sizes visited: [lowest, highest].")
+    toxicity: list[float] | None = Field(description="The toxicities visited: "
+                                                     "[lowest, highest].")
+    states: int = Field(description="The months (of every patient) they were read off.")
+    text: str = Field(description="What the dose outside them is: the caveat in words.")
+
+
 class DoseMapOut(Out):
     tumor: list[float]
     toxicity: list[float]
     dose: list[list[float]] = Field(description="Rows follow toxicity, columns tumor.")
+    coverage: CoverageOut = Field(description="Where the session's treatments went: the "
+                                              "policy was learned only there.")
 
 
 class BestOut(PolicyOut):
@@ -296,6 +310,12 @@ class HealthOut(Out):
 
 
 
+class LearnedOnOut(Out):
+    tumor: list[float] | None = Field(description="[lowest, highest] tumor size visited.")
+    toxicity: list[float] | None = Field(description="[lowest, highest] toxicity visited.")
+    states: int = Field(description="Months of treatment (of every patient) read.")
+
+
 class PolicyFileOut(Out):
     format: Literal["prefpolicy-policy"]
     version: Literal[1]
@@ -310,3 +330,6 @@ class PolicyFileOut(Out):
     trajectory: TrajectoryOut = Field(description="The treatment it gave that patient (a "
                                                   "cohort's monthly median).")
     outcome: OutcomeOut
+    learned_on: LearnedOnOut = Field(description="The states the session's treatments "
+                                                 "visited: where the policy was learned.")
+    caveat: str = Field(description="What its dose is outside them, in words.")

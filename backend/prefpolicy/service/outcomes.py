@@ -258,3 +258,37 @@ def alike(shown: Sequence[tuple[int, Mapping]], tolerance: float | None) -> dict
                 out[shown[k][0]] = shown[j][0]
                 break
     return out
+
+
+COVERAGE_CAVEAT = ("The policy was learned only along the paths of the treatments shown in this "
+                   "session; in the states they never reached its dose is an extrapolation, "
+                   "and a policy learned on one patient may treat others worse than a constant "
+                   "dose.")
+
+
+def coverage(trajectories: Sequence[Mapping], tumor: np.ndarray,
+             toxicity: np.ndarray) -> dict:
+    """Which points of a (toxicity, tumor) grid the session's treatments visited: a point
+    is visited when a month of some treatment (of some patient) lies within one grid step
+    of it, either way.  Rows follow toxicity, columns tumor, as the dose map."""
+    states = []
+    for traj in trajectories:
+        m, w = np.asarray(traj["tumor"], float), np.asarray(traj["toxicity"], float)
+        states.append(np.stack([m.ravel(), w.ravel()], axis=1))
+    points = np.concatenate(states) if states else np.empty((0, 2))
+    step_m = tumor[1] - tumor[0] if len(tumor) > 1 else 1.0
+    step_w = toxicity[1] - toxicity[0] if len(toxicity) > 1 else 1.0
+    # Each state marks the grid points around it; states off the grid mark none.
+    cols = np.rint(points[:, 0] / step_m).astype(np.int64)
+    rows = np.rint(points[:, 1] / step_w).astype(np.int64)
+    visited = np.zeros((len(toxicity), len(tumor)), dtype=bool)
+    for dr in (-1, 0, 1):
+        for dc in (-1, 0, 1):
+            r, c = rows + dr, cols + dc
+            inside = (r >= 0) & (r < len(toxicity)) & (c >= 0) & (c < len(tumor))
+            visited[r[inside], c[inside]] = True
+    return {"visited": visited.tolist(), "share": float(visited.mean()),
+            "tumor": [float(points[:, 0].min()), float(points[:, 0].max())] if len(points) else None,
+            "toxicity": [float(points[:, 1].min()), float(points[:, 1].max())]
+            if len(points) else None,
+            "states": int(len(points)), "text": COVERAGE_CAVEAT}

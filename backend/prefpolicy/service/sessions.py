@@ -47,7 +47,7 @@ from .describe import utility_regions
 from .errors import Conflict, Invalid, NotFound, ServiceError
 from .exchange import Exchange
 from .learners import LearnerCache
-from .outcomes import recommended
+from .outcomes import COVERAGE_CAVEAT, coverage, recommended
 from .records import (
     answered_again,
     learner_after,
@@ -76,6 +76,19 @@ from .views import (
 )
 
 DOSE_MAP_POINTS = 29
+
+
+def _learned_on(shown, config) -> dict:
+    """The states a policy file says its policy was learned on."""
+    seen = coverage(shown, *dose_map_grid(config))
+    return {"tumor": seen["tumor"], "toxicity": seen["toxicity"], "states": seen["states"]}
+
+
+def dose_map_grid(config) -> tuple[np.ndarray, np.ndarray]:
+    """The (tumor, toxicity) points the dose map is drawn on: the feature bins' extent."""
+    layout = BinLayout(**config["bins"])
+    return (np.linspace(0.0, layout.tumor_width * layout.tumor_bins, DOSE_MAP_POINTS),
+            np.linspace(0.0, layout.toxicity_width * layout.toxicity_bins, DOSE_MAP_POINTS))
 # Times an answer is worked out again when the log moved while it was computed.
 RETRIES = 3
 NO_UTILITY = {
@@ -316,7 +329,9 @@ class Service:
             if policy is None:
                 raise NotFound(f"session {sid} has no policy {pid} "
                                f"(policies 0 … {repo.n_policies(sid) - 1})")
-            return policy_document(row, policy, display_of(row))
+            shown = [p.trajectory for p in repo.policies(sid).values()]
+        return {**policy_document(row, policy, display_of(row)),
+                "learned_on": _learned_on(shown, row.config), "caveat": COVERAGE_CAVEAT}
 
     def best(self, user: str, sid: str) -> dict:
         """The recommended policy, its treatment, and its dose over a (tumor, toxicity) grid."""
@@ -325,14 +340,13 @@ class Service:
             summary = summary_at(repo, row, repo.n_answers(sid))
             policy = repo.policy(sid, recommended(summary))
             recommendation = recommendation_view(repo, row, policy, summary)
-        layout = BinLayout(**row.config["bins"])
-        tumor = np.linspace(0.0, layout.tumor_width * layout.tumor_bins, DOSE_MAP_POINTS)
-        toxicity = np.linspace(0.0, layout.toxicity_width * layout.toxicity_bins,
-                               DOSE_MAP_POINTS)
+            shown = [p.trajectory for p in repo.policies(sid).values()]
+        tumor, toxicity = dose_map_grid(row.config)
         doses = dose_map(np.asarray(policy.params, dtype=float), tumor, toxicity)
         return {**policy_view(policy), "n_answers": summary["n_answers"],
                 "dose_map": {"tumor": tumor.tolist(), "toxicity": toxicity.tolist(),
-                             "dose": doses.tolist()}, **recommendation}
+                             "dose": doses.tolist(),
+                             "coverage": coverage(shown, tumor, toxicity)}, **recommendation}
 
     def utility(self, user: str, sid: str) -> dict:
         with self.db.read() as repo:

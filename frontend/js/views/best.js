@@ -98,14 +98,18 @@ export async function mount(root, ctx) {
       h("figure", { class: "chart-card" }, doseMap,
         h("figcaption", {}, "The dose the policy gives in every state; " +
           (cohort ? "the thin lines are the paths of every patient, the bold one the worst patient's."
-            : "the line is the path of this patient, month by month.")))),
+            : "the line is the path of this patient, month by month."),
+          h("span", { class: "coverage-note", "data-coverage": "" },
+            ` Shaded grey: the states no treatment of this session reached (${fmt(100 * (1 - best.dose_map.coverage.share), 0)}% ` +
+            "of the map). The policy was learned only along these paths.")))),
     cohort ? h("div", { class: "patient-table-wrap" }, patientTable(cohort)) : null,
     h("figure", { class: "chart-card wide" }, progressEl,
       h("figcaption", {}, history.entries.length
         ? "The recommended treatment after each answer: its peaks and its survival figure" +
           (reference ? `, with the reference (${reference.label}) dashed.` : ".")
         : "Its course over the answers appears after the first answer.")),
-    h("div", { class: "form-actions" }, exportButton(ctx, best.id)),
+    h("div", { class: "form-actions" }, exportButton(ctx, best.id),
+      h("p", { class: "hint export-caveat", "data-caveat": "" }, best.dose_map.coverage.text)),
     h("details", { class: "params" },
       h("summary", {}, `Its ${best.params.length} parameters`),
       h("p", { class: "hint" }, "θ[0:30] hidden weights (10 rows of tumor, toxicity, bias), " +
