@@ -6,7 +6,7 @@ import pytest
 
 pytest.importorskip("playwright.sync_api", reason="browser tests need Playwright for Python")
 
-from app_driver import new_session, place_all, wait_for_query
+from app_driver import new_session, place_all, screenshot, wait_for_query
 from playwright.sync_api import expect
 
 
@@ -88,3 +88,31 @@ def test_the_dose_map_shades_the_states_never_visited_and_the_export_says_so(wid
     assert policy["caveat"] == coverage["text"]
     assert policy["learned_on"] == {"tumor": coverage["tumor"], "toxicity": coverage["toxicity"],
                                     "states": coverage["states"]}
+
+
+def test_about_the_model_says_what_m_w_and_the_dose_are_and_what_this_is_not(wide, live_server):
+    sid, _ = new_session(live_server)
+    wide.goto(f"/#/sessions/{sid}/query")
+    wait_for_query(wide, 0)
+    about = wide.locator("[data-about]")
+    about.get_by_text("About the model").click()
+    for words in ("tumor size M", "toxicity W", "a share of the largest dose",
+                  "Nothing it recommends has been validated on patients"):
+        expect(about).to_contain_text(words)
+    expect(about.locator("p").last).to_be_visible()
+    box = about.bounding_box()
+    assert box["x"] >= 0 and box["x"] + box["width"] <= wide.width  # nothing clipped
+    screenshot(wide, f"about-model-{wide.width}")
+
+
+def test_the_header_shows_who_is_signed_in_and_the_connection_whole(wide, live_server):
+    wide.goto("/#/")
+    name = wide.locator(".header-user-name")
+    expect(name).to_contain_text(live_server.user)
+    # Neither cut to "Signed in a…" nor wrapped over two lines.
+    assert name.evaluate("el => el.scrollWidth <= el.clientWidth")
+    status = wide.locator("#server-status")
+    expect(status).to_contain_text("connected")
+    height = status.evaluate("el => el.getBoundingClientRect().height")
+    line = status.evaluate("el => parseFloat(getComputedStyle(el).lineHeight) || 20")
+    assert height < 1.5 * line, (height, line)
