@@ -122,8 +122,10 @@ def test_the_recommendation_and_the_utility_in_words(client):
     assert client.get(f"/api/sessions/{sid}/utility").json()["regions"] == []
     client.post(f"/api/sessions/{sid}/auto", json={"n": 4})
     best = client.get(f"/api/sessions/{sid}/best").json()
-    assert best["outcome"]["summary"].startswith("about ")
-    assert "peak toxicity" in best["outcome"]["summary"]
+    summary = best["outcome"]["summary"]
+    assert summary.startswith(("full dose", "high dose", "moderate dose", "low dose", "no dose",
+                               "about "))
+    assert "peak toxicity" in summary and ", the end," in summary  # survival at month 12 too
     regions = client.get(f"/api/sessions/{sid}/utility").json()["regions"]
     assert regions and {r["kind"] for r in regions} <= {"rewards", "penalises"}
     assert all(r["text"].startswith(f"J_t {r['kind']} a dose of {r['dose']}") for r in regions)

@@ -109,7 +109,7 @@ def test_the_recommendation_and_what_was_learned_in_words(wide, live_server):
     sid, http = new_session(live_server, answers=6, method="ppl", query_mode="archive")
     wide.goto(f"/#/sessions/{sid}/best")
     summary = http.get(f"/api/sessions/{sid}/best").json()["outcome"]["summary"]
-    assert re.match(r"about \d\.\d in month", summary)
+    assert re.match(r"(full|high|moderate|low|no) dose|about \d\.\d in month", summary)
     expect(wide.locator("[data-recommendation] strong")).to_have_text(summary)
     with wide.expect_download() as download:
         wide.get_by_role("button", name="Export this policy").click()

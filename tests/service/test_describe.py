@@ -7,18 +7,21 @@ from prefpolicy.service.describe import schedule, utility_regions
 from prefpolicy.service.outcomes import outcome, progress
 
 
-def test_a_schedule_in_runs_of_about_the_same_dose():
-    doses = [0.7, 0.72, 0.68, 0.5, 0.45, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, None]
-    assert schedule(doses) == ("about 0.7 in months 0–2, then 0.5 in months 3–4, "
-                               "then 0.3 in months 5–11")
-    assert schedule([0.5] * 12) == "about 0.5 in months 0–11"
+def test_a_schedule_in_the_phases_a_clinician_would_name():
+    # The schedule: a full-dose phase, then a low one.
+    doses = [0.82, 1.0, 1.0, 0.32, 0.35, 0.36, 0.38, 0.39, 0.37, 0.36, 0.35, 0.34, None]
+    assert schedule(doses) == ("high dose, about 0.8, in month 0, then full dose in months "
+                               "1–2, then low dose, about 0.3–0.4, in months 3–11")
+    assert schedule([0.5] * 12) == "moderate dose, about 0.5, in months 0–11"
+    assert schedule([0.95] * 3 + [0.02] * 9) == "full dose in months 0–2, then no dose in months 3–11"
+    assert schedule([0.1, 0.3, 0.5, 0.7, 0.9]) == (
+        "low dose, about 0.1–0.3, in months 0–1, then moderate dose, about 0.5, in month 2, "
+        "then high dose, about 0.7, in month 3, then full dose in month 4")
 
 
-def test_a_schedule_of_many_runs_as_a_trend():
+def test_a_schedule_of_many_phases_as_a_trend():
     assert schedule([0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3, 0.3, 0.2, 0.1, 0.1, 0.0]) == (
         "about 0.9 in month 0, then tapering to 0.0 by month 11")
-    assert schedule([0.1, 0.3, 0.5, 0.7, 0.9]) == (
-        "about 0.1 in month 0, then rising to 0.9 by month 4")
     assert schedule([0.9, 0.1, 0.9, 0.1, 0.5, 0.3]) == (
         "about 0.9 in month 0, then varying between 0.1 and 0.9, ending at 0.3 in month 5")
 

@@ -1,7 +1,8 @@
 """A treatment and a learned utility in plain words, for the pages and the exports.
 
-"about 0.7 in months 0–2, then tapering to 0.3 by month 11; tumor 0 by month 3;
-peak toxicity 1.95; survival 0.31 at month 6, 8.9 of 12 months alive on average."
+"full dose in months 0–1, then low dose, about 0.3–0.4, in months 2–11; tumor 0 by
+month 3; peak toxicity 1.95; survival 0.31 at month 6 and 0.02 at month 12, the end,
+8.9 of 12 months alive on average."
 """
 
 from __future__ import annotations
@@ -20,11 +21,45 @@ def _months(a: int, b: int) -> str:
     return f"month {a}" if a == b else f"months {a}–{b}"
 
 
+# A dose's phase, in the words a clinician uses: the first whose floor it reaches.
+PHASES = ((0.9, "full"), (0.7, "high"), (0.4, "moderate"), (0.1, "low"), (0.0, "no"))
+# Schedules of more phases than this are told as a trend instead.
+MAX_PHASES = 4
+
+
+def _phase(x: float) -> str:
+    return next(name for floor, name in PHASES if x >= floor)
+
+
+def _phase_words(name: str, values: list[float], a: int, b: int) -> str:
+    if name in ("full", "no"):
+        return f"{name} dose in {_months(a, b)}"
+    lo, hi = f"{min(values):.1f}", f"{max(values):.1f}"
+    about = lo if lo == hi else f"{lo}–{hi}"
+    return f"{name} dose, about {about}, in {_months(a, b)}"
+
+
 def schedule(doses: Sequence[float | None]) -> str:
-    """The dose schedule in words: runs of about the same dose, or a trend."""
+    """The dose schedule in words: its phases (full, high, moderate, low or no dose, with
+    their months), or, past four phases, its runs of about the same dose or its trend."""
     d = [float(x) for x in doses if x is not None]
     if not d:
         return "no dose"
+    phases: list[list] = []  # [name, first month, last month, doses]
+    for t, x in enumerate(d):
+        name = _phase(x)
+        if phases and phases[-1][0] == name:
+            phases[-1][2] = t
+            phases[-1][3].append(x)
+        else:
+            phases.append([name, t, t, [x]])
+    if len(phases) <= MAX_PHASES:
+        return ", then ".join(_phase_words(name, values, a, b) for name, a, b, values in phases)
+    return _runs(d)
+
+
+def _runs(d: list[float]) -> str:
+    """Runs of about the same dose, or a trend."""
     runs: list[list] = []  # [first month, last month, doses]
     for t, x in enumerate(d):
         if runs and abs(x - runs[-1][2][0]) <= STEP / 2:
@@ -53,8 +88,10 @@ def outcome_words(out: Mapping, horizon: int) -> str:
         tumor = f"tumor 0 by month {out['tumor_free_month']}"
     else:
         tumor = f"tumor {out['final_tumor']:.2f} at month {horizon} (peak {out['peak_tumor']:.2f})"
+    end = (f" and {out['survival_end']:.2f} at month {horizon}, the end"
+           if "survival_end" in out and out["survival_month"] < horizon else "")
     return (f"{tumor}; peak toxicity {out['peak_toxicity']:.2f}; survival "
-            f"{out['survival']:.2f} at month {out['survival_month']}, {out['rmst']:.1f} of "
+            f"{out['survival']:.2f} at month {out['survival_month']}{end}, {out['rmst']:.1f} of "
             f"{horizon} months alive on average")
 
 
