@@ -116,3 +116,35 @@ def test_the_header_shows_who_is_signed_in_and_the_connection_whole(wide, live_s
     height = status.evaluate("el => el.getBoundingClientRect().height")
     line = status.evaluate("el => parseFloat(getComputedStyle(el).lineHeight) || 20")
     assert height < 1.5 * line, (height, line)
+
+
+def test_the_recommendation_names_a_full_dose_phase(wide, live_server):
+    sid, http = new_session(live_server, start={"kind": "constant", "dose": 0.95})
+    wide.goto(f"/#/sessions/{sid}/best")
+    summary = http.get(f"/api/sessions/{sid}/best").json()["outcome"]["summary"]
+    assert summary.startswith("full dose in months 0–11; ")
+    assert ", the end, " in summary  # the survival at month 12 beside month 6
+    expect(wide.locator("[data-recommendation] strong")).to_have_text(summary)
+
+
+def test_a_note_survives_a_reload_and_comes_back_with_an_undo(wide, live_server):
+    sid, http = new_session(live_server, answers=1)
+    wide.goto(f"/#/sessions/{sid}/query")
+    wait_for_query(wide, 1)
+    field = wide.get_by_label("Note with this answer")
+    field.fill("A draft not sent yet")
+    wide.reload()
+    wait_for_query(wide, 1)
+    expect(field).to_have_value("A draft not sent yet")
+    field.fill("Too toxic in month 2")
+    wide.get_by_role("button", name="A is better", exact=True).click()
+    wait_for_query(wide, 2)
+    expect(field).to_have_value("")  # the next query's own note
+    wide.get_by_role("button", name="Undo last answer").click()
+    wait_for_query(wide, 1)
+    expect(field).to_have_value("Too toxic in month 2")
+    # Sent again, the note goes with it.
+    wide.get_by_role("button", name="B is better", exact=True).click()
+    wait_for_query(wide, 2)
+    assert http.get(f"/api/sessions/{sid}/history").json()["entries"][1]["note"] == \
+        "Too toxic in month 2"

@@ -196,6 +196,11 @@ class QueryView {
   noteField() {
     this.note = h("textarea", { id: "answer-note", class: "note-input", maxlength: 1000, rows: 2,
       placeholder: "Why, in a few words (optional; kept with the answer and in the export)" });
+    // A draft per query, as a ranking's order: kept through a reload, and through an undo
+    // (the query reopened shows the note that was sent with it).
+    const key = `prefpolicy:note:${this.session.id}:${this.query.id}`;
+    this.note.value = readDraft(key) ?? "";
+    this.note.addEventListener("input", () => writeDraft(key, this.note.value));
     return h("div", { class: "note-field" },
       h("label", { for: "answer-note" }, "Note with this answer"), this.note);
   }
