@@ -148,3 +148,25 @@ def test_a_note_survives_a_reload_and_comes_back_with_an_undo(wide, live_server)
     wait_for_query(wide, 2)
     assert http.get(f"/api/sessions/{sid}/history").json()["entries"][1]["note"] == \
         "Too toxic in month 2"
+
+
+@pytest.mark.parametrize("content, said", [
+    ("not json at all", "wrong.json is not JSON; choose a session exported as JSON"),
+    ('{"format": "prefpolicy-policy", "params": []}',
+     "wrong.json is JSON but not a prefpolicy session export"),
+    ('{"format": "prefpolicy-session", "session": {}}',
+     'wrong.json is a session export with parts missing: it has no "version", "policies", '
+     '"queries", "answers"'),
+])
+def test_a_wrong_file_to_import_is_refused_in_words_without_a_console_error(
+        page, live_server, tmp_path, content, said):
+    # The page fixture fails the test on any console error or warning.
+    wrong = tmp_path / "wrong.json"
+    wrong.write_text(content)
+    page.goto("/#/")
+    with page.expect_file_chooser() as chooser:
+        page.get_by_text("Import JSON…").click()
+    chooser.value.set_files(str(wrong))
+    alert = page.get_by_role("alert")
+    expect(alert).to_contain_text("Could not import wrong.json")
+    expect(alert).to_contain_text(said)

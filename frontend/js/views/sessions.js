@@ -113,10 +113,11 @@ function importControl(ctx) {
       label.classList.add("is-busy");
       try {
         const text = await file.text();
-        try {
-          JSON.parse(text);
-        } catch {
-          throw new Error(`${file.name} is not JSON; choose a session exported as JSON.`);
+        // A wrong file is the user's to read about, in words (and no error of the app's).
+        const wrong = notAnExport(file.name, text);
+        if (wrong) {
+          showError(wrong, { title: `Could not import ${file.name}` });
+          return;
         }
         const session = await api.importSession(text);
         showNotice(`Imported “${session.name}”: its log reproduces it (${session.n_answers} answers).`,
@@ -131,6 +132,26 @@ function importControl(ctx) {
     } });
   const label = h("label", { for: id, class: "btn btn-secondary btn-small file-button" }, "Import JSON…");
   return h("div", { class: "import" }, input, label);
+}
+
+/** Why a file is not a session export, in words; null when it may be one. */
+function notAnExport(name, text) {
+  let data;
+  try {
+    data = JSON.parse(text);
+  } catch {
+    return `${name} is not JSON; choose a session exported as JSON (Export JSON on a session).`;
+  }
+  if (!data || typeof data !== "object" || Array.isArray(data) || data.format !== "prefpolicy-session") {
+    return `${name} is JSON but not a prefpolicy session export: such a file says ` +
+      "\"format\": \"prefpolicy-session\" (a policy file, say, cannot be imported as a session).";
+  }
+  const missing = ["version", "session", "policies", "queries", "answers"].filter((k) => !(k in data));
+  if (missing.length) {
+    return `${name} is a session export with parts missing: it has no ${missing.map((k) => `"${k}"`).join(", ")}. ` +
+      "Export the session again, or restore the file as it was exported.";
+  }
+  return null;
 }
 
 function field(labelText, control, hint) {
