@@ -250,14 +250,15 @@ def alike(shown: Sequence[tuple[int, Mapping]], tolerance: float | None) -> dict
     shown before it in the list, that one's id (the session's tolerance, else the
     default one)."""
     tol = TOLERANCE if tolerance is None else float(tolerance)
-    batches = [as_trajectory(traj) for _, traj in shown]
-    out: dict[int, int] = {}
-    for k in range(1, len(shown)):
-        for j in range(k):
-            if practically_same(batches[k], batches[j], tol)[0, 0]:
-                out[shown[k][0]] = shown[j][0]
-                break
-    return out
+    if len(shown) < 2:
+        return {}
+    parts = [as_trajectory(traj) for _, traj in shown]
+    batch = Trajectory(*(np.concatenate([getattr(t, name) for t in parts])
+                         for name in ("tumor", "toxicity", "dose", "survival")),
+                       cohort=parts[0].cohort)
+    same = np.tril(practically_same(batch, batch, tol), k=-1)  # each against those before
+    ids = [pid for pid, _ in shown]
+    return {ids[k]: ids[int(np.argmax(same[k]))] for k in np.flatnonzero(same.any(axis=1))}
 
 
 COVERAGE_CAVEAT = ("The policy was learned only along the paths of the treatments shown in this "

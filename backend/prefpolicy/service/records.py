@@ -84,7 +84,9 @@ def utilities(summaries: Mapping[int, Mapping], stored: Mapping[int, list | None
 def summarize(learner: Learner) -> dict:
     query = learner.ask()
     recommended, confidence = learner.recommendation()
-    chance = learner.improvement_chance()
+    # At a new candidate only (the stop advice's moment): mid-placement, a restored
+    # learner would refit its posterior for nothing.
+    chance = learner.improvement_chance() if query.step == 0 else None
     return {
         "query": {"id": query.index, "kind": query.kind, "step": query.step,
                   "candidate": int(query.candidate), "policies": [int(p) for p in query.policies]},
