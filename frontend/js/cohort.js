@@ -80,11 +80,27 @@ export function patientStrip(patients, { selected = null, worst = null, onPick }
     type: "button", class: `patient-chip${index === selected ? " is-selected" : ""}`,
     "aria-pressed": String(index === selected), title, dataset: { patient: String(index ?? "none") },
     onclick: () => onPick(index) }, text);
-  return h("div", { class: "patient-strip", role: "group", "aria-label": "Follow one patient" },
-    h("span", { class: "patient-strip-label" }, "Follow a patient:"),
-    button(null, "none", "Show the cohort only"),
-    patients.map((p, k) => button(k, `${k + 1}${k === worst ? " ▲" : ""}`,
-      `Patient ${k + 1}: M₀ ${fmt(p.tumor0)}, W₀ ${fmt(p.toxicity0)}${k === worst ? " (worst)" : ""}`)));
+  const chips = [button(null, "none", "Show the cohort only"),
+    ...patients.map((p, k) => button(k, `${k + 1}${k === worst ? " ▲" : ""}`,
+      `Patient ${k + 1}: M₀ ${fmt(p.tumor0)}, W₀ ${fmt(p.toxicity0)}${k === worst ? " (worst)" : ""}`))];
+  // One Tab stop for the group (the chip selected); the arrow keys, Home and End move within it.
+  const current = selected === null ? 0 : selected + 1;
+  chips.forEach((chip, k) => { chip.tabIndex = k === current ? 0 : -1; });
+  const onKey = (event) => {
+    const at = chips.indexOf(document.activeElement);
+    if (at < 0) return;
+    const next = { ArrowRight: at + 1, ArrowDown: at + 1, ArrowLeft: at - 1, ArrowUp: at - 1,
+      Home: 0, End: chips.length - 1 }[event.key];
+    if (next === undefined) return;
+    event.preventDefault();
+    const target = chips[Math.max(0, Math.min(chips.length - 1, next))];
+    chips.forEach((chip) => { chip.tabIndex = chip === target ? 0 : -1; });
+    target.focus();
+  };
+  return h("div", { class: "patient-strip", role: "group", "aria-label": "Follow one patient",
+    onkeydown: onKey },
+  h("span", { class: "patient-strip-label" }, "Follow a patient (arrow keys move between them):"),
+  chips);
 }
 
 /** The treatment's figures for every patient, the worst first. */

@@ -170,3 +170,26 @@ def test_a_wrong_file_to_import_is_refused_in_words_without_a_console_error(
     alert = page.get_by_role("alert")
     expect(alert).to_contain_text("Could not import wrong.json")
     expect(alert).to_contain_text(said)
+
+
+def test_the_patient_chips_are_one_tab_stop_with_arrow_keys_within(wide, live_server):
+    sid, _ = new_session(live_server, answers=2, cohort={"size": 6})
+    wide.goto(f"/#/sessions/{sid}/query")
+    wait_for_query(wide, 2)
+    chips = wide.locator(".query-view .patient-chip")
+    expect(chips).to_have_count(7)  # "none" and the six patients
+    assert chips.evaluate_all("els => els.filter((el) => el.tabIndex === 0).length") == 1
+    chips.first.focus()
+    wide.keyboard.press("ArrowRight")
+    expect(chips.nth(1)).to_be_focused()
+    wide.keyboard.press("End")
+    expect(chips.nth(6)).to_be_focused()
+    # The arrows moved between the chips; they answered nothing (← and → answer a pair).
+    expect(wide.locator(".query-view")).to_have_attribute("data-query-id", "2")
+    wide.keyboard.press("Enter")  # follow patient 6
+    expect(wide.locator(".query-view .patient-chip.is-selected")).to_have_attribute(
+        "data-patient", "5")
+    # One Tab leaves the group.
+    wide.locator(".query-view .patient-chip.is-selected").focus()
+    wide.keyboard.press("Tab")
+    assert wide.evaluate("!document.activeElement.classList.contains('patient-chip')")

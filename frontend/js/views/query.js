@@ -273,7 +273,9 @@ class QueryView {
   onKey(event) {
     if (this.busy || !this.query || !this.pair || this.query.kind !== "pair") return;
     if (event.altKey || event.ctrlKey || event.metaKey || event.repeat) return;
-    if (event.target.closest?.("input, select, textarea, [contenteditable], .rank-card")) return;
+    // Keys typed in a field, on a ranking card or in the patient chips (whose arrows move
+    // between them) are theirs, not answers.
+    if (event.target.closest?.("input, select, textarea, [contenteditable], .rank-card, .patient-strip")) return;
     const which = PAIR_KEYS[event.key];
     if (!which) return;
     event.preventDefault();
