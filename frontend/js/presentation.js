@@ -51,7 +51,9 @@ export function present(sessionId, queryId, shown) {
 
 export const ROLE_NAMES = { candidate: "new policy", best: "current best", archive: "earlier policy" };
 
-/** "B ≻ A = C": an answer (levels of ids, best first) in screen labels. */
+/** "B, then A and C (tied)": an answer (levels of ids, best first) in screen labels and words. */
 export function describeRanking(levels, labelOf) {
-  return levels.map((level) => level.map(labelOf).join(" = ")).join(" ≻ ");
+  const words = (level) => (level.length === 1 ? labelOf(level[0])
+    : `${level.slice(0, -1).map(labelOf).join(", ")} and ${labelOf(level[level.length - 1])} (tied)`);
+  return levels.map(words).join(", then ");
 }

@@ -193,3 +193,20 @@ def test_the_patient_chips_are_one_tab_stop_with_arrow_keys_within(wide, live_se
     wide.locator(".query-view .patient-chip.is-selected").focus()
     wide.keyboard.press("Tab")
     assert wide.evaluate("!document.activeElement.classList.contains('patient-chip')")
+
+
+def test_the_history_says_each_answer_in_words(page, live_server):
+    sid, http = new_session(live_server)
+    page.goto(f"/#/sessions/{sid}/query")
+    wait_for_query(page, 0)
+    page.get_by_role("button", name="Can't decide").click()
+    wait_for_query(page, 1)
+    page.get_by_role("button", name="B is better", exact=True).click()
+    wait_for_query(page, 2)
+    page.get_by_role("navigation", name="Views").get_by_role("link", name="History & replay").click()
+    answers = page.locator(".timeline-answer")
+    expect(answers).to_have_count(2)
+    texts = answers.all_inner_texts()
+    assert not any("≻" in t for t in texts), texts
+    assert any(t.endswith("(tied)") and " and " in t for t in texts), texts
+    assert any(", then " in t for t in texts), texts
