@@ -33,9 +33,23 @@ from scipy import special
 from sklearn.base import BaseEstimator
 from sklearn.utils.validation import check_is_fitted
 
-__all__ = ["BradleyTerryRanker", "expected_improvement"]
+__all__ = ["BradleyTerryRanker", "backtrack", "expected_improvement", "laplacian"]
 
 _SQRT_2PI = math.sqrt(2.0 * math.pi)
+
+
+def backtrack(objective, v: np.ndarray, value: float, step: np.ndarray,
+              decrement: float) -> tuple[np.ndarray, float]:
+    """One damped Newton step v − t·step, t halved from 1 until the objective falls by
+    at least a quarter of what the decrement promises (or t < 1e-8): every step is then
+    a descent.  The new point and its objective."""
+    t = 1.0
+    while True:
+        trial = v - t * step
+        trial_value = objective(trial)
+        if trial_value <= value - 0.25 * t * decrement or t < 1e-8:
+            return trial, trial_value
+        t *= 0.5
 
 
 def _pair_array(pairs, n: int, name: str) -> np.ndarray:
@@ -141,14 +155,7 @@ class BradleyTerryRanker(BaseEstimator):
             decrement = float(grad @ step)
             if decrement < self.tol:
                 break
-            t = 1.0  # backtracking keeps every step a descent (the objective is convex)
-            while True:
-                trial = v - t * step
-                trial_value = neg_log_post(trial)
-                if trial_value <= value - 0.25 * t * decrement or t < 1e-8:
-                    break
-                t *= 0.5
-            v, value = trial, trial_value
+            v, value = backtrack(neg_log_post, v, value, step, decrement)
         f = Z @ v
         p = special.expit(f[i] - f[j])
         lap = laplacian(pairs, p * (1.0 - p), n) + tie_lap

@@ -137,3 +137,46 @@ class Cohort(Simulator):
     def config(self) -> list[dict]:
         """Every patient's settings (without the shared horizon)."""
         return [{k: v for k, v in m.config().items() if k != "horizon"} for m in self.members]
+
+
+COHORT_KEYS = ("size", "distribution", "patients")
+
+
+def check_cohort(cohort, patient: Mapping) -> None:
+    """Check a config's ``cohort`` setting over the session's ``patient``; raise
+    ValueError naming the problem."""
+    if not isinstance(cohort, Mapping):
+        raise ValueError("cohort must be a mapping such as {\"size\": 16}")
+    if not cohort:
+        return
+    unknown = sorted(set(cohort) - set(COHORT_KEYS))
+    if unknown:
+        raise ValueError(f"unknown cohort setting(s): {', '.join(unknown)}; "
+                         f"known: {', '.join(COHORT_KEYS)}")
+    size = cohort.get("size")
+    if size is not None and (isinstance(size, bool) or not isinstance(size, int)
+                             or not 1 <= size <= MAX_PATIENTS):
+        raise ValueError(f"cohort.size must be an integer in [1, {MAX_PATIENTS}], got {size!r}")
+    if "patients" in cohort:
+        if "distribution" in cohort:
+            raise ValueError("cohort: give either patients or a distribution to draw them from")
+        patients = cohort["patients"]
+        if isinstance(patients, (str, bytes, Mapping)) or not isinstance(patients, (list, tuple)) \
+                or not 1 <= len(patients) <= MAX_PATIENTS:
+            raise ValueError(f"cohort.patients must be a list of 1 … {MAX_PATIENTS} patients")
+        if size is not None and size != len(patients):
+            raise ValueError(f"cohort.size is {size} but {len(patients)} patients are given")
+        base = {k: v for k, v in patient.items() if k != "horizon"}
+        for k, one in enumerate(patients):
+            if not isinstance(one, Mapping):
+                raise ValueError(f"cohort.patients[{k}] must be a mapping of patient settings")
+            if "horizon" in one:
+                raise ValueError(f"cohort.patients[{k}].horizon: the horizon is the session's")
+            try:
+                CancerTreatment(**{**base, **dict(one)})
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f"cohort.patients[{k}]: {exc}") from None
+        return
+    if size is None:
+        raise ValueError("cohort.size is required to draw a cohort (1 … 64 patients)")
+    check_distribution(cohort.get("distribution", DEFAULT_DISTRIBUTION))

@@ -14,7 +14,7 @@ from dataclasses import asdict, dataclass, field, fields, replace
 import numpy as np
 
 from .cancer import CancerTreatment
-from .cohort import DEFAULT_DISTRIBUTION, MAX_PATIENTS, Cohort, check_distribution, draw_patients
+from .cohort import DEFAULT_DISTRIBUTION, Cohort, check_cohort, draw_patients
 from .features import BinLayout
 from .policy import N_PARAMS
 from .queries import QUERY_MODES
@@ -267,7 +267,7 @@ class LearnerConfig:
             object.__setattr__(self, "initial_params", _check_initial(self.initial_params))
         CancerTreatment(**self.patient)  # validates
         BinLayout(**self.bins)
-        _check_cohort(self.cohort, self.patient)
+        check_cohort(self.cohort, self.patient)
 
     def simulator(self, seed: int) -> CancerTreatment | Cohort:
         """The patient, or the cohort of a run with this seed (the same one every time)."""
@@ -337,47 +337,6 @@ class LearnerConfig:
 
 # Seeds the cohort's own generator together with the run's seed.
 COHORT_STREAM = 0xC0401
-COHORT_KEYS = ("size", "distribution", "patients")
-
-
-def _check_cohort(cohort, patient: Mapping) -> None:
-    if not isinstance(cohort, Mapping):
-        raise ValueError("cohort must be a mapping such as {\"size\": 16}")
-    if not cohort:
-        return
-    unknown = sorted(set(cohort) - set(COHORT_KEYS))
-    if unknown:
-        raise ValueError(f"unknown cohort setting(s): {', '.join(unknown)}; "
-                         f"known: {', '.join(COHORT_KEYS)}")
-    size = cohort.get("size")
-    if size is not None and (isinstance(size, bool) or not isinstance(size, int)
-                             or not 1 <= size <= MAX_PATIENTS):
-        raise ValueError(f"cohort.size must be an integer in [1, {MAX_PATIENTS}], got {size!r}")
-    if "patients" in cohort:
-        if "distribution" in cohort:
-            raise ValueError("cohort: give either patients or a distribution to draw them from")
-        patients = cohort["patients"]
-        if isinstance(patients, (str, bytes, Mapping)) or not isinstance(patients, (list, tuple)) \
-                or not 1 <= len(patients) <= MAX_PATIENTS:
-            raise ValueError(f"cohort.patients must be a list of 1 … {MAX_PATIENTS} patients")
-        if size is not None and size != len(patients):
-            raise ValueError(f"cohort.size is {size} but {len(patients)} patients are given")
-        base = {k: v for k, v in patient.items() if k != "horizon"}
-        for k, one in enumerate(patients):
-            if not isinstance(one, Mapping):
-                raise ValueError(f"cohort.patients[{k}] must be a mapping of patient settings")
-            if "horizon" in one:
-                raise ValueError(f"cohort.patients[{k}].horizon: the horizon is the session's")
-            try:
-                CancerTreatment(**{**base, **dict(one)})
-            except (TypeError, ValueError) as exc:
-                raise ValueError(f"cohort.patients[{k}]: {exc}") from None
-        return
-    if size is None:
-        raise ValueError("cohort.size is required to draw a cohort (1 … 64 patients)")
-    check_distribution(cohort.get("distribution", DEFAULT_DISTRIBUTION))
-
-
 def _check_tolerance(value, method: str) -> None:
     if isinstance(value, bool) or not isinstance(value, (int, float)) \
             or not 0 <= value <= MAX_TOLERANCE:

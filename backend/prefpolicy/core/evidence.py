@@ -47,7 +47,7 @@ from collections.abc import Sequence
 import numpy as np
 from scipy import special
 
-from .bayes import laplacian
+from .bayes import backtrack, laplacian
 from .preferences import Ranking, strict_pairs
 
 # The utility of policy i is ⟨w, μ_i⟩ + e_i, e_i ~ N(0, (ITEM_SCALE·s)²): a term of its
@@ -136,14 +136,7 @@ def _lapse_posterior(prior: np.ndarray, pairs: np.ndarray, lapse: float,
         decrement = float(grad @ step)
         if decrement < tol:
             break
-        t = 1.0
-        while True:
-            trial = u - t * step
-            trial_value = objective(trial)
-            if trial_value <= value - 0.25 * t * decrement or t < 1e-8:
-                break
-            t *= 0.5
-        u, value = trial, trial_value
+        u, value = backtrack(objective, u, value, step, decrement)
     _, w = weights(u)
     cov = np.linalg.inv(precision + laplacian(pairs, w, n))
     return u, 0.5 * (cov + cov.T)
