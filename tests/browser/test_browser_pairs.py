@@ -38,27 +38,30 @@ def test_a_clinician_teaches_a_policy_in_pairs(page, live_server):
     page.evaluate("window.sameDocument = true")
     watch_busy(page)
 
+    # A consistent clinician: of two treatments the newer is better, or they can't decide.
+    # Where the newer one is on screen follows the session's random id, so the control
+    # pressed does; what is learned does not (answers that contradict each other, as
+    # random sides could give, leave J_t nothing to learn).
     answers = []  # what the screen said, checked against the server's log below
-    for k, button in enumerate(["A is better", "B is better", "A is better", "Can't decide",
-                                "B is better"]):
+    for k, verdict in enumerate(["newer", "newer", "newer", "tie", "newer"]):
         a, b = shown_ids(page)
+        button = "Can't decide" if verdict == "tie" else "A is better" if a > b else "B is better"
         page.get_by_role("button", name=button, exact=True).click()
         wait_for_query(page, k + 1)
-        answers.append({"A is better": [[a], [b]], "B is better": [[b], [a]],
-                        "Can't decide": [[a, b]]}[button])
+        answers.append([[a, b]] if verdict == "tie" else [[max(a, b)], [min(a, b)]])
     states = busy_states(page)
     assert len(states) == 5 and all(s["disabled"] and s["spinner"] for s in states), states
     assert all("Retraining" in s["text"] for s in states)
 
     a, b = shown_ids(page)
-    page.keyboard.press("ArrowLeft")
+    page.keyboard.press("ArrowLeft" if a > b else "ArrowRight")
     wait_for_query(page, 6)
-    answers.append([[a], [b]])
+    answers.append([[max(a, b)], [min(a, b)]])
     before_last = (6, shown_ids(page))
     a, b = before_last[1]
-    page.keyboard.press("2")
+    page.keyboard.press("1" if a > b else "2")
     wait_for_query(page, 7)
-    answers.append([[b], [a]])
+    answers.append([[max(a, b)], [min(a, b)]])
     assert [e["ranking"] for e in api("/history")["entries"]] == answers
     assert (stat(page, "answers"), stat(page, "comparisons")) == (7, 7)
     open_query = api("/query")
