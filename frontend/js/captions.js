@@ -8,7 +8,8 @@ export function caption(outcome) {
     `survival at month ${outcome.survival_month} ${fmt(outcome.survival)} · ` +
     `${fmt(outcome.rmst, 1)} months alive`;
   if (!(outcome.patients > 1)) return text;
-  return `mean of ${outcome.patients} patients: ${text} · worst patient's peak ${fmt(outcome.worst_score)}`;
+  return `mean of ${outcome.patients} patients: ${text} · worst fifth's mean peak ` +
+    `${fmt(outcome.tail_score)} · worst patient's peak ${fmt(outcome.worst_score)}`;
 }
 
 export function shortCaption(outcome) {

@@ -10,6 +10,10 @@ export const NOISE_PARAMS = {
   skip: { key: "threshold", symbol: "τ", name: "Declines when all score above", default: 3, min: 0, step: 0.1 },
 };
 
+export const CRITERION_NAMES = {
+  mean: "the patients' mean peak", worst: "the worst patient's peak", cvar20: "the worst fifth's mean peak",
+};
+
 export function expertName(expert) {
   if (!expert || expert.kind === "human") return "human expert";
   return `emulated ${noiseName(expert.noise)}`;
@@ -19,7 +23,8 @@ export function noiseName(noise) {
   const spec = noise || { kind: "oracle" };
   const param = NOISE_PARAMS[spec.kind];
   const value = param ? spec[param.key] : undefined;
-  return `${spec.kind}${value !== undefined && value !== null ? ` (${param.symbol} = ${value})` : ""}`;
+  const judged = spec.criterion && spec.criterion !== "mean" ? `, judging by ${CRITERION_NAMES[spec.criterion]}` : "";
+  return `${spec.kind}${value !== undefined && value !== null ? ` (${param.symbol} = ${value})` : ""}${judged}`;
 }
 
 export function startName(start) {

@@ -38,6 +38,7 @@ def test_a_cohort_session_shows_every_treatment_as_a_fan_over_its_patients(clien
         assert out["score"] == pytest.approx(np.mean(scores), rel=1e-12)
         assert out["worst_score"] == max(scores) == scores[fan["worst"]]
         assert out["worst_patient"] == fan["worst"]
+        assert out["tail_score"] == pytest.approx(np.mean(sorted(scores)[-2:]), rel=1e-12)
         assert "over 6 patients" in out["summary"] and "worst patient" in out["summary"]
     reference = query["reference"]
     assert reference["cohort"]["size"] == 6 and reference["outcome"]["patients"] == 6
@@ -58,6 +59,9 @@ def test_a_cohort_session_replays_exports_and_imports_bit_for_bit(client):
         "cohort"]["patients"]
     best = client.get(f"/api/sessions/{sid}/best").json()
     assert best["cohort"]["size"] == 4 and "mean peak" in best["comparison"]
+    out, ref = best["outcome"], best["reference"]["outcome"]
+    assert (f"worst fifth {out['tail_score']:.2f} vs {ref['tail_score']:.2f}; worst patient "
+            f"{out['worst_score']:.2f} vs {ref['worst_score']:.2f}") in best["comparison"]
     assert client.get(f"/api/sessions/{copy['id']}/best").json()["params"] == best["params"]
     # The policy file names the cohort it was learned for.
     policy = client.get(f"/api/sessions/{sid}/policies/{best['id']}/export").json()
@@ -112,3 +116,31 @@ def test_a_cohort_whose_proposals_would_cost_too_much_is_refused_at_creation(cli
     assert response.status_code == 422
     assert "cohort.size" in response.json()["detail"]
     assert "64 patients × rounds × offspring × horizon is 38,400,000" in response.json()["detail"]
+
+
+def test_an_emulated_expert_judges_a_cohort_by_the_criterion_the_session_sets(client):
+    criteria = {"mean": "score", "worst": "worst_score", "cvar20": "tail_score"}
+    for criterion, figure in criteria.items():
+        sid = make_session(client, cohort={"size": 6}, query_mode="ranking", seed=3,
+                           expert={"kind": "emulated",
+                                   "noise": {"kind": "oracle", "criterion": criterion}})["id"]
+        assert client.get(f"/api/sessions/{sid}").json()["expert"]["noise"]["criterion"] == \
+            criterion
+        for _ in range(3):
+            query = client.get(f"/api/sessions/{sid}/query").json()
+            figures = {p["id"]: p["outcome"][figure] for p in query["policies"]}
+            response = client.post(f"/api/sessions/{sid}/auto", json={"n": 1})
+            assert response.status_code == 200, response.text
+            ranking = client.get(f"/api/sessions/{sid}/history").json()["entries"][-1]["ranking"]
+            ordered = [figures[level[0]] for level in ranking]
+            assert ordered == sorted(ordered), (criterion, ranking, figures)
+        assert client.get(f"/api/sessions/{sid}/replay").json()["identical"] is True
+
+
+def test_an_unknown_criterion_is_refused_naming_the_choices(client):
+    response = client.post("/api/sessions", json={
+        "name": "x", "cohort": {"size": 4},
+        "expert": {"kind": "emulated", "noise": {"kind": "oracle", "criterion": "median"}}})
+    assert response.status_code == 422
+    text = response.text
+    assert "criterion" in text and all(c in text for c in ("mean", "worst", "cvar20")), text

@@ -32,6 +32,7 @@ def test_each_treatment_is_a_fan_with_its_worst_patient_and_one_can_be_followed(
         expect(fig.locator("figcaption")).to_contain_text(
             f"mean of 6 patients: peak tumor {shown['outcome']['peak_tumor']:.2f}")
         expect(fig.locator("figcaption")).to_contain_text(
+            f"worst fifth's mean peak {shown['outcome']['tail_score']:.2f} · "
             f"worst patient's peak {shown['outcome']['worst_score']:.2f}")
         # The line drawn is the cohort's median; the band is its 10th to 90th percentile.
         data = fig.locator(".js-plotly-plot").evaluate("el => el.data")
@@ -104,3 +105,29 @@ def test_a_cohort_session_is_created_from_the_form(page, live_server):
     session = live_server.client().get(f"/api/sessions/{sid}").json()
     assert session["cohort"]["size"] == 5 and session["cohort"]["spec"] == {"size": 5}
     expect(page.locator("[data-cohort] .patient-strip button")).to_have_count(6)
+
+
+def test_an_emulated_expert_judging_a_cohort_by_its_worst_fifth_is_set_in_the_form(page,
+                                                                                   live_server):
+    page.goto("/#/new")
+    form = page.locator("form.new-session")
+    form.get_by_label("Name", exact=True).fill("Judged by the worst fifth")
+    form.get_by_label("Emulated — a simulated expert answers").check()
+    criterion = form.get_by_label("Judges a cohort by")
+    expect(criterion).to_be_hidden()  # one patient: every criterion is the same
+    form.get_by_label("Treat", exact=True).select_option("cohort")
+    expect(criterion).to_be_visible()
+    form.get_by_label("Emulated expert").select_option("myopic")
+    expect(criterion).to_be_hidden()  # it judges by its own discounted peak
+    form.get_by_label("Emulated expert").select_option("mistake")
+    criterion.select_option("cvar20")
+    form.get_by_label("Patients in the cohort").fill("5")
+    form.get_by_text("Advanced settings").click()
+    form.get_by_label("Self-training rounds").fill("3")
+    form.get_by_role("button", name="Create session").click()
+    expect(page).to_have_url(re.compile(r"#/sessions/[^/]+/query$"))
+    sid = page.url.split("#/sessions/")[1].split("/")[0]
+    session = live_server.client().get(f"/api/sessions/{sid}").json()
+    assert session["expert"]["noise"] == {"kind": "mistake", "epsilon": 0.1, "criterion": "cvar20"}
+    expect(page.locator(".session-bar")).to_contain_text(
+        "emulated mistake (ε = 0.1), judging by the worst fifth's mean peak")

@@ -105,7 +105,8 @@ def test_reproduce_on_a_cohort_reports_the_held_out_patients(tmp_path):
 
     out = tmp_path / "fig"
     proc = run("reproduce", "--runs", "2", "--calls", "3", "--jobs", "1", "--out", str(out),
-               "--methods", "ppl,es", "--cohort", "3", "--held-out", "50")
+               "--methods", "ppl,es", "--cohort", "3", "--held-out", "50",
+               "--expert", "oracle:criterion=worst")
     assert "Generalisation: the recommended policy on 50 held-out patients" in proc.stdout
     report = json.loads((out / "generalisation.json").read_text())
     assert report["training"].startswith("a cohort of 3 patients")
@@ -114,6 +115,8 @@ def test_reproduce_on_a_cohort_reports_the_held_out_patients(tmp_path):
     traj = Cohort(held_out_patients(50, 0)).rollout([r["params"] for r in best["ppl"]])
     assert report["methods"]["ppl"]["mean"] == pytest.approx(float(traj.score().mean()))
     assert report["methods"]["ppl"]["worst"] == pytest.approx(float(traj.worst_score().mean()))
+    assert report["methods"]["ppl"]["tail"] == pytest.approx(float(traj.tail_score().mean()))
+    assert "- expert: oracle:criterion=worst" in (out / "summary.md").read_text()
     constant = Cohort(held_out_patients(50, 0)).rollout_doses([0.5] * 12)
     assert report["constant"]["mean"] == pytest.approx(float(constant.score()))
     assert "| constant dose 0.5 |" in (out / "summary.md").read_text()

@@ -111,3 +111,52 @@ def test_skip_declines_only_when_every_policy_is_bad():
     assert SkipExpert(3.0).answer(q) == ((10, 11, 12),)  # one level: no preference at all
     q = query_with_scores([3.5, 2.5, 5.0])
     assert SkipExpert(3.0).answer(q) == OracleExpert().answer(q)
+
+
+def _cohort_query(*peaks):
+    """A query of cohort treatments whose patients' scores are exactly ``peaks``."""
+    from prefpolicy.core.cancer import Trajectory
+
+    trajs = []
+    for row in peaks:
+        tumor = np.repeat(np.asarray(row, dtype=float)[:, None], 2, axis=1)  # H = 1
+        zeros = np.zeros_like(tumor)
+        trajs.append(Trajectory(tumor, zeros, zeros[:, :1], np.ones_like(tumor), cohort=True))
+    ids = tuple(range(len(trajs)))
+    return Query(index=0, kind="archive", candidate=0, policies=ids, trajectories=tuple(trajs))
+
+
+# Three treatments of six patients each: A helps most but fails one patient badly, B is
+# even, C is best on average with two patients doing badly.
+A, B, C = [1, 1, 1, 1, 1, 5], [2] * 6, [0.5] * 4 + [3.2] * 2
+
+
+def test_a_cohort_is_judged_by_the_criterion_chosen():
+    q = _cohort_query(A, B, C)
+    tail = [float(t.tail_score()) for t in q.trajectories]
+    assert tail == pytest.approx([3.0, 2.0, 3.2])  # the worst ⌈0.2·6⌉ = 2 patients' mean
+    orders = {c: make_expert({"kind": "oracle", "criterion": c}, None).answer(q)
+              for c in ("mean", "worst", "cvar20")}
+    assert orders == {"mean": ((2,), (0,), (1,)), "worst": ((1,), (2,), (0,)),
+                      "cvar20": ((1,), (0,), (2,))}
+    assert make_expert("oracle", None).answer(q) == orders["mean"]  # the default
+    for spec in ({"kind": "mistake", "epsilon": 0.0}, {"kind": "equal", "delta": 0.0},
+                 {"kind": "stochastic", "beta": 1e6}, {"kind": "skip", "threshold": 100}):
+        answer = make_expert({**spec, "criterion": "worst"}, np.random.default_rng(0)).answer(q)
+        assert answer == orders["worst"], spec
+
+
+def test_one_patient_scores_the_same_by_every_criterion():
+    traj = CancerTreatment().rollout_doses(np.full(12, 0.4))
+    assert {float(traj.criterion_score(c)) for c in ("mean", "worst", "cvar20")} == \
+        {float(traj.score())}
+
+
+@pytest.mark.parametrize("spec, message", [
+    ({"kind": "oracle", "criterion": "median"}, "unknown criterion 'median'; choose from mean, "
+                                                 "worst, cvar20"),
+    ({"kind": "myopic", "criterion": "worst"}, "takes no criterion"),
+])
+def test_a_bad_criterion_is_refused_by_name(spec, message):
+    with pytest.raises(ValueError, match=message):
+        make_expert(spec, np.random.default_rng(0))

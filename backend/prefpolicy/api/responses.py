@@ -54,6 +54,8 @@ class OutcomeOut(FiguresOut):
     patients: int = Field(description="Patients treated: 1, or the cohort's size.")
     worst_score: float = Field(description="The worst patient's score (the score for one).")
     worst_patient: int | None = Field(description="The cohort's worst patient (0-based).")
+    tail_score: float = Field(description="The mean score of the cohort's worst fifth of "
+                                          "patients, ⌈n/5⌉ of n (CVaR 20%; the score for one).")
     tumor_free_share: float | None = Field(
         description="The share of the cohort whose tumor reaches 0 within the horizon.")
     summary: str = Field(description="The treatment in plain words.")

@@ -133,6 +133,10 @@ class NoiseIn(Body):
     threshold: float | None = Field(
         None, ge=0, le=1e6,
         description="skip: declines when every shown score is above it (default 3).")
+    criterion: Literal["mean", "worst", "cvar20"] | None = Field(
+        None, description="What a cohort's treatment is judged by: its patients' mean score "
+        "(mean, the default), the worst patient's (worst) or the mean of the worst fifth "
+        "(cvar20). The same for one patient; every kind but myopic takes it.")
 
 
 class HumanExpertIn(Body):

@@ -12,14 +12,18 @@ from ..core.cancer import CancerTreatment
 from .common import fail
 
 
-def _parse_spec(text: str, option: str) -> dict:
-    """``kind:name=value,…`` with numeric values, as ``{"kind": kind, name: value, …}``."""
+def _parse_spec(text: str, option: str, words: tuple[str, ...] = ()) -> dict:
+    """``kind:name=value,…`` with numeric values (text for the names in ``words``), as
+    ``{"kind": kind, name: value, …}``."""
     kind, _, rest = text.partition(":")
     spec: dict = {"kind": kind.strip()}
     for item in filter(None, (part.strip() for part in rest.split(","))):
         name, eq, value = item.partition("=")
         if not eq:
             fail(f"{option} parameters are name=value, got {item!r}")
+        if name.strip() in words:
+            spec[name.strip()] = value.strip()
+            continue
         try:
             spec[name.strip()] = float(value)
         except ValueError:
@@ -28,8 +32,9 @@ def _parse_spec(text: str, option: str) -> dict:
 
 
 def _parse_expert(text: str) -> dict:
-    """``oracle``, ``mistake:epsilon=0.2``, ``stochastic:beta=5``, ``equal:delta=0.05``, …"""
-    return _parse_spec(text, "--expert")
+    """``oracle``, ``mistake:epsilon=0.2``, ``stochastic:beta=5``, ``equal:delta=0.05``, …,
+    and for a cohort ``oracle:criterion=worst`` (or ``cvar20``)."""
+    return _parse_spec(text, "--expert", words=("criterion",))
 
 
 def reproduce(

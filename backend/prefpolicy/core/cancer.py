@@ -44,6 +44,18 @@ import numpy as np
 
 from . import policy as _policy
 
+# What a cohort's treatment is judged by: the mean of its patients' criterion, the worst
+# patient's, or the mean of the worst fifth (CVaR 20%). For one patient they are the same.
+CRITERIA = ("mean", "worst", "cvar20")
+TAIL_SHARE = 0.2
+
+
+def tail_mean(scores, share: float = TAIL_SHARE) -> np.ndarray:
+    """The mean of the worst (largest) ⌈share·n⌉ of n scores along the last axis (CVaR)."""
+    scores = np.asarray(scores, dtype=float)
+    k = max(1, math.ceil(share * scores.shape[-1] - 1e-9))
+    return np.sort(scores, axis=-1)[..., -k:].mean(axis=-1)
+
 
 @dataclass(frozen=True)
 class ModelParams:
@@ -144,6 +156,22 @@ class Trajectory:
     def worst_score(self) -> np.ndarray:
         """The worst patient's criterion (the criterion itself for one patient)."""
         return self.patient_scores().max(axis=-1)
+
+    def tail_score(self, share: float = TAIL_SHARE) -> np.ndarray:
+        """The mean criterion of the worst ``share`` of the patients (CVaR): of n
+        patients, the worst ⌈share·n⌉ (the criterion itself for one patient)."""
+        return tail_mean(self.patient_scores(), share)
+
+    def criterion_score(self, criterion: str = "mean") -> np.ndarray:
+        """The score a cohort is judged by (:data:`CRITERIA`): its patients' mean, the
+        worst patient's, or the worst fifth's mean. The same for one patient."""
+        if criterion == "mean":
+            return self.score()
+        if criterion == "worst":
+            return self.worst_score()
+        if criterion == "cvar20":
+            return self.tail_score(TAIL_SHARE)
+        raise ValueError(f"unknown criterion {criterion!r}; choose from {', '.join(CRITERIA)}")
 
     def to_dict(self) -> dict[str, list]:
         """Columns as plain lists (one trajectory), the dose of month H being None.

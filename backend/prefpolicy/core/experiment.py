@@ -229,16 +229,18 @@ def held_out_patients(size: int, seed: int = 0, distribution: Mapping | None = N
 def generalisation(results: Sequence[RunResult], patients: Sequence[Mapping],
                    horizon: int = 12) -> dict[str, dict]:
     """Per method, each run's recommended policy treating ``patients``: the mean over runs
-    of the cohort's mean score and of its worst patient's score, with their spread."""
+    of the cohort's mean score, its worst fifth's (CVaR 20%) and its worst patient's, with
+    their spread."""
     cohort = Cohort(patients, horizon)
     out: dict[str, dict] = {}
     for method in curves(results):
         params = np.stack([r.best_params for r in results if r.method == method])
         traj = cohort.rollout(params)
-        mean, worst = traj.score(), traj.worst_score()
+        mean, worst, tail = traj.score(), traj.worst_score(), traj.tail_score()
         out[method] = {"runs": len(params), "patients": len(patients),
                        "mean": float(mean.mean()), "mean_sd": float(mean.std()),
                        "worst": float(worst.mean()), "worst_sd": float(worst.std()),
+                       "tail": float(tail.mean()), "tail_sd": float(tail.std()),
                        "best_run_mean": float(mean.min())}
     return out
 
@@ -247,4 +249,4 @@ def constant_generalisation(dose: float, patients: Sequence[Mapping], horizon: i
     """The constant dose ``dose`` treating ``patients``: their mean and worst score."""
     traj = Cohort(patients, horizon).rollout_doses(np.full(horizon, float(dose)))
     return {"patients": len(patients), "mean": float(traj.score()),
-            "worst": float(traj.worst_score())}
+            "worst": float(traj.worst_score()), "tail": float(traj.tail_score())}

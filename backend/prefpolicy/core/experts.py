@@ -27,6 +27,12 @@ kind           parameter    behaviour
 
 ``myopic`` and ``skip`` follow B-Pref's teachers of the same names: one that
 weighs recent steps more, one that declines to compare when both are bad.
+
+A cohort's treatment is judged by its ``criterion`` (every kind but ``myopic``
+takes one): ``mean`` (the default), the mean of its patients' scores; ``worst``,
+the worst patient's; ``cvar20``, the mean of the worst fifth of them (see
+:meth:`~prefpolicy.core.cancer.Trajectory.criterion_score`). For one patient the
+three are the same.
 """
 
 from __future__ import annotations
@@ -36,6 +42,7 @@ from typing import Protocol
 
 import numpy as np
 
+from .cancer import CRITERIA
 from .preferences import Ranking
 from .queries import Query
 
@@ -46,8 +53,8 @@ class Expert(Protocol):
     def answer(self, query: Query) -> Ranking: ...
 
 
-def _scores(query: Query) -> np.ndarray:
-    return np.array([float(t.score()) for t in query.trajectories])
+def _scores(query: Query, criterion: str = "mean") -> np.ndarray:
+    return np.array([float(t.criterion_score(criterion)) for t in query.trajectories])
 
 
 def _levels(ids: list[int], scores: np.ndarray, delta: float) -> Ranking:
@@ -63,8 +70,9 @@ def _levels(ids: list[int], scores: np.ndarray, delta: float) -> Ranking:
     return tuple(tuple(level) for level in levels)
 
 
-def _true_order(query: Query, scores: np.ndarray | None = None) -> tuple[list[int], np.ndarray]:
-    scores = _scores(query) if scores is None else scores
+def _true_order(query: Query, scores: np.ndarray | None = None,
+                criterion: str = "mean") -> tuple[list[int], np.ndarray]:
+    scores = _scores(query, criterion) if scores is None else scores
     order = np.argsort(scores, kind="stable")
     return [query.policies[i] for i in order], scores[order]
 
@@ -72,8 +80,11 @@ def _true_order(query: Query, scores: np.ndarray | None = None) -> tuple[list[in
 class OracleExpert:
     """The paper's emulated expert: prefers the lower score, exactly."""
 
+    def __init__(self, criterion: str = "mean"):
+        self.criterion = criterion
+
     def answer(self, query: Query) -> Ranking:
-        ids, scores = _true_order(query)
+        ids, scores = _true_order(query, criterion=self.criterion)
         return _levels(ids, scores, 0.0)
 
 
@@ -85,13 +96,14 @@ class EqualExpert:
     delta : float, default=0.1
     """
 
-    def __init__(self, delta: float = 0.1):
+    def __init__(self, delta: float = 0.1, criterion: str = "mean"):
         if not delta >= 0:
             raise ValueError(f"delta must be ≥ 0, got {delta!r}")
         self.delta = float(delta)
+        self.criterion = criterion
 
     def answer(self, query: Query) -> Ranking:
-        ids, scores = _true_order(query)
+        ids, scores = _true_order(query, criterion=self.criterion)
         # Strictly less than δ apart ties; nextafter turns "≤" into "<".
         return _levels(ids, scores, np.nextafter(self.delta, -np.inf) if self.delta > 0 else 0.0)
 
@@ -105,14 +117,16 @@ class StochasticExpert:
     rng : numpy.random.Generator
     """
 
-    def __init__(self, beta: float = 10.0, *, rng: np.random.Generator):
+    def __init__(self, beta: float = 10.0, criterion: str = "mean", *,
+                 rng: np.random.Generator):
         if not beta >= 0:
             raise ValueError(f"beta must be ≥ 0, got {beta!r}")
         self.beta = float(beta)
+        self.criterion = criterion
         self.rng = rng
 
     def answer(self, query: Query) -> Ranking:
-        scores = _scores(query)
+        scores = _scores(query, self.criterion)
         # Gumbel-max: sorting utilities plus Gumbel noise samples Plackett–Luce.
         keys = -self.beta * scores + self.rng.gumbel(size=len(scores))
         order = np.argsort(-keys, kind="stable")
@@ -128,14 +142,16 @@ class MistakeExpert:
     rng : numpy.random.Generator
     """
 
-    def __init__(self, epsilon: float = 0.1, *, rng: np.random.Generator):
+    def __init__(self, epsilon: float = 0.1, criterion: str = "mean", *,
+                 rng: np.random.Generator):
         if not 0 <= epsilon <= 1:
             raise ValueError(f"epsilon must lie in [0, 1], got {epsilon!r}")
         self.epsilon = float(epsilon)
+        self.criterion = criterion
         self.rng = rng
 
     def answer(self, query: Query) -> Ranking:
-        levels = [list(level) for level in OracleExpert().answer(query)]
+        levels = [list(level) for level in OracleExpert(self.criterion).answer(query)]
         flips = self.rng.random(max(len(levels) - 1, 0)) < self.epsilon
         for k in np.flatnonzero(flips):
             levels[k], levels[k + 1] = levels[k + 1], levels[k]
@@ -176,15 +192,16 @@ class SkipExpert:
     threshold : float, default=3.0
     """
 
-    def __init__(self, threshold: float = 3.0):
+    def __init__(self, threshold: float = 3.0, criterion: str = "mean"):
         if not np.isfinite(threshold):
             raise ValueError(f"threshold must be a finite number, got {threshold!r}")
         self.threshold = float(threshold)
+        self.criterion = criterion
 
     def answer(self, query: Query) -> Ranking:
-        if _scores(query).min() > self.threshold:
+        if _scores(query, self.criterion).min() > self.threshold:
             return (tuple(query.policies),)
-        return OracleExpert().answer(query)
+        return OracleExpert(self.criterion).answer(query)
 
 
 PARAMETERS = {"oracle": {}, "stochastic": {"beta": 10.0}, "mistake": {"epsilon": 0.1},
@@ -200,7 +217,14 @@ def expert_spec(spec: Mapping | str | None) -> dict:
     kind = spec.pop("kind", "oracle")
     if kind not in PARAMETERS:
         raise ValueError(f"unknown expert {kind!r}; expected one of {', '.join(EXPERT_KINDS)}")
-    extra = sorted(set(spec) - set(PARAMETERS[kind]))
+    if "criterion" in spec:  # kept only where given: stored specs keep their form
+        if kind == "myopic":
+            raise ValueError("expert 'myopic' judges by its own discounted peak and takes "
+                             "no criterion")
+        if spec["criterion"] not in CRITERIA:
+            raise ValueError(f"unknown criterion {spec['criterion']!r}; choose from "
+                             f"{', '.join(CRITERIA)}")
+    extra = sorted(set(spec) - set(PARAMETERS[kind]) - {"criterion"})
     if extra:
         raise ValueError(f"expert {kind!r} takes no parameter {extra[0]!r}")
     return {"kind": kind, **PARAMETERS[kind], **spec}
@@ -211,7 +235,7 @@ def make_expert(spec: Mapping | str | None, rng: np.random.Generator) -> Expert:
     params = expert_spec(spec)
     kind = params.pop("kind")
     if kind == "oracle":
-        return OracleExpert()
+        return OracleExpert(**params)
     if kind == "equal":
         return EqualExpert(**params)
     if kind == "stochastic":

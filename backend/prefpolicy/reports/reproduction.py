@@ -62,14 +62,16 @@ def generalisation_markdown(report: Mapping) -> list[str]:
     lines = ["", f"## Generalisation: the recommended policy on {report['patients']} held-out "
              "patients", "", f"Trained on {report['training']}; the held-out patients are drawn "
              "from M0, W0 ~ U(0, 2), never trained on.  Per method, the mean over runs of the "
-             "cohort's mean score and of its worst patient's score (± their standard "
-             "deviation over runs); lower is better.", ""]
+             "cohort's mean score, of its worst fifth's mean (CVaR 20%) and of its worst "
+             "patient's score (± their standard deviation over runs); lower is better.", ""]
     rows = [[method_name(m), f"{r['mean']:.3f} ± {r['mean_sd']:.3f}",
+             f"{r['tail']:.3f} ± {r['tail_sd']:.3f}",
              f"{r['worst']:.3f} ± {r['worst_sd']:.3f}", f"{r['best_run_mean']:.3f}"]
             for m, r in methods.items()]
     rows += [[f"constant dose {constant['dose']:g}", f"{constant['mean']:.3f}",
-              f"{constant['worst']:.3f}", "—"]]
-    return lines + _table(["policy", "mean score", "worst patient", "best run's mean"], rows)
+              f"{constant['tail']:.3f}", f"{constant['worst']:.3f}", "—"]]
+    return lines + _table(["policy", "mean score", "worst fifth", "worst patient",
+                           "best run's mean"], rows)
 
 
 def summary_markdown(results: Sequence[RunResult], meta: Mapping,

@@ -105,8 +105,8 @@ def cohort_treatment(median: Mapping, out: Mapping) -> str:
     horizon = len(median["tumor"]) - 1
     n = out["patients"]
     return (f"median dose {schedule(median['dose'])}; over {n} patients: mean peak "
-            f"{out['score']:.2f}, worst patient {out['worst_score']:.2f} (patient "
-            f"{out['worst_patient'] + 1}); tumor 0 within {horizon} months for "
+            f"{out['score']:.2f}, worst fifth {out['tail_score']:.2f}, worst patient "
+            f"{out['worst_score']:.2f} (patient {out['worst_patient'] + 1}); tumor 0 within {horizon} months for "
             f"{round(out['tumor_free_share'] * n)} of {n}; mean survival {out['survival']:.2f} "
             f"at month {out['survival_month']}, {out['rmst']:.1f} of {horizon} months alive "
             f"on average")
@@ -120,8 +120,8 @@ def comparison(out: Mapping, reference: Mapping | None) -> str | None:
     verdict = ("better than" if out["score"] < ref["score"] else
                "the same as" if out["score"] == ref["score"] else "worse than")
     mean = "mean " if out.get("patients", 1) > 1 else ""
-    worst = (f"; worst patient {out['worst_score']:.2f} vs {ref['worst_score']:.2f}"
-             if mean else "")
+    worst = (f"; worst fifth {out['tail_score']:.2f} vs {ref['tail_score']:.2f}; worst "
+             f"patient {out['worst_score']:.2f} vs {ref['worst_score']:.2f}" if mean else "")
     return (f"{mean}peak {out['score']:.2f} vs {ref['score']:.2f} for {reference['label']} "
             f"({verdict} the reference){worst}; {mean}survival at month "
             f"{out['survival_month']} {out['survival']:.2f} vs {ref['survival']:.2f}")

@@ -23,7 +23,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..core.cancer import Trajectory
+from ..core.cancer import Trajectory, tail_mean
 from ..core.config import LearnerConfig
 from ..core.evidence import FEW, STOP_BELOW, stop_chance
 from ..core.sameness import TOLERANCE, practically_same
@@ -99,8 +99,8 @@ def outcome(trajectory: Mapping, survival_month: int) -> dict:
     """The figures of one treatment (a stored trajectory), lower score better; for a
     cohort the means over its patients, and the worst patient's score."""
     if not is_cohort(trajectory):
-        return {**_one_outcome(trajectory, survival_month), "patients": 1,
-                "worst_score": max(max(trajectory["tumor"]), max(trajectory["toxicity"])),
+        one = _one_outcome(trajectory, survival_month)
+        return {**one, "patients": 1, "worst_score": one["score"], "tail_score": one["score"],
                 "worst_patient": None, "tumor_free_share": None}
     each = [_one_outcome(patient_course(trajectory, k), survival_month)
             for k in range(trajectory["patients"])]
@@ -116,6 +116,7 @@ def outcome(trajectory: Mapping, survival_month: int) -> dict:
             "survival": mean("survival"), "survival_end": mean("survival_end"),
             "rmst": mean("rmst"), "patients": len(each),
             "worst_score": scores[worst], "worst_patient": worst,
+            "tail_score": float(tail_mean(scores)),
             "tumor_free_share": float(np.mean([o["tumor_free_month"] is not None
                                                for o in each]))}
 

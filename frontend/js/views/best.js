@@ -72,7 +72,7 @@ export async function mount(root, ctx) {
     progress.stale ? h("p", { class: "callout callout-info", "data-stale": "" },
       `No better treatment found in the last ${progress.answers_since_better} answers.`) : null,
     h("dl", { class: "facts" },
-      fact("Peak of max(tumor, toxicity)", fmt(outcome.score, 2),
+      fact(cohort ? "Mean peak of max(tumor, toxicity)" : "Peak of max(tumor, toxicity)", fmt(outcome.score, 2),
         reference ? `${fmt(reference.outcome.score, 2)} for the reference; lower is better.` : "Lower is better."),
       fact("Tumor at the end", fmt(outcome.final_tumor), forReference(reference, "final_tumor")),
       fact("Peak toxicity", fmt(outcome.peak_toxicity), forReference(reference, "peak_toxicity")),
@@ -84,6 +84,9 @@ export async function mount(root, ctx) {
       fact("Months alive on average", `${fmt(outcome.rmst, 1)} of ${horizon}`,
         "Restricted mean survival time within the treatment" +
         (reference ? `; ${fmt(reference.outcome.rmst, 1)} for the reference.` : ".")),
+      cohort ? fact("Worst fifth's mean peak", fmt(outcome.tail_score, 2),
+        `The mean of the worst ${Math.ceil(cohort.size / 5)} of ${cohort.size} patients (CVaR 20%)` +
+        (reference ? `; ${fmt(reference.outcome.tail_score, 2)} for the reference.` : ".")) : null,
       cohort ? fact("Worst patient's peak", fmt(outcome.worst_score, 2),
         `Patient ${cohort.worst + 1} of ${cohort.size}` +
         (reference ? `; ${fmt(reference.outcome.worst_score, 2)} for the reference.` : ".")) : null),

@@ -3,7 +3,7 @@
 import { api } from "../api.js";
 import { h, clear, uid } from "../dom.js";
 import { showError, showNotice, clearAlerts } from "../notify.js";
-import { METHOD_NAMES, MODE_NAMES, NOISE_PARAMS, expertName } from "../names.js";
+import { CRITERION_NAMES, METHOD_NAMES, MODE_NAMES, NOISE_PARAMS, expertName } from "../names.js";
 
 // Self-training rounds by method (the server's defaults), and offspring per round.
 const DEFAULT_ROUNDS = { "ppl-ei": 400, ppl: 20, "ppl-parametric": 20, es: 20 };
@@ -182,8 +182,11 @@ function creationForm(ctx) {
   ], "oracle");
   const noiseValue = number("noise_value", "", { required: false });
   const noiseValueField = field("Noise parameter", noiseValue);
+  const criterionSelect = select("criterion", Object.entries(CRITERION_NAMES), "mean");
+  const criterionField = field("Judges a cohort by", criterionSelect,
+    "The emulated expert ranks a cohort's treatments by this figure.");
   const emulatedFields = h("div", { class: "field-row", hidden: true },
-    field("Emulated expert", noiseSelect), noiseValueField);
+    field("Emulated expert", noiseSelect), noiseValueField, criterionField);
   const modeSelect = select("query_mode", [
     ["pair", "Pairs"], ["ranking", "Ranking of a few"], ["archive", "Whole archive"],
   ], "pair");
@@ -236,12 +239,19 @@ function creationForm(ctx) {
   cohortField.hidden = true;
   cohortSize.disabled = true;
   const initialFields = [number("tumor0", 1.3, { min: 0, step: 0.1 }), number("toxicity0", 0, { min: 0, step: 0.1 })];
+  // One patient scores the same by every criterion; the myopic expert has its own.
+  const syncCriterion = () => {
+    criterionField.hidden = patientsSelect.value !== "cohort" || noiseSelect.value === "myopic";
+    criterionSelect.disabled = criterionField.hidden;
+  };
   patientsSelect.addEventListener("change", () => {
     cohortField.hidden = patientsSelect.value !== "cohort";
     cohortSize.disabled = cohortField.hidden;
     // A cohort draws its patients' initial states; the fields would say nothing.
     for (const input of initialFields) input.disabled = !cohortField.hidden;
+    syncCriterion();
   });
+  syncCriterion();
   const rankingSize = number("ranking_size", 4, { min: 2, max: 20, step: 1 });
   const rankingField = field("Policies per ranking", rankingSize, "The new one included.");
   rankingField.hidden = true;
@@ -258,6 +268,7 @@ function creationForm(ctx) {
     }
   };
   noiseSelect.addEventListener("change", syncNoise);
+  noiseSelect.addEventListener("change", syncCriterion);
   modeSelect.addEventListener("change", () => {
     rankingField.hidden = modeSelect.value !== "ranking";
     rankingSize.disabled = rankingField.hidden;
@@ -357,6 +368,8 @@ function body(form) {
     const noise = { kind };
     const param = NOISE_PARAMS[kind];
     if (param && num("noise_value") !== undefined) noise[param.key] = num("noise_value");
+    const criterion = data.get("criterion");
+    if (criterion && criterion !== "mean") noise.criterion = criterion;
     out.expert = { kind: "emulated", noise };
   } else {
     out.expert = { kind: "human" };
