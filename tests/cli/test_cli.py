@@ -120,6 +120,21 @@ def test_reproduce_on_a_cohort_reports_the_held_out_patients(tmp_path):
     constant = Cohort(held_out_patients(50, 0)).rollout_doses([0.5] * 12)
     assert report["constant"]["mean"] == pytest.approx(float(constant.score()))
     assert "| constant dose 0.5 |" in (out / "summary.md").read_text()
+    # The anchors, found for the expert's criterion on training patients of their own.
+    from prefpolicy.core.anchors import TRAINING, training_patients
+
+    anchors = report["anchors"]
+    assert anchors["criterion"] == "worst" and anchors["training_patients"] == TRAINING
+    held = Cohort(held_out_patients(50, 0))
+    train = Cohort(training_patients(TRAINING, 0))
+    for name in ("constant", "schedule"):
+        doses = anchors[name]["doses"]
+        assert anchors[name]["mean"] == pytest.approx(float(held.rollout_doses(doses).score()))
+        assert anchors[name]["training"] == pytest.approx(
+            float(train.rollout_doses(doses).worst_score()))
+    assert anchors["schedule"]["training"] <= anchors["constant"]["training"]
+    assert f"| best constant dose ({anchors['constant']['dose']:.3f}) |" in proc.stdout
+    assert "| best open-loop schedule |" in proc.stdout
 
 
 @pytest.mark.parametrize("args, message", [

@@ -141,19 +141,30 @@ def reproduce(
     held_out = (1000 if cohort is not None else 0) if held_out is None else held_out
     report = None
     if held_out:
-        report = _generalisation(results, held_out, seed, env.horizon, training)
+        criterion = spec.get("criterion", "mean")
+        report = _generalisation(results, held_out, seed, env.horizon, training,
+                                 criterion if cohort is not None else None)
     paths = write_reproduction(results, out, meta, references, report)
     typer.echo(summary_markdown(results, meta, references, report))
     typer.echo("written: " + ", ".join(str(p) for p in paths.values()))
 
 
-def _generalisation(results, size: int, seed: int, horizon: int, training: str) -> dict:
+def _generalisation(results, size: int, seed: int, horizon: int, training: str,
+                    criterion: str | None) -> dict:
+    """The held-out report; trained on a cohort (``criterion`` given), with the anchors
+    found for that criterion."""
+    from ..core.anchors import anchors
     from ..core.experiment import constant_generalisation, generalisation, held_out_patients
 
     patients = held_out_patients(size, seed)
-    return {"patients": size, "seed": seed, "training": training,
-            "methods": generalisation(results, patients, horizon),
-            "constant": {"dose": 0.5, **constant_generalisation(0.5, patients, horizon)}}
+    report = {"patients": size, "seed": seed, "training": training,
+              "methods": generalisation(results, patients, horizon),
+              "constant": {"dose": 0.5, **constant_generalisation(0.5, patients, horizon)}}
+    if criterion is not None:
+        typer.echo("finding the anchors (best constant dose, best open-loop schedule) …",
+                   err=True)
+        report["anchors"] = anchors(patients, seed, horizon, criterion)
+    return report
 
 
 def _dask_backend(stack, address: str) -> int:

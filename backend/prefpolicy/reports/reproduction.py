@@ -70,8 +70,24 @@ def generalisation_markdown(report: Mapping) -> list[str]:
             for m, r in methods.items()]
     rows += [[f"constant dose {constant['dose']:g}", f"{constant['mean']:.3f}",
               f"{constant['tail']:.3f}", f"{constant['worst']:.3f}", "—"]]
-    return lines + _table(["policy", "mean score", "worst fifth", "worst patient",
-                           "best run's mean"], rows)
+    found = report.get("anchors")
+    notes = []
+    if found:
+        for name, anchor in (("best constant dose", found["constant"]),
+                             ("best open-loop schedule", found["schedule"])):
+            label = f"{name} ({anchor['dose']:.3f})" if "dose" in anchor else name
+            rows.append([label, f"{anchor['mean']:.3f}", f"{anchor['tail']:.3f}",
+                         f"{anchor['worst']:.3f}", "—"])
+            notes.append(f"- {name}: {anchor['how']}, for the {found['criterion']} criterion "
+                         f"({anchor['seconds']:.1f} s); training score {anchor['training']:.3f}"
+                         f"; doses {', '.join(f'{d:.2f}' for d in anchor['doses'])}.")
+    table = _table(["policy", "mean score", "worst fifth", "worst patient", "best run's mean"],
+                   rows)
+    if notes:
+        table += ["", "The anchors need no expert: each is found by optimising the true "
+                  "score directly, on training patients of the same distribution (a stream of "
+                  "their own), then scored on the held-out ones.", "", *notes]
+    return lines + table
 
 
 def summary_markdown(results: Sequence[RunResult], meta: Mapping,
