@@ -91,7 +91,7 @@ export function trajectoryChart(el, traj, { title = "", range, height = 360, leg
   // The dose is on the base axis and the states on the one overlaying it, so that the
   // lines are drawn above the bars (plotly draws an overlaying axis on top).
   const data = [
-    { type: "bar", x: treated, y: traj.dose.slice(0, horizon), name: "dose", yaxis: "y",
+    { type: "bar", x: treated, y: traj.dose.slice(0, horizon), name: `${fan ? "median " : ""}dose`, yaxis: "y",
       marker: { color: COLORS.dose }, error_y: fan?.doseError,
       hovertemplate: `${fan ? "median " : ""}dose %{y:.2f}<extra></extra>` },
   ];
@@ -109,16 +109,18 @@ export function trajectoryChart(el, traj, { title = "", range, height = 360, leg
         xaxis: "x2", yaxis: "y3", line: { color: COLORS.reference, width: 1.2 },
         hovertemplate: "reference survival %{y:.3f}<extra></extra>" });
   }
+  // A cohort's line is its median patient-month by month: named so, as its hover is.
+  const median = fan ? "median " : "";
   data.push(
-    { type: "scatter", mode: "lines+markers", x: months, y: traj.tumor, name: "tumor", yaxis: "y2",
+    { type: "scatter", mode: "lines+markers", x: months, y: traj.tumor, name: `${median}tumor`, yaxis: "y2",
       line: { color: COLORS.tumor, width: 2.5 }, marker: { size: 5 },
-      hovertemplate: "tumor %{y:.2f}<extra></extra>" },
-    { type: "scatter", mode: "lines+markers", x: months, y: traj.toxicity, name: "toxicity",
+      hovertemplate: `${median}tumor %{y:.2f}<extra></extra>` },
+    { type: "scatter", mode: "lines+markers", x: months, y: traj.toxicity, name: `${median}toxicity`,
       yaxis: "y2", line: { color: COLORS.toxicity, width: 2.5, dash: "dot" },
-      marker: { size: 5, symbol: "square" }, hovertemplate: "toxicity %{y:.2f}<extra></extra>" },
-    { type: "scatter", mode: "lines", x: months, y: traj.survival, name: "survival",
+      marker: { size: 5, symbol: "square" }, hovertemplate: `${median}toxicity %{y:.2f}<extra></extra>` },
+    { type: "scatter", mode: "lines", x: months, y: traj.survival, name: `${median}survival`,
       xaxis: "x2", yaxis: "y3", line: { color: COLORS.survival, width: 2 },
-      hovertemplate: "survival %{y:.3f}<extra></extra>" });
+      hovertemplate: `${median}survival %{y:.3f}<extra></extra>` });
   if (fan) data.push(...fan.lines);
   if (survivalMonth !== null && survivalMonth <= horizon) {
     data.push({ type: "scatter", mode: "markers", x: [survivalMonth], y: [traj.survival[survivalMonth]],

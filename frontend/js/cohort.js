@@ -67,7 +67,8 @@ export function cohortCourses(cohort) {
 /** What a cohort's chart says to a screen reader. */
 export function fanLabel(title, cohort, outcome) {
   return `${title}: over ${cohort.size} patients, median and 10–90% band of tumor, toxicity, ` +
-    `dose and survival; mean peak ${fmt(outcome.score)}, worst patient ${fmt(outcome.worst_score)} ` +
+    `dose and survival; mean peak ${fmt(outcome.score)}, worst fifth's mean peak ` +
+    `${fmt(outcome.tail_score)}, worst patient ${fmt(outcome.worst_score)} ` +
     `(patient ${cohort.worst + 1})`;
 }
 

@@ -36,7 +36,7 @@ def test_each_treatment_is_a_fan_with_its_worst_patient_and_one_can_be_followed(
             f"worst patient's peak {shown['outcome']['worst_score']:.2f}")
         # The line drawn is the cohort's median; the band is its 10th to 90th percentile.
         data = fig.locator(".js-plotly-plot").evaluate("el => el.data")
-        tumor = next(t for t in data if t["name"] == "tumor")
+        tumor = next(t for t in data if t["name"] == "median tumor")  # named so
         assert tumor["y"] == shown["cohort"]["band"]["tumor"]["p50"]
         band = next(t for t in data if t["name"] == "tumor 10–90% of patients")
         assert band["y"] == shown["cohort"]["band"]["tumor"]["p90"]
