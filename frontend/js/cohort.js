@@ -117,3 +117,26 @@ export function patientTable(cohort) {
       h("td", {}, fmt(p.outcome.final_tumor)), h("td", {}, fmt(p.outcome.survival)),
       h("td", {}, fmt(p.outcome.rmst, 1))))));
 }
+
+/** The patient table in a box of its own height: when it scrolls, a cue under it says so
+ * and how many rows are in view (the header row stays put). */
+export function patientTableBox(cohort) {
+  const table = patientTable(cohort);
+  const box = h("div", { class: "patient-table-wrap", tabindex: "0", role: "region",
+    "aria-label": `The ${cohort.size} patients' figures` }, table);
+  const cue = h("p", { class: "hint scroll-cue", "data-scroll-cue": "", hidden: true });
+  const update = () => {
+    const scrolls = box.scrollHeight > box.clientHeight + 1;
+    cue.hidden = !scrolls;
+    if (!scrolls) return;
+    const bottom = box.scrollTop + box.clientHeight;
+    const rows = [...table.tBodies[0].rows];
+    const seen = rows.filter((r) => r.offsetTop + r.offsetHeight <= bottom + 1 && r.offsetTop >= box.scrollTop).length;
+    cue.textContent = box.scrollTop + box.clientHeight >= box.scrollHeight - 1
+      ? `The end of the table: scroll up for the others (${cohort.size} patients).`
+      : `Scroll within the table for every patient: ${seen} of ${cohort.size} rows in view.`;
+  };
+  box.addEventListener("scroll", update, { passive: true });
+  new ResizeObserver(update).observe(box);
+  return h("div", { class: "patient-table-box" }, box, cue);
+}

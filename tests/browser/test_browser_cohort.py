@@ -131,3 +131,31 @@ def test_an_emulated_expert_judging_a_cohort_by_its_worst_fifth_is_set_in_the_fo
     assert session["expert"]["noise"] == {"kind": "mistake", "epsilon": 0.1, "criterion": "cvar20"}
     expect(page.locator(".session-bar")).to_contain_text(
         "emulated mistake (ε = 0.1), judging by the worst fifth's mean peak")
+
+
+def test_the_cohort_page_says_which_figure_is_a_mean_and_which_the_median(wide, live_server):
+    sid, http = new_session(live_server, 2, name="Cohort of 16", cohort={"size": 16})
+    wide.goto(f"/#/sessions/{sid}/best")
+    best = http.get(f"/api/sessions/{sid}/best").json()
+    out, view = best["outcome"], wide.locator(".best-view")
+    card = view.locator(".fact", has_text="Mean peak of max(tumor, toxicity)")
+    expect(card).to_contain_text(f"{out['score']:.2f}")
+    expect(view.locator(".fact", has_text="Worst fifth's mean peak")).to_contain_text(
+        f"{out['tail_score']:.2f}")
+    survival = view.locator(".fact", has_text=f"Survival at month {out['survival_month']}")
+    expect(survival).to_contain_text(f"{out['survival']:.2f}")
+    # The caption under the chart describes the median line, and says so.
+    course = view.locator("[data-course]")
+    median = best["trajectory"]["survival"][out["survival_month"]]
+    expect(course).to_contain_text("The median patient, month by month (the cards above are means)")
+    expect(course).to_contain_text(f"survival at month {out['survival_month']} {median:.3f}")
+    # Sixteen rows do not fit the table's box: a cue says it scrolls, and how far.
+    box, cue = view.locator(".patient-table-wrap"), view.locator("[data-scroll-cue]")
+    expect(cue).to_be_visible()
+    expect(cue).to_contain_text(re.compile(r"Scroll within the table for every patient: \d+ of 16"))
+    box.evaluate("el => { el.scrollTop = el.scrollHeight; }")
+    expect(cue).to_contain_text("The end of the table")
+    header = view.locator(".patient-table thead th").first
+    assert header.bounding_box()["y"] >= box.bounding_box()["y"] - 1  # the header stays in view
+    if wide.width == 800:
+        screenshot(wide, "cohort-table-800")

@@ -8,7 +8,7 @@ import { trajectoryChart, doseMapChart, describeTrajectory, progressChart, sizeR
   survivalRange } from "../charts.js";
 import { showError, showNotice } from "../notify.js";
 import { stopCallout } from "../captions.js";
-import { cohortCourses, fanLabel, fanOptions, patientStrip, patientTable } from "../cohort.js";
+import { cohortCourses, fanLabel, fanOptions, patientStrip, patientTableBox } from "../cohort.js";
 
 export async function mount(root, ctx) {
   const section = h("section", { class: "view best-view", "aria-labelledby": "best-heading" },
@@ -96,7 +96,9 @@ export async function mount(root, ctx) {
       strip) : null,
     h("div", { class: "best-grid" },
       h("figure", { class: "chart-card" }, trajectory,
-        h("figcaption", {}, describeTrajectory(best.trajectory, outcome.survival_month),
+        h("figcaption", { "data-course": "" },
+          cohort ? "The median patient, month by month (the cards above are means): " : "",
+          describeTrajectory(best.trajectory, outcome.survival_month),
           reference ? `; thin grey: the reference, ${reference.label}` : "")),
       h("figure", { class: "chart-card" }, doseMap,
         h("figcaption", {}, "The dose the policy gives in every state; " +
@@ -105,7 +107,7 @@ export async function mount(root, ctx) {
           h("span", { class: "coverage-note", "data-coverage": "" },
             ` Shaded grey: the states no treatment of this session reached (${fmt(100 * (1 - best.dose_map.coverage.share), 0)}% ` +
             "of the map). The policy was learned only along these paths.")))),
-    cohort ? h("div", { class: "patient-table-wrap" }, patientTable(cohort)) : null,
+    cohort ? patientTableBox(cohort) : null,
     h("figure", { class: "chart-card wide" }, progressEl,
       h("figcaption", {}, history.entries.length
         ? "The recommended treatment after each answer: its peaks and its survival figure" +
