@@ -280,7 +280,7 @@ export function utilityChart(el, weights, layout) {
       font: { size: 12 } });
   }
   el.setAttribute("role", "img");
-  el.setAttribute("aria-label", `Heatmaps of the learned utility's weights over tumor and toxicity bins, ` +
+  el.setAttribute("aria-label", `Heatmaps of what the system learned: the weights over tumor and toxicity bins, ` +
     `one per dose range (${doseLabels.join(", ")}); weights range from ${Math.min(...weights).toPrecision(3)} ` +
     `to ${Math.max(...weights).toPrecision(3)}`);
   return draw(el, data, figure);

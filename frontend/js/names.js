@@ -11,7 +11,7 @@ export const NOISE_PARAMS = {
 };
 
 export const CRITERION_NAMES = {
-  mean: "the patients' mean peak", worst: "the worst patient's peak", cvar20: "the worst fifth's mean peak",
+  mean: "mean peak", worst: "worst patient's peak", cvar20: "worst fifth's mean peak",
 };
 
 export function expertName(expert) {
@@ -23,7 +23,7 @@ export function noiseName(noise) {
   const spec = noise || { kind: "oracle" };
   const param = NOISE_PARAMS[spec.kind];
   const value = param ? spec[param.key] : undefined;
-  const judged = spec.criterion && spec.criterion !== "mean" ? `, judging by ${CRITERION_NAMES[spec.criterion]}` : "";
+  const judged = spec.criterion && spec.criterion !== "mean" ? `, judging by the ${CRITERION_NAMES[spec.criterion]}` : "";
   return `${spec.kind}${value !== undefined && value !== null ? ` (${param.symbol} = ${value})` : ""}${judged}`;
 }
 

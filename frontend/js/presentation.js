@@ -49,7 +49,7 @@ export function present(sessionId, queryId, shown) {
   return order.map((k, position) => ({ ...shown[k], label: letters(position) }));
 }
 
-export const ROLE_NAMES = { candidate: "new policy", best: "current best", archive: "earlier policy" };
+export const ROLE_NAMES = { candidate: "the new treatment", best: "the best so far", archive: "shown before" };
 
 /** "B, then A and C (tied)": an answer (levels of ids, best first) in screen labels and words. */
 export function describeRanking(levels, labelOf) {

@@ -97,7 +97,7 @@ def test_a_cohort_session_is_created_from_the_form(page, live_server):
     expect(form.get_by_label("Initial tumor size M₀")).to_be_disabled()
     form.get_by_label("Patients in the cohort").fill("5")
     form.get_by_text("Advanced settings").click()
-    form.get_by_label("Self-training rounds").fill("3")
+    form.get_by_label("Search rounds per new treatment").fill("3")
     form.get_by_role("button", name="Create session").click()
     expect(page).to_have_url(re.compile(r"#/sessions/[^/]+/query$"))
     wait_for_query(page, 0)
@@ -123,7 +123,7 @@ def test_an_emulated_expert_judging_a_cohort_by_its_worst_fifth_is_set_in_the_fo
     criterion.select_option("cvar20")
     form.get_by_label("Patients in the cohort").fill("5")
     form.get_by_text("Advanced settings").click()
-    form.get_by_label("Self-training rounds").fill("3")
+    form.get_by_label("Search rounds per new treatment").fill("3")
     form.get_by_role("button", name="Create session").click()
     expect(page).to_have_url(re.compile(r"#/sessions/[^/]+/query$"))
     sid = page.url.split("#/sessions/")[1].split("/")[0]

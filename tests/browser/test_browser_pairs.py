@@ -115,12 +115,14 @@ def test_a_clinician_teaches_a_policy_in_pairs(page, live_server):
     expect(history.locator(".entry-position")).to_have_text("Answer 1 of 7")
     expect(history.locator(".entry .js-plotly-plot")).to_have_count(2)
     # Here the roles may be shown: one was the new policy, one the best so far.
-    expect(history.locator(".entry")).to_contain_text("new policy")
+    expect(history.locator(".entry")).to_contain_text("the new treatment")
     page.keyboard.press("ArrowDown")
     expect(history.locator(".entry-position")).to_have_text("Answer 2 of 7")
     history.get_by_text("The learner's state after it").click()
-    expect(history.locator(".fact", has_text="search step σ")).to_be_visible()
-    expect(history.locator(".fact", has_text="exploration weight α")).to_be_visible()
+    expect(history.locator(".fact", has_text="how far it searches from the best")).to_be_visible()
+    expect(history.locator(".fact", has_text="how much it favours the unknown")).to_be_visible()
+    # The technical names stay, in a tooltip.
+    assert history.locator("dt", has_text="how far it searches").get_attribute("title").startswith("σ")
     history.get_by_role("button", name="Check replay").click()
     expect(history.locator('[data-replay="identical"]')).to_contain_text(
         "The log reproduces the session")

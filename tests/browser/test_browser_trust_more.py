@@ -210,3 +210,35 @@ def test_the_history_says_each_answer_in_words(page, live_server):
     assert not any("≻" in t for t in texts), texts
     assert any(t.endswith("(tied)") and " and " in t for t in texts), texts
     assert any(", then " in t for t in texts), texts
+
+
+def test_the_form_speaks_plainly_and_every_choice_shows_whole(wide, live_server):
+    wide.goto("/#/new")
+    form = wide.locator("form.new-session")
+    form.get_by_text("Advanced settings").click()
+    form.get_by_label("Emulated — a simulated expert answers").check()
+    form.get_by_label("Treat", exact=True).select_option("cohort")
+    labels = form.locator("label").all_inner_texts()
+    for jargon in ("Self-training", "Offspring", "σ", "utility"):
+        assert not any(jargon in label for label in labels), (jargon, labels)
+    # The technical names are kept in the hints under the plain ones.
+    expect(form.locator(".field", has_text="Search rounds per new treatment")).to_contain_text(
+        "Self-training rounds")
+    # Each select is wide enough for the text of every option it offers.
+    cut = form.evaluate("""form => {
+      const ctx = document.createElement("canvas").getContext("2d");
+      const out = [];
+      for (const select of form.querySelectorAll("select")) {
+        if (select.closest("[hidden]")) continue;
+        const style = getComputedStyle(select);
+        ctx.font = `${style.fontWeight} ${style.fontSize} ${style.fontFamily}`;
+        const room = select.clientWidth - parseFloat(style.paddingLeft) - parseFloat(style.paddingRight);
+        for (const option of select.options) {
+          const need = ctx.measureText(option.text).width;
+          if (need > room) out.push(`${select.name}: ${option.text} (${need.toFixed(0)} > ${room.toFixed(0)})`);
+        }
+      }
+      return out;
+    }""")
+    assert cut == [], cut
+    screenshot(wide, f"new-session-{wide.width}")

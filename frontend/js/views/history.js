@@ -125,7 +125,7 @@ class HistoryView {
       const chart = h("div", { class: "chart" });
       const fig = h("figure", { class: "chart-card", dataset: { label: p.label, policyId: String(p.id) } }, chart,
         h("figcaption", {},
-          `${p.label}: policy #${p.id}, ${ROLE_NAMES[p.role]} · score ${fmt(policies[i].score, 3)}`));
+          `${p.label}: treatment #${p.id}, ${ROLE_NAMES[p.role]} · peak ${fmt(policies[i].score, 2)}`));
       return { fig, chart, policy: policies[i], label: p };
     });
     append(this.detail, [
@@ -136,7 +136,7 @@ class HistoryView {
         h("button", { type: "button", class: "btn btn-small btn-secondary", disabled: k === entries.length - 1,
           onclick: () => this.select(k + 1, false) }, "Next →")),
       h("h3", { class: "entry-title" }, `${KINDS[entry.kind] || entry.kind}` +
-        (entry.kind === "pair" && entry.step > 0 ? ` · comparison ${entry.step + 1} for the same new policy` : ""),
+        (entry.kind === "pair" && entry.step > 0 ? ` · comparison ${entry.step + 1} for the same new treatment` : ""),
       h("span", { class: "entry-id" }, ` query id ${entry.query_id}`)),
       h("p", { class: "entry-answer" }, h("span", { class: "entry-answer-label" }, "Answer: "),
         h("strong", { "data-answer": "" }, describeRanking(entry.ranking, name)),
@@ -152,7 +152,10 @@ class HistoryView {
         fact("treatments shown", String(entry.n_calls)), fact("comparisons", String(entry.n_comparisons))),
       h("details", { class: "internals" }, h("summary", {}, "The learner's state after it"),
         h("dl", { class: "facts compact" },
-          fact("search step σ", sig(entry.sigma)), fact("exploration weight α", sig(entry.alpha)))),
+          fact("how far it searches from the best", sig(entry.sigma),
+            "σ, the step of the search for the next treatment"),
+          fact("how much it favours the unknown", sig(entry.alpha),
+            "α, the weight of exploration (PPL); PPL-EI weighs it by its uncertainty instead"))),
       entry.conflicts.length
         ? h("p", { class: "callout callout-warning" }, "Contradictions after this answer: " +
           entry.conflicts.map((g) => g.map((id) => `#${id}`).join(" → ")).join("; "))
@@ -229,8 +232,8 @@ function shortWhen(iso) {
       { day: "numeric", month: "short", hour: "2-digit", minute: "2-digit", second: "2-digit" });
 }
 
-function fact(term, value) {
-  return h("div", { class: "fact" }, h("dt", {}, term), h("dd", {}, value));
+function fact(term, value, technical = null) {
+  return h("div", { class: "fact" }, h("dt", technical ? { title: technical } : {}, term), h("dd", {}, value));
 }
 
 function short(value) {

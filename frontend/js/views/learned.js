@@ -19,7 +19,7 @@ export async function mount(root, ctx) {
   } catch (error) {
     if (ctx.alive()) {
       section.querySelector(".loading").textContent = "Not loaded.";
-      showError(error, { title: "Could not load the learned utility", action: retry(ctx) });
+      showError(error, { title: "Could not load what the system learned", action: retry(ctx) });
     }
     return undefined;
   }
@@ -48,9 +48,10 @@ export async function mount(root, ctx) {
   const chart = h("div", { class: "chart" });
   const heatmaps = h("details", { class: "heatmaps" },
     h("summary", {}, "Show every weight as heatmaps"),
-    h("p", { class: "hint" }, `The utility J(π) = ⟨w, μ(π)⟩: μ(π) is the fraction of months a ` +
-      "treatment spends in each (tumor, toxicity, dose) cell, and w what was learned. Blue cells are " +
-      "rewarded, red ones penalised, white ones carry no preference (mostly never visited)."),
+    h("p", { class: "hint", title: "The utility J(π) = ⟨w, μ(π)⟩: μ(π) is the fraction of months in each cell, w the weights learned." },
+      "A treatment's score is the sum, over the (tumor, toxicity, dose) cells, of the share of its months " +
+      "spent in the cell times the cell's weight. Blue cells are rewarded, red ones penalised, white ones " +
+      "carry no preference (mostly never visited)."),
     h("figure", { class: "chart-card wide" }, chart,
       h("figcaption", {}, "Each panel is one dose range; rows are toxicity bins and columns tumor bins, " +
         "labelled with their ranges.")));
@@ -67,7 +68,7 @@ export async function mount(root, ctx) {
     h("div", { class: "regions-grid", "data-regions": "" },
       rewards.length ? h("div", { class: "card" }, h("h3", {}, "It rewards"), list(rewards)) : null,
       penalties.length ? h("div", { class: "card" }, h("h3", {}, "It penalises"), list(penalties)) : null),
-    h("p", { class: "hint" }, "Each line is one cell of the learned utility with one of the largest weights; " +
+    h("p", { class: "hint" }, "Each line is one (tumor, toxicity, dose) cell among those it weighs most; " +
       "a treatment scores higher the more months it spends in rewarded cells."),
     heatmaps]);
   return undefined;

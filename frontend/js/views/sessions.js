@@ -176,9 +176,9 @@ function select(name, options, value) {
 
 function creationForm(ctx) {
   const noiseSelect = select("noise", [
-    ["oracle", "Oracle (exact)"], ["stochastic", "Stochastic (Bradley–Terry, β)"],
+    ["oracle", "Oracle (exact)"], ["stochastic", "Stochastic (β)"],
     ["mistake", "Mistake (flips, ε)"], ["equal", "Equal (ties, δ)"],
-    ["myopic", "Myopic (later months weigh more, γ)"], ["skip", "Skip (declines when all are bad)"],
+    ["myopic", "Myopic (γ)"], ["skip", "Skip (declines)"],
   ], "oracle");
   const noiseValue = number("noise_value", "", { required: false });
   const noiseValueField = field("Noise parameter", noiseValue);
@@ -186,13 +186,14 @@ function creationForm(ctx) {
   const criterionField = field("Judges a cohort by", criterionSelect,
     "The emulated expert ranks a cohort's treatments by this figure.");
   const emulatedFields = h("div", { class: "field-row", hidden: true },
-    field("Emulated expert", noiseSelect), noiseValueField, criterionField);
+    field("Emulated expert", noiseSelect, "Stochastic: Bradley–Terry answers; myopic: later months " +
+      "weigh more; skip: declines when every treatment shown is bad."), noiseValueField, criterionField);
   const modeSelect = select("query_mode", [
     ["pair", "Pairs"], ["ranking", "Ranking of a few"], ["archive", "Whole archive"],
   ], "pair");
   const methodSelect = select("method", [
-    ["ppl-ei", "PPL-EI (recommended)"], ["ppl", "PPL (the paper)"],
-    ["ppl-parametric", "PPL-Parametric"], ["es", "Evolution strategy (learns nothing)"],
+    ["ppl-ei", "PPL-EI"], ["ppl", "PPL (the paper)"],
+    ["ppl-parametric", "PPL-Parametric"], ["es", "Evolution strategy"],
   ], "ppl-ei");
   const rounds = number("rounds", DEFAULT_ROUNDS["ppl-ei"], { min: 1, step: 1 });
   methodSelect.addEventListener("change", () => { rounds.value = String(DEFAULT_ROUNDS[methodSelect.value]); });
@@ -318,7 +319,7 @@ function creationForm(ctx) {
     h("fieldset", {}, h("legend", {}, "Learning"),
       h("div", { class: "field-row" },
         field("Method", methodSelect,
-          "PPL-EI learns what you prefer and shows the treatment most likely to improve on the best; " +
+          "PPL-EI, recommended, learns what you prefer and shows the treatment most likely to improve on the best; " +
           "the ES learns nothing and shows you every offspring."),
         field("Query mode", modeSelect, "A ranking orders a few treatments at once."),
         rankingField),
@@ -339,8 +340,10 @@ function creationForm(ctx) {
       h("div", { class: "field-row" },
         field("Seed", number("seed", "", { min: 0, step: 1, required: false, placeholder: "random" }),
           "Same seed and answers, same session."),
-        field("Self-training rounds", rounds),
-        field("Offspring per round", number("offspring", DEFAULT_OFFSPRING, { min: 1, step: 1 })))),
+        field("Search rounds per new treatment", rounds,
+          "Self-training rounds: how long the learner searches, on what it has learned, for the next treatment to show."),
+        field("Treatments tried per round", number("offspring", DEFAULT_OFFSPRING, { min: 1, step: 1 }),
+          "Offspring per round: simulated, never shown to you."))),
     h("div", { class: "form-actions" }, submit));
   return form;
 }
