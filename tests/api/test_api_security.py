@@ -293,6 +293,20 @@ def test_a_sign_in_link_works_once(tmp_path):
         assert accounts.first_start_link() is None  # someone can sign in now
 
 
+def test_no_new_first_start_link_while_local_is_signed_in_in_a_browser(tmp_path):
+    with make_client(tmp_path, user=None) as browser:
+        accounts = browser.app.state.accounts
+        link = accounts.first_start_link()
+        assert accounts.signed_in_browsers() == []
+        assert browser.post("/api/auth/link", json={"token": link}).status_code == 200
+        assert accounts.signed_in_browsers() == ["local"]
+        assert accounts.first_start_link() is None  # a restart prints none
+        assert browser.get("/api/auth/me").json()["name"] == "local"  # and signs no one out
+        browser.post("/api/auth/logout")
+        assert accounts.signed_in_browsers() == []
+        assert accounts.first_start_link() is not None  # signed out: a link again
+
+
 def test_a_link_expires(tmp_path):
     policy = SignInPolicy(link_ttl=timedelta(seconds=1))
     with make_client(tmp_path, user=None, sign_in=policy) as browser:

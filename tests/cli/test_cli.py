@@ -285,3 +285,32 @@ def test_serve_on_a_taken_port_fails_before_making_a_sign_in_link(tmp_path, work
                 "SELECT count(*) FROM tokens WHERE kind = 'link'").scalar() == 0
     finally:
         database.dispose()
+
+
+def test_a_restart_while_local_is_signed_in_prints_no_new_link_and_users_link_gives_one(
+        tmp_path, capsys):
+    from fastapi.testclient import TestClient
+
+    from prefpolicy.api import Settings, create_app
+    from prefpolicy.cli.main import _announce_first_start
+
+    db = f"sqlite:///{tmp_path / 'local.sqlite'}"
+    run("db", "upgrade", "--db", db)
+    _announce_first_start(db, "127.0.0.1", 8000, None)
+    first = capsys.readouterr().err
+    assert "No one can sign in yet" in first
+    link = first.split("?signin=")[1].split()[0]
+    with TestClient(create_app(Settings(database_url=db))) as browser:
+        assert browser.post("/api/auth/link", json={"token": link}).status_code == 200
+        _announce_first_start(db, "127.0.0.1", 8000, None)  # the server restarts
+        again = capsys.readouterr().err
+        assert "signin=" not in again
+        assert "'local' is signed in in a browser" in again and "prefpolicy users link" in again
+        printed = run("users", "link", "--url", "http://127.0.0.1:9000/", "--db", db)
+        url = printed.stdout.strip().splitlines()[-1]
+        assert url.startswith("http://127.0.0.1:9000/?signin=ppl_")
+    with TestClient(create_app(Settings(database_url=db))) as other_browser:
+        signed_in = other_browser.post("/api/auth/link", json={"token": url.split("=")[1]})
+        assert signed_in.json() == {"name": "local", "via": "cookie"}
+    refused = run("users", "link", "nobody", "--db", db, check=False)
+    assert refused.returncode != 0 and "no user called 'nobody'" in refused.stderr

@@ -135,10 +135,15 @@ def _announce_first_start(url: str, host: str, port: int, public_url: str | None
 
     db = Database(url)
     try:
-        link = Accounts(db).first_start_link()
+        accounts = Accounts(db)
+        link = accounts.first_start_link()
+        signed_in = [] if link is not None else accounts.signed_in_browsers()
     finally:
         db.dispose()
     if link is None:
+        if signed_in == ["local"]:
+            typer.echo("\n'local' is signed in in a browser: no new sign-in link is printed. "
+                       "For one (another browser, say), run `prefpolicy users link`.\n", err=True)
         return
     if public_url:
         base = public_url.rstrip("/")

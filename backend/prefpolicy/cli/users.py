@@ -104,6 +104,22 @@ def users_token(
     typer.echo(secret)
 
 
+@users_app.command("link")
+def users_link(
+    name: Annotated[str, typer.Argument(help="User name.")] = "local",
+    url: Annotated[str, typer.Option(help="The server's address, for the link.")]
+        = "http://127.0.0.1:8000",
+    db: DbOption = None,
+) -> None:
+    """Print a one-time sign-in link for a user (it replaces any unused one), valid 24 hours."""
+    accounts = _accounts(db)
+    if name != "local" and name not in {row["name"] for row in accounts.users()}:
+        fail(f"there is no user called {name!r} (`prefpolicy users add {name}` creates one)")
+    secret = _account_call(accounts.issue_link, name)
+    typer.echo(f"A one-time sign-in link for {name!r} (valid for 24 hours, once):", err=True)
+    typer.echo(f"{url.rstrip('/')}/?signin={secret}")
+
+
 @users_app.command("tokens")
 def users_tokens(
     name: Annotated[str, typer.Argument(help="User name.")],

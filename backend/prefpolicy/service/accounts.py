@@ -194,11 +194,18 @@ class Accounts:
         return secret
 
     def first_start_link(self) -> str | None:
-        """A one-time link for the ``local`` user when nobody can sign in otherwise."""
+        """A one-time link for the ``local`` user when nobody can sign in otherwise, and
+        nobody is signed in in a browser either (a restart does not print a new link while
+        ``local`` is signed in: :meth:`issue_link` gives one on request)."""
         with self.db.read() as repo:
-            if repo.anyone_can_sign_in():
+            if repo.anyone_can_sign_in() or repo.signed_in_browsers(utcnow()):
                 return None
         return self.issue_link(LOCAL_USER)
+
+    def signed_in_browsers(self) -> list[str]:
+        """The users signed in in a browser now, by name."""
+        with self.db.read() as repo:
+            return repo.signed_in_browsers(utcnow())
 
     # ------------------------------------------------------------ requests
     def identify(self, bearer: str | None, cookie: str | None) -> Identity | None:

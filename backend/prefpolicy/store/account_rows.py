@@ -76,6 +76,14 @@ class AccountRows:
             exists().where(User.password_hash.is_not(None))
             | exists().where(TokenRow.kind == "api"))))
 
+    def signed_in_browsers(self, now: datetime) -> list[str]:
+        """The users with a browser sign-in still live, by name."""
+        return list(self._s.scalars(
+            select(User.name).join(TokenRow, User.id == TokenRow.user_id)
+            .where(TokenRow.kind == "browser",
+                   or_(TokenRow.expires_at.is_(None), TokenRow.expires_at > now))
+            .distinct().order_by(User.name)))
+
     # ---------------------------------------------------------------- tokens
     def add_token(self, user_id: int, kind: str, label: str, digest: str,
                   expires_at: datetime | None) -> TokenRow:
