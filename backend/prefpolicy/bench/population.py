@@ -1,0 +1,218 @@
+"""Where a cohort's gap is: ppl-ei's self-training with one part changed at a time.
+
+Diagnostics, not methods (docs/population.md): each replaces one part of ppl-ei's
+proposal step and measures the recommended policy on held-out patients.
+
+=============  ==============================================================
+``utility``    ``learned`` (J_t's expected improvement, as ppl-ei) or
+               ``true`` (the true cohort score: a perfect J_t)
+``patients``   ``shown`` (the cohort the expert ranks, as ppl-ei), ``fresh``
+               (as many drawn afresh for every proposal) or ``fixed`` (a
+               larger population drawn once, ``size`` patients)
+``search``     ``sample`` (ppl-ei's offspring around the best) or ``cma`` (a
+               CMA-ES of the same budget, started at the best)
+=============  ==============================================================
+
+The simulated patients come from the session's distribution with a stream of their
+own; the expert (the oracle) still ranks the shown cohort. :func:`representation`
+asks whether J_t's form is the limit: a utility fitted on many exactly ranked policies,
+then optimised. Usage::
+
+    python -m prefpolicy.bench.population --utility true --search cma --runs 11
+    python -m prefpolicy.bench.population --representation peaks
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+from joblib import Parallel, delayed
+
+from ..core.bayes import BradleyTerryRanker, expected_improvement
+from ..core.cmaes import CMAES
+from ..core.cohort import DEFAULT_DISTRIBUTION, Cohort, draw_patients
+from ..core.experiment import held_out_patients, run_seeds
+from ..core.experts import make_expert
+from ..core.features import BinLayout, visitation, visited_cells
+from ..core.learner import Learner, LearnerConfig
+from ..core.policy import N_PARAMS
+
+SIMULATED_STREAM = 0x9091
+CHOICES = {"utility": ("learned", "true"), "patients": ("shown", "fresh", "fixed"),
+           "search": ("sample", "cma")}
+
+
+class Diagnostic(Learner):
+    """ppl-ei with one part of its proposal step replaced (see the module docstring)."""
+
+    def __init__(self, config: LearnerConfig, seed: int, utility: str = "learned",
+                 patients: str = "shown", size: int = 64, search: str = "sample"):
+        self.variant = dict(utility=utility, patients=patients, size=size, search=search)
+        super().__init__(config, seed)
+
+    def _simulated(self):
+        v = self.variant
+        if v["patients"] == "shown":
+            return self.env
+        key = [SIMULATED_STREAM, self.seed] + ([self._n_archive] if v["patients"] == "fresh"
+                                               else [])
+        size = self.env.size if v["patients"] == "fresh" else v["size"]
+        return Cohort(draw_patients(size, DEFAULT_DISTRIBUTION, np.random.default_rng(key)),
+                      self.env.horizon)
+
+    def _values(self, env, kids, reference):
+        traj = env.rollout(kids)
+        if self.variant["utility"] == "true":
+            return -traj.score()
+        mean, std = self._posterior.visit_difference_moments(
+            visited_cells(traj, self.layout), reference)
+        return expected_improvement(mean, std)
+
+    def _self_train(self) -> None:
+        cfg = self.config
+        centre = self._params[self.best]
+        env = self._simulated()
+        reference = visitation(env.rollout(centre[None]), self.layout)[0]
+        n = cfg.budget
+        if self.variant["search"] == "cma":
+            search = CMAES(centre, float(cfg.sigma0), self._rng, popsize=cfg.offspring)
+            while search.evaluations < n:
+                kids = search.ask()
+                search.tell(kids, -self._values(env, kids, reference))
+            self._append(search.best[None])
+            return
+        wide = int(round(cfg.restart_share * n))
+        steps = np.repeat([self.sigma, float(cfg.sigma0)], [n - wide, wide])[:, None]
+        kids = centre + steps * self._rng.standard_normal((n, N_PARAMS))
+        k = int(np.argmax(self._values(env, kids, reference)))
+        self._append(kids[k: k + 1])
+
+
+def one_run(config: LearnerConfig, run: int, calls: int, checkpoints, variant: dict,
+            seed: int = 0) -> dict[int, np.ndarray]:
+    """The recommended policy's parameters at each checkpoint (expert calls)."""
+    learner_seed, expert_seed = run_seeds(seed, run)
+    learner = Diagnostic(config, learner_seed, **variant)
+    judge = make_expert("oracle", np.random.default_rng(expert_seed))
+    out = {}
+    while learner.n_calls < calls:
+        before = learner.n_calls
+        learner.tell(judge.answer(learner.ask()))
+        if learner.n_calls > before and learner.n_calls in checkpoints:
+            out[learner.n_calls] = learner.params(learner.recommended)
+    return out
+
+
+def diagnose(runs: int = 11, calls: int = 60, cohort: int = 16, held_out: int = 1000,
+             seed: int = 0, jobs: int = 2, query_mode: str = "archive", **variant) -> dict:
+    """Mean held-out score (and worst patient's) of the recommended policies at 20
+    calls and at the last, over ``runs`` runs of the diagnostic ``variant``."""
+    for name, value in variant.items():
+        if name in CHOICES and value not in CHOICES[name]:
+            raise ValueError(f"{name} must be one of {', '.join(CHOICES[name])}, got {value!r}")
+    config = LearnerConfig(method="ppl-ei", query_mode=query_mode, cohort={"size": cohort})
+    checkpoints = sorted({c for c in (20, calls) if c <= calls})
+    began = time.perf_counter()
+    found = Parallel(n_jobs=jobs)(delayed(one_run)(config, r, calls, checkpoints, variant, seed)
+                                  for r in range(runs))
+    held = Cohort(held_out_patients(held_out, seed), config.patient.get("horizon", 12))
+    report = {**variant, "runs": runs, "cohort": cohort, "held_out": held_out,
+              "seconds": round(time.perf_counter() - began, 1)}
+    for c in checkpoints:
+        traj = held.rollout(np.stack([r[c] for r in found]))
+        report[f"mean@{c}"] = round(float(traj.score().mean()), 3)
+        report[f"worst@{c}"] = round(float(traj.worst_score().mean()), 3)
+    return report
+
+
+FEATURES = ("visitation", "fine", "visitation+peaks", "peaks", "pessimistic")
+FINE = BinLayout(tumor_width=0.5, tumor_bins=14, toxicity_width=0.5, toxicity_bins=14)
+
+
+def peak_histogram(traj, width: float = 0.25, bins: int = 40) -> np.ndarray:
+    """The share of the cohort's patients whose peak of max(M, W) falls in each bin."""
+    peaks = traj.patient_scores()
+    cells = np.clip((peaks / width).astype(np.int64), 0, bins - 1)
+    out = np.zeros(peaks.shape[:-1] + (bins,))
+    for k in range(peaks.shape[-1]):
+        np.add.at(out, (np.arange(len(peaks)), cells[:, k]), 1.0 / peaks.shape[-1])
+    return out
+
+
+def _features(traj, kind: str) -> np.ndarray:
+    mu = visitation(traj, FINE if kind == "fine" else BinLayout())
+    if kind == "peaks":
+        return peak_histogram(traj)
+    if kind == "visitation+peaks":
+        h = traj.horizon
+        return np.concatenate([mu * h / (h + 1), peak_histogram(traj) / (h + 1)], axis=1)
+    return mu
+
+
+def representation(kind: str = "visitation", policies: int = 600, cohorts: int = 4,
+                   evaluations: int = 20_000, held_out: int = 1000, seed: int = 0) -> dict:
+    """Fit the Bayesian ranker on ``policies`` policies exactly ranked on a cohort of 16
+    (half random, half from a CMA-ES path of the true score), optimise the fitted utility
+    by a CMA-ES, and score the optimum: mean over ``cohorts`` cohorts of its score on the
+    16, on ``held_out`` patients, and the true path's end held out."""
+    if kind not in FEATURES:
+        raise ValueError(f"representation must be one of {', '.join(FEATURES)}, got {kind!r}")
+    held = Cohort(held_out_patients(held_out, seed), 12)
+    rows = []
+    for r in range(cohorts):
+        env = LearnerConfig(cohort={"size": 16}).simulator(run_seeds(seed, r)[0])
+        rng = np.random.default_rng([SIMULATED_STREAM, seed, r])
+        path, search = [], CMAES(rng.standard_normal(N_PARAMS), 1.0, rng)
+        while search.evaluations < evaluations:
+            xs = search.ask()
+            search.tell(xs, env.rollout(xs).score())
+            path.append(xs)
+        path = np.concatenate(path)
+        half = policies // 2
+        thetas = np.concatenate([rng.standard_normal((half, N_PARAMS)),
+                                 path[rng.choice(len(path), policies - half, replace=False)]])
+        traj = env.rollout(thetas)
+        score, x = traj.score(), _features(traj, kind)
+        order = np.argsort(score)
+        extra = rng.choice(len(thetas), (4 * len(thetas), 2))
+        extra = extra[score[extra[:, 0]] < score[extra[:, 1]]]
+        pairs = np.concatenate([np.stack([order[:-1], order[1:]], axis=1), extra])
+        w = BradleyTerryRanker().fit(x, pairs=pairs).coef_.copy()
+        if kind == "pessimistic":  # cells no policy visited: the lowest weight seen
+            seen = x.sum(axis=0) > 0
+            w[~seen] = w[seen].min()
+        found = CMAES(rng.standard_normal(N_PARAMS), 1.0, rng)
+        while found.evaluations < evaluations:
+            xs = found.ask()
+            found.tell(xs, -(_features(env.rollout(xs), kind) @ w))
+        rows.append((float(env.rollout(found.best).score()),
+                     float(held.rollout(found.best).score()), float(held.rollout(path[-1]).score())))
+    train, out, best = np.mean(rows, axis=0)
+    return {"features": kind, "policies": policies, "cohorts": cohorts,
+            "optimum_on_the_16": round(train, 3), "optimum_held_out": round(out, 3),
+            "true_optimum_held_out": round(best, 3)}
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    for name, choices in CHOICES.items():
+        parser.add_argument(f"--{name}", choices=choices, default=choices[0])
+    parser.add_argument("--size", type=int, default=64, help="patients of a fixed population")
+    parser.add_argument("--representation", choices=FEATURES,
+                        help="instead: fit J_t on many ranked policies, then optimise it")
+    for name, default in (("runs", 11), ("calls", 60), ("cohort", 16), ("jobs", 2)):
+        parser.add_argument(f"--{name}", type=int, default=default)
+    args = parser.parse_args(argv)
+    if args.representation:
+        print(json.dumps(representation(args.representation)))
+        return
+    print(json.dumps(diagnose(args.runs, args.calls, args.cohort, jobs=args.jobs,
+                              utility=args.utility, patients=args.patients, size=args.size,
+                              search=args.search)))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,79 @@
+"""The cohort diagnostics: the unchanged variant is ppl-ei itself, the others change only
+their one part."""
+
+import numpy as np
+import pytest
+
+from prefpolicy.bench.population import Diagnostic, diagnose
+from prefpolicy.core.experts import make_expert
+from prefpolicy.core.learner import Learner, LearnerConfig
+
+CONFIG = LearnerConfig(method="ppl-ei", query_mode="archive", cohort={"size": 4}, rounds=3)
+
+
+def _taught(learner, calls=4):
+    judge = make_expert("oracle", None)
+    while learner.n_calls < calls:
+        learner.tell(judge.answer(learner.ask()))
+    return learner
+
+
+def test_the_unchanged_diagnostic_is_ppl_ei_bit_for_bit():
+    ours, theirs = _taught(Diagnostic(CONFIG, 5)), _taught(Learner(CONFIG, 5))
+    assert all(np.array_equal(ours.params(p), theirs.params(p)) for p in range(ours.n_calls))
+
+
+class Watched(Diagnostic):
+    """A diagnostic that keeps the offspring it weighed last, and their values."""
+
+    def _values(self, env, kids, reference):
+        values = super()._values(env, kids, reference)
+        self.weighed = (kids, values)
+        return values
+
+
+def test_a_perfect_utility_proposes_the_offspring_best_on_the_true_score():
+    learner = _taught(Watched(CONFIG, 5, utility="true"), calls=3)
+    kids, values = learner.weighed
+    assert np.array_equal(values, -learner.env.rollout(kids).score())
+    assert np.array_equal(learner.params(learner.ask().candidate), kids[np.argmax(values)])
+    learned = _taught(Watched(CONFIG, 5), calls=3)
+    assert np.all(learned.weighed[1] >= 0)  # J_t's expected improvement instead
+
+
+def test_fresh_patients_are_new_for_every_proposal_and_a_fixed_population_is_kept():
+    fresh = Diagnostic(CONFIG, 5, patients="fresh")
+    first = fresh._simulated().config()
+    fresh._n_archive += 1
+    assert fresh._simulated().config() != first and len(first) == 4
+    fixed = Diagnostic(CONFIG, 5, patients="fixed", size=9)
+    again = fixed._simulated().config()
+    fixed._n_archive += 1
+    assert fixed._simulated().config() == again and len(again) == 9
+    assert all(0 <= p["tumor0"] <= 2 and 0 <= p["toxicity0"] <= 2 for p in again)
+
+
+def test_a_cma_search_of_the_same_budget_proposes_a_policy():
+    learner = _taught(Diagnostic(CONFIG, 5, search="cma"), calls=3)
+    assert learner.n_calls == 3 and np.all(np.isfinite(learner.params(2)))
+
+
+def test_diagnose_refuses_an_unknown_variant():
+    with pytest.raises(ValueError, match="search must be one of sample, cma"):
+        diagnose(runs=1, calls=2, search="grid")
+
+
+def test_the_representation_diagnostic_fits_and_climbs_a_utility():
+    from prefpolicy.bench.population import peak_histogram, representation
+    from prefpolicy.core.cohort import Cohort, draw_patients
+
+    cohort = Cohort(draw_patients(5, {"tumor0": (0, 2)}, np.random.default_rng(0)))
+    traj = cohort.rollout(np.random.default_rng(1).standard_normal((3, 41)))
+    hist = peak_histogram(traj)
+    assert np.allclose(hist.sum(axis=1), 1.0)
+    # The mean peak, read back from the bins' lower edges, is within one bin's width.
+    assert np.all(np.abs(hist @ (0.25 * np.arange(40)) - traj.score()) <= 0.25)
+    report = representation("peaks", policies=40, cohorts=1, evaluations=300, held_out=20)
+    assert report["features"] == "peaks" and np.isfinite(report["optimum_held_out"])
+    with pytest.raises(ValueError, match="representation must be one of"):
+        representation("pixels")
