@@ -13,8 +13,12 @@ export function caption(outcome) {
 }
 
 export function shortCaption(outcome) {
-  return `peaks: tumor ${fmt(outcome.peak_tumor)}, toxicity ${fmt(outcome.peak_toxicity)}; ` +
+  const text = `peaks: tumor ${fmt(outcome.peak_tumor)}, toxicity ${fmt(outcome.peak_toxicity)}; ` +
     `survival ${fmt(outcome.survival)} at month ${outcome.survival_month}`;
+  if (!(outcome.patients > 1)) return text;
+  // A cohort's three figures, as its expert may rank by any of them.
+  return `means of ${outcome.patients} patients: ${text}; peak: mean ${fmt(outcome.score)}, ` +
+    `worst fifth ${fmt(outcome.tail_score)}, worst ${fmt(outcome.worst_score)}`;
 }
 
 const ORDINAL = ["", "1st", "2nd", "3rd"];

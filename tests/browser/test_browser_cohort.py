@@ -7,7 +7,8 @@ import pytest
 
 pytest.importorskip("playwright.sync_api", reason="browser tests need Playwright for Python")
 
-from app_driver import new_session, open_view, screenshot, trace_names, wait_for_query
+from app_driver import (new_session, open_view, place_all, screenshot, trace_names,
+                        wait_for_query)
 from playwright.sync_api import expect
 
 
@@ -159,3 +160,21 @@ def test_the_cohort_page_says_which_figure_is_a_mean_and_which_the_median(wide, 
     assert header.bounding_box()["y"] >= box.bounding_box()["y"] - 1  # the header stays in view
     if wide.width == 800:
         screenshot(wide, "cohort-table-800")
+
+
+def test_a_cohorts_ranking_cards_give_its_three_figures(wide, live_server):
+    sid, http = cohort_session(live_server, answers=1, query_mode="ranking")
+    wide.goto(f"/#/sessions/{sid}/query")
+    wait_for_query(wide, 1)
+    query = http.get(f"/api/sessions/{sid}/query").json()
+    place_all(wide)  # the captions go with the cards once placed
+    cards = wide.locator(".rank-card")
+    expect(cards).to_have_count(len(query["policies"]))
+    for policy in query["policies"]:
+        out = policy["outcome"]
+        card = wide.locator(f'.rank-card[data-id="{policy["id"]}"]')
+        expect(card.locator(".rank-caption").first).to_contain_text(
+            f"means of 6 patients: peaks: tumor {out['peak_tumor']:.2f}")
+        expect(card.locator(".rank-caption").first).to_contain_text(
+            f"peak: mean {out['score']:.2f}, worst fifth {out['tail_score']:.2f}, "
+            f"worst {out['worst_score']:.2f}")
