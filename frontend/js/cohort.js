@@ -118,11 +118,13 @@ export function patientTable(cohort) {
       h("td", {}, fmt(p.outcome.rmst, 1))))));
 }
 
-/** The patient table in a box of its own height: when it scrolls, a cue under it says so
- * and how many rows are in view (the header row stays put). */
+/** The patient table, whole up to a dozen patients, else in a box of its own height:
+ * when it scrolls, a cue under it says so and how many rows are in view (the header row
+ * stays put). */
 export function patientTableBox(cohort) {
   const table = patientTable(cohort);
-  const box = h("div", { class: "patient-table-wrap", tabindex: "0", role: "region",
+  // Up to a dozen patients the table is shown whole; more scroll within a box of their own.
+  const box = h("div", { class: `patient-table-wrap${cohort.size > 12 ? " scrolls" : ""}`, tabindex: "0", role: "region",
     "aria-label": `The ${cohort.size} patients' figures` }, table);
   const cue = h("p", { class: "hint scroll-cue", "data-scroll-cue": "", hidden: true });
   const update = () => {

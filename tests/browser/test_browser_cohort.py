@@ -88,6 +88,7 @@ def test_the_recommendation_shows_every_patient_and_their_paths(wide, live_serve
     assert "patient 2 tumor" in trace_names(plots.first)
     table_box = table.bounding_box()
     assert table_box["x"] + table_box["width"] <= wide.width  # nothing clipped at 800 px
+    expect(wide.locator("[data-scroll-cue]")).to_be_hidden()  # six rows: shown whole
 
 
 def test_a_cohort_session_is_created_from_the_form(page, live_server):
