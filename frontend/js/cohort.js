@@ -139,6 +139,8 @@ export function patientTableBox(cohort) {
       : `Scroll within the table for every patient: ${seen} of ${cohort.size} rows in view.`;
   };
   box.addEventListener("scroll", update, { passive: true });
-  new ResizeObserver(update).observe(box);
+  // Removed from the page, the box's size drops to 0: the observer lets go of it then.
+  const observer = new ResizeObserver(() => (box.isConnected ? update() : observer.disconnect()));
+  observer.observe(box);
   return h("div", { class: "patient-table-box" }, box, cue);
 }
