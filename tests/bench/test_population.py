@@ -77,3 +77,12 @@ def test_the_representation_diagnostic_fits_and_climbs_a_utility():
     assert report["features"] == "peaks" and np.isfinite(report["optimum_held_out"])
     with pytest.raises(ValueError, match="representation must be one of"):
         representation("pixels")
+
+
+def test_the_cma_search_takes_its_own_population_and_first_step():
+    small = _taught(Watched(CONFIG, 5, search="cma", cma_popsize=6), calls=2)
+    assert small.weighed[0].shape == (6, 41)  # generations of 6 candidates
+    near = _taught(Diagnostic(CONFIG, 5, search="cma", cma_sigma=0.01), calls=2)
+    far = _taught(Diagnostic(CONFIG, 5, search="cma", cma_sigma=3.0), calls=2)
+    start = near.params(0)
+    assert np.linalg.norm(near.params(1) - start) < np.linalg.norm(far.params(1) - start)

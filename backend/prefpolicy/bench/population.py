@@ -50,8 +50,10 @@ class Diagnostic(Learner):
     """ppl-ei with one part of its proposal step replaced (see the module docstring)."""
 
     def __init__(self, config: LearnerConfig, seed: int, utility: str = "learned",
-                 patients: str = "shown", size: int = 64, search: str = "sample"):
-        self.variant = dict(utility=utility, patients=patients, size=size, search=search)
+                 patients: str = "shown", size: int = 64, search: str = "sample",
+                 cma_sigma: float | None = None, cma_popsize: int | None = None):
+        self.variant = dict(utility=utility, patients=patients, size=size, search=search,
+                            cma_sigma=cma_sigma, cma_popsize=cma_popsize)
         super().__init__(config, seed)
 
     def _simulated(self):
@@ -79,7 +81,9 @@ class Diagnostic(Learner):
         reference = visitation(env.rollout(centre[None]), self.layout)[0]
         n = cfg.budget
         if self.variant["search"] == "cma":
-            search = CMAES(centre, float(cfg.sigma0), self._rng, popsize=cfg.offspring)
+            v = self.variant
+            search = CMAES(centre, float(v["cma_sigma"] or cfg.sigma0), self._rng,
+                           popsize=v["cma_popsize"] or cfg.offspring)
             while search.evaluations < n:
                 kids = search.ask()
                 search.tell(kids, -self._values(env, kids, reference))
@@ -207,6 +211,8 @@ def main(argv=None) -> None:
         parser.add_argument(f"--{name}", choices=choices, default=choices[0])
     parser.add_argument("--size", type=int, default=64, help="patients of a fixed population")
     parser.add_argument("--start-dose", type=float, help="start from this constant dose")
+    parser.add_argument("--cma-sigma", type=float, help="the CMA-ES's first step (sigma0)")
+    parser.add_argument("--cma-popsize", type=int, help="its candidates per generation")
     parser.add_argument("--representation", choices=FEATURES,
                         help="instead: fit J_t on many ranked policies, then optimise it")
     for name, default in (("runs", 11), ("calls", 60), ("cohort", 16), ("jobs", 2)):
@@ -218,7 +224,8 @@ def main(argv=None) -> None:
     print(json.dumps(diagnose(args.runs, args.calls, args.cohort, jobs=args.jobs,
                               start_dose=args.start_dose,
                               utility=args.utility, patients=args.patients, size=args.size,
-                              search=args.search)))
+                              search=args.search, cma_sigma=args.cma_sigma,
+                              cma_popsize=args.cma_popsize)))
 
 
 if __name__ == "__main__":
