@@ -86,3 +86,11 @@ def test_the_cma_search_takes_its_own_population_and_first_step():
     far = _taught(Diagnostic(CONFIG, 5, search="cma", cma_sigma=3.0), calls=2)
     start = near.params(0)
     assert np.linalg.norm(near.params(1) - start) < np.linalg.norm(far.params(1) - start)
+
+
+def test_diagnose_scores_the_recommended_policies_on_held_out_patients():
+    report = diagnose(runs=2, calls=3, cohort=3, held_out=20, jobs=1, rounds=2,
+                      utility="true", patients="fresh")
+    assert report["rounds"] == 2 and report["runs"] == 2 and report["held_out"] == 20
+    assert set(report) >= {"mean@3", "worst@3"} and "mean@20" not in report  # 3 calls only
+    assert report["mean@3"] <= report["worst@3"]

@@ -113,22 +113,23 @@ def one_run(config: LearnerConfig, run: int, calls: int, checkpoints, variant: d
 
 def diagnose(runs: int = 11, calls: int = 60, cohort: int = 16, held_out: int = 1000,
              seed: int = 0, jobs: int = 2, query_mode: str = "archive",
-             start_dose: float | None = None, **variant) -> dict:
+             start_dose: float | None = None, rounds: int | None = None, **variant) -> dict:
     """Mean held-out score (and worst patient's) of the recommended policies at 20
     calls and at the last, over ``runs`` runs of the diagnostic ``variant``; the first
-    policy random, or the constant ``start_dose``."""
+    policy random, or the constant ``start_dose``; ``rounds`` of 11 offspring per proposal
+    (ppl-ei's 400 by default)."""
     for name, value in variant.items():
         if name in CHOICES and value not in CHOICES[name]:
             raise ValueError(f"{name} must be one of {', '.join(CHOICES[name])}, got {value!r}")
     start = None if start_dose is None else constant_dose_params(start_dose).tolist()
     config = LearnerConfig(method="ppl-ei", query_mode=query_mode, cohort={"size": cohort},
-                           initial_params=start)
+                           initial_params=start, rounds=rounds)
     checkpoints = sorted({c for c in (20, calls) if c <= calls})
     began = time.perf_counter()
     found = Parallel(n_jobs=jobs)(delayed(one_run)(config, r, calls, checkpoints, variant, seed)
                                   for r in range(runs))
     held = Cohort(held_out_patients(held_out, seed), config.patient.get("horizon", 12))
-    report = {**variant, "start_dose": start_dose, "runs": runs, "cohort": cohort, "held_out": held_out,
+    report = {**variant, "start_dose": start_dose, "rounds": config.n_rounds, "runs": runs, "cohort": cohort, "held_out": held_out,
               "seconds": round(time.perf_counter() - began, 1)}
     for c in checkpoints:
         traj = held.rollout(np.stack([r[c] for r in found]))
@@ -211,6 +212,7 @@ def main(argv=None) -> None:
         parser.add_argument(f"--{name}", choices=choices, default=choices[0])
     parser.add_argument("--size", type=int, default=64, help="patients of a fixed population")
     parser.add_argument("--start-dose", type=float, help="start from this constant dose")
+    parser.add_argument("--rounds", type=int, help="self-training rounds of 11 (default 400)")
     parser.add_argument("--cma-sigma", type=float, help="the CMA-ES's first step (sigma0)")
     parser.add_argument("--cma-popsize", type=int, help="its candidates per generation")
     parser.add_argument("--representation", choices=FEATURES,
@@ -222,7 +224,7 @@ def main(argv=None) -> None:
         print(json.dumps(representation(args.representation)))
         return
     print(json.dumps(diagnose(args.runs, args.calls, args.cohort, jobs=args.jobs,
-                              start_dose=args.start_dose,
+                              start_dose=args.start_dose, rounds=args.rounds,
                               utility=args.utility, patients=args.patients, size=args.size,
                               search=args.search, cma_sigma=args.cma_sigma,
                               cma_popsize=args.cma_popsize)))
