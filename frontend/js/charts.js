@@ -90,10 +90,12 @@ export function trajectoryChart(el, traj, { title = "", range, height = 360, leg
   const treated = months.slice(0, horizon);
   // The dose is on the base axis and the states on the one overlaying it, so that the
   // lines are drawn above the bars (plotly draws an overlaying axis on top).
+  // A cohort's lines are its median patient-month by month: named so, as their hovers are.
+  const median = fan ? "median " : "";
   const data = [
-    { type: "bar", x: treated, y: traj.dose.slice(0, horizon), name: `${fan ? "median " : ""}dose`, yaxis: "y",
+    { type: "bar", x: treated, y: traj.dose.slice(0, horizon), name: `${median}dose`, yaxis: "y",
       marker: { color: COLORS.dose }, error_y: fan?.doseError,
-      hovertemplate: `${fan ? "median " : ""}dose %{y:.2f}<extra></extra>` },
+      hovertemplate: `${median}dose %{y:.2f}<extra></extra>` },
   ];
   // A cohort's 10–90% bands go under every line; its worst and chosen patients above.
   if (fan) data.push(...fan.bands);
@@ -109,8 +111,6 @@ export function trajectoryChart(el, traj, { title = "", range, height = 360, leg
         xaxis: "x2", yaxis: "y3", line: { color: COLORS.reference, width: 1.2 },
         hovertemplate: "reference survival %{y:.3f}<extra></extra>" });
   }
-  // A cohort's line is its median patient-month by month: named so, as its hover is.
-  const median = fan ? "median " : "";
   data.push(
     { type: "scatter", mode: "lines+markers", x: months, y: traj.tumor, name: `${median}tumor`, yaxis: "y2",
       line: { color: COLORS.tumor, width: 2.5 }, marker: { size: 5 },

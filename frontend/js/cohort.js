@@ -123,7 +123,6 @@ export function patientTable(cohort) {
  * stays put). */
 export function patientTableBox(cohort) {
   const table = patientTable(cohort);
-  // Up to a dozen patients the table is shown whole; more scroll within a box of their own.
   const box = h("div", { class: `patient-table-wrap${cohort.size > 12 ? " scrolls" : ""}`, tabindex: "0", role: "region",
     "aria-label": `The ${cohort.size} patients' figures` }, table);
   const cue = h("p", { class: "hint scroll-cue", "data-scroll-cue": "", hidden: true });
@@ -134,7 +133,7 @@ export function patientTableBox(cohort) {
     const bottom = box.scrollTop + box.clientHeight;
     const rows = [...table.tBodies[0].rows];
     const seen = rows.filter((r) => r.offsetTop + r.offsetHeight <= bottom + 1 && r.offsetTop >= box.scrollTop).length;
-    cue.textContent = box.scrollTop + box.clientHeight >= box.scrollHeight - 1
+    cue.textContent = bottom >= box.scrollHeight - 1
       ? `The end of the table: scroll up for the others (${cohort.size} patients).`
       : `Scroll within the table for every patient: ${seen} of ${cohort.size} rows in view.`;
   };

@@ -78,7 +78,9 @@ class Diagnostic(Learner):
         cfg = self.config
         centre = self._params[self.best]
         env = self._simulated()
-        reference = visitation(env.rollout(centre[None]), self.layout)[0]
+        # The best's μ on the patients simulated: the stored one on the shown cohort.
+        reference = (self._features[self.best] if env is self.env else
+                     visitation(env.rollout(centre[None]), self.layout)[0])
         n = cfg.budget
         if self.variant["search"] == "cma":
             v = self.variant

@@ -106,8 +106,8 @@ def cohort_treatment(median: Mapping, out: Mapping) -> str:
     n = out["patients"]
     return (f"median dose {schedule(median['dose'])}; over {n} patients: mean peak "
             f"{out['score']:.2f}, worst fifth {out['tail_score']:.2f}, worst patient "
-            f"{out['worst_score']:.2f} (patient {out['worst_patient'] + 1}); tumor 0 within {horizon} months for "
-            f"{round(out['tumor_free_share'] * n)} of {n}; mean survival {out['survival']:.2f} "
+            f"{out['worst_score']:.2f} (patient {out['worst_patient'] + 1}); tumor 0 within "
+            f"{horizon} months for {round(out['tumor_free_share'] * n)} of {n}; mean survival {out['survival']:.2f} "
             f"at month {out['survival_month']}, {out['rmst']:.1f} of {horizon} months alive "
             f"on average")
 

@@ -18,8 +18,8 @@ from .models import LoginFailure, SessionRow, TokenRow, User, utcnow
 __all__ = ["AccountRows"]
 
 # Every request's look-up, built once (see the repository's statements).
-_VALID = ((TokenRow.digest == bindparam("digest")) & (TokenRow.kind == bindparam("kind"))
-          & or_(TokenRow.expires_at.is_(None), TokenRow.expires_at > bindparam("now")))
+_LIVE = or_(TokenRow.expires_at.is_(None), TokenRow.expires_at > bindparam("now"))
+_VALID = (TokenRow.digest == bindparam("digest")) & (TokenRow.kind == bindparam("kind")) & _LIVE
 _TOKEN = select(TokenRow, User).join(User, User.id == TokenRow.user_id).where(_VALID)
 _TOKEN_OWNER = (select(User.__table__.c.name)
                 .join(TokenRow.__table__, User.id == TokenRow.user_id).where(_VALID))
@@ -80,9 +80,8 @@ class AccountRows:
         """The users with a browser sign-in still live, by name."""
         return list(self._s.scalars(
             select(User.name).join(TokenRow, User.id == TokenRow.user_id)
-            .where(TokenRow.kind == "browser",
-                   or_(TokenRow.expires_at.is_(None), TokenRow.expires_at > now))
-            .distinct().order_by(User.name)))
+            .where(TokenRow.kind == "browser", _LIVE).distinct().order_by(User.name),
+            {"now": now}))
 
     # ---------------------------------------------------------------- tokens
     def add_token(self, user_id: int, kind: str, label: str, digest: str,
