@@ -196,17 +196,24 @@ class BradleyTerryRanker(BaseEstimator):
         cells = np.asarray(cells, dtype=np.intp)
         reference = np.asarray(reference, dtype=float)
         n, h = cells.shape
-        mean = np.zeros(n)
+        total = np.zeros(n)
         z = np.zeros((n, self.basis_.shape[1]))
         cross = np.zeros(n)
         for t in range(h):
-            mean += self.coef_[cells[:, t]]
+            total += self.coef_[cells[:, t]]
             z += self.basis_[cells[:, t]]
             cross += reference[cells[:, t]]
-        mean = mean / h - reference @ self.coef_
+        return self.visit_moments((total, z, cross, _equal_pairs(cells)), h, reference)
+
+    def visit_moments(self, sums, h: int, reference) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`visit_difference_moments` from its sums over each row's ``h`` cells:
+        (Σ coef_, Σ basis_ rows, Σ reference, Σ (cells' counts)²), as they come from
+        the loop above or from the compiled rollout (:func:`~prefpolicy.core.kernel.visit_sums`)."""
+        total, z, cross, same = sums
+        reference = np.asarray(reference, dtype=float)
+        mean = total / h - reference @ self.coef_
         z = z / h - reference @ self.basis_
         # ‖x‖² = Σ_cells (months in the cell / H)²: count equal pairs of months.
-        same = _equal_pairs(cells)
         norm2 = same / (h * h) - 2.0 * cross / h + reference @ reference
         outside = norm2 - np.einsum("ij,ij->i", z, z)
         # Below 1e-12 it is rounding (a one-month difference in one cell is ≥ 2/H²).

@@ -211,6 +211,22 @@ class Simulator:
     horizon: int
     _patients: tuple[int, ...] = ()
 
+    @property
+    def cohort_size(self) -> int | None:
+        """The patients a policy treats at once: a cohort's size, or None for one patient
+        (whose trajectories have no patient axis)."""
+        return self._patients[0] if self._patients else None
+
+    def coefficients(self) -> np.ndarray:
+        """The patients' initial states and transition coefficients as a (8, n) matrix,
+        rows m0, w0, a1, a2, b1, b2, d1, d2 (n = 1 for one patient): what the compiled
+        rollout (:mod:`~prefpolicy.core.kernel`) needs of them."""
+        n = self.cohort_size or 1
+        p = self._p
+        rows = (self._m0, self._w0, p.a1, p.a2, p.b1, p.b2, p.d1, p.d2)
+        return np.ascontiguousarray(np.stack([np.broadcast_to(np.asarray(r, dtype=float), (n,))
+                                              for r in rows]))
+
     def step(self, tumor, toxicity, dose) -> tuple[np.ndarray, np.ndarray]:
         """One month of the transition model, elementwise over arrays of states."""
         p = self._p
@@ -251,14 +267,33 @@ class Simulator:
         return self._simulate(lambda t, m, w: d[..., t], d.shape[:-1])
 
     def rollout(self, params) -> Trajectory:
-        """Simulate MLP policies of shape (41,) or (P, 41) in closed loop."""
+        """Simulate MLP policies of shape (41,) or (P, 41) in closed loop.
+
+        Compiled (:mod:`~prefpolicy.core.kernel`), with the bits of
+        :meth:`rollout_numpy`, the reference it is tested against."""
+        from . import kernel  # numba is imported with the first rollout, not with the package
+
+        theta = _policy.check_params(params)
+        run = kernel.rollout(self, np.atleast_2d(theta), path=True)
+        shape = np.atleast_2d(theta).shape[:1] + ((self.cohort_size,) if self._patients else ())
+        months = self.horizon + 1
+        tumor, toxicity = (a.reshape(shape + (months,)) for a in (run.tumor, run.toxicity))
+        dose = run.dose.reshape(shape + (months - 1,))
+        if theta.ndim == 1:
+            tumor, toxicity, dose = tumor[0], toxicity[0], dose[0]
+        return Trajectory(tumor, toxicity, dose, self.survival(tumor, toxicity),
+                          cohort=bool(self._patients))
+
+    def rollout_numpy(self, params) -> Trajectory:
+        """:meth:`rollout` in numpy alone, month by month over the whole batch: the
+        reference of the compiled rollout, and what ``prefpolicy bench`` compares it with."""
         theta = _policy.check_params(params)
         n = self._patients[0] if self._patients else 1
         if self._patients and theta.ndim == 2 and len(theta) * n > _LANES and len(theta) > 1:
             # A cohort multiplies the lanes of every month's arithmetic; in blocks that
             # stay in cache the same elementwise operations run several times faster.
             block = max(1, _LANES // n)
-            parts = [self.rollout(theta[i:i + block]) for i in range(0, len(theta), block)]
+            parts = [self.rollout_numpy(theta[i:i + block]) for i in range(0, len(theta), block)]
             return Trajectory(*(np.concatenate([getattr(p, name) for p in parts])
                                 for name in ("tumor", "toxicity", "dose", "survival")),
                               cohort=bool(self._patients))

@@ -35,13 +35,32 @@ def figures(traj: Trajectory) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             survival.reshape(-1, survival.shape[-1]))
 
 
+def peak_figures(peaks: np.ndarray, patients: int,
+                 cohort: bool) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`figures`' peak tumor and peak toxicity from each lane's peaks (lanes, 2) of a
+    compiled rollout (:mod:`~prefpolicy.core.kernel`: lanes policy by policy, then
+    patient): the same bits as from the trajectories."""
+    tumor, toxicity = (np.ascontiguousarray(peaks[:, i]) for i in (0, 1))
+    if cohort:
+        tumor = tumor.reshape(-1, patients).mean(axis=-1)
+        toxicity = toxicity.reshape(-1, patients).mean(axis=-1)
+    return tumor, toxicity
+
+
+def peaks_close(a, b, tolerance: float) -> np.ndarray:
+    """Boolean matrix: whether the (peak tumor, peak toxicity) figures of ``a`` and
+    ``b`` are each within ``tolerance``, the first condition of practical sameness."""
+    (ta, xa), (tb, xb) = a, b
+    return ((np.abs(ta[:, None] - tb[None, :]) <= tolerance)
+            & (np.abs(xa[:, None] - xb[None, :]) <= tolerance))
+
+
 def practically_same(a: Trajectory, b: Trajectory, tolerance: float = TOLERANCE) -> np.ndarray:
     """Boolean matrix (len(a), len(b)): whether treatment i of ``a`` is practically the
     same as treatment j of ``b``."""
     ta, xa, sa = figures(a)
     tb, xb, sb = figures(b)
-    same = ((np.abs(ta[:, None] - tb[None, :]) <= tolerance)
-            & (np.abs(xa[:, None] - xb[None, :]) <= tolerance))
+    same = peaks_close((ta, xa), (tb, xb), tolerance)
     rows, cols = np.nonzero(same)  # survival curves only where the peaks agree
     if len(rows):
         close = (np.abs(sa[rows] - sb[cols]) <= tolerance).all(axis=1)

@@ -1,0 +1,307 @@
+"""The closed-loop rollout compiled: policies × patients × months, the numpy simulator's bits.
+
+The numpy simulator (:class:`~prefpolicy.core.cancer.Simulator`) writes and reads an
+array for every step of every month's arithmetic; here each month is three compiled
+passes over a block of lanes (a lane is one policy treating one patient) that stays in
+the processor's cache, and the month's eleven tanh are numpy's own, called on the block.
+Every other operation is the numpy code's, in its order and with its rounding (no fused
+multiply-add, no reassociation; ``np.maximum``'s and ``np.round``'s exact rules), so a
+rollout here equals the numpy one bit for bit; the tests compare them on random
+policies, patients and bins.  That is why it may serve every session, stored ones
+included: nothing a session computes changes, only how fast.
+
+Beside the trajectories it can give only what the learner's proposal step needs of
+each offspring, without writing the months out: the cells it visits (the visitation
+features, :mod:`~prefpolicy.core.features`), each patient's peak tumor and toxicity, and
+(:func:`visit_sums`) the sums over those cells that the expected improvement is made of.
+
+Blocks are shared between up to ``THREADS`` threads (the compiled passes and numpy's
+tanh release the interpreter's lock); lanes do not depend on each other, so the result
+does not depend on the threads.  Compiled code is cached on disk (numba's cache) the
+first time it runs on a machine.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from concurrent.futures import ThreadPoolExecutor
+
+import numba
+import numpy as np
+
+# Lanes (policy × patient) of one block: its states, pre-activations and the policies'
+# parameters stay in a core's cache.
+BLOCK_LANES = 4096
+# Threads that share a rollout's blocks: the machine's cores, at most 2 unless set.
+THREADS = max(1, min(int(os.environ.get("PREFPOLICY_KERNEL_THREADS", "2")),
+                     os.cpu_count() or 1))
+# A rollout smaller than this runs on the calling thread alone.
+_THREADED_LANES = 2 * BLOCK_LANES
+
+_POOL: ThreadPoolExecutor | None = None
+
+
+
+@numba.njit(nogil=True, cache=True)
+def _maximum(a, b):
+    # np.maximum: a NaN in either wins; otherwise the larger, the first on a tie.
+    if a != a:
+        return a
+    return a if a >= b else b
+
+
+@numba.njit(nogil=True, cache=True)
+def _bin(value, per_unit, count):
+    # features._bin: np.round(value·per_unit, 9), nan → 0, +inf → the last bin, clipped
+    # to [0, count − 1] (−inf to 0), floor.  A NaN fails both comparisons: bin 0.
+    scaled = np.rint((value * per_unit) * 1e9) / 1e9
+    top = count - 1.0
+    scaled = top if scaled > top else scaled
+    scaled = scaled if scaled > 0.0 else 0.0
+    return np.int32(math.floor(scaled))
+
+
+@numba.njit(nogil=True, cache=True)
+def _hidden(theta, n, m, w, act):
+    """act[j, lane] = V_j0·M + V_j1·W + V_j2, the numpy code's order of operations."""
+    n_pol = theta.shape[1]
+    if n == 1:
+        for j in range(10):
+            for p in range(n_pol):
+                act[j, p] = (theta[3 * j, p] * m[p] + theta[3 * j + 1, p] * w[p]) \
+                    + theta[3 * j + 2, p]
+        return
+    for j in range(10):
+        for p in range(n_pol):
+            v0, v1, v2 = theta[3 * j, p], theta[3 * j + 1, p], theta[3 * j + 2, p]
+            for k in range(n):
+                lane = p * n + k
+                act[j, lane] = (v0 * m[lane] + v1 * w[lane]) + v2
+
+
+@numba.njit(nogil=True, cache=True)
+def _output(theta, n, act, half):
+    """half = z / 2 with z = b + u_0·tanh(a_0) + … + u_9·tanh(a_9), unit by unit."""
+    n_pol = theta.shape[1]
+    if n == 1:
+        for p in range(n_pol):
+            half[p] = theta[40, p]
+        for j in range(10):
+            for p in range(n_pol):
+                half[p] = half[p] + theta[30 + j, p] * act[j, p]
+        for p in range(n_pol):
+            half[p] = 0.5 * half[p]
+        return
+    for p in range(n_pol):
+        b = theta[40, p]
+        for k in range(n):
+            half[p * n + k] = b
+    for j in range(10):
+        for p in range(n_pol):
+            u = theta[30 + j, p]
+            for k in range(n):
+                lane = p * n + k
+                half[lane] = half[lane] + u * act[j, lane]
+    for p in range(n_pol):
+        for k in range(n):
+            half[p * n + k] = 0.5 * half[p * n + k]
+
+
+@numba.njit(nogil=True, cache=True)
+def _month(coef, n, half, m, w, t, bins, cells, peaks, tumor, toxicity, dose):
+    """The dose from tanh(z/2), the month's cell, then the transition to month t + 1.
+
+    ``bins`` = (tumor per unit, tumor bins, toxicity per unit, toxicity bins, dose bins).
+    The outputs are month-major: ``cells`` (H, lanes), ``tumor`` and ``toxicity``
+    (H+1, lanes), ``dose`` (H, lanes), each written when it has lanes; ``peaks``
+    (2, lanes) is the running max of M and W."""
+    lanes = m.shape[0]
+    for lane in range(lanes):
+        half[lane] = 0.5 * (1.0 + half[lane])  # the dose
+    if cells.shape[0] > 0:
+        x_bins, d_bins = int(bins[3]), int(bins[4])
+        for lane in range(lanes):
+            cells[t, lane] = (_bin(m[lane], bins[0], bins[1]) * x_bins
+                              + _bin(w[lane], bins[2], bins[3])) * d_bins \
+                + _bin(half[lane], bins[4], bins[4])
+    n_pol = lanes // n
+    for p in range(n_pol):
+        for k in range(n):
+            lane = p * n + k
+            d, mm, ww = half[lane], m[lane], w[lane]
+            w_next = _maximum(0.0, (ww + coef[2, k] * _maximum(mm, coef[0, k]))
+                              + coef[4, k] * (d - coef[6, k]))
+            growth = coef[3, k] * _maximum(ww, coef[1, k]) - coef[5, k] * (d - coef[7, k])
+            m[lane] = _maximum(0.0, mm + growth * (1.0 if mm > 0 else 0.0))
+            w[lane] = w_next
+    if tumor.shape[0] > 0:
+        for lane in range(lanes):
+            dose[t, lane] = half[lane]
+            tumor[t + 1, lane] = m[lane]
+            toxicity[t + 1, lane] = w[lane]
+    if peaks.shape[0] > 0:
+        for lane in range(lanes):
+            peaks[0, lane] = _maximum(peaks[0, lane], m[lane])
+            peaks[1, lane] = _maximum(peaks[1, lane], w[lane])
+
+
+@numba.njit(nogil=True, cache=True)
+def _start(coef, n, n_pol, m, w, peaks, tumor, toxicity):
+    for p in range(n_pol):
+        for k in range(n):
+            lane = p * n + k
+            m[lane], w[lane] = coef[0, k], coef[1, k]
+            if peaks.shape[0] > 0:
+                peaks[0, lane], peaks[1, lane] = coef[0, k], coef[1, k]
+            if tumor.shape[0] > 0:
+                tumor[0, lane], toxicity[0, lane] = coef[0, k], coef[1, k]
+
+
+class Rollout:
+    """What one kernel rollout gives, lane by lane (policy-major, then patient): the
+    trajectories' arrays (``tumor``, ``toxicity`` (lanes, H+1), ``dose`` (lanes, H)),
+    the cells visited (``cells``, (lanes, H)), the peaks of M and W (``peaks``,
+    (lanes, 2)); each None unless asked for."""
+
+    def __init__(self, n_policies, n, horizon, path: bool, cells: bool, peaks: bool):
+        lanes = n_policies * n
+        self.n_policies, self.n, self.horizon = n_policies, n, horizon
+        self.tumor = np.empty((lanes, horizon + 1)) if path else None
+        self.toxicity = np.empty((lanes, horizon + 1)) if path else None
+        self.dose = np.empty((lanes, horizon)) if path else None
+        self.cells = np.empty((lanes, horizon), dtype=np.int32) if cells else None
+        self.peaks = np.empty((lanes, 2)) if peaks else None
+
+
+def rollout(env, params: np.ndarray, *, path: bool = True, cells=None,
+            peaks: bool = False) -> Rollout:
+    """Roll MLP policies ``params`` (P, 41) out on ``env``'s patients.
+
+    ``path`` asks for the trajectories (tumor, toxicity, dose), ``cells`` (a
+    :class:`~prefpolicy.core.features.BinLayout`) for the cell of every month,
+    ``peaks`` for each lane's max of M and W over months 0 … H."""
+    theta = np.ascontiguousarray(params, dtype=float)
+    n_pol = len(theta)
+    coef = env.coefficients()
+    n, horizon = coef.shape[1], env.horizon
+    out = Rollout(n_pol, n, horizon, path, cells is not None, peaks)
+    if cells is not None:
+        bins = np.array([1.0 / cells.tumor_width, cells.tumor_bins, 1.0 / cells.toxicity_width,
+                         cells.toxicity_bins, float(cells.dose_bins)])
+    else:
+        bins = np.zeros(5)
+    lanes = n_pol * n
+    threads = THREADS if lanes >= _THREADED_LANES else 1
+    # Equal blocks, a whole number of them per thread, each within BLOCK_LANES.
+    count = threads * max(1, math.ceil(lanes / (BLOCK_LANES * threads)))
+    per_block = max(1, math.ceil(n_pol / count))
+    starts = list(range(0, n_pol, per_block))
+
+    def run(block_starts):
+        for s in block_starts:
+            _block(theta[s:s + per_block], coef, horizon, bins, out, s * n)
+
+    if threads > 1 and len(starts) > 1:
+        list(_pool().map(run, [starts[i::threads] for i in range(threads)]))
+    else:
+        run(starts)
+    return out
+
+
+def _pool() -> ThreadPoolExecutor:
+    global _POOL
+    if _POOL is None:
+        _POOL = ThreadPoolExecutor(THREADS, thread_name_prefix="prefpolicy-kernel")
+    return _POOL
+
+
+_NONE_I, _NONE_F = np.empty((0, 0), dtype=np.int32), np.empty((0, 0))
+
+
+def _block(theta_rows, coef, horizon, bins, out: Rollout, first: int) -> None:
+    """Lanes ``first`` … of ``out``: the policies ``theta_rows`` on every patient."""
+    n = coef.shape[1]
+    theta = np.ascontiguousarray(theta_rows.T)  # (41, policies): one row per weight
+    n_pol = theta.shape[1]
+    lanes = n_pol * n
+    m, w = np.empty(lanes), np.empty(lanes)
+    act, half = np.empty((10, lanes)), np.empty(lanes)
+    path = out.tumor is not None
+    tumor = np.empty((horizon + 1, lanes)) if path else _NONE_F
+    toxicity = np.empty((horizon + 1, lanes)) if path else _NONE_F
+    dose = np.empty((horizon, lanes)) if path else _NONE_F
+    cells = np.empty((horizon, lanes), dtype=np.int32) if out.cells is not None else _NONE_I
+    peaks = np.empty((2, lanes)) if out.peaks is not None else _NONE_F
+    _start(coef, n, n_pol, m, w, peaks, tumor, toxicity)
+    for t in range(horizon):
+        _hidden(theta, n, m, w, act)
+        np.tanh(act, out=act)
+        _output(theta, n, act, half)
+        np.tanh(half, out=half)
+        _month(coef, n, half, m, w, t, bins, cells, peaks, tumor, toxicity, dose)
+    rows = slice(first, first + lanes)
+    for name, part in (("tumor", tumor), ("toxicity", toxicity), ("dose", dose),
+                       ("cells", cells), ("peaks", peaks)):
+        whole = getattr(out, name)
+        if whole is not None:
+            whole[rows] = part.T
+
+
+@numba.njit(nogil=True, cache=True)
+def _visit_sums(cells, n, first, stop, coef, basis, reference, total, z, cross, same, count):
+    """Policies [first, stop): the sums over their patient-months' cells (patient by
+    patient, month by month, the order of the numpy loop) of coef, basis rows and
+    reference, and Σ (months per cell)²; ``count`` is scratch of n_features zeros."""
+    horizon = cells.shape[1]
+    r = basis.shape[1]
+    for p in range(first, stop):
+        acc, ref_acc = 0.0, 0.0
+        for j in range(r):
+            z[p, j] = 0.0
+        for k in range(n):
+            lane = p * n + k
+            for t in range(horizon):
+                c = cells[lane, t]
+                acc += coef[c]
+                ref_acc += reference[c]
+                for j in range(r):
+                    z[p, j] += basis[c, j]
+                count[c] += 1
+        total[p], cross[p] = acc, ref_acc
+        pairs = 0
+        for k in range(n):
+            lane = p * n + k
+            for t in range(horizon):
+                c = cells[lane, t]
+                pairs += count[c] * count[c]
+                count[c] = 0
+        same[p] = pairs
+
+
+def visit_sums(cells: np.ndarray, n: int, coef: np.ndarray, basis: np.ndarray,
+               reference: np.ndarray):
+    """What :meth:`~prefpolicy.core.bayes.BradleyTerryRanker.visit_difference_moments`
+    sums over each policy's patient-months, from a rollout's ``cells`` (lanes, H) of
+    policies on ``n`` patients each: (Σ coef, Σ basis rows, Σ reference, Σ counts²),
+    the same bits as its numpy loop."""
+    n_pol = len(cells) // n
+    coef = np.ascontiguousarray(coef, dtype=float)
+    basis = np.ascontiguousarray(basis, dtype=float)
+    reference = np.ascontiguousarray(reference, dtype=float)
+    total, cross = np.empty(n_pol), np.empty(n_pol)
+    z = np.empty((n_pol, basis.shape[1]))
+    same = np.empty(n_pol, dtype=np.int64)
+    threads = THREADS if len(cells) >= _THREADED_LANES else 1
+    edges = np.linspace(0, n_pol, threads + 1).astype(int)
+
+    def run(i):
+        count = np.zeros(len(coef), dtype=np.int64)
+        _visit_sums(cells, n, edges[i], edges[i + 1], coef, basis, reference, total, z,
+                    cross, same, count)
+
+    if threads > 1:
+        list(_pool().map(run, range(threads)))
+    else:
+        run(0)
+    return total, z, cross, same
