@@ -16,9 +16,12 @@ COPY migrations ./migrations
 COPY frontend ./frontend
 RUN pip install -e ".[postgres]"
 
-# Unprivileged: the server needs to write only its SQLite folder.
+# Unprivileged: the server needs to write only its SQLite folder, and numba's cache of
+# the compiled rollout, compiled here once (numba checks it can write where it reads).
+ENV NUMBA_CACHE_DIR=/app/.numba-cache
 RUN useradd --system --uid 10001 --user-group --home-dir /data --no-create-home prefpolicy \
-    && mkdir -p /data && chown prefpolicy:prefpolicy /data
+    && mkdir -p /data && chown prefpolicy:prefpolicy /data \
+    && python -m prefpolicy.core.kernel && chown -R prefpolicy:prefpolicy /app/.numba-cache
 USER prefpolicy
 VOLUME ["/data"]
 

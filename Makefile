@@ -15,12 +15,16 @@ $(PY):
 	$(PY) -m pip install --quiet --upgrade pip
 
 # Reinstall whenever the project's metadata changes.
+# The compiled rollout is compiled once here and cached on disk (numba's cache, beside
+# its module): no server start or test pays for it.
 $(STAMP): pyproject.toml | $(PY)
 	$(PY) -m pip install --quiet -e .
+	$(PY) -m prefpolicy.core.kernel
 	touch $@
 
 $(TEST_STAMP): pyproject.toml | $(PY)
 	$(PY) -m pip install --quiet -e '.[test,dask,gym]'
+	$(PY) -m prefpolicy.core.kernel
 	touch $(STAMP) $@
 
 venv: $(STAMP)

@@ -185,3 +185,15 @@ def test_every_command_in_the_image_uses_the_served_database():
     (env,) = [rest for rest in instruction("ENV") if "PREFPOLICY_DB" in rest]
     (cmd,) = instruction("CMD")
     assert env.split("=", 1)[1].strip() == serve_params(exec_form(cmd))["db"]
+
+
+def test_the_image_compiles_the_rollout_once_for_the_user_it_runs_as():
+    # numba reads its cache only where it may write: the user of the server owns it.
+    env = " ".join(instruction("ENV"))
+    assert "NUMBA_CACHE_DIR=/app/.numba-cache" in env
+    runs = instruction("RUN")
+    install = next(i for i, rest in enumerate(runs) if "pip install" in rest)
+    (warm,) = [i for i, rest in enumerate(runs) if "python -m prefpolicy.core.kernel" in rest]
+    assert warm > install
+    user = instruction("USER")[-1]
+    assert f"chown -R {user}:{user} /app/.numba-cache" in runs[warm]

@@ -17,7 +17,7 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from joblib import Parallel, delayed
+from joblib import Parallel, delayed, effective_n_jobs
 from scipy import stats
 
 from .cohort import DEFAULT_DISTRIBUTION, Cohort, draw_patients
@@ -118,6 +118,15 @@ def run_once(config: LearnerConfig, run: int, calls: int, expert: Mapping | str 
                      len(learner.conflicts), np.asarray(by_click))
 
 
+def _run_on(threads: int | None, *args) -> RunResult:
+    """:func:`run_once` with the compiled rollout on ``threads`` threads (None: its own)."""
+    if threads is not None:
+        from . import kernel  # numba is imported with the first rollout, not with the package
+
+        kernel.set_threads(threads)
+    return run_once(*args)
+
+
 def run_batch(methods: Sequence[str], runs: int, calls: int, *,
               config: LearnerConfig | None = None, expert: Mapping | str | None = None,
               seed: int = 0, jobs: int = 1,
@@ -133,8 +142,11 @@ def run_batch(methods: Sequence[str], runs: int, calls: int, *,
     base = config or LearnerConfig(query_mode="archive")
     configs = {m: method_config(base, m) for m in methods}
     tasks = [(m, r) for m in methods for r in range(runs)]
+    # Runs in parallel processes each simulate on one thread: the cores are taken.
+    threads = 1 if effective_n_jobs(jobs) > 1 else None
     stream = Parallel(n_jobs=jobs, return_as="generator_unordered")(
-        delayed(run_once)(configs[m], r, calls, expert, seed, m, clicks) for m, r in tasks)
+        delayed(_run_on)(threads, configs[m], r, calls, expert, seed, m, clicks)
+        for m, r in tasks)
     if progress is not None:
         stream = progress(stream)
     order = {m: i for i, m in enumerate(methods)}

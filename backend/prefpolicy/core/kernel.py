@@ -209,6 +209,16 @@ def rollout(env, params: np.ndarray, *, path: bool = True, cells=None,
     return out
 
 
+def set_threads(count: int) -> None:
+    """Share rollouts between ``count`` threads from now on in this process (1: none)."""
+    global THREADS, _POOL
+    count = max(1, int(count))
+    if count != THREADS and _POOL is not None:
+        _POOL.shutdown(wait=True)
+        _POOL = None
+    THREADS = count
+
+
 def _pool() -> ThreadPoolExecutor:
     global _POOL
     if _POOL is None:
@@ -305,3 +315,26 @@ def visit_sums(cells: np.ndarray, n: int, coef: np.ndarray, basis: np.ndarray,
     else:
         run(0)
     return total, z, cross, same
+
+
+def warm() -> float:
+    """Compile every pass (or load it from numba's cache on disk) with a small rollout;
+    the seconds it took. ``make run``, ``make test`` and the image call it once."""
+    import time
+
+    from .cancer import CancerTreatment
+    from .features import BinLayout
+
+    start = time.perf_counter()
+    env = CancerTreatment()
+    theta = np.zeros((2, 41))
+    run = rollout(env, theta, cells=BinLayout(), peaks=True)
+    visit_sums(run.cells, 1, np.zeros(490), np.zeros((490, 1)), np.zeros(490))
+    return time.perf_counter() - start
+
+
+if __name__ == "__main__":
+    # The package's module, not this __main__ copy: numba's cache is per module.
+    from prefpolicy.core import kernel as _kernel
+
+    print(f"the compiled rollout is ready ({_kernel.warm():.1f} s)")
