@@ -176,8 +176,8 @@ def test_bench_quick_writes_every_figure_to_json_and_markdown(tmp_path):
     assert results["reproduce"]["seconds"] > 0
     assert all(results["auth"][f"{k}_ms"] > 0 for k in ("health", "token", "login_ok",
                                                        "login_wrong"))
-    assert set(results["load_average"]) == {"start", "learner", "fit", "cohort", "api",
-                                            "throughput", "storage", "reproduce", "end"}
+    assert set(results["load_average"]) == {"start", "learner", "fit", "cohort", "kernel",
+                                            "api", "throughput", "storage", "reproduce", "end"}
     assert set(results["elapsed_seconds"]) == set(results["load_average"])
     assert results["elapsed_seconds"]["end"] >= results["elapsed_seconds"]["reproduce"] > 0
     assert set(results["speed"]) == {"start", "end"}
@@ -186,13 +186,19 @@ def test_bench_quick_writes_every_figure_to_json_and_markdown(tmp_path):
     assert {(r["archive"], r["solver"]) for r in results["fit"]} == {
         (10, "exact"), (10, "liblinear"), (20, "exact"), (20, "liblinear")}
     assert [r["patients"] for r in results["cohort"]] == [1, 4]
+    assert all(r["ratio_to_plain"] > 0 for r in results["cohort"])
+    kernel = results["kernel"]
+    assert [r["patients"] for r in kernel] == [1, 4]
+    assert all(r["numpy_ns"] > 0 and r["kernel_ratio"] > 0 and r["offspring_ratio"] > 0
+               for r in kernel)
     assert [r["answers"] for r in results["storage"]] == [5, 10]
     assert results["storage"][1]["snapshot_bytes"] > results["storage"][0]["snapshot_bytes"]
     table = out.with_suffix(".md").read_text()
     for heading in ("## Simulator", "## One expert call", "## REST API: answer",
                     "concurrent clients", "## `prefpolicy reproduce`", "load average",
                     "## Credentials", "## One expert call with a cohort", "## Session storage",
-                    "## RankSVM fit of problem (P)", "matrix product at"):
+                    "## RankSVM fit of problem (P)", "matrix product at",
+                    "## The compiled rollout against numpy", "call × plain rollout"):
         assert heading in table
     assert "| ppl | 5 |" in table
 

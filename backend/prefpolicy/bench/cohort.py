@@ -9,9 +9,12 @@ from __future__ import annotations
 import warnings
 from collections.abc import Sequence
 
+import numpy as np
+
 from ..core.experts import OracleExpert
 from ..core.learner import Learner, LearnerConfig
-from .timing import measure_iteration
+from ..core.policy import random_params
+from .timing import measure_iteration, median_seconds
 
 COHORT_SIZES = (1, 16, 64)
 
@@ -32,6 +35,11 @@ def cohort_calls(sizes: Sequence[int] = COHORT_SIZES, method: str = "ppl-ei", ca
                 learner.tell(oracle.answer(learner.ask()))
         row = measure_iteration(method, calls, learner.state_dict(), repeats)
         row["patients"] = int(n)
+        # The same policy-months (the call's offspring) rolled out plainly in numpy.
+        theta = random_params(np.random.default_rng(0), config.budget)
+        row["plain_rollout_seconds"] = median_seconds(
+            lambda: learner.env.rollout_numpy(theta), repeats)
+        row["ratio_to_plain"] = row["seconds"] / row["plain_rollout_seconds"]
         rows.append(row)
         if progress:
             progress(f"{method} with {n} patients: {row['seconds'] * 1e3:.1f} ms per call")
@@ -46,11 +54,18 @@ def cohort_calls(sizes: Sequence[int] = COHORT_SIZES, method: str = "ppl-ei", ca
 def markdown(rows: Sequence[dict]) -> str:
     lines = [f"{rows[0]['method']} in archive mode with its default self-training budget, after "
              f"{rows[0]['archive']} policies; median of {rows[0]['repeats']} calls from the same "
-             "state.  Linear growth in n keeps the time per patient flat.", "",
-             "| patients | ms per call | ms per patient | per patient, × one patient's |",
-             "|---:|---:|---:|---:|"]
+             "state.  Linear growth in n keeps the time per patient flat.  \"Plain rollout\" "
+             "is numpy's rollout of as many random policies as the call's offspring on the "
+             "same patients, in the same process: what the call would cost if it only "
+             "simulated, month by month in numpy.", "",
+             "| patients | ms per call | ms per patient | per patient, × one patient's "
+             "| plain rollout, ms | call × plain rollout |",
+             "|---:|---:|---:|---:|---:|---:|"]
     for row in rows:
         ratio = "–" if row["per_patient_ratio"] is None else f"{row['per_patient_ratio']:.2f}"
+        plain = row.get("plain_rollout_seconds")
+        plain_cells = ("– | –" if plain is None else
+                       f"{plain * 1e3:,.1f} | {row['ratio_to_plain']:.3f}")
         lines.append(f"| {row['patients']} | {row['seconds'] * 1e3:,.1f} | "
-                     f"{row['seconds_per_patient'] * 1e3:,.2f} | {ratio} |")
+                     f"{row['seconds_per_patient'] * 1e3:,.2f} | {ratio} | {plain_cells} |")
     return "\n".join(lines)

@@ -33,6 +33,7 @@ LOAD_POINTS = {"start": "at the start", "learner": "before the learner",
                "api": "before the API latency", "throughput": "before the API throughput",
                "storage": "before the session storage", "fit": "before the RankSVM fit",
                "reproduce": "before reproduce", "cohort": "before the cohorts",
+               "kernel": "before the compiled rollout",
                "end": "at the end"}
 
 
@@ -259,6 +260,11 @@ def markdown(results: dict) -> str:
 
         lines += ["", "## One expert call with a cohort of n patients", "",
                   cohort_table(results["cohort"])]
+    if results.get("kernel"):
+        from .kernel import markdown as kernel_table
+
+        lines += ["", "## The compiled rollout against numpy", "",
+                  kernel_table(results["kernel"])]
     if results.get("api"):
         from .api import markdown as api_table
 

@@ -305,6 +305,13 @@ def bench(
         mark("cohort")
         results["cohort"] = cohort_calls((1, 4) if quick else (1, 16, 64), repeats=repeats,
                                          calls=3 if quick else 10, progress=say)
+        from ..bench.kernel import rollout_rows
+
+        say("the compiled rollout against numpy, 1, 16 and 64 patients …")
+        mark("kernel")
+        results["kernel"] = rollout_rows((1, 4) if quick else (1, 16, 64),
+                                         policies=200 if quick else None, repeats=repeats,
+                                         progress=say)
     if api:
         from ..bench.api import answer_latency, auth_costs
         from ..bench.load import throughput_comparison
