@@ -244,7 +244,8 @@ def bench(
     reproduce: Annotated[bool, typer.Option(
         help="Also time `prefpolicy reproduce` with its defaults.")] = True,
     cohort: Annotated[bool, typer.Option(
-        help="Also time one expert call with cohorts of 1, 16 and 64 patients.")] = True,
+        help="Also time one expert call with cohorts of 1, 16 and 64 patients, and the "
+             "compiled rollout against numpy's.")] = True,
     storage: Annotated[bool, typer.Option(
         help="Also measure one session's snapshot bytes after 40 and 400 answers.")] = True,
     throughput_db: Annotated[Optional[str], typer.Option(
