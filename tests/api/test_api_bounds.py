@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from factories import FAST, make_session, state_of
 
+from prefpolicy.core.config import LearnerConfig
 from prefpolicy.service import bounds
 from prefpolicy.service.sessions import Invalid, learner_errors
 
@@ -75,7 +76,8 @@ def test_auto_is_held_to_the_work_of_one_request(client):
     response = client.post(f"/api/sessions/{sid}/auto", json={"n": 200})
     assert response.status_code == 422
     assert response.json()["detail"].startswith("n: would simulate 1")
-    assert f"the limit for one request is {bounds.MAX_WORK:,}" in response.json()["detail"]
+    limit = bounds.max_work(LearnerConfig(patient={"horizon": 120}, rounds=454, offspring=11))
+    assert f"the limit for one request is {limit:,}" in response.json()["detail"]
     assert state_of(client, sid) == before
 
 
@@ -122,7 +124,9 @@ def test_import_is_held_to_the_work_of_one_request(client):
     # As many answers as it would take to exceed the limit (their content never matters:
     # the work is counted before the log is read).
     per_proposal = 454 * 11 * 120
-    n = bounds.MAX_WORK // per_proposal + 1
+    config = LearnerConfig(patient={"horizon": 120}, rounds=454, offspring=11)
+    assert bounds.proposal_work(config) == per_proposal
+    n = bounds.max_work(config) // per_proposal + 1
     doc["answers"] = [dict(doc["answers"][0], seq=k, query_id=k) for k in range(n)]
     doc["queries"] = [dict(doc["queries"][0], id=k) for k in range(n + 1)]
     response = client.post("/api/sessions/import", json=doc)

@@ -117,12 +117,12 @@ def tampered_expert(doc):
 
 def tampered_budget(doc):
     doc["session"]["config"]["rounds"] = 10_000
-    return "session.config.rounds must be an integer in [1, 1000], got 10000"
+    return "session.config.rounds must be an integer in [1, 4000], got 10000"
 
 
 def tampered_total_budget(doc):
-    doc["session"]["config"].update(rounds=500, offspring=11)
-    return "session.config.rounds × offspring is 5500; the limit is 5000"
+    doc["session"]["config"].update(rounds=4000, offspring=11)
+    return "session.config.rounds × offspring is 44000; the limit is 40000"
 
 
 def dropped_query(doc):

@@ -34,7 +34,12 @@ def test_a_given_first_policy_through_settings(client):
 
 def test_the_stored_config_writes_out_the_method_defaults(client):
     created = client.post("/api/sessions", json={"name": "defaults"}).json()
-    assert created["config"]["rounds"] == 400 and created["config"]["prior_scale"] == 3.0
+    # One patient: the longer search of new ppl-ei sessions; a cohort: the method's 400.
+    assert created["config"]["rounds"] == 3200 and created["config"]["prior_scale"] == 3.0
+    cohort = client.post("/api/sessions", json={"name": "cohort", "cohort": {"size": 4}}).json()
+    assert cohort["config"]["rounds"] == 400
+    given = client.post("/api/sessions", json={"name": "given", "settings": {"offspring": 5}})
+    assert given.json()["config"]["rounds"] == 400  # offspring set: the method's rounds
     paper = client.post("/api/sessions", json={"name": "paper", "method": "ppl"}).json()
     assert (paper["config"]["rounds"], paper["config"]["C"]) == (20, 1000.0)
     # New ppl-ei sessions confirm a pair-mode winner; the paper's ppl places as SPEC §5.

@@ -116,7 +116,7 @@ def answer_ten_times(sid, rng):
 
 
 def within_work_bound(config: dict) -> bool:
-    return bounds.proposal_work(LearnerConfig.from_dict(config)) <= bounds.MAX_WORK
+    return bounds.proposal_ns(LearnerConfig.from_dict(config)) <= bounds.MAX_REQUEST_NS
 
 
 @CHECK

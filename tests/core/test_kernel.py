@@ -161,7 +161,7 @@ def test_compiled_once_then_read_from_the_cache(tmp_path):
     # What make run, make test and the image do after the install: the second process
     # loads every pass from the cache on disk and writes nothing.
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
-    command = [sys.executable, "-m", "prefpolicy.core.kernel"]
+    command = [sys.executable, "-c", "from prefpolicy.core.kernel import main; main()"]
     first = subprocess.run(command, env=env, capture_output=True, text=True, check=True)
     assert first.stdout.startswith("the compiled rollout is ready")
     written = {p: p.stat().st_mtime_ns for p in tmp_path.rglob("*.nbc")}

@@ -60,6 +60,12 @@ DEFAULT_C = {"ppl": 1000.0, "ppl-parametric": 10.0, "es": 1.0, "ppl-ei": 1.0}
 # and for ppl-ei 400 × 11, chosen on 41-run sweeps (docs/figure1.md): a larger
 # search helps EI, which, unlike J + α·E, does not reward J's own errors.
 DEFAULT_ROUNDS = {"ppl": 20, "ppl-parametric": 20, "es": 20, "ppl-ei": 400}
+# The rounds of a new one-patient session, where a method's default is not what new
+# sessions search: ppl-ei's 3200 × 11 = 35,200 offspring a proposal, affordable with the
+# compiled rollout (docs/clicks.md: per click, the recommendation is better at every
+# checkpoint than with 400). A cohort's new sessions keep DEFAULT_ROUNDS: every
+# offspring is simulated on each of its patients.
+NEW_SESSION_ROUNDS = {"ppl-ei": 3200}
 # The paper's "σ = 10⁻³" for PPL-Parametric read as a kernel width:
 # γ = 1/(2σ²).  A documented setting (``gamma=PAPER_GAMMA``), not the default.
 PAPER_GAMMA = 5e5

@@ -321,20 +321,19 @@ def warm() -> float:
     """Compile every pass (or load it from numba's cache on disk) with a small rollout;
     the seconds it took. ``make run``, ``make test`` and the image call it once."""
     import time
-
-    from .cancer import CancerTreatment
-    from .features import BinLayout
+    from types import SimpleNamespace
 
     start = time.perf_counter()
-    env = CancerTreatment()
-    theta = np.zeros((2, 41))
-    run = rollout(env, theta, cells=BinLayout(), peaks=True)
+    # Any patient and bins compile the same code (the simulator imports this module).
+    patient = SimpleNamespace(horizon=12, coefficients=lambda: np.ones((8, 1)))
+    bins = SimpleNamespace(tumor_width=1.0, tumor_bins=7, toxicity_width=1.0, toxicity_bins=7,
+                           dose_bins=10)
+    run = rollout(patient, np.zeros((2, 41)), cells=bins, peaks=True)
     visit_sums(run.cells, 1, np.zeros(490), np.zeros((490, 1)), np.zeros(490))
     return time.perf_counter() - start
 
 
-if __name__ == "__main__":
-    # The package's module, not this __main__ copy: numba's cache is per module.
-    from prefpolicy.core import kernel as _kernel
-
-    print(f"the compiled rollout is ready ({_kernel.warm():.1f} s)")
+def main() -> None:
+    """``python -c "from prefpolicy.core.kernel import main; main()"``: what ``make run``,
+    ``make test`` and the image run after the install."""
+    print(f"the compiled rollout is ready ({warm():.1f} s)")

@@ -26,7 +26,7 @@ from .errors import brief
 # name: (low, high); a low bound in OPEN_LOW is excluded (the value must exceed it).
 SETTINGS = {
     "ranking_size": (2, 20),
-    "rounds": (1, 1000),
+    "rounds": (1, 4000),
     "offspring": (1, 1000),
     "sigma0": (1e-6, 100.0),
     "alpha0": (1e-6, 1e6),
@@ -53,14 +53,20 @@ BINS = {
 }
 PARAMETER = (-1e3, 1e3)  # each of the 41 numbers of initial_params
 MAX_FEATURES = 5000       # tumor bins × toxicity bins × dose bins
-MAX_BUDGET = 5000         # rounds × offspring: policies simulated per proposal
+MAX_BUDGET = 40_000       # rounds × offspring: policies simulated per proposal
 # One request may cost about 5 s of one core, counted (not timed) before the work
 # starts: the policy-months it simulates (a proposal is budget × horizon of them; an
-# import re-runs one proposal per answer, ``auto`` one per query) at SIM_NS each,
-# plus every refit of J_t as FIT_NS models it (see FitMeter).
+# import re-runs one proposal per answer, ``auto`` one per query) at SIM_NS each, a
+# moving centre's rounds at ROUND_NS each, plus every refit of J_t as FIT_NS models it
+# (see FitMeter).
 MAX_REQUEST_NS = 5_000_000_000
-SIM_NS = 400               # one policy-month with its features: 2.6 M/s measured
-MAX_WORK = MAX_REQUEST_NS // SIM_NS  # policy-months, when nothing else is counted
+# One policy-month of a proposal with what the method computes of it, in nanoseconds of
+# one core, measured with the compiled rollout (docs/service.md): ppl-ei takes only the
+# offspring's cells and the sums of its expected improvement (the offspring's normal
+# draws included); ppl builds every offspring's visitation features.
+SIM_NS = {"ppl-ei": 150, "ppl": 1200, "ppl-parametric": 400, "es": 400}
+# A self-training round's own cost where the centre moves: a rollout call of its own.
+ROUND_NS = 600_000
 DOSE = (MIN_DOSE, MAX_DOSE)
 # A refit of J_t, in nanoseconds of one core, as measured on archives of up to 300
 # policies that the learner grew itself under the oracle's and under a random
@@ -145,10 +151,10 @@ def check_config(config: LearnerConfig) -> LearnerConfig:
         raise OutOfBounds("rounds", f"× offspring is {config.budget}; the limit is {MAX_BUDGET}")
     _check_cohort(config.cohort)
     work = proposal_work(config)
-    if work > MAX_WORK:  # a cohort multiplies a proposal's simulation by its patients
+    if proposal_ns(config) > MAX_REQUEST_NS:  # a cohort multiplies it by its patients
         raise OutOfBounds("cohort.size", (
             f"{n_patients(config)} patients × rounds × offspring × horizon is {work:,} "
-            f"policy-months per proposal; the limit for one request is {MAX_WORK:,}: "
+            f"policy-months per proposal; the limit for one request is {max_work(config):,}: "
             "choose fewer patients, a smaller self-training budget or a shorter horizon"))
     return config
 
@@ -180,15 +186,29 @@ def proposal_work(config: LearnerConfig) -> int:
     return per_proposal * horizon * n_patients(config)
 
 
+def proposal_ns(config: LearnerConfig) -> int:
+    """The modelled cost of one proposal, in nanoseconds of one core."""
+    ns = proposal_work(config) * SIM_NS[config.method]
+    if config.method in ("ppl", "ppl-parametric") and config.centre == "moving":
+        ns += config.n_rounds * ROUND_NS
+    return ns
+
+
+def max_work(config: LearnerConfig) -> int:
+    """The policy-months one request may simulate in proposals of ``config``."""
+    return MAX_REQUEST_NS * proposal_work(config) // proposal_ns(config)
+
+
 def check_work(config: LearnerConfig, proposals: int, what: str) -> int:
     """The nanoseconds of simulation a request of ``proposals`` proposals reserves;
-    refused when they exceed the request's (``MAX_WORK`` policy-months)."""
-    work = proposal_work(config) * max(int(proposals), 1)
-    if work > MAX_WORK:
-        raise OutOfBounds(what, f"would simulate {work:,} policy-months "
-                                f"({proposals} proposals of {proposal_work(config):,}); "
-                                f"the limit for one request is {MAX_WORK:,}")
-    return work * SIM_NS
+    refused when they exceed the request's (:func:`max_work` policy-months)."""
+    proposals = max(int(proposals), 1)
+    if proposal_ns(config) * proposals > MAX_REQUEST_NS:
+        raise OutOfBounds(what, f"would simulate {proposal_work(config) * proposals:,} "
+                                f"policy-months ({proposals} proposals of "
+                                f"{proposal_work(config):,}); the limit for one request is "
+                                f"{max_work(config):,}")
+    return proposal_ns(config) * proposals
 
 
 def fit_ns(config: LearnerConfig, archive: int, pairs: int) -> int:

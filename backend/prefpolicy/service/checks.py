@@ -11,6 +11,7 @@ import numpy as np
 
 from ..core.config import (
     DEFAULT_SOLVER,
+    NEW_SESSION_ROUNDS,
     NEW_SESSION_SETTINGS,
     SOLVER_REVISION,
     constant_dose_params,
@@ -32,12 +33,15 @@ def learner_config(*, method: str, query_mode: str, ranking_size: int, patient: 
     if clash:
         raise Invalid(f"settings.{clash[0]} is set by the top-level field, not in settings")
     settings = _integral(settings)
+    defaults = dict(NEW_SESSION_SETTINGS.get(method, {}))
+    if method in NEW_SESSION_ROUNDS and not cohort and not {"rounds", "offspring"} & set(settings):
+        defaults["rounds"] = NEW_SESSION_ROUNDS[method]  # one patient: a longer search
     try:
         # A new session gets today's solver and its method's new-session settings;
         # from_dict reads a config without them as it was stored.
         config = LearnerConfig.from_dict({"solver": DEFAULT_SOLVER,
                                           "solver_revision": SOLVER_REVISION,
-                                          **NEW_SESSION_SETTINGS.get(method, {}), **settings,
+                                          **defaults, **settings,
                                           "method": method, "query_mode": query_mode,
                                           "ranking_size": ranking_size, "patient": dict(patient),
                                           "cohort": dict(cohort or {})})

@@ -5,9 +5,16 @@ import { h, clear, uid } from "../dom.js";
 import { showError, showNotice, clearAlerts } from "../notify.js";
 import { CRITERION_NAMES, METHOD_NAMES, MODE_NAMES, NOISE_PARAMS, expertName } from "../names.js";
 
-// Self-training rounds by method (the server's defaults), and offspring per round.
+// Self-training rounds by method (the server's defaults for a new session), and offspring
+// per round: ppl-ei searches longer for one patient than for a cohort, whose every
+// offspring is simulated on each of its patients.
 const DEFAULT_ROUNDS = { "ppl-ei": 400, ppl: 20, "ppl-parametric": 20, es: 20 };
+const ONE_PATIENT_ROUNDS = { "ppl-ei": 3200 };
 const DEFAULT_OFFSPRING = 11;
+
+function defaultRounds(method, cohort) {
+  return (!cohort && ONE_PATIENT_ROUNDS[method]) || DEFAULT_ROUNDS[method];
+}
 
 export async function mount(root, ctx) {
   const listCard = h("section", { class: "card", "aria-labelledby": "sessions-heading" },
@@ -195,8 +202,15 @@ function creationForm(ctx) {
     ["ppl-ei", "PPL-EI"], ["ppl", "PPL (the paper)"],
     ["ppl-parametric", "PPL-Parametric"], ["es", "Evolution strategy"],
   ], "ppl-ei");
-  const rounds = number("rounds", DEFAULT_ROUNDS["ppl-ei"], { min: 1, step: 1 });
-  methodSelect.addEventListener("change", () => { rounds.value = String(DEFAULT_ROUNDS[methodSelect.value]); });
+  const rounds = number("rounds", defaultRounds("ppl-ei", false), { min: 1, max: 4000, step: 1 });
+  rounds.addEventListener("input", () => { rounds.dataset.edited = "1"; });
+  // Keeps the default of the method and the patients in view, unless the user set one.
+  const syncRounds = () => {
+    if (!rounds.dataset.edited) {
+      rounds.value = String(defaultRounds(methodSelect.value, patientsSelect.value === "cohort"));
+    }
+  };
+  methodSelect.addEventListener("change", () => { delete rounds.dataset.edited; syncRounds(); });
   const startSelect = select("start", [
     ["random", "A random policy"], ["reference", "The reference treatment"], ["constant", "A constant dose"],
   ], "random");
@@ -251,6 +265,7 @@ function creationForm(ctx) {
     // A cohort draws its patients' initial states; the fields would say nothing.
     for (const input of initialFields) input.disabled = !cohortField.hidden;
     syncCriterion();
+    syncRounds();
   });
   syncCriterion();
   const rankingSize = number("ranking_size", 4, { min: 2, max: 20, step: 1 });
@@ -386,7 +401,7 @@ function body(form) {
   const planned = num("planned_answers");
   if (planned !== undefined) out.planned_answers = planned;
   const settings = {};
-  const defaults = { rounds: DEFAULT_ROUNDS[out.method], offspring: DEFAULT_OFFSPRING };
+  const defaults = { rounds: defaultRounds(out.method, Boolean(out.cohort)), offspring: DEFAULT_OFFSPRING };
   for (const key of ["rounds", "offspring"]) {
     const value = num(key);
     if (value !== undefined && value !== defaults[key]) settings[key] = value;

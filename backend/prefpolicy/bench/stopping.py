@@ -1,0 +1,107 @@
+"""How often the stop advice comes too early (docs/clicks.md, "When to stop").
+
+Emulated runs of a new ``ppl-ei`` session in pair mode: each stops at the first new
+candidate, within ``clicks`` clicks, whose stop chance (:func:`~prefpolicy.core.evidence.
+stop_chance`) is below the threshold; its regret is the recommendation's true score there
+minus its score after ``more`` further expert calls (positive: what stopping lost).
+Usage::
+
+    python -m prefpolicy.bench.stopping --rounds 3200 --expert oracle --runs 41
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+from joblib import Parallel, delayed
+
+from ..core.config import NEW_SESSION_ROUNDS, NEW_SESSION_SETTINGS, LearnerConfig
+from ..core.evidence import stop_chance
+from ..core.experiment import run_seeds
+from ..core.experts import make_expert
+from ..core.learner import Learner
+
+THRESHOLDS = (0.02, 0.05, 0.10, 0.20)
+
+
+def one_run(config: LearnerConfig, run: int, expert: str, clicks: int, more: int,
+            thresholds=THRESHOLDS, seed: int = 0) -> dict:
+    """Per threshold: the clicks at the stop (None: no stop within ``clicks``) and the
+    regret against ``more`` further expert calls."""
+    learner_seed, expert_seed = run_seeds(seed, run)
+    learner = Learner(config, seed=learner_seed)
+    judge = make_expert(expert, np.random.default_rng(expert_seed))
+    stops: dict[float, tuple[int, float, int]] = {}  # threshold: (clicks, score, calls)
+    score = float(learner.trajectory(learner.recommended).score())
+    scores = [score]  # the recommendation's score after each expert call
+
+    def pending() -> bool:
+        if learner.n_comparisons < clicks and len(stops) < len(thresholds):
+            return True
+        # Then on to ``more`` calls past the last stop (none: the run is over).
+        return bool(stops) and learner.n_calls < max(c for _, _, c in stops.values()) + more
+
+    while pending():
+        query = learner.ask()
+        if query.step == 0 and learner.n_comparisons < clicks:
+            chance = stop_chance(learner.improvement_chance())
+            for t in thresholds:
+                if t not in stops and chance < t:
+                    stops[t] = (learner.n_comparisons, score, learner.n_calls)
+        before = learner.n_calls
+        learner.tell(judge.answer(query))
+        score = float(learner.trajectory(learner.recommended).score())
+        if learner.n_calls > before:
+            scores.append(score)
+    out = {}
+    for t in thresholds:
+        if t in stops:
+            at, then, calls = stops[t]
+            out[t] = {"clicks": at, "regret": then - scores[min(calls - 1 + more, len(scores) - 1)]}
+        else:
+            out[t] = None
+    return out
+
+
+def measure(rounds: int | None = None, expert: str = "oracle", runs: int = 41,
+            clicks: int = 100, more: int = 60, jobs: int = 2, seed: int = 0) -> list[dict]:
+    """The stop table's rows, one per threshold, for new ``ppl-ei`` sessions of one
+    patient in pair mode (``rounds`` overriding theirs)."""
+    config = LearnerConfig.from_dict({**NEW_SESSION_SETTINGS["ppl-ei"], "method": "ppl-ei",
+                                      "query_mode": "pair",
+                                      "rounds": rounds or NEW_SESSION_ROUNDS["ppl-ei"]})
+    found = Parallel(n_jobs=jobs)(delayed(one_run)(config, r, expert, clicks, more, seed=seed)
+                                  for r in range(runs))
+    rows = []
+    for t in THRESHOLDS:
+        stopped = [f[t] for f in found if f[t] is not None]
+        at = np.array([s["clicks"] for s in stopped])
+        regret = np.array([s["regret"] for s in stopped])
+        row = {"expert": expert, "rounds": config.n_rounds, "threshold": t,
+               "stopped": len(stopped), "runs": runs}
+        if stopped:
+            row.update(clicks_median=float(np.median(at)),
+                       clicks_iqr=[float(np.percentile(at, 25)), float(np.percentile(at, 75))],
+                       regret_mean=round(float(regret.mean()), 4),
+                       regret_median=round(float(np.median(regret)), 4),
+                       regret_max=round(float(regret.max()), 3),
+                       share_above_tolerance=round(float((regret > 0.02).mean()), 2))
+        rows.append(row)
+    return rows
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--rounds", type=int, help="self-training rounds (default: new sessions')")
+    parser.add_argument("--expert", default="oracle")
+    for name, default in (("runs", 41), ("clicks", 100), ("more", 60), ("jobs", 2)):
+        parser.add_argument(f"--{name}", type=int, default=default)
+    args = parser.parse_args(argv)
+    for row in measure(args.rounds, args.expert, args.runs, args.clicks, args.more, args.jobs):
+        print(json.dumps(row))
+
+
+if __name__ == "__main__":
+    main()

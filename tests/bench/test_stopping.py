@@ -1,0 +1,29 @@
+"""The stop advice's diagnostic: where each run stops and what stopping there lost."""
+
+import pytest
+
+from prefpolicy.bench import stopping
+from prefpolicy.core.config import NEW_SESSION_SETTINGS, LearnerConfig
+from prefpolicy.core.experiment import run_once
+
+CONFIG = LearnerConfig.from_dict({**NEW_SESSION_SETTINGS["ppl-ei"], "method": "ppl-ei",
+                                  "query_mode": "pair", "rounds": 8})
+
+
+def test_a_stop_at_the_first_candidate_loses_what_the_next_calls_gain():
+    # A threshold above every chance stops at once; the regret is then the run's own
+    # improvement over the next 3 expert calls, as the experiment records it.
+    (found,) = stopping.one_run(CONFIG, 0, "oracle", clicks=10, more=3,
+                                thresholds=(1.01,)).values()
+    scores = run_once(CONFIG, 0, 4, "oracle").best_scores
+    assert found["clicks"] == 0
+    assert found["regret"] == pytest.approx(scores[0] - scores[3])
+
+
+def test_the_table_has_a_row_per_threshold():
+    rows = stopping.measure(rounds=8, runs=2, clicks=12, more=2, jobs=1)
+    assert [r["threshold"] for r in rows] == list(stopping.THRESHOLDS)
+    for row in rows:
+        assert 0 <= row["stopped"] <= row["runs"] == 2 and row["rounds"] == 8
+        if row["stopped"]:
+            assert row["clicks_median"] < 12 and row["regret_max"] >= row["regret_mean"]
