@@ -71,14 +71,18 @@ def test_a_session_with_the_widest_settings_can_be_answered(client):
 
 
 def test_auto_is_held_to_the_work_of_one_request(client):
-    sid = make_session(client, horizon=120, settings={"rounds": 454, "offspring": 11})["id"]
-    before = state_of(client, sid)
-    response = client.post(f"/api/sessions/{sid}/auto", json={"n": 200})
-    assert response.status_code == 422
-    assert response.json()["detail"].startswith("n: would simulate 1")
-    limit = bounds.max_work(LearnerConfig(patient={"horizon": 120}, rounds=454, offspring=11))
-    assert f"the limit for one request is {limit:,}" in response.json()["detail"]
-    assert state_of(client, sid) == before
+    # Three patients × 40,000 offspring × 120 months: one proposal fits in a request, two
+    # do not; auto gives the one answer and says why it stopped, as for a refit.
+    settings = {"rounds": 3636, "offspring": 11}
+    sid = make_session(client, horizon=120, cohort={"size": 3}, settings=settings)["id"]
+    config = LearnerConfig(patient={"horizon": 120}, cohort={"size": 3}, **settings)
+    assert bounds.max_proposals(config) == 1
+    response = client.post(f"/api/sessions/{sid}/auto", json={"n": 5})
+    assert response.status_code == 200, response.text
+    assert response.json()["n_answers"] == 1
+    assert response.headers["Prefpolicy-Auto-Stopped"] == (
+        f"after 1 of 5 answers: the next would simulate more than the "
+        f"{bounds.max_work(config):,} policy-months one request may")
 
 
 def exported(client, **overrides):
@@ -126,7 +130,7 @@ def test_import_is_held_to_the_work_of_one_request(client):
     per_proposal = 454 * 11 * 120
     config = LearnerConfig(patient={"horizon": 120}, rounds=454, offspring=11)
     assert bounds.proposal_work(config) == per_proposal
-    n = bounds.max_work(config) // per_proposal + 1
+    n = bounds.max_work(config, bounds.MAX_IMPORT_SIMULATION_NS) // per_proposal + 1
     doc["answers"] = [dict(doc["answers"][0], seq=k, query_id=k) for k in range(n)]
     doc["queries"] = [dict(doc["queries"][0], id=k) for k in range(n + 1)]
     response = client.post("/api/sessions/import", json=doc)

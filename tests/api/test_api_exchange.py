@@ -8,6 +8,9 @@ import sqlite3
 import pytest
 from factories import answer_open, make_client, make_session, state_of, worst_first
 
+from prefpolicy.core.config import LearnerConfig
+from prefpolicy.service import bounds
+
 
 def played(client, **overrides) -> str:
     sid = make_session(client, query_mode="ranking", **overrides)["id"]
@@ -66,6 +69,23 @@ def test_export_import_replay_round_trip(client):
          for e in rebuilt]
     assert client.get(f"/api/sessions/{copy['id']}/query").json()["policies"] == \
         client.get(f"/api/sessions/{sid}/query").json()["policies"]
+
+
+def test_a_long_session_of_the_longest_search_imports_whole(client):
+    # New one-patient ppl-ei sessions simulate 35,200 offspring a proposal: the re-run of
+    # 45 answers is priced beyond a request's 5 s, and an import's simulation has 25 s
+    # beside them.
+    sid = client.post("/api/sessions", json={"name": "long search"}).json()["id"]
+    config = LearnerConfig.from_dict(client.get(f"/api/sessions/{sid}").json()["config"])
+    assert bounds.max_proposals(config) < 46
+    while client.get(f"/api/sessions/{sid}").json()["n_answers"] < 45:
+        left = 45 - client.get(f"/api/sessions/{sid}").json()["n_answers"]
+        assert client.post(f"/api/sessions/{sid}/auto", json={"n": left}).status_code == 200
+    doc = client.get(f"/api/sessions/{sid}/export").json()
+    assert doc["session"]["config"]["rounds"] == 3200 and len(doc["answers"]) == 45
+    response = client.post("/api/sessions/import", json=doc)
+    assert response.status_code == 201, response.text
+    assert client.get(f"/api/sessions/{response.json()['id']}/replay").json()["identical"]
 
 
 def test_import_into_another_server(tmp_path, client):

@@ -179,3 +179,31 @@ def test_a_cohorts_ranking_cards_give_its_three_figures(wide, live_server):
         expect(card.locator(".rank-caption").first).to_contain_text(
             f"peak: mean {out['score']:.2f}, worst fifth {out['tail_score']:.2f}, "
             f"worst {out['worst_score']:.2f}")
+
+
+def test_the_search_rounds_follow_the_method_and_the_patients_unless_set(page, live_server):
+    # One patient's ppl-ei sessions search 3200 rounds, a cohort's 400 (each offspring is
+    # simulated on every patient); the form shows the default it will get, and a number
+    # the user typed stays.
+    page.goto("/#/new")
+    form = page.locator("form.new-session")
+    form.get_by_text("Advanced settings").click()
+    rounds = form.get_by_label("Search rounds per new treatment")
+    expect(rounds).to_have_value("3200")
+    form.get_by_label("Treat", exact=True).select_option("cohort")
+    expect(rounds).to_have_value("400")
+    form.get_by_label("Treat", exact=True).select_option("one")
+    expect(rounds).to_have_value("3200")
+    form.get_by_label("Method").select_option("ppl")
+    expect(rounds).to_have_value("20")
+    form.get_by_label("Method").select_option("ppl-ei")
+    rounds.fill("900")
+    form.get_by_label("Treat", exact=True).select_option("cohort")
+    expect(rounds).to_have_value("900")
+    form.get_by_label("Treat", exact=True).select_option("one")
+    rounds.fill("3200")
+    form.get_by_label("Name", exact=True).fill("The default search")
+    form.get_by_role("button", name="Create session").click()
+    expect(page).to_have_url(re.compile(r"#/sessions/[^/]+/query$"))
+    sid = page.url.split("#/sessions/")[1].split("/")[0]
+    assert live_server.client().get(f"/api/sessions/{sid}").json()["config"]["rounds"] == 3200

@@ -26,7 +26,7 @@ from ..core.learner import Learner
 THRESHOLDS = (0.02, 0.05, 0.10, 0.20)
 
 
-def one_run(config: LearnerConfig, run: int, expert: str, clicks: int, more: int,
+def one_run(config: LearnerConfig, run: int, expert, clicks: int, more: int,
             thresholds=THRESHOLDS, seed: int = 0) -> dict:
     """Per threshold: the clicks at the stop (None: no stop within ``clicks``) and the
     regret against ``more`` further expert calls."""
@@ -65,7 +65,7 @@ def one_run(config: LearnerConfig, run: int, expert: str, clicks: int, more: int
     return out
 
 
-def measure(rounds: int | None = None, expert: str = "oracle", runs: int = 41,
+def measure(rounds: int | None = None, expert="oracle", runs: int = 41,
             clicks: int = 100, more: int = 60, jobs: int = 2, seed: int = 0) -> list[dict]:
     """The stop table's rows, one per threshold, for new ``ppl-ei`` sessions of one
     patient in pair mode (``rounds`` overriding theirs)."""
@@ -79,7 +79,7 @@ def measure(rounds: int | None = None, expert: str = "oracle", runs: int = 41,
         stopped = [f[t] for f in found if f[t] is not None]
         at = np.array([s["clicks"] for s in stopped])
         regret = np.array([s["regret"] for s in stopped])
-        row = {"expert": expert, "rounds": config.n_rounds, "threshold": t,
+        row = {"expert": str(expert), "rounds": config.n_rounds, "threshold": t,
                "stopped": len(stopped), "runs": runs}
         if stopped:
             row.update(clicks_median=float(np.median(at)),
@@ -99,7 +99,9 @@ def main(argv=None) -> None:
     for name, default in (("runs", 41), ("clicks", 100), ("more", 60), ("jobs", 2)):
         parser.add_argument(f"--{name}", type=int, default=default)
     args = parser.parse_args(argv)
-    for row in measure(args.rounds, args.expert, args.runs, args.clicks, args.more, args.jobs):
+    kind, *pairs = args.expert.split(":")  # as reproduce's --expert: mistake:epsilon=0.1
+    expert = {"kind": kind, **{k: float(v) for k, v in (p.split("=", 1) for p in pairs)}}
+    for row in measure(args.rounds, expert, args.runs, args.clicks, args.more, args.jobs):
         print(json.dumps(row))
 
 

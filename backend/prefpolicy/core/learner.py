@@ -319,7 +319,10 @@ class Learner(Saving, Advice):
             n = cfg.budget
             wide = int(round(cfg.restart_share * n))
             steps = np.repeat([self.sigma, float(cfg.sigma0)], [n - wide, wide])[:, None]
-            kids = centre + steps * self._rng.standard_normal((n, N_PARAMS))
+            # centre + steps · z, in place: the same bits without two temporaries.
+            kids = self._rng.standard_normal((n, N_PARAMS))
+            kids *= steps
+            kids += centre
             value = self._improvement(kids)
             k = int(np.argmax(value))
             self._append(kids[k : k + 1])

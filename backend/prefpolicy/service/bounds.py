@@ -60,11 +60,15 @@ MAX_BUDGET = 40_000       # rounds × offspring: policies simulated per proposal
 # moving centre's rounds at ROUND_NS each, plus every refit of J_t as FIT_NS models it
 # (see FitMeter).
 MAX_REQUEST_NS = 5_000_000_000
+# An import re-runs every proposal of its log in one request: they may take up to 25 s,
+# besides the 5 s of its refits and answers, so that a long session of a long search
+# (new one-patient ppl-ei sessions: 35,200 offspring a proposal) imports whole.
+MAX_IMPORT_SIMULATION_NS = 25_000_000_000
 # One policy-month of a proposal with what the method computes of it, in nanoseconds of
 # one core, measured with the compiled rollout (docs/service.md): ppl-ei takes only the
 # offspring's cells and the sums of its expected improvement (the offspring's normal
 # draws included); ppl builds every offspring's visitation features.
-SIM_NS = {"ppl-ei": 150, "ppl": 1200, "ppl-parametric": 400, "es": 400}
+SIM_NS = {"ppl-ei": 300, "ppl": 1200, "ppl-parametric": 400, "es": 400}
 # A self-training round's own cost where the centre moves: a rollout call of its own.
 ROUND_NS = 600_000
 DOSE = (MIN_DOSE, MAX_DOSE)
@@ -194,20 +198,28 @@ def proposal_ns(config: LearnerConfig) -> int:
     return ns
 
 
-def max_work(config: LearnerConfig) -> int:
-    """The policy-months one request may simulate in proposals of ``config``."""
-    return MAX_REQUEST_NS * proposal_work(config) // proposal_ns(config)
+def max_work(config: LearnerConfig, limit_ns: int = MAX_REQUEST_NS) -> int:
+    """The policy-months one request (of ``limit_ns``) may simulate in proposals of
+    ``config``."""
+    return limit_ns * proposal_work(config) // proposal_ns(config)
 
 
-def check_work(config: LearnerConfig, proposals: int, what: str) -> int:
+def max_proposals(config: LearnerConfig) -> int:
+    """The proposals of ``config`` one request may simulate (at least 1: a config whose
+    one proposal is beyond a request is refused when the session is created)."""
+    return max(1, MAX_REQUEST_NS // proposal_ns(config))
+
+
+def check_work(config: LearnerConfig, proposals: int, what: str,
+               limit_ns: int = MAX_REQUEST_NS) -> int:
     """The nanoseconds of simulation a request of ``proposals`` proposals reserves;
     refused when they exceed the request's (:func:`max_work` policy-months)."""
     proposals = max(int(proposals), 1)
-    if proposal_ns(config) * proposals > MAX_REQUEST_NS:
+    if proposal_ns(config) * proposals > limit_ns:
         raise OutOfBounds(what, f"would simulate {proposal_work(config) * proposals:,} "
                                 f"policy-months ({proposals} proposals of "
                                 f"{proposal_work(config):,}); the limit for one request is "
-                                f"{max_work(config):,}")
+                                f"{max_work(config, limit_ns):,}")
     return proposal_ns(config) * proposals
 
 
@@ -237,30 +249,33 @@ class FitMeter:
     """The refits of one request, counted as the learner is told answers
     (``learner.tell(r, before_fit=meter)``) on top of the simulation the request
     reserved (:func:`check_work`); a refit that would take the request past
-    ``MAX_REQUEST_NS`` is refused before it starts."""
+    ``limit_ns`` (``MAX_REQUEST_NS``; an import's simulation and that) is refused before
+    it starts."""
 
-    def __init__(self, config: LearnerConfig, what: str, reserved_ns: int = 0):
+    def __init__(self, config: LearnerConfig, what: str, reserved_ns: int = 0,
+                 limit_ns: int = MAX_REQUEST_NS):
         self.config, self.what, self.ns, self.fits = config, what, reserved_ns, 0
+        self.limit_ns = limit_ns
 
     def answer(self) -> None:
         """Count one more answer's own cost (:data:`ANSWER_NS`), or refuse it."""
         cost = ANSWER_NS + PATIENT_ANSWER_NS * n_patients(self.config)
-        if self.ns + cost > MAX_REQUEST_NS:
+        if self.ns + cost > self.limit_ns:
             raise OutOfBounds(self.what, (
-                f"would take the request past the {MAX_REQUEST_NS / 1e9:g} s it may take: "
+                f"would take the request past the {self.limit_ns / 1e9:g} s it may take: "
                 f"each answer costs about {cost / 1e6:.0f} ms of storage and views beside "
                 "the learner's work"))
         self.ns += cost
 
     def __call__(self, archive: int, pairs: int) -> None:
         cost = fit_ns(self.config, archive, pairs)
-        if self.ns + cost > MAX_REQUEST_NS:
+        if self.ns + cost > self.limit_ns:
             size = f"{archive} policies and {pairs:,} pairs"
             which = (f"on {size}" if self.fits == 0 else
                      f"for the {self.fits + 1}th time in this request, on {size}")
             raise OutOfBounds(self.what, (
                 f"would refit the utility J_t {which}: about {(self.ns + cost) / 1e9:.1f} s "
-                f"of work, beyond the {MAX_REQUEST_NS / 1e9:g} s one request may take"))
+                f"of work, beyond the {self.limit_ns / 1e9:g} s one request may take"))
         self.ns += cost
         self.fits += 1
 

@@ -11,6 +11,7 @@ from ..core.learner import Learner, LearnerConfig
 from ..store.models import utcnow
 from .bounds import (
     ANSWER_NS,
+    MAX_IMPORT_SIMULATION_NS,
     MAX_REQUEST_NS,
     FitMeter,
     OutOfBounds,
@@ -36,7 +37,8 @@ EXPORT_FORMAT = "prefpolicy-session"
 EXPORT_VERSION = 1
 # An import re-runs its whole log in one request, and every answer costs about
 # ANSWER_NS (25 ms) of storage and views beside the learner's own work: 200 answers
-# fill the 5 s one request may take.  A longer session is exported whole but cannot be
+# fill the 5 s of refits and answers an import may take besides re-running its proposals
+# (MAX_IMPORT_SIMULATION_NS).  A longer session is exported whole but cannot be
 # imported in one request.
 MAX_IMPORT_ANSWERS = MAX_REQUEST_NS // ANSWER_NS
 # Each answer adds at most one policy to the archive; five times as many leaves room
@@ -96,7 +98,7 @@ def check_import_size(data: object) -> None:
     except Exception:  # noqa: BLE001 - a malformed config is the full validation's to name
         return
     try:
-        check_work(config, len(answers) + 1, "answers")
+        check_work(config, len(answers) + 1, "answers", MAX_IMPORT_SIMULATION_NS)
     except OutOfBounds as exc:
         raise Invalid(f"answers: {len(answers)} answers to re-run {exc}") from exc
 
@@ -180,7 +182,8 @@ class Exchange:
         try:
             config = check_config(LearnerConfig.from_dict(meta["config"])).resolved()
             # The re-run is bounded before it starts: one request, one proposal per answer.
-            simulation_ns = check_work(config, len(answers) + 1, "answers")
+            simulation_ns = check_work(config, len(answers) + 1, "answers",
+                                       MAX_IMPORT_SIMULATION_NS)
         except OutOfBounds as exc:
             raise Invalid(f"session.config.{exc.field} {exc}" if exc.field != "answers" else
                           f"answers: {len(answers)} answers to re-run {exc}") from exc
@@ -212,7 +215,8 @@ class Exchange:
             learner = Learner(config, seed)
             steps = [(None, learner_record(learner, 0))]
 
-            meter = FitMeter(config, "answers", simulation_ns)
+            # The refits and the answers' own cost get a request's 5 s on top of it.
+            meter = FitMeter(config, "answers", simulation_ns, simulation_ns + MAX_REQUEST_NS)
 
             def tell(_k: int, learner_now: Learner, answer: Mapping) -> None:
                 meter.answer()

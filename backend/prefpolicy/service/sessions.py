@@ -34,7 +34,7 @@ from ..core.learner import Learner, LearnerConfig
 from ..core.policy import dose_map
 from ..store import Database, IntegrityError
 from ..store.models import LOCAL_USER, utcnow
-from .bounds import FitMeter, OutOfBounds, check_work
+from .bounds import FitMeter, OutOfBounds, check_work, max_proposals, max_work
 from .checks import (
     check_display,
     check_expert,
@@ -259,16 +259,19 @@ class Service:
         else:
             spec = {"kind": "oracle"}
         config = LearnerConfig.from_dict(row.config)
-        try:
-            meter, stopped = FitMeter(config, "n", check_work(config, n, "n")), None
-        except OutOfBounds as exc:
-            raise Invalid(f"{exc.field}: {exc}") from exc
+        # As many answers as one request's simulation allows (a session's proposal always
+        # fits one); the rest are left, and the answer says so, as for a refit beyond it.
+        planned, stopped = min(n, max_proposals(config)), None
+        meter = FitMeter(config, "n", check_work(config, planned, "n"))
+        if planned < n:
+            stopped = (f"after {planned} of {n} answers: the next would simulate more than the "
+                       f"{max_work(config):,} policy-months one request may")
         def decide(row, learner):
             with learner_errors():
                 return tell_answer(learner, emulated_answer(spec, row.seed, learner), source="auto",
                              expert=spec, meter=meter)
 
-        for given in range(n):
+        for given in range(planned):
             try:
                 meter.answer()
                 # Reloaded every time: another client may have answered or undone in between.
