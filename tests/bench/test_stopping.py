@@ -27,3 +27,10 @@ def test_the_table_has_a_row_per_threshold():
         assert 0 <= row["stopped"] <= row["runs"] == 2 and row["rounds"] == 8
         if row["stopped"]:
             assert row["clicks_median"] < 12 and row["regret_max"] >= row["regret_mean"]
+
+
+def test_a_stop_that_must_be_sure_waits_for_a_sure_recommendation():
+    # No recommendation is more than certain: with sure above 1, no run stops.
+    (found,) = stopping.one_run(CONFIG, 0, "oracle", clicks=10, more=3,
+                                thresholds=(1.01,), sure=1.01).values()
+    assert found is None

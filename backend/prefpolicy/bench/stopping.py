@@ -27,9 +27,10 @@ THRESHOLDS = (0.02, 0.05, 0.10, 0.20)
 
 
 def one_run(config: LearnerConfig, run: int, expert, clicks: int, more: int,
-            thresholds=THRESHOLDS, seed: int = 0) -> dict:
+            thresholds=THRESHOLDS, seed: int = 0, sure: float = 0.0) -> dict:
     """Per threshold: the clicks at the stop (None: no stop within ``clicks``) and the
-    regret against ``more`` further expert calls."""
+    regret against ``more`` further expert calls; with ``sure``, a stop also needs the
+    recommendation's probability of being the best at least that."""
     learner_seed, expert_seed = run_seeds(seed, run)
     learner = Learner(config, seed=learner_seed)
     judge = make_expert(expert, np.random.default_rng(expert_seed))
@@ -45,7 +46,9 @@ def one_run(config: LearnerConfig, run: int, expert, clicks: int, more: int,
 
     while pending():
         query = learner.ask()
-        if query.step == 0 and learner.n_comparisons < clicks:
+        confidence = learner.recommendation()[1] if sure else None
+        if query.step == 0 and learner.n_comparisons < clicks and (
+                confidence is None or confidence >= sure):
             chance = stop_chance(learner.improvement_chance())
             for t in thresholds:
                 if t not in stops and chance < t:
@@ -66,20 +69,21 @@ def one_run(config: LearnerConfig, run: int, expert, clicks: int, more: int,
 
 
 def measure(rounds: int | None = None, expert="oracle", runs: int = 41,
-            clicks: int = 100, more: int = 60, jobs: int = 2, seed: int = 0) -> list[dict]:
+            clicks: int = 100, more: int = 60, jobs: int = 2, seed: int = 0,
+            sure: float = 0.0) -> list[dict]:
     """The stop table's rows, one per threshold, for new ``ppl-ei`` sessions of one
     patient in pair mode (``rounds`` overriding theirs)."""
     config = LearnerConfig.from_dict({**NEW_SESSION_SETTINGS["ppl-ei"], "method": "ppl-ei",
                                       "query_mode": "pair",
                                       "rounds": rounds or NEW_SESSION_ROUNDS["ppl-ei"]})
-    found = Parallel(n_jobs=jobs)(delayed(one_run)(config, r, expert, clicks, more, seed=seed)
-                                  for r in range(runs))
+    found = Parallel(n_jobs=jobs)(delayed(one_run)(config, r, expert, clicks, more, seed=seed,
+                                                   sure=sure) for r in range(runs))
     rows = []
     for t in THRESHOLDS:
         stopped = [f[t] for f in found if f[t] is not None]
         at = np.array([s["clicks"] for s in stopped])
         regret = np.array([s["regret"] for s in stopped])
-        row = {"expert": str(expert), "rounds": config.n_rounds, "threshold": t,
+        row = {"expert": str(expert), "rounds": config.n_rounds, "threshold": t, "sure": sure,
                "stopped": len(stopped), "runs": runs}
         if stopped:
             row.update(clicks_median=float(np.median(at)),
@@ -96,12 +100,15 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--rounds", type=int, help="self-training rounds (default: new sessions')")
     parser.add_argument("--expert", default="oracle")
+    parser.add_argument("--sure", type=float, default=0.0,
+                        help="a stop also needs the recommendation this likely the best")
     for name, default in (("runs", 41), ("clicks", 100), ("more", 60), ("jobs", 2)):
         parser.add_argument(f"--{name}", type=int, default=default)
     args = parser.parse_args(argv)
     kind, *pairs = args.expert.split(":")  # as reproduce's --expert: mistake:epsilon=0.1
     expert = {"kind": kind, **{k: float(v) for k, v in (p.split("=", 1) for p in pairs)}}
-    for row in measure(args.rounds, expert, args.runs, args.clicks, args.more, args.jobs):
+    for row in measure(args.rounds, expert, args.runs, args.clicks, args.more, args.jobs,
+                       sure=args.sure):
         print(json.dumps(row))
 
 
