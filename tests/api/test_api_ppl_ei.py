@@ -162,7 +162,7 @@ def test_a_new_session_says_how_sure_its_recommendation_is_and_when_to_stop(clie
     sid = client.post("/api/sessions", json={"name": "stop", "seed": 3,
                                              "settings": {"rounds": 20}}).json()["id"]
     stops = []
-    for _ in range(40):
+    for _ in range(50):
         query = client.get(f"/api/sessions/{sid}/query").json()
         assert query["recommended"] in [p["id"] for p in query["policies"]] or \
             query["recommended"] < query["candidate"]
@@ -173,7 +173,7 @@ def test_a_new_session_says_how_sure_its_recommendation_is_and_when_to_stop(clie
     asked = [s for s in stops if s is not None]
     assert asked and all(0 <= s["chance"] <= 1 and s["few"] == 5 for s in asked)
     said = [s for s in asked if s["can_stop"]]
-    assert said, "an oracle's 40 answers never reached the stop"
+    assert said, "an oracle's 50 answers never reached the stop"
     assert said[-1]["text"].startswith("You can stop: the chance that the next 5 treatments ")
     assert all(not s["text"].startswith("You can stop") for s in asked if not s["can_stop"])
     best = client.get(f"/api/sessions/{sid}/best").json()

@@ -14,7 +14,7 @@ def test_a_stop_at_the_first_candidate_loses_what_the_next_calls_gain():
     # A threshold above every chance stops at once; the regret is then the run's own
     # improvement over the next 3 expert calls, as the experiment records it.
     (found,) = stopping.one_run(CONFIG, 0, "oracle", clicks=10, more=3,
-                                thresholds=(1.01,)).values()
+                                thresholds=(1.01,), sure=0.0).values()
     scores = run_once(CONFIG, 0, 4, "oracle").best_scores
     assert found["clicks"] == 0
     assert found["regret"] == pytest.approx(scores[0] - scores[3])

@@ -154,6 +154,12 @@ def test_the_chance_of_a_better_treatment_falls_as_the_search_converges():
     assert evidence.stop_chance(0.01) == pytest.approx(1 - 0.99 ** evidence.FEW)
 
 
+def test_a_stop_needs_a_low_chance_and_a_sure_recommendation():
+    assert evidence.can_stop(0.01, 0.9) and evidence.can_stop(0.01, None)
+    assert not evidence.can_stop(0.01, evidence.STOP_SURE - 0.01)
+    assert not evidence.can_stop(evidence.STOP_BELOW, 0.99)
+
+
 def test_other_methods_have_no_chance_and_recommend_their_best():
     learner = Learner(LearnerConfig(method="ppl", query_mode="pair", **FAST), seed=0)
     assert learner.improvement_chance() is None

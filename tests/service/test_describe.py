@@ -4,7 +4,7 @@ import numpy as np
 
 from prefpolicy.core.features import BinLayout
 from prefpolicy.service.describe import schedule, utility_regions
-from prefpolicy.service.outcomes import outcome, progress
+from prefpolicy.service.outcomes import outcome, progress, stop_advice
 
 
 def test_a_schedule_in_the_phases_a_clinician_would_name():
@@ -55,3 +55,18 @@ def test_utility_regions_name_the_cells_with_the_largest_weights():
     assert regions[0]["text"] == "J_t rewards a dose of 0.7–0.8 while tumor is 1–2 and toxicity 2–3"
     assert utility_regions(np.zeros(layout.n_features), layout) == []
     assert utility_regions(None, layout) == []
+
+
+def test_the_stop_advice_waits_for_answers_that_agree_on_the_best():
+    at_candidate = {"query": {"step": 0}, "improvement_chance": 0.002}
+    sure = stop_advice({**at_candidate, "confidence": 0.8})
+    assert sure["can_stop"] and sure["text"].startswith("You can stop: the chance that the "
+                                                        "next 5 treatments include a better ")
+    unsure = stop_advice({**at_candidate, "confidence": 0.41})
+    assert not unsure["can_stop"] and unsure["chance"] == sure["chance"]
+    assert unsure["text"] == ("The chance that the next 5 treatments include a better one is "
+                              "about 1%, but your answers do not yet agree on the best: "
+                              "answering on is advised.")
+    # A session stored before the recommendation's probability: the chance alone.
+    assert stop_advice(at_candidate)["can_stop"]
+    assert stop_advice({**at_candidate, "query": {"step": 1}}) is None

@@ -18,7 +18,7 @@ import numpy as np
 from joblib import Parallel, delayed
 
 from ..core.config import NEW_SESSION_ROUNDS, NEW_SESSION_SETTINGS, LearnerConfig
-from ..core.evidence import stop_chance
+from ..core.evidence import STOP_SURE, can_stop, stop_chance
 from ..core.experiment import run_seeds
 from ..core.experts import make_expert
 from ..core.learner import Learner
@@ -27,10 +27,10 @@ THRESHOLDS = (0.02, 0.05, 0.10, 0.20)
 
 
 def one_run(config: LearnerConfig, run: int, expert, clicks: int, more: int,
-            thresholds=THRESHOLDS, seed: int = 0, sure: float = 0.0) -> dict:
+            thresholds=THRESHOLDS, seed: int = 0, sure: float = STOP_SURE) -> dict:
     """Per threshold: the clicks at the stop (None: no stop within ``clicks``) and the
-    regret against ``more`` further expert calls; with ``sure``, a stop also needs the
-    recommendation's probability of being the best at least that."""
+    regret against ``more`` further expert calls; a stop also needs the recommendation's
+    probability of being the best at least ``sure`` (0: the chance alone)."""
     learner_seed, expert_seed = run_seeds(seed, run)
     learner = Learner(config, seed=learner_seed)
     judge = make_expert(expert, np.random.default_rng(expert_seed))
@@ -46,12 +46,11 @@ def one_run(config: LearnerConfig, run: int, expert, clicks: int, more: int,
 
     while pending():
         query = learner.ask()
-        confidence = learner.recommendation()[1] if sure else None
-        if query.step == 0 and learner.n_comparisons < clicks and (
-                confidence is None or confidence >= sure):
+        if query.step == 0 and learner.n_comparisons < clicks:
             chance = stop_chance(learner.improvement_chance())
+            confidence = learner.recommendation()[1]
             for t in thresholds:
-                if t not in stops and chance < t:
+                if t not in stops and can_stop(chance, confidence, below=t, sure=sure):
                     stops[t] = (learner.n_comparisons, score, learner.n_calls)
         before = learner.n_calls
         learner.tell(judge.answer(query))
@@ -70,7 +69,7 @@ def one_run(config: LearnerConfig, run: int, expert, clicks: int, more: int,
 
 def measure(rounds: int | None = None, expert="oracle", runs: int = 41,
             clicks: int = 100, more: int = 60, jobs: int = 2, seed: int = 0,
-            sure: float = 0.0) -> list[dict]:
+            sure: float = STOP_SURE) -> list[dict]:
     """The stop table's rows, one per threshold, for new ``ppl-ei`` sessions of one
     patient in pair mode (``rounds`` overriding theirs)."""
     config = LearnerConfig.from_dict({**NEW_SESSION_SETTINGS["ppl-ei"], "method": "ppl-ei",
@@ -100,8 +99,9 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--rounds", type=int, help="self-training rounds (default: new sessions')")
     parser.add_argument("--expert", default="oracle")
-    parser.add_argument("--sure", type=float, default=0.0,
-                        help="a stop also needs the recommendation this likely the best")
+    parser.add_argument("--sure", type=float, default=STOP_SURE,
+                        help="a stop also needs the recommendation this likely the best "
+                             "(0: the chance alone)")
     for name, default in (("runs", 41), ("clicks", 100), ("more", 60), ("jobs", 2)):
         parser.add_argument(f"--{name}", type=int, default=default)
     args = parser.parse_args(argv)

@@ -35,7 +35,8 @@ p, the posterior probability that it is better, is the search's own estimate
 of its chance; the chance that one of the next :data:`FEW` proposals is
 better is read as 1 − (1 − p)^FEW, as if each were as promising as this one
 (the search proposes the most promising first, so this errs on the side of
-going on).  Below :data:`STOP_BELOW` the clinician is told they can stop.
+going on).  Below :data:`STOP_BELOW`, and with a recommendation at least
+:data:`STOP_SURE` likely the best of those shown, the clinician is told they can stop.
 Every candidate differs visibly from every treatment shown (the session's
 tolerance), so a better one is a difference the clinician can see.
 """
@@ -69,6 +70,10 @@ DRAWS = 4000
 # is below STOP_BELOW (docs/clicks.md: how often that stops too early, measured).
 FEW = 5
 STOP_BELOW = 0.05
+# ... and only once the recommendation is at least this likely the best of those shown
+# (docs/clicks.md: with an expert who errs, the chance alone once stopped on a treatment
+# that the erring answers had crowned, 1.4 worse than the best found).
+STOP_SURE = 0.5
 
 
 def stated_pairs(answers: Sequence[Ranking], n: int) -> np.ndarray:
@@ -154,3 +159,11 @@ def stop_chance(p_better: float, few: int = FEW) -> float:
     """The chance that one of the next ``few`` proposals is better than the best, from
     ``p_better``, the posterior probability that the one on show is."""
     return float(1.0 - (1.0 - p_better) ** few)
+
+
+def can_stop(chance: float, confidence: float | None, below: float = STOP_BELOW,
+             sure: float = STOP_SURE) -> bool:
+    """Whether the clinician may be told they can stop: the :func:`stop_chance` below
+    ``below`` and the recommendation's probability of being the best (None: a session
+    that has no such figure) at least ``sure``."""
+    return chance < below and (confidence is None or confidence >= sure)

@@ -25,7 +25,7 @@ import numpy as np
 
 from ..core.cancer import Trajectory, tail_mean
 from ..core.config import LearnerConfig
-from ..core.evidence import FEW, STOP_BELOW, stop_chance
+from ..core.evidence import FEW, can_stop, stop_chance
 from ..core.sameness import TOLERANCE, practically_same
 from .describe import cohort_treatment, treatment
 
@@ -212,20 +212,24 @@ def recommended(summary: Mapping) -> int:
 def stop_advice(summary: Mapping) -> dict | None:
     """Whether the clinician can stop, from the posterior (``ppl-ei``; None for other
     methods and summaries stored before the figure): the chance that the next
-    :data:`~prefpolicy.core.evidence.FEW` proposals find a better treatment."""
+    :data:`~prefpolicy.core.evidence.FEW` proposals find a better treatment, and how
+    sure the recommendation is (:func:`~prefpolicy.core.evidence.can_stop`)."""
     p = summary.get("improvement_chance")
     if p is None or summary["query"]["step"] != 0:
         return None
-    chance = stop_chance(p)
+    chance, confidence = stop_chance(p), summary.get("confidence")
     percent = max(1, round(100 * chance)) if chance >= 0.005 else 0
     said = "below 1%" if percent == 0 else f"about {percent}%"
-    can_stop = chance < STOP_BELOW
-    if can_stop:
+    stop = can_stop(chance, confidence)
+    if stop:
         text = (f"You can stop: the chance that the next {FEW} treatments include a better "
                 f"one is {said}. You may go on answering.")
+    elif can_stop(chance, None):
+        text = (f"The chance that the next {FEW} treatments include a better one is {said}, "
+                f"but your answers do not yet agree on the best: answering on is advised.")
     else:
         text = f"The chance that the next {FEW} treatments include a better one is {said}."
-    return {"can_stop": can_stop, "chance": chance, "few": FEW, "text": text}
+    return {"can_stop": stop, "chance": chance, "few": FEW, "text": text}
 
 
 def confidence_text(confidence: float | None, n_shown: int) -> str | None:
