@@ -79,6 +79,23 @@ def test_the_representation_diagnostic_fits_and_climbs_a_utility():
         representation("pixels")
 
 
+def test_the_strata_split_the_cohorts_visitation_by_initial_state():
+    from prefpolicy.bench.population import strata_visitation
+    from prefpolicy.core.cohort import Cohort
+    from prefpolicy.core.features import visitation
+
+    # Patients 0 and 1 start below 1 in M and W, 2 above 1 in M only, 3 above in both.
+    patients = [{"tumor0": 0.5, "toxicity0": 0.5}, {"tumor0": 0.2, "toxicity0": 0.1},
+                {"tumor0": 1.5, "toxicity0": 0.5}, {"tumor0": 1.5, "toxicity0": 1.5}]
+    policies = np.random.default_rng(1).standard_normal((3, 41))
+    traj = Cohort(patients).rollout(policies)
+    blocks = strata_visitation(traj).reshape(3, 4, -1)
+    assert np.allclose(blocks.sum(axis=2), [0.5, 0.0, 0.25, 0.25])
+    assert np.allclose(blocks.sum(axis=1), visitation(traj))
+    # A stratum's block is its own patients' visitation, weighted by their share.
+    assert np.allclose(2 * blocks[:, 0], visitation(Cohort(patients[:2]).rollout(policies)))
+
+
 def test_the_cma_search_takes_its_own_population_and_first_step():
     small = _taught(Watched(CONFIG, 5, search="cma", cma_popsize=6), calls=2)
     assert small.weighed[0].shape == (6, 41)  # generations of 6 candidates

@@ -11,6 +11,9 @@ proposal step and measures the recommended policy on held-out patients.
                larger population drawn once, ``size`` patients)
 ``search``     ``sample`` (ppl-ei's offspring around the best) or ``cma`` (a
                CMA-ES of the same budget, started at the best)
+``features``   ``visitation`` (the cohort's mean μ, as ppl-ei) or ``strata``
+               (μ counted apart for four strata of initial state, M0 and W0
+               below 1 or not: :func:`strata_visitation`)
 =============  ==============================================================
 
 The simulated patients come from the session's distribution with a stream of their
@@ -43,7 +46,7 @@ from ..core.policy import N_PARAMS
 
 SIMULATED_STREAM = 0x9091
 CHOICES = {"utility": ("learned", "true"), "patients": ("shown", "fresh", "fixed"),
-           "search": ("sample", "cma")}
+           "search": ("sample", "cma"), "features": ("visitation", "strata")}
 
 
 class Diagnostic(Learner):
@@ -51,9 +54,10 @@ class Diagnostic(Learner):
 
     def __init__(self, config: LearnerConfig, seed: int, utility: str = "learned",
                  patients: str = "shown", size: int = 64, search: str = "sample",
-                 cma_sigma: float | None = None, cma_popsize: int | None = None):
+                 cma_sigma: float | None = None, cma_popsize: int | None = None,
+                 features: str = "visitation"):
         self.variant = dict(utility=utility, patients=patients, size=size, search=search,
-                            cma_sigma=cma_sigma, cma_popsize=cma_popsize)
+                            cma_sigma=cma_sigma, cma_popsize=cma_popsize, features=features)
         super().__init__(config, seed)
 
     def _simulated(self):
@@ -66,12 +70,25 @@ class Diagnostic(Learner):
         return Cohort(draw_patients(size, DEFAULT_DISTRIBUTION, np.random.default_rng(key)),
                       self.env.horizon)
 
+    @property
+    def _n_features(self) -> int:
+        strata_count = 4 if self.variant["features"] == "strata" else 1
+        return strata_count * self.layout.n_features
+
+    def _featurize(self, theta, traj):
+        if self.variant["features"] == "strata":
+            return strata_visitation(traj, self.layout)
+        return super()._featurize(theta, traj)
+
     def _values(self, env, kids, reference):
         traj = env.rollout(kids)
         if self.variant["utility"] == "true":
             return -traj.score()
-        mean, std = self._posterior.visit_difference_moments(
-            visited_cells(traj, self.layout), reference)
+        cells = visited_cells(traj, self.layout)
+        if self.variant["features"] == "strata":
+            cells = cells + np.repeat(strata(traj) * self.layout.n_features, traj.horizon,
+                                      axis=-1)
+        mean, std = self._posterior.visit_difference_moments(cells, reference)
         return expected_improvement(mean, std)
 
     def _self_train(self) -> None:
@@ -80,7 +97,7 @@ class Diagnostic(Learner):
         env = self._simulated()
         # The best's μ on the patients simulated: the stored one on the shown cohort.
         reference = (self._features[self.best] if env is self.env else
-                     visitation(env.rollout(centre[None]), self.layout)[0])
+                     self._featurize(centre[None], env.rollout(centre[None]))[0])
         n = cfg.budget
         if self.variant["search"] == "cma":
             v = self.variant
@@ -131,7 +148,8 @@ def diagnose(runs: int = 11, calls: int = 60, cohort: int = 16, held_out: int = 
     found = Parallel(n_jobs=jobs)(delayed(one_run)(config, r, calls, checkpoints, variant, seed)
                                   for r in range(runs))
     held = Cohort(held_out_patients(held_out, seed), config.patient.get("horizon", 12))
-    report = {**variant, "start_dose": start_dose, "rounds": config.n_rounds, "runs": runs, "cohort": cohort, "held_out": held_out,
+    report = {**variant, "start_dose": start_dose, "rounds": config.n_rounds, "runs": runs,
+              "cohort": cohort, "held_out": held_out,
               "seconds": round(time.perf_counter() - began, 1)}
     for c in checkpoints:
         traj = held.rollout(np.stack([r[c] for r in found]))
@@ -140,7 +158,7 @@ def diagnose(runs: int = 11, calls: int = 60, cohort: int = 16, held_out: int = 
     return report
 
 
-FEATURES = ("visitation", "fine", "visitation+peaks", "peaks", "pessimistic")
+FEATURES = ("visitation", "fine", "visitation+peaks", "peaks", "pessimistic", "strata")
 FINE = BinLayout(tumor_width=0.5, tumor_bins=14, toxicity_width=0.5, toxicity_bins=14)
 
 
@@ -154,7 +172,28 @@ def peak_histogram(traj, width: float = 0.25, bins: int = 40) -> np.ndarray:
     return out
 
 
+def strata(traj, cut: float = 1.0) -> np.ndarray:
+    """Each patient's stratum of initial state (policies, n): 2·[M0 ≥ cut] + [W0 ≥ cut]."""
+    return 2 * (traj.tumor[..., 0] >= cut) + (traj.toxicity[..., 0] >= cut)
+
+
+def strata_visitation(traj, layout: BinLayout | None = None, cut: float = 1.0) -> np.ndarray:
+    """μ per stratum of initial state: the cohort's patient-months in each cell, counted
+    apart for the four strata M0 < cut or not × W0 < cut or not (each block sums to its
+    stratum's share of the patients, the four to one, so their sum is the cohort's μ)."""
+    layout = layout or BinLayout()
+    cells = visited_cells(traj, layout)  # (policies, n·H), patient by patient
+    n, h = traj.n_patients, traj.horizon
+    d = layout.n_features
+    index = cells + np.repeat(strata(traj, cut) * d, h, axis=-1)
+    offsets = np.arange(len(index))[:, None] * 4 * d
+    counts = np.bincount((index + offsets).ravel(), minlength=len(index) * 4 * d)
+    return counts.reshape(len(index), 4 * d) / (n * h)
+
+
 def _features(traj, kind: str) -> np.ndarray:
+    if kind == "strata":
+        return strata_visitation(traj)
     mu = visitation(traj, FINE if kind == "fine" else BinLayout())
     if kind == "peaks":
         return peak_histogram(traj)
@@ -200,8 +239,8 @@ def representation(kind: str = "visitation", policies: int = 600, cohorts: int =
         while found.evaluations < evaluations:
             xs = found.ask()
             found.tell(xs, -(_features(env.rollout(xs), kind) @ w))
-        rows.append((float(env.rollout(found.best).score()),
-                     float(held.rollout(found.best).score()), float(held.rollout(path[-1]).score())))
+        rows.append((float(env.rollout(found.best).score()), float(held.rollout(found.best).score()),
+                     float(held.rollout(path[-1]).score())))
     train, out, best = np.mean(rows, axis=0)
     return {"features": kind, "policies": policies, "cohorts": cohorts,
             "optimum_on_the_16": round(train, 3), "optimum_held_out": round(out, 3),
@@ -229,6 +268,7 @@ def main(argv=None) -> None:
                               start_dose=args.start_dose, rounds=args.rounds,
                               utility=args.utility, patients=args.patients, size=args.size,
                               search=args.search, cma_sigma=args.cma_sigma,
+                              features=args.features,
                               cma_popsize=args.cma_popsize)))
 
 
