@@ -84,10 +84,8 @@ class Diagnostic(Learner):
         traj = env.rollout(kids)
         if self.variant["utility"] == "true":
             return -traj.score()
-        cells = visited_cells(traj, self.layout)
-        if self.variant["features"] == "strata":
-            cells = cells + np.repeat(strata(traj) * self.layout.n_features, traj.horizon,
-                                      axis=-1)
+        cells = (strata_cells(traj, self.layout) if self.variant["features"] == "strata"
+                 else visited_cells(traj, self.layout))
         mean, std = self._posterior.visit_difference_moments(cells, reference)
         return expected_improvement(mean, std)
 
@@ -177,15 +175,19 @@ def strata(traj, cut: float = 1.0) -> np.ndarray:
     return 2 * (traj.tumor[..., 0] >= cut) + (traj.toxicity[..., 0] >= cut)
 
 
+def strata_cells(traj, layout: BinLayout, cut: float = 1.0) -> np.ndarray:
+    """Each patient-month's cell (policies, n·H) in the features of its stratum's block."""
+    cells = visited_cells(traj, layout)  # patient by patient
+    return cells + np.repeat(strata(traj, cut) * layout.n_features, traj.horizon, axis=-1)
+
+
 def strata_visitation(traj, layout: BinLayout | None = None, cut: float = 1.0) -> np.ndarray:
     """μ per stratum of initial state: the cohort's patient-months in each cell, counted
     apart for the four strata M0 < cut or not × W0 < cut or not (each block sums to its
     stratum's share of the patients, the four to one, so their sum is the cohort's μ)."""
     layout = layout or BinLayout()
-    cells = visited_cells(traj, layout)  # (policies, n·H), patient by patient
-    n, h = traj.n_patients, traj.horizon
-    d = layout.n_features
-    index = cells + np.repeat(strata(traj, cut) * d, h, axis=-1)
+    n, h, d = traj.n_patients, traj.horizon, layout.n_features
+    index = strata_cells(traj, layout, cut)
     offsets = np.arange(len(index))[:, None] * 4 * d
     counts = np.bincount((index + offsets).ravel(), minlength=len(index) * 4 * d)
     return counts.reshape(len(index), 4 * d) / (n * h)

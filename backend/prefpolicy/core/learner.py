@@ -40,15 +40,16 @@ from sklearn.metrics.pairwise import rbf_kernel
 
 from . import queries
 from .advice import Advice
-from .bayes import BradleyTerryRanker, expected_improvement
+from .bayes import BradleyTerryRanker
 from .cancer import Trajectory
 from .config import CENTRES, DEFAULT_C, METHODS, LearnerConfig, constant_dose_params
 from .features import BinLayout, visitation
+from .improvement import Improvement
 from .policy import N_PARAMS
 from .preferences import AnswerError, PreferenceGraph, Ranking, linear_extension, normalize_ranking
 from .queries import Query
 from .ranking.estimators import KernelRankSVM, LinearRankSVM
-from .sameness import figures, peak_figures, peaks_close, practically_same
+from .sameness import practically_same
 from .saving import FULL_STATE_VERSION, STATE_VERSION, Saving
 
 __all__ = ["CENTRES", "DEFAULT_C", "FULL_STATE_VERSION", "METHODS", "STATE_VERSION", "Learner",
@@ -67,7 +68,7 @@ def exploration(x: np.ndarray, archive: np.ndarray) -> np.ndarray:
     return (dist / denom).min(axis=1)
 
 
-class Learner(Saving, Advice):
+class Learner(Saving, Advice, Improvement):
     """One learning run; see the module docstring.
 
     Parameters
@@ -351,42 +352,6 @@ class Learner(Saving, Advice):
             if value[k] > centre_value:
                 centre, centre_value = kids[k], float(value[k])
         self._append(best_theta[None], best_traj)
-
-    def _improvement(self, kids: np.ndarray) -> np.ndarray:
-        """``ppl-ei``: each offspring's expected improvement over the best, −inf where
-        its treatment is practically the same as one shown (unless all are).
-
-        Computed from the compiled rollout's cells and peaks, never the offspring's
-        trajectories: the same bits as from ``env.rollout`` (:mod:`~prefpolicy.core.kernel`)."""
-        from . import kernel
-
-        tol = self.config.tolerance
-        run = kernel.rollout(self.env, kids, path=False, cells=self.layout,
-                             peaks=tol is not None)
-        cohort = self.env.cohort_size
-        patients, posterior = cohort or 1, self._posterior
-        reference = self._features[self.best]
-        sums = kernel.visit_sums(run.cells, patients, posterior.coef_, posterior.basis_,
-                                 reference)
-        mean, std = posterior.visit_moments(sums, patients * self.env.horizon, reference)
-        value = expected_improvement(mean, std)
-        if tol is not None:
-            # A treatment practically the same as one shown already asks nothing new.
-            peaks = peak_figures(run.peaks, patients, cohort is not None)
-            same = self._shown_already(kids, peaks, tol)
-            if not same.all():
-                value = np.where(same, -np.inf, value)
-        return value
-
-    def _shown_already(self, kids: np.ndarray, peaks, tol: float) -> np.ndarray:
-        """Which offspring are practically the same as a treatment shown: the peaks
-        first, then, for the few whose peaks match one, their whole treatments."""
-        known = self.treatments(range(self._n_archive))
-        rows = np.flatnonzero(peaks_close(peaks, figures(known)[:2], tol).any(axis=1))
-        same = np.zeros(len(kids), dtype=bool)
-        if len(rows):
-            same[rows] = practically_same(self.env.rollout(kids[rows]), known, tol).any(axis=1)
-        return same
 
     @property
     def _same(self) -> Callable[[int, int], bool] | None:

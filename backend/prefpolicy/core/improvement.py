@@ -1,0 +1,54 @@
+"""ppl-ei's score of its self-training offspring: each one's expected improvement over
+the best, from the compiled rollout's cells and peaks, and which of them are practically
+the same as a treatment shown already.
+
+A mixin of :class:`~prefpolicy.core.learner.Learner` (as :mod:`~prefpolicy.core.advice`
+is): it reads the learner's state and the posterior, and draws nothing.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .bayes import expected_improvement
+from .sameness import figures, peak_figures, peaks_close, practically_same
+
+
+class Improvement:
+    """The offspring's values of :class:`~prefpolicy.core.learner.Learner`'s ``ppl-ei``."""
+
+    def _improvement(self, kids: np.ndarray) -> np.ndarray:
+        """``ppl-ei``: each offspring's expected improvement over the best, −inf where
+        its treatment is practically the same as one shown (unless all are).
+
+        Computed from the compiled rollout's cells and peaks, never the offspring's
+        trajectories: the same bits as from ``env.rollout`` (:mod:`~prefpolicy.core.kernel`)."""
+        from . import kernel
+
+        tol = self.config.tolerance
+        run = kernel.rollout(self.env, kids, path=False, cells=self.layout,
+                             peaks=tol is not None)
+        cohort = self.env.cohort_size
+        patients, posterior = cohort or 1, self._posterior
+        reference = self._features[self.best]
+        sums = kernel.visit_sums(run.cells, patients, posterior.coef_, posterior.basis_,
+                                 reference)
+        mean, std = posterior.visit_moments(sums, patients * self.env.horizon, reference)
+        value = expected_improvement(mean, std)
+        if tol is not None:
+            # A treatment practically the same as one shown already asks nothing new.
+            peaks = peak_figures(run.peaks, patients, cohort is not None)
+            same = self._shown_already(kids, peaks, tol)
+            if not same.all():
+                value = np.where(same, -np.inf, value)
+        return value
+
+    def _shown_already(self, kids: np.ndarray, peaks, tol: float) -> np.ndarray:
+        """Which offspring are practically the same as a treatment shown: the peaks
+        first, then, for the few whose peaks match one, their whole treatments."""
+        known = self.treatments(range(self._n_archive))
+        rows = np.flatnonzero(peaks_close(peaks, figures(known)[:2], tol).any(axis=1))
+        same = np.zeros(len(kids), dtype=bool)
+        if len(rows):
+            same[rows] = practically_same(self.env.rollout(kids[rows]), known, tol).any(axis=1)
+        return same
