@@ -144,3 +144,38 @@ def test_an_unknown_criterion_is_refused_naming_the_choices(client):
     assert response.status_code == 422
     text = response.text
     assert "criterion" in text and all(c in text for c in ("mean", "worst", "cvar20")), text
+
+
+def test_a_cohort_session_on_peaks_and_simulated_patients_replays_and_imports(client):
+    settings = {"features": "peaks", "simulate": 12, "rounds": 20}
+    sid = make_session(client, cohort={"size": 4}, settings=settings)["id"]
+    for _ in range(4):
+        answer_open(client, sid, _ranked)
+    config = client.get(f"/api/sessions/{sid}").json()["config"]
+    assert (config["features"], config["simulate"]) == ("peaks", 12)
+    assert client.get(f"/api/sessions/{sid}/replay").json()["identical"] is True
+    copy = client.post("/api/sessions/import", json=client.get(f"/api/sessions/{sid}/export").json())
+    assert copy.status_code == 201, copy.text
+    best = client.get(f"/api/sessions/{sid}/best").json()
+    assert client.get(f"/api/sessions/{copy.json()['id']}/best").json()["params"] == best["params"]
+    # J_t weighs peak levels, not the cells the visitation view draws: it says so.
+    utility = client.get(f"/api/sessions/{sid}/utility").json()
+    assert utility["weights"] is None and "peak" in utility["reason"]
+
+
+@pytest.mark.parametrize("body, fragment", [
+    ({"cohort": {"size": 4}, "settings": {"simulate": 257}}, "simulate"),
+    ({"cohort": {"size": 4}, "settings": {"simulate": 0}}, "simulate"),
+    ({"settings": {"simulate": 32}}, "simulate needs a cohort drawn"),
+    ({"cohort": {"size": 4}, "settings": {"features": "cells"}},
+     "features must be one of visitation, peaks"),
+    ({"cohort": {"size": 4}, "method": "ppl", "settings": {"features": "peaks"}},
+     "features=peaks needs ppl-ei"),
+    ({"cohort": {"size": 64}, "settings": {"simulate": 256, "rounds": 3000}},
+     "settings.simulate 320 simulated patients × rounds"),
+])
+def test_bad_cohort_learning_settings_are_a_422_naming_them(client, body, fragment):
+    response = client.post("/api/sessions", json={"name": "x", **body})
+    assert response.status_code == 422
+    assert fragment in str(response.json()["detail"])
+    assert client.get("/api/sessions").json() == []

@@ -43,13 +43,13 @@ def test_a_perfect_utility_proposes_the_offspring_best_on_the_true_score():
 
 def test_fresh_patients_are_new_for_every_proposal_and_a_fixed_population_is_kept():
     fresh = Diagnostic(CONFIG, 5, patients="fresh")
-    first = fresh._simulated().config()
+    first = fresh._population().config()
     fresh._n_archive += 1
-    assert fresh._simulated().config() != first and len(first) == 4
+    assert fresh._population().config() != first and len(first) == 4
     fixed = Diagnostic(CONFIG, 5, patients="fixed", size=9)
-    again = fixed._simulated().config()
+    again = fixed._population().config()
     fixed._n_archive += 1
-    assert fixed._simulated().config() == again and len(again) == 9
+    assert fixed._population().config() == again and len(again) == 9
     assert all(0 <= p["tumor0"] <= 2 and 0 <= p["toxicity0"] <= 2 for p in again)
 
 

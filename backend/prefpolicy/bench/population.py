@@ -4,17 +4,23 @@ Diagnostics, not methods (docs/population.md): each replaces one part of ppl-ei'
 proposal step and measures the recommended policy on held-out patients.
 
 =============  ==============================================================
-``utility``    ``learned`` (J_t's expected improvement, as ppl-ei) or
-               ``true`` (the true cohort score: a perfect J_t)
+``utility``    ``learned`` (J_t's expected improvement, as ppl-ei),
+               ``true`` (the true cohort score: a perfect J_t) or ``lcb``
+               (J_t's posterior mean − ``kappa`` sd: pessimism)
 ``patients``   ``shown`` (the cohort the expert ranks, as ppl-ei), ``fresh``
                (as many drawn afresh for every proposal) or ``fixed`` (a
                larger population drawn once, ``size`` patients)
 ``search``     ``sample`` (ppl-ei's offspring around the best) or ``cma`` (a
                CMA-ES of the same budget, started at the best)
-``features``   ``visitation`` (the cohort's mean μ, as ppl-ei) or ``strata``
+``features``   ``visitation`` (the cohort's mean μ, as ppl-ei), ``strata``
                (μ counted apart for four strata of initial state, M0 and W0
-               below 1 or not: :func:`strata_visitation`)
+               below 1 or not: :func:`strata_visitation`), ``soft-peaks``
+               (:func:`soft_peaks`), ``extremes`` (:func:`extremes`) or
+               ``visitation+extremes``
 =============  ==============================================================
+
+``bins`` and ``prior_scale`` are the session's settings of those names (the
+product's ``features="peaks"`` and ``simulate`` are settings of ppl-ei itself).
 
 The simulated patients come from the session's distribution with a stream of their
 own; the expert (the oracle) still ranks the shown cohort. :func:`representation`
@@ -22,7 +28,7 @@ asks whether J_t's form is the limit: a utility fitted on many exactly ranked po
 then optimised. Usage::
 
     python -m prefpolicy.bench.population --utility true --search cma --runs 11
-    python -m prefpolicy.bench.population --representation peaks
+    python -m prefpolicy.bench.population --representation levels --population 128
 """
 
 from __future__ import annotations
@@ -40,13 +46,15 @@ from ..core.cohort import DEFAULT_DISTRIBUTION, Cohort, draw_patients
 from ..core.config import constant_dose_params
 from ..core.experiment import held_out_patients, run_seeds
 from ..core.experts import make_expert
-from ..core.features import BinLayout, visitation, visited_cells
+from ..core.features import BinLayout, peak_features, visitation, visited_cells
 from ..core.learner import Learner, LearnerConfig
 from ..core.policy import N_PARAMS
 
 SIMULATED_STREAM = 0x9091
-CHOICES = {"utility": ("learned", "true"), "patients": ("shown", "fresh", "fixed"),
-           "search": ("sample", "cma"), "features": ("visitation", "strata")}
+CHOICES = {"utility": ("learned", "true", "lcb"), "patients": ("shown", "fresh", "fixed"),
+           "search": ("sample", "cma"),
+           "features": ("visitation", "strata", "soft-peaks", "extremes", "visitation+extremes")}
+DENSE = ("soft-peaks", "extremes", "visitation+extremes")
 
 
 class Diagnostic(Learner):
@@ -55,12 +63,13 @@ class Diagnostic(Learner):
     def __init__(self, config: LearnerConfig, seed: int, utility: str = "learned",
                  patients: str = "shown", size: int = 64, search: str = "sample",
                  cma_sigma: float | None = None, cma_popsize: int | None = None,
-                 features: str = "visitation"):
+                 features: str = "visitation", kappa: float = 1.0):
         self.variant = dict(utility=utility, patients=patients, size=size, search=search,
-                            cma_sigma=cma_sigma, cma_popsize=cma_popsize, features=features)
+                            cma_sigma=cma_sigma, cma_popsize=cma_popsize, features=features,
+                            kappa=kappa)
         super().__init__(config, seed)
 
-    def _simulated(self):
+    def _population(self):
         v = self.variant
         if v["patients"] == "shown":
             return self.env
@@ -72,27 +81,38 @@ class Diagnostic(Learner):
 
     @property
     def _n_features(self) -> int:
+        if self.variant["features"] in DENSE:
+            return _features(self.env.rollout(np.zeros((1, N_PARAMS))),
+                             self.variant["features"]).shape[1]
         strata_count = 4 if self.variant["features"] == "strata" else 1
         return strata_count * self.layout.n_features
 
     def _featurize(self, theta, traj):
         if self.variant["features"] == "strata":
             return strata_visitation(traj, self.layout)
+        if self.variant["features"] in DENSE:
+            return _features(traj, self.variant["features"])
         return super()._featurize(theta, traj)
 
     def _values(self, env, kids, reference):
         traj = env.rollout(kids)
         if self.variant["utility"] == "true":
             return -traj.score()
+        if self.variant["features"] in DENSE:
+            mean, std = self._posterior.difference_moments(
+                _features(traj, self.variant["features"]), reference)
+            return expected_improvement(mean, std)
         cells = (strata_cells(traj, self.layout) if self.variant["features"] == "strata"
                  else visited_cells(traj, self.layout))
         mean, std = self._posterior.visit_difference_moments(cells, reference)
+        if self.variant["utility"] == "lcb":
+            return mean - self.variant["kappa"] * std
         return expected_improvement(mean, std)
 
     def _self_train(self) -> None:
         cfg = self.config
         centre = self._params[self.best]
-        env = self._simulated()
+        env = self._population()
         # The best's μ on the patients simulated: the stored one on the shown cohort.
         reference = (self._features[self.best] if env is self.env else
                      self._featurize(centre[None], env.rollout(centre[None]))[0])
@@ -130,7 +150,8 @@ def one_run(config: LearnerConfig, run: int, calls: int, checkpoints, variant: d
 
 def diagnose(runs: int = 11, calls: int = 60, cohort: int = 16, held_out: int = 1000,
              seed: int = 0, jobs: int = 2, query_mode: str = "archive",
-             start_dose: float | None = None, rounds: int | None = None, **variant) -> dict:
+             start_dose: float | None = None, rounds: int | None = None,
+             bins: dict | None = None, prior_scale: float = 3.0, **variant) -> dict:
     """Mean held-out score (and worst patient's) of the recommended policies at 20
     calls and at the last, over ``runs`` runs of the diagnostic ``variant``; the first
     policy random, or the constant ``start_dose``; ``rounds`` of 11 offspring per proposal
@@ -140,14 +161,15 @@ def diagnose(runs: int = 11, calls: int = 60, cohort: int = 16, held_out: int = 
             raise ValueError(f"{name} must be one of {', '.join(CHOICES[name])}, got {value!r}")
     start = None if start_dose is None else constant_dose_params(start_dose).tolist()
     config = LearnerConfig(method="ppl-ei", query_mode=query_mode, cohort={"size": cohort},
-                           initial_params=start, rounds=rounds)
+                           initial_params=start, rounds=rounds, bins=bins or {},
+                           prior_scale=prior_scale)
     checkpoints = sorted({c for c in (20, calls) if c <= calls})
     began = time.perf_counter()
     found = Parallel(n_jobs=jobs)(delayed(one_run)(config, r, calls, checkpoints, variant, seed)
                                   for r in range(runs))
     held = Cohort(held_out_patients(held_out, seed), config.patient.get("horizon", 12))
-    report = {**variant, "start_dose": start_dose, "rounds": config.n_rounds, "runs": runs,
-              "cohort": cohort, "held_out": held_out,
+    report = {**variant, "bins": bins or {}, "prior_scale": prior_scale,
+              "start_dose": start_dose, "rounds": config.n_rounds, "runs": runs, "cohort": cohort, "held_out": held_out,
               "seconds": round(time.perf_counter() - began, 1)}
     for c in checkpoints:
         traj = held.rollout(np.stack([r[c] for r in found]))
@@ -156,7 +178,8 @@ def diagnose(runs: int = 11, calls: int = 60, cohort: int = 16, held_out: int = 
     return report
 
 
-FEATURES = ("visitation", "fine", "visitation+peaks", "peaks", "pessimistic", "strata")
+FEATURES = ("visitation", "fine", "visitation+peaks", "peaks", "pessimistic", "strata",
+            "soft-peaks", "extremes", "visitation+extremes", "levels")
 FINE = BinLayout(tumor_width=0.5, tumor_bins=14, toxicity_width=0.5, toxicity_bins=14)
 
 
@@ -167,6 +190,41 @@ def peak_histogram(traj, width: float = 0.25, bins: int = 40) -> np.ndarray:
     out = np.zeros(peaks.shape[:-1] + (bins,))
     for k in range(peaks.shape[-1]):
         np.add.at(out, (np.arange(len(peaks)), cells[:, k]), 1.0 / peaks.shape[-1])
+    return out
+
+
+def tent(values: np.ndarray, width: float, knots: int) -> tuple[np.ndarray, np.ndarray]:
+    """Each value's two nearest knots k·width (k = 0 … knots − 1, the last open-ended)
+    and their weights, linear in the value between them: (index, weight), each of shape
+    values.shape + (2,)."""
+    x = np.clip(values / width, 0.0, knots - 1.0)
+    low = np.minimum(np.floor(x).astype(np.int64), knots - 2)
+    frac = x - low
+    return np.stack([low, low + 1], axis=-1), np.stack([1.0 - frac, frac], axis=-1)
+
+
+def soft_peaks(traj, width: float = 0.25, knots: int = 41) -> np.ndarray:
+    """Each patient's peak of max(M, W) on a tent basis (a piecewise-linear function of
+    the peak is linear in it), averaged over the cohort: (policies, knots)."""
+    index, weight = tent(traj.patient_scores(), width, knots)  # (p, n, 2)
+    p, n = index.shape[:2]
+    rows = np.repeat(np.arange(p), n * 2)
+    out = np.zeros((p, knots))
+    np.add.at(out, (rows, index.ravel()), weight.ravel() / n)
+    return out
+
+
+def extremes(traj, width: float = 0.5, knots: int = 21) -> np.ndarray:
+    """Each patient's worst tumor and worst toxicity, max over months of M and of W, on a
+    bilinear tent grid (knots × knots), averaged over the cohort: (policies, knots²)."""
+    im, wm = tent(traj.tumor.max(axis=-1), width, knots)
+    iw, ww = tent(traj.toxicity.max(axis=-1), width, knots)
+    index = (im[..., :, None] * knots + iw[..., None, :]).reshape(*im.shape[:2], 4)
+    weight = (wm[..., :, None] * ww[..., None, :]).reshape(*im.shape[:2], 4)
+    p, n = index.shape[:2]
+    rows = np.repeat(np.arange(p), n * 4)
+    out = np.zeros((p, knots * knots))
+    np.add.at(out, (rows, index.ravel()), weight.ravel() / n)
     return out
 
 
@@ -196,7 +254,15 @@ def strata_visitation(traj, layout: BinLayout | None = None, cut: float = 1.0) -
 def _features(traj, kind: str) -> np.ndarray:
     if kind == "strata":
         return strata_visitation(traj)
+    if kind == "soft-peaks":
+        return soft_peaks(traj)
+    if kind == "levels":  # ppl-ei's features="peaks": the share above each level
+        return peak_features(traj)
+    if kind == "extremes":
+        return extremes(traj)
     mu = visitation(traj, FINE if kind == "fine" else BinLayout())
+    if kind == "visitation+extremes":
+        return np.concatenate([mu / 2, extremes(traj) / 2], axis=1)
     if kind == "peaks":
         return peak_histogram(traj)
     if kind == "visitation+peaks":
@@ -206,7 +272,8 @@ def _features(traj, kind: str) -> np.ndarray:
 
 
 def representation(kind: str = "visitation", policies: int = 600, cohorts: int = 4,
-                   evaluations: int = 20_000, held_out: int = 1000, seed: int = 0) -> dict:
+                   evaluations: int = 20_000, held_out: int = 1000, seed: int = 0,
+                   prior_scale: float = 3.0, population: int | None = None) -> dict:
     """Fit the Bayesian ranker on ``policies`` policies exactly ranked on a cohort of 16
     (half random, half from a CMA-ES path of the true score), optimise the fitted utility
     by a CMA-ES, and score the optimum: mean over ``cohorts`` cohorts of its score on the
@@ -233,18 +300,24 @@ def representation(kind: str = "visitation", policies: int = 600, cohorts: int =
         extra = rng.choice(len(thetas), (4 * len(thetas), 2))
         extra = extra[score[extra[:, 0]] < score[extra[:, 1]]]
         pairs = np.concatenate([np.stack([order[:-1], order[1:]], axis=1), extra])
-        w = BradleyTerryRanker().fit(x, pairs=pairs).coef_.copy()
+        w = BradleyTerryRanker(prior_scale=prior_scale).fit(x, pairs=pairs).coef_.copy()
         if kind == "pessimistic":  # cells no policy visited: the lowest weight seen
             seen = x.sum(axis=0) > 0
             w[~seen] = w[seen].min()
+        # J_t's optimum on the 16, or on a larger population of the same distribution.
+        sim = env if population is None else Cohort(
+            draw_patients(population, DEFAULT_DISTRIBUTION,
+                          np.random.default_rng([SIMULATED_STREAM, seed, r, 1])), 12)
         found = CMAES(rng.standard_normal(N_PARAMS), 1.0, rng)
         while found.evaluations < evaluations:
             xs = found.ask()
-            found.tell(xs, -(_features(env.rollout(xs), kind) @ w))
+            found.tell(xs, -(_features(sim.rollout(xs), kind) @ w))
         rows.append((float(env.rollout(found.best).score()), float(held.rollout(found.best).score()),
                      float(held.rollout(path[-1]).score())))
     train, out, best = np.mean(rows, axis=0)
-    return {"features": kind, "policies": policies, "cohorts": cohorts,
+    return {"features": kind, "prior_scale": prior_scale, "population": population,
+            "policies": policies,
+            "cohorts": cohorts,
             "optimum_on_the_16": round(train, 3), "optimum_held_out": round(out, 3),
             "true_optimum_held_out": round(best, 3)}
 
@@ -258,19 +331,28 @@ def main(argv=None) -> None:
     parser.add_argument("--rounds", type=int, help="self-training rounds of 11 (default 400)")
     parser.add_argument("--cma-sigma", type=float, help="the CMA-ES's first step (sigma0)")
     parser.add_argument("--cma-popsize", type=int, help="its candidates per generation")
+    parser.add_argument("--bins", type=json.loads, default={},
+                        help='J_t\'s cells, as a session\'s bins: \'{"dose_bins": 5}\'')
+    parser.add_argument("--prior-scale", type=float, default=3.0, help="J_t's prior sd s")
+    parser.add_argument("--kappa", type=float, default=1.0,
+                        help="the lcb utility's posterior mean − kappa × sd")
+    parser.add_argument("--population", type=int,
+                        help="--representation: optimise J_t on this many patients")
     parser.add_argument("--representation", choices=FEATURES,
                         help="instead: fit J_t on many ranked policies, then optimise it")
     for name, default in (("runs", 11), ("calls", 60), ("cohort", 16), ("jobs", 2)):
         parser.add_argument(f"--{name}", type=int, default=default)
     args = parser.parse_args(argv)
     if args.representation:
-        print(json.dumps(representation(args.representation)))
+        print(json.dumps(representation(args.representation, prior_scale=args.prior_scale,
+                                        population=args.population)))
         return
     print(json.dumps(diagnose(args.runs, args.calls, args.cohort, jobs=args.jobs,
-                              start_dose=args.start_dose, rounds=args.rounds,
+                              start_dose=args.start_dose, rounds=args.rounds, bins=args.bins,
+                              prior_scale=args.prior_scale,
                               utility=args.utility, patients=args.patients, size=args.size,
                               search=args.search, cma_sigma=args.cma_sigma,
-                              features=args.features,
+                              features=args.features, kappa=args.kappa,
                               cma_popsize=args.cma_popsize)))
 
 

@@ -32,6 +32,11 @@ PLACEMENTS = ("binary", "best", "confirm")
 RECOMMENDS = ("winner", "posterior", "evidence")
 # Which archive policies a ranking query shows beside the best (LearnerConfig.ranking_members).
 RANKING_MEMBERS = ("spread", "top")
+# What J_t is a function of (LearnerConfig.features): the paper's visitation μ, or each
+# patient's peak (features.peak_levels).
+FEATURES = ("visitation", "peaks")
+# The most patients a session's self-training may simulate (LearnerConfig.simulate).
+MAX_SIMULATED = 256
 # What new ppl-ei sessions of the service use where the core keeps the paper's default
 # (docs/clicks.md: confirm is per click better than binary placement at every checkpoint
 # with an exact expert, and far less hurt by an expert who errs; a ranking of the top
@@ -179,6 +184,21 @@ class LearnerConfig:
         practically the same as a policy shown already is left out, unless all
         are.  None, the default (and every session stored before the setting),
         proposes any; in [0, 0.5].
+    features : {"visitation", "peaks"}, default="visitation"
+        What J_t is a linear function of.  ``visitation``: μ, the paper's (and every
+        session's stored before the setting).  ``peaks`` (``ppl-ei`` only): each
+        patient's peak of max(M, W) over the months, as the share of the patients whose
+        peak exceeds each level 0.25, 0.5, … 10, counted linearly within a level
+        (:func:`~prefpolicy.core.features.peak_levels`), so that J_t can be any
+        piecewise-linear function of a patient's peak, summed over the patients: a
+        utility that a new patient's treatment can be scored with (docs/population.md).
+    simulate : int, optional
+        ``ppl-ei`` on a drawn cohort: the self-training scores its offspring on this
+        many patients drawn from the cohort's distribution (a generator of their own,
+        seeded from the run's seed), not on the cohort the expert is shown, so that the
+        policy is learned for the distribution and not for the patients shown; J_t is
+        still fitted on the shown cohort's treatments.  None, the default (and every
+        session stored before the setting): the shown cohort; in [1, 256].
     initial_params : sequence of 41 floats, optional
         θ of the first policy; by default a N(0, I) draw.  Zeros are the
         constant dose 0.5 (see :func:`constant_dose_params`).
@@ -217,6 +237,8 @@ class LearnerConfig:
     restart_share: float = 0.5
     tie_scale: float | None = None
     tolerance: float | None = None
+    features: str = "visitation"
+    simulate: int | None = None
     initial_params: tuple[float, ...] | None = None
     patient: Mapping = field(default_factory=dict)
     bins: Mapping = field(default_factory=dict)
@@ -230,15 +252,11 @@ class LearnerConfig:
                              f"expected one of {', '.join(QUERY_MODES)}")
         if self.centre not in CENTRES:
             raise ValueError(f"centre must be one of {', '.join(CENTRES)}, got {self.centre!r}")
-        if self.placement not in PLACEMENTS:
-            raise ValueError(f"placement must be one of {', '.join(PLACEMENTS)}, "
-                             f"got {self.placement!r}")
-        if self.ranking_members not in RANKING_MEMBERS:
-            raise ValueError(f"ranking_members must be one of {', '.join(RANKING_MEMBERS)}, "
-                             f"got {self.ranking_members!r}")
-        if self.recommend not in RECOMMENDS:
-            raise ValueError(f"recommend must be one of {', '.join(RECOMMENDS)}, "
-                             f"got {self.recommend!r}")
+        for name, choices in (("placement", PLACEMENTS), ("ranking_members", RANKING_MEMBERS),
+                              ("recommend", RECOMMENDS), ("features", FEATURES)):
+            if getattr(self, name) not in choices:
+                raise ValueError(f"{name} must be one of {', '.join(choices)}, "
+                                 f"got {getattr(self, name)!r}")
         if self.recommend != "winner" and self.method != "ppl-ei":
             raise ValueError(f"recommend={self.recommend} needs ppl-ei's posterior utility; "
                              f"{self.method} recommends the winner")
@@ -269,11 +287,40 @@ class LearnerConfig:
             raise ValueError(f"restart_share must be a number in [0, 1], got {share!r}")
         if not (isinstance(self.increase, (int, float)) and self.increase > 1):
             raise ValueError(f"increase must be a number above 1, got {self.increase!r}")
+        if self.features != "visitation" and self.method != "ppl-ei":
+            raise ValueError(f"features={self.features} needs ppl-ei; {self.method} learns "
+                             f"on {'θ' if self.method == 'ppl-parametric' else 'μ'}")
+        if self.simulate is not None:
+            self._check_simulate()
         if self.initial_params is not None:
             object.__setattr__(self, "initial_params", _check_initial(self.initial_params))
         CancerTreatment(**self.patient)  # validates
         BinLayout(**self.bins)
         check_cohort(self.cohort, self.patient)
+
+    def _check_simulate(self) -> None:
+        value = self.simulate
+        if isinstance(value, bool) or not isinstance(value, int) \
+                or not 1 <= value <= MAX_SIMULATED:
+            raise ValueError(f"simulate must be an integer in [1, {MAX_SIMULATED}], "
+                             f"got {value!r}")
+        if self.method != "ppl-ei":
+            raise ValueError(f"simulate needs ppl-ei's self-training; {self.method} "
+                             f"scores its offspring on the cohort shown")
+        if not self.cohort or "patients" in self.cohort:
+            raise ValueError("simulate needs a cohort drawn from a distribution "
+                             "(cohort.size): it draws more patients from it")
+
+    def self_training_simulator(self, seed: int) -> CancerTreatment | Cohort | None:
+        """The patients the self-training of a run with this seed scores its offspring
+        on when they are not the ones shown (``simulate``), else None."""
+        if self.simulate is None:
+            return None
+        base = {k: v for k, v in self.patient.items() if k != "horizon"}
+        rng = np.random.default_rng([SIMULATE_STREAM, int(seed)])
+        distribution = self.cohort.get("distribution", DEFAULT_DISTRIBUTION)
+        return Cohort(draw_patients(int(self.simulate), distribution, rng, base),
+                      horizon=self.patient.get("horizon", 12))
 
     def simulator(self, seed: int) -> CancerTreatment | Cohort:
         """The patient, or the cohort of a run with this seed (the same one every time)."""
@@ -343,6 +390,8 @@ class LearnerConfig:
 
 # Seeds the cohort's own generator together with the run's seed.
 COHORT_STREAM = 0xC0401
+# Seeds the generator of the patients the self-training simulates (``simulate``).
+SIMULATE_STREAM = 0x51A7
 def _check_tolerance(value, method: str) -> None:
     if isinstance(value, bool) or not isinstance(value, (int, float)) \
             or not 0 <= value <= MAX_TOLERANCE:

@@ -160,3 +160,28 @@ def visitation(trajectory: Trajectory, layout: BinLayout | None = None) -> np.nd
     offsets = np.arange(flat.shape[0])[:, None] * n
     counts = np.bincount((flat + offsets).ravel(), minlength=flat.shape[0] * n)
     return (counts.reshape(batch + (n,)) / h).astype(float)
+
+
+# J_t's levels of the ``peaks`` features: 0.25, 0.5, … 10 (a peak above 10 counts as 10).
+PEAK_WIDTH = 0.25
+PEAK_LEVELS = 40
+
+
+def peak_levels(peaks: np.ndarray, width: float = PEAK_WIDTH,
+                levels: int = PEAK_LEVELS) -> np.ndarray:
+    """The ``peaks`` features of policies whose patients peak at ``peaks`` (policies, n):
+    for each level j·width (j = 1 … levels), the share of the n patients whose peak of
+    max(M, W) exceeds it, each patient counted linearly within the width below the level
+    (min(1, max(0, peak/width − j + 1))), so that the features move with the peaks and a
+    linear J_t is any piecewise-linear function of each patient's peak, summed over them.
+    Shape (policies, levels)."""
+    x = np.asarray(peaks, dtype=float) / width
+    out = np.empty((x.shape[0], levels))
+    for j in range(levels):  # one (policies, n) temporary at a time, not levels of them
+        out[:, j] = np.clip(x - j, 0.0, 1.0).mean(axis=1)
+    return out
+
+
+def peak_features(trajectory: Trajectory) -> np.ndarray:
+    """:func:`peak_levels` of a batch of trajectories (one patient or a cohort each)."""
+    return peak_levels(trajectory.patient_scores().reshape(trajectory.tumor.shape[0], -1))

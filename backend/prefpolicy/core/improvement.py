@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from .bayes import expected_improvement
+from .features import peak_levels
 from .sameness import figures, peak_figures, peaks_close, practically_same
 
 
@@ -25,23 +26,42 @@ class Improvement:
         trajectories: the same bits as from ``env.rollout`` (:mod:`~prefpolicy.core.kernel`)."""
         from . import kernel
 
-        tol = self.config.tolerance
-        run = kernel.rollout(self.env, kids, path=False, cells=self.layout,
-                             peaks=tol is not None)
-        cohort = self.env.cohort_size
+        tol, on_peaks = self.config.tolerance, self.config.features == "peaks"
+        env = self._simulated or self.env  # the patients the offspring are scored on
+        run = kernel.rollout(env, kids, path=False, cells=None if on_peaks else self.layout,
+                             peaks=on_peaks or (tol is not None and env is self.env))
+        cohort = env.cohort_size
         patients, posterior = cohort or 1, self._posterior
-        reference = self._features[self.best]
-        sums = kernel.visit_sums(run.cells, patients, posterior.coef_, posterior.basis_,
-                                 reference)
-        mean, std = posterior.visit_moments(sums, patients * self.env.horizon, reference)
+        reference = self._best_features(env)
+        if on_peaks:
+            peaks = np.maximum(run.peaks[:, 0], run.peaks[:, 1]).reshape(len(kids), patients)
+            mean, std = posterior.difference_moments(peak_levels(peaks), reference)
+        else:
+            sums = kernel.visit_sums(run.cells, patients, posterior.coef_, posterior.basis_,
+                                     reference)
+            mean, std = posterior.visit_moments(sums, patients * env.horizon, reference)
         value = expected_improvement(mean, std)
         if tol is not None:
             # A treatment practically the same as one shown already asks nothing new.
+            if env is not self.env:
+                run = kernel.rollout(self.env, kids, path=False, peaks=True)
+            cohort = self.env.cohort_size
+            patients = cohort or 1
             peaks = peak_figures(run.peaks, patients, cohort is not None)
             same = self._shown_already(kids, peaks, tol)
             if not same.all():
                 value = np.where(same, -np.inf, value)
         return value
+
+    def _best_features(self, env) -> np.ndarray:
+        """The best's features on ``env``: the stored ones on the shown patients, else
+        those of its treatment of the simulated ones (kept while it stays the best)."""
+        if env is self.env:
+            return self._features[self.best]
+        if self._simulated_best is None or self._simulated_best[0] != self.best:
+            theta = self._params[self.best][None]
+            self._simulated_best = (self.best, self._featurize(theta, env.rollout(theta))[0])
+        return self._simulated_best[1]
 
     def _shown_already(self, kids: np.ndarray, peaks, tol: float) -> np.ndarray:
         """Which offspring are practically the same as a treatment shown: the peaks

@@ -43,7 +43,7 @@ from .advice import Advice
 from .bayes import BradleyTerryRanker
 from .cancer import Trajectory
 from .config import CENTRES, DEFAULT_C, METHODS, LearnerConfig, constant_dose_params
-from .features import BinLayout, visitation
+from .features import PEAK_LEVELS, BinLayout, peak_features, visitation
 from .improvement import Improvement
 from .policy import N_PARAMS
 from .preferences import AnswerError, PreferenceGraph, Ranking, linear_extension, normalize_ranking
@@ -108,6 +108,9 @@ class Learner(Saving, Advice, Improvement):
     def _setup(self) -> None:
         # One patient, or a cohort treated by every policy (μ and the score are its means).
         self.env = self.config.simulator(self.seed)
+        # The patients the self-training scores offspring on, where not the shown ones.
+        self._simulated = self.config.self_training_simulator(self.seed)
+        self._simulated_best: tuple[int, np.ndarray] | None = None
         self.layout = BinLayout(**self.config.bins)
         self._graph = PreferenceGraph()
         self._params = np.empty((0, N_PARAMS))
@@ -116,6 +119,8 @@ class Learner(Saving, Advice, Improvement):
 
     @property
     def _n_features(self) -> int:
+        if self.config.features == "peaks":
+            return PEAK_LEVELS
         return N_PARAMS if self.config.method == "ppl-parametric" else self.layout.n_features
 
     # ------------------------------------------------------------------ public view
@@ -162,12 +167,12 @@ class Learner(Saving, Advice, Improvement):
         return self._graph.pairs()
 
     def utility_weights(self) -> np.ndarray | None:
-        """J_t's weights over the visitation features (``ppl``, ``ppl-ei``: the
-        posterior mean), else None."""
+        """J_t's weights over its features (``ppl``, ``ppl-ei``: the posterior mean; the
+        visitation cells, or the peak levels of ``features="peaks"``), else None."""
         if self.config.method not in ("ppl", "ppl-ei"):
             return None
         self._ensure_utility()
-        return np.zeros(self.layout.n_features) if self._utility is None else self._utility.copy()
+        return np.zeros(self._n_features) if self._utility is None else self._utility.copy()
 
     def utility(self, pids) -> np.ndarray:
         """J_t of the given policies (zeros before the first constraint, and for ``es``)."""
@@ -365,6 +370,8 @@ class Learner(Saving, Advice, Improvement):
     def _featurize(self, theta: np.ndarray, traj: Trajectory) -> np.ndarray:
         if self.config.method == "ppl-parametric":
             return np.asarray(theta, dtype=float)
+        if self.config.features == "peaks":
+            return peak_features(traj)
         return visitation(traj, self.layout)
 
     def _append(self, theta: np.ndarray, traj: Trajectory | None = None) -> None:

@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 
 from ..core.cohort import MAX_PATIENTS
-from ..core.config import MAX_DOSE, MIN_DOSE, LearnerConfig
+from ..core.config import MAX_DOSE, MAX_SIMULATED, MIN_DOSE, LearnerConfig
 from ..core.features import BinLayout
 from ..core.sameness import MAX_TOLERANCE
 from .errors import brief
@@ -39,6 +39,7 @@ SETTINGS = {
     "restart_share": (0.0, 1.0),
     "tie_scale": (1e-3, 1e3),
     "tolerance": (0.0, MAX_TOLERANCE),
+    "simulate": (1, MAX_SIMULATED),
 }
 OPEN_LOW = {"increase"}
 PATIENT = {
@@ -136,8 +137,9 @@ def check_config(config: LearnerConfig) -> LearnerConfig:
         value = getattr(config, name)
         if value is None:  # a method default, always inside
             continue
-        check_number(name, value, low, high, integer=name in ("ranking_size", "rounds", "offspring"),
-               open_low=name in OPEN_LOW)
+        check_number(name, value, low, high,
+                     integer=name in ("ranking_size", "rounds", "offspring", "simulate"),
+                     open_low=name in OPEN_LOW)
     for name, value in config.patient.items():
         if name in PATIENT:
             check_number(f"patient.{name}", value, *PATIENT[name], integer=name == "horizon")
@@ -156,8 +158,11 @@ def check_config(config: LearnerConfig) -> LearnerConfig:
     _check_cohort(config.cohort)
     work = proposal_work(config)
     if proposal_ns(config) > MAX_REQUEST_NS:  # a cohort multiplies it by its patients
-        raise OutOfBounds("cohort.size", (
-            f"{n_patients(config)} patients × rounds × offspring × horizon is {work:,} "
+        field, who = "cohort.size", f"{n_patients(config)} patients"
+        if config.simulate is not None:
+            field, who = "simulate", f"{simulated_patients(config)} simulated patients"
+        raise OutOfBounds(field, (
+            f"{who} × rounds × offspring × horizon is {work:,} "
             f"policy-months per proposal; the limit for one request is {max_work(config):,}: "
             "choose fewer patients, a smaller self-training budget or a shorter horizon"))
     return config
@@ -182,12 +187,21 @@ def n_patients(config: LearnerConfig) -> int:
     return len(cohort["patients"]) if "patients" in cohort else int(cohort["size"])
 
 
+def simulated_patients(config: LearnerConfig) -> int:
+    """Patients each offspring of a proposal is simulated on: the cohort's, or the
+    ``simulate`` ones and, to keep a treatment shown already from being asked again
+    (``tolerance``), the shown cohort's too."""
+    if config.simulate is None:
+        return n_patients(config)
+    return config.simulate + (n_patients(config) if config.tolerance is not None else 0)
+
+
 def proposal_work(config: LearnerConfig) -> int:
     """Policy-months one proposal simulates (one for ``es``: offspring are shown, not
     searched), each patient of a cohort counted apart."""
     horizon = int(config.patient.get("horizon", 12))
     per_proposal = 1 if config.method == "es" else config.budget
-    return per_proposal * horizon * n_patients(config)
+    return per_proposal * horizon * simulated_patients(config)
 
 
 def proposal_ns(config: LearnerConfig) -> int:

@@ -91,6 +91,8 @@ def dose_map_grid(config) -> tuple[np.ndarray, np.ndarray]:
             np.linspace(0.0, layout.toxicity_width * layout.toxicity_bins, DOSE_MAP_POINTS))
 # Times an answer is worked out again when the log moved while it was computed.
 RETRIES = 3
+PEAKS_UTILITY = ("this session's utility J_t weighs each patient's peak of tumor and "
+                 "toxicity (features=peaks), not the visitation cells")
 NO_UTILITY = {
     "es": "the (1+λ)-ES learns no utility: every offspring is shown to the expert",
     "ppl-parametric": "ppl-parametric learns J_t on the 41 policy parameters with a "
@@ -357,9 +359,10 @@ class Service:
             n = repo.n_answers(sid)
             weights = utility_at(repo, row, n)
         method = row.config["method"]
-        if method not in ("ppl", "ppl-ei"):
+        if method not in ("ppl", "ppl-ei") or row.config.get("features") == "peaks":
+            reason = NO_UTILITY.get(method, PEAKS_UTILITY)
             return {"method": method, "n_answers": n, "weights": None, "layout": None,
-                    "reason": NO_UTILITY[method], "regions": []}
+                    "reason": reason, "regions": []}
         layout = BinLayout(**row.config["bins"])
         weights = np.asarray(weights, dtype=float).tolist()
         return {"method": method, "n_answers": n, "weights": weights,
