@@ -73,7 +73,7 @@ def test_a_session_with_the_widest_settings_can_be_answered(client):
 def test_auto_is_held_to_the_work_of_one_request(client):
     # Three patients × 40,000 offspring × 120 months: one proposal fits in a request, two
     # do not; auto gives the one answer and says why it stopped, as for a refit.
-    settings = {"rounds": 3636, "offspring": 11}
+    settings = {"rounds": 3636, "offspring": 11, "simulate": None}  # the 3 shown only
     sid = make_session(client, horizon=120, cohort={"size": 3}, settings=settings)["id"]
     config = LearnerConfig(patient={"horizon": 120}, cohort={"size": 3}, **settings)
     assert bounds.max_proposals(config) == 1

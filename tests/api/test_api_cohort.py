@@ -114,6 +114,13 @@ def test_a_cohort_whose_proposals_would_cost_too_much_is_refused_at_creation(cli
         "name": "x", "horizon": 120, "cohort": {"size": 64},
         "settings": {"rounds": 500, "offspring": 10}})
     assert response.status_code == 422
+    # A drawn cohort's offspring are scored on 64 patients simulated apart, and the 64 shown.
+    assert ("settings.simulate (64 simulated patients and the 64 shown (the tolerance's check)) "
+            "× rounds × offspring × horizon is 76,800,000") in response.json()["detail"]
+    response = client.post("/api/sessions", json={
+        "name": "x", "horizon": 120, "cohort": {"size": 64},
+        "settings": {"rounds": 500, "offspring": 10, "simulate": None}})
+    assert response.status_code == 422
     assert "cohort.size" in response.json()["detail"]
     assert "64 patients × rounds × offspring × horizon is 38,400,000" in response.json()["detail"]
 
@@ -172,7 +179,7 @@ def test_a_cohort_session_on_peaks_and_simulated_patients_replays_and_imports(cl
     ({"cohort": {"size": 4}, "method": "ppl", "settings": {"features": "peaks"}},
      "features=peaks needs ppl-ei"),
     ({"cohort": {"size": 64}, "settings": {"simulate": 256, "rounds": 3000}},
-     "settings.simulate 320 simulated patients × rounds"),
+     "settings.simulate (256 simulated patients and the 64 shown (the tolerance's check)) × "),
 ])
 def test_bad_cohort_learning_settings_are_a_422_naming_them(client, body, fragment):
     response = client.post("/api/sessions", json={"name": "x", **body})

@@ -38,6 +38,12 @@ def test_the_stored_config_writes_out_the_method_defaults(client):
     assert created["config"]["rounds"] == 3200 and created["config"]["prior_scale"] == 3.0
     cohort = client.post("/api/sessions", json={"name": "cohort", "cohort": {"size": 4}}).json()
     assert cohort["config"]["rounds"] == 400
+    # A drawn cohort: J_t on each patient's peak, offspring scored on 64 patients drawn apart.
+    assert (cohort["config"]["features"], cohort["config"]["simulate"]) == ("peaks", 64)
+    given = client.post("/api/sessions", json={"name": "given",
+                                               "cohort": {"patients": [{}, {}]}}).json()
+    assert (given["config"]["features"], given["config"]["simulate"]) == ("visitation", None)
+    assert (created["config"]["features"], created["config"]["simulate"]) == ("visitation", None)
     given = client.post("/api/sessions", json={"name": "given", "settings": {"offspring": 5}})
     assert given.json()["config"]["rounds"] == 400  # offspring set: the method's rounds
     paper = client.post("/api/sessions", json={"name": "paper", "method": "ppl"}).json()

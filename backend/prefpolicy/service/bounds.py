@@ -160,7 +160,9 @@ def check_config(config: LearnerConfig) -> LearnerConfig:
     if proposal_ns(config) > MAX_REQUEST_NS:  # a cohort multiplies it by its patients
         field, who = "cohort.size", f"{n_patients(config)} patients"
         if config.simulate is not None:
-            field, who = "simulate", f"{simulated_patients(config)} simulated patients"
+            shown = (f" and the {n_patients(config)} shown (the tolerance's check)"
+                     if config.tolerance is not None else "")
+            field, who = "simulate", f"({config.simulate} simulated patients{shown})"
         raise OutOfBounds(field, (
             f"{who} × rounds × offspring × horizon is {work:,} "
             f"policy-months per proposal; the limit for one request is {max_work(config):,}: "

@@ -11,6 +11,7 @@ import numpy as np
 
 from ..core.config import (
     DEFAULT_SOLVER,
+    NEW_COHORT_SETTINGS,
     NEW_SESSION_ROUNDS,
     NEW_SESSION_SETTINGS,
     SOLVER_REVISION,
@@ -36,6 +37,8 @@ def learner_config(*, method: str, query_mode: str, ranking_size: int, patient: 
     defaults = dict(NEW_SESSION_SETTINGS.get(method, {}))
     if method in NEW_SESSION_ROUNDS and not cohort and not {"rounds", "offspring"} & set(settings):
         defaults["rounds"] = NEW_SESSION_ROUNDS[method]  # one patient: a longer search
+    if cohort and "patients" not in cohort:  # a drawn cohort: learn for its distribution
+        defaults.update(NEW_COHORT_SETTINGS.get(method, {}))
     try:
         # A new session gets today's solver and its method's new-session settings;
         # from_dict reads a config without them as it was stored.
