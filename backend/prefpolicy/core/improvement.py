@@ -1,6 +1,7 @@
 """ppl-ei's score of its self-training offspring: each one's expected improvement over
-the best, from the compiled rollout's cells and peaks, and which of them are practically
-the same as a treatment shown already.
+the best, from the compiled rollout's cells or peaks, on the shown patients or on those
+the session simulates apart, and which of them are practically the same as a treatment
+shown already.
 
 A mixin of :class:`~prefpolicy.core.learner.Learner` (as :mod:`~prefpolicy.core.advice`
 is): it reads the learner's state and the posterior, and draws nothing.
@@ -22,8 +23,11 @@ class Improvement:
         """``ppl-ei``: each offspring's expected improvement over the best, −inf where
         its treatment is practically the same as one shown (unless all are).
 
-        Computed from the compiled rollout's cells and peaks, never the offspring's
-        trajectories: the same bits as from ``env.rollout`` (:mod:`~prefpolicy.core.kernel`)."""
+        Scored on the patients the self-training simulates (``simulate``, else the shown
+        ones) and compared with the best's treatment of them; computed from the compiled
+        rollout's cells (μ) or peaks (``features="peaks"``), never the offspring's
+        trajectories: the same bits as from ``env.rollout`` (:mod:`~prefpolicy.core.kernel`).
+        The tolerance compares treatments of the shown patients, as the expert sees them."""
         from . import kernel
 
         tol, on_peaks = self.config.tolerance, self.config.features == "peaks"
