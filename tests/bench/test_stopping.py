@@ -1,9 +1,9 @@
 """The stop advice's diagnostic: where each run stops and what stopping there lost."""
 
 import pytest
-
 from prefpolicy.bench import stopping
-from prefpolicy.core.config import NEW_SESSION_SETTINGS, LearnerConfig
+from prefpolicy.core.config import LearnerConfig
+from prefpolicy.core.defaults import NEW_SESSION_SETTINGS
 from prefpolicy.core.experiment import run_once
 
 CONFIG = LearnerConfig.from_dict({**NEW_SESSION_SETTINGS["ppl-ei"], "method": "ppl-ei",

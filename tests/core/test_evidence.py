@@ -3,11 +3,11 @@ chance that answering on finds a better treatment."""
 
 import numpy as np
 import pytest
-
 from prefpolicy.core import evidence
 from prefpolicy.core.cancer import CancerTreatment
 from prefpolicy.core.cohort import Cohort
-from prefpolicy.core.config import NEW_SESSION_SETTINGS, LearnerConfig
+from prefpolicy.core.config import LearnerConfig
+from prefpolicy.core.defaults import NEW_SESSION_SETTINGS
 from prefpolicy.core.experts import OracleExpert, make_expert
 from prefpolicy.core.learner import Learner
 from prefpolicy.core.sameness import TOLERANCE, practically_same

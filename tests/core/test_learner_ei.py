@@ -6,10 +6,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 from floats import assert_replayed
-
 from prefpolicy.core.bayes import BradleyTerryRanker
 from prefpolicy.core.cancer import CancerTreatment
-from prefpolicy.core.config import DEFAULT_ROUNDS, constant_dose_params
+from prefpolicy.core.config import constant_dose_params
+from prefpolicy.core.defaults import DEFAULT_ROUNDS
 from prefpolicy.core.experts import OracleExpert
 from prefpolicy.core.learner import Learner, LearnerConfig
 

@@ -3,7 +3,8 @@
 
 from __future__ import annotations
 
-from ..core.config import PLACEMENTS, RANKING_MEMBERS, RECOMMENDS, SOLVERS
+from ..core.config import SOLVERS
+from ..core.defaults import PLACEMENTS, RANKING_MEMBERS, RECOMMENDS
 from ..core.policy import N_PARAMS
 from ..core.ranking.exact import REVISIONS
 from ..service import bounds

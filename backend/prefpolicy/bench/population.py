@@ -203,15 +203,13 @@ def tent(values: np.ndarray, width: float, knots: int) -> tuple[np.ndarray, np.n
     return np.stack([low, low + 1], axis=-1), np.stack([1.0 - frac, frac], axis=-1)
 
 
-def soft_peaks(traj, width: float = 0.25, knots: int = 41) -> np.ndarray:
-    """Each patient's peak of max(M, W) on a tent basis (a piecewise-linear function of
-    the peak is linear in it), averaged over the cohort: (policies, knots)."""
-    index, weight = tent(traj.patient_scores(), width, knots)  # (p, n, 2)
-    p, n = index.shape[:2]
-    rows = np.repeat(np.arange(p), n * 2)
-    out = np.zeros((p, knots))
-    np.add.at(out, (rows, index.ravel()), weight.ravel() / n)
-    return out
+def soft_peaks(traj) -> np.ndarray:
+    """Each patient's peak of max(M, W) on a tent basis of knots 0, 0.25, … 10 (a
+    piecewise-linear function of the peak is linear in it), averaged over the cohort:
+    (policies, 41), the differences of ppl-ei's peak levels (the share above each knot)."""
+    levels = peak_features(traj)
+    share_above = np.hstack([np.ones((len(levels), 1)), levels, np.zeros((len(levels), 1))])
+    return share_above[:, :-1] - share_above[:, 1:]
 
 
 def extremes(traj, width: float = 0.5, knots: int = 21) -> np.ndarray:

@@ -17,7 +17,8 @@ import json
 import numpy as np
 from joblib import Parallel, delayed
 
-from ..core.config import NEW_SESSION_ROUNDS, NEW_SESSION_SETTINGS, LearnerConfig
+from ..core.config import LearnerConfig
+from ..core.defaults import NEW_SESSION_ROUNDS, NEW_SESSION_SETTINGS
 from ..core.evidence import STOP_SURE, can_stop, stop_chance
 from ..core.experiment import run_seeds
 from ..core.experts import make_expert

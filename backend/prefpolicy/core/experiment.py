@@ -5,7 +5,7 @@ sends them to a Dask cluster with no change here.  Run r of every method uses
 the same seeds, hence the same initial policy: methods are compared on common
 random numbers.
 
-A method of a batch is a name of :data:`~prefpolicy.core.config.METHODS`,
+A method of a batch is a name of :data:`~prefpolicy.core.defaults.METHODS`,
 optionally with settings of its own: ``ppl-parametric:gamma=5e5`` is
 PPL-Parametric with the paper's kernel width, ``ppl-ei:prior_scale=1:rounds=100``
 changes two settings.  The full text is the method's label in the results.
@@ -21,7 +21,7 @@ from joblib import Parallel, delayed, effective_n_jobs
 from scipy import stats
 
 from .cohort import DEFAULT_DISTRIBUTION, Cohort, draw_patients
-from .config import METHODS
+from .defaults import METHODS
 from .experts import make_expert
 from .learner import Learner, LearnerConfig
 

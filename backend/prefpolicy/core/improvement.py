@@ -49,9 +49,8 @@ class Improvement:
             # A treatment practically the same as one shown already asks nothing new.
             if env is not self.env:
                 run = kernel.rollout(self.env, kids, path=False, peaks=True)
-            cohort = self.env.cohort_size
-            patients = cohort or 1
-            peaks = peak_figures(run.peaks, patients, cohort is not None)
+            shown = self.env.cohort_size
+            peaks = peak_figures(run.peaks, shown or 1, shown is not None)
             same = self._shown_already(kids, peaks, tol)
             if not same.all():
                 value = np.where(same, -np.inf, value)

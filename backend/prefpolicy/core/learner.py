@@ -42,7 +42,8 @@ from . import queries
 from .advice import Advice
 from .bayes import BradleyTerryRanker
 from .cancer import Trajectory
-from .config import CENTRES, DEFAULT_C, METHODS, LearnerConfig, constant_dose_params
+from .config import LearnerConfig, constant_dose_params
+from .defaults import CENTRES, DEFAULT_C, METHODS
 from .features import PEAK_LEVELS, BinLayout, peak_features, visitation
 from .improvement import Improvement
 from .policy import N_PARAMS

@@ -18,7 +18,8 @@ from __future__ import annotations
 import math
 
 from ..core.cohort import MAX_PATIENTS
-from ..core.config import MAX_DOSE, MAX_SIMULATED, MIN_DOSE, LearnerConfig
+from ..core.config import MAX_DOSE, MIN_DOSE, LearnerConfig
+from ..core.defaults import MAX_SIMULATED
 from ..core.features import BinLayout
 from ..core.sameness import MAX_TOLERANCE
 from .errors import brief

@@ -9,13 +9,13 @@ from contextlib import contextmanager
 
 import numpy as np
 
-from ..core.config import (
+from ..core.config import constant_dose_params
+from ..core.defaults import (
     DEFAULT_SOLVER,
     NEW_COHORT_SETTINGS,
     NEW_SESSION_ROUNDS,
     NEW_SESSION_SETTINGS,
     SOLVER_REVISION,
-    constant_dose_params,
 )
 from ..core.experts import expert_spec, make_expert
 from ..core.learner import LearnerConfig
