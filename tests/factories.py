@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 from fastapi.testclient import TestClient
 
 from prefpolicy.api import Settings, create_app
@@ -93,3 +94,15 @@ class Server(ServeProcess):
         super().__init__(db, workers, workdir, timeout=60.0)
 
 
+
+
+def oracle_session(config, calls: int, seed: int):
+    """A core learner of ``config`` and ``seed`` answered by the oracle for ``calls`` calls."""
+    from prefpolicy.core.experts import make_expert
+    from prefpolicy.core.learner import Learner
+
+    learner = Learner(config, seed)
+    judge = make_expert("oracle", np.random.default_rng(seed + 1))
+    while learner.n_calls < calls:
+        learner.tell(judge.answer(learner.ask()))
+    return learner

@@ -56,6 +56,9 @@ def test_the_stored_config_writes_out_the_method_defaults(client):
     # every answer; ppl has neither.
     assert (created["config"]["tolerance"], created["config"]["recommend"]) == (0.02, "evidence")
     assert (paper["config"]["tolerance"], paper["config"]["recommend"]) == (None, "winner")
+    # They simulate offspring with the vectorised tanh; the paper's ppl with numpy's.
+    assert (created["config"]["rollout"], paper["config"]["rollout"]) == ("fast", "exact")
+    assert cohort["config"]["rollout"] == "fast"
     chosen = client.post("/api/sessions", json={"name": "binary",
                                                 "settings": {"placement": "binary"}}).json()
     assert chosen["config"]["placement"] == "binary"
@@ -66,6 +69,7 @@ def test_the_stored_config_writes_out_the_method_defaults(client):
     ({"settings": {"prior_scale": -1}}, "prior_scale"),
     ({"settings": {"prior_scale": "big"}}, "prior_scale"),
     ({"settings": {"restart_share": 2}}, "restart_share"),
+    ({"settings": {"rollout": "quick"}}, "rollout must be one of exact, fast"),
     ({"settings": {"initial_params": [0.0] * 40}}, "initial_params must hold 41 numbers"),
     ('{"settings": {"initial_params": [%s1e999]}}' % ("0, " * 40), "initial_params[40]"),
     ({"settings": {"initial_params": [0.0] * 40 + [None]}}, r"initial_params[40]"),

@@ -186,11 +186,12 @@ def test_bench_quick_writes_every_figure_to_json_and_markdown(tmp_path):
     assert {(r["archive"], r["solver"]) for r in results["fit"]} == {
         (10, "exact"), (10, "liblinear"), (20, "exact"), (20, "liblinear")}
     assert [r["patients"] for r in results["cohort"]] == [1, 4]
-    assert all(r["ratio_to_plain"] > 0 for r in results["cohort"])
+    assert all(r["ratio_to_plain"] > 0 and r["fast_ratio_to_plain"] > 0
+               for r in results["cohort"])
     kernel = results["kernel"]
     assert [r["patients"] for r in kernel] == [1, 4]
     assert all(r["numpy_ns"] > 0 and r["kernel_ratio"] > 0 and r["offspring_ratio"] > 0
-               for r in kernel)
+               and r["fast_ratio"] > 0 for r in kernel)
     assert [r["answers"] for r in results["storage"]] == [5, 10]
     assert results["storage"][1]["snapshot_bytes"] > results["storage"][0]["snapshot_bytes"]
     table = out.with_suffix(".md").read_text()
@@ -198,7 +199,8 @@ def test_bench_quick_writes_every_figure_to_json_and_markdown(tmp_path):
                     "concurrent clients", "## `prefpolicy reproduce`", "load average",
                     "## Credentials", "## One expert call with a cohort", "## Session storage",
                     "## RankSVM fit of problem (P)", "matrix product at",
-                    "## The compiled rollout against numpy", "call × plain rollout"):
+                    "## The compiled rollout against numpy", "call × plain rollout",
+                    "fast × plain rollout", "fast offspring"):
         assert heading in table
     assert "| ppl | 5 |" in table
 

@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 
 from prefpolicy.core.config import LearnerConfig
-from prefpolicy.core.experts import make_expert
 from prefpolicy.core.features import PEAK_LEVELS, PEAK_WIDTH, peak_features, peak_levels
-from prefpolicy.core.learner import Learner
 from prefpolicy.core.policy import N_PARAMS
+
+from factories import oracle_session
 
 
 def test_a_linear_utility_on_the_levels_is_the_mean_peak():
@@ -57,11 +57,7 @@ def test_a_stored_config_without_the_settings_reads_the_papers_features():
 
 
 def _session(config, calls, seed=4):
-    learner = Learner(config, seed)
-    judge = make_expert("oracle", np.random.default_rng(seed + 1))
-    while learner.n_calls < calls:
-        learner.tell(judge.answer(learner.ask()))
-    return learner
+    return oracle_session(config, calls, seed)
 
 
 def test_simulated_patients_are_drawn_apart_from_the_shown_ones():

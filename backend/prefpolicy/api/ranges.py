@@ -4,7 +4,7 @@
 from __future__ import annotations
 
 from ..core.config import SOLVERS
-from ..core.defaults import PLACEMENTS, RANKING_MEMBERS, RECOMMENDS
+from ..core.defaults import FEATURES, PLACEMENTS, RANKING_MEMBERS, RECOMMENDS, ROLLOUTS
 from ..core.policy import N_PARAMS
 from ..core.ranking.exact import REVISIONS
 from ..service import bounds
@@ -34,8 +34,9 @@ def _choice(name: str, values, description: str) -> dict:
 def settings_schema() -> dict:
     """The documented schema of ``settings``: every learner setting with its range.
     The service checks the same ranges (with messages that name them) at every entry."""
-    props = {name: number_schema(name, low, high, integer=name in ("ranking_size", "rounds", "offspring"),
-                           open_low=name in bounds.OPEN_LOW)
+    integers = ("rounds", "offspring", "simulate")
+    props = {name: number_schema(name, low, high, integer=name in integers,
+                                 open_low=name in bounds.OPEN_LOW)
              for name, (low, high) in bounds.SETTINGS.items()
              if name != "ranking_size"}  # a top-level field of the body
     props["centre"] = {"enum": ["fixed", "moving"], "title": "centre"}
@@ -56,6 +57,15 @@ def settings_schema() -> dict:
         "a winner and goes on placing a loser in the archive's order (up to 1 + log2 n "
         "clicks); best places either (one click a proposal); confirm places a loser and "
         "compares a winner once more, with the runner-up.")
+    props["features"] = _choice(
+        "features", FEATURES,
+        "What J_t is a function of: visitation (the paper's μ) or peaks (ppl-ei: each "
+        "patient's peak of max(M, W), as the share of patients above each level).")
+    props["rollout"] = _choice(
+        "rollout", ROLLOUTS,
+        "ppl-ei: how the self-training simulates its offspring: exact (numpy's bits) or fast "
+        "(the MLP's tanh vectorised, within 4 ulp of numpy's; about 3.6 times faster a "
+        "policy-month where numpy's tanh is not vectorised).")
     props["solver"] = {"enum": list(SOLVERS), "title": "solver",
                        "description": "How ppl and ppl-parametric solve the RankSVM problem (P): "
                                       "exactly (the default) or with liblinear."}

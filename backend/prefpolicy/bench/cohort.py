@@ -23,23 +23,32 @@ def cohort_calls(sizes: Sequence[int] = COHORT_SIZES, method: str = "ppl-ei", ca
                  repeats: int = 3, progress=None) -> list[dict]:
     """One expert call (archive mode: every answer places a policy, the method's default
     budget) after ``calls`` policies,
-    with a cohort of each size (1: the one default patient, no cohort)."""
+    with a cohort of each size (1: the one default patient, no cohort); for ppl-ei also
+    with ``rollout="fast"`` (the vectorised tanh), from a session grown the same way."""
     rows = []
     for n in sizes:
-        config = LearnerConfig(method=method, query_mode="archive",
-                               cohort={} if n == 1 else {"size": int(n)})
-        learner, oracle = Learner(config, seed=0), OracleExpert()
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            while learner.n_calls < calls:
-                learner.tell(oracle.answer(learner.ask()))
-        row = measure_iteration(method, calls, learner.state_dict(), repeats)
+        row = None
+        for rollout in ("exact", "fast") if method == "ppl-ei" else ("exact",):
+            config = LearnerConfig(method=method, query_mode="archive", rollout=rollout,
+                                   cohort={} if n == 1 else {"size": int(n)})
+            learner, oracle = Learner(config, seed=0), OracleExpert()
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                while learner.n_calls < calls:
+                    learner.tell(oracle.answer(learner.ask()))
+            measured = measure_iteration(method, calls, learner.state_dict(), repeats)
+            if row is None:
+                row = measured
+            else:
+                row["fast_seconds"] = measured["seconds"]
         row["patients"] = int(n)
         # The same policy-months (the call's offspring) rolled out plainly in numpy.
         theta = random_params(np.random.default_rng(0), config.budget)
         row["plain_rollout_seconds"] = median_seconds(
             lambda: learner.env.rollout_numpy(theta), repeats)
         row["ratio_to_plain"] = row["seconds"] / row["plain_rollout_seconds"]
+        if "fast_seconds" in row:
+            row["fast_ratio_to_plain"] = row["fast_seconds"] / row["plain_rollout_seconds"]
         rows.append(row)
         if progress:
             progress(f"{method} with {n} patients: {row['seconds'] * 1e3:.1f} ms per call")
@@ -57,15 +66,21 @@ def markdown(rows: Sequence[dict]) -> str:
              "state.  Linear growth in n keeps the time per patient flat.  \"Plain rollout\" "
              "is numpy's rollout of as many random policies as the call's offspring on the "
              "same patients, in the same process: what the call would cost if it only "
-             "simulated, month by month in numpy.", "",
+             "simulated, month by month in numpy.  \"Fast\": the same call with "
+             "rollout=\"fast\" (the vectorised tanh, new sessions' setting).", "",
              "| patients | ms per call | ms per patient | per patient, × one patient's "
-             "| plain rollout, ms | call × plain rollout |",
-             "|---:|---:|---:|---:|---:|---:|"]
+             "| plain rollout, ms | call × plain rollout | fast, ms per call "
+             "| fast × plain rollout |",
+             "|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for row in rows:
         ratio = "–" if row["per_patient_ratio"] is None else f"{row['per_patient_ratio']:.2f}"
         plain = row.get("plain_rollout_seconds")
         plain_cells = ("– | –" if plain is None else
                        f"{plain * 1e3:,.1f} | {row['ratio_to_plain']:.3f}")
+        fast = row.get("fast_seconds")
+        fast_cells = ("– | –" if fast is None or plain is None else
+                      f"{fast * 1e3:,.1f} | {row['fast_ratio_to_plain']:.3f}")
         lines.append(f"| {row['patients']} | {row['seconds'] * 1e3:,.1f} | "
-                     f"{row['seconds_per_patient'] * 1e3:,.2f} | {ratio} | {plain_cells} |")
+                     f"{row['seconds_per_patient'] * 1e3:,.2f} | {ratio} | {plain_cells} | "
+                     f"{fast_cells} |")
     return "\n".join(lines)

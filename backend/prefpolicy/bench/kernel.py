@@ -42,12 +42,16 @@ def rollout_rows(sizes: Sequence[int] = KERNEL_SIZES, policies: int | None = Non
         path_s = median_seconds(lambda: env.rollout(theta), repeats)
         cells_s = median_seconds(lambda: kernel.rollout(env, theta, path=False, cells=BinLayout(),
                                                         peaks=True), repeats)
+        fast_s = median_seconds(lambda: kernel.rollout(env, theta, path=False, cells=BinLayout(),
+                                                       peaks=True, fast=True), repeats)
         row = {"patients": n, "policies": policies, "policy_months": months,
                "numpy_ns": numpy_s / months * 1e9, "kernel_ns": path_s / months * 1e9,
-               "offspring_ns": cells_s / months * 1e9, "threads": kernel.THREADS,
+               "offspring_ns": cells_s / months * 1e9, "fast_ns": fast_s / months * 1e9,
+               "threads": kernel.THREADS,
                "repeats": repeats}
         row["kernel_ratio"] = row["kernel_ns"] / row["numpy_ns"]
         row["offspring_ratio"] = row["offspring_ns"] / row["numpy_ns"]
+        row["fast_ratio"] = row["fast_ns"] / row["numpy_ns"]
         rows.append(row)
         if progress:
             progress(f"rollout of {policies} policies on {n} patients: numpy "
@@ -60,11 +64,15 @@ def markdown(rows: Sequence[dict]) -> str:
     lines = [f"{first['policies']:,} random MLP policies (one ppl-ei call's offspring) × n "
              f"patients × 12 months; medians of {first['repeats']} rollouts, the kernel on "
              f"{first['threads']} thread(s). \"Offspring\" is the kernel as the proposal step "
-             "runs it: only the cells visited and the peaks, no trajectories.", "",
-             "| patients | numpy, ns a policy-month | kernel | × numpy | offspring | × numpy |",
-             "|---:|---:|---:|---:|---:|---:|"]
+             "runs it: only the cells visited and the peaks, no trajectories; \"fast\" the "
+             "same with the vectorised tanh (rollout=\"fast\").", "",
+             "| patients | numpy, ns a policy-month | kernel | × numpy | offspring | × numpy "
+             "| fast offspring | × numpy |",
+             "|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for row in rows:
+        fast = (f"{row['fast_ns']:.1f} | {row['fast_ratio']:.3f}" if "fast_ns" in row
+                else "– | –")
         lines.append(f"| {row['patients']} | {row['numpy_ns']:.1f} | {row['kernel_ns']:.1f} | "
                      f"{row['kernel_ratio']:.3f} | {row['offspring_ns']:.1f} | "
-                     f"{row['offspring_ratio']:.3f} |")
+                     f"{row['offspring_ratio']:.3f} | {fast} |")
     return "\n".join(lines)

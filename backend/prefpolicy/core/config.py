@@ -27,6 +27,7 @@ from .defaults import (
     PLACEMENTS,
     RANKING_MEMBERS,
     RECOMMENDS,
+    ROLLOUTS,
     SOLVER_REVISION,
     STORED_SOLVER,
     STORED_SOLVER_REVISION,
@@ -161,6 +162,10 @@ class LearnerConfig:
         policy is learned for the distribution and not for the patients shown; J_t is
         still fitted on the shown cohort's treatments.  None, the default (and every
         session stored before the setting): the shown cohort; in [1, 256].
+    rollout : {"exact", "fast"}, default="exact"
+        ``ppl-ei``: how the self-training simulates offspring: numpy's bits (and every
+        stored session's), or ``fast``, the MLP's tanh vectorised (:mod:`~prefpolicy.core.tanh`,
+        within 4 ulp of numpy's); the treatments shown stay numpy's.
     initial_params : sequence of 41 floats, optional
         θ of the first policy; by default a N(0, I) draw.  Zeros are the
         constant dose 0.5 (see :func:`constant_dose_params`).
@@ -201,6 +206,7 @@ class LearnerConfig:
     tolerance: float | None = None
     features: str = "visitation"
     simulate: int | None = None
+    rollout: str = "exact"
     initial_params: tuple[float, ...] | None = None
     patient: Mapping = field(default_factory=dict)
     bins: Mapping = field(default_factory=dict)
@@ -215,7 +221,8 @@ class LearnerConfig:
         if self.centre not in CENTRES:
             raise ValueError(f"centre must be one of {', '.join(CENTRES)}, got {self.centre!r}")
         for name, choices in (("placement", PLACEMENTS), ("ranking_members", RANKING_MEMBERS),
-                              ("recommend", RECOMMENDS), ("features", FEATURES)):
+                              ("recommend", RECOMMENDS), ("features", FEATURES),
+                              ("rollout", ROLLOUTS)):
             if getattr(self, name) not in choices:
                 raise ValueError(f"{name} must be one of {', '.join(choices)}, "
                                  f"got {getattr(self, name)!r}")
@@ -252,6 +259,8 @@ class LearnerConfig:
         if self.features != "visitation" and self.method != "ppl-ei":
             raise ValueError(f"features={self.features} needs ppl-ei; {self.method} learns "
                              f"on {'θ' if self.method == 'ppl-parametric' else 'μ'}")
+        if self.rollout != "exact" and self.method != "ppl-ei":
+            raise ValueError(f"rollout={self.rollout} needs ppl-ei; {self.method} is exact")
         if self.simulate is not None:
             self._check_simulate()
         if self.initial_params is not None:

@@ -20,6 +20,9 @@ RANKING_MEMBERS = ("spread", "top")
 # What J_t is a function of (LearnerConfig.features): the paper's visitation μ, or each
 # patient's peak (features.peak_levels).
 FEATURES = ("visitation", "peaks")
+# How ppl-ei's self-training simulates its offspring (LearnerConfig.rollout): numpy's
+# bits, or the MLP's tanh vectorised (core/tanh.py, within 4 ulp of numpy's).
+ROLLOUTS = ("exact", "fast")
 # The most patients a session's self-training may simulate (LearnerConfig.simulate).
 MAX_SIMULATED = 256
 # What new ppl-ei sessions of the service use where the core keeps the paper's default
@@ -28,9 +31,11 @@ MAX_SIMULATED = 256
 # does as well as the spread with an exact expert, better with one who errs, and does
 # not show the worst treatment every time; a treatment practically the same as one shown
 # is not proposed; the recommendation weighs every answer, so that an expert who errs
-# does not get a worse one as answers accumulate).
+# does not get a worse one as answers accumulate; the offspring simulated with the
+# vectorised tanh, docs/architecture.md: a call on a cohort 2.2 × faster).
 NEW_SESSION_SETTINGS = {"ppl-ei": {"placement": "confirm", "ranking_members": "top",
-                                   "tolerance": TOLERANCE, "recommend": "evidence"}}
+                                   "tolerance": TOLERANCE, "recommend": "evidence",
+                                   "rollout": "fast"}}
 # Solvers of the RankSVM problem (P) of ppl and ppl-parametric: the same problem,
 # solved exactly (certified by the optimality conditions of every pair), or by
 # liblinear's dual coordinate descent, which may stop at max_iter short of the optimum.

@@ -26,14 +26,16 @@ class Improvement:
         Scored on the patients the self-training simulates (``simulate``, else the shown
         ones) and compared with the best's treatment of them; computed from the compiled
         rollout's cells (μ) or peaks (``features="peaks"``), never the offspring's
-        trajectories: the same bits as from ``env.rollout`` (:mod:`~prefpolicy.core.kernel`).
+        trajectories: the same bits as from ``env.rollout`` (:mod:`~prefpolicy.core.kernel`),
+        or with ``rollout="fast"`` the vectorised tanh's (:mod:`~prefpolicy.core.tanh`).
         The tolerance compares treatments of the shown patients, as the expert sees them."""
         from . import kernel
 
         tol, on_peaks = self.config.tolerance, self.config.features == "peaks"
+        fast = self.config.rollout == "fast"
         env = self._simulated or self.env  # the patients the offspring are scored on
         run = kernel.rollout(env, kids, path=False, cells=None if on_peaks else self.layout,
-                             peaks=on_peaks or (tol is not None and env is self.env))
+                             peaks=on_peaks or (tol is not None and env is self.env), fast=fast)
         cohort = env.cohort_size
         patients, posterior = cohort or 1, self._posterior
         reference = self._best_features(env)
@@ -48,7 +50,7 @@ class Improvement:
         if tol is not None:
             # A treatment practically the same as one shown already asks nothing new.
             if env is not self.env:
-                run = kernel.rollout(self.env, kids, path=False, peaks=True)
+                run = kernel.rollout(self.env, kids, path=False, peaks=True, fast=fast)
             shown = self.env.cohort_size
             peaks = peak_figures(run.peaks, shown or 1, shown is not None)
             same = self._shown_already(kids, peaks, tol)

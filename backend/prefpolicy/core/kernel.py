@@ -30,6 +30,8 @@ from concurrent.futures import ThreadPoolExecutor
 import numba
 import numpy as np
 
+from .tanh import tanh as fast_tanh
+
 # Lanes (policy × patient) of one block: its states, pre-activations and the policies'
 # parameters stay in a core's cache.
 BLOCK_LANES = 4096
@@ -175,12 +177,14 @@ class Rollout:
 
 
 def rollout(env, params: np.ndarray, *, path: bool = True, cells=None,
-            peaks: bool = False) -> Rollout:
+            peaks: bool = False, fast: bool = False) -> Rollout:
     """Roll MLP policies ``params`` (P, 41) out on ``env``'s patients.
 
     ``path`` asks for the trajectories (tumor, toxicity, dose), ``cells`` (a
     :class:`~prefpolicy.core.features.BinLayout`) for the cell of every month,
-    ``peaks`` for each lane's max of M and W over months 0 … H."""
+    ``peaks`` for each lane's max of M and W over months 0 … H.  ``fast`` computes the
+    MLP's tanh with :func:`prefpolicy.core.tanh.tanh` instead of numpy's (within a few
+    ulp of it, not its bits: the ``rollout="fast"`` setting)."""
     theta = np.ascontiguousarray(params, dtype=float)
     n_pol = len(theta)
     coef = env.coefficients()
@@ -200,7 +204,7 @@ def rollout(env, params: np.ndarray, *, path: bool = True, cells=None,
 
     def run(block_starts):
         for s in block_starts:
-            _block(theta[s:s + per_block], coef, horizon, bins, out, s * n)
+            _block(theta[s:s + per_block], coef, horizon, bins, out, s * n, fast)
 
     if threads > 1 and len(starts) > 1:
         list(_pool().map(run, [starts[i::threads] for i in range(threads)]))
@@ -229,7 +233,7 @@ def _pool() -> ThreadPoolExecutor:
 _NONE_I, _NONE_F = np.empty((0, 0), dtype=np.int32), np.empty((0, 0))
 
 
-def _block(theta_rows, coef, horizon, bins, out: Rollout, first: int) -> None:
+def _block(theta_rows, coef, horizon, bins, out: Rollout, first: int, fast: bool) -> None:
     """Lanes ``first`` … of ``out``: the policies ``theta_rows`` on every patient."""
     n = coef.shape[1]
     theta = np.ascontiguousarray(theta_rows.T)  # (41, policies): one row per weight
@@ -246,9 +250,15 @@ def _block(theta_rows, coef, horizon, bins, out: Rollout, first: int) -> None:
     _start(coef, n, n_pol, m, w, peaks, tumor, toxicity)
     for t in range(horizon):
         _hidden(theta, n, m, w, act)
-        np.tanh(act, out=act)
+        if fast:
+            fast_tanh(act.reshape(-1))
+        else:
+            np.tanh(act, out=act)
         _output(theta, n, act, half)
-        np.tanh(half, out=half)
+        if fast:
+            fast_tanh(half)
+        else:
+            np.tanh(half, out=half)
         _month(coef, n, half, m, w, t, bins, cells, peaks, tumor, toxicity, dose)
     rows = slice(first, first + lanes)
     for name, part in (("tumor", tumor), ("toxicity", toxicity), ("dose", dose),
@@ -329,6 +339,7 @@ def warm() -> float:
     bins = SimpleNamespace(tumor_width=1.0, tumor_bins=7, toxicity_width=1.0, toxicity_bins=7,
                            dose_bins=10)
     run = rollout(patient, np.zeros((2, 41)), cells=bins, peaks=True)
+    rollout(patient, np.zeros((2, 41)), path=False, peaks=True, fast=True)
     visit_sums(run.cells, 1, np.zeros(490), np.zeros((490, 1)), np.zeros(490))
     return time.perf_counter() - start
 
