@@ -97,15 +97,17 @@ def test_one_policy_no_policy_and_a_cohorts_visitation():
     assert _same(visitation(env.rollout(theta)), visitation(env.rollout_numpy(theta)))
 
 
-def test_threads_do_not_change_a_bit():
-    env = Cohort(draw_patients(16, DEFAULT_DISTRIBUTION, np.random.default_rng(4)))
-    theta = _policies(np.random.default_rng(5), 2000)
+@pytest.mark.parametrize("patients, policies, fast", [(16, 2000, False), (1, 4400, True)])
+def test_threads_do_not_change_a_bit(patients, policies, fast):
+    # A cohort's rollout, and one patient's 4,400 offspring (shared since they are many).
+    env = Cohort(draw_patients(patients, DEFAULT_DISTRIBUTION, np.random.default_rng(4)))
+    theta = _policies(np.random.default_rng(5), policies)
     before = kernel.THREADS
     try:
         kernel.set_threads(1)
-        alone = kernel.rollout(env, theta, cells=BinLayout(), peaks=True)
+        alone = kernel.rollout(env, theta, cells=BinLayout(), peaks=True, fast=fast)
         kernel.set_threads(2)
-        shared = kernel.rollout(env, theta, cells=BinLayout(), peaks=True)
+        shared = kernel.rollout(env, theta, cells=BinLayout(), peaks=True, fast=fast)
     finally:
         kernel.set_threads(before)
     for name in ("tumor", "toxicity", "dose", "cells", "peaks"):

@@ -14,6 +14,7 @@ from dataclasses import asdict, dataclass, field, fields, replace
 import numpy as np
 
 from .cancer import CancerTreatment
+from .checks import check_initial, check_tolerance, plain, positive
 from .cohort import DEFAULT_DISTRIBUTION, Cohort, check_cohort, draw_patients
 from .defaults import (
     CENTRES,
@@ -28,6 +29,7 @@ from .defaults import (
     RANKING_MEMBERS,
     RECOMMENDS,
     ROLLOUTS,
+    SEARCHES,
     SOLVER_REVISION,
     STORED_SOLVER,
     STORED_SOLVER_REVISION,
@@ -37,7 +39,6 @@ from .policy import N_PARAMS
 from .queries import QUERY_MODES
 from .ranking.base import SOLVERS
 from .ranking.exact import REVISIONS
-from .sameness import MAX_TOLERANCE
 
 # A constant start's dose: inside (0, 1), which the sigmoid output never reaches.
 MIN_DOSE, MAX_DOSE = 0.001, 0.999
@@ -51,12 +52,6 @@ def constant_dose_params(dose: float) -> np.ndarray:
     theta = np.zeros(N_PARAMS)
     theta[-1] = math.log(dose / (1.0 - dose))
     return theta
-
-
-def _positive(name: str, value) -> None:
-    if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value)
-                                       and value > 0):
-        raise ValueError(f"{name} must be a positive number, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -166,6 +161,13 @@ class LearnerConfig:
         ``ppl-ei``: how the self-training simulates offspring: numpy's bits (and every
         stored session's), or ``fast``, the MLP's tanh vectorised (:mod:`~prefpolicy.core.tanh`,
         within 4 ulp of numpy's); the treatments shown stay numpy's.
+    search : {"sample", "cma"}, default="sample"
+        ``ppl-ei``: how the self-training spends its ``budget`` offspring.  ``sample``
+        (the paper's way, and every stored session's): all drawn at once around the best,
+        with steps σ_t and σ0 (``restart_share``).  ``cma``: a CMA-ES
+        (:mod:`~prefpolicy.core.cmaes`) from the best with step σ_t, ``CMA_POPSIZE``
+        offspring a generation, that follows the expected improvement to a narrow
+        optimum; the proposal is the offspring of the highest seen (docs/population.md).
     initial_params : sequence of 41 floats, optional
         θ of the first policy; by default a N(0, I) draw.  Zeros are the
         constant dose 0.5 (see :func:`constant_dose_params`).
@@ -207,6 +209,7 @@ class LearnerConfig:
     features: str = "visitation"
     simulate: int | None = None
     rollout: str = "exact"
+    search: str = "sample"
     initial_params: tuple[float, ...] | None = None
     patient: Mapping = field(default_factory=dict)
     bins: Mapping = field(default_factory=dict)
@@ -222,7 +225,7 @@ class LearnerConfig:
             raise ValueError(f"centre must be one of {', '.join(CENTRES)}, got {self.centre!r}")
         for name, choices in (("placement", PLACEMENTS), ("ranking_members", RANKING_MEMBERS),
                               ("recommend", RECOMMENDS), ("features", FEATURES),
-                              ("rollout", ROLLOUTS)):
+                              ("rollout", ROLLOUTS), ("search", SEARCHES)):
             if getattr(self, name) not in choices:
                 raise ValueError(f"{name} must be one of {', '.join(choices)}, "
                                  f"got {getattr(self, name)!r}")
@@ -244,13 +247,13 @@ class LearnerConfig:
             raise ValueError("ranking_size must be at least 2 (the candidate and the best)")
         for name in ("sigma0", "alpha0", "gamma", "sigma_failures", "alpha_failures",
                      "prior_scale"):
-            _positive(name, getattr(self, name))
+            positive(name, getattr(self, name))
         if self.C is not None:
-            _positive("C", self.C)
+            positive("C", self.C)
         if self.tie_scale is not None:
-            _positive("tie_scale", self.tie_scale)
+            positive("tie_scale", self.tie_scale)
         if self.tolerance is not None:
-            _check_tolerance(self.tolerance, self.method)
+            check_tolerance(self.tolerance, self.method)
         share = self.restart_share
         if isinstance(share, bool) or not (isinstance(share, (int, float)) and 0 <= share <= 1):
             raise ValueError(f"restart_share must be a number in [0, 1], got {share!r}")
@@ -261,10 +264,13 @@ class LearnerConfig:
                              f"on {'θ' if self.method == 'ppl-parametric' else 'μ'}")
         if self.rollout != "exact" and self.method != "ppl-ei":
             raise ValueError(f"rollout={self.rollout} needs ppl-ei; {self.method} is exact")
+        if self.search != "sample" and self.method != "ppl-ei":
+            raise ValueError(f"search={self.search} needs ppl-ei's expected improvement; "
+                             f"{self.method} samples its offspring")
         if self.simulate is not None:
             self._check_simulate()
         if self.initial_params is not None:
-            object.__setattr__(self, "initial_params", _check_initial(self.initial_params))
+            object.__setattr__(self, "initial_params", check_initial(self.initial_params))
         CancerTreatment(**self.patient)  # validates
         BinLayout(**self.bins)
         check_cohort(self.cohort, self.patient)
@@ -338,7 +344,7 @@ class LearnerConfig:
     def to_dict(self) -> dict:
         data = asdict(self)
         data["patient"], data["bins"] = dict(self.patient), dict(self.bins)
-        data["cohort"] = _plain(self.cohort)
+        data["cohort"] = plain(self.cohort)
         if self.initial_params is not None:
             data["initial_params"] = list(self.initial_params)
         return data
@@ -363,38 +369,3 @@ class LearnerConfig:
 COHORT_STREAM = 0xC0401
 # Seeds the generator of the patients the self-training simulates (``simulate``).
 SIMULATE_STREAM = 0x51A7
-def _check_tolerance(value, method: str) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) \
-            or not 0 <= value <= MAX_TOLERANCE:
-        raise ValueError(f"tolerance must be a number in [0, {MAX_TOLERANCE}], got {value!r}")
-    if method != "ppl-ei":
-        raise ValueError(f"tolerance needs ppl-ei's proposals; {method} shows every "
-                         f"treatment it proposes")
-
-
-def _plain(value):
-    """A mapping's nested tuples as lists, for JSON round trips."""
-    if isinstance(value, Mapping):
-        return {k: _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    return value
-
-
-def _check_initial(values) -> tuple[float, ...]:
-    if isinstance(values, (str, bytes, Mapping)):
-        raise ValueError(f"initial_params must be a list of {N_PARAMS} numbers")
-    try:
-        items = list(values)
-    except TypeError:
-        raise ValueError(f"initial_params must be a list of {N_PARAMS} numbers") from None
-    if len(items) != N_PARAMS:
-        raise ValueError(f"initial_params must hold {N_PARAMS} numbers, got {len(items)}")
-    out = []
-    for k, v in enumerate(items):
-        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
-            raise ValueError(f"initial_params[{k}] must be a number, got {v!r}")
-        if not math.isfinite(float(v)):
-            raise ValueError(f"initial_params[{k}] must be finite, got {v!r}")
-        out.append(float(v))
-    return tuple(out)

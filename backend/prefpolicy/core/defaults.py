@@ -23,6 +23,11 @@ FEATURES = ("visitation", "peaks")
 # How ppl-ei's self-training simulates its offspring (LearnerConfig.rollout): numpy's
 # bits, or the MLP's tanh vectorised (core/tanh.py, within 4 ulp of numpy's).
 ROLLOUTS = ("exact", "fast")
+# How ppl-ei's self-training spends its offspring (LearnerConfig.search): all drawn
+# around the best at once, or a CMA-ES from the best that follows the expected improvement.
+SEARCHES = ("sample", "cma")
+# Candidates per generation of search="cma": 4,400 offspring are 100 generations.
+CMA_POPSIZE = 44
 # The most patients a session's self-training may simulate (LearnerConfig.simulate).
 MAX_SIMULATED = 256
 # What new ppl-ei sessions of the service use where the core keeps the paper's default

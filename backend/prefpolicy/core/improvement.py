@@ -1,7 +1,7 @@
 """ppl-ei's score of its self-training offspring: each one's expected improvement over
 the best, from the compiled rollout's cells or peaks, on the shown patients or on those
 the session simulates apart, and which of them are practically the same as a treatment
-shown already.
+shown already; and (``search="cma"``) the CMA-ES that follows it.
 
 A mixin of :class:`~prefpolicy.core.learner.Learner` (as :mod:`~prefpolicy.core.advice`
 is): it reads the learner's state and the posterior, and draws nothing.
@@ -12,6 +12,8 @@ from __future__ import annotations
 import numpy as np
 
 from .bayes import expected_improvement
+from .cmaes import CMAES
+from .defaults import CMA_POPSIZE
 from .features import peak_levels
 from .sameness import figures, peak_figures, peaks_close, practically_same
 
@@ -57,6 +59,22 @@ class Improvement:
             if not same.all():
                 value = np.where(same, -np.inf, value)
         return value
+
+    def _followed(self, centre: np.ndarray) -> np.ndarray:
+        """``search="cma"``: the offspring of the highest expected improvement seen by a
+        CMA-ES from ``centre`` with step σ_t, over ⌊budget / CMA_POPSIZE⌋ generations
+        (at least one) of CMA_POPSIZE; one practically the same as a treatment shown
+        ranks below every other."""
+        search = CMAES(centre, self.sigma, self._rng, popsize=CMA_POPSIZE)
+        best_value, best = -np.inf, centre
+        for _ in range(max(1, self.config.budget // CMA_POPSIZE)):
+            kids = search.ask()
+            value = self._improvement(kids)
+            k = int(np.argmax(value))
+            if value[k] > best_value:
+                best_value, best = value[k], kids[k]
+            search.tell(kids, -np.maximum(value, np.finfo(float).min))
+        return best
 
     def _best_features(self, env) -> np.ndarray:
         """The best's features on ``env``: the stored ones on the shown patients, else

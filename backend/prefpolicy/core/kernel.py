@@ -38,8 +38,9 @@ BLOCK_LANES = 4096
 # Threads that share a rollout's blocks: the machine's cores, at most 2 unless set.
 THREADS = max(1, min(int(os.environ.get("PREFPOLICY_KERNEL_THREADS", "2")),
                      os.cpu_count() or 1))
-# A rollout smaller than this runs on the calling thread alone.
-_THREADED_LANES = 2 * BLOCK_LANES
+# A rollout smaller than this runs on the calling thread alone: one patient's 4,400
+# offspring are shared, a handful of policies are not worth a thread's hand-off.
+_THREADED_LANES = 2048
 
 _POOL: ThreadPoolExecutor | None = None
 

@@ -322,6 +322,9 @@ class Learner(Saving, Advice, Improvement):
     def _self_train(self) -> None:
         cfg = self.config
         centre = self._params[self.best]
+        if cfg.method == "ppl-ei" and cfg.search == "cma":
+            self._append(self._followed(centre)[None])
+            return
         if cfg.method == "ppl-ei":
             n = cfg.budget
             wide = int(round(cfg.restart_share * n))
