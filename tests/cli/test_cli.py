@@ -188,6 +188,8 @@ def test_bench_quick_writes_every_figure_to_json_and_markdown(tmp_path):
     assert [r["patients"] for r in results["cohort"]] == [1, 4]
     assert all(r["ratio_to_plain"] > 0 and r["fast_ratio_to_plain"] > 0
                for r in results["cohort"])
+    (new_cohort,) = results["new_cohort"]
+    assert new_cohort["patients"] == 4 and new_cohort["sample"] > 0 and new_cohort["cma"] > 0
     kernel = results["kernel"]
     assert [r["patients"] for r in kernel] == [1, 4]
     assert all(r["numpy_ns"] > 0 and r["kernel_ratio"] > 0 and r["offspring_ratio"] > 0
@@ -198,6 +200,7 @@ def test_bench_quick_writes_every_figure_to_json_and_markdown(tmp_path):
     for heading in ("## Simulator", "## One expert call", "## REST API: answer",
                     "concurrent clients", "## `prefpolicy reproduce`", "load average",
                     "## Credentials", "## One expert call with a cohort", "## Session storage",
+                    "## One expert call of a new cohort session",
                     "## RankSVM fit of problem (P)", "matrix product at",
                     "## The compiled rollout against numpy", "call × plain rollout",
                     "fast × plain rollout", "fast offspring"):

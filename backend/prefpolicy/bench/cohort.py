@@ -11,6 +11,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ..core.defaults import NEW_COHORT_SETTINGS, NEW_SESSION_SETTINGS
 from ..core.experts import OracleExpert
 from ..core.learner import Learner, LearnerConfig
 from ..core.policy import random_params
@@ -31,11 +32,7 @@ def cohort_calls(sizes: Sequence[int] = COHORT_SIZES, method: str = "ppl-ei", ca
         for rollout in ("exact", "fast") if method == "ppl-ei" else ("exact",):
             config = LearnerConfig(method=method, query_mode="archive", rollout=rollout,
                                    cohort={} if n == 1 else {"size": int(n)})
-            learner, oracle = Learner(config, seed=0), OracleExpert()
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                while learner.n_calls < calls:
-                    learner.tell(oracle.answer(learner.ask()))
+            learner = _grown(config, calls)
             measured = measure_iteration(method, calls, learner.state_dict(), repeats)
             if row is None:
                 row = measured
@@ -58,6 +55,55 @@ def cohort_calls(sizes: Sequence[int] = COHORT_SIZES, method: str = "ppl-ei", ca
         row["seconds_per_patient"] = per_patient
         row["per_patient_ratio"] = per_patient / first if first > 0 else None
     return rows
+
+
+def _grown(config: LearnerConfig, calls: int) -> Learner:
+    learner, oracle = Learner(config, seed=0), OracleExpert()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        while learner.n_calls < calls:
+            learner.tell(oracle.answer(learner.ask()))
+    return learner
+
+
+def new_cohort_calls(sizes: Sequence[int] = (16, 64), calls: int = 10, repeats: int = 3,
+                     progress=None) -> list[dict]:
+    """One expert call of a new ppl-ei session on a drawn cohort of each size (archive
+    mode, the settings the service gives it), and the same call with the self-training's
+    other search, from a session grown the same way."""
+    settings = {**NEW_SESSION_SETTINGS["ppl-ei"], **NEW_COHORT_SETTINGS["ppl-ei"]}
+    rows = []
+    for n in sizes:
+        row = {"patients": int(n), "simulate": settings.get("simulate")}
+        for search in (settings.get("search", "sample"), "sample", "cma"):
+            if search in row:
+                continue
+            config = LearnerConfig(method="ppl-ei", query_mode="archive",
+                                   cohort={"size": int(n)}, **{**settings, "search": search})
+            learner = _grown(config, calls)
+            row[search] = measure_iteration("ppl-ei", calls, learner.state_dict(),
+                                            repeats)["seconds"]
+            row.setdefault("default", search)
+        rows.append(row)
+        if progress:
+            progress(f"a new cohort session with {n} patients: "
+                     f"{row[row['default']] * 1e3:.1f} ms per call")
+    return rows
+
+
+def new_cohort_markdown(rows: Sequence[dict]) -> str:
+    lines = ["A new ppl-ei session on a drawn cohort (the service's settings for one: J_t on "
+             f"each patient's peak, the offspring scored on {rows[0]['simulate']} patients "
+             "simulated apart, search "
+             f"\"{rows[0]['default']}\"), one call in archive mode after 10 policies, median "
+             "of the repeats from the same state; and the same call with the self-training's "
+             "other search.", "",
+             "| patients shown | search=\"sample\", ms | search=\"cma\", ms | cma × sample |",
+             "|---:|---:|---:|---:|"]
+    for row in rows:
+        lines.append(f"| {row['patients']} | {row['sample'] * 1e3:,.1f} | "
+                     f"{row['cma'] * 1e3:,.1f} | {row['cma'] / row['sample']:.2f} |")
+    return "\n".join(lines)
 
 
 def markdown(rows: Sequence[dict]) -> str:

@@ -260,6 +260,11 @@ def markdown(results: dict) -> str:
 
         lines += ["", "## One expert call with a cohort of n patients", "",
                   cohort_table(results["cohort"])]
+    if results.get("new_cohort"):
+        from .cohort import new_cohort_markdown
+
+        lines += ["", "## One expert call of a new cohort session", "",
+                  new_cohort_markdown(results["new_cohort"])]
     if results.get("kernel"):
         from .kernel import markdown as kernel_table
 

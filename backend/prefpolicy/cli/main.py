@@ -300,12 +300,16 @@ def bench(
     mark("fit")
     results["fit"] = ranking_fit((10, 20) if quick else (50, 200, 400), repeats=repeats)
     if cohort:
-        from ..bench.cohort import cohort_calls
+        from ..bench.cohort import cohort_calls, new_cohort_calls
 
         say("cohorts: one expert call with 1, 16 and 64 patients …")
         mark("cohort")
         results["cohort"] = cohort_calls((1, 4) if quick else (1, 16, 64), repeats=repeats,
                                          calls=3 if quick else 10, progress=say)
+        say("a new cohort session's call, either search …")
+        results["new_cohort"] = new_cohort_calls((4,) if quick else (16, 64),
+                                                 calls=3 if quick else 10, repeats=repeats,
+                                                 progress=say)
         from ..bench.kernel import rollout_rows
 
         say("the compiled rollout against numpy, 1, 16 and 64 patients …")

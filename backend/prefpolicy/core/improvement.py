@@ -10,6 +10,7 @@ is): it reads the learner's state and the posterior, and draws nothing.
 from __future__ import annotations
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from .bayes import expected_improvement
 from .cmaes import CMAES
@@ -67,6 +68,12 @@ class Improvement:
         ranks below every other."""
         search = CMAES(centre, self.sigma, self._rng, popsize=CMA_POPSIZE)
         best_value, best = -np.inf, centre
+        # BLAS on one thread: a 41 × 41 eigendecomposition a generation is far faster
+        # than the hand-offs to the BLAS's threads while the rollout's are busy.
+        with threadpool_limits(1, user_api="blas"):
+            return self._climb(search, best_value, best)
+
+    def _climb(self, search, best_value, best):
         for _ in range(max(1, self.config.budget // CMA_POPSIZE)):
             kids = search.ask()
             value = self._improvement(kids)
