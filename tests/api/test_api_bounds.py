@@ -158,7 +158,8 @@ def test_every_learner_setting_has_a_range():
 
     numeric = {f.name for f in fields(LearnerConfig)} - {
         "method", "query_mode", "centre", "patient", "bins", "initial_params", "cohort",
-        "solver", "solver_revision", "placement", "ranking_members", "recommend", "features"}
+        "solver", "solver_revision", "placement", "ranking_members", "recommend", "features",
+        "rollout", "search"}
     assert numeric == set(bounds.SETTINGS)
     assert json.dumps(bounds.table())  # plain data
 

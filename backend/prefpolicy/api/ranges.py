@@ -4,7 +4,14 @@
 from __future__ import annotations
 
 from ..core.config import SOLVERS
-from ..core.defaults import FEATURES, PLACEMENTS, RANKING_MEMBERS, RECOMMENDS, ROLLOUTS
+from ..core.defaults import (
+    FEATURES,
+    PLACEMENTS,
+    RANKING_MEMBERS,
+    RECOMMENDS,
+    ROLLOUTS,
+    SEARCHES,
+)
 from ..core.policy import N_PARAMS
 from ..core.ranking.exact import REVISIONS
 from ..service import bounds
@@ -66,6 +73,11 @@ def settings_schema() -> dict:
         "ppl-ei: how the self-training simulates its offspring: exact (numpy's bits) or fast "
         "(the MLP's tanh vectorised, within 4 ulp of numpy's; about 3.6 times faster a "
         "policy-month where numpy's tanh is not vectorised).")
+    props["search"] = _choice(
+        "search", SEARCHES,
+        "ppl-ei: how the self-training spends its offspring: sample (all drawn around the "
+        "best at once, the paper's way) or cma (a CMA-ES from the best that follows the "
+        "expected improvement; new sessions on a drawn cohort).")
     props["solver"] = {"enum": list(SOLVERS), "title": "solver",
                        "description": "How ppl and ppl-parametric solve the RankSVM problem (P): "
                                       "exactly (the default) or with liblinear."}

@@ -19,7 +19,7 @@ import math
 
 from ..core.cohort import MAX_PATIENTS
 from ..core.config import MAX_DOSE, MIN_DOSE, LearnerConfig
-from ..core.defaults import MAX_SIMULATED
+from ..core.defaults import CMA_POPSIZE, MAX_SIMULATED
 from ..core.features import BinLayout
 from ..core.sameness import MAX_TOLERANCE
 from .errors import brief
@@ -73,6 +73,9 @@ MAX_IMPORT_SIMULATION_NS = 25_000_000_000
 SIM_NS = {"ppl-ei": 300, "ppl": 1200, "ppl-parametric": 400, "es": 400}
 # A self-training round's own cost where the centre moves: a rollout call of its own.
 ROUND_NS = 600_000
+# A generation's own cost of ppl-ei's search="cma" (CMA_POPSIZE offspring): its rollout
+# calls, expected improvement and the CMA-ES's update (docs/service.md).
+GENERATION_NS = 2_000_000
 DOSE = (MIN_DOSE, MAX_DOSE)
 # A refit of J_t, in nanoseconds of one core, as measured on archives of up to 300
 # policies that the learner grew itself under the oracle's and under a random
@@ -212,6 +215,8 @@ def proposal_ns(config: LearnerConfig) -> int:
     ns = proposal_work(config) * SIM_NS[config.method]
     if config.method in ("ppl", "ppl-parametric") and config.centre == "moving":
         ns += config.n_rounds * ROUND_NS
+    if config.method == "ppl-ei" and config.search == "cma":
+        ns += max(1, config.budget // CMA_POPSIZE) * GENERATION_NS
     return ns
 
 
