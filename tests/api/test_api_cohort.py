@@ -114,9 +114,9 @@ def test_a_cohort_whose_proposals_would_cost_too_much_is_refused_at_creation(cli
         "name": "x", "horizon": 120, "cohort": {"size": 64},
         "settings": {"rounds": 500, "offspring": 10}})
     assert response.status_code == 422
-    # A drawn cohort's offspring are scored on 64 patients simulated apart, and the 64 shown.
-    assert ("settings.simulate (64 simulated patients and the 64 shown (the tolerance's check)) "
-            "× rounds × offspring × horizon is 76,800,000") in response.json()["detail"]
+    # A drawn cohort's offspring are scored on 128 patients simulated apart, and the 64 shown.
+    assert ("settings.simulate (128 simulated patients and the 64 shown (the tolerance's check)) "
+            "× rounds × offspring × horizon is 115,200,000") in response.json()["detail"]
     response = client.post("/api/sessions", json={
         "name": "x", "horizon": 120, "cohort": {"size": 64},
         "settings": {"rounds": 500, "offspring": 10, "simulate": None}})

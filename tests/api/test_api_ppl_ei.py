@@ -38,8 +38,10 @@ def test_the_stored_config_writes_out_the_method_defaults(client):
     assert created["config"]["rounds"] == 3200 and created["config"]["prior_scale"] == 3.0
     cohort = client.post("/api/sessions", json={"name": "cohort", "cohort": {"size": 4}}).json()
     assert cohort["config"]["rounds"] == 400
-    # A drawn cohort: J_t on each patient's peak, offspring scored on 64 patients drawn apart.
-    assert (cohort["config"]["features"], cohort["config"]["simulate"]) == ("peaks", 64)
+    # A drawn cohort: J_t on each patient's peak, offspring scored on 128 patients drawn apart
+    assert (cohort["config"]["features"], cohort["config"]["simulate"]) == ("peaks", 128)
+    # ... and searched for by a CMA-ES; one patient's offspring are sampled.
+    assert (cohort["config"]["search"], created["config"]["search"]) == ("cma", "sample")
     given = client.post("/api/sessions", json={"name": "given",
                                                "cohort": {"patients": [{}, {}]}}).json()
     assert (given["config"]["features"], given["config"]["simulate"]) == ("visitation", None)

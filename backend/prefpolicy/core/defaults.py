@@ -67,10 +67,9 @@ DEFAULT_ROUNDS = {"ppl": 20, "ppl-parametric": 20, "es": 20, "ppl-ei": 400}
 # offspring is simulated on each of its patients.
 NEW_SESSION_ROUNDS = {"ppl-ei": 3200}
 # What new ppl-ei sessions on a drawn cohort use besides (docs/population.md): J_t on
-# each patient's peak, and the offspring scored on 64 patients drawn apart from the
-# shown ones (41 runs of 60 calls on cohorts of 16: 4.087 on 1000 held-out patients,
-# against 4.226 on μ and the shown cohort; the worst patient 8.212 against 8.257).
-NEW_COHORT_SETTINGS = {"ppl-ei": {"features": "peaks", "simulate": 64}}
+# each patient's peak, the offspring scored on 128 patients drawn apart from the shown
+# ones, and searched for by a CMA-ES that follows the expected improvement.
+NEW_COHORT_SETTINGS = {"ppl-ei": {"features": "peaks", "simulate": 128, "search": "cma"}}
 # The paper's "σ = 10⁻³" for PPL-Parametric read as a kernel width:
 # γ = 1/(2σ²).  A documented setting (``gamma=PAPER_GAMMA``), not the default.
 PAPER_GAMMA = 5e5

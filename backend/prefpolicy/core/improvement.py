@@ -4,7 +4,8 @@ the session simulates apart, and which of them are practically the same as a tre
 shown already; and (``search="cma"``) the CMA-ES that follows it.
 
 A mixin of :class:`~prefpolicy.core.learner.Learner` (as :mod:`~prefpolicy.core.advice`
-is): it reads the learner's state and the posterior, and draws nothing.
+is): it reads the learner's state and the posterior; only the CMA-ES draws, from the
+learner's generator.
 """
 
 from __future__ import annotations
@@ -67,13 +68,13 @@ class Improvement:
         (at least one) of CMA_POPSIZE; one practically the same as a treatment shown
         ranks below every other."""
         search = CMAES(centre, self.sigma, self._rng, popsize=CMA_POPSIZE)
-        best_value, best = -np.inf, centre
         # BLAS on one thread: a 41 × 41 eigendecomposition a generation is far faster
         # than the hand-offs to the BLAS's threads while the rollout's are busy.
         with threadpool_limits(1, user_api="blas"):
-            return self._climb(search, best_value, best)
+            return self._climb(search, centre)
 
-    def _climb(self, search, best_value, best):
+    def _climb(self, search: CMAES, best: np.ndarray) -> np.ndarray:
+        best_value = -np.inf
         for _ in range(max(1, self.config.budget // CMA_POPSIZE)):
             kids = search.ask()
             value = self._improvement(kids)
