@@ -37,7 +37,8 @@ MAX_SIMULATED = 256
 # not show the worst treatment every time; a treatment practically the same as one shown
 # is not proposed; the recommendation weighs every answer, so that an expert who errs
 # does not get a worse one as answers accumulate; the offspring simulated with the
-# vectorised tanh, docs/architecture.md: a call on a cohort 2.2 × faster).
+# vectorised tanh, docs/architecture.md: a call on a cohort 2.2 × faster on a processor
+# without 512-bit vectors, slower on one with them; one patient's 41 runs the same).
 NEW_SESSION_SETTINGS = {"ppl-ei": {"placement": "confirm", "ranking_members": "top",
                                    "tolerance": TOLERANCE, "recommend": "evidence",
                                    "rollout": "fast"}}
