@@ -73,10 +73,15 @@ def test_a_session_with_the_widest_settings_can_be_answered(client):
 def test_auto_is_held_to_the_work_of_one_request(client):
     # Three patients × 40,000 offspring × 120 months: one proposal fits in a request, two
     # do not; auto gives the one answer and says why it stopped, as for a refit.
-    settings = {"rounds": 3636, "offspring": 11, "simulate": None}  # the 3 shown only
+    # The 3 shown only, all the offspring sampled at once (a CMA-ES adds its generations).
+    settings = {"rounds": 3636, "offspring": 11, "simulate": None, "search": "sample"}
     sid = make_session(client, horizon=120, cohort={"size": 3}, settings=settings)["id"]
     config = LearnerConfig(patient={"horizon": 120}, cohort={"size": 3}, **settings)
     assert bounds.max_proposals(config) == 1
+    # A CMA-ES spends the same offspring in 909 generations of 44, each priced besides.
+    cma = LearnerConfig(patient={"horizon": 120}, cohort={"size": 3}, **{**settings,
+                                                                       "search": "cma"})
+    assert bounds.proposal_ns(cma) - bounds.proposal_ns(config) == 909 * bounds.GENERATION_NS
     response = client.post(f"/api/sessions/{sid}/auto", json={"n": 5})
     assert response.status_code == 200, response.text
     assert response.json()["n_answers"] == 1
