@@ -11,7 +11,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ..core.defaults import NEW_COHORT_SETTINGS, NEW_SESSION_SETTINGS
+from ..core.defaults import NEW_COHORT_SETTINGS, NEW_SESSION_SETTINGS, SEARCHES
 from ..core.experts import OracleExpert
 from ..core.learner import Learner, LearnerConfig
 from ..core.policy import random_params
@@ -74,16 +74,14 @@ def new_cohort_calls(sizes: Sequence[int] = (16, 64), calls: int = 10, repeats: 
     settings = {**NEW_SESSION_SETTINGS["ppl-ei"], **NEW_COHORT_SETTINGS["ppl-ei"]}
     rows = []
     for n in sizes:
-        row = {"patients": int(n), "simulate": settings.get("simulate")}
-        for search in (settings.get("search", "sample"), "sample", "cma"):
-            if search in row:
-                continue
+        row = {"patients": int(n), "simulate": settings.get("simulate"),
+               "default": settings.get("search", "sample")}
+        for search in SEARCHES:
             config = LearnerConfig(method="ppl-ei", query_mode="archive",
                                    cohort={"size": int(n)}, **{**settings, "search": search})
             learner = _grown(config, calls)
             row[search] = measure_iteration("ppl-ei", calls, learner.state_dict(),
                                             repeats)["seconds"]
-            row.setdefault("default", search)
         rows.append(row)
         if progress:
             progress(f"a new cohort session with {n} patients: "

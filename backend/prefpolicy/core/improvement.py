@@ -20,12 +20,19 @@ from .features import peak_levels
 from .sameness import figures, peak_figures, peaks_close, practically_same
 
 
+def cma_generations(budget: int) -> int:
+    """Generations of ``search="cma"`` for a proposal of ``budget`` offspring:
+    ⌊budget / CMA_POPSIZE⌋, at least one."""
+    return max(1, budget // CMA_POPSIZE)
+
+
 class Improvement:
     """The offspring's values of :class:`~prefpolicy.core.learner.Learner`'s ``ppl-ei``."""
 
-    def _improvement(self, kids: np.ndarray) -> np.ndarray:
+    def _improvement(self, kids: np.ndarray, known=None) -> np.ndarray:
         """``ppl-ei``: each offspring's expected improvement over the best, −inf where
-        its treatment is practically the same as one shown (unless all are).
+        its treatment is practically the same as one shown (unless all are; ``known``:
+        :meth:`_known`, when a search scores many generations against the same archive).
 
         Scored on the patients the self-training simulates (``simulate``, else the shown
         ones) and compared with the best's treatment of them; computed from the compiled
@@ -57,7 +64,7 @@ class Improvement:
                 run = kernel.rollout(self.env, kids, path=False, peaks=True, fast=fast)
             shown = self.env.cohort_size
             peaks = peak_figures(run.peaks, shown or 1, shown is not None)
-            same = self._shown_already(kids, peaks, tol)
+            same = self._shown_already(kids, peaks, tol, known or self._known())
             if not same.all():
                 value = np.where(same, -np.inf, value)
         return value
@@ -68,20 +75,18 @@ class Improvement:
         (at least one) of CMA_POPSIZE; one practically the same as a treatment shown
         ranks below every other."""
         search = CMAES(centre, self.sigma, self._rng, popsize=CMA_POPSIZE)
+        known = self._known() if self.config.tolerance is not None else None
+        best, best_value = centre, -np.inf
         # BLAS on one thread: a 41 × 41 eigendecomposition a generation is far faster
         # than the hand-offs to the BLAS's threads while the rollout's are busy.
         with threadpool_limits(1, user_api="blas"):
-            return self._climb(search, centre)
-
-    def _climb(self, search: CMAES, best: np.ndarray) -> np.ndarray:
-        best_value = -np.inf
-        for _ in range(max(1, self.config.budget // CMA_POPSIZE)):
-            kids = search.ask()
-            value = self._improvement(kids)
-            k = int(np.argmax(value))
-            if value[k] > best_value:
-                best_value, best = value[k], kids[k]
-            search.tell(kids, -np.maximum(value, np.finfo(float).min))
+            for _ in range(cma_generations(self.config.budget)):
+                kids = search.ask()
+                value = self._improvement(kids, known)
+                k = int(np.argmax(value))
+                if value[k] > best_value:
+                    best_value, best = value[k], kids[k]
+                search.tell(kids, -np.maximum(value, np.finfo(float).min))
         return best
 
     def _best_features(self, env) -> np.ndarray:
@@ -94,12 +99,19 @@ class Improvement:
             self._simulated_best = (self.best, self._featurize(theta, env.rollout(theta))[0])
         return self._simulated_best[1]
 
-    def _shown_already(self, kids: np.ndarray, peaks, tol: float) -> np.ndarray:
-        """Which offspring are practically the same as a treatment shown: the peaks
-        first, then, for the few whose peaks match one, their whole treatments."""
+    def _known(self):
+        """The treatments shown (the archive's) and their peak figures."""
         known = self.treatments(range(self._n_archive))
-        rows = np.flatnonzero(peaks_close(peaks, figures(known)[:2], tol).any(axis=1))
+        return known, figures(known)[:2]
+
+    def _shown_already(self, kids: np.ndarray, peaks, tol: float, known) -> np.ndarray:
+        """Which offspring are practically the same as a treatment shown, ``known``
+        (:meth:`_known`): the peaks first, then, for the few whose peaks match one, their
+        whole treatments."""
+        treatments, known_peaks = known
+        rows = np.flatnonzero(peaks_close(peaks, known_peaks, tol).any(axis=1))
         same = np.zeros(len(kids), dtype=bool)
         if len(rows):
-            same[rows] = practically_same(self.env.rollout(kids[rows]), known, tol).any(axis=1)
+            same[rows] = practically_same(self.env.rollout(kids[rows]), treatments,
+                                          tol).any(axis=1)
         return same

@@ -19,8 +19,9 @@ import math
 
 from ..core.cohort import MAX_PATIENTS
 from ..core.config import MAX_DOSE, MIN_DOSE, LearnerConfig
-from ..core.defaults import CMA_POPSIZE, MAX_SIMULATED
+from ..core.defaults import MAX_SIMULATED
 from ..core.features import BinLayout
+from ..core.improvement import cma_generations
 from ..core.sameness import MAX_TOLERANCE
 from .errors import brief
 
@@ -216,7 +217,7 @@ def proposal_ns(config: LearnerConfig) -> int:
     if config.method in ("ppl", "ppl-parametric") and config.centre == "moving":
         ns += config.n_rounds * ROUND_NS
     if config.method == "ppl-ei" and config.search == "cma":
-        ns += max(1, config.budget // CMA_POPSIZE) * GENERATION_NS
+        ns += cma_generations(config.budget) * GENERATION_NS
     return ns
 
 
