@@ -36,7 +36,6 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 
 import numpy as np
-from sklearn.metrics.pairwise import rbf_kernel
 
 from . import queries
 from .advice import Advice
@@ -50,6 +49,7 @@ from .policy import N_PARAMS
 from .preferences import AnswerError, PreferenceGraph, Ranking, linear_extension, normalize_ranking
 from .queries import Query
 from .ranking.estimators import KernelRankSVM, LinearRankSVM
+from .ranking.gram import rbf_kernel
 from .sameness import practically_same
 from .saving import FULL_STATE_VERSION, STATE_VERSION, Saving
 

@@ -15,12 +15,12 @@ import numpy as np
 from scipy import linalg
 from sklearn.base import BaseEstimator
 from sklearn.exceptions import ConvergenceWarning
-from sklearn.metrics.pairwise import rbf_kernel
 from sklearn.svm import LinearSVC
 from threadpoolctl import ThreadpoolController
 
 from .base import SOLVERS, RankerMixin, pairs_from_levels
 from .exact import solve_exact
+from .gram import rbf_kernel
 from .rows import distinct_pairs
 
 __all__ = ["LinearRankSVM", "KernelRankSVM", "pairs_from_levels", "SOLVERS"]

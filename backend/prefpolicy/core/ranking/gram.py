@@ -1,0 +1,32 @@
+"""The RBF kernel of ppl-parametric's RankSVM and utility, without the input checks.
+
+:func:`rbf_kernel` does scikit-learn's arithmetic (``sklearn.metrics.pairwise.rbf_kernel``
+on float64 arrays) step for step, so its bits are the same (tested); on the archive's
+small matrices scikit-learn's checks of its inputs cost more than the kernel itself.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["rbf_kernel"]
+
+
+def rbf_kernel(X: np.ndarray, Y: np.ndarray | None = None, *, gamma: float) -> np.ndarray:
+    """exp(−gamma ‖x − y‖²) for every row x of ``X`` and y of ``Y`` (``X`` when None),
+    the squared distances as −2 x·y + ‖x‖² + ‖y‖², at least 0, and 0 on the diagonal
+    of ``X`` with itself."""
+    X = np.asarray(X, dtype=np.float64)
+    same = Y is None
+    Y = X if same else np.asarray(Y, dtype=np.float64)
+    xx = np.einsum("ij,ij->i", X, X)[:, None]
+    yy = xx.T if same else np.einsum("ij,ij->i", Y, Y)[None, :]
+    K = -2 * (X @ Y.T)
+    K += xx
+    K += yy
+    np.maximum(K, 0, out=K)
+    if same:
+        np.fill_diagonal(K, 0)
+    K *= -gamma
+    np.exp(K, out=K)
+    return K
