@@ -187,6 +187,7 @@ def test_bench_quick_writes_every_figure_to_json_and_markdown(tmp_path):
         (10, "exact"), (10, "liblinear"), (20, "exact"), (20, "liblinear")}
     assert [r["patients"] for r in results["cohort"]] == [1, 4]
     assert all(r["ratio_to_plain"] > 0 and r["fast_ratio_to_plain"] > 0
+               and 0 < r["draws_seconds"] and r["draws_ratio_to_plain"] > 0
                for r in results["cohort"])
     (new_cohort,) = results["new_cohort"]
     assert new_cohort["patients"] == 4 and new_cohort["sample"] > 0 and new_cohort["cma"] > 0
@@ -203,7 +204,7 @@ def test_bench_quick_writes_every_figure_to_json_and_markdown(tmp_path):
                     "## One expert call of a new cohort session",
                     "## RankSVM fit of problem (P)", "matrix product at",
                     "## The compiled rollout against numpy", "call × plain rollout",
-                    "fast × plain rollout", "fast offspring"):
+                    "fast × plain rollout", "fast offspring", "draws × plain rollout"):
         assert heading in table
     assert "| ppl | 5 |" in table
 

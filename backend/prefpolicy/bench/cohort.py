@@ -14,7 +14,7 @@ import numpy as np
 from ..core.defaults import NEW_COHORT_SETTINGS, NEW_SESSION_SETTINGS, SEARCHES
 from ..core.experts import OracleExpert
 from ..core.learner import Learner, LearnerConfig
-from ..core.policy import random_params
+from ..core.policy import N_PARAMS, random_params
 from .timing import measure_iteration, median_seconds
 
 COHORT_SIZES = (1, 16, 64)
@@ -44,6 +44,11 @@ def cohort_calls(sizes: Sequence[int] = COHORT_SIZES, method: str = "ppl-ei", ca
         row["plain_rollout_seconds"] = median_seconds(
             lambda: learner.env.rollout_numpy(theta), repeats)
         row["ratio_to_plain"] = row["seconds"] / row["plain_rollout_seconds"]
+        # ppl-ei's normal draws of its offspring, which the bit-for-bit rule fixes.
+        rng = np.random.default_rng(0)
+        row["draws_seconds"] = median_seconds(
+            lambda: rng.standard_normal((config.budget, N_PARAMS)), repeats)
+        row["draws_ratio_to_plain"] = row["draws_seconds"] / row["plain_rollout_seconds"]
         if "fast_seconds" in row:
             row["fast_ratio_to_plain"] = row["fast_seconds"] / row["plain_rollout_seconds"]
         rows.append(row)
@@ -111,11 +116,13 @@ def markdown(rows: Sequence[dict]) -> str:
              "is numpy's rollout of as many random policies as the call's offspring on the "
              "same patients, in the same process: what the call would cost if it only "
              "simulated, month by month in numpy.  \"Fast\": the same call with "
-             "rollout=\"fast\" (the vectorised tanh, new sessions' setting).", "",
+             "rollout=\"fast\" (the vectorised tanh, new sessions' setting).  \"Draws\": "
+             "the offspring's normal draws alone (numpy's generator, part of every call: a "
+             "session's bits depend on them).", "",
              "| patients | ms per call | ms per patient | per patient, × one patient's "
              "| plain rollout, ms | call × plain rollout | fast, ms per call "
-             "| fast × plain rollout |",
-             "|---:|---:|---:|---:|---:|---:|---:|---:|"]
+             "| fast × plain rollout | draws, ms | draws × plain rollout |",
+             "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for row in rows:
         ratio = "–" if row["per_patient_ratio"] is None else f"{row['per_patient_ratio']:.2f}"
         plain = row.get("plain_rollout_seconds")
@@ -124,7 +131,10 @@ def markdown(rows: Sequence[dict]) -> str:
         fast = row.get("fast_seconds")
         fast_cells = ("– | –" if fast is None or plain is None else
                       f"{fast * 1e3:,.1f} | {row['fast_ratio_to_plain']:.3f}")
+        draws = row.get("draws_seconds")
+        draw_cells = ("– | –" if draws is None or plain is None else
+                      f"{draws * 1e3:,.2f} | {row['draws_ratio_to_plain']:.3f}")
         lines.append(f"| {row['patients']} | {row['seconds'] * 1e3:,.1f} | "
                      f"{row['seconds_per_patient'] * 1e3:,.2f} | {ratio} | {plain_cells} | "
-                     f"{fast_cells} |")
+                     f"{fast_cells} | {draw_cells} |")
     return "\n".join(lines)
