@@ -13,6 +13,7 @@ def test_the_kernel_of_rows_with_themselves_is_scikit_learns_bit_for_bit(shape, 
     X = np.random.default_rng(shape[0]).normal(size=shape) * 3
     ours = rbf_kernel(X, gamma=gamma)
     assert np.array_equal(ours, sklearn_rbf(X, gamma=gamma))
+    assert np.array_equal(rbf_kernel(X, X, gamma=gamma), sklearn_rbf(X, X, gamma=gamma))
     assert np.array_equal(np.diag(ours), np.ones(shape[0]))
 
 

@@ -15,9 +15,9 @@ __all__ = ["rbf_kernel"]
 def rbf_kernel(X: np.ndarray, Y: np.ndarray | None = None, *, gamma: float) -> np.ndarray:
     """exp(−gamma ‖x − y‖²) for every row x of ``X`` and y of ``Y`` (``X`` when None),
     the squared distances as −2 x·y + ‖x‖² + ‖y‖², at least 0, and 0 on the diagonal
-    of ``X`` with itself."""
+    when ``Y`` is None or ``X`` itself."""
+    same = Y is None or Y is X  # scikit-learn's test, the same object
     X = np.asarray(X, dtype=np.float64)
-    same = Y is None
     Y = X if same else np.asarray(Y, dtype=np.float64)
     xx = np.einsum("ij,ij->i", X, X)[:, None]
     yy = xx.T if same else np.einsum("ij,ij->i", Y, Y)[None, :]
