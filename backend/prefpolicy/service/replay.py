@@ -82,7 +82,10 @@ def in_words(divergence: Mapping) -> str:
     else:
         detail = what
     return (f"This file does not reproduce its session at query {seq}: {detail}. It was "
-            f"changed after export, or is not an export of this program.")
+            f"changed after export, is not an export of this program, or was recorded on "
+            f"a processor whose vector instructions give numpy's functions other last bits "
+            f"(a session replays bit for bit on the kind of processor and the library "
+            f"versions it was recorded with).")
 
 
 def _divergence(seq: int, what: str, expected, got) -> dict:
