@@ -5,6 +5,7 @@ import io
 import json
 import sqlite3
 
+import numpy as np
 import pytest
 from factories import answer_open, make_client, make_session, state_of, worst_first
 
@@ -192,3 +193,23 @@ def test_replay_finds_the_first_divergence(tmp_path, client):
     assert replay["divergence"]["seq"] == first_shown
     assert replay["divergence"]["what"] == "parameters of policy 4"
     assert replay["divergence"]["expected"] == params
+
+
+def test_an_export_records_what_its_bits_depend_on_and_a_refusal_names_a_difference(client):
+    # numpy's tanh gives other last bits on other vector instructions: a file that does
+    # not reproduce says where it was recorded, if that is not where it is imported.
+    doc = client.get(f"/api/sessions/{played(client)}/export").json()
+    here = doc["numerics"]
+    assert here["numpy"] == np.__version__
+    assert isinstance(here["vector_instructions"], list)
+    tampered_params(doc)
+    same = client.post("/api/sessions/import", json=doc).json()["detail"]
+    assert "treatment 3 differs" in same and "It was recorded on" not in same
+    doc["numerics"] = {"numpy": "1.26.4", "vector_instructions": ["AVX512_SKX"]}
+    other = client.post("/api/sessions/import", json=doc).json()["detail"]
+    assert "It was recorded on numpy 1.26.4 with AVX512_SKX; this server runs numpy " \
+           f"{np.__version__}" in other
+    # A file from before the record (or without it) imports as before.
+    fine = client.get(f"/api/sessions/{played(client)}/export").json()
+    del fine["numerics"]
+    assert client.post("/api/sessions/import", json=fine).status_code == 201

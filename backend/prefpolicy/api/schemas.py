@@ -330,6 +330,13 @@ class ExportAnswer(Exported):
     note: Note | None = None
 
 
+class ExportNumerics(Exported):
+    numpy: str = Field(max_length=50, description="numpy's version.")
+    vector_instructions: list[Annotated[str, Field(max_length=50)]] | None = Field(
+        None, max_length=20, description="The vector instructions numpy's functions dispatched "
+                                   "to (none: its baseline; null: not known).")
+
+
 class ExportDoc(Exported):
     """A whole session: enough to rebuild it and check that its log reproduces it.
 
@@ -349,6 +356,9 @@ class ExportDoc(Exported):
     format: Literal["prefpolicy-session"]
     version: Literal[1]
     exported_at: AwareDatetime | None = None
+    numerics: ExportNumerics | None = Field(
+        None, description="What the session's bits depend on beyond its log, where it was "
+                          "exported; an import that does not reproduce names a difference.")
     session: ExportSession
     policies: list[ExportPolicy]
     queries: list[ExportQuery] = Field(description="Every query, the open one last.")

@@ -30,7 +30,7 @@ from .records import (
     utilities,
     write_record,
 )
-from .replay import in_words, rerun
+from .replay import in_words, numerics, rerun
 from .views import display_of, policy_view, session_view
 
 EXPORT_FORMAT = "prefpolicy-session"
@@ -127,6 +127,7 @@ class Exchange:
                    for k in range(len(answers) + 1)]
         return {
             "format": EXPORT_FORMAT, "version": EXPORT_VERSION, "exported_at": utcnow(),
+            "numerics": numerics(),
             "session": {"id": row.id, "name": row.name, "created_at": row.created_at,
                         "seed": row.seed, "config": row.config, "expert": row.expert,
                         "display": display_of(row)},
@@ -228,7 +229,7 @@ class Exchange:
                 divergence = rerun(config, seed, answers, [q["policies"] for q in queries],
                                    exported.get, learner=learner, on_answer=tell)
         if divergence is not None:
-            raise Invalid(in_words(divergence))
+            raise Invalid(in_words(divergence, data.get("numerics")))
         with self.db.write() as repo:
             row = repo.add_session(id=new_session_id(), owner_id=repo.ensure_user(user),
                                    name=copy_name(meta["name"]), config=config.to_dict(),

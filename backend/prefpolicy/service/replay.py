@@ -67,8 +67,35 @@ def rerun(config: LearnerConfig, seed: int, answers: Sequence[Mapping],
     return None
 
 
-def in_words(divergence: Mapping) -> str:
-    """Why an export does not reproduce, for the person who imports it."""
+def numerics() -> dict:
+    """What a session's bits depend on beyond its log: numpy's version and the vector
+    instructions its functions dispatch to here (its tanh gives other last bits on
+    others, docs/architecture.md). Recorded in an export, named when an import fails."""
+    try:
+        from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+        found = [target for target in __cpu_dispatch__ if __cpu_features__.get(target)]
+    except ImportError:  # a numpy that does not say
+        found = None
+    return {"numpy": np.__version__, "vector_instructions": found}
+
+
+def _platform_words(recorded: Mapping) -> str:
+    here = numerics()
+    if not isinstance(recorded, Mapping) or not recorded or dict(recorded) == here:
+        return ""
+
+    def said(record: Mapping) -> str:
+        found = record.get("vector_instructions")
+        found = ("vector instructions not known" if found is None else
+                 ", ".join(map(str, found)) if found else "its baseline")
+        return f"numpy {record.get('numpy', '?')} with {found}"
+
+    return f" It was recorded on {said(recorded)}; this server runs {said(here)}."
+
+
+def in_words(divergence: Mapping, recorded: Mapping | None = None) -> str:
+    """Why an export does not reproduce, for the person who imports it; ``recorded``:
+    the export's :func:`numerics`, named where it differs from this server's."""
     what, seq = divergence["what"], divergence["seq"]
     if what.startswith("parameters of policy "):
         detail = f"treatment {what.removeprefix('parameters of policy ')} differs from what " \
@@ -85,7 +112,7 @@ def in_words(divergence: Mapping) -> str:
             f"changed after export, is not an export of this program, or was recorded on "
             f"a processor whose vector instructions give numpy's functions other last bits "
             f"(a session replays bit for bit on the kind of processor and the library "
-            f"versions it was recorded with).")
+            f"versions it was recorded with).{_platform_words(recorded or {})}")
 
 
 def _divergence(seq: int, what: str, expected, got) -> dict:
