@@ -79,7 +79,8 @@ def numerics() -> dict:
     return {"numpy": np.__version__, "vector_instructions": found}
 
 
-def _platform_words(recorded: Mapping) -> str:
+def _platform_words(recorded: Mapping | None) -> str:
+    """The export's numerics beside this server's, where they differ (else nothing)."""
     here = numerics()
     if not isinstance(recorded, Mapping) or not recorded or dict(recorded) == here:
         return ""
@@ -112,7 +113,7 @@ def in_words(divergence: Mapping, recorded: Mapping | None = None) -> str:
             f"changed after export, is not an export of this program, or was recorded on "
             f"a processor whose vector instructions give numpy's functions other last bits "
             f"(a session replays bit for bit on the kind of processor and the library "
-            f"versions it was recorded with).{_platform_words(recorded or {})}")
+            f"versions it was recorded with).{_platform_words(recorded)}")
 
 
 def _divergence(seq: int, what: str, expected, got) -> dict:
