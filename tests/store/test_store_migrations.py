@@ -29,7 +29,7 @@ def test_upgrade_twice_is_harmless(tmp_path):
     db = Database(url)
     assert set(inspect(db.engine).get_table_names()) == \
         {"alembic_version", "users", "sessions", "answers", "policies", "snapshots",
-         "tokens", "login_failures"}
+         "tokens", "login_failures", "jobs", "idempotency_keys"}
     db.dispose()
 
 

@@ -6,8 +6,11 @@ re-running the log (``GET /api/sessions/{id}/replay`` checks that they agree).
 
 Numbering shared by the tables of one session:
 
-* an answer's ``seq`` is its position in the log, 0, 1, …; it answers the
-  query with the same id (``query_id == seq``);
+* an answer's ``seq`` is its position in the log, 0, 1, …; its ``query_id`` is the
+  id of the query it answered.  Query ids are never reused within a session: the
+  open query's id is ``n_answers + 2 × undos`` (``SessionRow.undos``), which grows
+  with every answer and every undo, so a session that was never undone has
+  ``query_id == seq`` and a query reopened by undo gets a new id;
 * a snapshot's ``seq`` is the number of answers it includes: snapshot 0 is
   the learner as created, snapshot k + 1 the learner after answer k;
 * a policy's ``pid`` is the learner's id (order of demonstration) and
@@ -138,6 +141,11 @@ class SessionRow(Base):
     # What the pages show (survival month, reference treatment, planned answers); None
     # for a session from before they existed: the defaults.  Never read by the learner.
     display: Mapped[dict | None] = mapped_column(JSON, nullable=True)
+    # Answers undone so far (the open query's id is n_answers + 2 × undos: never reused),
+    # and the query whose answer the last undo dropped: an undo sent again for it, with
+    # nothing answered since, drops nothing.
+    undos: Mapped[int] = mapped_column(Integer, default=0, server_default="0")
+    undone_query_id: Mapped[int | None] = mapped_column(Integer, nullable=True)
 
 
 MAX_NOTE = 1000
@@ -216,3 +224,64 @@ class SnapshotRow(Base):
     # Deferred: no one loads it with a row, so rows also read from a database
     # migrated no further than 0004.
     best: Mapped[int | None] = mapped_column(Integer, nullable=True, deferred=True)
+
+
+JOB_KINDS = ("replay", "import")
+JOB_STATES = ("queued", "running", "done", "failed")
+
+
+class JobRow(Base):
+    """Long work (a replay, an import) run outside the request that asked for it.
+
+    ``state`` goes queued → running → done | failed; ``done`` of ``total`` answers
+    re-run so far.  ``payload`` is what the job needs (an import's document), dropped
+    once it has run; ``result`` what ``GET /api/jobs/{id}`` gives when done (or the
+    error when failed).  ``worker`` and ``heartbeat_at`` say who runs it and when it
+    last said so: a running job whose worker has gone silent is failed or run again,
+    never left running.
+    """
+
+    __tablename__ = "jobs"
+    __table_args__ = (
+        CheckConstraint("kind IN (%s)" % ", ".join(f"'{k}'" for k in JOB_KINDS), name="kind"),
+        CheckConstraint("state IN (%s)" % ", ".join(f"'{s}'" for s in JOB_STATES),
+                        name="state"),
+        Index("ix_jobs_state", "state", "created_at"),
+    )
+
+    id: Mapped[str] = mapped_column(String(32), primary_key=True)
+    owner_id: Mapped[int] = mapped_column(ForeignKey("users.id", ondelete="CASCADE"), index=True)
+    kind: Mapped[str] = mapped_column(String(16))
+    # The session replayed, or the one an import created (once done).
+    session_id: Mapped[str | None] = mapped_column(String(32), nullable=True)
+    state: Mapped[str] = mapped_column(String(16), default="queued")
+    done: Mapped[int] = mapped_column(Integer, default=0)
+    total: Mapped[int] = mapped_column(Integer, default=0)
+    payload: Mapped[dict | None] = mapped_column(JSON, nullable=True)
+    result: Mapped[dict | None] = mapped_column(JSON, nullable=True)
+    attempts: Mapped[int] = mapped_column(Integer, default=0)
+    worker: Mapped[str | None] = mapped_column(String(100), nullable=True)
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+    started_at: Mapped[datetime | None] = mapped_column(UTCDateTime(), nullable=True)
+    heartbeat_at: Mapped[datetime | None] = mapped_column(UTCDateTime(), nullable=True)
+    finished_at: Mapped[datetime | None] = mapped_column(UTCDateTime(), nullable=True)
+
+
+class IdempotencyKeyRow(Base):
+    """A request sent with an ``Idempotency-Key``: the first response, kept for a day.
+
+    The same user, route and key with the same body (``digest``, the SHA-256 of its
+    canonical JSON) get ``response`` again; another body is refused.
+    """
+
+    __tablename__ = "idempotency_keys"
+    __table_args__ = (UniqueConstraint("user_id", "route", "key"),)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    user_id: Mapped[int] = mapped_column(ForeignKey("users.id", ondelete="CASCADE"))
+    route: Mapped[str] = mapped_column(String(64))
+    key: Mapped[str] = mapped_column(String(255))
+    digest: Mapped[str] = mapped_column(String(64))
+    status_code: Mapped[int] = mapped_column(Integer)
+    response: Mapped[dict] = mapped_column(JSON)  # {"body": …, "headers": {…}}
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow, index=True)
