@@ -110,7 +110,8 @@ export const api = {
   answer: (id, queryId, ranking, note = null) =>
     request("POST", `${s(id)}/answers`,
       { body: { query_id: queryId, ranking, source: "human", ...(note ? { note } : {}) } }),
-  undo: (id) => request("POST", `${s(id)}/undo`),
+  // Names the answer to drop (the last one), so that a retried undo drops nothing more.
+  undo: (id, queryId) => request("POST", `${s(id)}/undo`, { body: { query_id: queryId } }),
   auto: (id, n) => request("POST", `${s(id)}/auto`, { body: { n } }),
   history: (id) => request("GET", `${s(id)}/history`),
   policy: (id, pid) => request("GET", `${s(id)}/policies/${pid}`),

@@ -69,8 +69,9 @@ def test_query_that_is_not_open_yet_is_a_conflict(client):
     before = state_of(client, sid)
     response = post_answer(client, sid, 3, [1, 0])
     assert response.status_code == 409
-    assert "query 3 is not open" in response.json()["detail"]
+    assert "query 3 has not been asked yet" in response.json()["detail"]
     assert "the open query is 0" in response.json()["detail"]
+    assert response.json()["open_query_id"] == 0
     assert state_of(client, sid) == before
 
 
@@ -141,7 +142,8 @@ def test_malformed_json_wrong_type_and_oversized_bodies(client):
     ("get", "/export"), ("get", "/replay"), ("get", ""), ("delete", ""),
 ])
 def test_unknown_session_is_404(client, method, path):
-    kwargs = {"json": {"query_id": 0, "ranking": [1, 0]}} if path == "/answers" else {}
+    kwargs = {"json": {"query_id": 0, "ranking": [1, 0]}} if path == "/answers" else \
+        {"json": {"query_id": 0}} if path == "/undo" else {}
     if path == "/auto":
         kwargs = {"json": {"n": 1}}
     response = client.request(method, f"/api/sessions/nosuchsession{path}", **kwargs)
@@ -149,26 +151,112 @@ def test_unknown_session_is_404(client, method, path):
     assert "nosuchsession" in response.json()["detail"]
 
 
-def test_undo_reopens_exactly_the_previous_query(client):
+def undo(client, sid, query_id):
+    return client.post(f"/api/sessions/{sid}/undo", json={"query_id": query_id})
+
+
+def test_undo_reopens_exactly_the_previous_query_with_a_new_id(client):
     sid = make_session(client, query_mode="ranking")["id"]
     answer_open(client, sid)
     before = state_of(client, sid)
     query = open_query(client, sid)
     answer_open(client, sid, rank=worst_first)
-    answer_open(client, sid)
-    client.post(f"/api/sessions/{sid}/undo")
-    reopened = client.post(f"/api/sessions/{sid}/undo")
+    second = answer_open(client, sid)
+    assert undo(client, sid, second["last_query_id"]).status_code == 200
+    reopened = undo(client, sid, query["id"])
     assert reopened.status_code == 200
-    assert reopened.json() == query
+    # The same query (policies, placement, everything) under an id never used before.
+    assert reopened.json()["id"] == 5 and reopened.json()["last_query_id"] == 0
+    same = {"id", "progress"}
+    assert {k: v for k, v in reopened.json().items() if k not in same} == \
+        {k: v for k, v in query.items() if k not in same}
+    after = state_of(client, sid)
+    assert [after[k] for k in ("/utility", "/best")] == [before[k] for k in ("/utility", "/best")]
+    assert after["/history"]["entries"] == before["/history"]["entries"]
+    # The undone query is closed for good; the reopened one takes another answer.
+    stale = post_answer(client, sid, query["id"], oracle_ranking(query))
+    assert stale.status_code == 409 and stale.json()["open_query_id"] == 5
+    assert "no longer open" in stale.json()["detail"]
+    answered = post_answer(client, sid, 5, oracle_ranking(query))
+    assert answered.status_code == 200 and answered.json()["id"] == 6
+    ids = [e["query_id"] for e in client.get(f"/api/sessions/{sid}/history").json()["entries"]]
+    assert ids == [0, 5]
+
+
+def test_a_retried_undo_drops_nothing_more(client):
+    sid = make_session(client)["id"]
+    for _ in range(3):
+        last = answer_open(client, sid)
+    first = undo(client, sid, last["last_query_id"])
+    assert first.status_code == 200 and first.json()["n_answers"] == 2
+    again = undo(client, sid, last["last_query_id"])
+    assert again.status_code == 200 and again.json() == first.json()
+    assert client.get(f"/api/sessions/{sid}").json()["n_answers"] == 2
+    # Once something is answered since, the same undo is refused: it names the last.
+    answer_open(client, sid)
+    late = undo(client, sid, last["last_query_id"])
+    assert late.status_code == 409
+    assert late.json()["last_query_id"] == first.json()["id"]
+    assert f"that of query {first.json()['id']}" in late.json()["detail"]
+    assert client.get(f"/api/sessions/{sid}").json()["n_answers"] == 3
+
+
+def test_undo_of_an_answer_that_is_not_the_last_is_a_conflict(client):
+    sid = make_session(client)["id"]
+    answer_open(client, sid)
+    answer_open(client, sid)
+    before = state_of(client, sid)
+    response = undo(client, sid, 0)
+    assert response.status_code == 409
+    assert response.json()["last_query_id"] == 1 and response.json()["open_query_id"] == 2
     assert state_of(client, sid) == before
-    # Answering it differently now is allowed: the undone answer is gone.
-    assert post_answer(client, sid, query["id"], oracle_ranking(query)).status_code == 200
+
+
+@pytest.mark.parametrize("body", [None, {}, {"query_id": 0, "all": True}, {"query_id": -1}])
+def test_undo_names_its_query_or_is_refused(client, body):
+    sid = make_session(client)["id"]
+    answer_open(client, sid)
+    before = state_of(client, sid)
+    response = client.post(f"/api/sessions/{sid}/undo", json=body)
+    assert response.status_code == 422
+    assert state_of(client, sid) == before
 
 
 def test_undo_without_answers_is_a_conflict(client):
     sid = make_session(client)["id"]
-    response = client.post(f"/api/sessions/{sid}/undo")
+    response = undo(client, sid, 0)
     assert response.status_code == 409 and "no answer to undo" in response.json()["detail"]
+
+
+@pytest.mark.parametrize("change, named", [
+    ({"note": "on second thoughts"}, "note"),
+    ({"source": "script"}, "source"),
+    ({"note": "x", "source": "script"}, "note and source"),
+])
+def test_an_answer_retried_with_another_note_or_source_is_a_conflict(client, change, named):
+    sid = make_session(client)["id"]
+    query = open_query(client, sid)
+    first = post_answer(client, sid, 0, oracle_ranking(query), note="as planned")
+    assert first.status_code == 200
+    before = state_of(client, sid)
+    again = post_answer(client, sid, 0, oracle_ranking(query), **{"note": "as planned", **change})
+    assert again.status_code == 409
+    assert f"differs in its {named}" in again.json()["detail"]
+    assert again.json()["open_query_id"] == 1
+    assert state_of(client, sid) == before
+    # Exactly the same: the first response, nothing stored twice.
+    same = post_answer(client, sid, 0, oracle_ranking(query), note="as planned")
+    assert same.status_code == 200 and same.json() == first.json()
+
+
+def test_an_answer_to_a_query_the_emulated_expert_answered_is_a_conflict(client):
+    sid = make_session(client)["id"]
+    query = open_query(client, sid)
+    assert client.post(f"/api/sessions/{sid}/auto", json={"n": 1}).status_code == 200
+    # The oracle's own ranking, but from a script: it was not stored, so it is no 200.
+    late = post_answer(client, sid, query["id"], oracle_ranking(query), source="script")
+    assert late.status_code == 409 and late.json()["open_query_id"] == 1
+    assert "source 'auto'" in late.json()["detail"]
 
 
 def test_auto_answers_with_the_sessions_expert(client):

@@ -1,7 +1,7 @@
 """Creating, listing, reading and deleting sessions."""
 
 import pytest
-from factories import FAST, bearer, make_client, make_session, session_body
+from factories import FAST, bearer, make_client, make_session, other_user, session_body
 from fastapi.testclient import TestClient
 
 from prefpolicy.api import schemas
@@ -153,3 +153,39 @@ def test_in_memory_database():
     with TestClient(app, headers=bearer(app.state.accounts.add_user("solo"))) as memory:
         sid = make_session(memory)["id"]
         assert memory.post(f"/api/sessions/{sid}/auto", json={"n": 2}).json()["id"] == 2
+
+
+def test_an_idempotency_key_makes_a_retried_create_return_the_first_session(client):
+    key = {"Idempotency-Key": "create-7f3a"}
+    body = session_body(seed=None)  # the server draws the seed: a retry must not
+    first = client.post("/api/sessions", json=body, headers=key)
+    again = client.post("/api/sessions", json=body, headers=key)
+    assert first.status_code == again.status_code == 201
+    assert again.json() == first.json() and again.headers["Idempotent-Replayed"] == "true"
+    assert "Idempotent-Replayed" not in first.headers
+    assert [s["id"] for s in client.get("/api/sessions").json()] == [first.json()["id"]]
+    # The same key with another body cannot be a retry.
+    other = client.post("/api/sessions", json={**body, "name": "another"}, headers=key)
+    assert other.status_code == 422 and "another body" in other.json()["detail"]
+    # Keys are per user: another user's request with it is a request of its own.
+    theirs = client.post("/api/sessions", json=body, headers={**key, **other_user(client)})
+    assert theirs.status_code == 201 and theirs.json()["id"] != first.json()["id"]
+    # Without a key, every request creates.
+    assert client.post("/api/sessions", json=body).json()["id"] != first.json()["id"]
+
+
+def test_a_refused_create_keeps_no_key(client):
+    key = {"Idempotency-Key": "k1"}
+    refused = session_body(patient={"horizon": 5})  # refused by the service, not the schema
+    for _ in range(2):
+        bad = client.post("/api/sessions", json=refused, headers=key)
+        assert bad.status_code == 422 and "Idempotent-Replayed" not in bad.headers
+    # The body put right, with the same key: a request of its own, not a retry.
+    assert client.post("/api/sessions", json=session_body(), headers=key).status_code == 201
+
+
+@pytest.mark.parametrize("key", [b"", b"a" * 256, b"has space", "é".encode()])
+def test_an_idempotency_key_out_of_range_is_refused(client, key):
+    response = client.post("/api/sessions", json=session_body(), headers={"Idempotency-Key": key})
+    assert response.status_code == 422 and "Idempotency-Key" in response.text
+    assert client.get("/api/sessions").json() == []

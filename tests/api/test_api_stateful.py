@@ -141,7 +141,8 @@ class Clinic(RuleBasedStateMachine):
     def undo(self, sid):
         if sid not in self.answers:
             return
-        response = _clinic.post(f"/api/sessions/{sid}/undo")
+        last = _clinic.get(f"/api/sessions/{sid}/query").json()["last_query_id"]
+        response = _clinic.post(f"/api/sessions/{sid}/undo", json={"query_id": last or 0})
         if self.answers[sid] == 0:
             assert response.status_code == 409, response.text
         else:

@@ -155,7 +155,7 @@ def test_answer_undo_and_auto_at_once_keep_the_log_whole(deployment):
         with servers[0].client(timeout=120) as http:
             query = http.get(f"/api/sessions/{sid}/query").json()
         requests = [("answers", {"query_id": query["id"], "ranking": oracle_ranking(query)}),
-                    ("undo", None), ("auto", {"n": 2})]
+                    ("undo", {"query_id": query["last_query_id"]}), ("auto", {"n": 2})]
 
         def send(k, barrier):
             path, body = requests[k]
@@ -164,12 +164,14 @@ def test_answer_undo_and_auto_at_once_keep_the_log_whole(deployment):
                 return own.post(f"/api/sessions/{sid}/{path}", json=body)
 
         responses = run_at_once(send, len(requests))
-        # An answer that finds its query closed by the others is a 409; nothing fails.
-        assert [r.status_code for r in responses][1:] == [200, 200], [r.text for r in responses]
-        assert responses[0].status_code in (200, 409), responses[0].text
+        # An answer that finds its query closed by the others is a 409, and so is an undo
+        # that finds another answer last: whoever loses a race learns it; nothing fails.
+        assert responses[2].status_code == 200, responses[2].text
+        assert {r.status_code for r in responses[:2]} <= {200, 409}, [r.text for r in responses]
     with servers[-1].client(timeout=120) as http:
         entries = http.get(f"/api/sessions/{sid}/history").json()["entries"]
         assert [e["seq"] for e in entries] == list(range(len(entries)))
         assert http.get(f"/api/sessions/{sid}/replay").json()["identical"]
-        assert http.get(f"/api/sessions/{sid}/query").json()["id"] == len(entries)
+        ids = [e["query_id"] for e in entries] + [http.get(f"/api/sessions/{sid}/query").json()["id"]]
+        assert ids == sorted(set(ids))  # never reused, in the log's order
     assert answer_counts(db) == {sid: len(entries)}

@@ -6,7 +6,7 @@ from factories import FAST, db_url
 
 from prefpolicy.bench.load import oracle_answer
 from prefpolicy.service.learners import LearnerCache
-from prefpolicy.service.sessions import Service
+from prefpolicy.service.sessions import Conflict, Service
 from prefpolicy.store import Database, upgrade
 
 USER = "tester"
@@ -29,7 +29,7 @@ def stored(service: Service, sid: str) -> tuple:
 def drive(service: Service, sid: str, steps) -> None:
     for step in steps:
         if step == "undo":
-            service.undo(USER, sid)
+            service.undo(USER, sid, service.query(USER, sid)["last_query_id"])
         elif step == "auto":
             service.auto(USER, sid, 3)
         else:
@@ -118,14 +118,17 @@ def test_an_answer_undone_before_its_response_is_read_returns_the_session_as_it_
     def undo_at_once(_session):
         if armed:
             armed.clear()
-            other.undo(USER, sid)
+            other.undo(USER, sid, other.query(USER, sid)["last_query_id"])
 
     query = service.query(USER, sid)
     armed.append(True)
     response = service.answer(USER, sid, query["id"], oracle_answer(query))
     assert not armed  # the undo did come in between
     assert response == service.query(USER, sid)
-    assert (response["id"], response["n_answers"]) == (query["id"], 2)
-    # Untouched, the same answer's response is the query after it.
-    again = service.answer(USER, sid, query["id"], oracle_answer(query))
-    assert again["id"] == query["id"] + 1 and again == service.query(USER, sid)
+    # The query the undo reopened, with a new id: the answer to the old one is gone.
+    assert (response["id"], response["n_answers"]) == (query["id"] + 2, 2)
+    with pytest.raises(Conflict, match="no longer open") as refused:
+        service.answer(USER, sid, query["id"], oracle_answer(query))
+    assert refused.value.facts == {"open_query_id": response["id"]}
+    again = service.answer(USER, sid, response["id"], oracle_answer(response))
+    assert again["id"] == response["id"] + 1 and again == service.query(USER, sid)

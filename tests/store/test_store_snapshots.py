@@ -81,19 +81,29 @@ def learners(service: Service, sid: str) -> list[dict]:
         return [learner_after(repo, row, k).state_dict() for k in range(repo.n_answers(sid) + 1)]
 
 
+QUERY_IDS = ("query_id", "last_query_id", "id")
+
+
 def views(service: Service, sid: str) -> dict:
-    """What the read endpoints show of a session, apart from its id and times."""
+    """What the read endpoints show of a session, apart from its id, its times and its
+    query ids (an undone session's differ: a query reopened by undo gets a new id)."""
     export = service.exchange.export(USER, sid)
     for answer in export["answers"]:
         answer.pop("answered_at")
+        answer.pop("query_id")
     history = service.history(USER, sid)
     for entry in history["entries"]:
         entry.pop("answered_at")
-    return {"policies": export["policies"], "queries": export["queries"],
-            "answers": export["answers"], "history": history["entries"],
-            "utility": service.utility(USER, sid), "best": service.best(USER, sid),
-            "query": {k: v for k, v in service.query(USER, sid).items() if k != "session_id"},
-            "replay": service.replay(USER, sid)}
+        entry.pop("query_id")
+    query = {k: v for k, v in service.query(USER, sid).items()
+             if k not in ("session_id", *QUERY_IDS)}
+    for policy in query["policies"]:  # where each was ranked before: at which query id
+        policy["seen"] = policy["seen"] and {k: v for k, v in policy["seen"].items()
+                                             if k != "query_id"}
+    return {"policies": export["policies"], "answers": export["answers"],
+            "queries": [{k: v for k, v in q.items() if k != "id"} for q in export["queries"]],
+            "history": history["entries"], "utility": service.utility(USER, sid),
+            "best": service.best(USER, sid), "query": query, "replay": service.replay(USER, sid)}
 
 
 def test_a_sessions_snapshots_grow_linearly_with_its_answers(tmp_path):
@@ -140,13 +150,17 @@ def test_undoing_several_answers_is_never_having_given_them(tmp_path, mode):
     undone, straight = create(service, mode=mode), create(service, mode=mode)
     service.auto(USER, undone, 11)
     for _ in range(5):
-        service.undo(USER, undone)
+        service.undo(USER, undone, service.query(USER, undone)["last_query_id"])
     service.auto(USER, straight, 6)
     assert learners(service, undone) == learners(service, straight)
     assert snapshot_rows(service, undone) == snapshot_rows(service, straight)
     for sid in (undone, straight):
         service.auto(USER, sid, 4)
     assert views(service, undone) == views(service, straight)
+    # The same log, but every query reopened by an undo has had a new id.
+    ids = [e["query_id"] for e in service.history(USER, undone)["entries"]]
+    assert ids == list(range(6)) + [16 + k for k in range(4)]
+    assert service.query(USER, undone)["id"] == 20
 
 
 SESSIONS = [("ppl-ei", "pair", 9), ("ppl", "ranking", 5), ("ppl-parametric", "archive", 5),

@@ -120,7 +120,8 @@ def _service_error(_request: Request, exc: ServiceError) -> JSONResponse:
         headers["Retry-After"] = str(exc.retry_after)
     elif isinstance(exc, Unauthorized):
         headers["WWW-Authenticate"] = "Bearer"
-    return JSONResponse({"detail": str(exc)}, status_code=STATUS.get(type(exc), 400),
+    return JSONResponse({"detail": str(exc), **exc.facts},
+                        status_code=STATUS.get(type(exc), 400),
                         headers=headers)
 
 

@@ -8,9 +8,10 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import Depends, Request
+from fastapi import Depends, Header, Request
 
 from ..service.accounts import Accounts, Identity
+from ..service.keys import KEY_LIFETIME, MAX_KEY
 from ..service.sessions import Service
 from .auth import current_identity, current_user
 
@@ -27,3 +28,10 @@ ServiceDep = Annotated[Service, Depends(get_service)]
 AccountsDep = Annotated[Accounts, Depends(get_accounts)]
 IdentityDep = Annotated[Identity, Depends(current_identity)]
 UserDep = Annotated[str, Depends(current_user)]
+IdempotencyKey = Annotated[str | None, Header(
+    alias="Idempotency-Key", max_length=MAX_KEY,
+    description=f"Makes the request safe to retry: sent again with the same key and body "
+                f"within {KEY_LIFETIME.total_seconds() / 3600:.0f} hours, it returns the "
+                f"first response (with `Idempotent-Replayed: true`) and does nothing more; "
+                f"the same key with another body is 422. 1 to {MAX_KEY} visible ASCII "
+                f"characters, per user.")]

@@ -146,7 +146,9 @@ class StopOut(Out):
 
 class QueryOut(Out):
     session_id: str
-    id: int = Field(description="Query id = number of answers before it.")
+    id: int = Field(description="The query's id: never reused within the session (a "
+                                "query reopened by undo gets a new one); the number of "
+                                "answers before it in a session that was never undone.")
     kind: QueryMode
     step: int = Field(description="Clicks already spent placing this candidate (pair mode).")
     candidate: int
@@ -166,6 +168,8 @@ class QueryOut(Out):
     reference: ReferenceOut | None
     progress: ProgressOut
     explain: str | None = Field(description="Why the query shows fewer treatments than asked.")
+    last_query_id: int | None = Field(
+        description="The id of the last answered query (what an undo names), or null.")
 
 
 class SessionOut(Out):

@@ -276,6 +276,12 @@ class AnswerIn(Body):
         return ranking
 
 
+class UndoIn(Body):
+    query_id: int = Field(ge=0, le=MAX_ID, description="Id of the query whose answer to drop: "
+                                                       "the last answered one (the open "
+                                                       "query's `last_query_id`).")
+
+
 class AutoIn(Body):
     n: int = Field(1, ge=1, le=MAX_AUTO, description="Queries the emulated expert answers.")
     noise: NoiseIn | None = Field(

@@ -19,7 +19,12 @@ def brief(value: object) -> str:
 
 
 class ServiceError(Exception):
-    """A request the service refuses; the message names the problem."""
+    """A request the service refuses; the message names the problem.  Keyword
+    arguments are facts a client may act on (``open_query_id``), sent beside it."""
+
+    def __init__(self, message: str, **facts: object):
+        super().__init__(message)
+        self.facts = facts
 
 
 class NotFound(ServiceError):

@@ -15,7 +15,7 @@ from ..core.preferences import AnswerError, normalize_ranking
 from ..store import Repository
 from ..store.models import utcnow
 from .bounds import FitMeter, OutOfBounds
-from .errors import Conflict, Invalid, NotFound
+from .errors import Conflict, Invalid, NotFound, brief
 from .views import query_view
 
 
@@ -182,19 +182,48 @@ def _policy_row(learner: Learner, pid: int, first_seq: int) -> dict:
             "trajectory": trajectory.to_dict(), "score": float(trajectory.score())}
 
 
-def answered_again(repo: Repository, row, n: int, query_id: int, ranking) -> dict:
-    """The response to an answer for a query other than the open one."""
-    if query_id > n:
-        raise Conflict(f"query {query_id} is not open; the open query is {n}")
-    stored = repo.answer(row.id, query_id)
+def open_query_id(row, n: int) -> int:
+    """The id of the open query of session ``row`` after ``n`` answers: ids are never
+    reused, since every answer and every undo moves it on (``SessionRow.undos``)."""
+    return n + 2 * row.undos
+
+
+def query_id_at(repo: Repository, row, seq: int, n: int) -> int:
+    """The id of the query at log position ``seq`` of ``n`` answers: the open one's, or
+    the id its answer was given to."""
+    return open_query_id(row, n) if seq >= n else repo.answer(row.id, seq).query_id
+
+
+def answered_again(repo: Repository, row, n: int, query_id: int, ranking, *,
+                   source: str, note: str | None) -> dict:
+    """The response to an answer for a query other than the open one: the first
+    response again if it is the answer stored for that query, else a Conflict that
+    says what differs, or that the query is no longer open, with the open query's id."""
+    open_id = open_query_id(row, n)
+    stored = repo.answer_to(row.id, query_id)
+    if stored is None:
+        why = ("has not been asked yet" if query_id > open_id else
+               "is no longer open: its answer was undone, and undo reopens a query with a "
+               "new id")
+        raise Conflict(f"query {query_id} {why}; the open query is {open_id}",
+                       open_query_id=open_id)
     try:
         given = [list(level) for level in normalize_ranking(ranking, stored.shown)]
     except AnswerError:
         given = None
-    if given != stored.ranking:
-        raise Conflict(f"query {query_id} was already answered with {stored.ranking}; "
-                       f"the open query is {n}")
-    return query_view(repo, row, summary_at(repo, row, query_id + 1))
+    differs = [what for what, mine, theirs in (
+        ("ranking", given, stored.ranking), ("note", note or None, stored.note),
+        ("source", source, stored.source)) if mine != theirs]
+    if differs:
+        first = {"ranking": f"ranking {stored.ranking}", "note": f"note {brief(stored.note)}",
+                 "source": f"source {stored.source!r}"}
+        raise Conflict(f"query {query_id} was already answered, with "
+                       f"{', '.join(first[d] for d in differs)}; this answer differs in its "
+                       f"{' and '.join(differs)}, and the stored one stays (undo it to answer "
+                       f"again); the open query is {open_id}", open_query_id=open_id)
+    seq = stored.seq + 1
+    return query_view(repo, row, summary_at(repo, row, seq),
+                      query_id=query_id_at(repo, row, seq, n))
 
 
 def log_version(repo: Repository, sid: str, n: int) -> tuple:

@@ -24,7 +24,7 @@ re-runs in :mod:`.replay`, export and import in :mod:`.exchange` (held as
 from __future__ import annotations
 
 import secrets
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 
 import numpy as np
 
@@ -46,6 +46,7 @@ from .checks import (
 from .describe import utility_regions
 from .errors import Conflict, Invalid, NotFound, ServiceError
 from .exchange import Exchange
+from .keys import Reply, once
 from .learners import LearnerCache
 from .outcomes import COVERAGE_CAVEAT, coverage, recommended
 from .records import (
@@ -54,6 +55,7 @@ from .records import (
     learner_record,
     log_version,
     new_session_id,
+    open_query_id,
     owned_log_version,
     owned_session,
     owned_session_log,
@@ -112,6 +114,11 @@ class Service:
         self.db = db
         self.learners = LearnerCache() if learners is None else learners
         self.exchange = Exchange(db)
+
+    def once(self, user: str, route: str, key: str | None, body: Mapping,
+             run: Callable[[], Reply]) -> Reply:
+        """``run()``'s reply once per Idempotency-Key (see :mod:`.keys`)."""
+        return once(self.db, user, route, key, body, run)
 
     # ================================================================ sessions
     def create_session(self, user: str, *, name: str, patient: Mapping, horizon: int,
@@ -175,32 +182,36 @@ class Service:
                 meter = FitMeter(config, "ranking", check_work(config, 1, "ranking"))
                 return tell_answer(learner, ranking, source=source, meter=meter, note=note)
 
-        return self._advance(user, sid, decide, query_id=query_id, ranking=ranking)
+        return self._advance(user, sid, decide, asked=(query_id, ranking, source, note))
 
-    def _advance(self, user: str, sid: str, decide, *, query_id: int | None = None,
-                 ranking=None, view: bool = True) -> dict | None:
+    def _advance(self, user: str, sid: str, decide, *, asked: tuple | None = None,
+                 view: bool = True) -> dict | None:
         """One answer, the learner's work done with no transaction open.
 
         The session and its latest snapshot are read, ``decide(row, learner)``
         tells the learner the answer (the fit and the self-training: the long
         part), and the result is written in a short transaction that first
         checks that the log has not moved meanwhile (optimistic concurrency).
-        If it has, an answer to a given query is judged against what is stored
-        now, exactly as if it had come later (the same answer again: the same
-        response; another: 409); otherwise the work is done again on the new
-        state.  ``view=False`` returns nothing instead of the next query.
+        If it has, an answer to a given query (``asked``: its id, ranking, source
+        and note) is judged against what is stored now, exactly as if it had come
+        later (the same answer again: the same response; another, or a query no
+        longer open: 409); otherwise the work is done again on the new state.
+        ``view=False`` returns nothing instead of the next query.
         """
         for _ in range(RETRIES):
             with self.db.read() as repo:
                 row, version = owned_session_log(repo, user, sid)
                 n = version[0]
-                if query_id is not None and query_id != n:
-                    return answered_again(repo, row, n, query_id, ranking)
+                if asked is not None and asked[0] != open_query_id(row, n):
+                    query_id, ranking, source, note = asked
+                    return answered_again(repo, row, n, query_id, ranking, source=source,
+                                          note=note)
                 learner = self.learners.take(sid, version)
                 if learner is None:
                     with learner_errors():
                         learner = learner_after(repo, row, n)
             answer, record = decide(row, learner)
+            answer["query_id"] = open_query_id(row, n)
             written = None
             try:
                 with self.db.write() as repo:
@@ -232,17 +243,34 @@ class Service:
             row, (n, *_) = owned_session_log(repo, user, sid)
             return query_view(repo, row, summary_at(repo, row, n))
 
-    def undo(self, user: str, sid: str) -> dict:
-        """Drop the last answer; the open query is again the one it answered."""
+    def undo(self, user: str, sid: str, query_id: int) -> dict:
+        """Drop the answer to query ``query_id``, which must be the last one; the query
+        it answered opens again, with a new id.
+
+        Safe to retry: sent again once it has succeeded, with nothing answered
+        since, it drops nothing and returns the same query.  Any other query is a
+        Conflict that names the last answered one.
+        """
         with self.db.write() as repo:
             row = owned_session(repo, user, sid)
             n = repo.n_answers(sid)
-            if n == 0:
-                raise Conflict(f"session {sid} has no answer to undo")
-            repo.delete_answer(sid, n - 1)
-            repo.delete_snapshots_after(sid, n - 1)
-            repo.delete_policies_after(sid, n - 1)
-            return query_view(repo, row, summary_at(repo, row, n - 1))
+            last = repo.answer(sid, n - 1) if n else None
+            if last is not None and last.query_id == query_id:
+                repo.delete_answer(sid, n - 1)
+                repo.delete_snapshots_after(sid, n - 1)
+                repo.delete_policies_after(sid, n - 1)
+                repo.count_undo(row, query_id)
+                return query_view(repo, row, summary_at(repo, row, n - 1))
+            if row.undone_query_id == query_id and (last is None or last.query_id < query_id):
+                return query_view(repo, row, summary_at(repo, row, n))  # already undone
+            open_id = open_query_id(row, n)
+            if last is None:
+                raise Conflict(f"session {sid} has no answer to undo; the open query is "
+                               f"{open_id}", open_query_id=open_id)
+            raise Conflict(f"query {query_id} is not the last answered query: an undo drops "
+                           f"only the last answer, that of query {last.query_id} (the open "
+                           f"query is {open_id})", open_query_id=open_id,
+                           last_query_id=last.query_id)
 
     def auto(self, user: str, sid: str, n: int, noise: Mapping | None = None) -> dict:
         """Let an emulated expert answer ``n`` queries; returns the open query after them.
@@ -314,7 +342,8 @@ class Service:
                     "best_score": best_rows[recommended(after)].score if emulated else None,
                     "best_outcome": outcomes[recommended(after)], "note": a.note,
                 })
-            return {"session_id": sid, "emulated": emulated, "open_query_id": len(answers),
+            return {"session_id": sid, "emulated": emulated,
+                    "open_query_id": open_query_id(row, len(answers)),
                     "entries": entries}
 
     def policy(self, user: str, sid: str, pid: int) -> dict:
@@ -385,6 +414,10 @@ class Service:
         shown = [a.shown for a in answers] + [open_query]
         divergence = rerun(LearnerConfig.from_dict(row.config), row.seed,
                            [logged_answer(a) for a in answers], shown, stored.get)
+        if divergence is not None:  # the query's id, where rerun knows its position
+            seq = divergence["seq"]
+            divergence["query_id"] = (answers[seq].query_id if seq < len(answers)
+                                      else open_query_id(row, len(answers)))
         return {"identical": divergence is None, "n_answers": len(answers),
                 "divergence": divergence}
 

@@ -51,7 +51,7 @@ def session_view(row, summary: Mapping) -> dict:
         "start": start_view(config), "config": config, "display": display_of(row),
         "n_answers": summary["n_answers"], "n_calls": summary["n_calls"],
         "n_comparisons": summary["n_comparisons"], "best": summary["best"],
-        "open_query_id": summary["query"]["id"], "cohort": cohort_of(row),
+        "open_query_id": summary["n_answers"] + 2 * row.undos, "cohort": cohort_of(row),
     }
 
 
@@ -114,9 +114,13 @@ def shown_view(pids: Sequence[int], best: int) -> list[dict]:
             for pid, label, role in zip(pids, labels(len(pids)), roles)]
 
 
-def query_view(repo: Repository, row, summary: Mapping) -> dict:
-    """The open query as shown: trajectories come from the store, as first demonstrated."""
+def query_view(repo: Repository, row, summary: Mapping, *, query_id: int | None = None) -> dict:
+    """The query open after ``summary``'s answers as shown: trajectories come from the
+    store, as first demonstrated.  Its id is ``query_id``, by default the open query's
+    (``summary`` the latest); the summary's own ``query.id`` is its log position."""
     query = summary["query"]
+    if query_id is None:
+        query_id = summary["n_answers"] + 2 * row.undos
     stored = repo.shown(row.id, query["policies"])
     display = display_of(row)
     # In archive mode every policy is shown every time: "seen before" would say nothing.
@@ -134,7 +138,7 @@ def query_view(repo: Repository, row, summary: Mapping) -> dict:
         explain = (f"Only {len(query['policies'])} treatments have been demonstrated so far; "
                    f"rankings show up to {asked} once there are more.")
     return {
-        "session_id": row.id, "id": query["id"], "kind": query["kind"], "step": query["step"],
+        "session_id": row.id, "id": query_id, "kind": query["kind"], "step": query["step"],
         "candidate": query["candidate"], "best": summary["best"],
         "n_answers": summary["n_answers"], "n_calls": summary["n_calls"],
         "n_comparisons": summary["n_comparisons"], "conflicts": summary["conflicts"],
@@ -146,6 +150,9 @@ def query_view(repo: Repository, row, summary: Mapping) -> dict:
         "reference": reference_view(row.config, row.seed, display),
         "progress": progress_view(repo, row, summary["n_answers"], display),
         "explain": explain,
+        # What an undo names: the query whose answer it would drop.
+        "last_query_id": repo.answer(row.id, summary["n_answers"] - 1).query_id
+        if summary["n_answers"] else None,
     }
 
 

@@ -26,13 +26,25 @@ from functools import lru_cache
 from typing import NamedTuple
 
 import orjson
-from sqlalchemy import Text, bindparam, case, cast, delete, func, insert, or_, select, text
+from sqlalchemy import (
+    Text,
+    bindparam,
+    case,
+    cast,
+    delete,
+    func,
+    insert,
+    or_,
+    select,
+    text,
+    update,
+)
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, sessionmaker
 
 from .account_rows import AccountRows
 from .engine import make_engine, reader, write_lock, writer
-from .models import AnswerRow, PolicyRow, SessionRow, SnapshotRow, User
+from .models import AnswerRow, IdempotencyKeyRow, PolicyRow, SessionRow, SnapshotRow, User
 
 __all__ = ["Database", "IntegrityError", "Repository", "Shown", "loads"]
 
@@ -216,6 +228,11 @@ class Repository(AccountRows):
         return self._s.scalar(select(AnswerRow).where(AnswerRow.session_id == sid,
                                                       AnswerRow.seq == seq))
 
+    def answer_to(self, sid: str, query_id: int) -> AnswerRow | None:
+        """The answer in the log given to query ``query_id`` (ids are never reused)."""
+        return self._s.scalar(select(AnswerRow).where(AnswerRow.session_id == sid,
+                                                      AnswerRow.query_id == query_id))
+
     def answer_stamp(self, sid: str, seq: int) -> tuple | None:
         """(row id, time) of answer ``seq``, or None: what tells two logs of one length
         apart, without loading the answer."""
@@ -274,6 +291,12 @@ class Repository(AccountRows):
     def add_answer(self, **fields) -> None:
         # Written now: a lost race surfaces here as an IntegrityError on (session_id, seq).
         self._s.connection().execute(_INSERT_ANSWER, fields)
+
+    def count_undo(self, row: SessionRow, query_id: int) -> None:
+        """One more undo of session ``row``: the one that dropped query ``query_id``'s answer."""
+        self._s.execute(update(SessionRow).where(SessionRow.id == row.id).values(
+            undos=SessionRow.undos + 1, undone_query_id=query_id))
+        self._s.refresh(row, ["undos", "undone_query_id"])
 
     def delete_answer(self, sid: str, seq: int) -> None:
         self._s.execute(delete(AnswerRow).where(AnswerRow.session_id == sid,
@@ -391,3 +414,32 @@ class Repository(AccountRows):
         """Drop the policies proposed after ``seq`` answers."""
         self._s.execute(delete(PolicyRow).where(PolicyRow.session_id == sid,
                                                 PolicyRow.first_seq > seq))
+
+    # ---------------------------------------------------------------- idempotency keys
+    def idempotency_key(self, user_id: int, route: str, key: str) -> IdempotencyKeyRow | None:
+        return self._s.scalar(select(IdempotencyKeyRow).where(
+            IdempotencyKeyRow.user_id == user_id, IdempotencyKeyRow.route == route,
+            IdempotencyKeyRow.key == key))
+
+    def claim_idempotency_key(self, user_id: int, route: str, key: str, digest: str,
+                              now) -> bool:
+        """Mark ``key`` as taken by a request under way (status 0); False when another
+        request holds it already (a writer that did not queue behind this one)."""
+        try:
+            with self._s.begin_nested():
+                self._s.add(IdempotencyKeyRow(user_id=user_id, route=route, key=key,
+                                              digest=digest, status_code=0, response={},
+                                              created_at=now))
+        except IntegrityError:
+            return False
+        return True
+
+    def keep_response(self, row_id: int, status_code: int, response: dict) -> None:
+        self._s.execute(update(IdempotencyKeyRow).where(IdempotencyKeyRow.id == row_id)
+                        .values(status_code=status_code, response=response))
+
+    def delete_idempotency_key(self, row_id: int) -> None:
+        self._s.execute(delete(IdempotencyKeyRow).where(IdempotencyKeyRow.id == row_id))
+
+    def prune_idempotency_keys(self, before) -> None:
+        self._s.execute(delete(IdempotencyKeyRow).where(IdempotencyKeyRow.created_at < before))

@@ -306,8 +306,17 @@ class QueryView {
   }
 
   async undo() {
+    const undone = this.query.last_query_id;
+    if (undone === null || undone === undefined) return;
     await this.whileBusy("Undoing…", async () => {
-      const reopened = await api.undo(this.session.id);
+      const reopened = await api.undo(this.session.id, undone);
+      // The reopened query has a new id: its drafts (the order and the note sent) follow it.
+      for (const kind of ["draft", "note"]) {
+        const draft = readDraft(`prefpolicy:${kind}:${this.session.id}:${undone}`);
+        if (draft !== null && draft !== undefined) {
+          writeDraft(`prefpolicy:${kind}:${this.session.id}:${reopened.id}`, draft);
+        }
+      }
       if (!this.ctx.alive()) return;
       this.render(reopened);
       showNotice("The last answer was undone; its query is open again.");

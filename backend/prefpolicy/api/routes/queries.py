@@ -1,7 +1,7 @@
 from fastapi import APIRouter, Response
 
 from ..deps import ServiceDep, UserDep
-from ..schemas import AnswerIn, AutoIn, QueryOut
+from ..schemas import AnswerIn, AutoIn, QueryOut, UndoIn
 from .errors import errors
 from .links import query_links
 
@@ -29,19 +29,28 @@ def open_query(session_id: str, service: ServiceDep, user: UserDep) -> Response:
 def answer(session_id: str, body: AnswerIn, service: ServiceDep, user: UserDep) -> Response:
     """Answer the open query; returns the next one.
 
-    Idempotent per query id: the same answer again returns the same response;
-    a different answer to an answered query is 409; a ranking that does not
-    order exactly the shown policies is 422.
+    Safe to retry: the same answer (ranking, note and source) to the same query
+    again returns the first response and stores nothing. An answer that differs
+    from the one stored for that query is 409, naming what differs; an answer to
+    a query that is no longer open (its answer undone) or not yet asked is 409
+    with the open query's id (`open_query_id`). A ranking that does not order
+    exactly the shown policies is 422.
     """
     return _query_json(service.answer(user, session_id, body.query_id, body.ranking,
                                       source=body.source, note=body.note))
 
 
 @router.post("/undo", response_model=QueryOut,
-             responses={200: query_links(), **errors(404, 409)})
-def undo(session_id: str, service: ServiceDep, user: UserDep) -> Response:
-    """Drop the last answer; returns the query it answered, open again."""
-    return _query_json(service.undo(user, session_id))
+             responses={200: query_links(), **errors(404, 409, 422)})
+def undo(session_id: str, body: UndoIn, service: ServiceDep, user: UserDep) -> Response:
+    """Drop the answer to `query_id`, the last answered query; returns the query it
+    answered, open again with a new id.
+
+    Safe to retry: sent again after it succeeded, with nothing answered since, it
+    drops nothing and returns the same query. Any other query id is 409, naming
+    the last answered query (`last_query_id`) and the open one (`open_query_id`).
+    """
+    return _query_json(service.undo(user, session_id, body.query_id))
 
 
 STOPPED = "Prefpolicy-Auto-Stopped"

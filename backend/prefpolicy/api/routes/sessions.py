@@ -1,6 +1,7 @@
 from fastapi import APIRouter, Response
+from fastapi.responses import JSONResponse
 
-from ..deps import ServiceDep, UserDep
+from ..deps import IdempotencyKey, ServiceDep, UserDep
 from ..schemas import HistoryOut, SessionIn, SessionOut
 from .errors import errors
 from .links import session_links
@@ -9,17 +10,27 @@ router = APIRouter(prefix="/api/sessions", tags=["sessions"])
 
 
 @router.post("", status_code=201, response_model=SessionOut,
-             responses={201: session_links(), **errors(413, 415, 422)})
-def create_session(body: SessionIn, service: ServiceDep, user: UserDep) -> dict:
-    """Start a session; its first query is open at once."""
-    return service.create_session(
-        user, name=body.name, patient=body.patient.model_dump(), horizon=body.horizon,
-        method=body.method, query_mode=body.query_mode, ranking_size=body.ranking_size,
-        seed=body.seed, expert=body.expert.model_dump(), start=body.start.model_dump(),
-        settings=body.settings,
-        cohort=body.cohort.model_dump(exclude_none=True) if body.cohort else None,
-        display=body.model_dump(
-            include={"survival_month", "reference", "planned_answers"}, exclude_none=True))
+             responses={201: session_links(), **errors(409, 413, 415, 422)})
+def create_session(body: SessionIn, service: ServiceDep, user: UserDep,
+                   idempotency_key: IdempotencyKey = None) -> Response:
+    """Start a session; its first query is open at once.
+
+    With an `Idempotency-Key`, a retry (the same key and body) returns the session
+    the first request created, and creates no other."""
+    def run() -> tuple[int, dict, dict]:
+        view = service.create_session(
+            user, name=body.name, patient=body.patient.model_dump(), horizon=body.horizon,
+            method=body.method, query_mode=body.query_mode, ranking_size=body.ranking_size,
+            seed=body.seed, expert=body.expert.model_dump(), start=body.start.model_dump(),
+            settings=body.settings,
+            cohort=body.cohort.model_dump(exclude_none=True) if body.cohort else None,
+            display=body.model_dump(
+                include={"survival_month", "reference", "planned_answers"}, exclude_none=True))
+        return 201, SessionOut.model_validate(view).model_dump(mode="json"), {}
+
+    status, content, headers = service.once(user, "create_session", idempotency_key,
+                                            body.model_dump(mode="json"), run)
+    return JSONResponse(content, status_code=status, headers=headers)
 
 
 @router.get("", response_model=list[SessionOut])
