@@ -90,7 +90,8 @@ export function trajectoryChart(el, traj, { title = "", range, height = 360, leg
   const treated = months.slice(0, horizon);
   // The dose is on the base axis and the states on the one overlaying it, so that the
   // lines are drawn above the bars (plotly draws an overlaying axis on top).
-  // A cohort's lines are its median patient-month by month: named so, as their hovers are.
+  // A cohort's lines are each month's median over its patients (no one patient's course):
+  // named so, as their hovers are.
   const median = fan ? "median " : "";
   const data = [
     { type: "bar", x: treated, y: traj.dose.slice(0, horizon), name: `${median}dose`, yaxis: "y",

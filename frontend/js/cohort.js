@@ -64,6 +64,25 @@ export function cohortCourses(cohort) {
   return cohort.patients.map((p) => p.trajectory);
 }
 
+/**
+ * The caption of a cohort's course: the figures read off its lines, each named as such.
+ * The lines are each month's median over the patients (`central`, the API's trajectory),
+ * no one patient's course; the cards beside it are means over the patients, in the same
+ * words ("tumor at the end", "peak toxicity", "survival at month k").
+ */
+export function medianCaption(central, size, survivalMonth) {
+  const last = central.month.length - 1;
+  const month = Math.min(survivalMonth ?? last, last);
+  const doses = central.dose.slice(0, last);
+  const dose = doses.reduce((a, b) => a + b, 0) / Math.max(1, doses.length);
+  return `The lines are each month's median over the ${size} patients, not one patient's course ` +
+    `(the cards above are means): median tumor at the end ${fmt(central.tumor[last])} ` +
+    `(${fmt(central.tumor[0])} at month 0, peak ${fmt(Math.max(...central.tumor))}) · ` +
+    `peak of the median toxicity ${fmt(Math.max(...central.toxicity))} · ` +
+    `median survival at month ${month} ${fmt(central.survival[month], 3)} · ` +
+    `median dose ${fmt(dose)} on average`;
+}
+
 /** What a cohort's chart says to a screen reader. */
 export function fanLabel(title, cohort, outcome) {
   return `${title}: over ${cohort.size} patients, median and 10–90% band of tumor, toxicity, ` +

@@ -144,13 +144,31 @@ def test_the_cohort_page_says_which_figure_is_a_mean_and_which_the_median(wide, 
     expect(card).to_contain_text(f"{out['score']:.2f}")
     expect(view.locator(".fact", has_text="Worst fifth's mean peak")).to_contain_text(
         f"{out['tail_score']:.2f}")
-    survival = view.locator(".fact", has_text=f"Survival at month {out['survival_month']}")
-    expect(survival).to_contain_text(f"{out['survival']:.2f}")
-    # The caption under the chart describes the median line, and says so.
-    course = view.locator("[data-course]")
-    median = best["trajectory"]["survival"][out["survival_month"]]
-    expect(course).to_contain_text("The median patient, month by month (the cards above are means)")
-    expect(course).to_contain_text(f"survival at month {out['survival_month']} {median:.3f}")
+    month = out["survival_month"]
+    # The other cards are means too, and say so in the words the caption uses.
+    for term, value in [("Mean tumor at the end", out["final_tumor"]),
+                        ("Mean peak toxicity", out["peak_toxicity"]),
+                        (f"Mean survival at month {month}", out["survival"])]:
+        expect(view.locator(".fact dt", has_text=term)).to_have_text(term)
+        expect(view.locator(".fact", has_text=term).locator("dd").first).to_have_text(f"{value:.2f}")
+    # The caption under the chart gives the figures of the lines drawn, each month's
+    # median over the patients (the API's trajectory is its band's 50th percentile), and
+    # names each one so: no figure of it reads as a mean or as one patient's.
+    central, band = best["trajectory"], best["cohort"]["band"]
+    for name in ("tumor", "toxicity", "survival"):
+        assert central[name] == band[name]["p50"]
+    doses = central["dose"][:-1]
+    expect(view.locator("[data-course]")).to_have_text(
+        "The lines are each month's median over the 16 patients, not one patient's course "
+        "(the cards above are means): "
+        f"median tumor at the end {central['tumor'][-1]:.2f} "
+        f"({central['tumor'][0]:.2f} at month 0, peak {max(central['tumor']):.2f}) · "
+        f"peak of the median toxicity {max(central['toxicity']):.2f} · "
+        f"median survival at month {month} {central['survival'][month]:.3f} · "
+        f"median dose {sum(doses) / len(doses):.2f} on average; "
+        f"thin grey: the reference, {best['reference']['label']}")
+    if wide.width == 1400:
+        screenshot(wide, "cohort-best-1400")
     # Sixteen rows do not fit the table's box: a cue says it scrolls, and how far.
     box, cue = view.locator(".patient-table-wrap"), view.locator("[data-scroll-cue]")
     expect(cue).to_be_visible()

@@ -8,7 +8,7 @@ import { trajectoryChart, doseMapChart, describeTrajectory, progressChart, sizeR
   survivalRange } from "../charts.js";
 import { showError, showNotice } from "../notify.js";
 import { stopCallout } from "../captions.js";
-import { cohortCourses, fanLabel, fanOptions, patientStrip, patientTableBox } from "../cohort.js";
+import { cohortCourses, fanLabel, fanOptions, medianCaption, patientStrip, patientTableBox } from "../cohort.js";
 
 export async function mount(root, ctx) {
   const section = h("section", { class: "view best-view", "aria-labelledby": "best-heading" },
@@ -51,6 +51,9 @@ export async function mount(root, ctx) {
   const doseMap = h("div", { class: "chart" });
   const progressEl = h("div", { class: "chart" });
   const { cohort } = best;
+  // A cohort's cards are means over its patients, and say so: the chart's caption gives
+  // the same figures read off the median lines.
+  const term = (what) => (cohort ? `Mean ${what}` : capitalise(what));
   const shown = [best.trajectory, ...(reference ? [reference.trajectory] : []),
     ...(cohort ? cohortCourses(cohort) : [])];
   append(section, [
@@ -74,12 +77,12 @@ export async function mount(root, ctx) {
     h("dl", { class: "facts" },
       fact(cohort ? "Mean peak of max(tumor, toxicity)" : "Peak of max(tumor, toxicity)", fmt(outcome.score, 2),
         reference ? `${fmt(reference.outcome.score, 2)} for the reference; lower is better.` : "Lower is better."),
-      fact("Tumor at the end", fmt(outcome.final_tumor), forReference(reference, "final_tumor")),
-      fact("Peak toxicity", fmt(outcome.peak_toxicity), forReference(reference, "peak_toxicity")),
-      fact(`Survival at month ${outcome.survival_month}`, fmt(outcome.survival),
+      fact(term("tumor at the end"), fmt(outcome.final_tumor), forReference(reference, "final_tumor")),
+      fact(term("peak toxicity"), fmt(outcome.peak_toxicity), forReference(reference, "peak_toxicity")),
+      fact(term(`survival at month ${outcome.survival_month}`), fmt(outcome.survival),
         forReference(reference, "survival")),
       outcome.survival_month < horizon
-        ? fact(`Survival at month ${horizon}, the end`, fmt(outcome.survival_end),
+        ? fact(term(`survival at month ${horizon}, the end`), fmt(outcome.survival_end),
           forReference(reference, "survival_end")) : null,
       fact("Months alive on average", `${fmt(outcome.rmst, 1)} of ${horizon}`,
         "Restricted mean survival time within the treatment" +
@@ -97,8 +100,8 @@ export async function mount(root, ctx) {
     h("div", { class: "best-grid" },
       h("figure", { class: "chart-card" }, trajectory,
         h("figcaption", { "data-course": "" },
-          cohort ? "The median patient, month by month (the cards above are means): " : "",
-          describeTrajectory(best.trajectory, outcome.survival_month),
+          cohort ? medianCaption(best.trajectory, cohort.size, outcome.survival_month)
+            : describeTrajectory(best.trajectory, outcome.survival_month),
           reference ? `; thin grey: the reference, ${reference.label}` : "")),
       h("figure", { class: "chart-card" }, doseMap,
         h("figcaption", {}, "The dose the policy gives in every state; " +
