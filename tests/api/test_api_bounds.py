@@ -85,9 +85,86 @@ def test_auto_is_held_to_the_work_of_one_request(client):
     response = client.post(f"/api/sessions/{sid}/auto", json={"n": 5})
     assert response.status_code == 200, response.text
     assert response.json()["n_answers"] == 1
-    assert response.headers["Prefpolicy-Auto-Stopped"] == (
-        f"after 1 of 5 answers: the next would simulate more than the "
-        f"{bounds.max_work(config):,} policy-months one request may")
+    assert response.headers["Prefpolicy-Auto-Stopped"].startswith(
+        "after 1 of 5 answers: the next would take the request past the 5 s it may take (4.")
+    assert response.headers["Prefpolicy-Auto-Stopped"].endswith(
+        f"and its proposal simulates {bounds.proposal_work(config):,} policy-months "
+        f"(about {bounds.proposal_ns(config) / 1e9:.2f} s)")
+
+
+def _auto(client, sid, n):
+    response = client.post(f"/api/sessions/{sid}/auto", json={"n": n})
+    assert response.status_code == 200, response.text
+    return response
+
+
+def test_auto_budgets_each_answer_so_a_larger_n_never_gives_fewer(client):
+    # Two sessions of the default settings (35,200 offspring a proposal) at the same
+    # state: asking for 39 once reserved 39 proposals up front, left room for one
+    # answer's refits and gave 1 answer where asking for 20 gave 20.
+    sessions = [make_session(client, settings={})["id"] for _ in range(2)]
+    few, many = (_auto(client, sid, n) for sid, n in zip(sessions, (20, 39)))
+    assert few.json()["n_answers"] == 20 and "Prefpolicy-Auto-Stopped" not in few.headers
+    given = many.json()["n_answers"]
+    assert 20 < given < 39
+    assert many.headers["Prefpolicy-Auto-Stopped"].startswith(
+        f"after {given} of 39 answers: the next would ")
+
+
+def _answers_that_fit(config, n, refits):
+    """The answers an ``auto`` of ``n`` gives under the work model when each answer
+    refits J_t at ``refits``' (policies, pairs)."""
+    meter = bounds.AnswerMeter(config, "n")
+    for given in range(n):
+        try:
+            meter.next_answer()
+            for archive, pairs in refits:
+                meter(archive, pairs)
+        except bounds.OutOfBounds:
+            return given
+    return n
+
+
+def test_a_long_default_session_gives_the_answers_that_fit_for_any_n(client):
+    # After 113 answers of the default settings (some 115 policies), the refit priced
+    # on top of 39 proposals reserved up front refused the first answer (a 422 for
+    # n=39 where n=10 gave 10).
+    sid = make_session(client, settings={})["id"]
+    config = LearnerConfig.from_dict(
+        client.get(f"/api/sessions/{sid}/export").json()["session"]["config"])
+    assert bounds.max_proposals(config) == 39
+    refits = [(115, 1), (115, 1)]
+    given = [_answers_that_fit(config, n, refits) for n in (1, 10, 39, 200)]
+    assert given[:2] == [1, 10] and given[2] == given[3] > 10
+    assert given == sorted(given)
+
+
+@pytest.mark.parametrize("cohort", [None, {"size": 16}, {"size": 64}])
+def test_a_default_session_answers_its_first_auto(client, cohort):
+    # As the browser app creates them (default settings) and asks (10 queries): a cohort
+    # of 16 was refused, two proposals reserved up front leaving no room for its refit.
+    sid = make_session(client, settings={}, **({"cohort": cohort} if cohort else {}))["id"]
+    response = _auto(client, sid, 10)
+    assert response.json()["n_answers"] >= 1
+    if response.json()["n_answers"] < 10:
+        assert response.headers["Prefpolicy-Auto-Stopped"].startswith(
+            f"after {response.json()['n_answers']} of 10 answers: the next would ")
+
+
+def test_the_first_auto_answer_is_allowed_where_a_ranking_of_it_is(client):
+    # 4 patients × 39,864 offspring × 104 months: one proposal, 4.98 s, and its refits
+    # fit a request, but not with an answer's storage and views (27 ms) on top, which
+    # /answers does not count either.
+    settings = {"rounds": 3624, "offspring": 11, "simulate": None, "search": "sample"}
+    body = {"horizon": 104, "cohort": {"size": 4}, "settings": settings}
+    config = LearnerConfig(patient={"horizon": 104}, cohort={"size": 4}, **settings)
+    assert bounds.proposal_ns(config) + bounds.ANSWER_NS > bounds.MAX_REQUEST_NS
+    ranked, auto = (make_session(client, **body)["id"] for _ in range(2))
+    query = client.get(f"/api/sessions/{ranked}/query").json()
+    response = client.post(f"/api/sessions/{ranked}/answers", json={
+        "query_id": query["id"], "ranking": [[p["id"]] for p in query["policies"]]})
+    assert response.status_code == 200, response.text
+    assert _auto(client, auto, 3).json()["n_answers"] == 1
 
 
 def exported(client, **overrides):

@@ -281,14 +281,24 @@ class FitMeter:
         self.limit_ns = limit_ns
 
     def answer(self) -> None:
-        """Count one more answer's own cost (:data:`ANSWER_NS`), or refuse it."""
-        cost = ANSWER_NS + PATIENT_ANSWER_NS * n_patients(self.config)
-        if self.ns + cost > self.limit_ns:
-            raise OutOfBounds(self.what, (
-                f"would take the request past the {self.limit_ns / 1e9:g} s it may take: "
-                f"each answer costs about {cost / 1e6:.0f} ms of storage and views beside "
-                "the learner's work"))
-        self.ns += cost
+        """Count one more answer's own cost (:func:`answer_ns`), or refuse it."""
+        self._reserve(answer_ns(self.config), 0)
+
+    def _reserve(self, own_ns: int, simulation_ns: int) -> None:
+        """Count an answer's own cost and the simulation of its proposal, or refuse both."""
+        if self.ns + own_ns + simulation_ns <= self.limit_ns:
+            self.ns += own_ns + simulation_ns
+            return
+        costs = []
+        if own_ns:
+            costs.append(f"each answer costs about {own_ns / 1e6:.0f} ms of storage and views "
+                         "beside the learner's work")
+        if simulation_ns:
+            costs.append(f"its proposal simulates {proposal_work(self.config):,} policy-months "
+                         f"(about {simulation_ns / 1e9:.2f} s)")
+        raise OutOfBounds(self.what, (
+            f"would take the request past the {self.limit_ns / 1e9:g} s it may take "
+            f"({self.ns / 1e9:.2f} s of it spent): {', and '.join(costs)}"))
 
     def __call__(self, archive: int, pairs: int) -> None:
         cost = fit_ns(self.config, archive, pairs)
@@ -301,6 +311,30 @@ class FitMeter:
                 f"of work, beyond the {self.limit_ns / 1e9:g} s one request may take"))
         self.ns += cost
         self.fits += 1
+
+
+class AnswerMeter(FitMeter):
+    """The work of a run of answers in one request (``auto``), counted answer by answer:
+    just before each answer is given, its proposal and its own cost are checked against
+    what remains of the request, and its refits as the learner is told it; the run
+    stops where the next answer would not fit, however many were asked for, so that
+    asking for more never gives fewer.  The first answer is held to what one ranking
+    through ``/answers`` is (its proposal and its refits, whose storage and views are
+    not counted either): whatever an expert may answer, the emulated one may too."""
+
+    def __init__(self, config: LearnerConfig, what: str, limit_ns: int = MAX_REQUEST_NS):
+        super().__init__(config, what, 0, limit_ns)
+        self.answers = 0
+
+    def next_answer(self) -> None:
+        """Reserve the next answer's proposal and own cost, or refuse the answer."""
+        self._reserve(answer_ns(self.config) if self.answers else 0, proposal_ns(self.config))
+        self.answers += 1
+
+
+def answer_ns(config: LearnerConfig) -> int:
+    """What an answer costs beyond the learner: :data:`ANSWER_NS`, and its patients'."""
+    return ANSWER_NS + PATIENT_ANSWER_NS * n_patients(config)
 
 
 def table() -> list[tuple[str, str]]:

@@ -34,7 +34,7 @@ from ..core.learner import Learner, LearnerConfig
 from ..core.policy import dose_map
 from ..store import Database, IntegrityError
 from ..store.models import LOCAL_USER, utcnow
-from .bounds import FitMeter, OutOfBounds, check_work, max_proposals, max_work
+from .bounds import AnswerMeter, FitMeter, OutOfBounds, check_work
 from .checks import (
     check_display,
     check_expert,
@@ -250,7 +250,10 @@ class Service:
         The expert is ``noise`` if given, else the session's emulated expert,
         else (human sessions) the oracle.  Each answer is its own transaction,
         so that a long run never holds the database's write lock for long;
-        should it fail part-way, the answers given so far stay.
+        should it fail part-way, the answers given so far stay.  The answers
+        are as many as fit in one request's work, each priced just before it
+        is given (:class:`~.bounds.AnswerMeter`), at most ``n``; where the next
+        does not fit, ``auto_stopped`` says why.
         """
         with self.db.read() as repo:
             row = owned_session(repo, user, sid)
@@ -260,26 +263,22 @@ class Service:
             spec = dict(row.expert["noise"])
         else:
             spec = {"kind": "oracle"}
-        config = LearnerConfig.from_dict(row.config)
-        # As many answers as one request's simulation allows (a session's proposal always
-        # fits one); the rest are left, and the answer says so, as for a refit beyond it.
-        planned, stopped = min(n, max_proposals(config)), None
-        meter = FitMeter(config, "n", check_work(config, planned, "n"))
-        if planned < n:
-            stopped = (f"after {planned} of {n} answers: the next would simulate more than the "
-                       f"{max_work(config):,} policy-months one request may")
+        # Each answer is priced just before it is given, against what is left of the
+        # request's work; the run stops where the next would not fit, and n only caps it.
+        meter = AnswerMeter(LearnerConfig.from_dict(row.config), "n")
         def decide(row, learner):
             with learner_errors():
                 return tell_answer(learner, emulated_answer(spec, row.seed, learner), source="auto",
                              expert=spec, meter=meter)
 
-        for given in range(planned):
+        stopped = None
+        for given in range(n):
             try:
-                meter.answer()
+                meter.next_answer()
                 # Reloaded every time: another client may have answered or undone in between.
                 self._advance(user, sid, decide, view=False)
             except OutOfBounds as exc:
-                if given == 0:
+                if given == 0:  # priced as the same ranking through /answers would be
                     raise Invalid(f"n: the first answer {exc}{LIVE_ADVICE}") from exc
                 stopped = f"after {given} of {n} answers: the next {exc}"
                 break

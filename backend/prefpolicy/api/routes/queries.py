@@ -57,10 +57,13 @@ def auto(session_id: str, body: AutoIn, service: ServiceDep, user: UserDep) -> R
 
     Each answer is stored as it is given (source "auto"); the expert's draws
     are a pure function of the session's seed and the answer's position.
-    Should the refits of J_t reach the work one request may cost, the run
-    stops before that refit: the answers given stay, the response's
-    `n_answers` counts them and the `Prefpolicy-Auto-Stopped` header says why.
-    If not even the first answer fits, the answer is 422.
+    Each answer is priced just before it is given (its proposal, its storage
+    and views, then its refits of J_t) against what is left of the work one
+    request may cost; where the next would not fit, the run stops before it:
+    the answers given stay, the response's `n_answers` counts them and the
+    `Prefpolicy-Auto-Stopped` header says why.  `n` only caps the count, so a
+    larger `n` never gives fewer answers.  The first answer is priced as the
+    same ranking through `/answers` is, so it is a 422 only where that would be.
     """
     noise = body.noise.model_dump(exclude_none=True) if body.noise is not None else None
     view = service.auto(user, session_id, body.n, noise)
