@@ -23,6 +23,7 @@ BODIES = {
     ("post", "/api/sessions"): {"name": "x"},
     ("post", "/api/sessions/{session_id}/answers"): {"query_id": 0, "ranking": [[0], [1]]},
     ("post", "/api/sessions/{session_id}/auto"): {"n": 1},
+    ("post", "/api/sessions/{session_id}/undo"): {"query_id": 0},
     ("post", "/api/sessions/import"): {"format": "prefpolicy-session"},
     ("post", "/api/tokens"): {"label": "x"},
     ("post", "/api/auth/login"): {"name": "x", "password": "y"},

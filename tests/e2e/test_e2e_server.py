@@ -91,6 +91,70 @@ def test_answers_are_idempotent_and_one_of_two_racing_answers_wins(server):
         assert entries[1]["ranking"] == rankings[codes.index(200)]
 
 
+def test_retries_and_races_store_each_answer_once_and_say_so(server):
+    """The retry rules over HTTP: a retried undo drops one answer, a retried answer with
+    another note is 409, an answer to an undone query is 409 with the open id, and a
+    client racing /auto gets 409s, never a 200 for an answer that was not stored."""
+    with server.client(timeout=60) as http:
+        sid = create(http, query_mode="pair")
+        query = http.get(f"/api/sessions/{sid}/query").json()
+        for k in range(3):
+            response = answer(http, sid, query)
+            assert response.status_code == 200, response.text
+            query = response.json()
+        undo = {"query_id": query["last_query_id"]}
+        first = http.post(f"/api/sessions/{sid}/undo", json=undo)
+        again = http.post(f"/api/sessions/{sid}/undo", json=undo)  # a client's retry
+        assert first.status_code == again.status_code == 200 and first.content == again.content
+        assert http.get(f"/api/sessions/{sid}").json()["n_answers"] == 2
+        # The undone query is closed for good: its id names no open query again.
+        stale = answer(http, sid, query | {"id": undo["query_id"]})
+        assert stale.status_code == 409, stale.text
+        assert stale.json()["open_query_id"] == first.json()["id"] != undo["query_id"]
+
+        reopened = first.json()
+        noted = {"query_id": reopened["id"], "ranking": oracle_ranking(reopened),
+                 "source": "script", "note": "first thoughts"}
+        assert http.post(f"/api/sessions/{sid}/answers", json=noted).status_code == 200
+        changed = http.post(f"/api/sessions/{sid}/answers",
+                            json=noted | {"note": "second thoughts"})
+        assert changed.status_code == 409 and "differs in its note" in changed.json()["detail"]
+        entries = http.get(f"/api/sessions/{sid}/history").json()["entries"]
+        assert entries[-1]["note"] == "first thoughts" and len(entries) == 3
+
+    # A script answering the open query while /auto answers too.
+    stop, results = threading.Event(), []
+
+    def keep_answering():
+        with server.client(timeout=60) as own:
+            while not stop.is_set():
+                open_now = own.get(f"/api/sessions/{sid}/query").json()
+                response = answer(own, sid, open_now)
+                results.append((open_now["id"], response.status_code, response.json()))
+
+    racer = threading.Thread(target=keep_answering)
+    racer.start()
+    try:
+        with server.client(timeout=120) as http:
+            for _ in range(3):
+                assert http.post(f"/api/sessions/{sid}/auto", json={"n": 4}).status_code == 200
+    finally:
+        stop.set()
+        racer.join()
+    with server.client(timeout=60) as http:
+        entries = http.get(f"/api/sessions/{sid}/history").json()["entries"]
+        stored = {e["query_id"]: e["source"] for e in entries}
+        assert http.get(f"/api/sessions/{sid}/replay").json()["identical"]
+    assert {code for _, code, _ in results} <= {200, 409}, results
+    for query_id, code, body in results:
+        if code == 200:  # acknowledged: stored as the script's
+            assert stored[query_id] == "script", (query_id, stored)
+        else:  # refused: says which query is open
+            assert "open_query_id" in body and stored.get(query_id) != "script"
+    ids = [e["query_id"] for e in entries]
+    assert results and ids == sorted(set(ids)) and "auto" in stored.values()
+
+
 def test_export_import_replay_is_identical(server):
     with server.client(timeout=30) as http:
         sid = create(http, query_mode="archive", expert={"kind": "emulated",

@@ -325,10 +325,14 @@ class QueryView {
 
   async auto(n) {
     await this.whileBusy(`The emulated expert is answering ${n} ${n === 1 ? "query" : "queries"}…`, async () => {
+      const before = this.query.n_answers;
       const next = await api.auto(this.session.id, n);
       if (!this.ctx.alive()) return;
       this.render(next);
-      showNotice(`The emulated expert answered ${n} ${n === 1 ? "query" : "queries"}.`);
+      // One request gives the answers that fit in its work: say how many it gave.
+      const given = next.n_answers - before;
+      showNotice(`The emulated expert answered ${given} ${given === 1 ? "query" : "queries"}` +
+        (given < n ? ` of the ${n} asked (one request's work); ask again for more.` : "."));
     }, "The emulated expert could not answer");
   }
 
