@@ -71,12 +71,12 @@ def test_a_clinician_teaches_a_policy_in_pairs(page, live_server):
     assert page.evaluate("window.sameDocument")  # no page reload along the way
 
     page.get_by_role("button", name="Undo last answer").click()
-    wait_for_query(page, before_last[0])
+    wait_for_query(page, before_last[0] + 2)  # query 6 reopened, under a new id
     assert shown_ids(page) == before_last[1]  # the previous query, shown again
     expect(page.locator("#status")).to_contain_text("undone")
     assert stat(page, "answers") == 6
     page.keyboard.press("=")  # now declared a tie
-    wait_for_query(page, 7)
+    wait_for_query(page, before_last[0] + 3)
     answers[-1] = [sorted(before_last[1])]
     assert [sorted(level) for level in api("/history")["entries"][-1]["ranking"]] == \
         answers[-1]

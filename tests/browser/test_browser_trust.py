@@ -152,7 +152,7 @@ def test_a_ranking_is_sent_only_once_every_card_is_placed_and_undo_restores_it(w
     assert [level[0] for level in http.get(f"/api/sessions/{sid}/history").json()
             ["entries"][1]["ranking"]] == sent
     wide.get_by_role("button", name="Undo last answer").click()
-    wait_for_query(wide, 1)
+    wait_for_query(wide, 3)  # query 1 reopened, under a new id
     assert card_ids(wide) == sent  # the order that was sent, not a fresh pool
     expect(submit).to_be_enabled()
     if wide.width == 1400:

@@ -141,11 +141,11 @@ def test_a_note_survives_a_reload_and_comes_back_with_an_undo(wide, live_server)
     wait_for_query(wide, 2)
     expect(field).to_have_value("")  # the next query's own note
     wide.get_by_role("button", name="Undo last answer").click()
-    wait_for_query(wide, 1)
+    wait_for_query(wide, 3)  # query 1 reopened, under a new id
     expect(field).to_have_value("Too toxic in month 2")
     # Sent again, the note goes with it.
     wide.get_by_role("button", name="B is better", exact=True).click()
-    wait_for_query(wide, 2)
+    wait_for_query(wide, 4)
     assert http.get(f"/api/sessions/{sid}/history").json()["entries"][1]["note"] == \
         "Too toxic in month 2"
 
