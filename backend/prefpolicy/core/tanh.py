@@ -22,9 +22,8 @@ import math
 
 import numba
 import numpy as np
-from llvmlite import ir
-from numba import types
-from numba.extending import intrinsic
+from .portable import bits_float as _from_bits
+from .portable import float_bits as _bits
 
 # The largest differences from np.tanh the tests allow (measured: 3 ulp, 3.3e-16).
 MAX_ULPS = 4
@@ -36,21 +35,6 @@ _LN2_HI = 6.93147180369123816490e-01  # ln 2 in two parts (fdlibm's): k·_LN2_HI
 _LN2_LO = 1.90821492927058770002e-10
 _INV_LN2 = 1.44269504088896338700e+00
 _CAP = 20.0
-
-
-@intrinsic
-def _bits(typingctx, x):
-    """The bits of a float64 as an int64 (a bit cast, vectorised like any other op)."""
-    def codegen(context, builder, signature, args):
-        return builder.bitcast(args[0], ir.IntType(64))
-    return types.int64(types.float64), codegen
-
-
-@intrinsic
-def _from_bits(typingctx, x):
-    def codegen(context, builder, signature, args):
-        return builder.bitcast(args[0], ir.DoubleType())
-    return types.float64(types.int64), codegen
 
 
 # 1/n! for n = 14 … 2, Horner's order (0·r + c14 = c14 exactly).
