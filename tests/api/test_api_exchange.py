@@ -4,13 +4,15 @@ import csv
 import io
 import json
 import sqlite3
+from datetime import UTC, datetime
 
 import numpy as np
 import pytest
 from factories import answer_open, make_client, make_session, state_of, worst_first
 
+from prefpolicy.api.schemas import ExportDoc
 from prefpolicy.core.config import LearnerConfig
-from prefpolicy.service import bounds
+from prefpolicy.service import bounds, exchange
 
 
 def played(client, **overrides) -> str:
@@ -51,6 +53,30 @@ def test_csv_export_has_one_row_per_compared_pair(client):
         ("1", "2", "1", "1"), ("1", "2", "0", "0"), ("1", "1", "0", "0"),
     ]
     assert all(r["answered_at"] for r in rows)
+
+
+def test_the_streamed_export_is_the_documents_own_bytes_whatever_its_batches(
+        client, monkeypatch):
+    # One time stamps every export, so that two of them compare byte for byte.
+    monkeypatch.setattr(exchange, "utcnow", lambda: datetime(2025, 1, 2, 3, 4, 5, 6789, UTC))
+    # A pair-mode session: its placements span answers, so J_t's weights are stored
+    # where one began, often in an earlier batch of answers than the one that shows it.
+    sid = make_session(client, query_mode="pair")["id"]
+    client.post(f"/api/sessions/{sid}/auto", json={"n": 9})
+    batches = (exchange.POLICY_BATCH, exchange.ANSWER_BATCH, exchange.CSV_PIECE)
+    for session in (sid, make_session(client)["id"]):
+        whole = client.get(f"/api/sessions/{session}/export").content
+        # Exactly what the document's model writes: every field, in its order.
+        assert whole == ExportDoc.model_validate(json.loads(whole)).model_dump_json().encode()
+        csv_whole = client.get(f"/api/sessions/{session}/export?format=csv").text
+        for policies, answers, piece in ((1, 1, 1), (3, 2, 200), batches):
+            monkeypatch.setattr(exchange, "POLICY_BATCH", policies)
+            monkeypatch.setattr(exchange, "ANSWER_BATCH", answers)
+            monkeypatch.setattr(exchange, "CSV_PIECE", piece)
+            assert client.get(f"/api/sessions/{session}/export").content == whole
+            assert client.get(f"/api/sessions/{session}/export?format=csv").text == csv_whole
+    doc = json.loads(whole)
+    assert doc["answers"] == [] and len(doc["queries"]) == 1 and len(doc["policies"]) >= 1
 
 
 def test_export_import_replay_round_trip(client):

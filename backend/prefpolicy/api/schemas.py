@@ -337,7 +337,19 @@ class ExportNumerics(Exported):
                                    "to (none: its baseline; null: not known).")
 
 
-class ExportDoc(Exported):
+class ExportHead(Exported):
+    """What an export holds before its lists: what it is, and the session's settings."""
+
+    format: Literal["prefpolicy-session"]
+    version: Literal[1]
+    exported_at: AwareDatetime | None = None
+    numerics: ExportNumerics | None = Field(
+        None, description="What the session's bits depend on beyond its log, where it was "
+                          "exported; an import that does not reproduce names a difference.")
+    session: ExportSession
+
+
+class ExportDoc(ExportHead):
     """A whole session: enough to rebuild it and check that its log reproduces it.
 
     Its size is checked first, from the lengths of its lists, before any entry is
@@ -353,13 +365,6 @@ class ExportDoc(Exported):
             raise PydanticCustomError(WHOLE_BODY, str(exc)) from exc
         return data
 
-    format: Literal["prefpolicy-session"]
-    version: Literal[1]
-    exported_at: AwareDatetime | None = None
-    numerics: ExportNumerics | None = Field(
-        None, description="What the session's bits depend on beyond its log, where it was "
-                          "exported; an import that does not reproduce names a difference.")
-    session: ExportSession
     policies: list[ExportPolicy]
     queries: list[ExportQuery] = Field(description="Every query, the open one last.")
     answers: list[ExportAnswer]

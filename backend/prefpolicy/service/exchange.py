@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import csv
 import io
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 
 from ..core.learner import Learner, LearnerConfig
 from ..store.models import utcnow
@@ -27,7 +27,7 @@ from .records import (
     owned_session,
     refused,
     tell_answer,
-    utilities,
+    utility_seq,
     write_record,
 )
 from .replay import in_words, numerics, rerun
@@ -45,6 +45,11 @@ MAX_IMPORT_ANSWERS = MAX_REQUEST_NS // ANSWER_NS
 # for the start, the reference and what later versions add.
 MAX_IMPORT_POLICIES = 5 * MAX_IMPORT_ANSWERS
 MAX_IMPORT_RANKED = 1000 * MAX_IMPORT_ANSWERS  # ids in all the answers' rankings
+# Rows an export reads at a time: a cohort's stored policy holds every patient's course
+# (up to 64 patients × 121 months), an answer's snapshot J_t's weights (490 for ppl).
+POLICY_BATCH = 16
+ANSWER_BATCH = 256
+CSV_PIECE = 1 << 16  # characters of CSV sent at a time
 
 
 def import_size_error(body: bytes) -> str | None:
@@ -103,6 +108,54 @@ def check_import_size(data: object) -> None:
         raise Invalid(f"answers: {len(answers)} answers to re-run {exc}") from exc
 
 
+def _opened(parts: Iterator) -> Iterator:
+    """``parts`` with its first item read now (what checks the session is there and the
+    user's), the rest as they are taken; closing it closes ``parts``."""
+    first = next(parts)
+
+    def rest() -> Iterator:
+        yield first
+        yield from parts
+
+    return rest()
+
+
+def _pairs(ranking: list[list[int]]) -> Iterator[tuple[int, int, int]]:
+    """(better, worse, tie) of every pair a ranking states, ties in their given order."""
+    for i, level in enumerate(ranking):
+        for j, x in enumerate(level):
+            for y in level[j + 1:]:
+                yield x, y, 1
+            for lower in ranking[i + 1:]:
+                for y in lower:
+                    yield x, y, 0
+
+
+def _taken(out: io.StringIO) -> str:
+    """What ``out`` holds, emptying it."""
+    text = out.getvalue()
+    out.seek(0)
+    out.truncate()
+    return text
+
+
+class _Weights:
+    """J_t's weights after each answer, as an export reads them batch by batch: a
+    snapshot's are stored where its placement began (:func:`utility_seq`), in the batch
+    or, for a placement begun before it, read once."""
+
+    def __init__(self, repo, sid: str):
+        self.repo, self.sid, self.held = repo, sid, (None, None)
+
+    def after(self, summary: Mapping, snapshots: Mapping[int, tuple]) -> list | None:
+        seq = utility_seq(summary)
+        if seq in snapshots:
+            return snapshots[seq][1]
+        if self.held[0] != seq:
+            self.held = (seq, self.repo.utility(self.sid, seq))
+        return self.held[1]
+
+
 def copy_name(name: str) -> str:
     """An imported session's name: the original's, marked as a copy (within 200 characters)."""
     return name if name.endswith(" (copy)") else f"{name[:193]} (copy)"
@@ -116,63 +169,93 @@ class Exchange:
         self.db = db
 
     def export(self, user: str, sid: str) -> dict:
+        """The JSON export as one mapping: :meth:`export_parts` put together (for a
+        session small enough to hold whole; the server streams the parts)."""
+        doc: dict = {"policies": [], "queries": [], "answers": []}
+        for name, items in self.export_parts(user, sid):
+            if name == "head":
+                doc = {**items[0], **doc}
+            else:
+                doc[name].extend(items)
+        return doc
+
+    def export_parts(self, user: str, sid: str) -> Iterator[tuple[str, list[dict]]]:
+        """The JSON export in pieces, in the document's order: ``("head", [fields])``
+        (everything before its lists), then batches of ``("policies", […])``,
+        ``("queries", […])`` and ``("answers", […])``.
+
+        The session is looked up at once (a :class:`NotFound` before anything is
+        sent); the rest is read from the same snapshot of the database as the pieces
+        are taken, a batch at a time, so that a session of any length exports in the
+        memory of one batch.  The read transaction ends with the last piece, or when
+        the iterator is closed."""
+        return _opened(self._export_parts(user, sid))
+
+    def _export_parts(self, user: str, sid: str) -> Iterator[tuple[str, list[dict]]]:
         with self.db.read() as repo:
             row = owned_session(repo, user, sid)
-            answers = repo.answers(sid)
-            summaries = repo.summaries(sid)
-            weights = utilities(summaries, repo.utilities(sid))
-            policies = repo.policies(sid)
-        queries = [{"id": k, **{key: summaries[k]["query"][key]
-                                for key in ("kind", "step", "candidate", "policies")}}
-                   for k in range(len(answers) + 1)]
-        return {
-            "format": EXPORT_FORMAT, "version": EXPORT_VERSION, "exported_at": utcnow(),
-            "numerics": numerics(),
-            "session": {"id": row.id, "name": row.name, "created_at": row.created_at,
-                        "seed": row.seed, "config": row.config, "expert": row.expert,
-                        "display": display_of(row)},
-            "policies": [policy_view(p) for p in policies.values()],
-            "queries": queries,
-            "answers": [{
-                "seq": a.seq, "query_id": a.query_id, "ranking": a.ranking,
-                "source": a.source, "expert": a.expert, "answered_at": a.created_at,
-                **{key: summaries[a.seq + 1][key]
-                   for key in ("sigma", "alpha", "best", "n_calls", "n_comparisons")},
-                "utility": weights[a.seq + 1], "note": a.note,
-            } for a in answers],
-        }
+            n = repo.n_answers(sid)
+            yield "head", [{
+                "format": EXPORT_FORMAT, "version": EXPORT_VERSION, "exported_at": utcnow(),
+                "numerics": numerics(),
+                "session": {"id": row.id, "name": row.name, "created_at": row.created_at,
+                            "seed": row.seed, "config": row.config, "expert": row.expert,
+                            "display": display_of(row)}}]
+            for batch in repo.policy_batches(sid, POLICY_BATCH):
+                yield "policies", [policy_view(p) for p in batch]
+            for low in range(0, n + 1, ANSWER_BATCH):
+                high = min(low + ANSWER_BATCH, n + 1)
+                snapshots = repo.snapshots_between(sid, low, high, utility=False)
+                yield "queries", [{"id": k, **{key: snapshots[k][0]["query"][key]
+                                               for key in ("kind", "step", "candidate",
+                                                           "policies")}}
+                                  for k in range(low, high)]
+            weights = _Weights(repo, sid)
+            for batch in repo.answer_batches(sid, ANSWER_BATCH):
+                snapshots = repo.snapshots_between(sid, batch[0].seq + 1, batch[-1].seq + 2)
+                yield "answers", [{
+                    "seq": a.seq, "query_id": a.query_id, "ranking": a.ranking,
+                    "source": a.source, "expert": a.expert, "answered_at": a.created_at,
+                    **{key: snapshots[a.seq + 1][0][key]
+                       for key in ("sigma", "alpha", "best", "n_calls", "n_comparisons")},
+                    "utility": weights.after(snapshots[a.seq + 1][0], snapshots),
+                    "note": a.note,
+                } for a in batch]
 
-    def export_csv(self, user: str, sid: str) -> str:
-        """One row per comparison pair an answer states (tied pairs in their given order),
-        with both treatments' peaks and survival figure, and the answer's note."""
+    def export_csv(self, user: str, sid: str) -> Iterator[str]:
+        """The CSV export in pieces of about :data:`CSV_PIECE` characters: one row per
+        comparison pair an answer states (tied pairs in their given order), with both
+        treatments' peaks and survival figure, and the answer's note.  Looked up at once
+        and read as it goes, as :meth:`export_parts` is (an archive-mode answer that
+        ranks a thousand treatments states half a million pairs)."""
+        return _opened(self._csv(user, sid))
+
+    def _csv(self, user: str, sid: str) -> Iterator[str]:
         with self.db.read() as repo:
             row = owned_session(repo, user, sid)
-            answers = repo.answers(sid)
-            display = display_of(row)
-            figures = {pid: outcome(p.trajectory, display["survival_month"])
-                       for pid, p in repo.policies(sid).items()}
-        month = display["survival_month"]
-        out = io.StringIO()
-        writer = csv.writer(out, lineterminator="\n")
-        columns = ("peak_tumor", "peak_toxicity", f"survival_month_{month}", "rmst")
-
-        def figures_of(pid: int) -> list:
-            f = figures[pid]
-            return [f["peak_tumor"], f["peak_toxicity"], f["survival"], f["rmst"]]
-
-        writer.writerow(["seq", "query_id", "better_id", "worse_id", "tie", "answered_at",
-                         *(f"better_{c}" for c in columns), *(f"worse_{c}" for c in columns),
-                         "note"])
-        for a in answers:
-            when = a.created_at.isoformat()
-            for i, level in enumerate(a.ranking):
-                pairs = [pair for j, x in enumerate(level)
-                         for pair in [(x, y, 1) for y in level[j + 1:]]
-                         + [(x, y, 0) for lower in a.ranking[i + 1:] for y in lower]]
-                for x, y, tie in pairs:
-                    writer.writerow([a.seq, a.query_id, x, y, tie, when, *figures_of(x),
-                                     *figures_of(y), a.note or ""])
-        return out.getvalue()
+            month = display_of(row)["survival_month"]
+            out = io.StringIO()
+            writer = csv.writer(out, lineterminator="\n")
+            columns = ("peak_tumor", "peak_toxicity", f"survival_month_{month}", "rmst")
+            writer.writerow(["seq", "query_id", "better_id", "worse_id", "tie", "answered_at",
+                             *(f"better_{c}" for c in columns),
+                             *(f"worse_{c}" for c in columns), "note"])
+            yield _taken(out)
+            figures = {}
+            for batch in repo.policy_batches(sid, POLICY_BATCH):
+                for p in batch:
+                    f = outcome(p.trajectory, month)
+                    figures[p.pid] = [f["peak_tumor"], f["peak_toxicity"], f["survival"],
+                                      f["rmst"]]
+            for batch in repo.answer_batches(sid, ANSWER_BATCH):
+                for a in batch:
+                    when = a.created_at.isoformat()
+                    for x, y, tie in _pairs(a.ranking):
+                        writer.writerow([a.seq, a.query_id, x, y, tie, when, *figures[x],
+                                         *figures[y], a.note or ""])
+                        if out.tell() > CSV_PIECE:
+                            yield _taken(out)
+            yield _taken(out)
 
     def import_session(self, user: str, data: Mapping) -> dict:
         """Rebuild a session from :meth:`export` output, checking that its log reproduces it."""

@@ -81,6 +81,8 @@ _SHOWN = (select(_POLICIES.c.pid, _POLICIES.c.first_seq, cast(_POLICIES.c.trajec
           .where(_POLICIES.c.session_id == bindparam("sid"),
                  _POLICIES.c.pid.in_(bindparam("pids", expanding=True)))
           .order_by(_POLICIES.c.pid))
+_ANSWER_FIELDS = ("seq", "query_id", "ranking", "source", "expert", "created_at", "note")
+_POLICY_FIELDS = ("pid", "first_seq", "params", "trajectory", "score")
 _INSERT_ANSWER, _INSERT_POLICIES, _INSERT_SNAPSHOT = \
     insert(_ANSWERS), insert(_POLICIES), insert(_SNAPSHOTS)
 
@@ -271,6 +273,29 @@ class Repository(AccountRows):
                     yield seq, query_id, levels, policies
             top, size = rows[-1][0], 4 * size
 
+    def answer_batches(self, sid: str, size: int) -> Iterator[list]:
+        """The session's answers in log order, ``size`` rows at a time, each row with
+        the attributes of an :class:`AnswerRow` that an export reads (seq, query_id,
+        ranking, source, expert, created_at, note).  Read as the caller goes: a log of
+        any length costs one batch's memory."""
+        return self._batches(_ANSWERS, "seq", sid, size, _ANSWER_FIELDS)
+
+    def _batches(self, table, key: str, sid: str, size: int, fields) -> Iterator[list]:
+        """Rows of session ``sid`` in ``key`` order, ``size`` at a time: each batch is
+        one query starting past the last key of the one before (an index range scan,
+        not an offset the database counts again)."""
+        columns, order, last = [table.c[f] for f in fields], table.c[key], None
+        while True:
+            query = select(*columns).where(table.c.session_id == sid)
+            if last is not None:
+                query = query.where(order > last)
+            rows = self._s.connection().execute(query.order_by(order).limit(size)).all()
+            if rows:
+                yield rows
+            if len(rows) < size:
+                return
+            last = getattr(rows[-1], key)
+
     def add_answer(self, **fields) -> None:
         # Written now: a lost race surfaces here as an IntegrityError on (session_id, seq).
         self._s.connection().execute(_INSERT_ANSWER, fields)
@@ -319,6 +344,15 @@ class Repository(AccountRows):
                        default=0)
         return 0 if other is None else other + 1
 
+    def snapshots_between(self, sid: str, low: int, high: int, *, utility: bool = True
+                          ) -> dict[int, tuple[dict, list | None]]:
+        """(summary, stored J_t weights or None) of the snapshots after ``low`` … ``high`` − 1
+        answers, by seq; the weights are not read if not ``utility``."""
+        columns = [SnapshotRow.seq, SnapshotRow.summary, *([SnapshotRow.utility] * utility)]
+        rows = self._s.execute(select(*columns).where(
+            SnapshotRow.session_id == sid, SnapshotRow.seq >= low, SnapshotRow.seq < high))
+        return {row[0]: (row[1], row[2] if utility else None) for row in rows}
+
     def summary(self, sid: str, seq: int) -> dict | None:
         return self._s.scalar(select(SnapshotRow.summary).where(SnapshotRow.session_id == sid,
                                                                 SnapshotRow.seq == seq))
@@ -366,6 +400,12 @@ class Repository(AccountRows):
         if pids is not None:
             query = query.where(PolicyRow.pid.in_([int(p) for p in pids]))
         return {row.pid: row for row in self._s.scalars(query.order_by(PolicyRow.pid))}
+
+    def policy_batches(self, sid: str, size: int) -> Iterator[list]:
+        """The session's policies by id, ``size`` rows at a time, each row with the
+        attributes of a :class:`PolicyRow` (pid, first_seq, params, trajectory, score);
+        read as the caller goes (a cohort's stored courses are large)."""
+        return self._batches(_POLICIES, "pid", sid, size, _POLICY_FIELDS)
 
     def shown(self, sid: str, pids: Sequence[int]) -> dict[int, Shown]:
         """What a query shows of policies ``pids``: when each was proposed and its

@@ -1,9 +1,20 @@
+from collections.abc import Iterator
 from typing import Literal
 
 from fastapi import APIRouter, Response
+from fastapi.responses import StreamingResponse
+from pydantic import TypeAdapter
 
 from ..deps import ServiceDep, UserDep
-from ..schemas import ExportDoc, ReplayOut, SessionOut
+from ..schemas import (
+    ExportAnswer,
+    ExportDoc,
+    ExportHead,
+    ExportPolicy,
+    ExportQuery,
+    ReplayOut,
+    SessionOut,
+)
 from .errors import errors
 from .links import export_links, session_links
 
@@ -19,13 +30,42 @@ router = APIRouter(prefix="/api/sessions", tags=["export, import and replay"])
 def export(session_id: str, service: ServiceDep, user: UserDep,
            format: Literal["json", "csv"] = "json") -> Response:
     """Download the session: JSON (importable) or CSV (seq, query_id, better_id, worse_id,
-    tie, answered_at; a tied pair is listed in the order given)."""
+    tie, answered_at; a tied pair is listed in the order given).  Streamed as it is read,
+    at any length."""
     if format == "csv":
-        return Response(service.exchange.export_csv(user, session_id), media_type="text/csv",
-                        headers=_attachment(f"prefpolicy-{session_id}.csv"))
-    doc = ExportDoc.model_validate(service.exchange.export(user, session_id))
-    return Response(doc.model_dump_json(), media_type="application/json",
-                    headers=_attachment(f"prefpolicy-{session_id}.json"))
+        return StreamingResponse(service.exchange.export_csv(user, session_id),
+                                 media_type="text/csv",
+                                 headers=_attachment(f"prefpolicy-{session_id}.csv"))
+    return StreamingResponse(json_pieces(service.exchange.export_parts(user, session_id)),
+                             media_type="application/json",
+                             headers=_attachment(f"prefpolicy-{session_id}.json"))
+
+
+# Each list of an export, in the document's order, as its entries' model reads and writes it.
+_LISTS = {name: TypeAdapter(list[model]) for name, model in
+          (("policies", ExportPolicy), ("queries", ExportQuery), ("answers", ExportAnswer))}
+
+
+def json_pieces(parts: Iterator[tuple[str, list[dict]]]) -> Iterator[bytes]:
+    """The bytes of ``ExportDoc.model_validate(doc).model_dump_json()`` for the document
+    whose pieces are ``parts`` (:meth:`~prefpolicy.service.exchange.Exchange.export_parts`),
+    written a batch at a time: every entry validated and dumped by its own model, as the
+    whole document's model does (but not sized as an import is)."""
+    _, (head,) = next(parts)
+    yield ExportHead.model_validate(head).model_dump_json().encode()[:-1]  # without its "}"
+    pending = next(parts, None)
+    for name, adapter in _LISTS.items():
+        yield f',"{name}":['.encode()
+        separator = b""
+        while pending is not None and pending[0] == name:
+            if pending[1]:
+                yield separator + adapter.dump_json(adapter.validate_python(pending[1]))[1:-1]
+                separator = b","
+            pending = next(parts, None)
+        yield b"]"
+    if pending is not None:
+        raise ValueError(f"an export's {pending[0]} came after its lists")
+    yield b"}"
 
 
 @router.post("/import", status_code=201, response_model=SessionOut,
