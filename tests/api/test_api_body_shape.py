@@ -1,16 +1,19 @@
 """The shape of every body is bounded before anything parses it: JSON nested past
-MAX_DEPTH or holding more than its route's values is a 422 that names the limit, on every
-route and for an import alike, and writes nothing; an import too long to re-run is refused
-from its raw text, before its entries are read."""
+MAX_DEPTH is a 422 that names the limit, on every route and for an import alike, and so
+is one of more than MAX_VALUES values; an import over a limit of its size (its values,
+its answers or policies, counted from the raw text) is a 413 that names the limit.
+Nothing refused writes anything."""
 
 import json
 
 import pytest
-from factories import answer_open, make_session, session_body
+from factories import answer_open, make_client, make_session, session_body
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from prefpolicy.api import app as app_module
 from prefpolicy.api.limits import MAX_DEPTH, MAX_VALUES, json_shape
+from prefpolicy.service import exchange
 from prefpolicy.service.exchange import MAX_IMPORT_ANSWERS, import_size_error
 
 DEPTHS = [MAX_DEPTH - 4, MAX_DEPTH + 1, 100, 400, 1000, 5000, 100_000]
@@ -86,7 +89,7 @@ def test_a_huge_import_is_refused_from_its_count_before_any_entry_is_read(client
     doc = {**export, "answers": [{"query_id": k} for k in range(n)],
            "queries": [export["queries"][0]] * (n + 1)}
     response = client.post("/api/sessions/import", json=doc)
-    assert response.status_code == 422
+    assert response.status_code == 413
     assert response.json()["detail"] == (f"answers: the export has {n:,} answers; an import "
                                          f"re-runs at most {MAX_IMPORT_ANSWERS} in one request")
     assert written(client) == before
@@ -101,8 +104,36 @@ def test_an_import_whose_keys_are_escaped_is_still_counted_after_the_parse(clien
     text = json.dumps(doc).replace('"query_id"', '"\\u0071uery_id"')
     assert import_size_error(text.encode()) is None
     response = post(client, "/api/sessions/import", text)
-    assert response.status_code == 422
+    assert response.status_code == 413
     assert response.json()["detail"].startswith(f"answers: the export has {n:,} answers")
+
+
+def test_an_import_over_a_limit_of_its_size_is_a_413_naming_it(tmp_path, monkeypatch):
+    monkeypatch.setattr(app_module, "MAX_IMPORT_VALUES", 500)
+    with make_client(tmp_path) as client:
+        sid = make_session(client, query_mode="ranking")["id"]
+        answer_open(client, sid)
+        text = client.get(f"/api/sessions/{sid}/export").text
+        doc = json.loads(text)
+        assert json_shape(text.encode()).values > 500
+        before = written(client)
+        # Cut short, the text is not JSON: refused for its size, it was not parsed.
+        response = post(client, "/api/sessions/import", text[:-1])
+        assert response.status_code == 413
+        assert "values; the limit is 500" in response.json()["detail"]
+        assert written(client) == before
+    monkeypatch.undo()
+    with make_client(tmp_path / "other") as client:
+        ranked = sum(len(level) for a in doc["answers"] for level in a["ranking"])
+        for limit, value, cut in (("MAX_IMPORT_POLICIES", len(doc["policies"]) - 1, True),
+                                  ("MAX_IMPORT_RANKED", ranked - 1, False)):
+            with monkeypatch.context() as patch:
+                patch.setattr(exchange, limit, value)
+                # Counted from the raw text (not parsed), or the rankings' ids after the parse.
+                response = post(client, "/api/sessions/import", text[:-1] if cut else text)
+            assert response.status_code == 413, response.text
+            assert f"an import takes at most {value}" in response.json()["detail"]
+        assert written(client) == ()
 
 
 def test_the_raw_count_reads_keys_not_text():

@@ -139,7 +139,7 @@ def test_import_is_held_to_the_work_of_one_request(client):
     doc["answers"] = [dict(doc["answers"][0], seq=k, query_id=k) for k in range(n)]
     doc["queries"] = [dict(doc["queries"][0], id=k) for k in range(n + 1)]
     response = client.post("/api/sessions/import", json=doc)
-    assert response.status_code == 422
+    assert response.status_code == 413  # a limit of the import's size, which it names
     assert response.json()["detail"].startswith(f"answers: {n} answers to re-run would simulate")
 
 

@@ -14,16 +14,21 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from .. import __version__
 from ..service.accounts import Accounts, RateLimited, Unauthorized
-from ..service.errors import Conflict, Invalid, NotFound, ServiceError
-from ..service.exchange import MAX_IMPORT_ANSWERS, import_size_error
+from ..service.errors import Conflict, Invalid, NotFound, ServiceError, TooLarge
+from ..service.exchange import (
+    MAX_IMPORT_ANSWERS,
+    MAX_IMPORT_POLICIES,
+    MAX_IMPORT_VALUES,
+    import_size_error,
+)
 from ..service.sessions import Service
 from ..store import Database, upgrade
 from .auth import AuthGate, CrossOriginGuard
 from .frontend import mount_frontend
-from .limits import MAX_DEPTH, MAX_IMPORT_VALUES, MAX_VALUES, BodyLimits
+from .limits import MAX_DEPTH, MAX_VALUES, BodyLimits
 from .routes import auth, exchange, health, policies, queries, sessions, tokens
 from .routes.errors import errors
-from .schemas import MAX_RANKED, WHOLE_BODY
+from .schemas import MAX_RANKED, TOO_LARGE, WHOLE_BODY
 from .settings import Settings
 
 DESCRIPTION = """
@@ -45,21 +50,24 @@ Every route but `/api/health`, `/api/auth/login` and `/api/auth/link` needs one.
 - **409** the request does not fit the session's state: a *different* answer
   to an already answered query, a query id that is not open, undo with no answer.
 - **413** a request body over the size limit ({body} bytes; {imports} bytes for
-  import), refused before it is parsed.
+  import), refused before it is parsed; an import over a limit of its size, which
+  the message names: more than {import_values} values, {answers} answers or
+  {policies} policies (all counted from the raw text, before it is parsed), more
+  ids in its rankings or a re-run longer than one request may take.
 - **415** a request body that is not `application/json`.
 - **422** an invalid request: a malformed body; a body nested more than {depth}
-  levels deep or holding more than {values} values ({import_values} for import), or
-  an export of more than {answers} answers, refused before it is parsed; a ranking that does not order
-  exactly the shown policies (an unknown id, an id twice, a shown policy left
-  out) or carries more than {ranked} ids; bad learner settings; an export that
-  does not reproduce.
+  levels deep or (but an import) holding more than {values} values, refused before it
+  is parsed; a ranking that does not order exactly the shown policies (an unknown
+  id, an id twice, a shown policy left out) or carries more than {ranked} ids; bad
+  learner settings; an export that does not reproduce.
 - **429** too many failed sign-ins for a user name or from an address; the
   `Retry-After` header says when to try again.
 
 Answers are idempotent per query id: the same answer again returns the same response.
 """
 
-STATUS = {Unauthorized: 401, NotFound: 404, Conflict: 409, Invalid: 422, RateLimited: 429}
+STATUS = {Unauthorized: 401, NotFound: 404, Conflict: 409, TooLarge: 413, Invalid: 422,
+          RateLimited: 429}
 logger = logging.getLogger("prefpolicy.api")
 
 
@@ -83,7 +91,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     description = DESCRIPTION.format(
         body=settings.max_body_bytes, imports=settings.max_import_bytes, ranked=MAX_RANKED,
         depth=MAX_DEPTH, values=f"{MAX_VALUES:,}", import_values=f"{MAX_IMPORT_VALUES:,}",
-        answers=MAX_IMPORT_ANSWERS)
+        answers=MAX_IMPORT_ANSWERS, policies=MAX_IMPORT_POLICIES)
     app = FastAPI(title="prefpolicy", version=__version__, description=description,
                   lifespan=lifespan)
     app.state.settings = settings
@@ -127,9 +135,11 @@ def _service_error(_request: Request, exc: ServiceError) -> JSONResponse:
 def _validation_error(_request: Request, exc: RequestValidationError) -> JSONResponse:
     problems = [{"loc": [str(p) for p in e["loc"]], "msg": e["msg"], "type": e["type"]}
                 for e in exc.errors()]
-    detail = "; ".join(p["msg"] if p["type"] == WHOLE_BODY else f"{_where(p['loc'])}: {p['msg']}"
+    whole = (WHOLE_BODY, TOO_LARGE)
+    detail = "; ".join(p["msg"] if p["type"] in whole else f"{_where(p['loc'])}: {p['msg']}"
                        for p in problems)
-    return JSONResponse({"detail": detail, "errors": problems}, status_code=422)
+    status = 413 if any(p["type"] == TOO_LARGE for p in problems) else 422
+    return JSONResponse({"detail": detail, "errors": problems}, status_code=status)
 
 
 async def _http_error(request: Request, exc: StarletteHTTPException):

@@ -23,10 +23,9 @@ BODY_METHODS = {"POST", "PUT", "PATCH"}
 # session.config.cohort.patients[k] 6.  Thirty-two leaves room for what later versions add.
 MAX_DEPTH = 32
 # Values (array items and object members) of one body: an ordinary request holds at most
-# a few thousand (a cohort of 64 patients, a ranking of 1000 ids); an import holds every
-# policy's course and J_t's weights after every answer.
+# a few thousand (a cohort of 64 patients, a ranking of 1000 ids).  A route may have its
+# own limit, a limit of its size (an import's: service/exchange.py).
 MAX_VALUES = 100_000
-MAX_IMPORT_VALUES = 10_000_000
 
 # A JSON string, escapes included: brackets and commas inside one are text.
 _STRING = re.compile(rb'"[^"\\]*(?:\\.[^"\\]*)*"')
@@ -62,15 +61,16 @@ def json_shape(body: bytes) -> Shape:
     return Shape(max(depth, 0), commas + int((steps > 0).sum()) + 1)
 
 
-def shape_error(body: bytes, max_values: int) -> str | None:
-    """Why ``body`` is refused for its shape, or None."""
+def shape_error(body: bytes, max_values: int, too_many: int = 422) -> tuple[int, str] | None:
+    """The status and reason ``body`` is refused for its shape, or None: 422 for a
+    body nested too deep, ``too_many`` for one of too many values."""
     shape = json_shape(body)
     if shape.depth > MAX_DEPTH:
-        return (f"the request body nests {shape.depth} levels deep; the limit is "
-                f"{MAX_DEPTH}")
+        return 422, (f"the request body nests {shape.depth} levels deep; the limit is "
+                     f"{MAX_DEPTH}")
     if shape.values > max_values:
-        return (f"the request body holds about {shape.values:,} values; the limit is "
-                f"{max_values:,}")
+        return too_many, (f"the request body holds about {shape.values:,} values; the limit "
+                          f"is {max_values:,}")
     return None
 
 
@@ -87,13 +87,13 @@ def is_json(content_type: str | None) -> bool:
 class BodyLimits:
     """ASGI middleware: 413 for a body over the size limit, 415 for a body that is not
     JSON, 422 for JSON nested deeper than :data:`MAX_DEPTH` or holding more values than
-    the path's limit.
+    :data:`MAX_VALUES`.
 
     The size limit of a path may be raised in ``overrides`` (``{(method, path): bytes}``),
-    and its number of values in ``values`` (``{(method, path): count}``); ``prechecks``
-    (``{(method, path): check}``) reads a path's raw body first, ``check(body)`` giving
-    the reason to refuse it (422) or None.  The body is read whole, up to the limit,
-    before the app sees any of it.
+    and its number of values in ``values`` (``{(method, path): count}``: a limit of its
+    size, 413 beyond it); ``prechecks`` (``{(method, path): check}``) reads a path's raw
+    body first, ``check(body)`` giving the limit of its size it is over (413) or None.
+    The body is read whole, up to the limit, before the app sees any of it.
     """
 
     def __init__(self, app: ASGIApp, default: int, overrides: dict[tuple[str, str], int],
@@ -144,10 +144,13 @@ class BodyLimits:
         body = bytes(body)
         precheck = self.prechecks.get(route)
         problem = precheck(body) if precheck is not None else None
-        if problem is None:
-            problem = shape_error(body, self.values.get(route, MAX_VALUES))
         if problem is not None:
-            await reply(send, 422, problem)
+            await reply(send, 413, problem)
+            return
+        refusal = shape_error(body, self.values.get(route, MAX_VALUES),
+                              413 if route in self.values else 422)
+        if refusal is not None:
+            await reply(send, *refusal)
             return
         await self.app(scope, _replay(body, receive), send)
 

@@ -25,7 +25,7 @@ from pydantic_core import PydanticCustomError
 from ..core.cohort import DRAWABLE, MAX_PATIENTS
 from ..core.policy import N_PARAMS
 from ..service import bounds
-from ..service.errors import Invalid
+from ..service.errors import Invalid, TooLarge
 from ..service.exchange import check_import_size
 from ..service.outcomes import MAX_PLANNED, PLANNED_ANSWERS, REFERENCE_DOSE, SURVIVAL_MONTH
 from ..store.models import MAX_NOTE
@@ -69,6 +69,8 @@ MAX_RANKED = 1000
 
 # The type of a validation error about the body as a whole, whose message names its field.
 WHOLE_BODY = "whole_body"
+# The same, for a body over a limit of its size (answered 413).
+TOO_LARGE = "too_large"
 
 # Ids fit the database's 32-bit integer columns (a larger one would be an error there).
 MAX_ID = 2**31 - 1
@@ -361,8 +363,10 @@ class ExportDoc(ExportHead):
         try:
             check_import_size(data)
         except Invalid as exc:
-            # Its own type: the message names the field itself (see the app's handler).
-            raise PydanticCustomError(WHOLE_BODY, str(exc)) from exc
+            # Its own type: the message names the field itself (see the app's handler);
+            # over a limit of an import's size, a 413.
+            raise PydanticCustomError(TOO_LARGE if isinstance(exc, TooLarge) else WHOLE_BODY,
+                                      str(exc)) from exc
         return data
 
     policies: list[ExportPolicy]

@@ -6,6 +6,7 @@ import os
 from dataclasses import dataclass, field
 
 from ..service.accounts import SignInPolicy
+from ..service.exchange import MAX_IMPORT_BYTES
 
 DEFAULT_DB = "sqlite:///data/prefpolicy.sqlite"
 MiB = 1024 * 1024
@@ -37,7 +38,7 @@ class Settings:
     database_url: str = DEFAULT_DB
     migrate: bool = True
     max_body_bytes: int = 1 * MiB
-    max_import_bytes: int = 64 * MiB
+    max_import_bytes: int = MAX_IMPORT_BYTES
     sign_in: SignInPolicy = field(default_factory=SignInPolicy)
     trusted_origins: tuple[str, ...] = ()
 

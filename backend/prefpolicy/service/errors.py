@@ -1,8 +1,9 @@
 """The refusals of the service; each message names the problem.
 
 :class:`NotFound` (no such session or policy), :class:`Conflict` (the request does
-not fit the session's current state) and :class:`Invalid` (the request itself is
-wrong).  The API maps them to 404, 409 and 422.
+not fit the session's current state), :class:`Invalid` (the request itself is
+wrong) and :class:`TooLarge` (it is more than a limit allows).  The API maps them
+to 404, 409, 422 and 413.
 """
 
 import reprlib
@@ -32,3 +33,8 @@ class Conflict(ServiceError):
 
 class Invalid(ServiceError):
     pass
+
+
+class TooLarge(Invalid):
+    """Over a limit of its size (an import's answers, policies, ids or re-run); the
+    message names the limit."""

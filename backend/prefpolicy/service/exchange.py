@@ -19,7 +19,7 @@ from .bounds import (
     check_work,
 )
 from .checks import check_display, check_expert, check_noise, learner_errors
-from .errors import Invalid
+from .errors import Invalid, TooLarge
 from .outcomes import outcome
 from .records import (
     learner_record,
@@ -45,6 +45,13 @@ MAX_IMPORT_ANSWERS = MAX_REQUEST_NS // ANSWER_NS
 # for the start, the reference and what later versions add.
 MAX_IMPORT_POLICIES = 5 * MAX_IMPORT_ANSWERS
 MAX_IMPORT_RANKED = 1000 * MAX_IMPORT_ANSWERS  # ids in all the answers' rankings
+# The raw text of an import: its bytes (the default of the server's setting) and its
+# values (array items and object members; an import holds every policy's course and
+# J_t's weights after every answer).  Every limit of an import is refused with a 413
+# that names it, the bytes and values before the text is parsed, the counts of answers
+# and policies from the raw text too (:func:`import_size_error`).
+MAX_IMPORT_BYTES = 64 * 1024 * 1024
+MAX_IMPORT_VALUES = 10_000_000
 # Rows an export reads at a time: a cohort's stored policy holds every patient's course
 # (up to 64 patients × 121 months), an answer's snapshot J_t's weights (490 for ppl).
 POLICY_BATCH = 16
@@ -87,7 +94,7 @@ def check_import_size(data: object) -> None:
     answers = answers if isinstance(answers, list) else []
     problem = _count_error(len(answers), len(policies) if isinstance(policies, list) else 0)
     if problem is not None:
-        raise Invalid(problem)
+        raise TooLarge(problem)
     if isinstance(queries, list) and len(queries) > len(answers) + 1:
         raise Invalid(f"queries: the export has {len(queries):,}; an export of "
                       f"{len(answers)} answers has {len(answers) + 1}")
@@ -95,7 +102,7 @@ def check_import_size(data: object) -> None:
                  and isinstance(a.get("ranking"), list)
                  for level in a["ranking"] if isinstance(level, list))
     if ranked > MAX_IMPORT_RANKED:
-        raise Invalid(f"answers: the rankings hold {ranked:,} ids in all; an import takes at "
+        raise TooLarge(f"answers: the rankings hold {ranked:,} ids in all; an import takes at "
                       f"most {MAX_IMPORT_RANKED:,}")
     meta = data.get("session")
     try:
@@ -105,7 +112,7 @@ def check_import_size(data: object) -> None:
     try:
         check_work(config, len(answers) + 1, "answers", MAX_IMPORT_SIMULATION_NS)
     except OutOfBounds as exc:
-        raise Invalid(f"answers: {len(answers)} answers to re-run {exc}") from exc
+        raise TooLarge(f"answers: {len(answers)} answers to re-run {exc}") from exc
 
 
 def _opened(parts: Iterator) -> Iterator:
@@ -269,8 +276,9 @@ class Exchange:
             simulation_ns = check_work(config, len(answers) + 1, "answers",
                                        MAX_IMPORT_SIMULATION_NS)
         except OutOfBounds as exc:
-            raise Invalid(f"session.config.{exc.field} {exc}" if exc.field != "answers" else
-                          f"answers: {len(answers)} answers to re-run {exc}") from exc
+            if exc.field == "answers":
+                raise TooLarge(f"answers: {len(answers)} answers to re-run {exc}") from exc
+            raise Invalid(f"session.config.{exc.field} {exc}") from exc
         except (TypeError, ValueError) as exc:
             raise Invalid(f"session.config: {exc}") from exc
         try:
