@@ -79,6 +79,22 @@ def test_the_streamed_export_is_the_documents_own_bytes_whatever_its_batches(
     assert doc["answers"] == [] and len(doc["queries"]) == 1 and len(doc["policies"]) >= 1
 
 
+def test_an_export_is_not_held_to_the_import_s_limits(client, monkeypatch):
+    # A cohort's long proposals, or a long log, put a session beyond what one import
+    # re-runs: its export is whole all the same (it was a 500).
+    sid = played(client, cohort={"size": 4})
+    for limit in ("MAX_IMPORT_ANSWERS", "MAX_IMPORT_POLICIES", "MAX_IMPORT_RANKED",
+                  "MAX_IMPORT_SIMULATION_NS"):
+        monkeypatch.setattr(exchange, limit, 1)
+    response = client.get(f"/api/sessions/{sid}/export")
+    assert response.status_code == 200
+    assert len(response.json()["answers"]) == 5
+    assert client.get(f"/api/sessions/{sid}/export?format=csv").status_code == 200
+    refused = client.post("/api/sessions/import", content=response.content,
+                          headers={"content-type": "application/json"})
+    assert refused.status_code == 413 and "at most 1" in refused.json()["detail"]
+
+
 def test_export_import_replay_round_trip(client):
     sid = played(client)
     doc = client.get(f"/api/sessions/{sid}/export").json()

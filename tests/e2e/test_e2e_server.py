@@ -4,12 +4,17 @@ The server runs on a temporary SQLite file and, where a PostgreSQL server
 can be started (see ``tests/pg_cluster.py``), on a PostgreSQL database too.
 """
 
+import csv
+import io
 import sqlite3
 import threading
 
 import httpx
 import pytest
 from factories import FAST, Server, oracle_ranking, worst_first
+
+from prefpolicy.api import schemas
+from prefpolicy.service.exchange import MAX_IMPORT_ANSWERS
 
 
 @pytest.fixture(scope="module", params=["sqlite", "postgresql"])
@@ -107,6 +112,53 @@ def test_export_import_replay_is_identical(server):
             {"identical": True, "n_answers": 7, "divergence": None}
         assert http.get(f"/api/sessions/{copy}/query").json()["policies"] == \
             http.get(f"/api/sessions/{sid}/query").json()["policies"]
+
+
+def answered(http, sid: str, n: int) -> None:
+    """Let the oracle answer until the session has ``n`` answers (``auto`` may stop early)."""
+    given = http.get(f"/api/sessions/{sid}").json()["n_answers"]
+    while given < n:
+        response = http.post(f"/api/sessions/{sid}/auto",
+                             json={"n": min(n - given, 200), "noise": {"kind": "oracle"}})
+        assert response.status_code == 200, response.text
+        given = http.get(f"/api/sessions/{sid}").json()["n_answers"]
+
+
+def pairs_stated(ranking: list[list[int]]) -> int:
+    """The comparison pairs a ranking states: each id against every later one."""
+    sizes = [len(level) for level in ranking]
+    return sum(size * (size - 1) // 2 + size * sum(sizes[k + 1:]) for k, size in enumerate(sizes))
+
+
+@pytest.mark.parametrize("answers, body", [
+    (12, {"cohort": {"size": 16}, "query_mode": "ranking"}),  # 500 before: the import's limits
+    (220, {}),  # beyond the 200 answers one import re-runs
+], ids=["cohort-16", "one-patient"])
+def test_a_long_session_exports_whole_as_json_and_csv(server, monkeypatch, answers, body):
+    with server.client(timeout=120) as http:
+        sid = create(http, **body)
+        answered(http, sid, answers)
+        response = http.get(f"/api/sessions/{sid}/export")
+        assert response.status_code == 200 and "attachment" in \
+            response.headers["content-disposition"]
+        # Whole and valid: the import's model reads it (its size check aside).
+        monkeypatch.setattr(schemas, "check_import_size", lambda data: None)
+        doc = schemas.ExportDoc.model_validate_json(response.content)
+        assert len(doc.answers) == answers and len(doc.queries) == answers + 1
+        assert [a.seq for a in doc.answers] == list(range(answers))
+        shown = {pid for q in doc.queries for pid in q.policies}
+        assert shown <= {p.id for p in doc.policies}
+        table = http.get(f"/api/sessions/{sid}/export?format=csv")
+        assert table.status_code == 200, table.text
+        rows = list(csv.DictReader(io.StringIO(table.text)))
+        assert len(rows) == sum(pairs_stated(a.ranking) for a in doc.answers)
+        assert [int(r["seq"]) for r in rows] == sorted(int(r["seq"]) for r in rows)
+        assert {int(r["seq"]) for r in rows} == set(range(answers))
+        if answers <= MAX_IMPORT_ANSWERS:  # what one import request re-runs today
+            imported = http.post("/api/sessions/import", content=response.content,
+                                 headers={"content-type": "application/json"})
+            assert imported.status_code == 201, imported.text
+            assert imported.json()["n_answers"] == answers
 
 
 def test_kill_mid_session_loses_no_acknowledged_answer(tmp_path):
