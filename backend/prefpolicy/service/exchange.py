@@ -54,7 +54,7 @@ MAX_IMPORT_BYTES = 64 * 1024 * 1024
 MAX_IMPORT_VALUES = 10_000_000
 # Rows an export reads at a time: a cohort's stored policy holds every patient's course
 # (up to 64 patients × 121 months), an answer's snapshot J_t's weights (490 for ppl).
-POLICY_BATCH = 16
+POLICY_BATCH = 8
 ANSWER_BATCH = 256
 CSV_PIECE = 1 << 16  # characters of CSV sent at a time
 
