@@ -15,6 +15,7 @@ from factories import FAST, Server, oracle_ranking, worst_first
 
 from prefpolicy.api import schemas
 from prefpolicy.service.exchange import MAX_IMPORT_ANSWERS
+from prefpolicy.store.engine import POOL_OVERFLOW, POOL_SIZE
 
 
 @pytest.fixture(scope="module", params=["sqlite", "postgresql"])
@@ -138,6 +139,11 @@ def test_a_long_session_exports_whole_as_json_and_csv(server, monkeypatch, answe
     with server.client(timeout=120) as http:
         sid = create(http, **body)
         answered(http, sid, answers)
+        # Downloads left after their first piece, more than the server's database
+        # connections: each gives its read transaction back.
+        for _ in range(POOL_SIZE + POOL_OVERFLOW + 1):
+            with http.stream("GET", f"/api/sessions/{sid}/export") as left:
+                next(left.iter_bytes())
         response = http.get(f"/api/sessions/{sid}/export")
         assert response.status_code == 200 and "attachment" in \
             response.headers["content-disposition"]
