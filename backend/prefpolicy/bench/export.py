@@ -25,7 +25,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from .serve_process import ServeProcess, process_tree
+from .serve_process import ServeProcess, api_token, process_tree
 
 USER = "bench"
 # A proposal as cheap as the creation limits allow: the time goes into answers and
@@ -34,26 +34,29 @@ CHEAPEST = {"rounds": 1, "offspring": 1}
 
 
 def grow(db_url: str, *, patients: int = 64, horizon: int = 120, method: str = "ppl",
-         query_mode: str = "pair", seconds: float = 3600, seed: int = 3) -> None:
-    """Grow one session on ``db_url`` until a refit is refused or ``seconds`` pass."""
+         query_mode: str = "pair", seconds: float = 3600, seed: int = 3,
+         session: str | None = None) -> None:
+    """Grow one session on ``db_url`` (a new one, or ``session``) until a refit is
+    refused or ``seconds`` pass."""
     from fastapi.testclient import TestClient
 
     from ..api import Settings, create_app
 
     app = create_app(Settings(database_url=db_url))
-    token = app.state.accounts.add_user(USER)
-    http = TestClient(app, headers={"Authorization": f"Bearer {token}"})
+    http = TestClient(app, headers={"Authorization": f"Bearer {api_token(db_url, USER)}"})
     body = {"name": f"{method} {query_mode}, {patients} patients, {horizon} months",
             "seed": seed, "horizon": horizon, "method": method, "query_mode": query_mode,
             "settings": CHEAPEST, **({"cohort": {"size": patients}} if patients > 1 else {})}
-    created = http.post("/api/sessions", json=body)
-    created.raise_for_status()
-    sid = created.json()["id"]
+    sid = session
+    if sid is None:
+        created = http.post("/api/sessions", json=body)
+        created.raise_for_status()
+        sid = created.json()["id"]
     began = time.monotonic()
     while time.monotonic() - began < seconds:
         response = http.post(f"/api/sessions/{sid}/auto", json={"n": 50})
         n = http.get(f"/api/sessions/{sid}").json()["n_answers"]
-        why = (response.json()["auto_stopped"] if response.status_code == 200
+        why = (response.headers.get("Prefpolicy-Auto-Stopped") if response.status_code == 200
                else response.json()["detail"])
         print(f"{time.monotonic() - began:7.0f} s  {n} answers  {why or ''}", flush=True)
         if response.status_code != 200:
@@ -113,6 +116,7 @@ def main() -> None:
     growing.add_argument("--method", default="ppl")
     growing.add_argument("--mode", default="pair", help="the query mode")
     growing.add_argument("--seconds", type=float, default=3600)
+    growing.add_argument("--session", help="grow this session of the database further")
     measuring = steps.add_parser("measure", help="export every session of a SQLite file")
     measuring.add_argument("--db", required=True, help="sqlite:///PATH")
     measuring.add_argument("--code", help="the backend folder of the server to measure")
@@ -120,7 +124,7 @@ def main() -> None:
     args = parser.parse_args()
     if args.step == "grow":
         grow(args.db, patients=args.patients, horizon=args.horizon, method=args.method,
-             query_mode=args.mode, seconds=args.seconds)
+             query_mode=args.mode, seconds=args.seconds, session=args.session)
     else:
         measure(args.db, args.code, args.save)
 
