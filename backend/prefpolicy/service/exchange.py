@@ -102,8 +102,8 @@ def check_import_size(data: object) -> None:
                  and isinstance(a.get("ranking"), list)
                  for level in a["ranking"] if isinstance(level, list))
     if ranked > MAX_IMPORT_RANKED:
-        raise TooLarge(f"answers: the rankings hold {ranked:,} ids in all; an import takes at "
-                      f"most {MAX_IMPORT_RANKED:,}")
+        raise TooLarge(f"answers: the rankings hold {ranked:,} ids in all; an import takes "
+                       f"at most {MAX_IMPORT_RANKED:,}")
     meta = data.get("session")
     try:
         config = check_config(LearnerConfig.from_dict(meta["config"])).resolved()
