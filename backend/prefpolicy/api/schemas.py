@@ -25,7 +25,7 @@ from pydantic_core import PydanticCustomError
 from ..core.cohort import DRAWABLE, MAX_PATIENTS
 from ..core.policy import N_PARAMS
 from ..service import bounds
-from ..service.errors import Invalid
+from ..service.errors import Invalid, TooLarge
 from ..service.exchange import check_import_size
 from ..service.outcomes import MAX_PLANNED, PLANNED_ANSWERS, REFERENCE_DOSE, SURVIVAL_MONTH
 from ..store.models import MAX_NOTE
@@ -69,6 +69,8 @@ MAX_RANKED = 1000
 
 # The type of a validation error about the body as a whole, whose message names its field.
 WHOLE_BODY = "whole_body"
+# The same, for a body over a limit of its size (answered 413).
+TOO_LARGE = "too_large"
 
 # Ids fit the database's 32-bit integer columns (a larger one would be an error there).
 MAX_ID = 2**31 - 1
@@ -343,7 +345,19 @@ class ExportNumerics(Exported):
                                    "to (none: its baseline; null: not known).")
 
 
-class ExportDoc(Exported):
+class ExportHead(Exported):
+    """What an export holds before its lists: what it is, and the session's settings."""
+
+    format: Literal["prefpolicy-session"]
+    version: Literal[1]
+    exported_at: AwareDatetime | None = None
+    numerics: ExportNumerics | None = Field(
+        None, description="What the session's bits depend on beyond its log, where it was "
+                          "exported; an import that does not reproduce names a difference.")
+    session: ExportSession
+
+
+class ExportDoc(ExportHead):
     """A whole session: enough to rebuild it and check that its log reproduces it.
 
     Its size is checked first, from the lengths of its lists, before any entry is
@@ -355,17 +369,12 @@ class ExportDoc(Exported):
         try:
             check_import_size(data)
         except Invalid as exc:
-            # Its own type: the message names the field itself (see the app's handler).
-            raise PydanticCustomError(WHOLE_BODY, str(exc)) from exc
+            # Its own type: the message names the field itself (see the app's handler);
+            # over a limit of an import's size, a 413.
+            raise PydanticCustomError(TOO_LARGE if isinstance(exc, TooLarge) else WHOLE_BODY,
+                                      str(exc)) from exc
         return data
 
-    format: Literal["prefpolicy-session"]
-    version: Literal[1]
-    exported_at: AwareDatetime | None = None
-    numerics: ExportNumerics | None = Field(
-        None, description="What the session's bits depend on beyond its log, where it was "
-                          "exported; an import that does not reproduce names a difference.")
-    session: ExportSession
     policies: list[ExportPolicy]
     queries: list[ExportQuery] = Field(description="Every query, the open one last.")
     answers: list[ExportAnswer]
