@@ -24,6 +24,7 @@ from .outcomes import outcome
 from .records import (
     learner_record,
     new_session_id,
+    open_query_id,
     owned_session,
     refused,
     tell_answer,
@@ -213,9 +214,11 @@ class Exchange:
             for low in range(0, n + 1, ANSWER_BATCH):
                 high = min(low + ANSWER_BATCH, n + 1)
                 snapshots = repo.snapshots_between(sid, low, high, utility=False)
-                yield "queries", [{"id": k, **{key: snapshots[k][0]["query"][key]
-                                               for key in ("kind", "step", "candidate",
-                                                           "policies")}}
+                # Each query's id: the one its answer was given to, the open one's last.
+                ids = repo.query_ids(sid, low, high) + [open_query_id(row, n)] * (high > n)
+                yield "queries", [{"id": ids[k - low], **{key: snapshots[k][0]["query"][key]
+                                                          for key in ("kind", "step",
+                                                                      "candidate", "policies")}}
                                   for k in range(low, high)]
             weights = _Weights(repo, sid)
             for batch in repo.answer_batches(sid, ANSWER_BATCH):

@@ -235,6 +235,12 @@ class Repository(AccountRows):
         return self._s.scalar(select(AnswerRow).where(AnswerRow.session_id == sid,
                                                       AnswerRow.query_id == query_id))
 
+    def query_ids(self, sid: str, low: int, high: int) -> list[int]:
+        """The query ids the answers at log positions ``low`` … ``high`` − 1 were given to."""
+        return list(self._s.scalars(select(AnswerRow.query_id).where(
+            AnswerRow.session_id == sid, AnswerRow.seq >= low, AnswerRow.seq < high)
+            .order_by(AnswerRow.seq)))
+
     def answer_stamp(self, sid: str, seq: int) -> tuple | None:
         """(row id, time) of answer ``seq``, or None: what tells two logs of one length
         apart, without loading the answer."""
