@@ -14,6 +14,7 @@ import typer
 
 from ..core.cancer import CancerTreatment, Trajectory
 from ..core.policy import N_PARAMS, random_params
+from .audit import replay
 from .common import DbOption, db_url, fail, migrate
 from .reproduce import reproduce
 from .users import users_app
@@ -113,6 +114,7 @@ def simulate(
 
 
 app.command()(reproduce)
+app.command()(replay)
 
 
 # ---------------------------------------------------------------- the service

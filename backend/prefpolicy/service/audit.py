@@ -1,0 +1,128 @@
+"""Verifying an export with no server and no database, as an auditor does.
+
+:func:`verify` re-runs an export's log from its config and seed and compares, bit for
+bit, everything the file records: every proposed policy's parameters, the policies each
+query showed, the emulated expert's answers, the learner after each answer (σ, α, the
+best policy, the counts of calls and comparisons, J_t's weights) and each policy's
+treatment and score.  The first difference is named with both values.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+
+from ..core.learner import Learner, LearnerConfig
+from .outcomes import central_course
+from .replay import numerics, rerun
+
+# What an export records of the learner after each answer, and how to read it off one.
+AFTER_ANSWER = {
+    "sigma": lambda learner: float(learner.sigma),
+    "alpha": lambda learner: float(learner.alpha),
+    "best": lambda learner: int(learner.best),
+    "n_calls": lambda learner: int(learner.n_calls),
+    "n_comparisons": lambda learner: int(learner.n_comparisons),
+}
+
+
+class _Diverged(Exception):
+    def __init__(self, divergence: dict):
+        super().__init__(divergence["what"])
+        self.divergence = divergence
+
+
+def _shown(value: object) -> object:
+    """A recorded value as a report shows it: floats by their exact hexadecimal bits."""
+    if isinstance(value, float):
+        return value.hex()
+    if isinstance(value, list):
+        return [_shown(v) for v in value]
+    return value
+
+
+def _first_difference(recorded: Sequence, replayed: Sequence) -> int | None:
+    """Where two lists first differ (their lengths included), or None."""
+    for k, (a, b) in enumerate(zip(recorded, replayed)):
+        if a != b:
+            return k
+    return None if len(recorded) == len(replayed) else min(len(recorded), len(replayed))
+
+
+def _divergence(seq: int, query_id: int, what: str, recorded, replayed) -> dict:
+    return {"seq": seq, "query_id": query_id, "what": what, "recorded": _shown(recorded),
+            "replayed": _shown(replayed)}
+
+
+def verify(doc: Mapping, *, on_progress: Callable[[int], None] | None = None) -> dict:
+    """Re-run the export ``doc`` (validated) and compare all it records.
+
+    Returns ``{"identical", "answers", "first_divergence", "recorded_on",
+    "replayed_on"}``; ``first_divergence`` is None or names the answer (its log
+    position ``seq`` and ``query_id``), ``what`` differs and the two values.
+    ``on_progress(k)`` is told after k answers are re-run.
+    """
+    config = LearnerConfig.from_dict(doc["session"]["config"])
+    seed = int(doc["session"]["seed"])
+    answers, queries = doc["answers"], doc["queries"]
+    policies = {int(p["id"]): p for p in doc["policies"]}
+    learner = Learner(config, seed)
+
+    def told(k: int, learner_now: Learner, answer: Mapping) -> None:
+        learner_now.tell(answer["ranking"])
+        for key, read in AFTER_ANSWER.items():
+            if answer[key] != read(learner_now):
+                raise _Diverged(_divergence(k, answer["query_id"], f"{key} after the answer",
+                                            answer[key], read(learner_now)))
+        if answer.get("utility") is not None:
+            weights = learner_now.utility_weights()
+            weights = [] if weights is None else weights.tolist()
+            at = _first_difference(answer["utility"], weights)
+            if at is not None:
+                raise _Diverged(_divergence(
+                    k, answer["query_id"], f"J_t's weight {at} after the answer",
+                    answer["utility"][at] if at < len(answer["utility"]) else None,
+                    weights[at] if at < len(weights) else None))
+        if on_progress is not None:
+            on_progress(k + 1)
+
+    def query_id(seq: int) -> int:
+        return answers[seq]["query_id"] if seq < len(answers) else queries[-1]["id"]
+
+    try:
+        found = rerun(config, seed, answers, [q["policies"] for q in queries],
+                      lambda pid: policies[pid]["params"] if pid in policies else None,
+                      learner=learner, on_answer=told)
+        divergence = None if found is None else _divergence(
+            found["seq"], query_id(found["seq"]), found["what"], found["expected"],
+            found["got"])
+    except _Diverged as exc:
+        divergence = exc.divergence
+    if divergence is None:
+        divergence = _treatments_differ(learner, policies, query_id)
+    return {"identical": divergence is None, "answers": len(answers),
+            "first_divergence": divergence, "recorded_on": doc.get("numerics"),
+            "replayed_on": numerics()}
+
+
+def _treatments_differ(learner: Learner, policies: Mapping[int, Mapping],
+                       query_id: Callable[[int], int]) -> dict | None:
+    """The first recorded policy whose treatment or score the re-run does not give."""
+    for pid, policy in sorted(policies.items()):
+        try:
+            trajectory = learner.trajectory(pid)
+        except (IndexError, KeyError):
+            return _divergence(policy["first_query"], query_id(policy["first_query"]),
+                               f"policy {pid} is recorded but never proposed", pid, None)
+        replayed = central_course(trajectory.to_dict())
+        for key, recorded in policy["trajectory"].items():
+            at = _first_difference(recorded, replayed.get(key, []))
+            if at is not None:
+                return _divergence(policy["first_query"], query_id(policy["first_query"]),
+                                   f"the treatment of policy {pid}: {key} at month {at}",
+                                   recorded[at] if at < len(recorded) else None,
+                                   replayed[key][at] if at < len(replayed[key]) else None)
+        if policy["score"] != float(trajectory.score()):
+            return _divergence(policy["first_query"], query_id(policy["first_query"]),
+                               f"the score of policy {pid}", policy["score"],
+                               float(trajectory.score()))
+    return None
