@@ -87,6 +87,28 @@ def state_of(client, sid: str) -> dict:
             for path in ("", "/query", "/history", "/utility", "/best")}
 
 
+def run_jobs(client, worker: str = "tests:1") -> int:
+    """Run the app's queued jobs here, one after another, as a job worker process does
+    (an app under TestClient has no job pool); how many ran."""
+    ran = 0
+    while client.app.state.jobs.run_next(worker):
+        ran += 1
+    return ran
+
+
+def finished(client, response, status: int = 201, **headers) -> dict:
+    """The body of work done at once (``status``), or the job of a 202 run here to its
+    end (it must end ``done``): an import's session, a replay's result."""
+    if response.status_code == status:
+        return response.json()
+    assert response.status_code == 202, response.text
+    location = response.headers["Location"]
+    run_jobs(client)
+    job = client.get(location, headers=headers).json()
+    assert job["state"] == "done", job
+    return job["result"]["session"] if job["kind"] == "import" else job["result"]
+
+
 class Server(ServeProcess):
     """A real ``prefpolicy serve [--workers N]`` process on a free port (for end-to-end tests)."""
 

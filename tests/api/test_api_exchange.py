@@ -7,7 +7,14 @@ import sqlite3
 
 import numpy as np
 import pytest
-from factories import answer_open, make_client, make_session, state_of, worst_first
+from factories import (
+    answer_open,
+    finished,
+    make_client,
+    make_session,
+    state_of,
+    worst_first,
+)
 
 from prefpolicy.core.config import LearnerConfig
 from prefpolicy.service import bounds
@@ -74,8 +81,8 @@ def test_export_import_replay_round_trip(client):
 
 def test_a_long_session_of_the_longest_search_imports_whole(client):
     # New one-patient ppl-ei sessions simulate 35,200 offspring a proposal: the re-run of
-    # 45 answers is priced beyond a request's 5 s, and an import's simulation has 25 s
-    # beside them. The import re-runs every proposal and refuses one that differs.
+    # 45 answers is priced beyond a request's 5 s, so the import is a job (202), which
+    # re-runs every proposal and refuses one that differs.
     sid = client.post("/api/sessions", json={"name": "long search"}).json()["id"]
     config = LearnerConfig.from_dict(client.get(f"/api/sessions/{sid}").json()["config"])
     assert bounds.max_proposals(config) < 46
@@ -85,8 +92,9 @@ def test_a_long_session_of_the_longest_search_imports_whole(client):
     doc = client.get(f"/api/sessions/{sid}/export").json()
     assert doc["session"]["config"]["rounds"] == 3200 and len(doc["answers"]) == 45
     response = client.post("/api/sessions/import", json=doc)
-    assert response.status_code == 201, response.text
-    assert client.get(f"/api/sessions/{response.json()['id']}").json()["n_answers"] == 45
+    assert response.status_code == 202, response.text
+    copy = finished(client, response)
+    assert client.get(f"/api/sessions/{copy['id']}").json()["n_answers"] == 45
 
 
 def test_import_into_another_server(tmp_path, client):

@@ -16,12 +16,13 @@ from .. import __version__
 from ..service.accounts import Accounts, RateLimited, Unauthorized
 from ..service.errors import Conflict, Invalid, NotFound, ServiceError
 from ..service.exchange import MAX_IMPORT_ANSWERS, import_size_error
+from ..service.jobs import Jobs
 from ..service.sessions import Service
 from ..store import Database, upgrade
 from .auth import AuthGate, CrossOriginGuard
 from .frontend import mount_frontend
 from .limits import MAX_DEPTH, MAX_IMPORT_VALUES, MAX_VALUES, BodyLimits
-from .routes import auth, exchange, health, policies, queries, sessions, tokens
+from .routes import auth, exchange, health, jobs, policies, queries, sessions, tokens
 from .routes.errors import errors
 from .schemas import MAX_RANKED, WHOLE_BODY
 from .settings import Settings
@@ -87,12 +88,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app = FastAPI(title="prefpolicy", version=__version__, description=description,
                   lifespan=lifespan)
     app.state.settings = settings
-    app.state.service = Service(db)
+    app.state.service = service = Service(db)
+    app.state.jobs = Jobs(service)
     app.state.accounts = accounts = Accounts(db, settings.sign_in)
     app.include_router(health.router)
     app.include_router(auth.router)
     for router in (sessions.router, exchange.router, queries.router, policies.router,
-                   tokens.router):
+                   jobs.router, tokens.router):
         app.include_router(router, responses=errors(401, 422))
     mount_frontend(app)
     # The last added runs first: cross-site check, then credentials, then body limits.

@@ -11,6 +11,7 @@ from typing import Annotated
 from fastapi import Depends, Request
 
 from ..service.accounts import Accounts, Identity
+from ..service.jobs import Jobs
 from ..service.sessions import Service
 from .auth import current_identity, current_user
 
@@ -19,11 +20,16 @@ async def get_service(request: Request) -> Service:
     return request.app.state.service
 
 
+async def get_jobs(request: Request) -> Jobs:
+    return request.app.state.jobs
+
+
 async def get_accounts(request: Request) -> Accounts:
     return request.app.state.accounts
 
 
 ServiceDep = Annotated[Service, Depends(get_service)]
+JobsDep = Annotated[Jobs, Depends(get_jobs)]
 AccountsDep = Annotated[Accounts, Depends(get_accounts)]
 IdentityDep = Annotated[Identity, Depends(current_identity)]
 UserDep = Annotated[str, Depends(current_user)]

@@ -304,6 +304,34 @@ class ReplayOut(Out):
     divergence: DivergenceOut | None
 
 
+class ImportedOut(Out):
+    session_id: str = Field(description="The new session's id.")
+    session: SessionOut
+
+
+class JobOut(Out):
+    """Long work (a replay, an import) run outside the request that asked for it."""
+
+    id: str
+    kind: Literal["replay", "import"]
+    state: Literal["queued", "running", "done", "failed"] = Field(
+        description="queued → running → done or failed; a job whose worker stopped is "
+                    "queued again once, then failed, never left running.")
+    done: int = Field(description="Answers re-run so far (written every second or so).")
+    total: int = Field(description="Answers to re-run.")
+    session_id: str | None = Field(description="The session replayed, or the one an import "
+                                               "made (once done).")
+    result: ReplayOut | ImportedOut | None = Field(
+        description="Once done: a replay's result (as GET /replay gives it), or the "
+                    "imported session and its id.")
+    error: str | None = Field(description="Once failed: why, in the words a request would "
+                                          "have answered (an export that does not reproduce).")
+    attempts: int = Field(description="Times a worker took it.")
+    created_at: datetime
+    started_at: datetime | None
+    finished_at: datetime | None
+
+
 class HealthOut(Out):
     status: str
     version: str

@@ -38,6 +38,8 @@ from .responses import (  # noqa: F401  (every body of the API, importable from 
     HealthOut,
     HistoryEntryOut,
     HistoryOut,
+    ImportedOut,
+    JobOut,
     Method,
     Out,
     OutcomeOut,

@@ -162,6 +162,10 @@ def serve(
     port: Annotated[int, typer.Option(min=0, max=65535, help="Port to listen on.")] = 8000,
     db: DbOption = None,
     workers: Annotated[int, typer.Option(min=1, help="Server processes.")] = 1,
+    job_workers: Annotated[int, typer.Option(
+        min=0, envvar="PREFPOLICY_JOB_WORKERS",
+        help="Processes that run replays and imports as jobs (one pool whatever --workers; "
+             "0: jobs wait for a server that has them).")] = 1,
     public_url: Annotated[Optional[str], typer.Option(
         envvar="PREFPOLICY_PUBLIC_URL",
         help="The address users open (behind a proxy or a published container port), "
@@ -174,11 +178,9 @@ def serve(
 ) -> None:
     """Serve the REST API (OpenAPI docs at /docs), migrating the database first.
 
-    With no account yet, a one-time sign-in link for the user 'local' is printed."""
-    import os
-
-    import uvicorn
-
+    With no account yet, a one-time sign-in link for the user 'local' is printed.
+    Replays and imports too long for a request run in a pool of ``--job-workers``
+    processes started here, beside the server's."""
     from ..server import workers as processes
 
     url = db_url(db)
@@ -188,6 +190,35 @@ def serve(
     except processes.StartupFailed as exc:
         fail(str(exc))
     _announce_first_start(url, host, port, public_url)
+    pool = _job_pool(url, job_workers)
+    try:
+        _serve(url, host, port, workers, forwarded_allow_ips)
+    finally:
+        if pool is not None:
+            pool.stop()
+
+
+def _job_pool(url: str, size: int):
+    """The server's one pool of job workers (none for ``size`` 0), started."""
+    if size == 0:
+        return None
+    from ..server.pool import ProcessPool
+    from ..service.jobs import Jobs, worker_name
+    from ..service.sessions import Service
+    from ..store import Database
+
+    jobs = Jobs(Service(Database(url)))
+    return ProcessPool("prefpolicy.service.jobs:work", (url,), size,
+                       on_exit=lambda pid: jobs.reap_worker(worker_name(pid))).start()
+
+
+def _serve(url: str, host: str, port: int, workers: int, forwarded_allow_ips) -> None:
+    import os
+
+    import uvicorn
+
+    from ..server import workers as processes
+
     if workers == 1:
         from ..api import Settings, create_app
 

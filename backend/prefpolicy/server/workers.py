@@ -67,7 +67,8 @@ def bind(host: str, port: int, *, reuse_port: bool = True) -> socket.socket:
     return sock
 
 
-def _die_with_parent(parent: int) -> None:
+def die_with_parent(parent: int) -> None:
+    """Be killed (SIGKILL) when the process ``parent`` dies (Linux)."""
     import ctypes
 
     PR_SET_PDEATHSIG = 1
@@ -79,7 +80,7 @@ def _die_with_parent(parent: int) -> None:
 def _worker(host: str, port: int, parent: int, options: dict) -> None:
     import uvicorn
 
-    _die_with_parent(parent)
+    die_with_parent(parent)
     sock = bind(host, port)
     sock.listen(BACKLOG)
     config = uvicorn.Config(APP, factory=True, host=host, port=port, **options)

@@ -63,10 +63,16 @@ MAX_BUDGET = 40_000       # rounds × offspring: policies simulated per proposal
 # moving centre's rounds at ROUND_NS each, plus every refit of J_t as FIT_NS models it
 # (see FitMeter).
 MAX_REQUEST_NS = 5_000_000_000
-# An import re-runs every proposal of its log in one request: they may take up to 25 s,
-# besides the 5 s of its refits and answers, so that a long session of a long search
-# (new one-patient ppl-ei sessions: 35,200 offspring a proposal) imports whole.
-MAX_IMPORT_SIMULATION_NS = 25_000_000_000
+# Replays and imports run as jobs, outside the request, unless their whole re-run is
+# modelled (rerun_ns) within IMMEDIATE_NS: then the request does it at once.
+IMMEDIATE_NS = 1_000_000_000
+# A job re-runs a log one answer after another, each as an answer did when it was
+# given (its proposal and refits within a request's MAX_REQUEST_NS; twice that here, so
+# that a session stored under older prices still imports), for as many answers as a
+# session can grow to (exchange.MAX_IMPORT_ANSWERS): every proposal fits in a request.
+JOB_ANSWER_NS = 2 * MAX_REQUEST_NS
+MAX_IMPORT_ANSWERS = 10_000
+MAX_IMPORT_SIMULATION_NS = (MAX_IMPORT_ANSWERS + 1) * MAX_REQUEST_NS
 # One policy-month of a proposal with what the method computes of it, in nanoseconds of
 # one core, measured with the compiled rollout (docs/service.md): ppl-ei takes only the
 # offspring's cells and the sums of its expected improvement (the offspring's normal
@@ -244,6 +250,16 @@ def check_work(config: LearnerConfig, proposals: int, what: str,
                                 f"{proposal_work(config):,}); the limit for one request is "
                                 f"{max_work(config, limit_ns):,}")
     return proposal_ns(config) * proposals
+
+
+def rerun_ns(config: LearnerConfig, answers: int, policies: int, pairs: int) -> int:
+    """The modelled cost of re-running a log of ``answers`` answers (an import, a
+    replay), in nanoseconds of one core: a proposal per query, each answer's own cost
+    (:data:`ANSWER_NS`) and a refit per answer on the whole archive of ``policies`` and
+    ``pairs`` (an upper bound: the archive grows to that)."""
+    per_answer = (ANSWER_NS + PATIENT_ANSWER_NS * n_patients(config)
+                  + fit_ns(config, policies, pairs))
+    return proposal_ns(config) * (answers + 1) + answers * per_answer
 
 
 def fit_ns(config: LearnerConfig, archive: int, pairs: int) -> int:

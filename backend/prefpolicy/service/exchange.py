@@ -5,18 +5,24 @@ from __future__ import annotations
 
 import csv
 import io
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
+from datetime import datetime
+from typing import NamedTuple
 
 from ..core.learner import Learner, LearnerConfig
+from ..store import Repository
 from ..store.models import utcnow
 from .bounds import (
-    ANSWER_NS,
+    JOB_ANSWER_NS,
+    MAX_IMPORT_ANSWERS,
     MAX_IMPORT_SIMULATION_NS,
     MAX_REQUEST_NS,
     FitMeter,
     OutOfBounds,
     check_config,
     check_work,
+    proposal_ns,
+    rerun_ns,
 )
 from .checks import check_display, check_expert, check_noise, learner_errors
 from .errors import Invalid
@@ -35,12 +41,9 @@ from .views import display_of, policy_view, session_view
 
 EXPORT_FORMAT = "prefpolicy-session"
 EXPORT_VERSION = 1
-# An import re-runs its whole log in one request, and every answer costs about
-# ANSWER_NS (25 ms) of storage and views beside the learner's own work: 200 answers
-# fill the 5 s of refits and answers an import may take besides re-running its proposals
-# (MAX_IMPORT_SIMULATION_NS).  A longer session is exported whole but cannot be
-# imported in one request.
-MAX_IMPORT_ANSWERS = MAX_REQUEST_NS // ANSWER_NS
+# An import re-runs its log as a job (service/jobs.py), one answer at a time, so it
+# takes as many answers as a session can grow to (bounds.MAX_IMPORT_ANSWERS): the
+# server's own export always imports back.
 # Each answer adds at most one policy to the archive; five times as many leaves room
 # for the start, the reference and what later versions add.
 MAX_IMPORT_POLICIES = 5 * MAX_IMPORT_ANSWERS
@@ -174,15 +177,17 @@ class Exchange:
                                      *figures_of(y), a.note or ""])
         return out.getvalue()
 
-    def import_session(self, user: str, data: Mapping) -> dict:
-        """Rebuild a session from :meth:`export` output, checking that its log reproduces it."""
+    def check_import(self, data: Mapping) -> ImportPlan:
+        """The checks of an export that need no re-run (its format, config, expert,
+        display and numbering): what a request does before it imports at once or queues
+        the re-run as a job.  :class:`Invalid` names what is wrong."""
         if data.get("format") != EXPORT_FORMAT or data.get("version") != EXPORT_VERSION:
             raise Invalid(f"not a {EXPORT_FORMAT} export of version {EXPORT_VERSION}")
         meta = data["session"]
         answers, queries = data["answers"], data["queries"]
         try:
             config = check_config(LearnerConfig.from_dict(meta["config"])).resolved()
-            # The re-run is bounded before it starts: one request, one proposal per answer.
+            # The re-run is bounded before it starts: one proposal per answer.
             simulation_ns = check_work(config, len(answers) + 1, "answers",
                                        MAX_IMPORT_SIMULATION_NS)
         except OutOfBounds as exc:
@@ -209,33 +214,87 @@ class Exchange:
                     check_noise(a["expert"])
                 except Invalid as exc:
                     raise Invalid(f"answers[{k}].{exc}") from exc
+        pairs = sum(ranking_pairs(a["ranking"]) for a in answers)
+        return ImportPlan(config, expert, display, seed, simulation_ns,
+                          rerun_ns(config, len(answers), len(data["policies"]), pairs))
+
+    def import_session(self, user: str, data: Mapping, *, as_job: bool = False,
+                       on_progress: Callable[[int], None] | None = None,
+                       then: Callable[[Repository, dict], None] | None = None) -> dict:
+        """Rebuild a session from :meth:`export` output, checking that its log reproduces it.
+
+        In a request (``as_job`` false) the whole re-run is bounded as one request's work;
+        in a job each answer is bounded as the answer it was (:data:`JOB_ANSWER_NS`),
+        ``on_progress(k)`` is told after k answers, and ``then(repo, view)`` runs in the
+        transaction that stores the session (a job's end, written with it)."""
+        plan = self.check_import(data)
+        config, meta, answers = plan.config, data["session"], data["answers"]
         exported = {p["id"]: p["params"] for p in data["policies"]}
         # The whole log is re-run before the database is touched, so that the
         # write lock is held only to store the result.
         with learner_errors():
-            learner = Learner(config, seed)
+            learner = Learner(config, plan.seed)
             steps = [(None, learner_record(learner, 0))]
+            # In a request the refits and the answers' own cost get a request's 5 s on
+            # top of the simulation; in a job each answer gets what an answer may take.
+            meter = FitMeter(config, "answers", plan.simulation_ns,
+                             plan.simulation_ns + MAX_REQUEST_NS)
 
-            # The refits and the answers' own cost get a request's 5 s on top of it.
-            meter = FitMeter(config, "answers", simulation_ns, simulation_ns + MAX_REQUEST_NS)
-
-            def tell(_k: int, learner_now: Learner, answer: Mapping) -> None:
+            def tell(k: int, learner_now: Learner, answer: Mapping) -> None:
+                nonlocal meter
+                if as_job:
+                    meter = FitMeter(config, "answers", proposal_ns(config), JOB_ANSWER_NS)
                 meter.answer()
                 steps.append(tell_answer(learner_now, answer["ranking"], source=answer["source"],
                                    expert=answer.get("expert"), note=answer.get("note"),
-                                   created_at=answer["answered_at"], meter=meter))
+                                   created_at=_moment(answer["answered_at"]), meter=meter))
+                if on_progress is not None:
+                    on_progress(k + 1)
 
-            with refused(f" (an import re-runs all {len(answers)} answers in one request)"):
-                divergence = rerun(config, seed, answers, [q["policies"] for q in queries],
+            advice = (" (an import re-runs each answer within the work one answer may take)"
+                      if as_job else
+                      f" (an import re-runs all {len(answers)} answers in one request)")
+            with refused(advice):
+                divergence = rerun(config, plan.seed, answers,
+                                   [q["policies"] for q in data["queries"]],
                                    exported.get, learner=learner, on_answer=tell)
         if divergence is not None:
             raise Invalid(in_words(divergence, data.get("numerics")))
         with self.db.write() as repo:
             row = repo.add_session(id=new_session_id(), owner_id=repo.ensure_user(user),
                                    name=copy_name(meta["name"]), config=config.to_dict(),
-                                   expert=expert, seed=seed, created_at=utcnow(),
-                                   display=display)
+                                   expert=plan.expert, seed=plan.seed, created_at=utcnow(),
+                                   display=plan.display)
             for answer, record in steps:
                 summary = write_record(repo, row.id, record, answer)
-            return session_view(row, summary)
+            view = session_view(row, summary)
+            if then is not None:
+                then(repo, view)
+            return view
 
+
+class ImportPlan(NamedTuple):
+    """What :meth:`Exchange.check_import` found: the session to rebuild, and the
+    modelled cost of its re-run (``rerun_ns``)."""
+
+    config: LearnerConfig
+    expert: dict
+    display: dict
+    seed: int
+    simulation_ns: int
+    rerun_ns: int
+
+
+def ranking_pairs(ranking) -> int:
+    """The ordered pairs a ranking states (levels × the levels below them)."""
+    sizes = [len(level) for level in ranking]
+    below, pairs = sum(sizes), 0
+    for size in sizes:
+        below -= size
+        pairs += size * below
+    return pairs
+
+
+def _moment(value):
+    """An answer's time: as validated (a datetime), or as stored in a job (ISO text)."""
+    return datetime.fromisoformat(value) if isinstance(value, str) else value

@@ -22,13 +22,14 @@ def emulated_answer(spec: Mapping, seed: int, learner: Learner):
 def rerun(config: LearnerConfig, seed: int, answers: Sequence[Mapping],
           shown: Sequence[Sequence[int]], stored_params: Callable[[int], list | None], *,
           learner: Learner | None = None,
-          on_answer: Callable[[int, Learner, Mapping], None] | None = None) -> dict | None:
+          on_answer: Callable[[int, Learner, Mapping], None] | None = None,
+          on_progress: Callable[[int], None] | None = None) -> dict | None:
     """Tell ``answers`` to a new learner; return the first divergence from what was stored.
 
     At every position k the learner's query must show ``shown[k]``, each policy
     with exactly (bit for bit) ``stored_params(pid)``; an automatic answer must
     be what its emulated expert answers again.  ``on_answer`` (if given) tells
-    the answer itself, else it is told here.
+    the answer itself, else it is told here; ``on_progress(k)`` is told after k answers.
     """
     learner = learner or Learner(config, seed)
     checked: set[int] = set()
@@ -64,6 +65,8 @@ def rerun(config: LearnerConfig, seed: int, answers: Sequence[Mapping],
         except (AnswerError, Invalid) as exc:
             return _divergence(k, f"the answer no longer fits its query: {exc}",
                                answer["ranking"], None)
+        if on_progress is not None:
+            on_progress(k + 1)
     return None
 
 

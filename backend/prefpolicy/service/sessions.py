@@ -375,8 +375,9 @@ class Service:
         return {"status": "ok", "version": __version__, "database": self.db.engine.dialect.name}
 
     # ================================================================ replay, export, import
-    def replay(self, user: str, sid: str) -> dict:
-        """Re-run the log from config and seed; compare every query with what was stored."""
+    def replay(self, user: str, sid: str, on_progress=None) -> dict:
+        """Re-run the log from config and seed; compare every query with what was stored
+        (``on_progress(k)`` told after k answers: a job's progress)."""
         with self.db.read() as repo:
             row = owned_session(repo, user, sid)
             answers = repo.answers(sid)
@@ -384,7 +385,8 @@ class Service:
             open_query = summary_at(repo, row, len(answers))["query"]["policies"]
         shown = [a.shown for a in answers] + [open_query]
         divergence = rerun(LearnerConfig.from_dict(row.config), row.seed,
-                           [logged_answer(a) for a in answers], shown, stored.get)
+                           [logged_answer(a) for a in answers], shown, stored.get,
+                           on_progress=on_progress)
         return {"identical": divergence is None, "n_answers": len(answers),
                 "divergence": divergence}
 

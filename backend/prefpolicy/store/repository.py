@@ -26,13 +26,13 @@ from functools import lru_cache
 from typing import NamedTuple
 
 import orjson
-from sqlalchemy import Text, bindparam, case, cast, delete, func, insert, or_, select, text
+from sqlalchemy import Text, bindparam, case, cast, delete, func, insert, or_, select, text, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, sessionmaker
 
 from .account_rows import AccountRows
 from .engine import make_engine, reader, write_lock, writer
-from .models import AnswerRow, PolicyRow, SessionRow, SnapshotRow, User
+from .models import AnswerRow, JobRow, PolicyRow, SessionRow, SnapshotRow, User
 
 __all__ = ["Database", "IntegrityError", "Repository", "Shown", "loads"]
 
@@ -146,7 +146,9 @@ class Repository(AccountRows):
 
     # ---------------------------------------------------------------- sessions
     def add_session(self, **fields) -> SessionRow:
-        row = SessionRow(**fields)
+        return self._added(SessionRow(**fields))
+
+    def _added(self, row):
         self._s.add(row)
         self._s.flush()
         return row
@@ -391,3 +393,98 @@ class Repository(AccountRows):
         """Drop the policies proposed after ``seq`` answers."""
         self._s.execute(delete(PolicyRow).where(PolicyRow.session_id == sid,
                                                 PolicyRow.first_seq > seq))
+
+    # ---------------------------------------------------------------- jobs
+    # A job is claimed by one worker at a time: on SQLite every write transaction
+    # holds the database (BEGIN IMMEDIATE), elsewhere the claim locks the job's row
+    # and skips rows other workers hold (FOR UPDATE SKIP LOCKED).  A worker's later
+    # writes name it (``worker``) and change nothing once the job is no longer its own.
+    def add_job(self, **fields) -> JobRow:
+        return self._added(JobRow(**fields))
+
+    def job(self, owner: str, job_id: str) -> JobRow | None:
+        """The job ``job_id`` if ``owner`` (a user name) owns it."""
+        return self._s.scalar(select(JobRow).join(User, User.id == JobRow.owner_id)
+                              .where(JobRow.id == job_id, User.name == owner))
+
+    def open_job(self, owner: str, kind: str, sid: str) -> JobRow | None:
+        """The oldest job of ``kind`` on session ``sid`` by ``owner`` not yet finished."""
+        return self._s.scalar(select(JobRow).join(User, User.id == JobRow.owner_id)
+                              .where(User.name == owner, JobRow.kind == kind,
+                                     JobRow.session_id == sid,
+                                     JobRow.state.in_(("queued", "running")))
+                              .order_by(JobRow.created_at, JobRow.id).limit(1))
+
+    def job_waiting(self, stale_before) -> tuple[bool, bool]:
+        """(a job is queued, a running job's heartbeat is older than ``stale_before``):
+        what a worker reads before it takes the write lock to claim or reap."""
+        queued = self._s.scalar(select(JobRow.id).where(JobRow.state == "queued").limit(1))
+        stale = self._s.scalar(select(JobRow.id).where(JobRow.state == "running",
+                                                      JobRow.heartbeat_at < stale_before)
+                               .limit(1))
+        return queued is not None, stale is not None
+
+    def claim_job(self, worker: str, now) -> tuple[JobRow, str] | None:
+        """The oldest queued job, now running in ``worker``, with its owner's name; or None."""
+        row = self._s.scalar(select(JobRow).where(JobRow.state == "queued")
+                             .order_by(JobRow.created_at, JobRow.id).limit(1)
+                             .with_for_update(skip_locked=True))
+        if row is None:
+            return None
+        row.state, row.worker, row.attempts = "running", worker, row.attempts + 1
+        row.started_at = row.heartbeat_at = now
+        self._s.flush()
+        return row, self._s.scalar(select(User.name).where(User.id == row.owner_id))
+
+    def _running(self, job_id: str, worker: str):
+        return (JobRow.id == job_id) & (JobRow.worker == worker) & (JobRow.state == "running")
+
+    def beat_job(self, job_id: str, worker: str, done: int, now) -> bool:
+        """Progress and heartbeat of a running job; False if it is no longer ``worker``'s."""
+        found = self._s.execute(update(JobRow).where(self._running(job_id, worker))
+                                .values(done=done, heartbeat_at=now))
+        return found.rowcount == 1
+
+    def finish_job(self, job_id: str, worker: str, *, state: str, now, result=None,
+                   done: int | None = None, session_id: str | None = None) -> bool:
+        """End a running job (``done`` or ``failed``) and drop its payload; False (and
+        nothing written) if it is no longer ``worker``'s."""
+        values = {"state": state, "result": result, "payload": None, "finished_at": now,
+                  "heartbeat_at": now}
+        if done is not None:
+            values["done"] = done
+        if session_id is not None:
+            values["session_id"] = session_id
+        found = self._s.execute(update(JobRow).where(self._running(job_id, worker))
+                                .values(**values))
+        return found.rowcount == 1
+
+    def release_job(self, job_id: str, worker: str) -> bool:
+        """Give a running job back to the queue, its attempt not counted (a worker told
+        to stop)."""
+        found = self._s.execute(update(JobRow).where(self._running(job_id, worker))
+                                .values(state="queued", worker=None,
+                                        attempts=JobRow.attempts - 1))
+        return found.rowcount == 1
+
+    def reap_jobs(self, now, *, max_attempts: int, failed_result: dict,
+                  stale_before=None, worker: str | None = None) -> list[JobRow]:
+        """Running jobs whose worker has gone (``worker``'s, or those whose heartbeat is
+        older than ``stale_before``): queued again, or failed with ``failed_result`` once
+        they have been tried ``max_attempts`` times.  Returns them."""
+        where = [JobRow.state == "running"]
+        if worker is not None:
+            where.append(JobRow.worker == worker)
+        if stale_before is not None:
+            where.append(JobRow.heartbeat_at < stale_before)
+        rows = list(self._s.scalars(select(JobRow).where(*where)
+                                    .with_for_update(skip_locked=True)))
+        for row in rows:
+            if row.attempts >= max_attempts:
+                row.state, row.result, row.payload, row.finished_at = \
+                    "failed", failed_result, None, now
+            else:
+                row.state, row.worker = "queued", None
+        self._s.flush()
+        return rows
+

@@ -1,0 +1,41 @@
+"""Jobs: long work (a replay, an import) run outside the request that started it."""
+
+from fastapi import APIRouter
+from fastapi.responses import JSONResponse
+from pydantic import BaseModel
+
+from ...service.jobs import Started
+from ..deps import JobsDep, UserDep
+from ..schemas import JobOut
+from .errors import errors
+
+router = APIRouter(prefix="/api/jobs", tags=["jobs"])
+GET_JOB = "get_job_api_jobs__job_id__get"
+
+
+@router.get("/{job_id}", response_model=JobOut, responses=errors(404))
+def get_job(job_id: str, jobs: JobsDep, user: UserDep) -> dict:
+    """A job's state and progress (``done`` of ``total`` answers re-run), its result once
+    done, or why it failed; another user's job is 404."""
+    return jobs.get(user, job_id)
+
+
+def job_started() -> dict:
+    """The OpenAPI entry of a 202: the job, where to follow it, and the link there."""
+    return {202: {"model": JobOut, "description": "Too long for one request: queued as a "
+                  "job; follow `Location` (GET /api/jobs/{job_id}).",
+                  "headers": {"Location": {"description": "The job's address.",
+                                           "schema": {"type": "string"}}},
+                  "links": {"Job": {"operationId": GET_JOB,
+                                    "parameters": {"job_id": "$response.body#/id"}}}}}
+
+
+def started_response(started: Started, model: type[BaseModel], status: int) -> JSONResponse:
+    """``status`` with the result of work done at once, or 202 with the job and its
+    ``Location``."""
+    if started.job is None:
+        return JSONResponse(model.model_validate(started.result).model_dump(mode="json"),
+                            status_code=status)
+    job = JobOut.model_validate(started.job)
+    return JSONResponse(job.model_dump(mode="json"), status_code=202,
+                        headers={"Location": f"/api/jobs/{job.id}"})
