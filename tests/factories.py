@@ -87,11 +87,11 @@ def state_of(client, sid: str) -> dict:
             for path in ("", "/query", "/history", "/utility", "/best")}
 
 
-def run_jobs(client, worker: str = "tests:1") -> int:
+def run_jobs(client, worker: str = "tests:1", jobs=None) -> int:
     """Run the app's queued jobs here, one after another, as a job worker process does
     (an app under TestClient has no job pool); how many ran."""
-    ran = 0
-    while client.app.state.jobs.run_next(worker):
+    ran, jobs = 0, jobs or client.app.state.jobs
+    while jobs.run_next(worker):
         ran += 1
     return ran
 

@@ -252,13 +252,15 @@ def check_work(config: LearnerConfig, proposals: int, what: str,
     return proposal_ns(config) * proposals
 
 
-def rerun_ns(config: LearnerConfig, answers: int, policies: int, pairs: int) -> int:
+def rerun_ns(config: LearnerConfig, answers: int, policies: int, pairs: int, *,
+             stored: bool = True) -> int:
     """The modelled cost of re-running a log of ``answers`` answers (an import, a
-    replay), in nanoseconds of one core: a proposal per query, each answer's own cost
-    (:data:`ANSWER_NS`) and a refit per answer on the whole archive of ``policies`` and
-    ``pairs`` (an upper bound: the archive grows to that)."""
-    per_answer = (ANSWER_NS + PATIENT_ANSWER_NS * n_patients(config)
-                  + fit_ns(config, policies, pairs))
+    replay), in nanoseconds of one core: a proposal per query, a refit per answer on the
+    whole archive of ``policies`` and ``pairs`` (an upper bound: the archive grows to
+    that) and, when the answers are ``stored`` (an import), each one's own cost
+    (:data:`ANSWER_NS`)."""
+    own = ANSWER_NS + PATIENT_ANSWER_NS * n_patients(config) if stored else 0
+    per_answer = own + fit_ns(config, policies, pairs)
     return proposal_ns(config) * (answers + 1) + answers * per_answer
 
 

@@ -89,11 +89,13 @@ def _jsonable(value):
 
 
 class Jobs:
-    """Starting, reading and running jobs, over the database of ``service``."""
+    """Starting, reading and running jobs, over the database of ``service``; a running
+    job's progress is written every ``heartbeat_s`` seconds."""
 
-    def __init__(self, service: Service):
+    def __init__(self, service: Service, heartbeat_s: float = HEARTBEAT_S):
         self.service = service
         self.db = service.db
+        self.heartbeat_s = heartbeat_s
 
     # ---------------------------------------------------------------- requests
     def get(self, user: str, job_id: str) -> dict:
@@ -113,7 +115,8 @@ class Jobs:
                 return Started(job_view(pending), None)
             n = repo.n_answers(sid)
             pairs = sum(ranking_pairs(r) for r in repo.rankings(sid, n))
-            cost = rerun_ns(LearnerConfig.from_dict(row.config), n, repo.n_policies(sid), pairs)
+            cost = rerun_ns(LearnerConfig.from_dict(row.config), n, repo.n_policies(sid), pairs,
+                            stored=False)
         if cost <= IMMEDIATE_NS:
             return Started(None, self.service.replay(user, sid))
         return Started(self._add(user, "replay", total=n, session_id=sid), None)
@@ -163,7 +166,7 @@ class Jobs:
         return True
 
     def _run(self, row, owner: str, worker: str) -> None:
-        beat = _Heartbeat(self.db, row.id, worker)
+        beat = _Heartbeat(self.db, row.id, worker, self.heartbeat_s)
         beat.start()
 
         def finish(repo: Repository, state: str, result: dict, **fields) -> None:
@@ -202,11 +205,11 @@ class Jobs:
 
 
 class _Heartbeat(threading.Thread):
-    """Writes a running job's progress (``set``) and heartbeat every HEARTBEAT_S."""
+    """Writes a running job's progress (``set``) and heartbeat every ``every`` seconds."""
 
-    def __init__(self, db: Database, job_id: str, worker: str):
+    def __init__(self, db: Database, job_id: str, worker: str, every: float):
         super().__init__(name=f"job-{job_id[:8]}", daemon=True)
-        self.db, self.job_id, self.worker = db, job_id, worker
+        self.db, self.job_id, self.worker, self.every = db, job_id, worker, every
         self.done = 0
         self._stop_event = threading.Event()
 
@@ -214,7 +217,7 @@ class _Heartbeat(threading.Thread):
         self.done = done
 
     def run(self) -> None:
-        while not self._stop_event.wait(HEARTBEAT_S):
+        while not self._stop_event.wait(self.every):
             try:
                 with self.db.write() as repo:
                     repo.beat_job(self.job_id, self.worker, self.done, utcnow())
