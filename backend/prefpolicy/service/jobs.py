@@ -44,7 +44,8 @@ from .records import owned_session
 from .sessions import Service
 
 HEARTBEAT_S = 1.0  # a running job's progress and heartbeat are written this often
-STALE_S = 30.0     # a running job silent for this long has lost its worker
+# A running job silent for this long has lost its worker (PREFPOLICY_JOB_STALE_S).
+STALE_S = float(os.environ.get("PREFPOLICY_JOB_STALE_S", "30"))
 POLL_S = 0.5       # an idle worker looks for a queued job this often
 MAX_ATTEMPTS = 2   # a job whose worker went is run again once, then failed
 STOPPED = {"error": f"the process running this job stopped before it finished, "
