@@ -5,7 +5,7 @@ import json
 
 import numpy as np
 import pytest
-from factories import FAST, make_session, state_of
+from factories import FAST, finished, make_session, run_jobs, state_of
 
 from prefpolicy.core.config import LearnerConfig
 from prefpolicy.service import bounds
@@ -128,19 +128,25 @@ def test_import_is_held_to_the_creation_limits(client, method, horizon):
     assert client.get("/api/sessions").json() == before
 
 
-def test_import_is_held_to_the_work_of_one_request(client):
+def test_an_imports_simulation_is_bounded_by_its_answers_alone(client):
     doc = exported(client, horizon=120, settings={"rounds": 454, "offspring": 11})
-    # As many answers as it would take to exceed the limit (their content never matters:
-    # the work is counted before the log is read).
+    # More proposals than one request could simulate (their content never matters: the
+    # work is counted before the log is read): a job re-runs them, each within what an
+    # answer may take, so the simulation refuses only what the answer limit does.
     per_proposal = 454 * 11 * 120
     config = LearnerConfig(patient={"horizon": 120}, rounds=454, offspring=11)
     assert bounds.proposal_work(config) == per_proposal
-    n = bounds.max_work(config, bounds.MAX_IMPORT_SIMULATION_NS) // per_proposal + 1
+    n = bounds.max_work(config) // per_proposal + 1
+    bounds.check_work(config, bounds.MAX_IMPORT_ANSWERS + 1, "answers",
+                      bounds.MAX_IMPORT_SIMULATION_NS)
     doc["answers"] = [dict(doc["answers"][0], seq=k, query_id=k) for k in range(n)]
     doc["queries"] = [dict(doc["queries"][0], id=k) for k in range(n + 1)]
     response = client.post("/api/sessions/import", json=doc)
-    assert response.status_code == 422
-    assert response.json()["detail"].startswith(f"answers: {n} answers to re-run would simulate")
+    assert response.status_code == 202, response.text
+    run_jobs(client)
+    job = client.get(response.headers["Location"]).json()
+    assert job["state"] == "failed"  # its answers were copies: query 1 differs
+    assert job["error"].startswith("This file does not reproduce its session at query 1")
 
 
 def test_an_arithmetic_failure_of_the_learner_is_a_refusal_naming_it():
@@ -186,22 +192,24 @@ def test_auto_stops_before_a_refit_beyond_the_work_of_one_request(client):
     assert stopped.startswith(f"after {given} of 200 answers: the next would refit the utility")
     assert "beyond the 5 s one request may take" in stopped
     # What was given is whole: the session answers on, in a new request.
-    assert client.get(f"/api/sessions/{sid}/replay").json()["identical"] is True
+    replayed = finished(client, client.get(f"/api/sessions/{sid}/replay"), 200)
+    assert replayed["identical"] is True
     assert client.post(f"/api/sessions/{sid}/auto", json={"n": 1}).status_code == 200
 
 
-def test_import_is_held_to_the_refits_of_one_request(client):
+def test_a_session_grown_past_one_requests_refits_imports_back(client):
     sid = make_session(client, **COSTLY_FITS)["id"]
     for _ in range(3):  # each request has its own budget; together they exceed one
         client.post(f"/api/sessions/{sid}/auto", json={"n": 200})
     doc = client.get(f"/api/sessions/{sid}/export").json()
-    before = client.get("/api/sessions").json()
     response = client.post("/api/sessions/import", json=doc)
-    assert response.status_code == 422
-    detail = response.json()["detail"]
-    assert detail.startswith("answers: would refit the utility J_t for the "), detail
-    assert f"(an import re-runs all {len(doc['answers'])} answers in one request)" in detail
-    assert client.get("/api/sessions").json() == before
+    # Re-run as a job, each answer within what it took when given: the server's own
+    # export imports back, whatever its length.
+    assert response.status_code == 202, response.text
+    copy = finished(client, response)
+    assert copy["n_answers"] == len(doc["answers"])
+    assert client.get(f"/api/sessions/{copy['id']}/query").json()["policies"] == \
+        client.get(f"/api/sessions/{sid}/query").json()["policies"]
 
 
 def test_the_work_model_counts_every_refit():

@@ -35,8 +35,9 @@ def operations(client) -> list[tuple[str, str]]:
     return sorted((method, path) for path, ops in paths.items() for method in ops)
 
 
-def fill(path: str, session_id: str = "0123456789abcdef", pid: int = 0, token_id: int = 1) -> str:
-    return path.format(session_id=session_id, pid=pid, token_id=token_id)
+def fill(path: str, session_id: str = "0123456789abcdef", pid: int = 0, token_id: int = 1,
+         job_id: str = "0123456789abcdef0123456789abcdef") -> str:
+    return path.format(session_id=session_id, pid=pid, token_id=token_id, job_id=job_id)
 
 
 def call(client, method: str, path: str, url: str, **kwargs):
