@@ -6,9 +6,10 @@ from __future__ import annotations
 
 import os
 import signal
-import sqlite3
 import time
 
+import pytest
+import sqlalchemy
 from factories import FAST, Server
 
 ANSWERS = 220
@@ -35,10 +36,26 @@ def follow(http, location: str, until=("done", "failed"), timeout: float = 600.0
     raise AssertionError(f"job still {seen[-1]['state']} after {timeout} s: {seen[-1]}")
 
 
-def worker_of(path, job_id: str) -> int:
-    with sqlite3.connect(path) as db:
-        (worker,), = db.execute("SELECT worker FROM jobs WHERE id = ?", (job_id,))
-    return int(worker.rsplit(":", 1)[1])
+def column(url: str, job_id: str, name: str):
+    """A column of the job's row, read from the database itself."""
+    engine = sqlalchemy.create_engine(url)
+    try:
+        with engine.connect() as db:
+            return db.execute(sqlalchemy.text(f"SELECT {name} FROM jobs WHERE id = :id"),
+                              {"id": job_id}).scalar_one()
+    finally:
+        engine.dispose()
+
+
+def worker_of(url: str, job_id: str) -> int:
+    return int(column(url, job_id, "worker").rsplit(":", 1)[1])
+
+
+@pytest.fixture(params=["sqlite", "postgresql"])
+def database(request, tmp_path):
+    if request.param == "sqlite":
+        return f"sqlite:///{tmp_path / 'x.sqlite'}"
+    return request.getfixturevalue("postgres").create_database(f"jobs_{tmp_path.name}"[:60])
 
 
 def alive(pid: int) -> bool:
@@ -49,9 +66,8 @@ def alive(pid: int) -> bool:
         return False
 
 
-def test_an_import_and_a_replay_run_as_jobs_and_a_killed_worker_is_replaced(tmp_path):
-    path = tmp_path / "x.sqlite"
-    server = Server(f"sqlite:///{path}", tmp_path)
+def test_an_import_and_a_replay_run_as_jobs_and_a_killed_worker_is_replaced(tmp_path, database):
+    server = Server(database, tmp_path)
     try:
         with server.client() as http:
             sid = grow(http, ANSWERS)
@@ -75,38 +91,36 @@ def test_an_import_and_a_replay_run_as_jobs_and_a_killed_worker_is_replaced(tmp_
             assert response.status_code == 202, response.text
             job_id = response.json()["id"]
             follow(http, response.headers["Location"], until=("running", "done", "failed"))
-            pid = worker_of(path, job_id)
+            pid = worker_of(database, job_id)
             os.kill(pid, signal.SIGKILL)
             seen = follow(http, response.headers["Location"])
             assert not alive(pid)
             done = seen[-1]
             assert (done["state"], done["attempts"]) == ("done", 2), done
             assert done["result"] == {"identical": True, "n_answers": ANSWERS, "divergence": None}
-            assert worker_of(path, job_id) != pid
+            assert worker_of(database, job_id) != pid
     finally:
         server.stop()
 
 
 def test_a_job_outlives_the_server_that_took_its_request(tmp_path, monkeypatch):
     monkeypatch.setenv("PREFPOLICY_JOB_STALE_S", "3")
-    path = tmp_path / "x.sqlite"
-    server = Server(f"sqlite:///{path}", tmp_path)
+    url = f"sqlite:///{tmp_path / 'x.sqlite'}"
+    server = Server(url, tmp_path)
     with server.client() as http:
         sid = grow(http, 150)
         response = http.post(f"/api/sessions/{sid}/replay")
         assert response.status_code == 202, response.text
         location, job_id = response.headers["Location"], response.json()["id"]
         follow(http, location, until=("running", "done", "failed"))
-    pid = worker_of(path, job_id)
+    pid = worker_of(url, job_id)
     server.kill()  # as a crash: the job's row still says running
     deadline = time.monotonic() + 10
     while alive(pid) and time.monotonic() < deadline:
         time.sleep(0.05)
     assert not alive(pid)  # the job worker died with its server
-    with sqlite3.connect(path) as db:
-        assert db.execute("SELECT state FROM jobs WHERE id = ?", (job_id,)).fetchone() == \
-            ("running",)
-    again = Server(f"sqlite:///{path}", tmp_path)
+    assert column(url, job_id, "state") == "running"
+    again = Server(url, tmp_path)
     try:
         with again.client() as http:
             done = follow(http, location)[-1]
