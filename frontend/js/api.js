@@ -92,6 +92,24 @@ function retryAfter(response) {
 }
 
 const s = (id) => `/sessions/${encodeURIComponent(id)}`;
+const JOB_POLL_MS = 1000;
+
+/**
+ * Work the server may run as a job: its answer at once, or, for a 202, the job at its
+ * `Location` followed to its end. A done job gives its result (an import's session); a
+ * failed one is an ApiError with the words a refusal would have (422).
+ */
+async function finished(method, path, options = {}) {
+  const response = await request(method, path, { ...options, raw: true });
+  const body = await response.json();
+  if (response.status !== 202) return body;
+  const location = (response.headers.get("Location") || `/api/jobs/${body.id}`).replace(/^\/api/, "");
+  for (let job = body; ; job = await request("GET", location)) {
+    if (job.state === "done") return job.kind === "import" ? job.result.session : job.result;
+    if (job.state === "failed") throw new ApiError(422, job.error);
+    await new Promise((resolve) => setTimeout(resolve, JOB_POLL_MS));
+  }
+}
 
 /** A file the server sends: {blob, filename}, the name from its Content-Disposition. */
 async function download(path, fallback) {
@@ -116,12 +134,12 @@ export const api = {
   policy: (id, pid) => request("GET", `${s(id)}/policies/${pid}`),
   best: (id) => request("GET", `${s(id)}/best`),
   utility: (id) => request("GET", `${s(id)}/utility`),
-  replay: (id) => request("GET", `${s(id)}/replay`),
+  replay: (id) => finished("POST", `${s(id)}/replay`),
   /** The export as a Blob with the server's file name. */
   exportSession: (id, format) => download(`${s(id)}/export?format=${format}`, `prefpolicy-${id}.${format}`),
   /** One policy as a self-contained file. */
   exportPolicy: (id, pid) => download(`${s(id)}/policies/${pid}/export`, `prefpolicy-policy-${pid}.json`),
-  importSession: (text) => request("POST", "/sessions/import", { body: text }),
+  importSession: (text) => finished("POST", "/sessions/import", { body: text }),
   health: () => request("GET", "/health"),
   // Sign-in: their 401 is an answer (wrong password, no cookie), not an ended sign-in.
   me: () => request("GET", "/auth/me", { signIn: true }),

@@ -177,7 +177,11 @@ def test_bench_quick_writes_every_figure_to_json_and_markdown(tmp_path):
     assert all(results["auth"][f"{k}_ms"] > 0 for k in ("health", "token", "login_ok",
                                                        "login_wrong"))
     assert set(results["load_average"]) == {"start", "learner", "fit", "cohort", "kernel",
-                                            "api", "throughput", "storage", "reproduce", "end"}
+                                            "api", "throughput", "jobs", "storage", "reproduce",
+                                            "end"}
+    idle, replay, imported = results["jobs"]["rows"]
+    assert idle["phase"] == "idle" and replay["phase"].startswith("during a replay job")
+    assert all(r["answers"] == 3 and r["p95_ms"] > 0 for r in (idle, replay, imported))
     assert set(results["elapsed_seconds"]) == set(results["load_average"])
     assert results["elapsed_seconds"]["end"] >= results["elapsed_seconds"]["reproduce"] > 0
     assert set(results["speed"]) == {"start", "end"}
@@ -204,7 +208,8 @@ def test_bench_quick_writes_every_figure_to_json_and_markdown(tmp_path):
                     "## One expert call of a new cohort session",
                     "## RankSVM fit of problem (P)", "matrix product at",
                     "## The compiled rollout against numpy", "call × plain rollout",
-                    "fast × plain rollout", "fast offspring", "draws × plain rollout"):
+                    "fast × plain rollout", "fast offspring", "draws × plain rollout",
+                    "## Other users' answers while a replay or an import runs as a job"):
         assert heading in table
     assert "| ppl | 5 |" in table
 

@@ -33,7 +33,7 @@ LOAD_POINTS = {"start": "at the start", "learner": "before the learner",
                "api": "before the API latency", "throughput": "before the API throughput",
                "storage": "before the session storage", "fit": "before the RankSVM fit",
                "reproduce": "before reproduce", "cohort": "before the cohorts",
-               "kernel": "before the compiled rollout",
+               "kernel": "before the compiled rollout", "jobs": "before the jobs",
                "end": "at the end"}
 
 
@@ -297,6 +297,11 @@ def markdown(results: dict) -> str:
         clients = results["throughput"][0]["clients"]
         lines += ["", f"## REST API under {clients} concurrent clients", "",
                   throughput_markdown(results["throughput"])]
+    if results.get("jobs"):
+        from .jobs import markdown as jobs_table
+
+        lines += ["", "## Other users' answers while a replay or an import runs as a job", "",
+                  jobs_table(results["jobs"])]
     if results.get("storage"):
         from .storage import markdown as storage_table
 

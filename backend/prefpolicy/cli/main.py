@@ -270,8 +270,9 @@ def bench(
     repeats: Annotated[Optional[int], typer.Option(
         min=1, help="Repeats per figure, medians reported [default: 5].")] = None,
     api: Annotated[bool, typer.Option(
-        help="Also measure the API: answer → next query latency, and the throughput "
-             "of a 2-worker (and a 1-worker) server under 20 concurrent clients.")] = True,
+        help="Also measure the API: answer → next query latency, the throughput "
+             "of a 2-worker (and a 1-worker) server under 20 concurrent clients, and "
+             "another user's answers while a replay and an import run as jobs.")] = True,
     reproduce: Annotated[bool, typer.Option(
         help="Also time `prefpolicy reproduce` with its defaults.")] = True,
     cohort: Annotated[bool, typer.Option(
@@ -365,6 +366,12 @@ def bench(
         mark("throughput")
         results["throughput"] = throughput_comparison(**clients, db_url=throughput_db,
                                                       client=load_clients, progress=say)
+        from ..bench.jobs import job_latency
+
+        say("API: other users' answers while replays and imports run as jobs …")
+        mark("jobs")
+        results["jobs"] = (job_latency(answers=80, timed=3, repeats=1) if quick
+                           else job_latency())
     if storage:
         from ..bench.storage import snapshot_bytes
 
