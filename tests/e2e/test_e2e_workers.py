@@ -11,14 +11,25 @@ from factories import Server
 
 from prefpolicy.server import workers
 from prefpolicy.bench.serve_process import process_tree
+from prefpolicy.server.pool import NICENESS
 
 pytestmark = pytest.mark.skipif(not workers.available(), reason="SO_REUSEPORT spreads "
                                 "connections on Linux only")
 
 
 def children(server) -> list[int]:
-    """The server's worker processes: its descendants that listen (not the helpers)."""
-    return [pid for pid in process_tree(server.process.pid)[1:] if connections(pid) is not None]
+    """The server's worker processes: its descendants that listen (not the helpers, nor
+    the job processes, which run at a lower priority)."""
+    mine = niceness(server.process.pid)
+    return [pid for pid in process_tree(server.process.pid)[1:]
+            if connections(pid) is not None and niceness(pid) == mine]
+
+
+def niceness(pid: int) -> int | None:
+    try:
+        return int(open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()[16])
+    except (OSError, IndexError, ValueError):
+        return None
 
 
 def sockets(pid: int) -> set[str] | None:
@@ -62,6 +73,10 @@ def test_connections_opened_together_reach_both_workers(tmp_path):
     try:
         pids = children(server)
         assert len(pids) == 2
+        # One pool of job processes for the server, not one per worker.
+        lower = niceness(server.process.pid) + NICENESS
+        assert len([pid for pid in process_tree(server.process.pid)
+                    if niceness(pid) == lower]) == 1
         before = {pid: sockets(pid) for pid in pids}
         opened = [socket.create_connection(("127.0.0.1", server.port)) for _ in range(32)]
         request = f"GET /api/health HTTP/1.1\r\nHost: 127.0.0.1:{server.port}\r\n\r\n".encode()
