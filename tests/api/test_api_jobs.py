@@ -187,3 +187,20 @@ def test_imports_take_what_a_session_can_grow_to():
     assert bounds.MAX_IMPORT_SIMULATION_NS >= \
         (bounds.MAX_IMPORT_ANSWERS + 1) * bounds.MAX_REQUEST_NS
     assert bounds.JOB_ANSWER_NS >= bounds.MAX_REQUEST_NS
+
+
+def test_a_user_has_a_few_jobs_under_way_at_most(long_session):
+    client, sid = long_session
+    doc = client.get(f"/api/sessions/{sid}/export").json()
+    doc["policies"][0]["params"][0] += 1e-12  # its jobs fail at the first query, at once
+    started = [client.post("/api/sessions/import", json=doc) for _ in range(jobs.MAX_OPEN_JOBS)]
+    assert [r.status_code for r in started] == [202] * jobs.MAX_OPEN_JOBS
+    refused = client.post("/api/sessions/import", json=doc)
+    assert refused.status_code == 429 and refused.headers["Retry-After"] == "10"
+    assert "queued or running; wait for one to end" in refused.json()["detail"]
+    # Another user's jobs are their own.
+    assert client.post("/api/sessions/import", json=doc,
+                       headers=other_user(client, "colleague")).status_code == 202
+    assert run_jobs(client) == jobs.MAX_OPEN_JOBS + 1
+    assert client.post("/api/sessions/import", json=doc).status_code == 202
+    run_jobs(client)

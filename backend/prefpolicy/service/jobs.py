@@ -38,6 +38,7 @@ from ..core.learner import LearnerConfig
 from ..store import Database, Repository
 from ..store.models import utcnow
 from .bounds import IMMEDIATE_NS, rerun_ns
+from .accounts import RateLimited
 from .errors import NotFound, ServiceError
 from .exchange import ranking_pairs
 from .records import owned_session
@@ -48,6 +49,8 @@ HEARTBEAT_S = 1.0  # a running job's progress and heartbeat are written this oft
 STALE_S = float(os.environ.get("PREFPOLICY_JOB_STALE_S", "30"))
 POLL_S = 0.5       # an idle worker looks for a queued job this often
 MAX_ATTEMPTS = 2   # a job whose worker went is run again once, then failed
+MAX_OPEN_JOBS = 4  # a user's jobs queued or running at once; more wait (429)
+RETRY_AFTER_S = 10
 STOPPED = {"error": f"the process running this job stopped before it finished, "
                     f"{MAX_ATTEMPTS} times (the server was restarted or the process "
                     f"killed); submit it again"}
@@ -133,6 +136,9 @@ class Jobs:
 
     def _add(self, user: str, kind: str, **fields) -> dict:
         with self.db.write() as repo:
+            if repo.open_jobs(user) >= MAX_OPEN_JOBS:
+                raise RateLimited(f"you have {MAX_OPEN_JOBS} replays or imports queued or "
+                                  f"running; wait for one to end", RETRY_AFTER_S)
             row = repo.add_job(id=secrets.token_hex(16), owner_id=repo.ensure_user(user),
                                kind=kind, state="queued", done=0, attempts=0,
                                created_at=utcnow(), **fields)

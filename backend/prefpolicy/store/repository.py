@@ -415,6 +415,13 @@ class Repository(AccountRows):
                                      JobRow.state.in_(("queued", "running")))
                               .order_by(JobRow.created_at, JobRow.id).limit(1))
 
+    def open_jobs(self, owner: str) -> int:
+        """How many of ``owner``'s jobs are queued or running."""
+        return self._s.scalar(select(func.count()).select_from(JobRow)
+                              .join(User, User.id == JobRow.owner_id)
+                              .where(User.name == owner,
+                                     JobRow.state.in_(("queued", "running"))))
+
     def job_waiting(self, stale_before) -> tuple[bool, bool]:
         """(a job is queued, a running job's heartbeat is older than ``stale_before``):
         what a worker reads before it takes the write lock to claim or reap."""

@@ -7,7 +7,7 @@ from pydantic import BaseModel
 from ...service.jobs import Started
 from ..deps import JobsDep, UserDep
 from ..schemas import JobOut
-from .errors import errors
+from .errors import ErrorOut, errors
 
 router = APIRouter(prefix="/api/jobs", tags=["jobs"])
 GET_JOB = "get_job_api_jobs__job_id__get"
@@ -21,8 +21,13 @@ def get_job(job_id: str, jobs: JobsDep, user: UserDep) -> dict:
 
 
 def job_started() -> dict:
-    """The OpenAPI entry of a 202: the job, where to follow it, and the link there."""
-    return {202: {"model": JobOut, "description": "Too long for one request: queued as a "
+    """The OpenAPI entries of a 202 (the job, where to follow it, and the link there)
+    and of the 429 of a user with too many jobs under way."""
+    return {429: {"model": ErrorOut, "description": "Too many of the user's jobs are queued "
+                  "or running; see Retry-After.",
+                  "headers": {"Retry-After": {"description": "Seconds to wait.",
+                                              "schema": {"type": "string"}}}},
+            202: {"model": JobOut, "description": "Too long for one request: queued as a "
                   "job; follow `Location` (GET /api/jobs/{job_id}).",
                   "headers": {"Location": {"description": "The job's address.",
                                            "schema": {"type": "string"}}},
