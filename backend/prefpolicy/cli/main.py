@@ -164,6 +164,10 @@ def serve(
     port: Annotated[int, typer.Option(min=0, max=65535, help="Port to listen on.")] = 8000,
     db: DbOption = None,
     workers: Annotated[int, typer.Option(min=1, help="Server processes.")] = 1,
+    job_workers: Annotated[int, typer.Option(
+        min=0, envvar="PREFPOLICY_JOB_WORKERS",
+        help="Processes that run replays and imports as jobs (one pool whatever --workers; "
+             "0: jobs wait for a server that has them).")] = 1,
     public_url: Annotated[Optional[str], typer.Option(
         envvar="PREFPOLICY_PUBLIC_URL",
         help="The address users open (behind a proxy or a published container port), "
@@ -176,11 +180,9 @@ def serve(
 ) -> None:
     """Serve the REST API (OpenAPI docs at /docs), migrating the database first.
 
-    With no account yet, a one-time sign-in link for the user 'local' is printed."""
-    import os
-
-    import uvicorn
-
+    With no account yet, a one-time sign-in link for the user 'local' is printed.
+    Replays and imports too long for a request run in a pool of ``--job-workers``
+    processes started here, beside the server's."""
     from ..server import workers as processes
 
     url = db_url(db)
@@ -190,6 +192,35 @@ def serve(
     except processes.StartupFailed as exc:
         fail(str(exc))
     _announce_first_start(url, host, port, public_url)
+    pool = _job_pool(url, job_workers)
+    try:
+        _serve(url, host, port, workers, forwarded_allow_ips)
+    finally:
+        if pool is not None:
+            pool.stop()
+
+
+def _job_pool(url: str, size: int):
+    """The server's one pool of job workers (none for ``size`` 0), started."""
+    if size == 0:
+        return None
+    from ..server.pool import ProcessPool
+    from ..service.jobs import Jobs, worker_name
+    from ..service.sessions import Service
+    from ..store import Database
+
+    jobs = Jobs(Service(Database(url)))
+    return ProcessPool("prefpolicy.service.jobs:work", (url,), size,
+                       on_exit=lambda pid: jobs.reap_worker(worker_name(pid))).start()
+
+
+def _serve(url: str, host: str, port: int, workers: int, forwarded_allow_ips) -> None:
+    import os
+
+    import uvicorn
+
+    from ..server import workers as processes
+
     if workers == 1:
         from ..api import Settings, create_app
 
@@ -241,8 +272,9 @@ def bench(
     repeats: Annotated[Optional[int], typer.Option(
         min=1, help="Repeats per figure, medians reported [default: 5].")] = None,
     api: Annotated[bool, typer.Option(
-        help="Also measure the API: answer → next query latency, and the throughput "
-             "of a 2-worker (and a 1-worker) server under 20 concurrent clients.")] = True,
+        help="Also measure the API: answer → next query latency, the throughput "
+             "of a 2-worker (and a 1-worker) server under 20 concurrent clients, and "
+             "another user's answers while a replay and an import run as jobs.")] = True,
     reproduce: Annotated[bool, typer.Option(
         help="Also time `prefpolicy reproduce` with its defaults.")] = True,
     cohort: Annotated[bool, typer.Option(
@@ -336,6 +368,12 @@ def bench(
         mark("throughput")
         results["throughput"] = throughput_comparison(**clients, db_url=throughput_db,
                                                       client=load_clients, progress=say)
+        from ..bench.jobs import job_latency
+
+        say("API: other users' answers while replays and imports run as jobs …")
+        mark("jobs")
+        results["jobs"] = (job_latency(answers=80, timed=3, repeats=1) if quick
+                           else job_latency())
     if storage:
         from ..bench.storage import snapshot_bytes
 

@@ -34,7 +34,7 @@ from ..core.learner import Learner, LearnerConfig
 from ..core.policy import dose_map
 from ..store import Database, IntegrityError
 from ..store.models import LOCAL_USER, utcnow
-from .bounds import AnswerMeter, FitMeter, OutOfBounds, check_work
+from .bounds import MAX_SESSION_ANSWERS, AnswerMeter, FitMeter, OutOfBounds, check_work
 from .checks import (
     check_display,
     check_expert,
@@ -100,6 +100,10 @@ NO_UTILITY = {
     "ppl-parametric": "ppl-parametric learns J_t on the 41 policy parameters with a "
                       "Gaussian-kernel RankSVM, so it has no weights over the visitation features",
 }
+
+
+class SessionFull(Conflict):
+    """The session holds the most answers a session may."""
 
 
 LIVE_ADVICE = ("; with this solver the session cannot grow further here (export it to go on "
@@ -202,6 +206,9 @@ class Service:
             with self.db.read() as repo:
                 row, version = owned_session_log(repo, user, sid)
                 n = version[0]
+                if n >= MAX_SESSION_ANSWERS and (asked is None or asked[0] == open_query_id(row, n)):
+                    raise SessionFull(f"session {sid} holds {n:,} answers, the most a session "
+                                      f"may (so that its export imports back whole){LIVE_ADVICE}")
                 if asked is not None and asked[0] != open_query_id(row, n):
                     query_id, ranking, source, note = asked
                     return answered_again(repo, row, n, query_id, ranking, source=source,
@@ -310,6 +317,11 @@ class Service:
                     raise Invalid(f"n: the first answer {exc}{LIVE_ADVICE}") from exc
                 stopped = f"after {given} of {n} answers: the next {exc}"
                 break
+            except SessionFull as exc:
+                if given == 0:
+                    raise
+                stopped = f"after {given} of {n} answers: {exc}"
+                break
         with self.db.read() as repo:
             row = owned_session(repo, user, sid)
             view = query_view(repo, row, summary_at(repo, row, repo.n_answers(sid)))
@@ -403,8 +415,9 @@ class Service:
         return {"status": "ok", "version": __version__, "database": self.db.engine.dialect.name}
 
     # ================================================================ replay, export, import
-    def replay(self, user: str, sid: str) -> dict:
-        """Re-run the log from config and seed; compare every query with what was stored."""
+    def replay(self, user: str, sid: str, on_progress=None) -> dict:
+        """Re-run the log from config and seed; compare every query with what was stored
+        (``on_progress(k)`` told after k answers: a job's progress)."""
         with self.db.read() as repo:
             row = owned_session(repo, user, sid)
             answers = repo.answers(sid)
@@ -412,7 +425,8 @@ class Service:
             open_query = summary_at(repo, row, len(answers))["query"]["policies"]
         shown = [a.shown for a in answers] + [open_query]
         divergence = rerun(LearnerConfig.from_dict(row.config), row.seed,
-                           [logged_answer(a) for a in answers], shown, stored.get)
+                           [logged_answer(a) for a in answers], shown, stored.get,
+                           on_progress=on_progress)
         if divergence is not None:  # the query's id, where rerun knows its position
             seq = divergence["seq"]
             divergence["query_id"] = (answers[seq].query_id if seq < len(answers)
