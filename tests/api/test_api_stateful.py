@@ -26,7 +26,10 @@ from schemathesis.checks import (  # noqa: E402
     status_code_conformance,
 )
 
+from factories import run_jobs  # noqa: E402
+
 from prefpolicy.api import Settings, create_app  # noqa: E402
+from prefpolicy.service.keys import KEY_LIFETIME  # noqa: E402
 
 _workdir = Path(tempfile.mkdtemp(prefix="prefpolicy-stateful-"))
 app = create_app(Settings(database_url=f"sqlite:///{_workdir / 'stateful.sqlite'}"))
@@ -46,12 +49,18 @@ class Workflow(schema.as_state_machine()):
         case.validate_response(response, checks=CHECKS)
 
     def teardown(self):
-        # Every run starts from an empty account, so that a run replays the same.
+        # Every run starts from an empty account, so that a run replays the same: no
+        # session, no job still queued, no Idempotency-Key remembered.
         from fastapi.testclient import TestClient
 
+        from prefpolicy.store.models import utcnow
+
         with TestClient(app, headers=AUTH) as client:
+            run_jobs(client)
             for listed in client.get("/api/sessions").json():
                 client.delete(f"/api/sessions/{listed['id']}")
+        with app.state.service.db.write() as repo:
+            repo.prune_idempotency_keys(utcnow() + KEY_LIFETIME)
 
 
 def test_the_links_reach_every_session_route():

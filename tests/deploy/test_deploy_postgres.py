@@ -103,7 +103,7 @@ def test_an_answer_that_loses_on_the_unique_key(service, pg_url, rival_rank, out
     def rival():
         # What a writer stores for answer 0, without taking the row lock.
         with service.db.write() as repo:
-            tell_and_write(repo, row, learner_after(repo, row, 0), rival_rank(query), source="script")
+            tell_and_write(repo, row, learner_after(repo, row, 0), rival_rank(query), source="human")
             stored.set()
             assert release.wait(60)
 

@@ -8,13 +8,13 @@ import csv
 import io
 import sqlite3
 import threading
+import time
 
 import httpx
 import pytest
 from factories import FAST, Server, oracle_ranking, worst_first
 
 from prefpolicy.api import schemas
-from prefpolicy.service.exchange import MAX_IMPORT_ANSWERS
 from prefpolicy.store.engine import POOL_OVERFLOW, POOL_SIZE
 
 
@@ -224,11 +224,23 @@ def test_a_long_session_exports_whole_as_json_and_csv(server, monkeypatch, answe
         assert len(rows) == sum(pairs_stated(a.ranking) for a in doc.answers)
         assert [int(r["seq"]) for r in rows] == sorted(int(r["seq"]) for r in rows)
         assert {int(r["seq"]) for r in rows} == set(range(answers))
-        if answers <= MAX_IMPORT_ANSWERS:  # what one import request re-runs today
-            imported = http.post("/api/sessions/import", content=response.content,
-                                 headers={"content-type": "application/json"})
-            assert imported.status_code == 201, imported.text
-            assert imported.json()["n_answers"] == answers
+        # And it imports back: at once, or as a job followed to its end.
+        imported = http.post("/api/sessions/import", content=response.content,
+                             headers={"content-type": "application/json"})
+        assert imported.status_code in (201, 202), imported.text
+        if imported.status_code == 202:
+            job = imported.json()
+            while job["state"] in ("queued", "running"):
+                time.sleep(0.5)
+                job = http.get(imported.headers["Location"]).json()
+            assert job["state"] == "done", job
+            copy = job["result"]["session_id"]
+        else:
+            copy = imported.json()["id"]
+        assert http.get(f"/api/sessions/{copy}").json()["n_answers"] == answers
+        again = http.get(f"/api/sessions/{copy}/export")
+        assert [a["query_id"] for a in again.json()["answers"]] == \
+            [a.query_id for a in doc.answers]
 
 
 def test_kill_mid_session_loses_no_acknowledged_answer(tmp_path):

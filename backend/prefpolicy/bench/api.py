@@ -96,8 +96,9 @@ def _latencies(client, plan: Mapping[str, Sequence[int]], repeats: int,
             query = client.get(f"/api/sessions/{sid}/query").json()
             times = []
             for _ in range(repeats):
-                times.append(_timed_answer(client, sid, query)[0])
-                client.post(f"/api/sessions/{sid}/undo")
+                seconds, after = _timed_answer(client, sid, query)
+                times.append(seconds)
+                query = _undo(client, sid, after)  # the same query, under a new id
             tell = statistics.median(_tell_seconds(client.app, sid, oracle_answer(query),
                                                    repeats))
             median = statistics.median(times)
@@ -129,8 +130,15 @@ def _answers_in_a_row(client, sid: str, query: dict, repeats: int) -> list[float
         seconds, query = _timed_answer(client, sid, query)
         times.append(seconds)
     for _ in range(repeats + 1):
-        client.post(f"/api/sessions/{sid}/undo")
+        query = _undo(client, sid, query)
     return times
+
+
+def _undo(client, sid: str, query: dict) -> dict:
+    """Undo the answer before ``query`` (the open one); the query it reopens."""
+    response = client.post(f"/api/sessions/{sid}/undo", json={"query_id": query["last_query_id"]})
+    assert response.status_code == 200, response.text
+    return response.json()
 
 
 def auth_costs(repeats: int = 20) -> dict:
