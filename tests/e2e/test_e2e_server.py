@@ -243,6 +243,27 @@ def test_a_long_session_exports_whole_as_json_and_csv(server, monkeypatch, answe
             [a.query_id for a in doc.answers]
 
 
+def test_an_import_sent_twice_with_one_idempotency_key_makes_one_session(server):
+    with server.client(timeout=60) as http:
+        sid = create(http, query_mode="pair")
+        answered(http, sid, 4)
+        doc = http.get(f"/api/sessions/{sid}/export").content
+        before = {s["id"] for s in http.get("/api/sessions").json()}
+        sent = [http.post("/api/sessions/import", content=doc,
+                          headers={"content-type": "application/json",
+                                   "Idempotency-Key": "import-ward-3"}) for _ in range(2)]
+        assert [r.status_code for r in sent] == [201, 201], sent[0].text
+        assert sent[0].json() == sent[1].json()
+        assert sent[1].headers["Idempotent-Replayed"] == "true"
+        after = {s["id"] for s in http.get("/api/sessions").json()}
+        assert after - before == {sent[0].json()["id"]}
+        # The same key with another file cannot be a retry.
+        other = http.post("/api/sessions/import", content=doc.replace(b'"seed":1', b'"seed":2'),
+                          headers={"content-type": "application/json",
+                                   "Idempotency-Key": "import-ward-3"})
+        assert other.status_code == 422 and "another body" in other.json()["detail"]
+
+
 def test_kill_mid_session_loses_no_acknowledged_answer(tmp_path):
     path = tmp_path / "x.sqlite"
     db = f"sqlite:///{path}"
