@@ -5,7 +5,7 @@ import json
 
 import numpy as np
 import pytest
-from factories import FAST, finished, make_session, run_jobs, state_of
+from factories import FAST, finished, make_session, oracle_ranking, run_jobs, state_of
 
 from prefpolicy.core.config import LearnerConfig
 from prefpolicy.service import bounds
@@ -351,3 +351,21 @@ def test_a_new_session_gets_the_latest_solver_revision_and_may_ask_for_the_first
     assert doc["session"]["config"]["solver_revision"] == 1
     refused(client, {"method": "ppl", "settings": {**FAST, "solver_revision": 5}},
             "solver_revision")
+
+
+def test_a_session_holds_at_most_the_answers_an_import_takes(client, monkeypatch):
+    # The cap (10,000) is what keeps every export importable; at 3 it is reached here.
+    from prefpolicy.service import sessions
+
+    monkeypatch.setattr(sessions, "MAX_SESSION_ANSWERS", 3)
+    sid = make_session(client)["id"]
+    response = client.post(f"/api/sessions/{sid}/auto", json={"n": 5})
+    assert response.status_code == 200 and response.json()["n_answers"] == 3
+    assert "holds 3 answers, the most a session may" in response.headers[
+        "Prefpolicy-Auto-Stopped"]
+    query = response.json()
+    refused = client.post(f"/api/sessions/{sid}/answers",
+                          json={"query_id": query["id"], "ranking": oracle_ranking(query)})
+    assert refused.status_code == 409 and "the most a session may" in refused.json()["detail"]
+    assert client.post(f"/api/sessions/{sid}/auto", json={"n": 1}).status_code == 409
+    assert len(client.get(f"/api/sessions/{sid}/history").json()["entries"]) == 3

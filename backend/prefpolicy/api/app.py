@@ -124,6 +124,11 @@ def app_from_env() -> FastAPI:
     return create_app(Settings.from_env())
 
 
+def _status(exc: ServiceError) -> int:
+    """The status of a refusal: its class's, or the nearest base class's that has one."""
+    return next((STATUS[kind] for kind in type(exc).__mro__ if kind in STATUS), 400)
+
+
 def _service_error(_request: Request, exc: ServiceError) -> JSONResponse:
     headers = {}
     if isinstance(exc, RateLimited):
@@ -131,7 +136,7 @@ def _service_error(_request: Request, exc: ServiceError) -> JSONResponse:
     elif isinstance(exc, Unauthorized):
         headers["WWW-Authenticate"] = "Bearer"
     return JSONResponse({"detail": str(exc), **exc.facts},
-                        status_code=STATUS.get(type(exc), 400),
+                        status_code=_status(exc),
                         headers=headers)
 
 
