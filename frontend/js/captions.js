@@ -24,7 +24,7 @@ export function shortCaption(outcome) {
 const ORDINAL = ["", "1st", "2nd", "3rd"];
 
 export function seenText(seen) {
-  return `seen before: ranked ${ORDINAL[seen.rank] || `${seen.rank}th`} of ${seen.of} in query ${seen.query_id + 1}`;
+  return `seen before: ranked ${ORDINAL[seen.rank] || `${seen.rank}th`} of ${seen.of} in query #${seen.seq + 1}`;
 }
 
 export function seenCue(seen) {

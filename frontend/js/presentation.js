@@ -2,8 +2,9 @@
 //
 // The API lists the new policy first, so showing its order as is would tell
 // the expert which treatment is new. The order is shuffled instead, as a pure
-// function of (session, query): the same query always looks the same, here
-// and in the history, and the labels A, B, … follow the order on screen.
+// function of (session, the query's position in the log): the same query always
+// looks the same, here, in the history and when an undo reopens it (under a new
+// id, at the same position), and the labels A, B, … follow the order on screen.
 
 export function letters(k) {
   let name = "";
@@ -36,11 +37,11 @@ function mulberry32(seed) {
 /**
  * The shown policies in screen order, each with its screen label.
  * @param {string} sessionId
- * @param {number} queryId
+ * @param {number} position the answers before the query (its `n_answers`, an answer's `seq`)
  * @param {Array<{id:number}>} shown in the API's order
  */
-export function present(sessionId, queryId, shown) {
-  const random = mulberry32(fnv1a(`${sessionId}/${queryId}`));
+export function present(sessionId, position, shown) {
+  const random = mulberry32(fnv1a(`${sessionId}/${position}`));
   const order = shown.map((_, k) => k);
   for (let i = order.length - 1; i > 0; i -= 1) {
     const j = Math.floor(random() * (i + 1));

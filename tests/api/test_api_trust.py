@@ -114,7 +114,7 @@ def test_a_treatment_shown_again_says_where_it_was_ranked(client):
     seen = {p["id"]: p["seen"] for p in nxt["policies"]}
     for pid, rank in ((ids[1], 1), (ids[0], 2)):
         if pid in seen:
-            assert seen[pid] == {"query_id": 0, "rank": rank, "of": 2}
+            assert seen[pid] == {"query_id": 0, "seq": 0, "rank": rank, "of": 2}
 
 
 def test_the_recommendation_and_the_utility_in_words(client):
@@ -181,8 +181,8 @@ def test_a_tie_shares_its_place_in_the_seen_before_cue(client):
     again = [p for p in nxt["policies"] if p["id"] in ids]
     assert again  # the next ranking shows some of them again
     for p in again:
-        assert p["seen"] == {"query_id": query["id"], "rank": 3 if p["id"] == ids[2] else 1,
-                             "of": 3}
+        assert p["seen"] == {"query_id": query["id"], "seq": query["n_answers"],
+                             "rank": 3 if p["id"] == ids[2] else 1, "of": 3}
 
 
 def test_seen_before_is_the_last_showing_in_the_whole_log(client):
@@ -199,7 +199,7 @@ def test_seen_before_is_the_last_showing_in_the_whole_log(client):
             above = 0
             for level in answer["ranking"]:
                 if shown["id"] in level:
-                    expected = {"query_id": k, "rank": above + 1,
+                    expected = {"query_id": answer["query_id"], "seq": k, "rank": above + 1,
                                 "of": sum(map(len, answer["ranking"]))}
                 above += len(level)
         assert shown["seen"] == expected

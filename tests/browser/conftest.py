@@ -28,6 +28,7 @@ import pytest
 from prefpolicy.api import Settings, create_app
 from prefpolicy.api.frontend import mount_frontend
 from prefpolicy.service.accounts import SignInPolicy
+from prefpolicy.service.jobs import Jobs
 
 # Debian's chromium package; Playwright's own browser download is not available here.
 CHROMIUM = Path(shutil.which("chromium") or "/usr/bin/chromium")
@@ -44,6 +45,7 @@ class LiveServer:
     user: str
     password: str
     token: str  # the user's API token
+    jobs_run: list = field(default_factory=list)  # the jobs its job worker ran, in order
 
     def client(self, token: str | None = None) -> httpx.Client:
         """An API client of ``user`` (or of the owner of ``token``)."""
@@ -86,8 +88,24 @@ def live_server(tmp_path_factory):
     host, port = server.servers[0].sockets[0].getsockname()[:2]
     user, password = "clinician", "ward-3-night-shift"
     token = app.state.accounts.add_user(user, password)
-    yield LiveServer(url=f"http://{host}:{port}", netloc=f"{host}:{port}", app=app,
-                     user=user, password=password, token=token)
+    live = LiveServer(url=f"http://{host}:{port}", netloc=f"{host}:{port}", app=app,
+                      user=user, password=password, token=token)
+    # A job worker beside the server, as `prefpolicy serve` starts a job process: a
+    # replay or an import too long for a request runs here.
+    runner, stop = Jobs(app.state.service), threading.Event()
+
+    def work() -> None:
+        while not stop.is_set():
+            if runner.run_next("browser-tests:1"):
+                live.jobs_run.append(1)
+            else:
+                time.sleep(0.1)
+
+    worker = threading.Thread(target=work, name="job worker", daemon=True)
+    worker.start()
+    yield live
+    stop.set()
+    worker.join(timeout=60)
     server.should_exit = True
     thread.join(timeout=10)
 

@@ -124,8 +124,10 @@ def test_a_clinician_teaches_a_policy_in_pairs(page, live_server):
     # The technical names stay, in a tooltip.
     assert history.locator("dt", has_text="how far it searches").get_attribute("title").startswith("σ")
     history.get_by_role("button", name="Check replay").click()
+    # Seven answers of a new session's search are more than a request's second of work:
+    # the replay runs as a job, which the page follows to its end.
     expect(history.locator('[data-replay="identical"]')).to_contain_text(
-        "The log reproduces the session")
+        "The log reproduces the session", timeout=90_000)
     screenshot(page, "history", docs="screenshot-history.png")
 
     with page.expect_download() as download:

@@ -121,12 +121,7 @@ def test_a_refused_request_says_why_and_loses_nothing(page, live_server):
 
 def test_a_long_import_and_its_replay_run_as_jobs_and_the_app_waits_for_them(
         page, live_server, tmp_path):
-    # The test server has no job pool: a thread here runs its jobs as a job process does.
-    import threading
-    import time
-
-    from prefpolicy.service.jobs import Jobs
-
+    # The test server's job worker runs them, as a server's job process does.
     answers = 70  # past a second of work to import and to replay
     with live_server.client() as http:
         sid = http.post("/api/sessions", json={"name": "Long", "seed": 4,
@@ -134,30 +129,16 @@ def test_a_long_import_and_its_replay_run_as_jobs_and_the_app_waits_for_them(
         assert http.post(f"/api/sessions/{sid}/auto", json={"n": answers}).status_code == 200
         exported = tmp_path / "long.json"
         exported.write_bytes(http.get(f"/api/sessions/{sid}/export").content)
-    runner, stop, started = Jobs(live_server.app.state.service), threading.Event(), []
-
-    def work() -> None:
-        while not stop.is_set():
-            if runner.run_next("browser-tests:1"):
-                started.append(1)
-            else:
-                time.sleep(0.1)
-
-    thread = threading.Thread(target=work, daemon=True)
-    thread.start()
-    try:
-        page.goto(f"{live_server.url}/#/sessions")
-        with page.expect_file_chooser() as chooser:
-            page.get_by_text("Import JSON…").click()
-        chooser.value.set_files(str(exported))
-        expect(page.locator("#status")).to_contain_text(
-            f"its log reproduces it ({answers} answers)", timeout=120_000)
-        expect(page).to_have_url(re.compile(rf"#/sessions/(?!{sid})[^/]+/history$"))
-        history = page.locator(".history-view")
-        history.get_by_role("button", name="Check replay").click()
-        expect(history.locator('[data-replay="identical"]')).to_contain_text(
-            f"{answers} answers", timeout=120_000)
-        assert len(started) == 2  # the import and the replay, each a job
-    finally:
-        stop.set()
-        thread.join()
+    before = len(live_server.jobs_run)
+    page.goto(f"{live_server.url}/#/sessions")
+    with page.expect_file_chooser() as chooser:
+        page.get_by_text("Import JSON…").click()
+    chooser.value.set_files(str(exported))
+    expect(page.locator("#status")).to_contain_text(
+        f"its log reproduces it ({answers} answers)", timeout=120_000)
+    expect(page).to_have_url(re.compile(rf"#/sessions/(?!{sid})[^/]+/history$"))
+    history = page.locator(".history-view")
+    history.get_by_role("button", name="Check replay").click()
+    expect(history.locator('[data-replay="identical"]')).to_contain_text(
+        f"{answers} answers", timeout=120_000)
+    assert len(live_server.jobs_run) - before == 2  # the import and the replay, each a job

@@ -97,7 +97,7 @@ def views(service: Service, sid: str) -> dict:
         entry.pop("query_id")
     query = {k: v for k, v in service.query(USER, sid).items()
              if k not in ("session_id", *QUERY_IDS)}
-    for policy in query["policies"]:  # where each was ranked before: at which query id
+    for policy in query["policies"]:  # where each was ranked before: under which query id
         policy["seen"] = policy["seen"] and {k: v for k, v in policy["seen"].items()
                                              if k != "query_id"}
     return {"policies": export["policies"], "answers": export["answers"],

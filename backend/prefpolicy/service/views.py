@@ -102,7 +102,8 @@ def seen_before(latest_first: Iterable, since: Mapping[int, int]) -> dict[int, d
         for level in ranking:
             for pid in level:
                 if pid in since and pid not in seen:
-                    seen[pid] = {"query_id": query_id, "rank": above + 1, "of": len(shown)}
+                    seen[pid] = {"query_id": query_id, "seq": seq, "rank": above + 1,
+                                 "of": len(shown)}
             above += len(level)
     return seen
 

@@ -74,7 +74,7 @@ class HistoryView {
   }
 
   labelsOf(entry) {
-    return new Map(present(this.session.id, entry.query_id, entry.shown).map((p) => [p.id, p]));
+    return new Map(present(this.session.id, entry.seq, entry.shown).map((p) => [p.id, p]));
   }
 
   timelineButton(entry, k) {

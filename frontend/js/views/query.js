@@ -106,7 +106,7 @@ class QueryView {
     this.renderProgress(progress, query.stop);
     this.renderConflicts(query);
     this.undoButton.disabled = query.n_answers === 0;
-    const shown = present(this.session.id, query.id, query.policies);
+    const shown = present(this.session.id, query.n_answers, query.policies);
     const trajectories = shown.flatMap((p) => [p.trajectory, ...(p.cohort ? cohortCourses(p.cohort) : [])]);
     if (query.reference) trajectories.push(query.reference.trajectory);
     const range = { size: sizeRange(trajectories), survival: survivalRange(trajectories) };
@@ -146,7 +146,7 @@ class QueryView {
   renderConflicts(query) {
     clear(this.conflicts);
     if (!query.conflicts.length) return;
-    const onScreen = new Map(present(this.session.id, query.id, query.policies).map((p) => [p.id, p.label]));
+    const onScreen = new Map(present(this.session.id, query.n_answers, query.policies).map((p) => [p.id, p.label]));
     const name = (pid) => (onScreen.has(pid) ? `${onScreen.get(pid)} (shown now)` : `policy #${pid}`);
     this.conflicts.append(h("div", { class: "callout callout-warning", "data-conflicts": "" },
       h("strong", {}, "The answers so far contradict each other."),
