@@ -40,13 +40,25 @@ def replay(path, *options):
 
 @pytest.mark.parametrize("kind", KINDS)
 def test_an_export_replays_bit_for_bit_with_no_server(exports, kind):
-    done = replay(exports[kind])
+    done = replay(exports[kind], "--json")
     assert done.returncode == 0, done.stdout + done.stderr
-    assert done.stdout.startswith("identical: all 6 answers re-run")
-    result = json.loads(replay(exports[kind], "--json").stdout)
+    result = json.loads(done.stdout)
     assert result["identical"] and result["answers"] == 6
     assert result["first_divergence"] is None
     assert result["recorded_on"] == result["replayed_on"]
+
+
+def test_the_verdict_in_words(exports, tmp_path):
+    done = replay(exports["ppl-pair"])
+    assert done.returncode == 0 and done.stdout.startswith("identical: all 6 answers re-run")
+    doc = json.loads(exports["ppl-pair"].read_text())
+    doc["answers"][2]["alpha"] = last_bit(doc["answers"][2]["alpha"])
+    path = tmp_path / "tampered.json"
+    path.write_text(json.dumps(doc))
+    shown = replay(path)
+    assert shown.returncode == 1
+    assert shown.stdout.startswith("diverges at answer 2 (query 2): alpha after the answer")
+    assert "recorded on numpy" in shown.stdout and "replayed on numpy" in shown.stdout
 
 
 def tampered(exports, tmp_path, change, kind="ppl-pair"):
@@ -54,7 +66,7 @@ def tampered(exports, tmp_path, change, kind="ppl-pair"):
     change(doc)
     path = tmp_path / "tampered.json"
     path.write_text(json.dumps(doc))
-    return json.loads(replay(path, "--json").stdout), replay(path)
+    return replay(path, "--json")
 
 
 def last_bit(value: float) -> float:
@@ -76,15 +88,14 @@ def last_bit(value: float) -> float:
      "the score of policy 1", None),
 ])
 def test_a_changed_last_bit_is_found_and_named(exports, tmp_path, change, what, seq):
-    result, shown = tampered(exports, tmp_path, change)
-    assert shown.returncode == 1 and not result["identical"]
+    done = tampered(exports, tmp_path, change)
+    result = json.loads(done.stdout)
+    assert done.returncode == 1 and not result["identical"]
     found = result["first_divergence"]
     assert found["what"] == what, found
     if seq is not None:
         assert found["seq"] == seq
     assert found["recorded"] != found["replayed"]
-    assert f"diverges at answer {found['seq']}" in shown.stdout
-    assert "recorded on numpy" in shown.stdout and "replayed on numpy" in shown.stdout
 
 
 @pytest.mark.parametrize("content, says", [
@@ -98,5 +109,9 @@ def test_a_file_that_is_no_export_is_exit_2_in_words(tmp_path, content, says):
     done = replay(path)
     assert done.returncode == 2 and says in done.stderr
     assert "Traceback" not in done.stderr
-    assert replay(tmp_path / "missing.json").returncode == 2
-    assert json.loads(replay(path, "--json").stdout)["valid"] is False
+
+
+def test_a_missing_file_is_exit_2_and_said_in_json_too(tmp_path):
+    done = replay(tmp_path / "missing.json", "--json")
+    assert done.returncode == 2 and json.loads(done.stdout)["valid"] is False
+    assert "cannot read" in json.loads(done.stdout)["error"]
