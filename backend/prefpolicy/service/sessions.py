@@ -208,7 +208,9 @@ class Service:
                 n = version[0]
                 if n >= MAX_SESSION_ANSWERS and (asked is None or asked[0] == open_query_id(row, n)):
                     raise SessionFull(f"session {sid} holds {n:,} answers, the most a session "
-                                      f"may (so that its export imports back whole){LIVE_ADVICE}")
+                                      f"may (so that its export imports back whole); export "
+                                      f"it to go on in Python, where the learner has no such "
+                                      f"limit")
                 if asked is not None and asked[0] != open_query_id(row, n):
                     query_id, ranking, source, note = asked
                     return answered_again(repo, row, n, query_id, ranking, source=source,
