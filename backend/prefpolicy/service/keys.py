@@ -56,9 +56,8 @@ def once(db: Database, user: str, route: str, key: str | None, body: Mapping,
         repo.prune_idempotency_keys(now - KEY_LIFETIME)
         user_id = repo.ensure_user(user)
         row = repo.idempotency_key(user_id, route, key)
-        if row is None and repo.claim_idempotency_key(user_id, route, key, mine, now):
-            row_id = repo.idempotency_key(user_id, route, key).id
-        else:
+        row_id = None if row else repo.claim_idempotency_key(user_id, route, key, mine, now)
+        if row_id is None:
             row = row or repo.idempotency_key(user_id, route, key)
             if row.digest != mine:
                 raise Invalid(f"Idempotency-Key {key!r} was sent with another body in the "

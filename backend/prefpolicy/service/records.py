@@ -76,11 +76,6 @@ def utility_at(repo: Repository, row, seq: int) -> list | None:
     return repo.utility(row.id, utility_seq(summary))
 
 
-def utilities(summaries: Mapping[int, Mapping], stored: Mapping[int, list | None]) -> dict:
-    """J_t's weights after every number of answers, from every snapshot's stored ones."""
-    return {seq: stored[utility_seq(summary)] for seq, summary in summaries.items()}
-
-
 def summarize(learner: Learner) -> dict:
     query = learner.ask()
     recommended, confidence = learner.recommendation()

@@ -392,10 +392,6 @@ class Repository(AccountRows):
         return self._s.scalar(select(SnapshotRow.utility).where(SnapshotRow.session_id == sid,
                                                                 SnapshotRow.seq == seq))
 
-    def utilities(self, sid: str) -> dict[int, list | None]:
-        return dict(self._s.execute(select(SnapshotRow.seq, SnapshotRow.utility)
-                                    .where(SnapshotRow.session_id == sid)).all())
-
     def snapshot_bytes(self, sid: str) -> int:
         """Characters of the session's snapshots as stored (their JSON texts), for benchmarks."""
         size = (func.length(cast(SnapshotRow.state, Text))
@@ -572,17 +568,17 @@ class Repository(AccountRows):
             IdempotencyKeyRow.key == key))
 
     def claim_idempotency_key(self, user_id: int, route: str, key: str, digest: str,
-                              now) -> bool:
-        """Mark ``key`` as taken by a request under way (status 0); False when another
-        request holds it already (a writer that did not queue behind this one)."""
+                              now) -> int | None:
+        """Mark ``key`` as taken by a request under way (status 0): its row's id; None
+        when another request holds it already (a writer that did not queue behind this one)."""
+        row = IdempotencyKeyRow(user_id=user_id, route=route, key=key, digest=digest,
+                                status_code=0, response={}, created_at=now)
         try:
             with self._s.begin_nested():
-                self._s.add(IdempotencyKeyRow(user_id=user_id, route=route, key=key,
-                                              digest=digest, status_code=0, response={},
-                                              created_at=now))
+                self._s.add(row)
         except IntegrityError:
-            return False
-        return True
+            return None
+        return row.id
 
     def keep_response(self, row_id: int, status_code: int, response: dict) -> None:
         self._s.execute(update(IdempotencyKeyRow).where(IdempotencyKeyRow.id == row_id)
