@@ -98,9 +98,9 @@ class CancerTreatmentEnv(gymnasium.Env):
         self.month += 1
         p = self.sim.model
         with np.errstate(over="ignore"):
-            hazard = np.exp(p.mu0 + p.mu1 * self.toxicity + p.mu2 * self.tumor)
+            hazard = self.sim.numerics.exp(p.mu0 + p.mu1 * self.toxicity + p.mu2 * self.tumor)
         self.cumulative_hazard = self.cumulative_hazard + hazard
-        survival = np.exp(-self.cumulative_hazard)
+        survival = self.sim.numerics.exp(-self.cumulative_hazard)  # the simulator's bits
         peak = max(self.peak, self.tumor, self.toxicity)
         reward = -float(peak - self.peak)
         self.peak = peak

@@ -9,6 +9,7 @@ import re
 import subprocess
 import sys
 
+import numba
 import numpy as np
 import prefpolicy
 import pytest
@@ -133,7 +134,8 @@ def test_a_value_gives_the_same_bits_alone_and_inside_an_array(name):
 
 @pytest.mark.parametrize("name", NAMES)
 def test_the_compiled_loop_is_vectorised_and_fuses_no_multiply_add(name):
-    loop = getattr(portable, f"{name}_array")
+    # Compiled here, not read from numba's cache (whose code cannot be inspected).
+    loop = numba.njit(nogil=True, error_model="numpy")(getattr(portable, f"{name}_array").py_func)
     loop(np.ones(8), np.empty(8))
     asm = "\n".join(loop.inspect_asm().values()).lower()
     assert not re.search(r"\bv?f(n)?m(add|sub)", asm)  # would round once where we round twice

@@ -7,8 +7,6 @@ is): it reads the learner's state and never changes what the learner proposes.
 
 from __future__ import annotations
 
-from scipy import special
-
 from . import evidence
 from .bayes import BradleyTerryRanker
 from .preferences import PreferenceGraph
@@ -34,7 +32,8 @@ class Advice:
         key = (len(self.answers), shown)
         if self._recommendation is None or self._recommendation[:2] != key:
             pid, p = evidence.recommend(self._features[:shown], self.answers,
-                                        self.config.prior_scale, self.seed)
+                                        self.config.prior_scale, self.seed,
+                                        numerics=self.numerics)
             self._recommendation = (*key, pid, p)
         return self._recommendation[2], self._recommendation[3]
 
@@ -46,7 +45,7 @@ class Advice:
         x = self._features[[self._placement.candidate]]
         mean, std = self._last_posterior().difference_moments(x, self._features[self.best])
         if std[0] > 0:
-            return float(special.ndtr(mean[0] / std[0]))
+            return float(self.numerics.ndtr(mean[0] / std[0]))
         return float(mean[0] > 0)
 
     def _last_posterior(self) -> BradleyTerryRanker:

@@ -29,9 +29,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy import special
 from sklearn.base import BaseEstimator
 from sklearn.utils.validation import check_is_fitted
+
+from .numerics import PORTABLE, Numerics, numerics
 
 __all__ = ["BradleyTerryRanker", "backtrack", "expected_improvement", "laplacian"]
 
@@ -84,6 +85,8 @@ class BradleyTerryRanker(BaseEstimator):
         Newton iterations at most.
     tol : float, default=1e-10
         Stop when the Newton decrement falls below it.
+    numerics : {"portable", "native"}, default="portable"
+        The arithmetic of the fit (:mod:`~prefpolicy.core.numerics`).
 
     Attributes
     ----------
@@ -97,11 +100,12 @@ class BradleyTerryRanker(BaseEstimator):
     """
 
     def __init__(self, prior_scale: float = 3.0, tie_scale: float | None = None,
-                 max_iter: int = 100, tol: float = 1e-10):
+                 max_iter: int = 100, tol: float = 1e-10, numerics: str = "portable"):
         self.prior_scale = prior_scale
         self.tie_scale = tie_scale
         self.max_iter = max_iter
         self.tol = tol
+        self.numerics = numerics
 
     def fit(self, X, pairs=None, ties=None) -> BradleyTerryRanker:
         """Fit on rows of ``X`` and ``pairs`` (better, worse) of row indices.
@@ -114,16 +118,18 @@ class BradleyTerryRanker(BaseEstimator):
         s = float(self.prior_scale)
         if not (math.isfinite(s) and s > 0):
             raise ValueError(f"prior_scale must be a positive number, got {self.prior_scale!r}")
+        num = numerics(self.numerics)
         n, d = X.shape
         pairs = _pair_array(pairs, n, "pairs")
         ties = _pair_array(ties if self.tie_scale is not None else None, n, "ties")
         if n == 0:
             basis = np.zeros((d, 0))
         else:
-            u, sv, _ = np.linalg.svd(X.T, full_matrices=False)
+            u, sv, _ = num.svd(X.T)
             cutoff = sv[0] * max(n, d) * np.finfo(float).eps if sv.size else 0.0
             basis = u[:, sv > cutoff]
-        Z = X @ basis
+        mm = num.matmul
+        Z = mm(X, basis)
         r = Z.shape[1]
         prior_prec = 1.0 / (s * s)
         tie_lap = np.zeros((n, n))
@@ -134,52 +140,58 @@ class BradleyTerryRanker(BaseEstimator):
 
         def neg_log_post(v):
             # Margins from the utilities, never the (pairs, rank) rows Z[i].
-            f = Z @ v
+            f = mm(Z, v)
             m = f[i] - f[j]
-            return (0.5 * prior_prec * v @ v + np.logaddexp(0.0, -m).sum()
-                    + 0.5 * f @ tie_lap @ f)
+            # Python's order: ((0.5·prior_prec)·v) @ v and ((0.5·f) @ tie_lap) @ f.
+            return (mm(0.5 * prior_prec * v, v) + num.logaddexp0(-m).sum()
+                    + mm(mm(0.5 * f, tie_lap), f))
 
         v = np.zeros(r)
         value = neg_log_post(v)
         self.n_iter_ = 0
         for it in range(1, int(self.max_iter) + 1):
             self.n_iter_ = it
-            f = Z @ v
+            f = mm(Z, v)
             m = f[i] - f[j]
-            p_wrong = special.expit(-m)  # σ(−m): the gradient weight of each pair
+            p_wrong = num.expit(-m)  # σ(−m): the gradient weight of each pair
             coeff = np.bincount(i, p_wrong, n) - np.bincount(j, p_wrong, n)
-            grad = prior_prec * v - Z.T @ coeff + Z.T @ (tie_lap @ f)
+            grad = prior_prec * v - mm(Z.T, coeff) + mm(Z.T, mm(tie_lap, f))
             lap = laplacian(pairs, p_wrong * (1.0 - p_wrong), n) + tie_lap
-            hess = prior_prec * np.eye(r) + Z.T @ lap @ Z
-            step = np.linalg.solve(hess, grad)
-            decrement = float(grad @ step)
+            hess = prior_prec * np.eye(r) + mm(mm(Z.T, lap), Z)
+            step = num.solve(hess, grad)
+            decrement = float(mm(grad, step))
             if decrement < self.tol:
                 break
             v, value = backtrack(neg_log_post, v, value, step, decrement)
-        f = Z @ v
-        p = special.expit(f[i] - f[j])
+        f = mm(Z, v)
+        p = num.expit(f[i] - f[j])
         lap = laplacian(pairs, p * (1.0 - p), n) + tie_lap
-        hess = prior_prec * np.eye(r) + Z.T @ lap @ Z
+        hess = prior_prec * np.eye(r) + mm(mm(Z.T, lap), Z)
         self.basis_ = basis
-        self.span_cov_ = np.linalg.inv(hess)
+        self.span_cov_ = num.inv(hess)
         self.span_cov_ = 0.5 * (self.span_cov_ + self.span_cov_.T)
-        self.coef_ = basis @ v
+        self.coef_ = mm(basis, v)
         self.n_features_in_ = d
         return self
+
+    @property
+    def _numerics(self) -> Numerics:
+        return numerics(self.numerics)
 
     def predict(self, X) -> np.ndarray:
         """Posterior mean utility ⟨w_MAP, x⟩ of each row."""
         check_is_fitted(self)
-        return np.asarray(X, dtype=float) @ self.coef_
+        return self._numerics.matmul(np.asarray(X, dtype=float), self.coef_)
 
     def difference_moments(self, X, reference) -> tuple[np.ndarray, np.ndarray]:
         """Posterior mean and standard deviation of J(x) − J(reference) for each row x."""
         check_is_fitted(self)
+        num = self._numerics
         diff = np.asarray(X, dtype=float) - np.asarray(reference, dtype=float)[None, :]
-        mean = diff @ self.coef_
-        z = diff @ self.basis_
-        outside = np.maximum(np.einsum("ij,ij->i", diff, diff) - np.einsum("ij,ij->i", z, z), 0.0)
-        inside = np.einsum("ij,ij->i", z @ self.span_cov_, z)
+        mean = num.matmul(diff, self.coef_)
+        z = num.matmul(diff, self.basis_)
+        outside = np.maximum(num.rowdots(diff, diff) - num.rowdots(z, z), 0.0)
+        inside = num.rowdots(num.matmul(z, self.span_cov_), z)
         var = float(self.prior_scale) ** 2 * outside + np.maximum(inside, 0.0)
         return mean, np.sqrt(var)
 
@@ -210,15 +222,16 @@ class BradleyTerryRanker(BaseEstimator):
         (Σ coef_, Σ basis_ rows, Σ reference, Σ (cells' counts)²), as they come from
         the loop above or from the compiled rollout (:func:`~prefpolicy.core.kernel.visit_sums`)."""
         total, z, cross, same = sums
+        num = self._numerics
         reference = np.asarray(reference, dtype=float)
-        mean = total / h - reference @ self.coef_
-        z = z / h - reference @ self.basis_
+        mean = total / h - num.matmul(reference, self.coef_)
+        z = z / h - num.matmul(reference, self.basis_)
         # ‖x‖² = Σ_cells (months in the cell / H)²: count equal pairs of months.
-        norm2 = same / (h * h) - 2.0 * cross / h + reference @ reference
-        outside = norm2 - np.einsum("ij,ij->i", z, z)
+        norm2 = same / (h * h) - 2.0 * cross / h + num.matmul(reference, reference)
+        outside = norm2 - num.rowdots(z, z)
         # Below 1e-12 it is rounding (a one-month difference in one cell is ≥ 2/H²).
         outside[outside < 1e-12] = 0.0
-        inside = np.einsum("ij,ij->i", z @ self.span_cov_, z)
+        inside = num.rowdots(num.matmul(z, self.span_cov_), z)
         var = float(self.prior_scale) ** 2 * outside + np.maximum(inside, 0.0)
         return mean, np.sqrt(var)
 
@@ -240,12 +253,14 @@ def _equal_pairs(cells: np.ndarray) -> np.ndarray:
     return (counts * counts).reshape(n, h).sum(axis=1)
 
 
-def expected_improvement(mean, std) -> np.ndarray:
-    """E[max(0, Y)] for Y ~ N(mean, std²), elementwise (max(0, mean) where std = 0)."""
+def expected_improvement(mean, std, numerics: Numerics = PORTABLE) -> np.ndarray:
+    """E[max(0, Y)] for Y ~ N(mean, std²), elementwise (max(0, mean) where std = 0), in
+    ``numerics``' arithmetic."""
     mean = np.asarray(mean, dtype=float)
     std = np.asarray(std, dtype=float)
     out = np.maximum(mean, 0.0)
     pos = std > 0
     z = mean[pos] / std[pos]
-    out[pos] = mean[pos] * special.ndtr(z) + std[pos] * np.exp(-0.5 * z * z) / _SQRT_2PI
+    out[pos] = (mean[pos] * numerics.ndtr(z)
+                + std[pos] * numerics.exp(-0.5 * z * z) / _SQRT_2PI)
     return out

@@ -43,6 +43,7 @@ from dataclasses import asdict, dataclass, fields
 import numpy as np
 
 from . import policy as _policy
+from .numerics import PORTABLE, Numerics
 
 # What a cohort's treatment is judged by: the mean of its patients' criterion, the worst
 # patient's, or the mean of the worst fifth (CVaR 20%). For one patient they are the same.
@@ -210,6 +211,13 @@ class Simulator:
 
     horizon: int
     _patients: tuple[int, ...] = ()
+    # The arithmetic of the survival curve and of the policies' tanh (:mod:`~.numerics`).
+    numerics: Numerics = PORTABLE
+
+    def using(self, numerics: Numerics) -> Simulator:
+        """This simulator, computing with ``numerics`` from now on."""
+        self.numerics = numerics
+        return self
 
     @property
     def cohort_size(self) -> int | None:
@@ -244,11 +252,11 @@ class Simulator:
         m = np.asarray(tumor, dtype=float)
         w = np.asarray(toxicity, dtype=float)
         with np.errstate(over="ignore"):  # a hazard of inf is survival 0, its limit
-            hazard = np.exp(p.mu0 + p.mu1 * w[..., 1:] + p.mu2 * m[..., 1:])
+            hazard = self.numerics.exp(p.mu0 + p.mu1 * w[..., 1:] + p.mu2 * m[..., 1:])
         cumulative = np.concatenate(
             [np.zeros(m.shape[:-1] + (1,)), np.cumsum(hazard, axis=-1)], axis=-1
         )
-        return np.exp(-cumulative)
+        return self.numerics.exp(-cumulative)
 
     def rollout_doses(self, doses) -> Trajectory:
         """Simulate an open-loop schedule of shape (H,) or a batch of shape (P, H)."""
@@ -271,7 +279,7 @@ class Simulator:
 
         Compiled (:mod:`~prefpolicy.core.kernel`), with the bits of
         :meth:`rollout_numpy`, the reference it is tested against."""
-        from . import kernel  # numba is imported with the first rollout, not with the package
+        from . import kernel  # kernel imports this module
 
         theta = _policy.check_params(params)
         run = kernel.rollout(self, np.atleast_2d(theta), path=True)
@@ -298,7 +306,7 @@ class Simulator:
                                 for name in ("tumor", "toxicity", "dose", "survival")),
                               cohort=bool(self._patients))
         choose = _policy.dose_function(theta, patients=self._patients[0] if self._patients
-                                       else None)
+                                       else None, tanh=self.numerics.tanh)
         return self._simulate(lambda t, m, w: choose(m, w), theta.shape[:-1] + self._patients)
 
     def _simulate(self, choose_dose, batch: tuple[int, ...]) -> Trajectory:

@@ -21,6 +21,8 @@ import math
 
 import numpy as np
 
+from .numerics import PORTABLE, Numerics
+
 
 class CMAES:
     """Minimise a function of ``len(x0)`` variables from ``x0`` with step ``sigma``.
@@ -35,10 +37,12 @@ class CMAES:
         λ, the candidates per generation; default 4 + ⌊3 ln n⌋.
     bounds : (low, high), optional
         Box the candidates are evaluated in (see :meth:`feasible`).
+    numerics : Numerics, default PORTABLE
+        The arithmetic of the search (:mod:`~prefpolicy.core.numerics`).
     """
 
     def __init__(self, x0, sigma: float, rng: np.random.Generator, popsize: int | None = None,
-                 bounds: tuple[float, float] | None = None):
+                 bounds: tuple[float, float] | None = None, numerics: Numerics = PORTABLE):
         if not isinstance(rng, np.random.Generator):
             raise TypeError("rng must be a numpy.random.Generator")
         if not sigma > 0:
@@ -48,16 +52,18 @@ class CMAES:
         self.sigma = float(sigma)
         self.rng = rng
         self.bounds = bounds
+        self.numerics = num = numerics
         self.popsize = lam = int(popsize or 4 + math.floor(3 * math.log(n)))
         mu = lam // 2
-        w = math.log(mu + 0.5) - np.log(np.arange(1, mu + 1))
+        w = num.scalar_log(mu + 0.5) - num.log(np.arange(1, mu + 1, dtype=float))
         self.weights = w / w.sum()
         self.mueff = 1.0 / np.sum(self.weights ** 2)
         mueff = self.mueff
         self.cc = (4 + mueff / n) / (n + 4 + 2 * mueff / n)
         self.cs = (mueff + 2) / (n + mueff + 5)
-        self.c1 = 2 / ((n + 1.3) ** 2 + mueff)
-        self.cmu = min(1 - self.c1, 2 * (mueff - 2 + 1 / mueff) / ((n + 2) ** 2 + mueff))
+        self.c1 = 2 / (num.scalar_power(n + 1.3, 2) + mueff)
+        self.cmu = min(1 - self.c1,
+                       2 * (mueff - 2 + 1 / mueff) / (num.scalar_power(n + 2.0, 2) + mueff))
         self.damps = 1 + 2 * max(0.0, math.sqrt((mueff - 1) / (n + 1)) - 1) + self.cs
         self.chi_n = math.sqrt(n) * (1 - 1 / (4 * n) + 1 / (21 * n * n))
         self.pc = np.zeros(n)
@@ -78,14 +84,15 @@ class CMAES:
     def ask(self) -> np.ndarray:
         """λ candidates, shape (λ, n)."""
         self._z = self.rng.standard_normal((self.popsize, self.n))
-        return self.mean + self.sigma * (self._z * self._D) @ self._B.T
+        # (σ·(z·D)) @ Bᵀ, as Python reads σ * (z * D) @ Bᵀ.
+        return self.mean + self.numerics.matmul(self.sigma * (self._z * self._D), self._B.T)
 
     def tell(self, xs: np.ndarray, values) -> None:
         """The values (lower is better) of the candidates :meth:`ask` gave last."""
         values = np.asarray(values, dtype=float)
         if self._z is None or len(values) != self.popsize:
             raise ValueError("tell takes the values of the last ask's candidates")
-        n, mu = self.n, len(self.weights)
+        n, mu, num = self.n, len(self.weights), self.numerics
         order = np.argsort(values, kind="stable")
         self.evaluations += self.popsize
         if values[order[0]] < self.best_value:
@@ -93,23 +100,24 @@ class CMAES:
             self.best = self.feasible(xs[order[0]]).copy()
         old = self.mean
         steps = (xs[order[:mu]] - old) / self.sigma
-        self.mean = old + self.sigma * self.weights @ steps
-        y = self.weights @ steps
-        inv_sqrt = self._B @ np.diag(1 / self._D) @ self._B.T
+        self.mean = old + num.matmul(self.sigma * self.weights, steps)
+        y = num.matmul(self.weights, steps)
+        inv_sqrt = num.matmul(num.matmul(self._B, np.diag(1 / self._D)), self._B.T)
         self.ps = (1 - self.cs) * self.ps + math.sqrt(self.cs * (2 - self.cs) * self.mueff) * (
-            inv_sqrt @ y)
+            num.matmul(inv_sqrt, y))
         self.generation += 1
-        norm = np.linalg.norm(self.ps) / math.sqrt(1 - (1 - self.cs) ** (2 * self.generation))
+        norm = num.norm(self.ps) / math.sqrt(
+            1 - num.scalar_power(1 - self.cs, 2 * self.generation))
         hsig = norm / self.chi_n < 1.4 + 2 / (n + 1)
         self.pc = (1 - self.cc) * self.pc + hsig * math.sqrt(
             self.cc * (2 - self.cc) * self.mueff) * y
-        rank_mu = (steps.T * self.weights) @ steps
+        rank_mu = num.matmul(steps.T * self.weights, steps)
         self.C = ((1 - self.c1 - self.cmu) * self.C
                   + self.c1 * (np.outer(self.pc, self.pc)
                                + (1 - hsig) * self.cc * (2 - self.cc) * self.C)
                   + self.cmu * rank_mu)
-        self.sigma *= math.exp((self.cs / self.damps) * (norm / self.chi_n - 1))
+        self.sigma *= num.scalar_exp((self.cs / self.damps) * (norm / self.chi_n - 1))
         self.C = (self.C + self.C.T) / 2
-        eig, self._B = np.linalg.eigh(self.C)
+        eig, self._B = num.eigh(self.C)
         self._D = np.sqrt(np.maximum(eig, 1e-20))
         self._z = None

@@ -20,6 +20,7 @@ from .defaults import (
     CENTRES,
     DEFAULT_C,
     DEFAULT_METHOD,
+    DEFAULT_NUMERICS,
     DEFAULT_ROUNDS,
     DEFAULT_SOLVER,
     FEATURES,
@@ -31,10 +32,12 @@ from .defaults import (
     ROLLOUTS,
     SEARCHES,
     SOLVER_REVISION,
+    STORED_NUMERICS,
     STORED_SOLVER,
     STORED_SOLVER_REVISION,
 )
 from .features import BinLayout
+from .numerics import NUMERICS, Numerics, numerics
 from .policy import N_PARAMS
 from .queries import QUERY_MODES
 from .ranking.base import SOLVERS
@@ -168,6 +171,11 @@ class LearnerConfig:
         (:mod:`~prefpolicy.core.cmaes`) from the best with step σ_t, ``CMA_POPSIZE``
         offspring a generation, that follows the expected improvement to a narrow
         optimum; the proposal is the offspring of the highest seen (docs/population.md).
+    numerics : {"portable", "native"}, default="portable"
+        The arithmetic of the run (:mod:`~prefpolicy.core.numerics`): ``portable``, the
+        same bits on every machine; ``native``, numpy's, scipy's and the BLAS's, whose
+        last bits depend on the processor (what every session stored before the setting
+        computed with, and what :meth:`from_dict` reads a config without it with).
     initial_params : sequence of 41 floats, optional
         θ of the first policy; by default a N(0, I) draw.  Zeros are the
         constant dose 0.5 (see :func:`constant_dose_params`).
@@ -210,6 +218,7 @@ class LearnerConfig:
     simulate: int | None = None
     rollout: str = "exact"
     search: str = "sample"
+    numerics: str = DEFAULT_NUMERICS
     initial_params: tuple[float, ...] | None = None
     patient: Mapping = field(default_factory=dict)
     bins: Mapping = field(default_factory=dict)
@@ -225,7 +234,8 @@ class LearnerConfig:
             raise ValueError(f"centre must be one of {', '.join(CENTRES)}, got {self.centre!r}")
         for name, choices in (("placement", PLACEMENTS), ("ranking_members", RANKING_MEMBERS),
                               ("recommend", RECOMMENDS), ("features", FEATURES),
-                              ("rollout", ROLLOUTS), ("search", SEARCHES)):
+                              ("rollout", ROLLOUTS), ("search", SEARCHES),
+                              ("numerics", NUMERICS)):
             if getattr(self, name) not in choices:
                 raise ValueError(f"{name} must be one of {', '.join(choices)}, "
                                  f"got {getattr(self, name)!r}")
@@ -297,14 +307,14 @@ class LearnerConfig:
         rng = np.random.default_rng([SIMULATE_STREAM, int(seed)])
         distribution = self.cohort.get("distribution", DEFAULT_DISTRIBUTION)
         return Cohort(draw_patients(int(self.simulate), distribution, rng, base),
-                      horizon=self.patient.get("horizon", 12))
+                      horizon=self.patient.get("horizon", 12)).using(self.arithmetic)
 
     def simulator(self, seed: int) -> CancerTreatment | Cohort:
         """The patient, or the cohort of a run with this seed (the same one every time)."""
         patients = self.cohort_patients(seed)
         if patients is None:
-            return CancerTreatment(**self.patient)
-        return Cohort(patients, horizon=self.patient.get("horizon", 12))
+            return CancerTreatment(**self.patient).using(self.arithmetic)
+        return Cohort(patients, horizon=self.patient.get("horizon", 12)).using(self.arithmetic)
 
     def cohort_patients(self, seed: int) -> list[dict] | None:
         """The cohort's patients (settings without the horizon), or None for one patient.
@@ -320,6 +330,11 @@ class LearnerConfig:
         rng = np.random.default_rng([COHORT_STREAM, int(seed)])
         distribution = self.cohort.get("distribution", DEFAULT_DISTRIBUTION)
         return draw_patients(int(self.cohort["size"]), distribution, rng, base)
+
+    @property
+    def arithmetic(self) -> Numerics:
+        """The functions of the run's :attr:`numerics`."""
+        return numerics(self.numerics)
 
     @property
     def svm_C(self) -> float:
@@ -353,7 +368,8 @@ class LearnerConfig:
     def from_dict(cls, data: Mapping) -> LearnerConfig:
         """The config of a stored dict (:meth:`to_dict`); one without ``solver`` was
         stored before the setting existed and is read with ``STORED_SOLVER``, one
-        without ``solver_revision`` with ``STORED_SOLVER_REVISION``."""
+        without ``solver_revision`` with ``STORED_SOLVER_REVISION``, one without
+        ``numerics`` with ``STORED_NUMERICS``."""
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(data) - known)
         if unknown:
@@ -362,6 +378,8 @@ class LearnerConfig:
             data = {**data, "solver": STORED_SOLVER}
         if "solver_revision" not in data:
             data = {**data, "solver_revision": STORED_SOLVER_REVISION}
+        if "numerics" not in data:
+            data = {**data, "numerics": STORED_NUMERICS}
         return cls(**data)
 
 

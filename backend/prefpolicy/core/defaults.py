@@ -42,6 +42,12 @@ MAX_SIMULATED = 256
 NEW_SESSION_SETTINGS = {"ppl-ei": {"placement": "confirm", "ranking_members": "top",
                                    "tolerance": TOLERANCE, "recommend": "evidence",
                                    "rollout": "fast"}}
+# The arithmetic of a run (LearnerConfig.numerics, core/numerics.py): the same bits on
+# every machine for every new config; numpy's and the BLAS's, whose last bits depend on
+# the processor, for every config stored before the setting existed (they replay bit
+# for bit on the kind of machine they were recorded on).
+DEFAULT_NUMERICS = "portable"
+STORED_NUMERICS = "native"
 # Solvers of the RankSVM problem (P) of ppl and ppl-parametric: the same problem,
 # solved exactly (certified by the optimality conditions of every pair), or by
 # liblinear's dual coordinate descent, which may stop at max_iter short of the optimum.

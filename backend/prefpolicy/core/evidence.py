@@ -46,9 +46,9 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from scipy import special
 
 from .bayes import backtrack, laplacian
+from .numerics import PORTABLE, Numerics
 from .preferences import Ranking, strict_pairs
 
 # The utility of policy i is ⟨w, μ_i⟩ + e_i, e_i ~ N(0, (ITEM_SCALE·s)²): a term of its
@@ -85,29 +85,29 @@ def stated_pairs(answers: Sequence[Ranking], n: int) -> np.ndarray:
 
 
 def recommend(features: np.ndarray, answers: Sequence[Ranking], prior_scale: float,
-              seed: int, lapse: float | None = None) -> tuple[int, float]:
+              seed: int, lapse: float | None = None,
+              numerics: Numerics = PORTABLE) -> tuple[int, float]:
     """The policy (a row of ``features``) the answers make most likely the best, and
-    the probability that it is the best of the rows."""
+    the probability that it is the best of the rows, in ``numerics``' arithmetic."""
     lapse = LAPSE if lapse is None else float(lapse)
     n = len(features)
     pairs = stated_pairs(answers, n)
     if n == 1 or len(pairs) == 0:
         return 0, 1.0 / n
     s2 = float(prior_scale) ** 2
-    prior = s2 * (features @ features.T + ITEM_SCALE ** 2 * np.eye(n))
-    mean, cov = _lapse_posterior(prior, pairs, lapse)
+    prior = s2 * (numerics.matmul(features, features.T) + ITEM_SCALE ** 2 * np.eye(n))
+    mean, cov = _lapse_posterior(prior, pairs, lapse, numerics)
     top = np.argsort(-mean, kind="stable")[:SHORTLIST]
     cov = cov[np.ix_(top, top)]
     rng = np.random.default_rng([EVIDENCE_STREAM, int(seed), len(answers)])
-    draws = rng.multivariate_normal(mean[top], cov, size=DRAWS, method="cholesky") \
-        if _positive_definite(cov) else \
-        rng.multivariate_normal(mean[top], cov, size=DRAWS, method="eigh")
+    draws = _draws(rng, mean[top], cov, numerics)
     share = np.bincount(np.argmax(draws, axis=1), minlength=len(top)) / DRAWS
     return int(top[0]), float(share[0])
 
 
 def _lapse_posterior(prior: np.ndarray, pairs: np.ndarray, lapse: float,
-                     max_iter: int = 100, tol: float = 1e-10) -> tuple[np.ndarray, np.ndarray]:
+                     numerics: Numerics = PORTABLE, max_iter: int = 100,
+                     tol: float = 1e-10) -> tuple[np.ndarray, np.ndarray]:
     """Mode and Laplace covariance of the utilities u ~ N(0, prior) given that each
     pair (i, j) was stated with probability lapse + (1 − 2·lapse)·σ(u_i − u_j).
 
@@ -116,17 +116,18 @@ def _lapse_posterior(prior: np.ndarray, pairs: np.ndarray, lapse: float,
     """
     n = len(prior)
     i, j = pairs[:, 0], pairs[:, 1]
-    precision = np.linalg.inv(prior)
+    mm = numerics.matmul
+    precision = numerics.inv(prior)
     keep = 1.0 - 2.0 * lapse
 
     def stated(u):
-        return lapse + keep * special.expit(u[i] - u[j])
+        return lapse + keep * numerics.expit(u[i] - u[j])
 
     def objective(u):
-        return 0.5 * u @ precision @ u - np.log(stated(u)).sum()
+        return mm(mm(0.5 * u, precision), u) - numerics.log(stated(u)).sum()
 
     def weights(u):
-        sig = special.expit(u[i] - u[j])
+        sig = numerics.expit(u[i] - u[j])
         slope = keep * sig * (1.0 - sig)
         p = lapse + keep * sig
         return slope / p, slope * slope / (p * (1.0 - p))
@@ -135,21 +136,38 @@ def _lapse_posterior(prior: np.ndarray, pairs: np.ndarray, lapse: float,
     value = objective(u)
     for _ in range(max_iter):
         g, w = weights(u)
-        grad = precision @ u - (np.bincount(i, g, n) - np.bincount(j, g, n))
+        grad = mm(precision, u) - (np.bincount(i, g, n) - np.bincount(j, g, n))
         hess = precision + laplacian(pairs, w, n)
-        step = np.linalg.solve(hess, grad)
-        decrement = float(grad @ step)
+        step = numerics.solve(hess, grad)
+        decrement = float(mm(grad, step))
         if decrement < tol:
             break
         u, value = backtrack(objective, u, value, step, decrement)
     _, w = weights(u)
-    cov = np.linalg.inv(precision + laplacian(pairs, w, n))
+    cov = numerics.inv(precision + laplacian(pairs, w, n))
     return u, 0.5 * (cov + cov.T)
 
 
-def _positive_definite(cov: np.ndarray) -> bool:
+def _draws(rng: np.random.Generator, mean: np.ndarray, cov: np.ndarray,
+           numerics: Numerics) -> np.ndarray:
+    """DRAWS utilities ~ N(mean, cov): numpy's ``multivariate_normal`` natively (its
+    Cholesky factor, else its eigendecomposition's), else the same draws of N(0, I)
+    times the factor of ``numerics``' Cholesky (else of its eigendecomposition)."""
+    if not numerics.portable:
+        method = "cholesky" if _positive_definite(cov, np.linalg.cholesky) else "eigh"
+        return rng.multivariate_normal(mean, cov, size=DRAWS, method=method)
+    z = rng.standard_normal((DRAWS, len(mean)))
+    if _positive_definite(cov, numerics.cholesky):
+        factor = numerics.cholesky(cov)
+    else:
+        w, vectors = numerics.eigh(cov)
+        factor = vectors * np.sqrt(np.maximum(w, 0.0))
+    return mean + numerics.matmul(z, factor.T)
+
+
+def _positive_definite(cov: np.ndarray, cholesky) -> bool:
     try:
-        np.linalg.cholesky(cov)
+        cholesky(cov)
     except np.linalg.LinAlgError:
         return False
     return True

@@ -57,7 +57,7 @@ class Improvement:
             sums = kernel.visit_sums(run.cells, patients, posterior.coef_, posterior.basis_,
                                      reference)
             mean, std = posterior.visit_moments(sums, patients * env.horizon, reference)
-        value = expected_improvement(mean, std)
+        value = expected_improvement(mean, std, self.numerics)
         if tol is not None:
             # A treatment practically the same as one shown already asks nothing new.
             if env is not self.env:
@@ -74,7 +74,8 @@ class Improvement:
         CMA-ES from ``centre`` with step σ_t, over ⌊budget / CMA_POPSIZE⌋ generations
         (at least one) of CMA_POPSIZE; one practically the same as a treatment shown
         ranks below every other."""
-        search = CMAES(centre, self.sigma, self._rng, popsize=CMA_POPSIZE)
+        search = CMAES(centre, self.sigma, self._rng, popsize=CMA_POPSIZE,
+                       numerics=self.numerics)
         known = self._known() if self.config.tolerance is not None else None
         best, best_value = centre, -np.inf
         # BLAS on one thread: a 41 × 41 eigendecomposition a generation is far faster

@@ -3,7 +3,8 @@
 The numpy simulator (:class:`~prefpolicy.core.cancer.Simulator`) writes and reads an
 array for every step of every month's arithmetic; here each month is three compiled
 passes over a block of lanes (a lane is one policy treating one patient) that stays in
-the processor's cache, and the month's eleven tanh are numpy's own, called on the block.
+the processor's cache, and the month's eleven tanh are the simulator's numerics' own
+(numpy's, or the portable :mod:`~prefpolicy.core.tanh`), called on the block.
 Every other operation is the numpy code's, in its order and with its rounding (no fused
 multiply-add, no reassociation; ``np.maximum``'s and ``np.round``'s exact rules), so a
 rollout here equals the numpy one bit for bit; the tests compare them on random
@@ -185,7 +186,9 @@ def rollout(env, params: np.ndarray, *, path: bool = True, cells=None,
     :class:`~prefpolicy.core.features.BinLayout`) for the cell of every month,
     ``peaks`` for each lane's max of M and W over months 0 … H.  ``fast`` computes the
     MLP's tanh with :func:`prefpolicy.core.tanh.tanh` instead of numpy's (within a few
-    ulp of it, not its bits: the ``rollout="fast"`` setting)."""
+    ulp of it, not its bits: the ``rollout="fast"`` setting); an ``env`` with portable
+    numerics always does, as its numpy rollout does (:mod:`~prefpolicy.core.numerics`)."""
+    fast = fast or env.numerics.portable
     theta = np.ascontiguousarray(params, dtype=float)
     n_pol = len(theta)
     coef = env.coefficients()
@@ -329,19 +332,23 @@ def visit_sums(cells: np.ndarray, n: int, coef: np.ndarray, basis: np.ndarray,
 
 
 def warm() -> float:
-    """Compile every pass (or load it from numba's cache on disk) with a small rollout;
-    the seconds it took. ``make run``, ``make test`` and the image call it once."""
+    """Compile every pass and the portable numerics (or load them from numba's cache on
+    disk) with a small rollout; the seconds it took. ``make run``, ``make test`` and the
+    image call it once."""
     import time
     from types import SimpleNamespace
 
+    from .numerics import NATIVE, warm as warm_numerics
+
     start = time.perf_counter()
     # Any patient and bins compile the same code (the simulator imports this module).
-    patient = SimpleNamespace(horizon=12, coefficients=lambda: np.ones((8, 1)))
+    patient = SimpleNamespace(horizon=12, coefficients=lambda: np.ones((8, 1)), numerics=NATIVE)
     bins = SimpleNamespace(tumor_width=1.0, tumor_bins=7, toxicity_width=1.0, toxicity_bins=7,
                            dose_bins=10)
     run = rollout(patient, np.zeros((2, 41)), cells=bins, peaks=True)
     rollout(patient, np.zeros((2, 41)), path=False, peaks=True, fast=True)
     visit_sums(run.cells, 1, np.zeros(490), np.zeros((490, 1)), np.zeros(490))
+    warm_numerics()
     return time.perf_counter() - start
 
 

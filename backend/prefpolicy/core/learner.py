@@ -44,6 +44,7 @@ from .cancer import Trajectory
 from .config import LearnerConfig, constant_dose_params
 from .defaults import CENTRES, DEFAULT_C, METHODS
 from .features import PEAK_LEVELS, BinLayout, peak_features, visitation
+from .numerics import PORTABLE, Numerics
 from .improvement import Improvement
 from .policy import N_PARAMS
 from .preferences import AnswerError, PreferenceGraph, Ranking, linear_extension, normalize_ranking
@@ -58,13 +59,15 @@ __all__ = ["CENTRES", "DEFAULT_C", "FULL_STATE_VERSION", "METHODS", "STATE_VERSI
 
 
 
-def exploration(x: np.ndarray, archive: np.ndarray) -> np.ndarray:
-    """E(x) = min over the archive of Δ(x, u) = ‖x − u‖² / (‖x‖²·‖u‖²)."""
+def exploration(x: np.ndarray, archive: np.ndarray, numerics: Numerics = PORTABLE) -> np.ndarray:
+    """E(x) = min over the archive of Δ(x, u) = ‖x − u‖² / (‖x‖²·‖u‖²), in ``numerics``'
+    arithmetic."""
     if len(archive) == 0:
         return np.zeros(len(x))
-    xx = np.einsum("ij,ij->i", x, x)
-    uu = np.einsum("ij,ij->i", archive, archive)
-    dist = np.maximum(xx[:, None] + uu[None, :] - 2.0 * x @ archive.T, 0.0)
+    xx = numerics.rowdots(x, x)
+    uu = numerics.rowdots(archive, archive)
+    # (2x) @ archiveᵀ, as Python reads 2.0 * x @ archive.T.
+    dist = np.maximum(xx[:, None] + uu[None, :] - numerics.matmul(2.0 * x, archive.T), 0.0)
     denom = np.maximum(xx[:, None] * uu[None, :], np.finfo(float).tiny)
     return (dist / denom).min(axis=1)
 
@@ -108,6 +111,7 @@ class Learner(Saving, Advice, Improvement):
 
     def _setup(self) -> None:
         # One patient, or a cohort treated by every policy (μ and the score are its means).
+        self.numerics = self.config.arithmetic  # numpy's, or the same bits everywhere
         self.env = self.config.simulator(self.seed)
         # The patients the self-training scores offspring on, where not the shown ones.
         self._simulated = self.config.self_training_simulator(self.seed)
@@ -138,7 +142,8 @@ class Learner(Saving, Advice, Improvement):
                        answers: Sequence[Ranking]) -> BradleyTerryRanker:
         cfg = self.config
         ties = self._tie_pairs(n, answers) if cfg.tie_scale is not None else None
-        return BradleyTerryRanker(prior_scale=cfg.prior_scale, tie_scale=cfg.tie_scale).fit(
+        return BradleyTerryRanker(prior_scale=cfg.prior_scale, tie_scale=cfg.tie_scale,
+                                  numerics=cfg.numerics).fit(
             self._features[:n], pairs=pairs, ties=ties)
 
     def params(self, pid: int) -> np.ndarray:
@@ -262,7 +267,7 @@ class Learner(Saving, Advice, Improvement):
         self._pending_fit = None
         if cfg.method == "ppl":
             model = LinearRankSVM(C=cfg.svm_C, solver=cfg.solver,
-                                  revision=cfg.solver_revision).fit(
+                                  revision=cfg.solver_revision, numerics=cfg.numerics).fit(
                 self._features[:n], pairs=pairs)
             self._utility = model.coef_
         elif cfg.method == "ppl-ei":
@@ -271,7 +276,7 @@ class Learner(Saving, Advice, Improvement):
             self._utility = self._posterior.coef_ if len(pairs) else None
         else:
             model = KernelRankSVM(C=cfg.svm_C, gamma=cfg.gamma, solver=cfg.solver,
-                                  revision=cfg.solver_revision).fit(
+                                  revision=cfg.solver_revision, numerics=cfg.numerics).fit(
                 self._features[:n], pairs=pairs)
             self._utility = model.alpha_
 
@@ -292,9 +297,10 @@ class Learner(Saving, Advice, Improvement):
         if self._utility is None or self.config.method == "es":
             return np.zeros(len(x))
         if self.config.method in ("ppl", "ppl-ei"):
-            return x @ self._utility
+            return self.numerics.matmul(x, self._utility)
         fitted = self._features[: len(self._utility)]
-        return rbf_kernel(x, fitted, gamma=self.config.gamma) @ self._utility
+        return self.numerics.matmul(rbf_kernel(x, fitted, gamma=self.config.gamma,
+                                               numerics=self.numerics), self._utility)
 
     def _propose(self) -> None:
         """Draw the next candidate and open its placement."""
@@ -342,7 +348,8 @@ class Learner(Saving, Advice, Improvement):
         def objective(theta):
             traj = self.env.rollout(theta)
             x = self._featurize(theta, traj)
-            return self._evaluate(x) + self.alpha * exploration(x, archive), traj
+            return (self._evaluate(x) + self.alpha * exploration(x, archive, self.numerics),
+                    traj)
 
         if cfg.centre == "fixed":
             kids = centre + self.sigma * self._rng.standard_normal((cfg.budget, N_PARAMS))

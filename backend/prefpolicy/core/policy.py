@@ -23,6 +23,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .numerics import PORTABLE
+
 N_HIDDEN = 10
 N_INPUTS = 3
 N_PARAMS = N_HIDDEN * N_INPUTS + N_HIDDEN + 1  # 41
@@ -64,9 +66,9 @@ def pack(hidden, out_w, out_b) -> np.ndarray:
     )
 
 
-def _sigmoid(z: np.ndarray) -> np.ndarray:
+def _sigmoid(z: np.ndarray, tanh=PORTABLE.tanh) -> np.ndarray:
     # Written through tanh so that large |z| neither overflows nor warns.
-    return 0.5 * (1.0 + np.tanh(0.5 * z))
+    return 0.5 * (1.0 + tanh(0.5 * z))
 
 
 def dose(params, tumor, toxicity) -> np.ndarray:
@@ -87,13 +89,15 @@ def dose(params, tumor, toxicity) -> np.ndarray:
     return dose_function(params)(tumor, toxicity)
 
 
-def dose_function(params, patients: int | None = None):
+def dose_function(params, patients: int | None = None, tanh=PORTABLE.tanh):
     """``dose`` with the parameters bound: ``f(tumor, toxicity)`` → doses.
 
     The parameters are validated and laid out once, one contiguous column per
     weight, so that a rollout's months cost only the arithmetic.  With
     ``patients``, the states carry a last axis of that many patients, each
     treated by every policy: f takes and gives arrays of shape (…, patients).
+    ``tanh`` is the hidden units' and the output's (a :class:`~.numerics.Numerics`'
+    ``tanh``; the portable one, the same bits on every machine, by default).
     """
     theta = check_params(params)
     batch = theta.shape[:-1]
@@ -110,11 +114,11 @@ def dose_function(params, patients: int | None = None):
         # Elementwise arithmetic in a fixed order, no BLAS: a policy's doses are then
         # bit-identical whatever batch it is simulated in, which replay relies on.
         # (All hidden units at once, then the output sum unit by unit, in order.)
-        terms = out_w * np.tanh(hidden[:, 0] * m + hidden[:, 1] * w + hidden[:, 2])
+        terms = out_w * tanh(hidden[:, 0] * m + hidden[:, 1] * w + hidden[:, 2])
         z = np.array(out_b, dtype=float, copy=True)
         for k in range(N_HIDDEN):
             z = z + terms[k]
-        return _sigmoid(z)
+        return _sigmoid(z, tanh)
 
     return choose
 

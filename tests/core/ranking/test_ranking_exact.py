@@ -9,6 +9,7 @@ from scipy.optimize import lsq_linear
 from sklearn.metrics.pairwise import rbf_kernel
 from sklearn.utils.estimator_checks import parametrize_with_checks
 
+from prefpolicy.core.numerics import NATIVE, PORTABLE
 from prefpolicy.core.ranking import estimators as ranking
 from prefpolicy.core.ranking import exact as ranking_exact
 from prefpolicy.core.ranking import ipm as ranking_ipm
@@ -279,9 +280,9 @@ def test_unknown_revision_raises():
         LinearRankSVM(solver="exact", revision=5).fit(np.eye(3), pairs=[[0, 1]])
 
 
-def random_policies(seed, t):
+def random_policies(seed, t, numerics=PORTABLE):
     """The visitation vectors of ``t`` random policies and their true scores."""
-    traj = CancerTreatment().rollout(random_params(np.random.default_rng(seed), t))
+    traj = CancerTreatment().using(numerics).rollout(random_params(np.random.default_rng(seed), t))
     return visitation(traj, BinLayout()), traj.score()
 
 
@@ -393,12 +394,12 @@ def test_the_direct_cholesky_calls_give_scipys_bits():
     A = rng.normal(size=(40, 40))
     H = A @ A.T + np.eye(40)
     b = rng.normal(size=40)
-    factor = ranking_pairs.cho_factor(H)
+    factor = NATIVE.cho_factor(H)
     assert factor.tobytes() == linalg.cho_factor(H, check_finite=False)[0].tobytes()
-    assert ranking_pairs.cho_solve(factor, b).tobytes() == linalg.cho_solve(
+    assert NATIVE.cho_solve(factor, b).tobytes() == linalg.cho_solve(
         (factor, False), b, check_finite=False).tobytes()
     with pytest.raises(linalg.LinAlgError):
-        ranking_pairs.cho_factor(-H)
+        NATIVE.cho_factor(-H)
 
 
 FOURTH = json.loads((Path(__file__).resolve().parents[2] / "fixtures" / "exact-solver-v4.json").read_text())
@@ -408,13 +409,14 @@ FOURTH = json.loads((Path(__file__).resolve().parents[2] / "fixtures" / "exact-s
 def test_revision_4_fits_recorded_replay_bit_for_bit(fit):
     # Large enough for the paths the learner's small fixtures never reach: the
     # sparse rows and the squared-hinge start, and the kernel's correctors.
-    X, score = random_policies(fit["seed"], fit["policies"])
+    X, score = random_policies(fit["seed"], fit["policies"], NATIVE)  # recorded so
     full = pairs_from_levels(-score)
     pairs = {"full": full, "ties": pairs_from_levels(np.round(-score, 1)),
              "partial": full[np.random.default_rng(fit["seed"]).random(len(full)) < 0.5]}[
         fit["order"]]
     assert len(pairs) > ranking_exact.SMALL
-    model = (LinearRankSVM(C=fit["C"], solver="exact", revision=4) if fit["kind"] == "linear"
-             else KernelRankSVM(C=fit["C"], gamma=1e-3, solver="exact", revision=4))
+    model = (LinearRankSVM(C=fit["C"], solver="exact", revision=4, numerics="native")
+             if fit["kind"] == "linear" else
+             KernelRankSVM(C=fit["C"], gamma=1e-3, solver="exact", revision=4, numerics="native"))
     model.fit(X, pairs=pairs)
     assert_replayed(model.decision_function(X), fit["utility"], FOURTH["environment"])

@@ -78,26 +78,17 @@ def test_the_working_sets_gap_bounds_the_gap_over_every_pair(size):
     assert ranking_exact.BOUND_MARGIN * ranking_exact.GAP_TOL >= 1e3 * 1e-13
 
 
-def test_the_private_product_kernels_give_the_public_products_bits():
-    # scipy.sparse._sparsetools may change in any release: the fast path is used only
-    # where it was found and checked, and the public product is the same bits.
+def test_the_compiled_sparse_products_give_scipys_bits():
+    # Rows of a few nonzeros, as visitation vectors; vectors and matrices, empty rows.
     from scipy import sparse
 
-    from prefpolicy.core.ranking.pairs import PRODUCT_KERNELS, csr_times
+    from prefpolicy.core.ranking.pairs import csr_times
 
     rng = np.random.default_rng(4)
     Z = rng.normal(size=(60, 90)) * (rng.random((60, 90)) < 0.1)
+    Z[7] = 0.0
     A = sparse.csr_matrix(Z)
-    for x in (rng.normal(size=90), rng.normal(size=(90, 3))):
-        public = csr_times(A, x, None)
-        assert np.array_equal(public, A @ x)
-        if PRODUCT_KERNELS is not None:
-            assert np.array_equal(csr_times(A, x, PRODUCT_KERNELS), public)
-
-
-def test_an_exact_fit_through_the_public_product_has_the_same_bits(monkeypatch):
-    _, Z, pairs, bound = visitation_problem(200, seed=3)
-    fast = ranking_exact.solve_exact(Z, pairs, bound, revision=4)
-    monkeypatch.setattr(ranking_pairs, "PRODUCT_KERNELS", None)
-    public = ranking_exact.solve_exact(Z, pairs, bound, revision=4)
-    assert fast.v.tobytes() == public.v.tobytes()
+    for x in (rng.normal(size=90), rng.normal(size=(90, 3)), rng.normal(size=(90, 60)).T.T):
+        ours = csr_times(A, x)
+        assert ours.tobytes() == (A @ x).tobytes()
+    assert csr_times(A.T.tocsr(), np.ones(60)).tobytes() == (A.T.tocsr() @ np.ones(60)).tobytes()

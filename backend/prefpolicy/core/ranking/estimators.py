@@ -18,6 +18,7 @@ from sklearn.exceptions import ConvergenceWarning
 from sklearn.svm import LinearSVC
 from threadpoolctl import ThreadpoolController
 
+from ..numerics import PORTABLE, Numerics, numerics
 from .base import SOLVERS, RankerMixin, pairs_from_levels
 from .exact import solve_exact
 from .gram import rbf_kernel
@@ -32,7 +33,7 @@ def _threads():
     return ThreadpoolController()
 
 
-def _coordinates(distinct, revision):
+def _coordinates(distinct, revision, numerics=PORTABLE):
     """Z and its basis as :func:`_reduced_basis`, or, from revision 4 on, the
     features used themselves when there are no more of them than rows.
 
@@ -46,10 +47,10 @@ def _coordinates(distinct, revision):
             basis = np.zeros((distinct.shape[1], len(used)))
             basis[used, np.arange(len(used))] = 1.0
             return np.ascontiguousarray(distinct[:, used]), basis
-    return _reduced_basis(distinct, revision)
+    return _reduced_basis(distinct, numerics, revision)
 
 
-def _reduced_basis(distinct, revision=1):
+def _reduced_basis(distinct, numerics=PORTABLE, revision=1):
     """Z = coordinates of the rows in an orthonormal basis of their span, and that basis.
 
     From revision 3 on, the features that are 0 in every row are left out of
@@ -58,11 +59,14 @@ def _reduced_basis(distinct, revision=1):
     """
     used = np.flatnonzero(distinct.any(axis=0)) if revision >= 3 else None
     if used is not None and 0 < len(used) < distinct.shape[1]:
-        Z, part = _reduced_basis(distinct[:, used])
+        Z, part = _reduced_basis(distinct[:, used], numerics)
         basis = np.zeros((distinct.shape[1], part.shape[1]))
         basis[used] = part
         return Z, basis
-    U, s, Vt = linalg.svd(distinct, full_matrices=False, check_finite=False)
+    if numerics.portable:
+        U, s, Vt = numerics.svd(distinct)
+    else:
+        U, s, Vt = linalg.svd(distinct, full_matrices=False, check_finite=False)
     keep = s > s[0] * max(distinct.shape) * np.finfo(np.float64).eps
     return U[:, keep] * s[keep], Vt[keep].T
 
@@ -133,14 +137,22 @@ class LinearRankSVM(RankerMixin, BaseEstimator):
         uncertified candidate, whichever is lower on (P), and ``converged_``
         is liblinear's.
         Always False for liblinear.
+    numerics : {"portable", "native"}, default="portable"
+        The arithmetic of the fit (:mod:`~prefpolicy.core.numerics`).
     """
 
-    def __init__(self, C=1.0, tol=1e-4, max_iter=1000, solver="liblinear", revision=4):
+    def __init__(self, C=1.0, tol=1e-4, max_iter=1000, solver="liblinear", revision=4,
+                 numerics="portable"):
         self.C = C
         self.tol = tol
         self.max_iter = max_iter
         self.solver = solver
         self.revision = revision
+        self.numerics = numerics
+
+    @property
+    def _numerics(self) -> Numerics:
+        return numerics(self.numerics)
 
     def _fit(self, X, pairs, labels=None):
         self.coef_ = np.zeros(X.shape[1])
@@ -167,7 +179,7 @@ class LinearRankSVM(RankerMixin, BaseEstimator):
             # they gain, and far more on a busy machine.
             with _threads().limit(limits=1, user_api="blas"):
                 distinct, local, weight = distinct_pairs(X, pairs, labels)
-                Z, basis = _coordinates(distinct, self.revision)
+                Z, basis = _coordinates(distinct, self.revision, self._numerics)
                 v = self._solve_exact(Z, local, weight.astype(np.float64))
         else:
             used = np.unique(pairs)
@@ -175,12 +187,14 @@ class LinearRankSVM(RankerMixin, BaseEstimator):
             row = np.empty(X.shape[0], dtype=np.intp)
             row[used] = inverse.ravel()
             local, weight = np.unique(row[pairs], axis=0, return_counts=True)
-            Z, basis = _reduced_basis(distinct)
+            Z, basis = _reduced_basis(distinct, self._numerics)
             v = self._solve_working_set(Z, local, weight.astype(np.float64))
-        self.coef_ = basis @ v
+        self.coef_ = self._numerics.matmul(basis, v)
 
     def _solve_exact(self, Z, pairs, weight):
-        found = solve_exact(Z, pairs, self.C * weight, revision=self.revision)
+        mm = self._numerics.matmul
+        found = solve_exact(Z, pairs, self.C * weight, revision=self.revision,
+                            numerics=self._numerics)
         self.n_rounds_ = found.n_steps
         self.kkt_violation_ = found.kkt_violation
         self.duality_gap_ = found.gap
@@ -195,9 +209,9 @@ class LinearRankSVM(RankerMixin, BaseEstimator):
         v = self._solve_working_set(Z, pairs, weight, tol=min(self.tol, 1e-10))
 
         def objective(v):
-            u = Z @ v
+            u = mm(Z, v)
             slack = np.maximum(0.0, 1.0 - (u[pairs[:, 0]] - u[pairs[:, 1]]))
-            return 0.5 * v @ v + self.C * weight @ slack
+            return mm(0.5 * v, v) + mm(self.C * weight, slack)
 
         return found.v if objective(found.v) < objective(v) else v
 
@@ -224,7 +238,7 @@ class LinearRankSVM(RankerMixin, BaseEstimator):
         while True:
             self.n_rounds_ += 1
             v = self._solve(Z, pairs[active], weight[active], tol, max_iter)
-            utility = Z @ v
+            utility = self._numerics.matmul(Z, v)
             margin = utility[pairs[:, 0]] - utility[pairs[:, 1]]
             violated = ~active & (margin < 1.0 - self._margin_tol)
             if not violated.any():
@@ -241,7 +255,7 @@ class LinearRankSVM(RankerMixin, BaseEstimator):
             # One constraint of weight c: w = a d minimises
             # 1/2 a^2 ||d||^2 + C c max(0, 1 - a ||d||^2).
             d = Z[pairs[0, 0]] - Z[pairs[0, 1]]
-            dd = d @ d  # 0 for two policies with the same features: then w = 0
+            dd = self._numerics.matmul(d, d)  # 0 for two policies with the same features: w = 0
             return (self.C * weight[0] if dd == 0 else min(self.C * weight[0], 1.0 / dd)) * d
         # Negating both the difference and the label leaves y * <w, d>, so the
         # hinge objective is unchanged while liblinear gets two classes; the
@@ -265,7 +279,7 @@ class LinearRankSVM(RankerMixin, BaseEstimator):
         return v
 
     def _utility(self, X):
-        return X @ self.coef_
+        return self._numerics.matmul(X, self.coef_)
 
 
 class KernelRankSVM(RankerMixin, BaseEstimator):
@@ -286,6 +300,8 @@ class KernelRankSVM(RankerMixin, BaseEstimator):
         :class:`LinearRankSVM`.
     revision : {1, 2, 3, 4}, default=4
         Revision of the ``"exact"`` solver, see :class:`LinearRankSVM`.
+    numerics : {"portable", "native"}, default="portable"
+        The arithmetic of the kernel (:mod:`~prefpolicy.core.numerics`).
 
     Attributes
     ----------
@@ -304,13 +320,14 @@ class KernelRankSVM(RankerMixin, BaseEstimator):
     """
 
     def __init__(self, C=1.0, gamma=1e-3, tol=1e-4, max_iter=1000, solver="liblinear",
-                 revision=4):
+                 revision=4, numerics="portable"):
         self.C = C
         self.gamma = gamma
         self.tol = tol
         self.max_iter = max_iter
         self.solver = solver
         self.revision = revision
+        self.numerics = numerics
 
     def _fit(self, X, pairs, labels=None):
         # Representer theorem: the optimal f is a combination of k(., x_i) over
@@ -319,17 +336,27 @@ class KernelRankSVM(RankerMixin, BaseEstimator):
         # alpha = U diag(lam)^-1/2 v with ||f||_H^2 = alpha.T K alpha = ||v||^2
         # and f(x_i) = Phi(x_i) @ v, so the linear problem on Phi(X) is the
         # kernel problem; dropped eigenvalues are at rounding-noise level.
-        lam, U = linalg.eigh(rbf_kernel(X, gamma=self.gamma), check_finite=False)
+        K = rbf_kernel(X, gamma=self.gamma, numerics=self._numerics)
+        if self._numerics.portable:
+            lam, U = self._numerics.eigh(K)
+        else:
+            lam, U = linalg.eigh(K, check_finite=False)
         keep = lam > lam[-1] * X.shape[0] * np.finfo(np.float64).eps
         lam, U = lam[keep], U[:, keep]
         # A copy, so that refilling the caller's archive buffer cannot move the utility.
         self.X_fit_ = X.copy()
         self.components_ = U / np.sqrt(lam)
         self.linear_ = LinearRankSVM(C=self.C, tol=self.tol, max_iter=self.max_iter,
-                                     solver=self.solver, revision=self.revision)
+                                     solver=self.solver, revision=self.revision,
+                                     numerics=self.numerics)
         # On the training set Phi(X) = K U diag(lam)^-1/2 = U diag(lam)^1/2.
         self.linear_.fit(U * np.sqrt(lam), pairs=pairs)
-        self.alpha_ = self.components_ @ self.linear_.coef_
+        self.alpha_ = self._numerics.matmul(self.components_, self.linear_.coef_)
+
+    @property
+    def _numerics(self) -> Numerics:
+        return numerics(self.numerics)
 
     def _utility(self, X):
-        return rbf_kernel(X, self.X_fit_, gamma=self.gamma) @ self.alpha_
+        return self._numerics.matmul(rbf_kernel(X, self.X_fit_, gamma=self.gamma,
+                                                numerics=self._numerics), self.alpha_)

@@ -54,6 +54,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..numerics import PORTABLE
 from .ipm import InteriorPoint
 from .pairs import PairDifferences, SparseRows
 from .start import near_neighbours, squared_hinge
@@ -139,7 +140,8 @@ REVISIONS = (1, 2, 3, 4)
 BOUND_MARGIN = 10.0
 
 
-def solve_exact(Z, pairs, bound, *, max_iter=400, loose_gap=0.01, reach=1.0, revision=4):
+def solve_exact(Z, pairs, bound, *, max_iter=400, loose_gap=0.01, reach=1.0, revision=4,
+                numerics=PORTABLE):
     """Solve (P) on the rows of ``Z`` exactly, certified by its KKT conditions.
 
     Parameters
@@ -182,6 +184,9 @@ def solve_exact(Z, pairs, bound, *, max_iter=400, loose_gap=0.01, reach=1.0, rev
         ``CORRECTORS`` centrality correctors per iteration
         (:mod:`prefpolicy.core.ranking.ipm`).  Revisions 1, 2 and 3 are kept
         so that fits made with them replay bit for bit.
+    numerics : Numerics, default PORTABLE
+        The arithmetic of every product and factorisation
+        (:mod:`~prefpolicy.core.numerics`).
 
     Returns
     -------
@@ -192,7 +197,7 @@ def solve_exact(Z, pairs, bound, *, max_iter=400, loose_gap=0.01, reach=1.0, rev
         raise ValueError(f"revision must be one of {REVISIONS}, got {revision!r}")
     late = revision >= 2
     rows = SparseRows.of(Z, revision)
-    everything = PairDifferences(Z, pairs, bound, revision, rows)
+    everything = PairDifferences(Z, pairs, bound, revision, rows, numerics)
     # Most pairs of a total order end with margins far above 1 and multiplier
     # 0: the interior point runs on a working set, restarted with the pairs
     # whose margin came near 1, and the answer is checked on every pair.
@@ -264,7 +269,7 @@ def solve_exact(Z, pairs, bound, *, max_iter=400, loose_gap=0.01, reach=1.0, rev
         return m
 
     while steps < max_iter:
-        ipm = InteriorPoint(Z, pairs, bound, work, revision, rows)
+        ipm = InteriorPoint(Z, pairs, bound, work, revision, rows, numerics)
         checked = work.all()
         previous = None
         retry_below = np.inf

@@ -2,9 +2,9 @@
 dual box QP of a working set of pairs (see :mod:`prefpolicy.core.ranking.exact`)."""
 
 import numpy as np
-from scipy import linalg
 
-from .pairs import PairDifferences, cho_factor, cho_solve
+from ..numerics import PORTABLE
+from .pairs import PairDifferences
 
 __all__ = ["InteriorPoint"]
 
@@ -26,12 +26,13 @@ class InteriorPoint:
     solved by Woodbury through I + D.T Sigma^-1 D, a rank x rank matrix.
     """
 
-    def __init__(self, Z, pairs, bound, work, revision=1, rows=None):
+    def __init__(self, Z, pairs, bound, work, revision=1, rows=None, numerics=PORTABLE):
         self.Z, self.all_pairs, self.all_bound = Z, pairs, bound
         self.index = np.flatnonzero(work)
         self.revision, self.rows = revision, rows
         self.sub = PairDifferences(Z, pairs.take(self.index, axis=0), bound.take(self.index),
-                                   revision, rows)
+                                   revision, rows, numerics)
+        self.num = numerics
         b = self.sub.b
         # In the middle of the box with a uniform s = z: the products a s and
         # (b - a) z start equal, whatever the spread of the bounds.
@@ -51,7 +52,8 @@ class InteriorPoint:
 
     @property
     def gap(self):
-        return self.a @ self.s + self.room @ self.z
+        mm = self.num.matmul
+        return mm(self.a, self.s) + mm(self.room, self.z)
 
     def relative_gap(self):
         """The working set's complementarity gap per unit of multiplier."""
@@ -114,7 +116,8 @@ class InteriorPoint:
 
     def step(self):
         """One iteration; False when the Newton system became singular."""
-        pairs, a, s, z = self.sub, self.a, self.s, self.z
+        pairs, a, s, z, num = self.sub, self.a, self.s, self.z, self.num
+        mm = num.matmul
         b = pairs.b
         n = len(b)
         ba = self.room
@@ -125,13 +128,13 @@ class InteriorPoint:
         try:
             # Finite by construction: scipy's checks of every call cost more than a
             # small system's solve.
-            factor = cho_factor(H)
-        except linalg.LinAlgError:
+            factor = num.cho_factor(H)
+        except np.linalg.LinAlgError:
             return False
 
         def direction(r1, r2):
             w = inv * (-resid + r1 / a - r2 / ba)
-            da = w - inv * pairs.margins(cho_solve(factor, pairs.transpose(w)))
+            da = w - inv * pairs.margins(num.cho_solve(factor, pairs.transpose(w)))
             return da, (r1 - s * da) / a, (r2 + z * da) / ba
 
         def longest(da, ds, dz):
@@ -141,9 +144,9 @@ class InteriorPoint:
 
         da, ds, dz = direction(-a * s, -ba * z)
         step = longest(da, ds, dz)
-        mu = (a @ s + ba @ z) / (2 * n)
-        mu_aff = ((a + step * da) @ (s + step * ds) + (ba - step * da) @ (z + step * dz)) / (2 * n)
-        target = (mu_aff / mu) ** 3 * mu
+        mu = (mm(a, s) + mm(ba, z)) / (2 * n)
+        mu_aff = (mm(a + step * da, s + step * ds) + mm(ba - step * da, z + step * dz)) / (2 * n)
+        target = num.scalar_power(mu_aff / mu, 3) * mu
         r1, r2 = target - a * s - da * ds, target - ba * z + da * dz
         da, ds, dz = direction(r1, r2)
         step = longest(da, ds, dz)

@@ -7,35 +7,15 @@ n_pairs x rank is built.  From revision 4 on, rows of few nonzeros (visitation
 vectors have a dozen at most) are multiplied as a sparse matrix.
 """
 
+import numba
 import numpy as np
-from scipy import linalg, sparse
-from scipy.linalg import lapack
+from scipy import sparse
 
-__all__ = ["PairDifferences", "SparseRows", "cho_factor", "cho_solve"]
+from ..numerics import PORTABLE
+
+__all__ = ["PairDifferences", "SparseRows"]
 
 _EPS = np.finfo(np.float64).eps
-
-
-def cho_factor(H):
-    """scipy.linalg.cho_factor(H, check_finite=False)[0], called straight.
-
-    The same LAPACK calls with the same arguments, so the same bits, without
-    scipy's checks and batch wrappers, which cost more than a small solve.
-    """
-    c, info = lapack.dpotrf(H, lower=0, clean=0, overwrite_a=0)
-    if info > 0:
-        raise linalg.LinAlgError(f"{info}-th leading minor of the array is not positive definite")
-    if info < 0:
-        raise ValueError(f"illegal value in argument {-info} of potrf")
-    return c
-
-
-def cho_solve(c, b):
-    """scipy.linalg.cho_solve((c, False), b, check_finite=False), called straight."""
-    x, info = lapack.dpotrs(c, b, lower=0, overwrite_b=0)
-    if info != 0:
-        raise ValueError(f"illegal value in argument {-info} of potrs")
-    return x
 
 
 def _four_cells(i, j, t):
@@ -57,49 +37,41 @@ def _picker(index):
     return lambda x: x.take(index, axis=0)
 
 
-def _product_kernels():
-    """scipy's own CSR product kernels, or None where this scipy does not have them as
-    this module calls them.
+@numba.njit(nogil=True, cache=True)
+def _csr_matvec(indptr, indices, data, x, out):
+    for i in range(out.shape[0]):
+        total = 0.0
+        for k in range(indptr[i], indptr[i + 1]):
+            total += data[k] * x[indices[k]]
+        out[i] = total
 
-    They live in a private module (``scipy.sparse._sparsetools``) that any release may
-    change, so they are used only once they have been found and have given, on a small
-    matrix, the very bits of the public ``A @ x``; else every product goes through
-    ``A @ x``, which calls the same kernels behind its dispatch.  Straight, a product
-    of 4,800 nonzeros by a vector measured 3.4 µs against 5.3 through ``A @ x``.
+
+@numba.njit(nogil=True, cache=True)
+def _csr_matvecs(indptr, indices, data, x, out):
+    for i in range(out.shape[0]):
+        row = out[i]
+        for k in range(indptr[i], indptr[i + 1]):
+            a, xs = data[k], x[indices[k]]
+            for c in range(row.shape[0]):
+                row[c] += a * xs[c]
+
+
+def csr_times(A, x):
+    """A @ x for a float CSR matrix A and a float vector or matrix x, compiled.
+
+    Each element sums its row's products in the order of the row's entries, from 0, as
+    scipy's own CSR kernels do (``csr_matvec``, ``csr_matvecs``): the bits of scipy's
+    ``A @ x`` on x86-64 (tested), and the same on every machine (no fused multiply-add,
+    no reassociation), without scipy's dispatch, which costs more than a product of a
+    few thousand nonzeros (4,800 nonzeros by a vector: 3.4 µs, 5.3 through ``A @ x``).
     """
-    try:
-        from scipy.sparse import _sparsetools as kernels
-    except ImportError:
-        return None
-    A = sparse.csr_matrix(np.array([[0.5, 0.0, 2.0], [0.0, -1.25, 3.0]]))
-    x, X = np.array([1.0, 2.0, 3.0]), np.arange(6.0).reshape(3, 2)
-    try:
-        same = (np.array_equal(csr_times(A, x, kernels), A @ x)
-                and np.array_equal(csr_times(A, X, kernels), A @ X))
-    except Exception:  # noqa: BLE001 - any failure of a private API means: do not use it
-        return None
-    return kernels if same else None
-
-
-def csr_times(A, x, kernels=None):
-    """A @ x for a float CSR matrix A and a float vector or matrix x: through scipy's
-    kernels called straight when ``kernels`` is given (as scipy's _matmul_vector and
-    _matmul_multivector call them), else through the public product."""
-    if kernels is None:
-        return A @ x
-    M, N = A.shape
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    out = np.zeros((A.shape[0],) + x.shape[1:])
     if x.ndim == 1:
-        out = np.zeros(M)
-        kernels.csr_matvec(M, N, A.indptr, A.indices, A.data, x, out)
-        return out
-    out = np.zeros((M, x.shape[1]))
-    kernels.csr_matvecs(M, N, x.shape[1], A.indptr, A.indices, A.data, x.ravel(),
-                        out.ravel())
+        _csr_matvec(A.indptr, A.indices, A.data, x, out)
+    else:
+        _csr_matvecs(A.indptr, A.indices, A.data, x, out)
     return out
-
-
-# Found once, at import: the fast path, or None for the public product.
-PRODUCT_KERNELS = _product_kernels()
 
 
 # Revision 4 multiplies rows as a sparse matrix when at most this share of their
@@ -110,10 +82,7 @@ SPARSE = 0.15
 class SparseRows:
     """Z as compressed rows and compressed columns, for the products of revision 4.
 
-    The products call scipy's own CSR kernels straight where they are found
-    (:data:`PRODUCT_KERNELS`), with the arguments scipy's ``@`` gives them, so
-    the same bits: its dispatch costs more than a product of a few thousand
-    nonzeros.
+    The products are :func:`csr_times`': scipy's bits, without its dispatch.
     """
 
     def __init__(self, Z):
@@ -122,11 +91,11 @@ class SparseRows:
 
     def times(self, x):
         """Z @ x."""
-        return csr_times(self.rows, x, PRODUCT_KERNELS)
+        return csr_times(self.rows, x)
 
     def transposed_times(self, x):
         """Z.T @ x."""
-        return csr_times(self.columns, x, PRODUCT_KERNELS)
+        return csr_times(self.columns, x)
 
     @classmethod
     def of(cls, Z, revision):
@@ -139,19 +108,20 @@ class SparseRows:
 class PairDifferences:
     """The pair differences of Z, applied without ever being formed."""
 
-    def __init__(self, Z, pairs, bound, revision=1, rows=None):
+    def __init__(self, Z, pairs, bound, revision=1, rows=None, numerics=PORTABLE):
         self.Z = Z
+        self.num = numerics
         self.rows = rows
         self.i, self.j = pairs[:, 0], pairs[:, 1]
         self.b = bound
         self.t, self.r = Z.shape
-        self.z_norm = float(np.sqrt(np.einsum("ij,ij->i", Z, Z).max()))
+        self.z_norm = float(np.sqrt(numerics.rowdots(Z, Z).max()))
         self.revision = revision
         self._cells = self._cells4 = None
 
     def margins(self, v):
         """D v."""
-        u = self.Z @ v if self.rows is None else self.rows.times(v)
+        u = self.num.matmul(self.Z, v) if self.rows is None else self.rows.times(v)
         return u.take(self.i) - u.take(self.j)
 
     def subset(self, index):
@@ -179,21 +149,21 @@ class PairDifferences:
             # Through the items' Gram matrix: t^2 r instead of n_pairs r.  Only
             # a heuristic's scale (which bound a multiplier heads for), where
             # the cancellation of nearly equal items does no harm.
-            G = self.Z @ self.Z.T
+            G = self.num.matmul(self.Z, self.Z.T)
             sq = np.diag(G)
             return np.maximum(sq.take(self.i) + sq.take(self.j)
                               - 2.0 * G.ravel().take(self.i * self.t + self.j), 0.0)
         out = np.empty(len(self.i))
         for start in range(0, len(out), chunk):
             D = self.Z[self.i[start:start + chunk]] - self.Z[self.j[start:start + chunk]]
-            out[start:start + chunk] = np.einsum("ij,ij->i", D, D)
+            out[start:start + chunk] = self.num.rowdots(D, D)
         return out
 
     def transpose(self, values, mask=None):
         """D.T values."""
         if self.rows is not None:
             return self.rows.transposed_times(self.items(values, mask))
-        return self.Z.T @ self.items(values, mask)
+        return self.num.matmul(self.Z.T, self.items(values, mask))
 
     def gram(self, values, mask=None):
         """D.T diag(values) D, through the item Laplacian."""
@@ -215,7 +185,7 @@ class PairDifferences:
             # Z.T (L Z) as (Z.T (Z.T L).T): L is symmetric, and the sparse
             # factor comes first in both products.
             return self.rows.transposed_times(self.rows.transposed_times(lap).T)
-        return self.Z.T @ (lap @ self.Z)
+        return self.num.matmul(self.Z.T, self.num.matmul(lap, self.Z))
 
     def _laplacian(self, values, mask, i, j):
         """Revision 4's item Laplacian: four cells a pair for a few pairs (one
@@ -255,20 +225,21 @@ class PairDifferences:
         rhs = 1.0 - self.margins(v_upper).compress(free)
         if n_free <= self.r:
             D = self._free_differences(free)
-            G = D @ D.T
+            num = self.num
+            G = num.matmul(D, D.T)
             try:
-                a_free = cho_solve(cho_factor(G), rhs)
-            except linalg.LinAlgError:
+                a_free = num.cho_solve(num.cho_factor(G), rhs)
+            except np.linalg.LinAlgError:
                 a_free = None
             # A factor that exists only through rounding fails the first
             # check; nearly dependent differences, the second: their unique
             # multipliers are far from any admissible ones.
             bf = self.b.compress(free)
-            if a_free is not None and np.linalg.norm(G @ a_free - rhs) <= (
-                    1e-10 * np.linalg.norm(rhs) + 1e-12) and np.all(
+            if a_free is not None and num.norm(num.matmul(G, a_free) - rhs) <= (
+                    1e-10 * num.norm(rhs) + 1e-12) and np.all(
                     (a_free >= -1e-9 * bf) & (a_free <= (1 + 1e-9) * bf)):
                 alpha[free] = a_free
-                return v_upper + D.T @ a_free, alpha
+                return v_upper + num.matmul(D.T, a_free), alpha
         # Dependent or nearly dependent differences: v is unique, alpha_F is
         # not.  alpha_F = a0 + W D y is the admissible change from the
         # interior-point multipliers a0 smallest in the W^-1 norm (W is small
@@ -301,22 +272,24 @@ class PairDifferences:
 
     def _pseudo_inverse(self, M):
         """x -> M^+ x for the symmetric M, its eigenvalues at rounding level dropped."""
-        lam, V = np.linalg.eigh(M)
+        mm = self.num.matmul
+        lam, V = self.num.eigh(M)
         keep = lam > lam[-1] * self.r * 64 * _EPS
         V, lam = V[:, keep], lam[keep]
-        return lambda x: V @ ((V.T @ x) / lam)
+        return lambda x: mm(V, mm(V.T, x) / lam)
 
     def _solve_dependent(self, free, alpha, v, a0, wts):
         """Revision 4's solve of dependent free differences: as revision 3's,
         with the free pairs' differences formed, which the pseudo-inverse and
         its refinement then apply in place of passes over every pair."""
+        mm = self.num.matmul
         D = self._free_differences(free)
-        pinv = self._pseudo_inverse((D.T * wts) @ D)
-        v = v + D.T @ a0
+        pinv = self._pseudo_inverse(mm(D.T * wts, D))
+        v = v + mm(D.T, a0)
         a = a0.copy()
         for _ in range(3):
-            My = pinv(D.T @ (wts * (1.0 - D @ v)))
-            a += wts * (D @ pinv(My))
+            My = pinv(mm(D.T, wts * (1.0 - mm(D, v))))
+            a += wts * mm(D, pinv(My))
             v = v + My
         alpha[free] = a
         return v, alpha
@@ -328,16 +301,17 @@ class PairDifferences:
         max(0, 1 - m), summed as such to keep the rounding of the large terms
         out of the difference of the two objectives.
         """
-        hinge = self.b @ np.maximum(0.0, 1.0 - margin)
-        primal = 0.5 * (v @ v) + hinge
-        return (v @ v - alpha.sum() + hinge) / max(primal, 1e-300)
+        mm = self.num.matmul
+        hinge = mm(self.b, np.maximum(0.0, 1.0 - margin))
+        primal = 0.5 * mm(v, v) + hinge
+        return (mm(v, v) - alpha.sum() + hinge) / max(primal, 1e-300)
 
     def violations(self, v, alpha, margin):
         """Per-pair violation of the optimality conditions in tolerance units."""
         # A margin is a difference of utilities summed from multipliers up to
         # C * weight: its rounding grows with the largest utility term.
-        carried = np.abs(self.Z).T @ self.items(np.abs(alpha))
-        scale = self.z_norm * (np.linalg.norm(v) + np.linalg.norm(carried))
+        carried = self.num.matmul(np.abs(self.Z).T, self.items(np.abs(alpha)))
+        scale = self.z_norm * (self.num.norm(v) + self.num.norm(carried))
         tol = 1e-9 + 1e4 * _EPS * scale
         gap = 1.0 - margin
         low = alpha <= 0.0

@@ -3,9 +3,9 @@
 margin 1, the only ones that shape the solution."""
 
 import numpy as np
-from scipy import linalg
 
-from .pairs import PairDifferences, cho_factor, cho_solve
+from ..numerics import PORTABLE
+from .pairs import PairDifferences
 
 __all__ = ["near_neighbours", "squared_hinge"]
 
@@ -62,8 +62,8 @@ def squared_hinge(everything: PairDifferences, reach, max_iter=None):
             rhs = 2.0 * everything.transpose(b[below], below)
         H.flat[:: H.shape[0] + 1] += 1.0
         try:
-            point = cho_solve(cho_factor(H), rhs)
-        except linalg.LinAlgError:
+            point = everything.num.cho_solve(everything.num.cho_factor(H), rhs)
+        except np.linalg.LinAlgError:
             break
         if not searched:
             v, m = point, everything.margins(point)
@@ -72,26 +72,26 @@ def squared_hinge(everything: PairDifferences, reach, max_iter=None):
         if np.array_equal(reached < 1.0, below):
             v, m = point, reached  # the optimum: its own active set
             break
-        step = _line_search(v, point - v, m, reached - m, b)
+        step = _line_search(v, point - v, m, reached - m, b, everything.num.matmul)
         v, m = v + step * (point - v), m + step * (reached - m)
     return m < 1.0 + reach
 
 
-def _line_search(v, p, m, q, b, max_iter=10):
+def _line_search(v, p, m, q, b, matmul=PORTABLE.matmul, max_iter=10):
     """The step in (0, LONGEST] that minimises the squared hinge's objective along p.
 
     Its derivative, v.p + t p.p - 2 sum_k b_k (1 - m_k - t q_k)_+ q_k, is
     piecewise linear and increasing in t: Newton's method on it, kept inside
     a bracket of its root, ends when the pairs below margin 1 hold still.
     """
-    vp, pp = v @ p, p @ p
+    vp, pp = matmul(v, p), matmul(p, p)
     bq = b * q
     bqq, bqm = bq * q, bq * (1.0 - m)
 
     def pieces(t):
         """The pairs below margin 1 at step t, and the derivative's line there."""
         on = (m + t * q < 1.0).astype(np.float64)
-        return on, vp - 2.0 * (on @ bqm), pp + 2.0 * (on @ bqq)
+        return on, vp - 2.0 * matmul(on, bqm), pp + 2.0 * matmul(on, bqq)
 
     # Newton's points from a set A larger than the optimum's fall short of it:
     # the step may be longer than 1, up to LONGEST.
