@@ -1,0 +1,869 @@
+"""Linear algebra in float64 that gives the same bits on every machine.
+
+numpy's ``@``, ``np.linalg`` and ``scipy.linalg`` call BLAS and LAPACK, whose kernels sum
+in orders that depend on the processor's vector width, on the kernel OpenBLAS picks for it
+and on the number of threads, so their last bits differ between machines.  The functions
+here are compiled loops in plain IEEE-754 double arithmetic — no fused multiply-add (numba
+contracts only with ``fastmath``), no reassociation, no threads, no call to BLAS or LAPACK —
+in fixed orders, so the compiler may take them in vectors of any width without changing
+one bit.
+
+``matmul(a, b)``
+    ``a @ b`` for 1-D and 2-D operands.  Each element is a[i, 0]·b[0, j] + a[i, 1]·b[1, j]
+    + … summed in increasing k, one rounding per product and per sum.  The loops run
+    i-k-j (a row of b times a[i, k] added to a row of the result, taken in vectors across
+    j, four rows of the result at a time); a matrix times a vector takes four rows' sums
+    side by side.
+``gram(a)``
+    ``a @ a.T``: the upper triangle in matmul's order, mirrored, so the result is
+    exactly symmetric and equal to ``matmul(a, a.T)``.
+``rowdots(a, b)``
+    ``np.einsum("ij,ij->i", a, b)``, each sum in increasing k (``matmul(a[i], b[i])``).
+``cholesky(a, lower=False)``, ``cho_solve(c, b)``, ``solve_triangular(a, b, lower=False)``
+    The upper factor c (cᵀc = a, read from a's upper triangle, as LAPACK's dpotrf and
+    scipy), or the lower one (read from the lower triangle); row by row, each entry
+    a[i, j] − c[0, i]·c[0, j] − c[1, i]·c[1, j] − … in increasing k, divided by c[i, i].
+    Substitution runs by columns of the triangle (in vectors across b's rows).
+``solve(a, b)``, ``inv(a)``
+    LU with partial pivoting (the pivot the first largest |value| of the column, as
+    LAPACK's idamax), the multipliers a quotient, each entry's updates in increasing k;
+    b is eliminated along with a, then back substitution.
+``eigh(a)``
+    See :func:`eigh`.
+``svd(a)``
+    See :func:`svd`.
+
+A column of b gives the same bits alone or among others (solve, cho_solve,
+solve_triangular), and so does a row of a in matmul and rowdots.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+__all__ = ["matmul", "gram", "rowdots", "cholesky", "cho_solve", "solve_triangular",
+           "solve", "inv", "eigh", "svd"]
+
+_jit = numba.njit(nogil=True, cache=True, error_model="numpy")
+
+_EPS = 2.0 ** -52
+
+
+def _matrix(x, name="a"):
+    """x as a new-or-shared C-contiguous float64 array, 2-D (else a ValueError)."""
+    a = np.ascontiguousarray(x, dtype=float)
+    if a.ndim != 2:
+        raise ValueError(f"{name} must be 2-D, not {a.ndim}-D")
+    return a
+
+
+def _square(x):
+    """x as a C-contiguous float64 square matrix, or numpy's LinAlgError."""
+    a = np.ascontiguousarray(x, dtype=float)
+    if a.ndim != 2:
+        raise np.linalg.LinAlgError(
+            f"{a.ndim}-dimensional array given. Array must be two-dimensional")
+    if a.shape[0] != a.shape[1]:
+        raise np.linalg.LinAlgError("Last 2 dimensions of the array must be square")
+    return a
+
+
+def _right_side(b, n):
+    """b (n or n×r) as a new C-contiguous n×r float64 array, and whether it was 1-D."""
+    b = np.array(b, dtype=float, order="C", copy=True)
+    if b.ndim not in (1, 2) or b.shape[0] != n:
+        raise ValueError(f"b must have shape ({n},) or ({n}, r), not {b.shape}")
+    return b.reshape(n, -1), b.ndim == 1
+
+
+# ---------------------------------------------------------------------------- products
+
+
+@_jit
+def _matmul_rows(a, b, out, upper):
+    """out = a·b, C-contiguous a (m×K, K ≥ 1), b (K×n); each sum in increasing k.
+
+    Four rows of out at a time, each pass over a row of b updating all four; with
+    ``upper`` only the columns from each group's first row on (the upper triangle and a
+    few entries below it).
+    """
+    m, depth = a.shape
+    i = 0
+    while i + 4 <= m:
+        start = i if upper else 0
+        _four_rows(a[i:i + 4], b, start, out[i, start:], out[i + 1, start:],
+                   out[i + 2, start:], out[i + 3, start:])
+        i += 4
+    for i in range(i, m):
+        start = i if upper else 0
+        row = out[i, start:]
+        for j in range(row.shape[0]):
+            row[j] = a[i, 0] * b[0, start + j]
+        for k in range(1, depth):
+            aik = a[i, k]
+            bk = b[k, start:]
+            for j in range(row.shape[0]):
+                row[j] += aik * bk[j]
+
+
+@_jit
+def _four_rows(a, b, start, o0, o1, o2, o3):
+    """Rows o0…o3 = a[0…3]·b[:, start:], each sum in increasing k.
+
+    The rows are views indexed from 0, which the compiler takes in vectors (an index
+    from ``start`` would need numba's check for negative indices in the loop).
+    """
+    n = o0.shape[0]
+    b0 = b[0, start:]
+    for j in range(n):
+        b0j = b0[j]
+        o0[j] = a[0, 0] * b0j
+        o1[j] = a[1, 0] * b0j
+        o2[j] = a[2, 0] * b0j
+        o3[j] = a[3, 0] * b0j
+    for k in range(1, a.shape[1]):
+        a0, a1, a2, a3 = a[0, k], a[1, k], a[2, k], a[3, k]
+        bk = b[k, start:]
+        for j in range(n):
+            bkj = bk[j]
+            o0[j] += a0 * bkj
+            o1[j] += a1 * bkj
+            o2[j] += a2 * bkj
+            o3[j] += a3 * bkj
+
+
+@_jit
+def _matvec(a, x, out):
+    """out = a·x, C-contiguous a (m×K, K ≥ 1), x (K); each sum in increasing k."""
+    m, depth = a.shape
+    i = 0
+    while i + 4 <= m:
+        s0, s1, s2, s3 = a[i, 0] * x[0], a[i + 1, 0] * x[0], a[i + 2, 0] * x[0], a[i + 3, 0] * x[0]
+        for k in range(1, depth):
+            xk = x[k]
+            s0 += a[i, k] * xk
+            s1 += a[i + 1, k] * xk
+            s2 += a[i + 2, k] * xk
+            s3 += a[i + 3, k] * xk
+        out[i], out[i + 1], out[i + 2], out[i + 3] = s0, s1, s2, s3
+        i += 4
+    for i in range(i, m):
+        s = a[i, 0] * x[0]
+        for k in range(1, depth):
+            s += a[i, k] * x[k]
+        out[i] = s
+
+
+@_jit
+def _mirror_upper(out):
+    """Copy the upper triangle of a square matrix onto its lower one."""
+    for i in range(out.shape[0]):
+        for j in range(i):
+            out[i, j] = out[j, i]
+
+
+@_jit
+def _rowdots(a, b, out):
+    """out[i] = Σ_k a[i, k]·b[i, k] in increasing k (K ≥ 1), four rows side by side."""
+    m, depth = a.shape
+    i = 0
+    while i + 4 <= m:
+        s0, s1 = a[i, 0] * b[i, 0], a[i + 1, 0] * b[i + 1, 0]
+        s2, s3 = a[i + 2, 0] * b[i + 2, 0], a[i + 3, 0] * b[i + 3, 0]
+        for k in range(1, depth):
+            s0 += a[i, k] * b[i, k]
+            s1 += a[i + 1, k] * b[i + 1, k]
+            s2 += a[i + 2, k] * b[i + 2, k]
+            s3 += a[i + 3, k] * b[i + 3, k]
+        out[i], out[i + 1], out[i + 2], out[i + 3] = s0, s1, s2, s3
+        i += 4
+    for i in range(i, m):
+        s = a[i, 0] * b[i, 0]
+        for k in range(1, depth):
+            s += a[i, k] * b[i, k]
+        out[i] = s
+
+
+def matmul(a, b):
+    """``a @ b`` for 1-D and 2-D operands, the same bits on every machine.
+
+    Each element is Σ_k a[i, k]·b[k, j] summed in increasing k, one rounding per product
+    and per sum (a sum over nothing is 0).
+
+    Parameters
+    ----------
+    a, b : array_like
+        1-D or 2-D, converted to float64: matrix·matrix, matrix·vector, vector·matrix or
+        vector·vector, with numpy's rules for the shapes.
+
+    Returns
+    -------
+    numpy.ndarray or float
+        A new array of ``a @ b``'s shape; a float for two vectors.
+    """
+    a = np.ascontiguousarray(a, dtype=float)
+    b = np.ascontiguousarray(b, dtype=float)
+    if a.ndim not in (1, 2) or b.ndim not in (1, 2):
+        raise ValueError("matmul takes 1-D and 2-D operands only")
+    depth_a = a.shape[-1]
+    depth_b = b.shape[0]
+    if depth_a != depth_b:
+        raise ValueError(f"matmul: the operands' inner dimensions differ ({depth_a} and "
+                         f"{depth_b}): shapes {a.shape} and {b.shape}")
+    if a.ndim == 1 and b.ndim == 1:
+        return float(rowdots(a[None, :], b[None, :])[0])
+    if b.ndim == 1:
+        out = np.zeros(a.shape[0])
+        if depth_a:
+            _matvec(a, b, out)
+        return out
+    rows = a[None, :] if a.ndim == 1 else a
+    out = np.zeros((rows.shape[0], b.shape[1]))
+    if depth_a:
+        _matmul_rows(rows, b, out, False)
+    return out[0] if a.ndim == 1 else out
+
+
+def gram(a):
+    """``a @ a.T``, exactly symmetric, the same bits on every machine.
+
+    Parameters
+    ----------
+    a : array_like
+        A 2-D array (m×K), converted to float64.
+
+    Returns
+    -------
+    numpy.ndarray
+        A new m×m array, equal to ``matmul(a, a.T)`` bit for bit.
+    """
+    a = _matrix(a)
+    out = np.zeros((a.shape[0], a.shape[0]))
+    if a.shape[1]:
+        _matmul_rows(a, np.ascontiguousarray(a.T), out, True)
+        _mirror_upper(out)
+    return out
+
+
+def rowdots(a, b):
+    """The dot product of each row of a with the same row of b, ``einsum("ij,ij->i")``.
+
+    Parameters
+    ----------
+    a, b : array_like
+        2-D arrays of one shape (m×K), converted to float64.
+
+    Returns
+    -------
+    numpy.ndarray
+        A new array of m sums, each in increasing k.
+    """
+    a, b = _matrix(a), _matrix(b, "b")
+    if a.shape != b.shape:
+        raise ValueError(f"rowdots: shapes {a.shape} and {b.shape} differ")
+    out = np.zeros(a.shape[0])
+    if a.shape[1]:
+        _rowdots(a, b, out)
+    return out
+
+
+# ------------------------------------------------------------------ triangular systems
+
+
+@_jit
+def _cholesky_upper(a, c):
+    """The upper factor of a (its upper triangle read) into c (zeroed): −1, or the row
+    whose pivot is not positive.
+
+    Row i: a[i, j] less c[k, i]·c[k, j] for k < i in increasing k (four rows of c a pass,
+    in vectors across j), then divided by c[i, i].
+    """
+    n = a.shape[0]
+    for i in range(n):
+        row = c[i, i:]  # views indexed from 0: vectorised
+        row[:] = a[i, i:]
+        k = 0
+        while k + 4 <= i:
+            f0, f1, f2, f3 = c[k, i], c[k + 1, i], c[k + 2, i], c[k + 3, i]
+            c0, c1, c2, c3 = c[k, i:], c[k + 1, i:], c[k + 2, i:], c[k + 3, i:]
+            for j in range(row.shape[0]):
+                row[j] = (((row[j] - f0 * c0[j]) - f1 * c1[j]) - f2 * c2[j]) - f3 * c3[j]
+            k += 4
+        for k in range(k, i):
+            f = c[k, i]
+            ck = c[k, i:]
+            for j in range(row.shape[0]):
+                row[j] -= f * ck[j]
+        pivot = row[0]
+        if not pivot > 0.0:  # NaN too
+            return i
+        r = math.sqrt(pivot)
+        row[0] = r
+        for j in range(1, row.shape[0]):
+            row[j] /= r
+    return -1
+
+
+@_jit
+def _forward_by_columns(lt, b):
+    """Solve L·x = b in place for lower L given as lt = Lᵀ (columns of L contiguous).
+
+    x[k] = b[k] / L[k, k]; then b[j] −= L[j, k]·x[k] for j > k: each entry's updates in
+    increasing k, in vectors across b's rows.
+    """
+    n, r = b.shape
+    for k in range(n):
+        d = lt[k, k]
+        for t in range(r):
+            b[k, t] /= d
+        for j in range(k + 1, n):
+            f = lt[k, j]
+            for t in range(r):
+                b[j, t] -= f * b[k, t]
+
+
+@_jit
+def _backward_by_columns(ut, b):
+    """Solve U·x = b in place for upper U given as ut = Uᵀ (columns of U contiguous).
+
+    x[k] = b[k] / U[k, k] for k decreasing; then b[j] −= U[j, k]·x[k] for j < k: each
+    entry's updates in decreasing k.
+    """
+    n, r = b.shape
+    for k in range(n - 1, -1, -1):
+        d = ut[k, k]
+        for t in range(r):
+            b[k, t] /= d
+        for j in range(k):
+            f = ut[k, j]
+            for t in range(r):
+                b[j, t] -= f * b[k, t]
+
+
+def cholesky(a, lower=False):
+    """The Cholesky factor of a symmetric positive definite matrix, as scipy's.
+
+    Parameters
+    ----------
+    a : array_like
+        A square matrix; only its upper triangle is read (its lower one if ``lower``).
+    lower : bool
+        Return the lower factor L (L·Lᵀ = a) instead of the upper c (cᵀ·c = a).
+
+    Returns
+    -------
+    numpy.ndarray
+        A new triangular matrix, zeros in the other triangle.
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        When a leading minor is not positive definite (a pivot ≤ 0 or NaN).
+    """
+    a = _square(a)
+    c = np.zeros_like(a)
+    failed = _cholesky_upper(np.ascontiguousarray(a.T) if lower else a, c)
+    if failed >= 0:
+        raise np.linalg.LinAlgError(
+            f"{failed + 1}-th leading minor of the array is not positive definite")
+    return c.T.copy() if lower else c
+
+
+def cho_solve(c, b):
+    """Solve a·x = b given a's upper Cholesky factor c (``scipy.linalg.cho_solve((c, False), b)``).
+
+    Parameters
+    ----------
+    c : array_like
+        The upper factor (n×n, cᵀ·c = a); its lower triangle is not read.
+    b : array_like
+        n values or an n×r matrix.
+
+    Returns
+    -------
+    numpy.ndarray
+        A new array of b's shape.
+    """
+    c = _square(c)
+    x, vector = _right_side(b, c.shape[0])
+    _forward_by_columns(c, x)  # cᵀ·y = b: the columns of cᵀ are c's rows
+    _backward_by_columns(np.ascontiguousarray(c.T), x)
+    return x[:, 0] if vector else x
+
+
+def solve_triangular(a, b, lower=False):
+    """Solve a·x = b for triangular a (``scipy.linalg.solve_triangular(a, b, lower=lower)``).
+
+    Parameters
+    ----------
+    a : array_like
+        An n×n triangular matrix; only its upper (or, if ``lower``, lower) triangle is read.
+    b : array_like
+        n values or an n×r matrix.
+    lower : bool
+        Whether a is lower triangular.
+
+    Returns
+    -------
+    numpy.ndarray
+        A new array of b's shape.
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        When a has a zero on its diagonal.
+    """
+    a = _square(a)
+    x, vector = _right_side(b, a.shape[0])
+    zeros = np.flatnonzero(np.diagonal(a) == 0.0)
+    if zeros.size:
+        raise np.linalg.LinAlgError(
+            f"singular matrix: resolution failed at diagonal {zeros[0]}")
+    at = np.ascontiguousarray(a.T)
+    if lower:
+        _forward_by_columns(at, x)
+    else:
+        _backward_by_columns(at, x)
+    return x[:, 0] if vector else x
+
+
+# ------------------------------------------------------------------ general systems
+
+
+@_jit
+def _axpy(f, x, y):
+    """y += f·x elementwise (views indexed from 0: vectorised)."""
+    for j in range(y.shape[0]):
+        y[j] += f * x[j]
+
+
+@_jit
+def _lu_eliminate(lu, b):
+    """LU with partial pivoting of lu in place, b's rows swapped and eliminated alike.
+
+    Returns −1, or the column whose pivot is exactly 0.  The pivot is the first largest
+    |value| of the column (LAPACK's idamax); each multiplier a quotient; each entry's
+    updates in increasing k, in vectors across the row.
+    """
+    n = lu.shape[0]
+    r = b.shape[1]
+    for k in range(n):
+        p = k
+        biggest = abs(lu[k, k])
+        for i in range(k + 1, n):
+            if abs(lu[i, k]) > biggest:
+                p, biggest = i, abs(lu[i, k])
+        if lu[p, k] == 0.0:
+            return k
+        if p != k:
+            for j in range(n):
+                lu[k, j], lu[p, j] = lu[p, j], lu[k, j]
+            for t in range(r):
+                b[k, t], b[p, t] = b[p, t], b[k, t]
+        pivot = lu[k, k]
+        for i in range(k + 1, n):
+            f = lu[i, k] / pivot
+            lu[i, k] = f
+            _axpy(-f, lu[k, k + 1:], lu[i, k + 1:])
+            for t in range(r):
+                b[i, t] -= f * b[k, t]
+    return -1
+
+
+def solve(a, b):
+    """Solve a·x = b for a general square a, as ``np.linalg.solve``.
+
+    Parameters
+    ----------
+    a : array_like
+        An n×n matrix.
+    b : array_like
+        n values or an n×r matrix.
+
+    Returns
+    -------
+    numpy.ndarray
+        A new array of b's shape.
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        "Singular matrix" when a pivot is exactly 0.
+    """
+    lu = _square(a).copy()
+    x, vector = _right_side(b, lu.shape[0])
+    if _lu_eliminate(lu, x) >= 0:
+        raise np.linalg.LinAlgError("Singular matrix")
+    _backward_by_columns(np.ascontiguousarray(lu.T), x)
+    return x[:, 0] if vector else x
+
+
+def inv(a):
+    """The inverse of a square matrix, ``solve(a, identity)`` (as ``np.linalg.inv``).
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        "Singular matrix" when a pivot is exactly 0.
+    """
+    a = _square(a)
+    return solve(a, np.eye(a.shape[0]))
+
+
+# ------------------------------------------------------------------ symmetric eigenproblem
+
+
+@_jit
+def _dot(x, y):
+    """Σ x[k]·y[k] in a fixed order: four partial sums over k ≡ 0, 1, 2, 3 (mod 4) in
+    increasing k, added as (s0 + s1) + (s2 + s3), then the last n mod 4 products in
+    increasing k — four independent chains where one would wait on each addition."""
+    n = x.shape[0]
+    s0 = s1 = s2 = s3 = 0.0
+    k = 0
+    while k + 4 <= n:
+        s0 += x[k] * y[k]
+        s1 += x[k + 1] * y[k + 1]
+        s2 += x[k + 2] * y[k + 2]
+        s3 += x[k + 3] * y[k + 3]
+        k += 4
+    s = (s0 + s1) + (s2 + s3)
+    for k in range(k, n):
+        s += x[k] * y[k]
+    return s
+
+
+@_jit
+def _hypot(x, y):
+    """√(x² + y²) without overflow, in IEEE arithmetic alone (the C library's hypot
+    differs between libraries): the larger |.| times √(1 + r²), r the ratio."""
+    a, b = abs(x), abs(y)
+    if a < b:
+        a, b = b, a
+    if a == 0.0:
+        return 0.0
+    r = b / a
+    return a * math.sqrt(1.0 + r * r)
+
+
+@_jit
+def _tridiagonalise(w, d, e):
+    """Householder reduction of a symmetric matrix to tridiagonal form (EISPACK's tred2,
+    as JAMA writes it), on w = Vᵀ: rows of w are JAMA's columns of V, so every loop runs
+    along a contiguous row.  w holds the matrix in its upper triangle (the lower one of
+    the matrix given) and comes back as Qᵀ (Q·T·Qᵀ = the matrix); d the diagonal of T, e
+    its subdiagonal in e[1:]."""
+    n = w.shape[0]
+    for j in range(n):
+        d[j] = w[j, n - 1]
+    for i in range(n - 1, 0, -1):
+        scale = 0.0
+        for k in range(i):
+            scale += abs(d[k])
+        h = 0.0
+        if scale == 0.0:
+            e[i] = d[i - 1]
+            for j in range(i):
+                d[j] = w[j, i - 1]
+                w[j, i] = 0.0
+                w[i, j] = 0.0
+        else:
+            for k in range(i):
+                d[k] /= scale
+                h += d[k] * d[k]
+            f = d[i - 1]
+            g = math.sqrt(h)
+            if f > 0.0:
+                g = -g
+            e[i] = scale * g
+            h -= f * g
+            d[i - 1] = f - g
+            # e = (the matrix's leading i×i block)·d: the part below the diagonal by
+            # rows (in vectors), then each row's diagonal and upper part as a dot.
+            for j in range(i):
+                e[j] = 0.0
+            for j in range(i):
+                w[i, j] = d[j]
+                _axpy(d[j], w[j, j + 1:i], e[j + 1:i])
+            for j in range(i):
+                e[j] = (e[j] + w[j, j] * d[j]) + _dot(w[j, j + 1:i], d[j + 1:i])
+            f = 0.0
+            for j in range(i):
+                e[j] /= h
+                f += e[j] * d[j]
+            hh = f / (h + h)
+            for j in range(i):
+                e[j] -= hh * d[j]
+            for j in range(i):
+                f, g = d[j], e[j]
+                row, dj, ej = w[j, j:i], d[j:i], e[j:i]
+                for k in range(row.shape[0]):
+                    row[k] -= f * ej[k] + g * dj[k]
+                d[j] = w[j, i - 1]
+                w[j, i] = 0.0
+        d[i] = h
+    # Accumulate the transformations.
+    for i in range(n - 1):
+        w[i, n - 1] = w[i, i]
+        w[i, i] = 1.0
+        h = d[i + 1]
+        if h != 0.0:
+            v = w[i + 1, :i + 1]
+            for k in range(i + 1):
+                d[k] = v[k] / h
+            for j in range(i + 1):
+                _axpy(-_dot(v, w[j, :i + 1]), d[:i + 1], w[j, :i + 1])
+        for k in range(i + 1):
+            w[i + 1, k] = 0.0
+    for j in range(n):
+        d[j] = w[j, n - 1]
+        w[j, n - 1] = 0.0
+    w[n - 1, n - 1] = 1.0
+    e[0] = 0.0
+
+
+@_jit
+def _rotate_rows(x, y, c, s):
+    """(x, y) ← (c·x − s·y, s·x + c·y) elementwise: a plane rotation of two rows."""
+    for k in range(x.shape[0]):
+        h = y[k]
+        y[k] = s * x[k] + c * h
+        x[k] = c * x[k] - s * h
+
+
+@_jit
+def _tridiagonal_ql(w, d, e):
+    """Eigenvalues and vectors of the tridiagonal (d, e[1:]) by the implicit QL method
+    with Wilkinson's shift (EISPACK's tql2, as JAMA writes it), the rotations applied to
+    the rows of w.  Returns False if an eigenvalue took more than 30·n iterations."""
+    n = d.shape[0]
+    for i in range(1, n):
+        e[i - 1] = e[i]
+    e[n - 1] = 0.0
+    f = 0.0
+    tst1 = 0.0
+    for l in range(n):  # noqa: E741 (the algorithm's name for it)
+        tst1 = max(tst1, abs(d[l]) + abs(e[l]))
+        m = l
+        while m < n - 1 and abs(e[m]) > _EPS * tst1:
+            m += 1
+        iterations = 0
+        while m > l:
+            iterations += 1
+            if iterations > 30 * n:
+                return False
+            g = d[l]
+            p = (d[l + 1] - g) / (2.0 * e[l])
+            r = _hypot(p, 1.0)
+            if p < 0.0:
+                r = -r
+            d[l] = e[l] / (p + r)
+            d[l + 1] = e[l] * (p + r)
+            dl1 = d[l + 1]
+            h = g - d[l]
+            for i in range(l + 2, n):
+                d[i] -= h
+            f += h
+            p = d[m]
+            c = c2 = c3 = 1.0
+            el1 = e[l + 1]
+            s = s2 = 0.0
+            for i in range(m - 1, l - 1, -1):
+                c3 = c2
+                c2 = c
+                s2 = s
+                g = c * e[i]
+                h = c * p
+                r = _hypot(p, e[i])
+                e[i + 1] = s * r
+                s = e[i] / r
+                c = p / r
+                p = c * d[i] - s * g
+                d[i + 1] = h + s * (c * g + s * d[i])
+                _rotate_rows(w[i], w[i + 1], c, s)
+            p = -s * s2 * c3 * el1 * e[l] / dl1
+            e[l] = s * p
+            d[l] = c * p
+            if not abs(e[l]) > _EPS * tst1:
+                break
+        d[l] += f
+        e[l] = 0.0
+    return True
+
+
+def _by_sign(rows):
+    """rows with each one's first largest-|.| entry made positive, and the signs used."""
+    if rows.shape[1] == 0:
+        return rows.copy(), np.ones(rows.shape[0])
+    picked = rows[np.arange(rows.shape[0]), np.argmax(np.abs(rows), axis=1)]
+    signs = np.where(picked < 0.0, -1.0, 1.0)
+    return rows * signs[:, None], signs
+
+
+def _finite(a):
+    """a, or scipy's ValueError if it holds an inf or a NaN."""
+    if not np.isfinite(a).all():
+        raise ValueError("array must not contain infs or NaNs")
+    return a
+
+
+def eigh(a):
+    """Eigenvalues and eigenvectors of a symmetric matrix, as ``np.linalg.eigh``.
+
+    Householder tridiagonalisation and the implicit QL method (EISPACK's tred2 and tql2);
+    see the module's docstring for the accuracy and speed.
+
+    Parameters
+    ----------
+    a : array_like
+        An n×n matrix; only its lower triangle is read (as numpy's default).
+
+    Returns
+    -------
+    w : numpy.ndarray
+        The n eigenvalues in ascending order (equal ones in the order QL found them).
+    v : numpy.ndarray
+        n×n, column i the unit eigenvector of w[i]; its first largest-|.| entry positive.
+
+    Raises
+    ------
+    ValueError
+        When the lower triangle holds an inf or a NaN.
+    numpy.linalg.LinAlgError
+        "Eigenvalues did not converge" (not seen in practice: QL takes 1 to 3 iterations
+        an eigenvalue).
+    """
+    a = _square(a)
+    n = a.shape[0]
+    _finite(a[np.tril_indices(n)])
+    w = np.array(a.T, order="C")  # a copy, a's lower triangle in its upper one
+    d, e = np.empty(n), np.empty(n)
+    if n:
+        _tridiagonalise(w, d, e)
+        if not _tridiagonal_ql(w, d, e):
+            raise np.linalg.LinAlgError("Eigenvalues did not converge")
+    order = np.argsort(d, kind="stable")
+    rows, _ = _by_sign(w[order])
+    return d[order], np.ascontiguousarray(rows.T)
+
+
+# ------------------------------------------------------------------ singular values
+
+_JACOBI_SWEEPS = 30  # LAPACK's dgesvj allows as many
+
+
+@_jit
+def _orthogonalise_rows(g, j):
+    """One-sided Jacobi (Hestenes): rotate pairs of rows of g (k×L, k ≤ L) until every
+    two are orthogonal to √L·ε of their norms (dgesvj's tolerance), the same rotations
+    on the rows of j.  Pairs (p, q) cyclically by rows; Rutishauser's rotation; squared
+    norms computed at each sweep's start and updated by the rotations.  Returns False
+    if a sweep still rotated after the last one allowed."""
+    k, length = g.shape
+    tol = _EPS * math.sqrt(length)
+    norms = np.empty(k)
+    for _ in range(_JACOBI_SWEEPS):
+        for p in range(k):
+            norms[p] = _dot(g[p], g[p])
+        rotated = False
+        for p in range(k - 1):
+            for q in range(p + 1, k):
+                alpha, beta = norms[p], norms[q]
+                gamma = _dot(g[p], g[q])
+                if not abs(gamma) > tol * math.sqrt(alpha) * math.sqrt(beta):
+                    continue
+                rotated = True
+                zeta = (beta - alpha) / (2.0 * gamma)
+                if abs(zeta) > 1e150:  # ζ² would overflow: t = 1/(2ζ) to the last bit
+                    t = 0.5 / zeta
+                else:
+                    t = (1.0 if zeta >= 0.0 else -1.0) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
+                c = 1.0 / math.sqrt(1.0 + t * t)
+                s = c * t
+                _rotate_rows(g[p], g[q], c, s)
+                _rotate_rows(j[p], j[q], c, s)
+                norms[p] = alpha - t * gamma
+                norms[q] = beta + t * gamma
+        if not rotated:
+            return True
+    return False
+
+
+@_jit
+def _normalise_rows(g, s):
+    """s[p] = ‖g[p]‖ and g[p] /= s[p]; a zero row becomes the first unit vector e_t left
+    orthogonal to all other rows (twice Gram–Schmidt against them, kept once more than
+    half of it remains), so that the rows are orthonormal."""
+    k, length = g.shape
+    for p in range(k):
+        s[p] = math.sqrt(_dot(g[p], g[p]))
+        if s[p] > 0.0:
+            for t in range(length):
+                g[p, t] /= s[p]
+    candidate = 0
+    for p in range(k):
+        if s[p] > 0.0:
+            continue
+        while True:
+            v = g[p]
+            v[:] = 0.0
+            v[candidate] = 1.0
+            candidate += 1
+            for _ in range(2):
+                for q in range(k):
+                    if q != p and (s[q] > 0.0 or q < p):
+                        _axpy(-_dot(g[q], v), g[q], v)
+            size = math.sqrt(_dot(v, v))
+            if size > 0.5:
+                for t in range(length):
+                    v[t] /= size
+                break
+
+
+def svd(a):
+    """The thin singular value decomposition, as ``np.linalg.svd(a, full_matrices=False)``.
+
+    One-sided Jacobi on the rows of aᵀ (m ≥ n) or of a (m < n); see the module's
+    docstring for the accuracy and speed.
+
+    Parameters
+    ----------
+    a : array_like
+        An m×n matrix.
+
+    Returns
+    -------
+    u : numpy.ndarray
+        m×k with orthonormal columns, k = min(m, n).
+    s : numpy.ndarray
+        The k singular values, descending (equal ones in the order Jacobi left them).
+    vt : numpy.ndarray
+        k×n with orthonormal rows; each row's first largest-|.| entry positive, u's
+        column flipped with it (u·diag(s)·vt = a).
+
+    Raises
+    ------
+    ValueError
+        When a holds an inf or a NaN.
+    numpy.linalg.LinAlgError
+        "SVD did not converge" after 30 sweeps (not seen in practice: 6 to 10 do).
+    """
+    a = _finite(_matrix(a))
+    m, n = a.shape
+    k = min(m, n)
+    biggest = np.abs(a).max() if a.size else 0.0
+    scale = math.ldexp(1.0, -math.frexp(biggest)[1]) if biggest > 0.0 else 1.0
+    g = np.array(a.T if m >= n else a, order="C") * scale  # exact: a power of 2
+    j = np.eye(k)
+    if not _orthogonalise_rows(g, j):
+        raise np.linalg.LinAlgError("SVD did not converge")
+    s = np.empty(k)
+    _normalise_rows(g, s)
+    order = np.argsort(-s, kind="stable")
+    s = s[order] / scale
+    left, right = (g[order], j[order]) if m >= n else (j[order], g[order])
+    vt, signs = _by_sign(right)
+    return np.ascontiguousarray(left.T * signs), s, vt
