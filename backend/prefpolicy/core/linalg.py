@@ -76,7 +76,7 @@ def _right_side(b, n):
     b = np.array(b, dtype=float, order="C", copy=True)
     if b.ndim not in (1, 2) or b.shape[0] != n:
         raise ValueError(f"b must have shape ({n},) or ({n}, r), not {b.shape}")
-    return b.reshape(n, -1), b.ndim == 1
+    return b.reshape(n, b.shape[1] if b.ndim == 2 else 1), b.ndim == 1
 
 
 # ---------------------------------------------------------------------------- products
