@@ -29,12 +29,93 @@ one bit.
     LAPACK's idamax), the multipliers a quotient, each entry's updates in increasing k;
     b is eliminated along with a, then back substitution.
 ``eigh(a)``
-    See :func:`eigh`.
+    Householder tridiagonalisation and the implicit QL method with Wilkinson's shift
+    (EISPACK's tred2 and tql2, as JAMA writes them), on Vᵀ so that every rotation runs
+    along two contiguous rows; the lower triangle read, as numpy's.  A cyclic Jacobi
+    would be as accurate and simpler, but costs O(n³) a sweep over 6 to 10 sweeps: the
+    one-sided Jacobi of ``svd`` below, the same work, takes 10× eigh's time at n = 490.
+    Eigenvalues ascending (a stable sort); each eigenvector's first largest-|.| entry
+    positive.
 ``svd(a)``
-    See :func:`svd`.
+    One-sided Jacobi (Hestenes) on the rows of aᵀ (m ≥ n) or of a (m < n), scaled first
+    by a power of 2: pairs of rows rotated (Rutishauser's rotation, cyclically by rows)
+    until every two are orthogonal to √L·ε of their norms (L their length, LAPACK
+    dgesvj's tolerance), then each row's norm is its singular value and the row divided by
+    it a singular vector; the rotations, accumulated, give the other side.  Jacobi works
+    on a itself, not on aᵀa, so a zero singular value comes out ≈ ε·s[0] as LAPACK's
+    (eigh of the Gram matrix would give √ε·s[0]); a row that comes out exactly 0 is
+    replaced by the first unit vector left orthogonal to the others.  s descending (a
+    stable sort); each row of vt has its first largest-|.| entry positive, u's column
+    flipped with it.
 
-A column of b gives the same bits alone or among others (solve, cho_solve,
-solve_triangular), and so does a row of a in matmul and rowdots.
+Internal dot products (eigh, svd) take four partial sums over k mod 4, added in a fixed
+order; matmul, gram and rowdots sum strictly in increasing k.  A column of b gives the
+same bits alone or among others (solve, cho_solve, solve_triangular), and so does a row
+of a in matmul and rowdots.  Only the arithmetic is compiled: the sorts and signs are
+numpy's stable argsort and argmax, whose results are defined exactly.
+
+The same bits (tests/core/test_linalg.py, hashes of every function's results on fixed
+inputs in processes): the same under numpy's AVX-512, AVX2 and baseline loops
+(``NPY_DISABLE_CPU_FEATURES=X86_V4``, ``X86_V3``), numba's code for any x86-64
+(``NUMBA_CPU_NAME=generic``), OpenBLAS on 1 and 2 threads and with its Prescott,
+Sandybridge and SkylakeX kernels (``OPENBLAS_CORETYPE``).  numpy's own results, measured
+there: ``@``, ``eigh``, ``solve``, ``cholesky``, ``svd`` and ``inv`` each differ between
+OpenBLAS's Prescott, Sandybridge, SkylakeX and (the development machine's default)
+Haswell kernels, and ``svd`` between 1 and 2 threads; numpy's own SIMD loops do not
+change them (BLAS and LAPACK are not numpy's loops).
+
+Accuracy (random matrices, normal entries; ‖·‖ Frobenius, relative to ‖a‖₂):
+
+===========  =================  ===============  ===================================
+n            eigh ‖AV − VΛ‖     eigh ‖VᵀV − I‖   svd ‖A − USVᵀ‖, ‖UᵀU − I‖, ‖VVᵀ − I‖
+===========  =================  ===============  ===================================
+41           6.8e-15            1.6e-14          1.8e-14, 9.1e-15, 4.4e-14
+100          2.0e-14            3.3e-14          8.2e-14, 3.8e-14, 1.9e-13
+490          9.9e-14            1.9e-13          1.1e-12, 4.3e-13, 2.7e-12
+700          1.3e-13            2.7e-13
+===========  =================  ===============  ===================================
+
+eigenvalues within 3.2e-14·‖a‖₂ and singular values within 7.6e-14·s[0] of LAPACK's;
+the zero singular values of rank-deficient matrices (100×41 rank 5, 700×490 rank 30…)
+at most 6.5e-16·s[0] (LAPACK's 8.9e-16), so that ``s > max(m, n)·ε·s[0]`` gives
+LAPACK's rank.  Cholesky, solve and the products are within n·ε·(condition) of
+LAPACK's, as any of their orders is.
+
+Speed, ms (the median of 5 to 21 runs on the 2-core development machine under a load of
+about 5, so ±30%; the portable functions compiled for its AVX-512; numpy and scipy on
+OpenBLAS's Haswell kernels, 1 thread and 2):
+
+=========================  ========  ===============  ===============
+operation                  portable  numpy, 1 thread  numpy, 2 threads
+=========================  ========  ===============  ===============
+matmul 4400×41 · 41        0.053     0.035            0.030
+matmul 700×490 · 490       0.114     0.038            0.044
+matmul 100×490 · 490×100   0.53      0.22             0.22
+matmul 41×41 · 41×41       0.011     0.006            0.006
+matmul 490×490 · 490×490   16.8      6.3              24.0
+gram 41×41                 0.011     0.006            0.005
+gram 490×490               11.3      5.5              5.6
+rowdots 490×490            0.078     0.068            0.064
+cholesky 41                0.007     0.016            0.017
+cholesky 100               0.023     0.047            0.030
+cholesky 490               2.5       2.0              1.1
+cho_solve 41, a vector     0.009     0.018            0.016
+cho_solve 490, a vector    0.57      0.34             0.26
+solve 41, a vector         0.036     0.019            0.017
+solve 100, a vector        0.17      0.077            0.051
+solve 490, a vector        12.6      3.6              5.3
+inv 41                     0.044     0.033            0.032
+inv 490                    33.5      15.4             10.7
+eigh 41                    0.19      0.18             0.13
+eigh 100                   1.2       0.93             0.60
+eigh 490                   59        37               63
+eigh 700                   233       75               324
+svd 41×41                  0.63      0.29             0.21
+svd 100×100                8.8       1.5              1.7
+svd 490×41, rank 30        4.1       0.75             0.56
+svd 41×490, rank 30        4.2       0.96             0.81
+svd 490×490                621       62               359
+=========================  ========  ===============  ===============
 """
 
 from __future__ import annotations
@@ -733,8 +814,8 @@ def eigh(a):
     ValueError
         When the lower triangle holds an inf or a NaN.
     numpy.linalg.LinAlgError
-        "Eigenvalues did not converge" (not seen in practice: QL takes 1 to 3 iterations
-        an eigenvalue).
+        "Eigenvalues did not converge" after 30·n QL iterations for one eigenvalue (not
+        seen in the tests).
     """
     a = _square(a)
     n = a.shape[0]
@@ -849,7 +930,7 @@ def svd(a):
     ValueError
         When a holds an inf or a NaN.
     numpy.linalg.LinAlgError
-        "SVD did not converge" after 30 sweeps (not seen in practice: 6 to 10 do).
+        "SVD did not converge" after 30 sweeps (not seen in the tests).
     """
     a = _finite(_matrix(a))
     m, n = a.shape
