@@ -841,14 +841,24 @@ def _orthogonalise_rows(g, j):
     """One-sided Jacobi (Hestenes): rotate pairs of rows of g (k×L, k ≤ L) until every
     two are orthogonal to √L·ε of their norms (dgesvj's tolerance), the same rotations
     on the rows of j.  Pairs (p, q) cyclically by rows; Rutishauser's rotation; squared
-    norms computed at each sweep's start and updated by the rotations.  Returns False
-    if a sweep still rotated after the last one allowed."""
+    norms computed at each sweep's start and updated by the rotations.  A row of norm
+    within ε of the largest is rounding, not a direction: it is set to 0 (a singular
+    value of 0, its left vector a completion, :func:`_normalise_rows`), since rows of
+    noise would rotate on without end.  Returns False if a sweep still rotated after
+    the last one allowed."""
     k, length = g.shape
     tol = _EPS * math.sqrt(length)
     norms = np.empty(k)
     for _ in range(_JACOBI_SWEEPS):
+        largest = 0.0
         for p in range(k):
             norms[p] = _dot(g[p], g[p])
+            largest = max(largest, norms[p])
+        negligible = _EPS * _EPS * largest
+        for p in range(k):
+            if norms[p] <= negligible:
+                g[p] = 0.0
+                norms[p] = 0.0
         rotated = False
         for p in range(k - 1):
             for q in range(p + 1, k):

@@ -27,7 +27,7 @@ import numpy as np
 from scipy import special
 from scipy.linalg import lapack
 
-from . import portable
+from . import linalg, portable
 from .tanh import tanh as _tanh_in_place
 
 __all__ = ["NUMERICS", "Numerics", "NATIVE", "PORTABLE", "numerics", "warm"]
@@ -149,6 +149,16 @@ def _lapack_cho_solve(c, b):
     return x
 
 
+def _portable_norm(x) -> float:
+    """‖x‖ of a vector: the square root of x·x summed in order (correctly rounded)."""
+    x = np.asarray(x, dtype=np.float64).reshape(-1)
+    return math.sqrt(linalg.matmul(x, x))
+
+
+def _portable_lower_cholesky(a):
+    return linalg.cholesky(a, lower=True)
+
+
 def _thin_svd(a):
     return np.linalg.svd(a, full_matrices=False)
 
@@ -166,10 +176,10 @@ PORTABLE = Numerics("portable", exp=_into(portable.exp_array), log=_into(portabl
                     logaddexp0=_into(portable.logaddexp0_array),
                     scalar_exp=portable.exp_scalar, scalar_log=portable.log_scalar,
                     scalar_power=_portable_power,
-                    matmul=np.matmul, rowdots=_native_rowdots,
-                    norm=np.linalg.norm, eigh=np.linalg.eigh, svd=_thin_svd,
-                    solve=np.linalg.solve, inv=np.linalg.inv, cholesky=np.linalg.cholesky,
-                    cho_factor=_lapack_cho_factor, cho_solve=_lapack_cho_solve)
+                    matmul=linalg.matmul, rowdots=linalg.rowdots, norm=_portable_norm,
+                    eigh=linalg.eigh, svd=linalg.svd, solve=linalg.solve, inv=linalg.inv,
+                    cholesky=_portable_lower_cholesky, cho_factor=linalg.cholesky,
+                    cho_solve=linalg.cho_solve)
 
 _BY_NAME = {n.name: n for n in (PORTABLE, NATIVE)}
 
@@ -181,6 +191,12 @@ def warm() -> None:
               PORTABLE.logaddexp0):
         f(x)
     PORTABLE.scalar_exp(0.5), PORTABLE.scalar_log(0.5)
+    m = np.eye(3) + 0.5
+    for f in (PORTABLE.matmul, PORTABLE.rowdots):
+        f(m, m), f(m[0], m[1]) if f is PORTABLE.matmul else None
+    PORTABLE.matmul(m, x[:3]), PORTABLE.norm(x), PORTABLE.eigh(m), PORTABLE.svd(m)
+    PORTABLE.solve(m, x[:3]), PORTABLE.solve(m, m), PORTABLE.inv(m), PORTABLE.cholesky(m)
+    PORTABLE.cho_solve(PORTABLE.cho_factor(m), x[:3])
 
 
 def numerics(name: str) -> Numerics:

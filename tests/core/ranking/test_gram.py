@@ -19,7 +19,8 @@ def test_the_kernel_of_rows_with_themselves_is_scikit_learns_bit_for_bit(shape, 
                           sklearn_rbf(X, X, gamma=gamma))
     assert np.array_equal(np.diag(ours), np.ones(shape[0]))
     portable = rbf_kernel(X, gamma=gamma)
-    np.testing.assert_allclose(portable, ours, rtol=4e-15, atol=1e-300)
+    # Other sums of the squared distances: ulps of them, times gamma, in the exponent.
+    np.testing.assert_allclose(portable, ours, rtol=1e-12, atol=1e-300)
     assert np.array_equal(np.diag(portable), np.ones(shape[0]))
 
 
