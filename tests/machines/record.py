@@ -58,7 +58,8 @@ def _kinds() -> dict[str, dict]:
     on a drawn cohort J_t on the peaks, simulated patients and the CMA-ES search).  Then
     what those leave out: the other population criteria of a cohort's expert, ppl-ei's
     other rollout and search, the other emulated experts, and a new session with nothing
-    set (as a user who sends only a name gets it) on one patient and on a cohort.
+    set but its name and seed (what a user who sends only a name gets, with the seed
+    fixed so that it is the same session everywhere) on one patient and on a cohort.
     """
     kinds = {}
     for method in METHODS:
