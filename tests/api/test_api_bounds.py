@@ -247,7 +247,7 @@ def test_every_learner_setting_has_a_range():
     numeric = {f.name for f in fields(LearnerConfig)} - {
         "method", "query_mode", "centre", "patient", "bins", "initial_params", "cohort",
         "solver", "solver_revision", "placement", "ranking_members", "recommend", "features",
-        "rollout", "search"}
+        "rollout", "search", "numerics"}
     assert numeric == set(bounds.SETTINGS)
     assert json.dumps(bounds.table())  # plain data
 

@@ -12,6 +12,7 @@ from ..core.defaults import (
     ROLLOUTS,
     SEARCHES,
 )
+from ..core.numerics import NUMERICS
 from ..core.policy import N_PARAMS
 from ..core.ranking.exact import REVISIONS
 from ..service import bounds
@@ -73,6 +74,12 @@ def settings_schema() -> dict:
         "ppl-ei: how the self-training simulates its offspring: exact (numpy's bits) or fast "
         "(the MLP's tanh vectorised, within 4 ulp of numpy's; about 3.6 times faster a "
         "policy-month where numpy's tanh is not vectorised).")
+    props["numerics"] = _choice(
+        "numerics", NUMERICS,
+        "The arithmetic of the session: portable (the default: the same bits on every "
+        "machine, so that it replays and verifies bit for bit anywhere) or native (numpy's, "
+        "scipy's and the BLAS's, whose last bits depend on the processor: what sessions "
+        "stored before the setting compute with).")
     props["search"] = _choice(
         "search", SEARCHES,
         "ppl-ei: how the self-training spends its offspring: sample (all drawn around the "

@@ -97,8 +97,13 @@ def replay(
                    f"{_numerics(result['replayed_on'])})")
     else:
         d = result["first_divergence"]
+        kind = ("portable numerics: the same bits on every machine, so the file was changed"
+                if result["numerics"] == "portable" else
+                "native numerics (before portable ones): it replays bit for bit only on the "
+                "kind of machine it was recorded on")
         typer.echo(f"diverges at answer {d['seq']} (query {d['query_id']}): {d['what']}\n"
                    f"  recorded: {d['recorded']}\n  replayed: {d['replayed']}\n"
                    f"  recorded on {_numerics(result['recorded_on'])}\n"
-                   f"  replayed on {_numerics(result['replayed_on'])}")
+                   f"  replayed on {_numerics(result['replayed_on'])}\n"
+                   f"  the session computes with {kind}")
     raise typer.Exit(code=EXIT_IDENTICAL if result["identical"] else EXIT_DIVERGES)

@@ -57,8 +57,9 @@ def verify(doc: Mapping, *, on_progress: Callable[[int], None] | None = None) ->
     """Re-run the export ``doc`` (validated) and compare all it records.
 
     Returns ``{"identical", "answers", "first_divergence", "recorded_on",
-    "replayed_on"}``; ``first_divergence`` is None or names the answer (its log
-    position ``seq`` and ``query_id``), ``what`` differs and the two values.
+    "replayed_on", "numerics"}``; ``first_divergence`` is None or names the answer (its
+    log position ``seq`` and ``query_id``), ``what`` differs and the two values;
+    ``numerics`` is the session's (``portable``: the same bits on every machine).
     ``on_progress(k)`` is told after k answers are re-run.
     """
     config = LearnerConfig.from_dict(doc["session"]["config"])
@@ -101,7 +102,7 @@ def verify(doc: Mapping, *, on_progress: Callable[[int], None] | None = None) ->
         divergence = _treatments_differ(learner, policies, query_id)
     return {"identical": divergence is None, "answers": len(answers),
             "first_divergence": divergence, "recorded_on": doc.get("numerics"),
-            "replayed_on": numerics()}
+            "replayed_on": numerics(), "numerics": config.numerics}
 
 
 def _treatments_differ(learner: Learner, policies: Mapping[int, Mapping],

@@ -11,6 +11,7 @@ import numpy as np
 
 from ..core.config import constant_dose_params
 from ..core.defaults import (
+    DEFAULT_NUMERICS,
     DEFAULT_SOLVER,
     NEW_COHORT_SETTINGS,
     NEW_SESSION_ROUNDS,
@@ -40,10 +41,12 @@ def learner_config(*, method: str, query_mode: str, ranking_size: int, patient: 
     if cohort and "patients" not in cohort:  # a drawn cohort: learn for its distribution
         defaults.update(NEW_COHORT_SETTINGS.get(method, {}))
     try:
-        # A new session gets today's solver and its method's new-session settings;
+        # A new session gets today's solver, portable numerics and its method's
+        # new-session settings;
         # from_dict reads a config without them as it was stored.
         config = LearnerConfig.from_dict({"solver": DEFAULT_SOLVER,
                                           "solver_revision": SOLVER_REVISION,
+                                          "numerics": DEFAULT_NUMERICS,
                                           **defaults, **settings,
                                           "method": method, "query_mode": query_mode,
                                           "ranking_size": ranking_size, "patient": dict(patient),

@@ -358,7 +358,8 @@ class Exchange:
                                    [q["policies"] for q in data["queries"]],
                                    exported.get, learner=learner, on_answer=tell)
         if divergence is not None:
-            raise Invalid(in_words(divergence, data.get("numerics")))
+            raise Invalid(in_words(divergence, data.get("numerics"),
+                                   portable=config.numerics == "portable"))
         with self.db.write() as repo:
             row = repo.add_session(id=new_session_id(), owner_id=repo.ensure_user(user),
                                    name=copy_name(meta["name"]), config=config.to_dict(),

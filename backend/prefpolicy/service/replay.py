@@ -71,13 +71,16 @@ def rerun(config: LearnerConfig, seed: int, answers: Sequence[Mapping],
 
 
 def numerics() -> dict:
-    """What a session's bits depend on beyond its log: numpy's version and the vector
-    instructions its functions dispatch to here (its tanh gives other last bits on
-    others, docs/architecture.md). Recorded in an export, named when an import fails."""
+    """What a session stored before portable numerics depends on beyond its log: numpy's
+    version and the vector loops its float64 exp, log and tanh run here (numpy's public
+    ``numpy.lib.introspect``; other loops give other last bits, docs/architecture.md).
+    Recorded in an export, named when an import of such a session fails; a session
+    with portable numerics depends on neither."""
     try:
-        from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
-        found = [target for target in __cpu_dispatch__ if __cpu_features__.get(target)]
-    except ImportError:  # a numpy that does not say
+        from numpy.lib.introspect import opt_func_info
+        info = opt_func_info(func_name="^(exp|log|tanh)$", signature="^float64")
+        found = sorted({sig["current"] for sigs in info.values() for sig in sigs.values()})
+    except (ImportError, KeyError, TypeError):  # a numpy that does not say
         found = None
     return {"numpy": np.__version__, "vector_instructions": found}
 
@@ -97,9 +100,12 @@ def _platform_words(recorded: Mapping | None) -> str:
     return f" It was recorded on {said(recorded)}; this server runs {said(here)}."
 
 
-def in_words(divergence: Mapping, recorded: Mapping | None = None) -> str:
+def in_words(divergence: Mapping, recorded: Mapping | None = None,
+             portable: bool = False) -> str:
     """Why an export does not reproduce, for the person who imports it; ``recorded``:
-    the export's :func:`numerics`, named where it differs from this server's."""
+    the export's :func:`numerics`, named where it differs from this server's;
+    ``portable``: whether the session computes with portable numerics (the same bits on
+    every machine), else it predates them."""
     what, seq = divergence["what"], divergence["seq"]
     if what.startswith("parameters of policy "):
         detail = f"treatment {what.removeprefix('parameters of policy ')} differs from what " \
@@ -112,11 +118,16 @@ def in_words(divergence: Mapping, recorded: Mapping | None = None) -> str:
         detail = "its answer is not what the session's emulated expert answers"
     else:
         detail = what
-    return (f"This file does not reproduce its session at query {seq}: {detail}. It was "
-            f"changed after export, is not an export of this program, or was recorded on "
-            f"a processor whose vector instructions give numpy's functions other last bits "
-            f"(a session replays bit for bit on the kind of processor and the library "
-            f"versions it was recorded with).{_platform_words(recorded)}")
+    head = f"This file does not reproduce its session at query {seq}: {detail}."
+    if portable:
+        return (f"{head} It was changed after export or is not an export of this program "
+                f"(its session computes with portable numerics, the same bits on every "
+                f"machine).")
+    return (f"{head} It was changed after export, is not an export of this program, or "
+            f"predates portable numerics and was recorded on a processor whose vector "
+            f"instructions give numpy's functions other last bits (such a session replays "
+            f"bit for bit on the kind of processor and the library versions it was "
+            f"recorded with).{_platform_words(recorded)}")
 
 
 def _divergence(seq: int, what: str, expected, got) -> dict:
