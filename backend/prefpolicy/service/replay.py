@@ -122,7 +122,7 @@ def in_words(divergence: Mapping, recorded: Mapping | None = None,
     if portable:
         return (f"{head} It was changed after export or is not an export of this program "
                 f"(its session computes with portable numerics, the same bits on every "
-                f"machine).")
+                f"machine).{_platform_words(recorded)}")
     return (f"{head} It was changed after export, is not an export of this program, or "
             f"predates portable numerics and was recorded on a processor whose vector "
             f"instructions give numpy's functions other last bits (such a session replays "
