@@ -22,7 +22,8 @@ from prefpolicy.core.ranking import LinearRankSVM, pairs_from_levels
 traj = CancerTreatment().rollout(random_params(np.random.default_rng(0), 300))
 X, pairs = visitation(traj, BinLayout()), pairs_from_levels(-traj.score())
 model = LinearRankSVM(C=1000.0, solver="exact")
-model.fit(X, pairs=pairs)
+for _ in range(2):  # the first fits compile or load what the later ones run
+    model.fit(X, pairs=pairs)
 before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
 for _ in range(3):
     model.fit(X, pairs=pairs)

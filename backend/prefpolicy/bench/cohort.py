@@ -32,7 +32,7 @@ def cohort_calls(sizes: Sequence[int] = COHORT_SIZES, method: str = "ppl-ei", ca
         for rollout in ("exact", "fast") if method == "ppl-ei" else ("exact",):
             config = LearnerConfig(method=method, query_mode="archive", rollout=rollout,
                                    cohort={} if n == 1 else {"size": int(n)})
-            learner = _grown(config, calls)
+            learner = grown(config, calls)
             measured = measure_iteration(method, calls, learner.state_dict(), repeats)
             if row is None:
                 row = measured
@@ -62,7 +62,8 @@ def cohort_calls(sizes: Sequence[int] = COHORT_SIZES, method: str = "ppl-ei", ca
     return rows
 
 
-def _grown(config: LearnerConfig, calls: int) -> Learner:
+def grown(config: LearnerConfig, calls: int) -> Learner:
+    """A learner of ``config`` (seed 0) answered by the oracle until ``calls`` calls."""
     learner, oracle = Learner(config, seed=0), OracleExpert()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -84,7 +85,7 @@ def new_cohort_calls(sizes: Sequence[int] = (16, 64), calls: int = 10, repeats: 
         for search in SEARCHES:
             config = LearnerConfig(method="ppl-ei", query_mode="archive",
                                    cohort={"size": int(n)}, **{**settings, "search": search})
-            learner = _grown(config, calls)
+            learner = grown(config, calls)
             row[search] = measure_iteration("ppl-ei", calls, learner.state_dict(),
                                             repeats)["seconds"]
         rows.append(row)

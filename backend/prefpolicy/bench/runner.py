@@ -265,6 +265,11 @@ def markdown(results: dict) -> str:
 
         lines += ["", "## One expert call of a new cohort session", "",
                   new_cohort_markdown(results["new_cohort"])]
+    if results.get("numerics"):
+        from .numerics import markdown as numerics_table
+
+        lines += ["", "## Portable against native numerics", "",
+                  numerics_table(results["numerics"])]
     if results.get("kernel"):
         from .kernel import markdown as kernel_table
 

@@ -344,6 +344,11 @@ def bench(
         results["new_cohort"] = new_cohort_calls((4,) if quick else (16, 64),
                                                  calls=3 if quick else 10, repeats=repeats,
                                                  progress=say)
+        from ..bench.numerics import numerics_calls
+
+        say("a new session's call in native and in portable numerics …")
+        results["numerics"] = numerics_calls(calls=3 if quick else 10, repeats=repeats,
+                                             quick=quick, progress=say)
         from ..bench.kernel import rollout_rows
 
         say("the compiled rollout against numpy, 1, 16 and 64 patients …")

@@ -9,10 +9,11 @@
     the kind of machine it was recorded on.
 ``portable``
     The same bits on every machine: the elementwise functions of
-    :mod:`~prefpolicy.core.portable` and :mod:`~prefpolicy.core.tanh` (plain IEEE-754
-    double arithmetic, no fused multiply-add, no reassociation, compiled for any
-    processor), within a few units in the last place of numpy's.  What every new run
-    and session computes with.
+    :mod:`~prefpolicy.core.portable` and :mod:`~prefpolicy.core.tanh`, within a few units
+    in the last place of numpy's, and the linear algebra of
+    :mod:`~prefpolicy.core.linalg` (plain IEEE-754 double arithmetic, no fused
+    multiply-add, no reassociation, fixed orders, compiled for any processor; no BLAS or
+    LAPACK); powers by squaring.  What every new run and session computes with.
 
 A :class:`Numerics` is the set of functions one run calls; :func:`numerics` names one.
 """
@@ -150,7 +151,7 @@ def _lapack_cho_solve(c, b):
 
 
 def _portable_norm(x) -> float:
-    """‖x‖ of a vector: the square root of x·x summed in order (correctly rounded)."""
+    """‖x‖ of a vector: the square root of x·x, its products summed in order."""
     x = np.asarray(x, dtype=np.float64).reshape(-1)
     return math.sqrt(linalg.matmul(x, x))
 
@@ -192,9 +193,9 @@ def warm() -> None:
         f(x)
     PORTABLE.scalar_exp(0.5), PORTABLE.scalar_log(0.5)
     m = np.eye(3) + 0.5
-    for f in (PORTABLE.matmul, PORTABLE.rowdots):
-        f(m, m), f(m[0], m[1]) if f is PORTABLE.matmul else None
-    PORTABLE.matmul(m, x[:3]), PORTABLE.norm(x), PORTABLE.eigh(m), PORTABLE.svd(m)
+    PORTABLE.matmul(m, m), PORTABLE.matmul(m, x[:3]), PORTABLE.matmul(x[:3], m)
+    PORTABLE.matmul(x, x), PORTABLE.rowdots(m, m)
+    PORTABLE.norm(x), PORTABLE.eigh(m), PORTABLE.svd(m)
     PORTABLE.solve(m, x[:3]), PORTABLE.solve(m, m), PORTABLE.inv(m), PORTABLE.cholesky(m)
     PORTABLE.cho_solve(PORTABLE.cho_factor(m), x[:3])
 
