@@ -10,17 +10,22 @@ that).
 
 from __future__ import annotations
 
+import statistics
 from collections.abc import Sequence
 from dataclasses import replace
 
 import numpy as np
 
+from ..core.cancer import CancerTreatment
+from ..core.experts import OracleExpert
 from ..core.learner import LearnerConfig
+from ..core.numerics import NATIVE
 from ..core.policy import random_params
 from ..service.checks import learner_config
 from .cohort import grown
-from .timing import measure_iteration, median_seconds
+from .timing import median_seconds, tell_seconds
 
+NAMES = ("native", "portable")
 # The session kinds timed: (label, cohort size or None).
 KINDS = (("one patient", None), ("cohort of 16", 16))
 
@@ -34,22 +39,33 @@ def new_session_config(cohort: int | None, query_mode: str = "pair") -> LearnerC
 
 def numerics_calls(kinds: Sequence[tuple[str, int | None]] = KINDS, calls: int = 10,
                    repeats: int = 3, quick: bool = False, progress=None) -> list[dict]:
-    """Per kind: one call's median seconds in native and in portable numerics, the ratio,
-    and for one patient the plain numpy rollout of the call's offspring."""
+    """Per kind: one call's median seconds in native and in portable numerics (timed in
+    turn, one of each a repeat, so that the machine's load falls on both alike), the
+    ratio, and for one patient numpy's own rollout of the call's offspring."""
     rows = []
     for label, cohort in kinds:
         config = new_session_config(cohort)
         if quick:
             config = replace(config, rounds=20, simulate=4 if config.simulate else None)
-        row = {"kind": label, "patients": cohort or 1, "offspring": config.budget}
-        for name in ("native", "portable"):
+        row = {"kind": label, "patients": cohort or 1, "offspring": config.budget,
+               "repeats": repeats}
+        states = {}
+        for name in NAMES:
             learner = grown(replace(config, numerics=name), calls)
-            row[name] = measure_iteration("ppl-ei", calls, learner.state_dict(),
-                                          repeats)["seconds"]
+            answer = OracleExpert().answer(learner.ask())
+            states[name] = (learner.state_dict(), answer)
+            tell_seconds(*states[name], 1)  # untimed: first-call set-up
+        times = {name: [] for name in NAMES}
+        for _ in range(repeats):
+            for name in NAMES:
+                times[name] += tell_seconds(*states[name], 1)
+        for name in NAMES:
+            row[name] = statistics.median(times[name])
         row["ratio"] = row["portable"] / row["native"]
         if cohort is None:
             theta = random_params(np.random.default_rng(0), config.budget)
-            plain = median_seconds(lambda: learner.env.rollout_numpy(theta), repeats)
+            numpy_env = CancerTreatment().using(NATIVE)  # numpy's own tanh and exp
+            plain = median_seconds(lambda: numpy_env.rollout_numpy(theta), repeats)
             row["plain_rollout"] = plain
             row["portable_to_plain"] = row["portable"] / plain
         rows.append(row)
@@ -61,11 +77,12 @@ def numerics_calls(kinds: Sequence[tuple[str, int | None]] = KINDS, calls: int =
 
 def markdown(rows: Sequence[dict]) -> str:
     lines = ["One expert call of a new ppl-ei session (the service's settings, pair mode, "
-             "after 10 policies), median of the repeats from the same state, in native "
+             "after 10 policies), median of the repeats from the same state, timed in turn, "
+             "in native "
              "numerics (numpy's, scipy's and the BLAS's: what sessions stored before the "
              "setting compute with) and portable ones (the same bits on every machine: "
              "what new sessions compute with); for one patient, the call against the same "
-             "policy-months rolled out plainly in numpy.", "",
+             "policy-months rolled out plainly in numpy (numpy's tanh and exp).", "",
              "| session | offspring | native, ms | portable, ms | portable × native | "
              "portable × plain numpy rollout |", "|---|---:|---:|---:|---:|---:|"]
     for row in rows:
