@@ -115,3 +115,23 @@ def test_a_missing_file_is_exit_2_and_said_in_json_too(tmp_path):
     done = replay(tmp_path / "missing.json", "--json")
     assert done.returncode == 2 and json.loads(done.stdout)["valid"] is False
     assert "cannot read" in json.loads(done.stdout)["error"]
+
+
+def test_several_files_are_told_apart_and_the_worst_verdict_is_the_exit_code(exports, tmp_path):
+    doc = json.loads(exports["cohort"].read_text())
+    doc["answers"][1]["sigma"] = last_bit(doc["answers"][1]["sigma"])
+    tampered = tmp_path / "tampered.json"
+    tampered.write_text(json.dumps(doc))
+    files = [exports["ppl-pair"], tampered]
+    done = subprocess.run([sys.executable, "-m", "prefpolicy.cli", "replay", *map(str, files),
+                           "--json"], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 1, done.stderr
+    results = [json.loads(line) for line in done.stdout.splitlines()]
+    assert [r["file"] for r in results] == list(map(str, files))
+    assert [r["identical"] for r in results] == [True, False]
+    assert results[1]["first_divergence"]["seq"] == 1 and results[1]["numerics"] == "portable"
+    missing = subprocess.run([sys.executable, "-m", "prefpolicy.cli", "replay",
+                              str(exports["ppl-pair"]), str(tmp_path / "missing.json")],
+                             capture_output=True, text=True, timeout=300)
+    assert missing.returncode == 2 and "cannot read" in missing.stderr
+    assert missing.stdout.startswith(f"{exports['ppl-pair']}: identical")

@@ -194,19 +194,23 @@ def _brief(value, width: int = 60) -> str:
 
 
 def test_the_default_machines_exports_replay_bit_for_bit_on_another(default, numba_cache):
+    # One `prefpolicy replay` of every file: one process's start-up, not one a file.
     folder, ours = default
-    env = environment(OTHER_MACHINE, numba_cache)
-    done = run_all({kind: ([sys.executable, "-m", "prefpolicy.cli", "replay",
-                            str(folder / f"{kind}.json"), "--json"], env) for kind in ours})
+    kinds = sorted(ours)
+    done = subprocess.run([sys.executable, "-m", "prefpolicy.cli", "replay",
+                           *(str(folder / f"{kind}.json") for kind in kinds), "--json"],
+                          env=environment(OTHER_MACHINE, numba_cache), capture_output=True,
+                          text=True, timeout=TIMEOUT)
+    assert done.returncode in (0, 1), done.stdout + done.stderr
+    results = [json.loads(line) for line in done.stdout.splitlines()]
+    assert [Path(r["file"]).stem for r in results] == kinds
     failed = []
-    for kind, (process, _) in done.items():
-        if process.returncode == 0:
+    for kind, result in zip(kinds, results):
+        if result["identical"]:
             continue
-        assert process.returncode == 1, f"{kind}: {process.stdout}{process.stderr}"
-        d = json.loads(process.stdout)["first_divergence"]
+        d = result["first_divergence"]
         failed.append(f"{kind}: answer {d['seq']}: {d['what']}: recorded "
                       f"{_brief(d['recorded'])}, replayed {_brief(d['replayed'])}")
     if failed:
         pytest.fail(f"{len(failed)} of {len(ours)} exports do not replay on {OTHER_MACHINE}:\n"
                     + "\n".join(failed), pytrace=False)
-

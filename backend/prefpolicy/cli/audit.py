@@ -1,4 +1,4 @@
-"""``prefpolicy replay FILE``: verify an export offline, as an auditor does.
+"""``prefpolicy replay FILE...``: verify exports offline, as an auditor does.
 
 No server and no database: the file's log is re-run from its config and seed, and
 everything it records is compared bit for bit (:func:`prefpolicy.service.audit.verify`).
@@ -17,15 +17,11 @@ import typer
 EXIT_IDENTICAL, EXIT_DIVERGES, EXIT_INVALID = 0, 1, 2
 
 
-def _invalid(message: str, as_json: bool) -> None:
-    if as_json:
-        typer.echo(json.dumps({"valid": False, "error": message}))
-    else:
-        typer.echo(f"Error: {message}", err=True)
-    raise typer.Exit(code=EXIT_INVALID)
+class _Invalid(Exception):
+    """A file that is not a valid export (exit 2), with the message that says why."""
 
 
-def _read(path: Path, as_json: bool) -> dict:
+def _read(path: Path) -> dict:
     """The export in ``path``, validated entry by entry (with no import's size limits:
     an auditor verifies a session of any length)."""
     from pydantic import TypeAdapter, ValidationError
@@ -35,11 +31,11 @@ def _read(path: Path, as_json: bool) -> dict:
     try:
         data = json.loads(path.read_bytes())
     except OSError as exc:
-        _invalid(f"cannot read {path}: {exc.strerror or exc}", as_json)
+        raise _Invalid(f"cannot read {path}: {exc.strerror or exc}") from None
     except (ValueError, RecursionError) as exc:
-        _invalid(f"{path} is not JSON: {exc}", as_json)
+        raise _Invalid(f"{path} is not JSON: {exc}") from None
     if not isinstance(data, dict):
-        _invalid(f"{path} is not a prefpolicy export: it holds no JSON object", as_json)
+        raise _Invalid(f"{path} is not a prefpolicy export: it holds no JSON object")
     lists = {"policies": ExportPolicy, "queries": ExportQuery, "answers": ExportAnswer}
     try:
         doc = ExportHead.model_validate(data).model_dump()
@@ -49,10 +45,11 @@ def _read(path: Path, as_json: bool) -> dict:
     except ValidationError as exc:
         first = exc.errors()[0]
         where = ".".join(str(part) for part in first["loc"]) or "the file"
-        _invalid(f"{path} is not a valid prefpolicy export: {where}: {first['msg']}", as_json)
+        raise _Invalid(f"{path} is not a valid prefpolicy export: {where}: "
+                       f"{first['msg']}") from None
     if len(doc["queries"]) != len(doc["answers"]) + 1:
-        _invalid(f"{path} has {len(doc['answers'])} answers and {len(doc['queries'])} "
-                 f"queries; an export has one query more than answers (the open one)", as_json)
+        raise _Invalid(f"{path} has {len(doc['answers'])} answers and {len(doc['queries'])} "
+                       f"queries; an export has one query more than answers (the open one)")
     return doc
 
 
@@ -66,33 +63,50 @@ def _numerics(record: dict | None) -> str:
 
 
 def replay(
-    file: Annotated[Path, typer.Argument(help="A session's JSON export "
-                                               "(GET /api/sessions/{id}/export).")],
+    files: Annotated[list[Path], typer.Argument(
+        help="Sessions' JSON exports (GET /api/sessions/{id}/export), one or more.",
+        metavar="FILE...")],
     as_json: Annotated[bool, typer.Option(
-        "--json", help="Print the result as one JSON object.")] = False,
+        "--json", help="Print each result as one JSON object (one line a file).")] = False,
 ) -> None:
-    """Re-run an exported session with no server and no database, and say whether every
-    proposed policy, score and recommendation matches bit for bit (exit 0), where it
-    first diverges (exit 1), or that the file is not a valid export (exit 2)."""
+    """Re-run exported sessions with no server and no database, and say whether every
+    proposed policy, score and recommendation matches bit for bit (exit 0), where one
+    first diverges (exit 1), or that a file is not a valid export (exit 2); with several
+    files, each is told apart and the exit code is the worst of theirs."""
+    codes = [_replay_one(file, as_json, named=len(files) > 1) for file in files]
+    raise typer.Exit(code=max(codes))
+
+
+def _replay_one(file: Path, as_json: bool, named: bool) -> int:
+    """Verify one export and print the verdict; its exit code."""
     from tqdm import tqdm
 
     from ..service.audit import verify
 
-    doc = _read(file, as_json)
-    with tqdm(total=len(doc["answers"]), desc="answers re-run", unit="answer",
-              disable=None) as bar:
-        def progress(done: int) -> None:
-            bar.update(done - bar.n)
+    head = {"file": str(file)} if named else {}
+    try:
+        doc = _read(file)
+        with tqdm(total=len(doc["answers"]), desc="answers re-run", unit="answer",
+                  disable=None) as bar:
+            def progress(done: int) -> None:
+                bar.update(done - bar.n)
 
-        try:
-            result = verify(doc, on_progress=progress)
-        except (TypeError, ValueError, KeyError) as exc:
-            _invalid(f"{file}'s session cannot be re-run: {exc}", as_json)
+            try:
+                result = verify(doc, on_progress=progress)
+            except (TypeError, ValueError, KeyError) as exc:
+                raise _Invalid(f"{file}'s session cannot be re-run: {exc}") from None
+    except _Invalid as exc:
+        if as_json:
+            typer.echo(json.dumps({**head, "valid": False, "error": str(exc)}))
+        else:
+            typer.echo(f"Error: {exc}", err=True)
+        return EXIT_INVALID
+    prefix = f"{file}: " if named else ""
     if as_json:
-        typer.echo(json.dumps(result, default=str))
+        typer.echo(json.dumps({**head, **result}, default=str))
     elif result["identical"]:
-        typer.echo(f"identical: all {result['answers']} answers re-run to the same policies, "
-                   f"treatments, scores and learner, bit for bit "
+        typer.echo(f"{prefix}identical: all {result['answers']} answers re-run to the same "
+                   f"policies, treatments, scores and learner, bit for bit "
                    f"(recorded on {_numerics(result['recorded_on'])}; replayed on "
                    f"{_numerics(result['replayed_on'])})")
     else:
@@ -101,9 +115,10 @@ def replay(
                 if result["numerics"] == "portable" else
                 "native numerics (before portable ones): it replays bit for bit only on the "
                 "kind of machine it was recorded on")
-        typer.echo(f"diverges at answer {d['seq']} (query {d['query_id']}): {d['what']}\n"
+        typer.echo(f"{prefix}diverges at answer {d['seq']} (query {d['query_id']}): "
+                   f"{d['what']}\n"
                    f"  recorded: {d['recorded']}\n  replayed: {d['replayed']}\n"
                    f"  recorded on {_numerics(result['recorded_on'])}\n"
                    f"  replayed on {_numerics(result['replayed_on'])}\n"
                    f"  the session computes with {kind}")
-    raise typer.Exit(code=EXIT_IDENTICAL if result["identical"] else EXIT_DIVERGES)
+    return EXIT_IDENTICAL if result["identical"] else EXIT_DIVERGES
