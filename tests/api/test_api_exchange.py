@@ -3,6 +3,7 @@
 import csv
 import io
 import json
+import math
 import sqlite3
 from datetime import UTC, datetime
 
@@ -196,6 +197,28 @@ def tampered_total_budget(doc):
     return "session.config.rounds × offspring is 44000; the limit is 40000"
 
 
+def _next_float(value):
+    return math.nextafter(value, math.inf)
+
+
+def tampered_sigma(doc):
+    doc["answers"][2]["sigma"] = _next_float(doc["answers"][2]["sigma"])
+    return "at query 2: sigma after the answer"
+
+
+def tampered_utility(doc):
+    weights = doc["answers"][3]["utility"]
+    k = next(i for i, w in enumerate(weights) if w != 0.0)
+    weights[k] = _next_float(weights[k])
+    return f"at query 3: J_t's weight {k} after the answer"
+
+
+def tampered_survival(doc):
+    survival = doc["policies"][2]["trajectory"]["survival"]
+    survival[5] = _next_float(survival[5])
+    return "the treatment of policy 2: survival at month 5"
+
+
 def dropped_query(doc):
     doc["queries"].pop()
     return "needs 6 queries"
@@ -204,8 +227,8 @@ def dropped_query(doc):
 @pytest.mark.parametrize("tamper", [tampered_params, tampered_answer, tampered_auto,
                                     tampered_seed, tampered_query, tampered_version,
                                     tampered_config, tampered_expert, tampered_budget,
-                                    tampered_total_budget,
-                                    dropped_query])
+                                    tampered_total_budget, tampered_sigma, tampered_utility,
+                                    tampered_survival, dropped_query])
 def test_import_refuses_an_export_that_does_not_reproduce(client, tamper):
     doc = client.get(f"/api/sessions/{played(client)}/export").json()
     names = tamper(doc)

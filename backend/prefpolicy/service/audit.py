@@ -25,7 +25,9 @@ AFTER_ANSWER = {
 }
 
 
-class _Diverged(Exception):
+class Diverged(Exception):
+    """A re-run that stopped at its first divergence (:attr:`divergence`)."""
+
     def __init__(self, divergence: dict):
         super().__init__(divergence["what"])
         self.divergence = divergence
@@ -70,19 +72,7 @@ def verify(doc: Mapping, *, on_progress: Callable[[int], None] | None = None) ->
 
     def told(k: int, learner_now: Learner, answer: Mapping) -> None:
         learner_now.tell(answer["ranking"])
-        for key, read in AFTER_ANSWER.items():
-            if answer[key] != read(learner_now):
-                raise _Diverged(_divergence(k, answer["query_id"], f"{key} after the answer",
-                                            answer[key], read(learner_now)))
-        if answer.get("utility") is not None:
-            weights = learner_now.utility_weights()
-            weights = [] if weights is None else weights.tolist()
-            at = _first_difference(answer["utility"], weights)
-            if at is not None:
-                raise _Diverged(_divergence(
-                    k, answer["query_id"], f"J_t's weight {at} after the answer",
-                    answer["utility"][at] if at < len(answer["utility"]) else None,
-                    weights[at] if at < len(weights) else None))
+        check_after_answer(k, learner_now, answer)
         if on_progress is not None:
             on_progress(k + 1)
 
@@ -96,17 +86,35 @@ def verify(doc: Mapping, *, on_progress: Callable[[int], None] | None = None) ->
         divergence = None if found is None else _divergence(
             found["seq"], query_id(found["seq"]), found["what"], found["expected"],
             found["got"])
-    except _Diverged as exc:
+    except Diverged as exc:
         divergence = exc.divergence
     if divergence is None:
-        divergence = _treatments_differ(learner, policies, query_id)
+        divergence = treatments_differ(learner, policies, query_id)
     return {"identical": divergence is None, "answers": len(answers),
             "first_divergence": divergence, "recorded_on": doc.get("numerics"),
             "replayed_on": numerics(), "numerics": config.numerics}
 
 
-def _treatments_differ(learner: Learner, policies: Mapping[int, Mapping],
-                       query_id: Callable[[int], int]) -> dict | None:
+def check_after_answer(k: int, learner: Learner, answer: Mapping) -> None:
+    """Raise :class:`Diverged` where the learner told answer ``k`` is not what the export
+    records after it: σ, α, the best, the counts, J_t's weights."""
+    for key, read in AFTER_ANSWER.items():
+        if answer[key] != read(learner):
+            raise Diverged(_divergence(k, answer["query_id"], f"{key} after the answer",
+                                       answer[key], read(learner)))
+    if answer.get("utility") is not None:
+        weights = learner.utility_weights()
+        weights = [] if weights is None else weights.tolist()
+        at = _first_difference(answer["utility"], weights)
+        if at is not None:
+            raise Diverged(_divergence(
+                k, answer["query_id"], f"J_t's weight {at} after the answer",
+                answer["utility"][at] if at < len(answer["utility"]) else None,
+                weights[at] if at < len(weights) else None))
+
+
+def treatments_differ(learner: Learner, policies: Mapping[int, Mapping],
+                      query_id: Callable[[int], int]) -> dict | None:
     """The first recorded policy whose treatment or score the re-run does not give."""
     for pid, policy in sorted(policies.items()):
         try:

@@ -37,6 +37,7 @@ from .records import (
     utility_seq,
     write_record,
 )
+from .audit import Diverged, check_after_answer, treatments_differ
 from .replay import in_words, numerics, rerun
 from .views import display_of, policy_view, session_view
 
@@ -346,6 +347,7 @@ class Exchange:
                                    expert=answer.get("expert"), note=answer.get("note"),
                                    created_at=_moment(answer["answered_at"]), meter=meter)
                 told[0]["query_id"] = answer["query_id"]  # the id the session gave it
+                check_after_answer(k, learner_now, answer)  # all the export records of it
                 steps.append(told)
                 if on_progress is not None:
                     on_progress(k + 1)
@@ -354,9 +356,17 @@ class Exchange:
                       if as_job else
                       f" (an import re-runs all {len(answers)} answers in one request)")
             with refused(advice):
-                divergence = rerun(config, plan.seed, answers,
-                                   [q["policies"] for q in data["queries"]],
-                                   exported.get, learner=learner, on_answer=tell)
+                try:
+                    divergence = rerun(config, plan.seed, answers,
+                                       [q["policies"] for q in data["queries"]],
+                                       exported.get, learner=learner, on_answer=tell)
+                except Diverged as exc:
+                    divergence = exc.divergence
+                if divergence is None:  # every treatment and score as the file has it
+                    divergence = treatments_differ(
+                        learner, {int(p["id"]): p for p in data["policies"]},
+                        lambda seq: answers[seq]["query_id"] if seq < len(answers)
+                        else data["queries"][-1]["id"])
         if divergence is not None:
             raise Invalid(in_words(divergence, data.get("numerics"),
                                    portable=config.numerics == "portable"))
