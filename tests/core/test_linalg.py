@@ -63,15 +63,29 @@ def _sequential(a, b):
     return out
 
 
-@pytest.mark.parametrize("m, depth, n", [(1, 1, 1), (7, 5, 9), (9, 17, 3), (13, 3, 1)])
+@pytest.mark.parametrize("m, depth, n", [(1, 1, 1), (7, 5, 9), (9, 17, 3), (13, 3, 1),
+                                         (4, 9, 8), (6, 10, 11), (5, 41, 41), (1, 22, 41)])
 def test_matmul_sums_in_increasing_k_bit_for_bit(m, depth, n):
     a, b = _random((m, depth), 1) * 1e3, _random((depth, n), 2)  # roundings that show
     ref = _sequential(a, b)
     _same_bits(linalg.matmul(a, b), ref)
     _same_bits(linalg.matmul(a, b[:, 0]), ref[:, 0])  # matrix · vector
     _same_bits(linalg.matmul(a[0], b), ref[0])  # vector · matrix
-    assert linalg.matmul(a[0], b[:, 0]) == ref[0, 0]  # vector · vector: a float
+    for i in range(m):  # vector · vector: a float
+        dot = linalg.matmul(a[i], b[:, -1])
+        assert type(dot) is float
+        _same_bits(dot, ref[i, -1])
     _same_bits(linalg.rowdots(a, a), [_sequential(row[None], row[:, None])[0, 0] for row in a])
+    _same_bits(linalg.gram(a), _sequential(a, a.T))
+
+
+def test_each_sum_starts_from_its_first_product():
+    """A sum of −0s is −0 (from 0 it would be +0), in every product's path."""
+    neg, pos = np.full((5, 9), -0.0), np.ones((9, 6))
+    for got in (linalg.matmul(neg, pos), linalg.matmul(neg, pos[:, 0]),
+                linalg.matmul(neg[0], pos), [linalg.matmul(neg[0], pos[:, 0])],
+                linalg.rowdots(neg, np.ones((5, 9)))):
+        assert np.signbit(got).all()
 
 
 @pytest.mark.parametrize("m, depth, n", [(4400, 41, None), (700, 490, None), (100, 490, 100),
@@ -146,6 +160,8 @@ def test_the_compiled_kernels_fuse_no_multiply_add_and_take_vectors():
     a, b, out = np.ones((4, 5)), np.ones((5, 9)), np.empty(9)
     asms = {"four rows": _fresh_asm(linalg._four_rows, a, b, 0, out, out, out, out),
             "matvec": _fresh_asm(linalg._matvec, a, b[:, 0], np.empty(4)),
+            "one row": _fresh_asm(linalg._one_row, a[0], b, 0, out),
+            "vdot": _fresh_asm(linalg._vdot, out, out),
             "rowdots": _fresh_asm(linalg._rowdots, a, a, np.empty(4)),
             "cholesky": _fresh_asm(linalg._cholesky_upper, np.eye(5), np.zeros((5, 5))),
             "forward": _fresh_asm(linalg._forward_by_columns, np.eye(5), b),
@@ -153,7 +169,7 @@ def test_the_compiled_kernels_fuse_no_multiply_add_and_take_vectors():
             "dot": _fresh_asm(linalg._dot, out, out)}
     for name, asm in asms.items():
         assert not re.search(r"\bv?f(n)?m(add|sub)", asm), name  # one rounding, not two
-    for name in ("four rows", "cholesky", "axpy"):
+    for name in ("four rows", "one row", "cholesky", "axpy"):
         assert re.search(r"\bv?mulpd\b", asms[name]), name  # packed: in vectors
 
 

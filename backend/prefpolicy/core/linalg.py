@@ -169,9 +169,9 @@ def _matmul_rows(a, b, out, upper):
 
     Four rows of out at a time, each pass over a row of b updating all four; with
     ``upper`` only the columns from each group's first row on (the upper triangle and a
-    few entries below it).
+    few entries below it).  Every element of out is written.
     """
-    m, depth = a.shape
+    m = a.shape[0]
     i = 0
     while i + 4 <= m:
         start = i if upper else 0
@@ -180,14 +180,7 @@ def _matmul_rows(a, b, out, upper):
         i += 4
     for i in range(i, m):
         start = i if upper else 0
-        row = out[i, start:]
-        for j in range(row.shape[0]):
-            row[j] = a[i, 0] * b[0, start + j]
-        for k in range(1, depth):
-            aik = a[i, k]
-            bk = b[k, start:]
-            for j in range(row.shape[0]):
-                row[j] += aik * bk[j]
+        _one_row(a[i], b, start, out[i, start:])
 
 
 @_jit
@@ -195,9 +188,13 @@ def _four_rows(a, b, start, o0, o1, o2, o3):
     """Rows o0…o3 = a[0…3]·b[:, start:], each sum in increasing k.
 
     The rows are views indexed from 0, which the compiler takes in vectors (an index
-    from ``start`` would need numba's check for negative indices in the loop).
+    from ``start`` would need numba's check for negative indices in the loop).  Each
+    pass over the rows adds four products to every element, one after the other
+    (((o + a_k·b_k) + a_k+1·b_k+1) + …), the same roundings in the same order as four
+    passes, with a quarter of the loads and stores.
     """
     n = o0.shape[0]
+    depth = a.shape[1]
     b0 = b[0, start:]
     for j in range(n):
         b0j = b0[j]
@@ -205,7 +202,22 @@ def _four_rows(a, b, start, o0, o1, o2, o3):
         o1[j] = a[1, 0] * b0j
         o2[j] = a[2, 0] * b0j
         o3[j] = a[3, 0] * b0j
-    for k in range(1, a.shape[1]):
+    k = 1
+    while k + 4 <= depth:
+        p0, p1, p2, p3 = a[0, k], a[1, k], a[2, k], a[3, k]
+        q0, q1, q2, q3 = a[0, k + 1], a[1, k + 1], a[2, k + 1], a[3, k + 1]
+        r0, r1, r2, r3 = a[0, k + 2], a[1, k + 2], a[2, k + 2], a[3, k + 2]
+        s0, s1, s2, s3 = a[0, k + 3], a[1, k + 3], a[2, k + 3], a[3, k + 3]
+        bp, bq = b[k, start:], b[k + 1, start:]
+        br, bs = b[k + 2, start:], b[k + 3, start:]
+        for j in range(n):
+            x, y, z, w = bp[j], bq[j], br[j], bs[j]
+            o0[j] = (((o0[j] + p0 * x) + q0 * y) + r0 * z) + s0 * w
+            o1[j] = (((o1[j] + p1 * x) + q1 * y) + r1 * z) + s1 * w
+            o2[j] = (((o2[j] + p2 * x) + q2 * y) + r2 * z) + s2 * w
+            o3[j] = (((o3[j] + p3 * x) + q3 * y) + r3 * z) + s3 * w
+        k += 4
+    for k in range(k, depth):
         a0, a1, a2, a3 = a[0, k], a[1, k], a[2, k], a[3, k]
         bk = b[k, start:]
         for j in range(n):
@@ -214,6 +226,31 @@ def _four_rows(a, b, start, o0, o1, o2, o3):
             o1[j] += a1 * bkj
             o2[j] += a2 * bkj
             o3[j] += a3 * bkj
+
+
+@_jit
+def _one_row(x, b, start, o):
+    """o = x·b[:, start:] (x of K ≥ 1 values), each sum in increasing k; four products
+    added to every element a pass, as :func:`_four_rows`."""
+    n = o.shape[0]
+    depth = x.shape[0]
+    b0 = b[0, start:]
+    x0 = x[0]
+    for j in range(n):
+        o[j] = x0 * b0[j]
+    k = 1
+    while k + 4 <= depth:
+        p, q, r, s = x[k], x[k + 1], x[k + 2], x[k + 3]
+        bp, bq = b[k, start:], b[k + 1, start:]
+        br, bs = b[k + 2, start:], b[k + 3, start:]
+        for j in range(n):
+            o[j] = (((o[j] + p * bp[j]) + q * bq[j]) + r * br[j]) + s * bs[j]
+        k += 4
+    for k in range(k, depth):
+        xk = x[k]
+        bk = b[k, start:]
+        for j in range(n):
+            o[j] += xk * bk[j]
 
 
 @_jit
@@ -236,6 +273,15 @@ def _matvec(a, x, out):
         for k in range(1, depth):
             s += a[i, k] * x[k]
         out[i] = s
+
+
+@_jit
+def _vdot(x, y):
+    """Σ x[k]·y[k] in increasing k from the first product on (K ≥ 1), a float."""
+    s = x[0] * y[0]
+    for k in range(1, x.shape[0]):
+        s += x[k] * y[k]
+    return s
 
 
 @_jit
@@ -287,25 +333,30 @@ def matmul(a, b):
     """
     a = np.ascontiguousarray(a, dtype=float)
     b = np.ascontiguousarray(b, dtype=float)
-    if a.ndim not in (1, 2) or b.ndim not in (1, 2):
+    ndim_a, ndim_b = a.ndim, b.ndim
+    if not (0 < ndim_a < 3 and 0 < ndim_b < 3):
         raise ValueError("matmul takes 1-D and 2-D operands only")
-    depth_a = a.shape[-1]
-    depth_b = b.shape[0]
-    if depth_a != depth_b:
-        raise ValueError(f"matmul: the operands' inner dimensions differ ({depth_a} and "
-                         f"{depth_b}): shapes {a.shape} and {b.shape}")
-    if a.ndim == 1 and b.ndim == 1:
-        return float(rowdots(a[None, :], b[None, :])[0])
-    if b.ndim == 1:
-        out = np.zeros(a.shape[0])
-        if depth_a:
-            _matvec(a, b, out)
+    depth = a.shape[-1]
+    if depth != b.shape[0]:
+        raise ValueError(f"matmul: the operands' inner dimensions differ ({depth} and "
+                         f"{b.shape[0]}): shapes {a.shape} and {b.shape}")
+    if ndim_b == 1:
+        if ndim_a == 1:
+            return _vdot(a, b) if depth else 0.0
+        if not depth:
+            return np.zeros(a.shape[0])
+        out = np.empty(a.shape[0])
+        _matvec(a, b, out)
         return out
-    rows = a[None, :] if a.ndim == 1 else a
-    out = np.zeros((rows.shape[0], b.shape[1]))
-    if depth_a:
-        _matmul_rows(rows, b, out, False)
-    return out[0] if a.ndim == 1 else out
+    if not depth:
+        return np.zeros(b.shape[1] if ndim_a == 1 else (a.shape[0], b.shape[1]))
+    if ndim_a == 1:
+        out = np.empty(b.shape[1])
+        _one_row(a, b, 0, out)
+        return out
+    out = np.empty((a.shape[0], b.shape[1]))
+    _matmul_rows(a, b, out, False)
+    return out
 
 
 def gram(a):
@@ -322,10 +373,11 @@ def gram(a):
         A new m×m array, equal to ``matmul(a, a.T)`` bit for bit.
     """
     a = _matrix(a)
-    out = np.zeros((a.shape[0], a.shape[0]))
-    if a.shape[1]:
-        _matmul_rows(a, np.ascontiguousarray(a.T), out, True)
-        _mirror_upper(out)
+    if not a.shape[1]:
+        return np.zeros((a.shape[0], a.shape[0]))
+    out = np.empty((a.shape[0], a.shape[0]))  # the upper triangle written, then mirrored
+    _matmul_rows(a, np.ascontiguousarray(a.T), out, True)
+    _mirror_upper(out)
     return out
 
 
@@ -345,9 +397,10 @@ def rowdots(a, b):
     a, b = _matrix(a), _matrix(b, "b")
     if a.shape != b.shape:
         raise ValueError(f"rowdots: shapes {a.shape} and {b.shape} differ")
-    out = np.zeros(a.shape[0])
-    if a.shape[1]:
-        _rowdots(a, b, out)
+    if not a.shape[1]:
+        return np.zeros(a.shape[0])
+    out = np.empty(a.shape[0])
+    _rowdots(a, b, out)
     return out
 
 
