@@ -769,11 +769,46 @@ def _rotate_rows(x, y, c, s):
 
 
 @_jit
+def _four_rotations(y, x0, x1, x2, x3, c0, s0, c1, s1, c2, s2, c3, s3):
+    """The rotations (x0, y), (x1, x0), (x2, x1), (x3, x2) by (c0, s0) … (c3, s3), in
+    that order, of rows each :func:`_rotate_rows` would give, in one pass: the row the
+    next rotation takes is carried from one to the next in a register."""
+    for k in range(y.shape[0]):
+        h = y[k]
+        x = x0[k]
+        y[k] = s0 * x + c0 * h
+        h = c0 * x - s0 * h
+        x = x1[k]
+        x0[k] = s1 * x + c1 * h
+        h = c1 * x - s1 * h
+        x = x2[k]
+        x1[k] = s2 * x + c2 * h
+        h = c2 * x - s2 * h
+        x = x3[k]
+        x2[k] = s3 * x + c3 * h
+        x3[k] = c3 * x - s3 * h
+
+
+@_jit
+def _rotate_sweep(w, l, m, cs, ss):  # noqa: E741
+    """The rotations of rows (i, i + 1) of w by (cs[i], ss[i]) for i = m − 1, m − 2, …, l,
+    in that order, four at a pass (each element's operations those of one at a time)."""
+    i = m - 1
+    while i - 3 >= l:
+        _four_rotations(w[i + 1], w[i], w[i - 1], w[i - 2], w[i - 3], cs[i], ss[i],
+                        cs[i - 1], ss[i - 1], cs[i - 2], ss[i - 2], cs[i - 3], ss[i - 3])
+        i -= 4
+    for i in range(i, l - 1, -1):
+        _rotate_rows(w[i], w[i + 1], cs[i], ss[i])
+
+
+@_jit
 def _tridiagonal_ql(w, d, e):
     """Eigenvalues and vectors of the tridiagonal (d, e[1:]) by the implicit QL method
     with Wilkinson's shift (EISPACK's tql2, as JAMA writes it), the rotations applied to
     the rows of w.  Returns False if an eigenvalue took more than 30·n iterations."""
     n = d.shape[0]
+    cs, ss = np.empty(n), np.empty(n)
     for i in range(1, n):
         e[i - 1] = e[i]
     e[n - 1] = 0.0
@@ -817,7 +852,8 @@ def _tridiagonal_ql(w, d, e):
                 c = p / r
                 p = c * d[i] - s * g
                 d[i + 1] = h + s * (c * g + s * d[i])
-                _rotate_rows(w[i], w[i + 1], c, s)
+                cs[i], ss[i] = c, s
+            _rotate_sweep(w, l, m, cs, ss)
             p = -s * s2 * c3 * el1 * e[l] / dl1
             e[l] = s * p
             d[l] = c * p
@@ -842,6 +878,32 @@ def _finite(a):
     if not np.isfinite(a).all():
         raise ValueError("array must not contain infs or NaNs")
     return a
+
+
+@_jit
+def _lower_finite(a):
+    """Whether every entry of a's lower triangle (its diagonal with it) is finite."""
+    for i in range(a.shape[0]):
+        for j in range(i + 1):
+            if not math.isfinite(a[i, j]):
+                return False
+    return True
+
+
+@_jit
+def _signed_columns(rows, order, v):
+    """v[:, c] = rows[order[c]] times ±1, the sign that makes its first largest-|.|
+    entry positive (as :func:`_by_sign`: the first largest, compared strictly)."""
+    n = rows.shape[1]
+    for c in range(order.shape[0]):
+        row = rows[order[c]]
+        best, at = abs(row[0]), 0
+        for k in range(1, n):
+            if abs(row[k]) > best:
+                best, at = abs(row[k]), k
+        sign = -1.0 if row[at] < 0.0 else 1.0
+        for k in range(n):
+            v[k, c] = row[k] * sign
 
 
 def eigh(a):
@@ -872,16 +934,19 @@ def eigh(a):
     """
     a = _square(a)
     n = a.shape[0]
-    _finite(a[np.tril_indices(n)])
+    if not n:
+        return np.empty(0), np.empty((0, 0))
+    if not _lower_finite(a):
+        raise ValueError("array must not contain infs or NaNs")
     w = np.array(a.T, order="C")  # a copy, a's lower triangle in its upper one
     d, e = np.empty(n), np.empty(n)
-    if n:
-        _tridiagonalise(w, d, e)
-        if not _tridiagonal_ql(w, d, e):
-            raise np.linalg.LinAlgError("Eigenvalues did not converge")
+    _tridiagonalise(w, d, e)
+    if not _tridiagonal_ql(w, d, e):
+        raise np.linalg.LinAlgError("Eigenvalues did not converge")
     order = np.argsort(d, kind="stable")
-    rows, _ = _by_sign(w[order])
-    return d[order], np.ascontiguousarray(rows.T)
+    v = np.empty((n, n))
+    _signed_columns(w, order, v)
+    return d[order], v
 
 
 # ------------------------------------------------------------------ singular values
