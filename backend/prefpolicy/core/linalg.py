@@ -12,8 +12,9 @@ one bit.
     ``a @ b`` for 1-D and 2-D operands.  Each element is a[i, 0]·b[0, j] + a[i, 1]·b[1, j]
     + … summed in increasing k, one rounding per product and per sum.  The loops run
     i-k-j (a row of b times a[i, k] added to a row of the result, taken in vectors across
-    j, four rows of the result at a time); a matrix times a vector takes four rows' sums
-    side by side.
+    j, four rows of the result at a time, four k a pass: (((o + a_k·b_k) + a_k+1·b_k+1) +
+    …), the same roundings as one k a pass); a matrix times a vector takes four rows' sums
+    side by side; two vectors a compiled sum that returns a float.
 ``gram(a)``
     ``a @ a.T``: the upper triangle in matmul's order, mirrored, so the result is
     exactly symmetric and equal to ``matmul(a, a.T)``.
@@ -35,7 +36,10 @@ one bit.
     would be as accurate and simpler, but costs O(n³) a sweep over 6 to 10 sweeps: the
     one-sided Jacobi of ``svd`` below, the same work, takes 10× eigh's time at n = 490.
     Eigenvalues ascending (a stable sort); each eigenvector's first largest-|.| entry
-    positive.
+    positive.  A QL sweep's rotations are stored and applied after it, four at a pass
+    over the rows (each element's operations in the same order as one at a time).  At
+    n = 41 about half the time is tql2's scalar recurrence (a square root and a division
+    a rotation, each waiting on the last: ~2000 rotations), which no vector width speeds.
 ``svd(a)``
     One-sided Jacobi (Hestenes) on the rows of aᵀ (m ≥ n) or of a (m < n), scaled first
     by a power of 2: pairs of rows rotated (Rutishauser's rotation, cyclically by rows)
@@ -80,6 +84,27 @@ the zero singular values of rank-deficient matrices (100×41 rank 5, 700×490 ra
 at most 6.5e-16·s[0] (LAPACK's 8.9e-16), so that ``s > max(m, n)·ε·s[0]`` gives
 LAPACK's rank.  Cholesky, solve and the products are within n·ε·(condition) of
 LAPACK's, as any of their orders is.
+
+Small operands, µs: the median of 7 to 31 repeats of 1 to 500 calls, the previous
+version (before the four-k passes, the vector dot and the compiled eigh ends; the same
+bits), this one and numpy (OpenBLAS, 1 thread) timed in turn in one process, on the
+2-core development machine under a load of 2 to 4 (±15%):
+
+===========================  ========  =====  =====
+operation                    previous  now    numpy
+===========================  ========  =====  =====
+eigh 41                      228       199    132
+eigh 100                     1312      1263   749
+eigh 490                     73300     60700  24300
+matmul 44×41 · 41×41         11.7      5.8    5.1
+matmul 44×41 · (41×41)ᵀ      12.4      8.1    5.3
+matmul 41×41 · 41×41         11.0      5.3    4.5
+matmul 41×22 · 22×41         7.1       4.3    3.2
+matmul 41×41 · 41            1.34      1.29   0.99
+matmul 41 · 41               1.71      0.68   0.72
+matmul 22 · 22×41            1.59      1.05   0.87
+rowdots 44×41                1.46      1.49   2.04
+===========================  ========  =====  =====
 
 Speed, ms (the median of 5 to 21 runs on the 2-core development machine under a load of
 about 5, so ±30%; the portable functions compiled for its AVX-512; numpy and scipy on
