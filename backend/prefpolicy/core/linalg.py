@@ -12,8 +12,9 @@ one bit.
     ``a @ b`` for 1-D and 2-D operands.  Each element is a[i, 0]·b[0, j] + a[i, 1]·b[1, j]
     + … summed in increasing k, one rounding per product and per sum.  The loops run
     i-k-j (a row of b times a[i, k] added to a row of the result, taken in vectors across
-    j, four rows of the result at a time); a matrix times a vector takes four rows' sums
-    side by side.
+    j, four rows of the result at a time, four k a pass: (((o + a_k·b_k) + a_k+1·b_k+1) +
+    …), the same roundings as one k a pass); a matrix times a vector takes four rows' sums
+    side by side; two vectors a compiled sum that returns a float.
 ``gram(a)``
     ``a @ a.T``: the upper triangle in matmul's order, mirrored, so the result is
     exactly symmetric and equal to ``matmul(a, a.T)``.
@@ -35,7 +36,10 @@ one bit.
     would be as accurate and simpler, but costs O(n³) a sweep over 6 to 10 sweeps: the
     one-sided Jacobi of ``svd`` below, the same work, takes 10× eigh's time at n = 490.
     Eigenvalues ascending (a stable sort); each eigenvector's first largest-|.| entry
-    positive.
+    positive.  A QL sweep's rotations are stored and applied after it, four at a pass
+    over the rows (each element's operations in the same order as one at a time).  At
+    n = 41 about half the time is tql2's scalar recurrence (a square root and a division
+    a rotation, each waiting on the last: ~2000 rotations), which no vector width speeds.
 ``svd(a)``
     One-sided Jacobi (Hestenes) on the rows of aᵀ (m ≥ n) or of a (m < n), scaled first
     by a power of 2: pairs of rows rotated (Rutishauser's rotation, cyclically by rows)
@@ -80,6 +84,27 @@ the zero singular values of rank-deficient matrices (100×41 rank 5, 700×490 ra
 at most 6.5e-16·s[0] (LAPACK's 8.9e-16), so that ``s > max(m, n)·ε·s[0]`` gives
 LAPACK's rank.  Cholesky, solve and the products are within n·ε·(condition) of
 LAPACK's, as any of their orders is.
+
+Small operands, µs: the median of 7 to 31 repeats of 1 to 500 calls, the previous
+version (before the four-k passes, the vector dot and the compiled eigh ends; the same
+bits), this one and numpy (OpenBLAS, 1 thread) timed in turn in one process, on the
+2-core development machine under a load of 2 to 4 (±15%):
+
+===========================  ========  =====  =====
+operation                    previous  now    numpy
+===========================  ========  =====  =====
+eigh 41                      228       199    132
+eigh 100                     1312      1263   749
+eigh 490                     73300     60700  24300
+matmul 44×41 · 41×41         11.7      5.8    5.1
+matmul 44×41 · (41×41)ᵀ      12.4      8.1    5.3
+matmul 41×41 · 41×41         11.0      5.3    4.5
+matmul 41×22 · 22×41         7.1       4.3    3.2
+matmul 41×41 · 41            1.34      1.29   0.99
+matmul 41 · 41               1.71      0.68   0.72
+matmul 22 · 22×41            1.59      1.05   0.87
+rowdots 44×41                1.46      1.49   2.04
+===========================  ========  =====  =====
 
 Speed, ms (the median of 5 to 21 runs on the 2-core development machine under a load of
 about 5, so ±30%; the portable functions compiled for its AVX-512; numpy and scipy on
@@ -169,9 +194,9 @@ def _matmul_rows(a, b, out, upper):
 
     Four rows of out at a time, each pass over a row of b updating all four; with
     ``upper`` only the columns from each group's first row on (the upper triangle and a
-    few entries below it).
+    few entries below it).  Every element of out is written.
     """
-    m, depth = a.shape
+    m = a.shape[0]
     i = 0
     while i + 4 <= m:
         start = i if upper else 0
@@ -180,14 +205,7 @@ def _matmul_rows(a, b, out, upper):
         i += 4
     for i in range(i, m):
         start = i if upper else 0
-        row = out[i, start:]
-        for j in range(row.shape[0]):
-            row[j] = a[i, 0] * b[0, start + j]
-        for k in range(1, depth):
-            aik = a[i, k]
-            bk = b[k, start:]
-            for j in range(row.shape[0]):
-                row[j] += aik * bk[j]
+        _one_row(a[i], b, start, out[i, start:])
 
 
 @_jit
@@ -195,9 +213,13 @@ def _four_rows(a, b, start, o0, o1, o2, o3):
     """Rows o0…o3 = a[0…3]·b[:, start:], each sum in increasing k.
 
     The rows are views indexed from 0, which the compiler takes in vectors (an index
-    from ``start`` would need numba's check for negative indices in the loop).
+    from ``start`` would need numba's check for negative indices in the loop).  Each
+    pass over the rows adds four products to every element, one after the other
+    (((o + a_k·b_k) + a_k+1·b_k+1) + …), the same roundings in the same order as four
+    passes, with a quarter of the loads and stores.
     """
     n = o0.shape[0]
+    depth = a.shape[1]
     b0 = b[0, start:]
     for j in range(n):
         b0j = b0[j]
@@ -205,7 +227,22 @@ def _four_rows(a, b, start, o0, o1, o2, o3):
         o1[j] = a[1, 0] * b0j
         o2[j] = a[2, 0] * b0j
         o3[j] = a[3, 0] * b0j
-    for k in range(1, a.shape[1]):
+    k = 1
+    while k + 4 <= depth:
+        p0, p1, p2, p3 = a[0, k], a[1, k], a[2, k], a[3, k]
+        q0, q1, q2, q3 = a[0, k + 1], a[1, k + 1], a[2, k + 1], a[3, k + 1]
+        r0, r1, r2, r3 = a[0, k + 2], a[1, k + 2], a[2, k + 2], a[3, k + 2]
+        s0, s1, s2, s3 = a[0, k + 3], a[1, k + 3], a[2, k + 3], a[3, k + 3]
+        bp, bq = b[k, start:], b[k + 1, start:]
+        br, bs = b[k + 2, start:], b[k + 3, start:]
+        for j in range(n):
+            x, y, z, w = bp[j], bq[j], br[j], bs[j]
+            o0[j] = (((o0[j] + p0 * x) + q0 * y) + r0 * z) + s0 * w
+            o1[j] = (((o1[j] + p1 * x) + q1 * y) + r1 * z) + s1 * w
+            o2[j] = (((o2[j] + p2 * x) + q2 * y) + r2 * z) + s2 * w
+            o3[j] = (((o3[j] + p3 * x) + q3 * y) + r3 * z) + s3 * w
+        k += 4
+    for k in range(k, depth):
         a0, a1, a2, a3 = a[0, k], a[1, k], a[2, k], a[3, k]
         bk = b[k, start:]
         for j in range(n):
@@ -214,6 +251,31 @@ def _four_rows(a, b, start, o0, o1, o2, o3):
             o1[j] += a1 * bkj
             o2[j] += a2 * bkj
             o3[j] += a3 * bkj
+
+
+@_jit
+def _one_row(x, b, start, o):
+    """o = x·b[:, start:] (x of K ≥ 1 values), each sum in increasing k; four products
+    added to every element a pass, as :func:`_four_rows`."""
+    n = o.shape[0]
+    depth = x.shape[0]
+    b0 = b[0, start:]
+    x0 = x[0]
+    for j in range(n):
+        o[j] = x0 * b0[j]
+    k = 1
+    while k + 4 <= depth:
+        p, q, r, s = x[k], x[k + 1], x[k + 2], x[k + 3]
+        bp, bq = b[k, start:], b[k + 1, start:]
+        br, bs = b[k + 2, start:], b[k + 3, start:]
+        for j in range(n):
+            o[j] = (((o[j] + p * bp[j]) + q * bq[j]) + r * br[j]) + s * bs[j]
+        k += 4
+    for k in range(k, depth):
+        xk = x[k]
+        bk = b[k, start:]
+        for j in range(n):
+            o[j] += xk * bk[j]
 
 
 @_jit
@@ -236,6 +298,15 @@ def _matvec(a, x, out):
         for k in range(1, depth):
             s += a[i, k] * x[k]
         out[i] = s
+
+
+@_jit
+def _vdot(x, y):
+    """Σ x[k]·y[k] in increasing k from the first product on (K ≥ 1), a float."""
+    s = x[0] * y[0]
+    for k in range(1, x.shape[0]):
+        s += x[k] * y[k]
+    return s
 
 
 @_jit
@@ -287,25 +358,30 @@ def matmul(a, b):
     """
     a = np.ascontiguousarray(a, dtype=float)
     b = np.ascontiguousarray(b, dtype=float)
-    if a.ndim not in (1, 2) or b.ndim not in (1, 2):
+    ndim_a, ndim_b = a.ndim, b.ndim
+    if not (0 < ndim_a < 3 and 0 < ndim_b < 3):
         raise ValueError("matmul takes 1-D and 2-D operands only")
-    depth_a = a.shape[-1]
-    depth_b = b.shape[0]
-    if depth_a != depth_b:
-        raise ValueError(f"matmul: the operands' inner dimensions differ ({depth_a} and "
-                         f"{depth_b}): shapes {a.shape} and {b.shape}")
-    if a.ndim == 1 and b.ndim == 1:
-        return float(rowdots(a[None, :], b[None, :])[0])
-    if b.ndim == 1:
-        out = np.zeros(a.shape[0])
-        if depth_a:
-            _matvec(a, b, out)
+    depth = a.shape[-1]
+    if depth != b.shape[0]:
+        raise ValueError(f"matmul: the operands' inner dimensions differ ({depth} and "
+                         f"{b.shape[0]}): shapes {a.shape} and {b.shape}")
+    if ndim_b == 1:
+        if ndim_a == 1:
+            return _vdot(a, b) if depth else 0.0
+        if not depth:
+            return np.zeros(a.shape[0])
+        out = np.empty(a.shape[0])
+        _matvec(a, b, out)
         return out
-    rows = a[None, :] if a.ndim == 1 else a
-    out = np.zeros((rows.shape[0], b.shape[1]))
-    if depth_a:
-        _matmul_rows(rows, b, out, False)
-    return out[0] if a.ndim == 1 else out
+    if not depth:
+        return np.zeros(b.shape[1] if ndim_a == 1 else (a.shape[0], b.shape[1]))
+    if ndim_a == 1:
+        out = np.empty(b.shape[1])
+        _one_row(a, b, 0, out)
+        return out
+    out = np.empty((a.shape[0], b.shape[1]))
+    _matmul_rows(a, b, out, False)
+    return out
 
 
 def gram(a):
@@ -322,10 +398,11 @@ def gram(a):
         A new m×m array, equal to ``matmul(a, a.T)`` bit for bit.
     """
     a = _matrix(a)
-    out = np.zeros((a.shape[0], a.shape[0]))
-    if a.shape[1]:
-        _matmul_rows(a, np.ascontiguousarray(a.T), out, True)
-        _mirror_upper(out)
+    if not a.shape[1]:
+        return np.zeros((a.shape[0], a.shape[0]))
+    out = np.empty((a.shape[0], a.shape[0]))  # the upper triangle written, then mirrored
+    _matmul_rows(a, np.ascontiguousarray(a.T), out, True)
+    _mirror_upper(out)
     return out
 
 
@@ -345,9 +422,10 @@ def rowdots(a, b):
     a, b = _matrix(a), _matrix(b, "b")
     if a.shape != b.shape:
         raise ValueError(f"rowdots: shapes {a.shape} and {b.shape} differ")
-    out = np.zeros(a.shape[0])
-    if a.shape[1]:
-        _rowdots(a, b, out)
+    if not a.shape[1]:
+        return np.zeros(a.shape[0])
+    out = np.empty(a.shape[0])
+    _rowdots(a, b, out)
     return out
 
 
@@ -716,11 +794,46 @@ def _rotate_rows(x, y, c, s):
 
 
 @_jit
+def _four_rotations(y, x0, x1, x2, x3, c0, s0, c1, s1, c2, s2, c3, s3):
+    """The rotations (x0, y), (x1, x0), (x2, x1), (x3, x2) by (c0, s0) … (c3, s3), in
+    that order, of rows each :func:`_rotate_rows` would give, in one pass: the row the
+    next rotation takes is carried from one to the next in a register."""
+    for k in range(y.shape[0]):
+        h = y[k]
+        x = x0[k]
+        y[k] = s0 * x + c0 * h
+        h = c0 * x - s0 * h
+        x = x1[k]
+        x0[k] = s1 * x + c1 * h
+        h = c1 * x - s1 * h
+        x = x2[k]
+        x1[k] = s2 * x + c2 * h
+        h = c2 * x - s2 * h
+        x = x3[k]
+        x2[k] = s3 * x + c3 * h
+        x3[k] = c3 * x - s3 * h
+
+
+@_jit
+def _rotate_sweep(w, l, m, cs, ss):  # noqa: E741
+    """The rotations of rows (i, i + 1) of w by (cs[i], ss[i]) for i = m − 1, m − 2, …, l,
+    in that order, four at a pass (each element's operations those of one at a time)."""
+    i = m - 1
+    while i - 3 >= l:
+        _four_rotations(w[i + 1], w[i], w[i - 1], w[i - 2], w[i - 3], cs[i], ss[i],
+                        cs[i - 1], ss[i - 1], cs[i - 2], ss[i - 2], cs[i - 3], ss[i - 3])
+        i -= 4
+    for i in range(i, l - 1, -1):
+        _rotate_rows(w[i], w[i + 1], cs[i], ss[i])
+
+
+@_jit
 def _tridiagonal_ql(w, d, e):
     """Eigenvalues and vectors of the tridiagonal (d, e[1:]) by the implicit QL method
     with Wilkinson's shift (EISPACK's tql2, as JAMA writes it), the rotations applied to
     the rows of w.  Returns False if an eigenvalue took more than 30·n iterations."""
     n = d.shape[0]
+    cs, ss = np.empty(n), np.empty(n)
     for i in range(1, n):
         e[i - 1] = e[i]
     e[n - 1] = 0.0
@@ -764,7 +877,8 @@ def _tridiagonal_ql(w, d, e):
                 c = p / r
                 p = c * d[i] - s * g
                 d[i + 1] = h + s * (c * g + s * d[i])
-                _rotate_rows(w[i], w[i + 1], c, s)
+                cs[i], ss[i] = c, s
+            _rotate_sweep(w, l, m, cs, ss)
             p = -s * s2 * c3 * el1 * e[l] / dl1
             e[l] = s * p
             d[l] = c * p
@@ -789,6 +903,32 @@ def _finite(a):
     if not np.isfinite(a).all():
         raise ValueError("array must not contain infs or NaNs")
     return a
+
+
+@_jit
+def _lower_finite(a):
+    """Whether every entry of a's lower triangle (its diagonal with it) is finite."""
+    for i in range(a.shape[0]):
+        for j in range(i + 1):
+            if not math.isfinite(a[i, j]):
+                return False
+    return True
+
+
+@_jit
+def _signed_columns(rows, order, v):
+    """v[:, c] = rows[order[c]] times ±1, the sign that makes its first largest-|.|
+    entry positive (as :func:`_by_sign`: the first largest, compared strictly)."""
+    n = rows.shape[1]
+    for c in range(order.shape[0]):
+        row = rows[order[c]]
+        best, at = abs(row[0]), 0
+        for k in range(1, n):
+            if abs(row[k]) > best:
+                best, at = abs(row[k]), k
+        sign = -1.0 if row[at] < 0.0 else 1.0
+        for k in range(n):
+            v[k, c] = row[k] * sign
 
 
 def eigh(a):
@@ -819,16 +959,19 @@ def eigh(a):
     """
     a = _square(a)
     n = a.shape[0]
-    _finite(a[np.tril_indices(n)])
+    if not n:
+        return np.empty(0), np.empty((0, 0))
+    if not _lower_finite(a):
+        raise ValueError("array must not contain infs or NaNs")
     w = np.array(a.T, order="C")  # a copy, a's lower triangle in its upper one
     d, e = np.empty(n), np.empty(n)
-    if n:
-        _tridiagonalise(w, d, e)
-        if not _tridiagonal_ql(w, d, e):
-            raise np.linalg.LinAlgError("Eigenvalues did not converge")
+    _tridiagonalise(w, d, e)
+    if not _tridiagonal_ql(w, d, e):
+        raise np.linalg.LinAlgError("Eigenvalues did not converge")
     order = np.argsort(d, kind="stable")
-    rows, _ = _by_sign(w[order])
-    return d[order], np.ascontiguousarray(rows.T)
+    v = np.empty((n, n))
+    _signed_columns(w, order, v)
+    return d[order], v
 
 
 # ------------------------------------------------------------------ singular values
