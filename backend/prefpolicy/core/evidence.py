@@ -154,20 +154,20 @@ def _draws(rng: np.random.Generator, mean: np.ndarray, cov: np.ndarray,
     Cholesky factor, else its eigendecomposition's), else the same draws of N(0, I)
     times the factor of ``numerics``' Cholesky (else of its eigendecomposition)."""
     if not numerics.portable:
-        method = "cholesky" if _positive_definite(cov, np.linalg.cholesky) else "eigh"
+        method = "cholesky" if _positive_definite(cov) else "eigh"
         return rng.multivariate_normal(mean, cov, size=DRAWS, method=method)
     z = rng.standard_normal((DRAWS, len(mean)))
-    if _positive_definite(cov, numerics.cholesky):
+    try:
         factor = numerics.cholesky(cov)
-    else:
+    except np.linalg.LinAlgError:
         w, vectors = numerics.eigh(cov)
         factor = vectors * np.sqrt(np.maximum(w, 0.0))
     return mean + numerics.matmul(z, factor.T)
 
 
-def _positive_definite(cov: np.ndarray, cholesky) -> bool:
+def _positive_definite(cov: np.ndarray) -> bool:
     try:
-        cholesky(cov)
+        np.linalg.cholesky(cov)
     except np.linalg.LinAlgError:
         return False
     return True
