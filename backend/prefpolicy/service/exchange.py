@@ -328,6 +328,12 @@ class Exchange:
         plan = self.check_import(data)
         config, meta, answers = plan.config, data["session"], data["answers"]
         exported = {p["id"]: p["params"] for p in data["policies"]}
+        # Every bit the file records must come out again, where bits do not depend on the
+        # machine (portable numerics) or the file comes from this kind of machine; a
+        # session that predates portable numerics, recorded elsewhere, must give the same
+        # policies, queries and answers, and keeps this server's last bits of J_t and of
+        # the treatments (they differ by rounding, docs/architecture.md).
+        every_bit = config.numerics == "portable" or data.get("numerics") == numerics()
         # The whole log is re-run before the database is touched, so that the
         # write lock is held only to store the result.
         with learner_errors():
@@ -347,7 +353,8 @@ class Exchange:
                                    expert=answer.get("expert"), note=answer.get("note"),
                                    created_at=_moment(answer["answered_at"]), meter=meter)
                 told[0]["query_id"] = answer["query_id"]  # the id the session gave it
-                check_after_answer(k, learner_now, answer)  # all the export records of it
+                if every_bit:
+                    check_after_answer(k, learner_now, answer)  # all the export records
                 steps.append(told)
                 if on_progress is not None:
                     on_progress(k + 1)
@@ -362,7 +369,7 @@ class Exchange:
                                        exported.get, learner=learner, on_answer=tell)
                 except Diverged as exc:
                     divergence = exc.divergence
-                if divergence is None:  # every treatment and score as the file has it
+                if divergence is None and every_bit:  # every treatment and score too
                     divergence = treatments_differ(
                         learner, {int(p["id"]): p for p in data["policies"]},
                         lambda seq: answers[seq]["query_id"] if seq < len(answers)
