@@ -3,14 +3,13 @@
 import contextlib
 import io
 import json
-import os
 import re
 import subprocess
 import sys
 
+import emulated
 import numba
 import numpy as np
-import prefpolicy
 import pytest
 import scipy.linalg
 from prefpolicy.core import linalg
@@ -401,29 +400,9 @@ print(json.dumps({"linalg": {name: digest(v) for name, v in results.items()},
                   "numpy": {name: digest(v) for name, v in numpys.items()}}))
 """
 
-# Other machines, emulated: numpy's loops for 256-bit vectors and for none, numba's code
-# for any x86-64 (128-bit vectors), OpenBLAS on one and two threads and with the kernels
-# of older processors.
-_MACHINES = {
-    "default": {},
-    "numpy AVX2": {"NPY_DISABLE_CPU_FEATURES": "X86_V4"},
-    "numpy baseline": {"NPY_DISABLE_CPU_FEATURES": "X86_V3"},
-    "numba generic": {"NUMBA_CPU_NAME": "generic"},
-    "OpenBLAS 1 thread": {"OPENBLAS_NUM_THREADS": "1"},
-    "OpenBLAS 2 threads": {"OPENBLAS_NUM_THREADS": "2"},
-    "OpenBLAS Prescott": {"OPENBLAS_CORETYPE": "Prescott"},
-    "OpenBLAS Sandybridge": {"OPENBLAS_CORETYPE": "Sandybridge"},
-}
-_VARIABLES = ("NPY_DISABLE_CPU_FEATURES", "NUMBA_CPU_NAME", "NUMBA_CPU_FEATURES",
-              "OPENBLAS_NUM_THREADS", "OPENBLAS_CORETYPE")
-
-
-def _hashes(extra, cache=None):
-    env = {key: value for key, value in os.environ.items() if key not in _VARIABLES}
-    env.update(extra, PYTHONPATH=os.path.dirname(os.path.dirname(prefpolicy.__file__)))
-    if cache is not None:
-        env["NUMBA_CACHE_DIR"] = str(cache)
-    return subprocess.Popen([sys.executable, "-c", _HASHES], env=env, text=True,
+def _hashes(extra, cache):
+    return subprocess.Popen([sys.executable, "-c", _HASHES], text=True,
+                            env=emulated.environment(extra, cache),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
 
 
@@ -431,8 +410,7 @@ def test_the_same_bits_on_emulated_machines(tmp_path):
     here = io.StringIO()
     with contextlib.redirect_stdout(here):  # compiled (or read) into this process's cache,
         exec(_HASHES, {})  # which the other processes then read; numba generic has its own
-    procs = {label: _hashes(extra, tmp_path if "NUMBA_CPU_NAME" in extra else None)
-             for label, extra in _MACHINES.items()}
+    procs = {label: _hashes(extra, tmp_path) for label, extra in emulated.MACHINES.items()}
     hashes = {}
     for label, proc in procs.items():
         out, err = proc.communicate(timeout=600)
@@ -442,5 +420,5 @@ def test_the_same_bits_on_emulated_machines(tmp_path):
     assert all(h["linalg"] == ours for h in hashes.values()), hashes
     # The test can fail: numpy's own results differ with OpenBLAS's kernels.
     numpys = {label: h["numpy"] for label, h in hashes.items()}
-    assert numpys["OpenBLAS Prescott"]["@"] != numpys["OpenBLAS Sandybridge"]["@"]
-    assert numpys["OpenBLAS Prescott"]["eigh"] != numpys["OpenBLAS Sandybridge"]["eigh"]
+    assert numpys["BLAS Prescott"]["@"] != numpys["BLAS Sandybridge"]["@"]
+    assert numpys["BLAS Prescott"]["eigh"] != numpys["BLAS Sandybridge"]["eigh"]

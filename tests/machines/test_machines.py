@@ -16,47 +16,24 @@ machine it was recorded on, and is not what this checks.  The subprocesses run a
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-import prefpolicy
+import emulated
 import pytest
 from numpy.lib.introspect import opt_func_info
 from record import comparable
 
 RECORD = Path(__file__).with_name("record.py")
-BACKEND = Path(prefpolicy.__file__).resolve().parents[1]
 AT_ONCE = 2
 TIMEOUT = 600
 
-# The variables that choose the code numpy, numba, OpenBLAS and the compiled rollout run
-# (those the machines below set, and OpenBLAS's other thread count): none is passed on
-# from the tests' own environment, so that "default" is this machine as it is.
-SET_HERE = ("NPY_DISABLE_CPU_FEATURES", "NPY_ENABLE_CPU_FEATURES", "NUMBA_CPU_NAME",
-            "NUMBA_CPU_FEATURES", "OPENBLAS_NUM_THREADS", "OPENBLAS_CORETYPE",
-            "OMP_NUM_THREADS", "PREFPOLICY_KERNEL_THREADS")
-
-# Other machines, emulated: numpy's float64 loops for 256-bit vectors (AVX2: not
-# AVX-512's) and for none beyond its baseline; numba's code for any x86-64 (its own
-# cache: numba compiles again); OpenBLAS on one thread and on two, and with the kernels
-# of an old (Prescott) and a mid-aged (Sandybridge) processor; the compiled rollout on
-# one thread (a one-core machine).  On this 2-core machine, 2 BLAS threads are the
-# default's.
-MACHINES = {
-    "default": {},
-    "numpy AVX2": {"NPY_DISABLE_CPU_FEATURES": "X86_V4"},
-    "numpy baseline": {"NPY_DISABLE_CPU_FEATURES": "X86_V3"},
-    "numba generic": {"NUMBA_CPU_NAME": "generic"},
-    "BLAS 1 thread": {"OPENBLAS_NUM_THREADS": "1"},
-    "BLAS 2 threads": {"OPENBLAS_NUM_THREADS": "2"},
-    "BLAS Prescott": {"OPENBLAS_CORETYPE": "Prescott"},
-    "BLAS Sandybridge": {"OPENBLAS_CORETYPE": "Sandybridge"},
-    "rollout 1 thread": {"PREFPOLICY_KERNEL_THREADS": "1"},
-}
+# The emulated machines (tests/emulated.py), and the compiled rollout on one thread (a
+# one-core machine).
+MACHINES = {**emulated.MACHINES, "rollout 1 thread": {"PREFPOLICY_KERNEL_THREADS": "1"}}
 # The machine the default's exports are replayed on: as unlike this one as the others
 # together.
 OTHER_MACHINE = {"NPY_DISABLE_CPU_FEATURES": "X86_V3", "OPENBLAS_CORETYPE": "Prescott",
@@ -68,16 +45,6 @@ def has_avx512_loops() -> bool:
     """Whether numpy runs its AVX-512 exp here (else "numpy AVX2" is the default's loops)."""
     loops = opt_func_info(func_name="^exp$", signature="^float64")["exp"]
     return next(iter(loops.values()))["current"] == "X86_V4"
-
-
-def environment(extra: dict, numba_cache: Path) -> dict:
-    """This process's environment with ``extra`` for what :data:`SET_HERE` names;
-    a machine with another numba target gets ``numba_cache``, a cache of its own."""
-    env = {key: value for key, value in os.environ.items() if key not in SET_HERE}
-    env.update(extra, PYTHONPATH=str(BACKEND))
-    if "NUMBA_CPU_NAME" in extra:
-        env["NUMBA_CACHE_DIR"] = str(numba_cache)
-    return env
 
 
 def run_all(commands: dict) -> dict:
@@ -96,7 +63,7 @@ def run_all(commands: dict) -> dict:
 def record_on(machines: dict, folder: Path, numba_cache: Path) -> dict:
     """``record.py`` on each machine, into ``folder/<machine>``: ``{machine: {kind: hash}}``."""
     done = run_all({name: ([sys.executable, str(RECORD), str(folder / name)],
-                           environment(extra, numba_cache))
+                           emulated.environment(extra, numba_cache))
                     for name, extra in machines.items()})
     hashes = {}
     for name, (process, seconds) in done.items():
@@ -199,8 +166,8 @@ def test_the_default_machines_exports_replay_bit_for_bit_on_another(default, num
     kinds = sorted(ours)
     done = subprocess.run([sys.executable, "-m", "prefpolicy.cli", "replay",
                            *(str(folder / f"{kind}.json") for kind in kinds), "--json"],
-                          env=environment(OTHER_MACHINE, numba_cache), capture_output=True,
-                          text=True, timeout=TIMEOUT)
+                          env=emulated.environment(OTHER_MACHINE, numba_cache),
+                          capture_output=True, text=True, timeout=TIMEOUT)
     assert done.returncode in (0, 1), done.stdout + done.stderr
     results = [json.loads(line) for line in done.stdout.splitlines()]
     assert [Path(r["file"]).stem for r in results] == kinds

@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, fields
+from typing import Self
 
 import numpy as np
 
@@ -214,7 +215,7 @@ class Simulator:
     # The arithmetic of the survival curve and of the policies' tanh (:mod:`~.numerics`).
     numerics: Numerics = PORTABLE
 
-    def using(self, numerics: Numerics) -> Simulator:
+    def using(self, numerics: Numerics) -> Self:
         """This simulator, computing with ``numerics`` from now on."""
         self.numerics = numerics
         return self

@@ -36,34 +36,11 @@ __all__ = ["NUMERICS", "Numerics", "NATIVE", "PORTABLE", "numerics", "warm"]
 NUMERICS = ("portable", "native")
 
 
-def _into(loop):
-    """``f(x, out=None)`` of a compiled loop over contiguous 1-D arrays ``loop(x, out)``."""
-
-    def apply(x, out=None):
-        a = np.asarray(x, dtype=np.float64)
-        given = out is not None
-        if not given:
-            out = np.empty(a.shape)
-        if not (out.flags.c_contiguous and out.dtype == np.float64 and out.shape == a.shape):
-            raise ValueError("out must be a contiguous float64 array of the input's shape")
-        loop(np.ascontiguousarray(a).reshape(-1), out.reshape(-1))
-        return out if given or a.ndim else out[()]  # a scalar for a scalar, as numpy's
-
-    apply.__name__ = loop.__name__.removesuffix("_array")
-    return apply
-
-
-def _portable_tanh(x, out=None):
-    """tanh of every element (:mod:`~prefpolicy.core.tanh`), into ``out`` if given."""
-    given = out is not None
-    if not given:
-        out = np.array(x, dtype=np.float64, order="C")
-    elif out is not x:
-        np.copyto(out, x)
-    if not (out.flags.c_contiguous and out.dtype == np.float64):
-        raise ValueError("out must be a contiguous float64 array")
+def _portable_tanh(x):
+    """tanh of every element (:mod:`~prefpolicy.core.tanh`), a new array of x's shape."""
+    out = np.array(x, dtype=np.float64, order="C")
     _tanh_in_place(out.reshape(-1))
-    return out if given or out.ndim else out[()]
+    return out
 
 
 def _native_logaddexp0(x):
@@ -74,8 +51,8 @@ def _native_logaddexp0(x):
 class Numerics:
     """The functions of one kind of numerics.
 
-    The elementwise ones take an array (and, but for ``logaddexp0``, an optional
-    contiguous ``out``) and give a new one or ``out``; ``scalar_exp`` and ``scalar_log``
+    The elementwise ones take an array and give a new one of its shape; ``scalar_exp`` and
+    ``scalar_log``
     take and give a float (the C library's ``math.exp`` and ``math.log`` natively); the
     linear algebra is numpy's (``a @ b``, ``np.linalg``'s) natively.
     """
@@ -171,10 +148,8 @@ NATIVE = Numerics("native", exp=np.exp, log=np.log, tanh=np.tanh, ndtr=special.n
                   norm=np.linalg.norm, eigh=np.linalg.eigh, svd=_thin_svd,
                   solve=np.linalg.solve, inv=np.linalg.inv, cholesky=np.linalg.cholesky,
                   cho_factor=_lapack_cho_factor, cho_solve=_lapack_cho_solve)
-PORTABLE = Numerics("portable", exp=_into(portable.exp_array), log=_into(portable.log_array),
-                    tanh=_portable_tanh, ndtr=_into(portable.ndtr_array),
-                    expit=_into(portable.expit_array),
-                    logaddexp0=_into(portable.logaddexp0_array),
+PORTABLE = Numerics("portable", exp=portable.exp, log=portable.log, tanh=_portable_tanh,
+                    ndtr=portable.ndtr, expit=portable.expit, logaddexp0=portable.logaddexp0,
                     scalar_exp=portable.exp_scalar, scalar_log=portable.log_scalar,
                     scalar_power=_portable_power,
                     matmul=linalg.matmul, rowdots=linalg.rowdots, norm=_portable_norm,

@@ -76,8 +76,7 @@ def verify(doc: Mapping, *, on_progress: Callable[[int], None] | None = None) ->
         if on_progress is not None:
             on_progress(k + 1)
 
-    def query_id(seq: int) -> int:
-        return answers[seq]["query_id"] if seq < len(answers) else queries[-1]["id"]
+    query_id = query_ids(answers, queries)
 
     try:
         found = rerun(config, seed, answers, [q["policies"] for q in queries],
@@ -93,6 +92,11 @@ def verify(doc: Mapping, *, on_progress: Callable[[int], None] | None = None) ->
     return {"identical": divergence is None, "answers": len(answers),
             "first_divergence": divergence, "recorded_on": doc.get("numerics"),
             "replayed_on": numerics(), "numerics": config.numerics}
+
+
+def query_ids(answers: Sequence[Mapping], queries: Sequence[Mapping]) -> Callable[[int], int]:
+    """The id of the query at each place of an export's log (the open one's, past it)."""
+    return lambda seq: answers[seq]["query_id"] if seq < len(answers) else queries[-1]["id"]
 
 
 def check_after_answer(k: int, learner: Learner, answer: Mapping) -> None:

@@ -37,7 +37,7 @@ from .records import (
     utility_seq,
     write_record,
 )
-from .audit import Diverged, check_after_answer, treatments_differ
+from .audit import Diverged, check_after_answer, query_ids, treatments_differ
 from .replay import in_words, numerics, rerun
 from .views import display_of, policy_view, session_view
 
@@ -372,8 +372,7 @@ class Exchange:
                 if divergence is None and every_bit:  # every treatment and score too
                     divergence = treatments_differ(
                         learner, {int(p["id"]): p for p in data["policies"]},
-                        lambda seq: answers[seq]["query_id"] if seq < len(answers)
-                        else data["queries"][-1]["id"])
+                        query_ids(answers, data["queries"]))
         if divergence is not None:
             raise Invalid(in_words(divergence, data.get("numerics"),
                                    portable=config.numerics == "portable"))

@@ -6,6 +6,7 @@ import numbers
 import numpy as np
 from sklearn.utils.validation import check_is_fitted, validate_data
 
+from ..numerics import Numerics, numerics
 from .exact import REVISIONS
 from .rows import row_labels
 
@@ -82,7 +83,13 @@ def _check_params(est):
 
 
 class RankerMixin:
-    """Shared fit / predict / score plumbing; subclasses implement ``_fit`` and ``_utility``."""
+    """Shared fit / predict / score plumbing; subclasses implement ``_fit`` and ``_utility``
+    and take a ``numerics`` setting (:mod:`~prefpolicy.core.numerics`)."""
+
+    @property
+    def _numerics(self) -> Numerics:
+        """The functions of the estimator's ``numerics``."""
+        return numerics(self.numerics)
 
     def __sklearn_tags__(self):
         tags = super().__sklearn_tags__()

@@ -18,7 +18,7 @@ from sklearn.exceptions import ConvergenceWarning
 from sklearn.svm import LinearSVC
 from threadpoolctl import ThreadpoolController
 
-from ..numerics import PORTABLE, Numerics, numerics
+from ..numerics import PORTABLE
 from .base import SOLVERS, RankerMixin, pairs_from_levels
 from .exact import solve_exact
 from .gram import rbf_kernel
@@ -149,10 +149,6 @@ class LinearRankSVM(RankerMixin, BaseEstimator):
         self.solver = solver
         self.revision = revision
         self.numerics = numerics
-
-    @property
-    def _numerics(self) -> Numerics:
-        return numerics(self.numerics)
 
     def _fit(self, X, pairs, labels=None):
         self.coef_ = np.zeros(X.shape[1])
@@ -352,10 +348,6 @@ class KernelRankSVM(RankerMixin, BaseEstimator):
         # On the training set Phi(X) = K U diag(lam)^-1/2 = U diag(lam)^1/2.
         self.linear_.fit(U * np.sqrt(lam), pairs=pairs)
         self.alpha_ = self._numerics.matmul(self.components_, self.linear_.coef_)
-
-    @property
-    def _numerics(self) -> Numerics:
-        return numerics(self.numerics)
 
     def _utility(self, X):
         return self._numerics.matmul(rbf_kernel(X, self.X_fit_, gamma=self.gamma,

@@ -32,5 +32,4 @@ def rbf_kernel(X: np.ndarray, Y: np.ndarray | None = None, *, gamma: float,
     if same:
         np.fill_diagonal(K, 0)
     K *= -gamma
-    numerics.exp(K, out=K)
-    return K
+    return numerics.exp(K)
