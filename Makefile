@@ -1,6 +1,6 @@
 # Two entry points do all the set-up on a fresh machine:
 #   make run    create .venv, install, then run the app
-#   make test   create .venv, install the test extras and Chromium, then pytest
+#   make test   create .venv, install the test extras and Chromium, lint, then pytest
 PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 TEST_STAMP := $(VENV)/.installed-test
 PYTEST_ARGS ?= -n 2
 
-.PHONY: run test venv test-deps browser postgres clean
+.PHONY: run test lint venv test-deps browser postgres clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -48,7 +48,12 @@ postgres:
 run: $(STAMP)
 	$(VENV)/bin/prefpolicy serve
 
-test: test-deps
+# Lint (ruff: pyflakes' rules) and types (mypy, the modules pyproject.toml lists).
+lint: $(TEST_STAMP)
+	$(VENV)/bin/ruff check backend tests
+	$(VENV)/bin/mypy
+
+test: test-deps lint
 	$(PY) -m pytest $(PYTEST_ARGS)
 
 clean:

@@ -5,7 +5,7 @@ import json
 
 import numpy as np
 import pytest
-from factories import FAST, finished, make_session, oracle_ranking, run_jobs, state_of
+from factories import FAST, finished, make_session, oracle_ranking, run_jobs
 
 from prefpolicy.core.config import LearnerConfig
 from prefpolicy.service import bounds

@@ -47,15 +47,15 @@ def numerics_calls(kinds: Sequence[tuple[str, int | None]] = KINDS, calls: int =
         config = new_session_config(cohort)
         if quick:
             config = replace(config, rounds=20, simulate=4 if config.simulate else None)
-        row = {"kind": label, "patients": cohort or 1, "offspring": config.budget,
-               "repeats": repeats}
+        row: dict = {"kind": label, "patients": cohort or 1, "offspring": config.budget,
+                     "repeats": repeats}
         states = {}
         for name in NAMES:
             learner = grown(replace(config, numerics=name), calls)
             answer = OracleExpert().answer(learner.ask())
             states[name] = (learner.state_dict(), answer)
             tell_seconds(*states[name], 1)  # untimed: first-call set-up
-        times = {name: [] for name in NAMES}
+        times: dict[str, list[float]] = {name: [] for name in NAMES}
         for _ in range(repeats):
             for name in NAMES:
                 times[name] += tell_seconds(*states[name], 1)

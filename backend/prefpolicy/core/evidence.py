@@ -154,8 +154,8 @@ def _draws(rng: np.random.Generator, mean: np.ndarray, cov: np.ndarray,
     Cholesky factor, else its eigendecomposition's), else the same draws of N(0, I)
     times the factor of ``numerics``' Cholesky (else of its eigendecomposition)."""
     if not numerics.portable:
-        method = "cholesky" if _positive_definite(cov) else "eigh"
-        return rng.multivariate_normal(mean, cov, size=DRAWS, method=method)
+        return rng.multivariate_normal(mean, cov, size=DRAWS,
+                                       method="cholesky" if _positive_definite(cov) else "eigh")
     z = rng.standard_normal((DRAWS, len(mean)))
     try:
         factor = numerics.cholesky(cov)

@@ -107,8 +107,8 @@ def check_after_answer(k: int, learner: Learner, answer: Mapping) -> None:
             raise Diverged(_divergence(k, answer["query_id"], f"{key} after the answer",
                                        answer[key], read(learner)))
     if answer.get("utility") is not None:
-        weights = learner.utility_weights()
-        weights = [] if weights is None else weights.tolist()
+        fitted = learner.utility_weights()
+        weights = [] if fitted is None else fitted.tolist()
         at = _first_difference(answer["utility"], weights)
         if at is not None:
             raise Diverged(_divergence(
