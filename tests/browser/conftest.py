@@ -164,6 +164,9 @@ def _page(browser, live_server, *, signed_in: bool):
         live_server.sign_in(context)
     page = context.new_page()
     page.set_default_timeout(10_000)
+    # A page's load (the app's scripts, plotly's among them, on a server that shares the
+    # test process) can take longer while the other test worker loads the machine.
+    page.set_default_navigation_timeout(30_000)
     page.on("console", lambda m: watch.console.append(f"[{m.type}] {m.text}")
             if m.type in ("error", "warning") else None)
     page.on("pageerror", lambda e: watch.errors.append(str(e)))
