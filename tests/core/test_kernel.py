@@ -13,7 +13,7 @@ from prefpolicy.core.cancer import CancerTreatment, ModelParams
 from prefpolicy.core.cohort import DEFAULT_DISTRIBUTION, Cohort, draw_patients
 from prefpolicy.core.features import BinLayout, visitation, visited_cells
 from prefpolicy.core.learner import Learner, LearnerConfig
-from prefpolicy.core.sameness import figures, peak_figures, practically_same
+from prefpolicy.core.sameness import figures, peak_figures, peaks_close, practically_same
 
 EVERY_SETTING = {name: (0.0, 2.0) for name in ("tumor0", "toxicity0")}
 EVERY_SETTING.update({"a1": (0.0, 0.3), "a2": (0.0, 0.4), "b1": (0.5, 2.0), "b2": (0.5, 2.0),
@@ -130,6 +130,17 @@ def test_the_expected_improvements_sums_are_the_numpy_loops(patients):
     sums = kernel.visit_sums(run.cells, patients, model.coef_, model.basis_, reference)
     got = model.visit_moments(sums, cells.shape[1], reference)
     assert _same(got[0], expected[0]) and _same(got[1], expected[1])
+    # The compiled moments (portable numerics) are the numpy form's bits, on one thread
+    # and on two.
+    numpy_form = model._visit_moments_numpy(sums, cells.shape[1], reference)
+    before = kernel.THREADS
+    try:
+        for threads in (1, 2):
+            kernel.set_threads(threads)
+            got = model.visit_moments(sums, cells.shape[1], reference)
+            assert _same(got[0], numpy_form[0]) and _same(got[1], numpy_form[1])
+    finally:
+        kernel.set_threads(before)
 
 
 @pytest.mark.parametrize("cohort", [{}, {"size": 16}])
@@ -151,6 +162,17 @@ def test_the_proposal_step_values_every_offspring_as_from_the_numpy_trajectories
     value = learner._improvement(kids)
     assert np.isneginf(value[same]).all()
     assert _same(value[~same], expected_improvement(mean, std)[~same])
+
+
+def test_close_to_any_is_the_matrixs_any():
+    rng = np.random.default_rng(8)
+    peaks = rng.uniform(0, 2, (2, 5000)).round(2)  # ties at the tolerance's edge
+    known = rng.uniform(0, 2, (2, 12)).round(2)
+    peaks[0, ::97], known[1, 3] = np.nan, np.inf
+    for tol in (0.0, 0.05, 0.3):
+        want = peaks_close(tuple(peaks), tuple(known), tol).any(axis=1)
+        assert np.array_equal(kernel.close_to_any(tuple(peaks), tuple(known), tol), want)
+        assert want.any() or tol == 0.0
 
 
 def test_every_coefficient_reaches_the_kernel():

@@ -221,6 +221,20 @@ class BradleyTerryRanker(BaseEstimator):
         """:meth:`visit_difference_moments` from its sums over each row's ``h`` cells:
         (Σ coef_, Σ basis_ rows, Σ reference, Σ (cells' counts)²), as they come from
         the loop above or from the compiled rollout (:func:`~prefpolicy.core.kernel.visit_sums`)."""
+        num = self._numerics
+        reference = np.asarray(reference, dtype=float)
+        if num.portable and self.basis_.shape[1]:
+            from . import kernel  # numba comes with the first rollout, not the package
+
+            return kernel.visit_moments(sums, h, num.matmul(reference, self.coef_),
+                                        num.matmul(reference, self.basis_),
+                                        num.matmul(reference, reference), self.span_cov_,
+                                        float(self.prior_scale) ** 2)
+        return self._visit_moments_numpy(sums, h, reference)
+
+    def _visit_moments_numpy(self, sums, h: int, reference) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`visit_moments` in numpy (native numerics, an empty span; portable
+        numerics give the same bits compiled, row by row)."""
         total, z, cross, same = sums
         num = self._numerics
         reference = np.asarray(reference, dtype=float)

@@ -17,7 +17,7 @@ from .bayes import expected_improvement
 from .cmaes import CMAES
 from .defaults import CMA_POPSIZE
 from .features import peak_levels
-from .sameness import figures, peak_figures, peaks_close, practically_same
+from .sameness import figures, peak_figures, practically_same
 
 
 def cma_generations(budget: int) -> int:
@@ -109,8 +109,10 @@ class Improvement:
         """Which offspring are practically the same as a treatment shown, ``known``
         (:meth:`_known`): the peaks first, then, for the few whose peaks match one, their
         whole treatments."""
+        from . import kernel
+
         treatments, known_peaks = known
-        rows = np.flatnonzero(peaks_close(peaks, known_peaks, tol).any(axis=1))
+        rows = np.flatnonzero(kernel.close_to_any(peaks, known_peaks, tol))
         same = np.zeros(len(kids), dtype=bool)
         if len(rows):
             same[rows] = practically_same(self.env.rollout(kids[rows]), treatments,

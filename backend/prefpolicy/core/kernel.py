@@ -1,15 +1,17 @@
 """The closed-loop rollout compiled: policies × patients × months, the numpy simulator's bits.
 
 The numpy simulator (:class:`~prefpolicy.core.cancer.Simulator`) writes and reads an
-array for every step of every month's arithmetic; here each month is three compiled
-passes over a block of lanes (a lane is one policy treating one patient) that stays in
-the processor's cache, and the month's eleven tanh are the simulator's numerics' own
-(numpy's, or the portable :mod:`~prefpolicy.core.tanh`), called on the block.
-Every other operation is the numpy code's, in its order and with its rounding (no fused
-multiply-add, no reassociation; ``np.maximum``'s and ``np.round``'s exact rules), so a
-rollout here equals the numpy one bit for bit; the tests compare them on random
-policies, patients and bins.  That is why it may serve every session, stored ones
-included: nothing a session computes changes, only how fast.
+array for every step of every month's arithmetic.  Here, with the portable tanh
+(:mod:`~prefpolicy.core.tanh`: portable numerics, or ``rollout="fast"``), all the months
+of a chunk of 64 lanes (a lane is one policy treating one patient) run in one compiled
+loop, the tanh inline, the states and sums in registers (:func:`_fused`); with numpy's
+tanh (native numerics), each month is three compiled passes over a block of lanes and
+numpy's tanh between them (:func:`_block`).  Every other operation is the numpy code's,
+in its order and with its rounding (no fused multiply-add, no reassociation;
+``np.maximum``'s and ``np.round``'s exact rules), so a rollout here equals the numpy one
+bit for bit; the tests compare them on random policies, patients and bins.  That is why
+it may serve every session, stored ones included: nothing a session computes changes,
+only how fast.
 
 Beside the trajectories it can give only what the learner's proposal step needs of
 each offspring, without writing the months out: the cells it visits (the visitation
@@ -31,7 +33,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numba
 import numpy as np
 
-from .tanh import tanh as fast_tanh
+from .tanh import tanh_scalar
 
 # Lanes (policy × patient) of one block: its states, pre-activations and the policies'
 # parameters stay in a core's cache.
@@ -162,6 +164,73 @@ def _start(coef, n, n_pol, m, w, peaks, tumor, toxicity):
                 tumor[0, lane], toxicity[0, lane] = coef[0, k], coef[1, k]
 
 
+# Lanes of one chunk of the fused rollout: their parameters, states and sums stay in
+# registers and the first level of cache for all the months.
+CHUNK_LANES = 64
+
+
+@numba.njit(nogil=True, cache=True, error_model="numpy")
+def _fused(theta, first, stop, coef, horizon, bins, tumor, toxicity, dose, cells, peaks):
+    """Policies ``first`` … ``stop`` − 1 of ``theta`` (P, 41) on every patient, all the
+    months of a chunk of lanes at once, with the portable tanh inline: the operations
+    of :func:`_hidden`, :func:`_output`, :func:`tanh` and :func:`_month` in their
+    order, lane by lane, so the same bits. The outputs are the whole rollout's, lane-major
+    (a zero-row array for each one not asked for)."""
+    n = coef.shape[1]
+    par = np.empty((41, CHUNK_LANES))
+    cf = np.empty((8, CHUNK_LANES))
+    m, w = np.empty(CHUNK_LANES), np.empty(CHUNK_LANES)
+    half = np.empty(CHUNK_LANES)
+    want_path, want_cells, want_peaks = tumor.shape[0] > 0, cells.shape[0] > 0, \
+        peaks.shape[0] > 0
+    x_bins, d_bins = int(bins[3]), int(bins[4])
+    for start in range(first * n, stop * n, CHUNK_LANES):
+        size = min(CHUNK_LANES, stop * n - start)
+        for i in range(size):
+            lane = start + i
+            p = lane // n
+            k = lane - p * n
+            for q in range(41):
+                par[q, i] = theta[p, q]
+            for c in range(8):
+                cf[c, i] = coef[c, k]
+            m[i], w[i] = cf[0, i], cf[1, i]
+            if want_peaks:
+                peaks[lane, 0], peaks[lane, 1] = cf[0, i], cf[1, i]
+            if want_path:
+                tumor[lane, 0], toxicity[lane, 0] = cf[0, i], cf[1, i]
+        for t in range(horizon):
+            for i in range(size):
+                half[i] = par[40, i]
+            for j in range(10):
+                for i in range(size):
+                    a = (par[3 * j, i] * m[i] + par[3 * j + 1, i] * w[i]) + par[3 * j + 2, i]
+                    half[i] = half[i] + par[30 + j, i] * tanh_scalar(a)
+            for i in range(size):
+                half[i] = 0.5 * (1.0 + tanh_scalar(0.5 * half[i]))  # the dose
+            if want_cells:
+                for i in range(size):
+                    cells[start + i, t] = (_bin(m[i], bins[0], bins[1]) * x_bins
+                                           + _bin(w[i], bins[2], bins[3])) * d_bins \
+                        + _bin(half[i], bins[4], bins[4])
+            for i in range(size):
+                d, mm, ww = half[i], m[i], w[i]
+                w_next = _maximum(0.0, (ww + cf[2, i] * _maximum(mm, cf[0, i]))
+                                  + cf[4, i] * (d - cf[6, i]))
+                growth = cf[3, i] * _maximum(ww, cf[1, i]) - cf[5, i] * (d - cf[7, i])
+                m[i] = _maximum(0.0, mm + growth * (1.0 if mm > 0 else 0.0))
+                w[i] = w_next
+            if want_path:
+                for i in range(size):
+                    dose[start + i, t] = half[i]
+                    tumor[start + i, t + 1] = m[i]
+                    toxicity[start + i, t + 1] = w[i]
+            if want_peaks:
+                for i in range(size):
+                    peaks[start + i, 0] = _maximum(peaks[start + i, 0], m[i])
+                    peaks[start + i, 1] = _maximum(peaks[start + i, 1], w[i])
+
+
 class Rollout:
     """What one kernel rollout gives, lane by lane (policy-major, then patient): the
     trajectories' arrays (``tumor``, ``toxicity`` (lanes, H+1), ``dose`` (lanes, H)),
@@ -208,7 +277,14 @@ def rollout(env, params: np.ndarray, *, path: bool = True, cells=None,
 
     def run(block_starts):
         for s in block_starts:
-            _block(theta[s:s + per_block], coef, horizon, bins, out, s * n, fast)
+            if fast:
+                _fused(theta, s, min(s + per_block, n_pol), coef, horizon, bins,
+                       *(_NONE_F if a is None else a for a in (out.tumor, out.toxicity,
+                                                               out.dose)),
+                       _NONE_I if out.cells is None else out.cells,
+                       _NONE_F if out.peaks is None else out.peaks)
+            else:
+                _block(theta[s:s + per_block], coef, horizon, bins, out, s * n)
 
     if threads > 1 and len(starts) > 1:
         list(_pool().map(run, [starts[i::threads] for i in range(threads)]))
@@ -237,8 +313,9 @@ def _pool() -> ThreadPoolExecutor:
 _NONE_I, _NONE_F = np.empty((0, 0), dtype=np.int32), np.empty((0, 0))
 
 
-def _block(theta_rows, coef, horizon, bins, out: Rollout, first: int, fast: bool) -> None:
-    """Lanes ``first`` … of ``out``: the policies ``theta_rows`` on every patient."""
+def _block(theta_rows, coef, horizon, bins, out: Rollout, first: int) -> None:
+    """Lanes ``first`` … of ``out``: the policies ``theta_rows`` on every patient, a
+    month at a time with numpy's tanh (native numerics; :func:`_fused` otherwise)."""
     n = coef.shape[1]
     theta = np.ascontiguousarray(theta_rows.T)  # (41, policies): one row per weight
     n_pol = theta.shape[1]
@@ -254,15 +331,9 @@ def _block(theta_rows, coef, horizon, bins, out: Rollout, first: int, fast: bool
     _start(coef, n, n_pol, m, w, peaks, tumor, toxicity)
     for t in range(horizon):
         _hidden(theta, n, m, w, act)
-        if fast:
-            fast_tanh(act.reshape(-1))
-        else:
-            np.tanh(act, out=act)
+        np.tanh(act, out=act)
         _output(theta, n, act, half)
-        if fast:
-            fast_tanh(half)
-        else:
-            np.tanh(half, out=half)
+        np.tanh(half, out=half)
         _month(coef, n, half, m, w, t, bins, cells, peaks, tumor, toxicity, dose)
     rows = slice(first, first + lanes)
     for name, part in (("tumor", tumor), ("toxicity", toxicity), ("dose", dose),
@@ -331,6 +402,89 @@ def visit_sums(cells: np.ndarray, n: int, coef: np.ndarray, basis: np.ndarray,
     return total, z, cross, same
 
 
+@numba.njit(nogil=True, cache=True, error_model="numpy")
+def _visit_moments(first, stop, total, z, cross, same, h, ref_coef, ref_basis, ref_ref, cov,
+                   prior2, mean, std):
+    """Rows [first, stop) of :meth:`~prefpolicy.core.bayes.BradleyTerryRanker.visit_moments`
+    in portable numerics, row by row: each operation of its numpy form in its order
+    (every sum of products in increasing k from the first product, as
+    :mod:`~prefpolicy.core.linalg`'s), so the same bits without its (policies × rank)
+    temporaries."""
+    r = z.shape[1]
+    hh = float(h * h)
+    zr = np.empty(r)
+    for p in range(first, stop):
+        mean[p] = total[p] / h - ref_coef
+        for j in range(r):
+            zr[j] = z[p, j] / h - ref_basis[j]
+        norm2 = (float(same[p]) / hh - 2.0 * cross[p] / h) + ref_ref
+        zz = zr[0] * zr[0]
+        for j in range(1, r):
+            zz += zr[j] * zr[j]
+        outside = norm2 - zz
+        if outside < 1e-12:
+            outside = 0.0
+        inside = 0.0
+        for j in range(r):
+            zc = zr[0] * cov[0, j]
+            for k in range(1, r):
+                zc += zr[k] * cov[k, j]
+            inside = zc * zr[j] if j == 0 else inside + zc * zr[j]
+        var = prior2 * outside + _maximum(inside, 0.0)
+        std[p] = math.sqrt(var)
+
+
+def visit_moments(sums, h: int, ref_coef: float, ref_basis, ref_ref: float, cov,
+                  prior2: float):
+    """:meth:`~prefpolicy.core.bayes.BradleyTerryRanker.visit_moments` from the sums of
+    :func:`visit_sums` and the reference's products with the posterior (``ref_coef``,
+    ``ref_basis``, ``ref_ref``, the posterior's ``cov`` over its span and ``prior2`` = s²),
+    in portable numerics: (mean, std), its bits."""
+    total, z, cross, same = sums
+    z = np.ascontiguousarray(z, dtype=float)
+    n_pol = len(total)
+    mean, std = np.empty(n_pol), np.empty(n_pol)
+    args = (np.ascontiguousarray(total, dtype=float), z,
+            np.ascontiguousarray(cross, dtype=float), np.ascontiguousarray(same), int(h),
+            float(ref_coef), np.ascontiguousarray(ref_basis, dtype=float), float(ref_ref),
+            np.ascontiguousarray(cov, dtype=float), float(prior2), mean, std)
+    threads = THREADS if n_pol >= _THREADED_LANES else 1
+    edges = np.linspace(0, n_pol, threads + 1).astype(int)
+    if threads > 1:
+        list(_pool().map(lambda i: _visit_moments(edges[i], edges[i + 1], *args),
+                         range(threads)))
+    else:
+        _visit_moments(0, n_pol, *args)
+    return mean, std
+
+
+@numba.njit(nogil=True, cache=True)
+def _close_to_any(tumor, toxicity, known_tumor, known_toxicity, tolerance, out):
+    for p in range(tumor.shape[0]):
+        close = False
+        for q in range(known_tumor.shape[0]):
+            if abs(tumor[p] - known_tumor[q]) <= tolerance \
+                    and abs(toxicity[p] - known_toxicity[q]) <= tolerance:
+                close = True
+                break
+        out[p] = close
+
+
+def close_to_any(peaks, known, tolerance: float) -> np.ndarray:
+    """``peaks_close(peaks, known, tolerance).any(axis=1)``
+    (:func:`~prefpolicy.core.sameness.peaks_close`) without the matrix: whether each
+    (peak tumor, peak toxicity) of ``peaks`` is within ``tolerance`` of one of ``known``."""
+    (tumor, toxicity), (known_tumor, known_toxicity) = peaks, known
+    out = np.empty(len(tumor), dtype=bool)
+
+    def column(a):
+        return np.ascontiguousarray(a, dtype=float)
+
+    _close_to_any(column(tumor), column(toxicity), column(known_tumor),
+                  column(known_toxicity), float(tolerance), out)
+    return out
+
+
 def warm() -> float:
     """Compile every pass and the portable numerics (or load them from numba's cache on
     disk) with a small rollout; the seconds it took. ``make run``, ``make test`` and the
@@ -338,6 +492,7 @@ def warm() -> float:
     import time
     from types import SimpleNamespace
 
+    from .normal import MIN_VALUES, standard_normal
     from .numerics import NATIVE, warm as warm_numerics
 
     start = time.perf_counter()
@@ -346,8 +501,13 @@ def warm() -> float:
     bins = SimpleNamespace(tumor_width=1.0, tumor_bins=7, toxicity_width=1.0, toxicity_bins=7,
                            dose_bins=10)
     run = rollout(patient, np.zeros((2, 41)), cells=bins, peaks=True)
-    rollout(patient, np.zeros((2, 41)), path=False, peaks=True, fast=True)
-    visit_sums(run.cells, 1, np.zeros(490), np.zeros((490, 1)), np.zeros(490))
+    rollout(patient, np.zeros((2, 41)), path=False, cells=bins, peaks=True, fast=True)
+    assert run.cells is not None and run.peaks is not None
+    sums = visit_sums(run.cells, 1, np.zeros(490), np.zeros((490, 1)), np.zeros(490))
+    visit_moments(sums, 12, 0.0, np.zeros(1), 0.0, np.eye(1), 1.0)
+    close_to_any(run.peaks.T, run.peaks.T, 0.1)
+    standard_normal(np.random.default_rng(0), (MIN_VALUES, 1), scale=np.ones(MIN_VALUES),
+                    shift=np.zeros(1))
     warm_numerics()
     return time.perf_counter() - start
 

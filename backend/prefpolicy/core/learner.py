@@ -44,6 +44,7 @@ from .cancer import Trajectory
 from .config import LearnerConfig, constant_dose_params
 from .defaults import CENTRES, DEFAULT_C, METHODS
 from .features import PEAK_LEVELS, BinLayout, peak_features, visitation
+from .normal import standard_normal
 from .numerics import PORTABLE, Numerics
 from .improvement import Improvement
 from .policy import N_PARAMS
@@ -334,11 +335,9 @@ class Learner(Saving, Advice, Improvement):
         if cfg.method == "ppl-ei":
             n = cfg.budget
             wide = int(round(cfg.restart_share * n))
-            steps = np.repeat([self.sigma, float(cfg.sigma0)], [n - wide, wide])[:, None]
-            # centre + steps · z, in place: the same bits without two temporaries.
-            kids = self._rng.standard_normal((n, N_PARAMS))
-            kids *= steps
-            kids += centre
+            steps = np.repeat([self.sigma, float(cfg.sigma0)], [n - wide, wide])
+            # z · step + centre as the draws are made: the same bits as in numpy's passes.
+            kids = standard_normal(self._rng, (n, N_PARAMS), scale=steps, shift=centre)
             value = self._improvement(kids)
             k = int(np.argmax(value))
             self._append(kids[k : k + 1])
@@ -352,7 +351,7 @@ class Learner(Saving, Advice, Improvement):
                     traj)
 
         if cfg.centre == "fixed":
-            kids = centre + self.sigma * self._rng.standard_normal((cfg.budget, N_PARAMS))
+            kids = centre + self.sigma * standard_normal(self._rng, (cfg.budget, N_PARAMS))
             value, traj = objective(kids)
             k = int(np.argmax(value))
             self._append(kids[k : k + 1], traj[k : k + 1])

@@ -41,21 +41,27 @@ _CAP = 20.0
 _C = tuple(1.0 / math.factorial(n) for n in range(14, 1, -1))
 
 
+@numba.njit(nogil=True, cache=True, error_model="numpy", inline="always")
+def tanh_scalar(v):
+    """tanh of one float64 (the compiled rollout's fused months call it lane by lane;
+    numba puts it into its callers, so their loops vectorise)."""
+    a = abs(v)
+    a = _CAP if a > _CAP else a  # NaN stays NaN
+    y = -2.0 * a
+    shifted = y * _INV_LN2 + _SHIFT
+    k = shifted - _SHIFT
+    r = (y - k * _LN2_HI) - k * _LN2_LO
+    p = 0.0
+    for c in _C:  # Horner: ((c14·r + c13)·r + …)·r + c2
+        p = p * r + c
+    e = r + (r * r) * p  # expm1(r)
+    scale = _from_bits((_bits(shifted) - _SHIFT_BITS + 1023) << 52)  # 2^k, k ∈ [−58, 0]
+    em = scale * e + (scale - 1.0)  # expm1(−2|x|)
+    return math.copysign(-em / (em + 2.0), v)
+
+
 @numba.njit(nogil=True, cache=True, error_model="numpy")
 def tanh(values):
     """tanh of a contiguous 1-D float64 array, in place."""
     for i in range(values.shape[0]):
-        v = values[i]
-        a = abs(v)
-        a = _CAP if a > _CAP else a  # NaN stays NaN
-        y = -2.0 * a
-        shifted = y * _INV_LN2 + _SHIFT
-        k = shifted - _SHIFT
-        r = (y - k * _LN2_HI) - k * _LN2_LO
-        p = 0.0
-        for c in _C:  # Horner: ((c14·r + c13)·r + …)·r + c2
-            p = p * r + c
-        e = r + (r * r) * p  # expm1(r)
-        scale = _from_bits((_bits(shifted) - _SHIFT_BITS + 1023) << 52)  # 2^k, k ∈ [−58, 0]
-        em = scale * e + (scale - 1.0)  # expm1(−2|x|)
-        values[i] = math.copysign(-em / (em + 2.0), v)
+        values[i] = tanh_scalar(values[i])
