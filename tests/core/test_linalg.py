@@ -366,6 +366,33 @@ def test_svd_of_exact_zeros_and_empty_matrices():
         linalg.svd([[1.0, np.inf]])
 
 
+def _sparse_visits(m, n, seed, negative_zero=False):
+    """Rows like visitation features: a few cells each, most cells visited by none."""
+    rng = np.random.default_rng(seed)
+    a = np.zeros((m, n))
+    reached = rng.choice(n, size=max(1, n // 4), replace=False)
+    for row in a:
+        row[rng.choice(reached, size=min(12, len(reached)))] += 1.0 / 12
+    if negative_zero:
+        a[:, reached[0]] *= -1.0  # -0.0 in the untouched rows of one column
+    return a
+
+
+@pytest.mark.parametrize("m, n, negative_zero", [(400, 490, False), (60, 490, False),
+                                                 (490, 60, False), (150, 490, True),
+                                                 (30, 7, False)])
+def test_svd_leaves_out_columns_of_zeros_and_no_bit_changes(m, n, negative_zero, monkeypatch):
+    a = _sparse_visits(m, n, m + n, negative_zero)
+    if m < 100:
+        a = np.vstack([a, a[: m // 3]])  # repeated rows: a rank below the rows
+    fast = linalg.svd(a.T)
+    monkeypatch.setattr(linalg, "_active_columns", lambda g: None)  # every column rotated
+    whole = linalg.svd(a.T)
+    for got, want in zip(fast, whole):
+        assert np.array_equal(got.view(np.uint64), want.view(np.uint64))
+    _check_svd(a.T, *fast)
+
+
 # ---------------------------------------------------------------- the same bits everywhere
 
 

@@ -412,7 +412,7 @@ def _visit_moments(first, stop, total, z, cross, same, h, ref_coef, ref_basis, r
     temporaries."""
     r = z.shape[1]
     hh = float(h * h)
-    zr = np.empty(r)
+    zr, zc = np.empty(r), np.empty(r)
     for p in range(first, stop):
         mean[p] = total[p] / h - ref_coef
         for j in range(r):
@@ -424,12 +424,16 @@ def _visit_moments(first, stop, total, z, cross, same, h, ref_coef, ref_basis, r
         outside = norm2 - zz
         if outside < 1e-12:
             outside = 0.0
-        inside = 0.0
+        # (z·cov)[j] summed in increasing k from the first product, a row of cov a pass.
         for j in range(r):
-            zc = zr[0] * cov[0, j]
-            for k in range(1, r):
-                zc += zr[k] * cov[k, j]
-            inside = zc * zr[j] if j == 0 else inside + zc * zr[j]
+            zc[j] = zr[0] * cov[0, j]
+        for k in range(1, r):
+            zk = zr[k]
+            for j in range(r):
+                zc[j] += zk * cov[k, j]
+        inside = zc[0] * zr[0]
+        for j in range(1, r):
+            inside += zc[j] * zr[j]
         var = prior2 * outside + _maximum(inside, 0.0)
         std[p] = math.sqrt(var)
 

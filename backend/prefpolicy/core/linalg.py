@@ -980,7 +980,7 @@ _JACOBI_SWEEPS = 30  # LAPACK's dgesvj allows as many
 
 
 @_jit
-def _orthogonalise_rows(g, j):
+def _orthogonalise_rows(g, j, length):
     """One-sided Jacobi (Hestenes): rotate pairs of rows of g (k×L, k ≤ L) until every
     two are orthogonal to √L·ε of their norms (dgesvj's tolerance), the same rotations
     on the rows of j.  Pairs (p, q) cyclically by rows; Rutishauser's rotation; squared
@@ -988,8 +988,9 @@ def _orthogonalise_rows(g, j):
     within ε of the largest is rounding, not a direction: it is set to 0 (a singular
     value of 0, its left vector a completion, :func:`_normalise_rows`), since rows of
     noise would rotate on without end.  Returns False if a sweep still rotated after
-    the last one allowed."""
-    k, length = g.shape
+    the last one allowed.  ``length`` is L, the rows' length before :func:`_active_columns`
+    left columns of zeros out (the tolerance is the whole rows')."""
+    k = g.shape[0]
     tol = _EPS * math.sqrt(length)
     norms = np.empty(k)
     for _ in range(_JACOBI_SWEEPS):
@@ -1057,6 +1058,23 @@ def _normalise_rows(g, s):
                 break
 
 
+def _active_columns(g):
+    """The columns of g the rotations need, or None for all: g without its aligned groups
+    of four columns that hold only +0.0 in every row (a visitation feature no treatment
+    reaches), the last L mod 4 kept.  The same bits either way: such a column stays +0.0
+    under every rotation (c > 0, so c·0 − s·0 and s·0 + c·0 are +0.0), and its products
+    add ±0 to partial sums that start at +0.0, which leaves each of them as it is; the
+    groups keep their place among :func:`_dot`'s four sums."""
+    rows, length = g.shape
+    whole = length - length % 4
+    if not rows or not whole:
+        return None
+    used = (g[:, :whole].view(np.uint64) != 0).any(axis=0).reshape(-1, 4).any(axis=1)
+    if used.mean() > 0.75:  # too few left out to pay for the copies
+        return None
+    return np.concatenate([np.flatnonzero(np.repeat(used, 4)), np.arange(whole, length)])
+
+
 def svd(a):
     """The thin singular value decomposition, as ``np.linalg.svd(a, full_matrices=False)``.
 
@@ -1092,7 +1110,14 @@ def svd(a):
     scale = math.ldexp(1.0, -math.frexp(biggest)[1]) if biggest > 0.0 else 1.0
     g = np.array(a.T if m >= n else a, order="C") * scale  # exact: a power of 2
     j = np.eye(k)
-    if not _orthogonalise_rows(g, j):
+    columns = _active_columns(g)
+    if columns is None:
+        done = _orthogonalise_rows(g, j, g.shape[1])
+    else:
+        active = np.ascontiguousarray(g[:, columns])
+        done = _orthogonalise_rows(active, j, g.shape[1])
+        g[:, columns] = active
+    if not done:
         raise np.linalg.LinAlgError("SVD did not converge")
     s = np.empty(k)
     _normalise_rows(g, s)
