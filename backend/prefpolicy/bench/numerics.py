@@ -56,18 +56,20 @@ def numerics_calls(kinds: Sequence[tuple[str, int | None]] = KINDS, calls: int =
             states[name] = (learner.state_dict(), answer)
             tell_seconds(*states[name], 1)  # untimed: first-call set-up
         times: dict[str, list[float]] = {name: [] for name in NAMES}
+        plain: list[float] = []
+        theta = random_params(np.random.default_rng(0), config.budget)
+        numpy_env = CancerTreatment().using(NATIVE)  # numpy's own tanh and exp
         for _ in range(repeats):
             for name in NAMES:
                 times[name] += tell_seconds(*states[name], 1)
+            if cohort is None:  # in the same turn, so that the load falls on all alike
+                plain.append(median_seconds(lambda: numpy_env.rollout_numpy(theta), 1))
         for name in NAMES:
             row[name] = statistics.median(times[name])
         row["ratio"] = row["portable"] / row["native"]
         if cohort is None:
-            theta = random_params(np.random.default_rng(0), config.budget)
-            numpy_env = CancerTreatment().using(NATIVE)  # numpy's own tanh and exp
-            plain = median_seconds(lambda: numpy_env.rollout_numpy(theta), repeats)
-            row["plain_rollout"] = plain
-            row["portable_to_plain"] = row["portable"] / plain
+            row["plain_rollout"] = statistics.median(plain)
+            row["portable_to_plain"] = row["portable"] / row["plain_rollout"]
         rows.append(row)
         if progress:
             progress(f"{label}: native {row['native'] * 1e3:.0f} ms, portable "
@@ -77,7 +79,8 @@ def numerics_calls(kinds: Sequence[tuple[str, int | None]] = KINDS, calls: int =
 
 def markdown(rows: Sequence[dict]) -> str:
     lines = ["One expert call of a new ppl-ei session (the service's settings, pair mode, "
-             "after 10 policies), median of the repeats from the same state, timed in turn, "
+             f"after 10 policies), median of {rows[0]['repeats'] if rows else 0} repeats "
+             "from the same state, timed in turn (the plain rollout in the same turns), "
              "in native "
              "numerics (numpy's, scipy's and the BLAS's: what sessions stored before the "
              "setting compute with) and portable ones (the same bits on every machine: "

@@ -347,7 +347,8 @@ def bench(
         from ..bench.numerics import numerics_calls
 
         say("a new session's call in native and in portable numerics …")
-        results["numerics"] = numerics_calls(calls=3 if quick else 10, repeats=repeats,
+        # Three times the repeats: these are short calls, and ratios of them.
+        results["numerics"] = numerics_calls(calls=3 if quick else 10, repeats=3 * repeats,
                                              quick=quick, progress=say)
         from ..bench.kernel import rollout_rows
 
