@@ -12,7 +12,9 @@ import pytest
 import sqlalchemy
 from factories import FAST, Server
 
-ANSWERS = 220
+# Enough answers that the import and the replay run as jobs (their re-runs are modelled
+# beyond bounds.IMMEDIATE_NS) and run long enough to be seen running and be killed.
+ANSWERS = 120
 
 
 def grow(http, answers: int) -> str:

@@ -14,6 +14,7 @@ import numpy as np
 from ..core.defaults import NEW_COHORT_SETTINGS, NEW_SESSION_SETTINGS, SEARCHES
 from ..core.experts import OracleExpert
 from ..core.learner import Learner, LearnerConfig
+from ..core.normal import standard_normal
 from ..core.policy import N_PARAMS, random_params
 from .timing import measure_iteration, median_seconds
 
@@ -44,10 +45,11 @@ def cohort_calls(sizes: Sequence[int] = COHORT_SIZES, method: str = "ppl-ei", ca
         row["plain_rollout_seconds"] = median_seconds(
             lambda: learner.env.rollout_numpy(theta), repeats)
         row["ratio_to_plain"] = row["seconds"] / row["plain_rollout_seconds"]
-        # ppl-ei's normal draws of its offspring, which the bit-for-bit rule fixes.
+        # ppl-ei's normal draws of its offspring (numpy's values, compiled), which the
+        # bit-for-bit rule fixes.
         rng = np.random.default_rng(0)
         row["draws_seconds"] = median_seconds(
-            lambda: rng.standard_normal((config.budget, N_PARAMS)), repeats)
+            lambda: standard_normal(rng, (config.budget, N_PARAMS)), repeats)
         row["draws_ratio_to_plain"] = row["draws_seconds"] / row["plain_rollout_seconds"]
         if "fast_seconds" in row:
             row["fast_ratio_to_plain"] = row["fast_seconds"] / row["plain_rollout_seconds"]
@@ -118,8 +120,8 @@ def markdown(rows: Sequence[dict]) -> str:
              "same patients, in the same process: what the call would cost if it only "
              "simulated, month by month in numpy.  \"Fast\": the same call with "
              "rollout=\"fast\" (the vectorised tanh, new sessions' setting).  \"Draws\": "
-             "the offspring's normal draws alone (numpy's generator, part of every call: a "
-             "session's bits depend on them).", "",
+             "the offspring's normal draws alone (numpy's values, compiled: core/normal.py; "
+             "part of every call, a session's bits depend on them).", "",
              "| patients | ms per call | ms per patient | per patient, × one patient's "
              "| plain rollout, ms | call × plain rollout | fast, ms per call "
              "| fast × plain rollout | draws, ms | draws × plain rollout |",

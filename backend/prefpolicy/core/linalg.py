@@ -50,7 +50,9 @@ one bit.
     (eigh of the Gram matrix would give √ε·s[0]); a row that comes out exactly 0 is
     replaced by the first unit vector left orthogonal to the others.  s descending (a
     stable sort); each row of vt has its first largest-|.| entry positive, u's column
-    flipped with it.
+    flipped with it.  Aligned groups of four columns of the rows that are +0.0 in every
+    row (the visitation cells no treatment reaches) are left out of the rotations, with
+    the same bits (:func:`_active_columns`).
 
 Internal dot products (eigh, svd) take four partial sums over k mod 4, added in a fixed
 order; matmul, gram and rowdots sum strictly in increasing k.  A column of b gives the
