@@ -268,6 +268,29 @@ def test_replay_finds_the_first_divergence(tmp_path, client):
     assert replay["divergence"]["expected"] == params
 
 
+@pytest.mark.parametrize("column, changed, what", [
+    ("score", lambda score: score + 2.0 ** -40, "the score of policy 2"),
+    ("trajectory", lambda t: {**t, "tumor": [t["tumor"][0], t["tumor"][1] * (1 + 2 ** -52)]
+                                            + t["tumor"][2:]},
+     "the treatment of policy 2: tumor at month 1"),
+])
+def test_replay_compares_every_stored_treatment_and_score(tmp_path, client, column, changed,
+                                                          what):
+    # The parameters still reproduce; a last bit of what the session stored of a
+    # treatment does not, and the server's replay says where, as the verifier does.
+    sid = played(client)
+    with sqlite3.connect(tmp_path / "test.sqlite") as db:
+        (value,) = db.execute(f"SELECT {column} FROM policies WHERE session_id = ? AND pid = 2",
+                              (sid,)).fetchone()
+        value = changed(json.loads(value) if column == "trajectory" else value)
+        db.execute(f"UPDATE policies SET {column} = ? WHERE session_id = ? AND pid = 2",
+                   (json.dumps(value) if column == "trajectory" else value, sid))
+    replay = client.post(f"/api/sessions/{sid}/replay").json()
+    assert replay["identical"] is False
+    assert replay["divergence"]["what"] == what
+    assert replay["divergence"]["expected"] != replay["divergence"]["got"]
+
+
 def test_an_export_records_what_its_bits_depend_on_and_a_refusal_names_a_difference(client):
     # numpy's tanh gives other last bits on other vector instructions: a file that does
     # not reproduce says where it was recorded, if that is not where it is imported.

@@ -51,16 +51,19 @@ def _first_difference(recorded: Sequence, replayed: Sequence) -> int | None:
 
 
 def _divergence(seq: int, query_id: int, what: str, recorded, replayed) -> dict:
-    return {"seq": seq, "query_id": query_id, "what": what, "recorded": _shown(recorded),
-            "replayed": _shown(replayed)}
+    return {"seq": seq, "query_id": query_id, "what": what, "recorded": recorded,
+            "replayed": replayed}
 
 
-def verify(doc: Mapping, *, on_progress: Callable[[int], None] | None = None) -> dict:
+def verify(doc: Mapping, *, on_progress: Callable[[int], None] | None = None,
+           exact_floats: bool = True) -> dict:
     """Re-run the export ``doc`` (validated) and compare all it records.
 
     Returns ``{"identical", "answers", "first_divergence", "recorded_on",
     "replayed_on", "numerics"}``; ``first_divergence`` is None or names the answer (its
-    log position ``seq`` and ``query_id``), ``what`` differs and the two values;
+    log position ``seq`` and ``query_id``), ``what`` differs and the two values (floats
+    by their exact hexadecimal bits, unless ``exact_floats`` is False: as the JSON numbers
+    of the file);
     ``numerics`` is the session's (``portable``: the same bits on every machine).
     ``on_progress(k)`` is told after k answers are re-run.
     """
@@ -89,6 +92,9 @@ def verify(doc: Mapping, *, on_progress: Callable[[int], None] | None = None) ->
         divergence = exc.divergence
     if divergence is None:
         divergence = treatments_differ(learner, policies, query_id)
+    if divergence is not None and exact_floats:
+        divergence = {**divergence, "recorded": _shown(divergence["recorded"]),
+                      "replayed": _shown(divergence["replayed"])}
     return {"identical": divergence is None, "answers": len(answers),
             "first_divergence": divergence, "recorded_on": doc.get("numerics"),
             "replayed_on": numerics(), "numerics": config.numerics}

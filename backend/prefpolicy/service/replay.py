@@ -132,7 +132,3 @@ def in_words(divergence: Mapping, recorded: Mapping | None = None,
 
 def _divergence(seq: int, what: str, expected, got) -> dict:
     return {"seq": seq, "query_id": seq, "what": what, "expected": expected, "got": got}
-
-
-def logged_answer(answer) -> dict:
-    return {"ranking": answer.ranking, "source": answer.source, "expert": answer.expert}

@@ -65,7 +65,8 @@ from .records import (
     utility_at,
     write_record,
 )
-from .replay import emulated_answer, logged_answer, rerun
+from .audit import verify
+from .replay import emulated_answer
 from .views import (
     display_of,
     outcome_view,
@@ -418,22 +419,18 @@ class Service:
 
     # ================================================================ replay, export, import
     def replay(self, user: str, sid: str, on_progress=None) -> dict:
-        """Re-run the log from config and seed; compare every query with what was stored
-        (``on_progress(k)`` told after k answers: a job's progress)."""
-        with self.db.read() as repo:
-            row = owned_session(repo, user, sid)
-            answers = repo.answers(sid)
-            stored = {pid: p.params for pid, p in repo.policies(sid).items()}
-            open_query = summary_at(repo, row, len(answers))["query"]["policies"]
-        shown = [a.shown for a in answers] + [open_query]
-        divergence = rerun(LearnerConfig.from_dict(row.config), row.seed,
-                           [logged_answer(a) for a in answers], shown, stored.get,
-                           on_progress=on_progress)
-        if divergence is not None:  # the query's id, where rerun knows its position
-            seq = divergence["seq"]
-            divergence["query_id"] = (answers[seq].query_id if seq < len(answers)
-                                      else open_query_id(row, len(answers)))
-        return {"identical": divergence is None, "n_answers": len(answers),
+        """Re-run the log from config and seed and compare everything stored, as the
+        offline verifier compares an export (:func:`~prefpolicy.service.audit.verify`, on
+        this session's export): every query's policies and their parameters, every
+        emulated answer, σ, α, the best, the counts and J_t's weights after every answer,
+        and every policy's treatment and score (``on_progress(k)`` told after k answers:
+        a job's progress)."""
+        doc = self.exchange.export(user, sid)
+        found = verify(doc, on_progress=on_progress, exact_floats=False)["first_divergence"]
+        divergence = None if found is None else {
+            "seq": found["seq"], "query_id": found["query_id"], "what": found["what"],
+            "expected": found["recorded"], "got": found["replayed"]}
+        return {"identical": divergence is None, "n_answers": len(doc["answers"]),
                 "divergence": divergence}
 
 
