@@ -43,8 +43,12 @@ def test_export_carries_everything_needed(client):
     assert len(doc["answers"]) == 5 and len(doc["queries"]) == 6
     assert all(len(p["params"]) == 41 and "trajectory" in p for p in doc["policies"])
     answer = doc["answers"][0]
-    assert {"ranking", "answered_at", "sigma", "alpha", "utility"} <= set(answer)
+    assert {"ranking", "answered_at", "sigma", "alpha", "utility", "recommended",
+            "confidence"} <= set(answer)
     assert len(answer["utility"]) == 490
+    # The recommendation after each answer is the one the session showed then.
+    history = client.get(f"/api/sessions/{sid}/history").json()["entries"]
+    assert [a["recommended"] for a in doc["answers"]] == [e["recommended"] for e in history]
     shown = {pid for q in doc["queries"] for pid in q["policies"]}
     assert shown <= {p["id"] for p in doc["policies"]}
 
@@ -206,6 +210,15 @@ def tampered_sigma(doc):
     return "at query 2: sigma after the answer"
 
 
+def tampered_recommendation(doc):
+    answer = doc["answers"][3]
+    if answer["confidence"] is not None:  # recommend="evidence": its probability's last bit
+        answer["confidence"] = _next_float(answer["confidence"])
+        return "at query 3: confidence after the answer"
+    answer["recommended"] = (answer["recommended"] + 1) % len(doc["policies"])
+    return "at query 3: recommended after the answer"
+
+
 def tampered_utility(doc):
     weights = doc["answers"][3]["utility"]
     k = next(i for i, w in enumerate(weights) if w != 0.0)
@@ -227,7 +240,8 @@ def dropped_query(doc):
 @pytest.mark.parametrize("tamper", [tampered_params, tampered_answer, tampered_auto,
                                     tampered_seed, tampered_query, tampered_version,
                                     tampered_config, tampered_expert, tampered_budget,
-                                    tampered_total_budget, tampered_sigma, tampered_utility,
+                                    tampered_total_budget, tampered_sigma,
+                                    tampered_recommendation, tampered_utility,
                                     tampered_survival, dropped_query])
 def test_import_refuses_an_export_that_does_not_reproduce(client, tamper):
     doc = client.get(f"/api/sessions/{played(client)}/export").json()

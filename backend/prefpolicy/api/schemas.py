@@ -337,6 +337,13 @@ class ExportAnswer(Exported):
     n_calls: int
     n_comparisons: int
     utility: list[float] | None = Field(description="J_t's weights after this answer (ppl).")
+    recommended: int | None = Field(
+        None, ge=0, description="The policy recommended after this answer (absent from "
+                                "exports before it was recorded: then not compared).")
+    confidence: float | None = Field(
+        None, ge=0.0, le=1.0, description="The probability that the recommended policy is "
+                                          "the best of those placed (recommend=\"evidence\"); "
+                                          "null where the recommendation is the best.")
     note: Note | None = None
 
 

@@ -3,8 +3,9 @@
 :func:`verify` re-runs an export's log from its config and seed and compares, bit for
 bit, everything the file records: every proposed policy's parameters, the policies each
 query showed, the emulated expert's answers, the learner after each answer (σ, α, the
-best policy, the counts of calls and comparisons, J_t's weights) and each policy's
-treatment and score.  The first difference is named with both values.
+best policy, the counts of calls and comparisons, the recommendation and its confidence,
+J_t's weights) and each policy's treatment and score.  The first difference is named
+with both values.
 """
 
 from __future__ import annotations
@@ -107,11 +108,18 @@ def query_ids(answers: Sequence[Mapping], queries: Sequence[Mapping]) -> Callabl
 
 def check_after_answer(k: int, learner: Learner, answer: Mapping) -> None:
     """Raise :class:`Diverged` where the learner told answer ``k`` is not what the export
-    records after it: σ, α, the best, the counts, J_t's weights."""
+    records after it: σ, α, the best, the counts, the recommendation and its confidence
+    (where the export records them), J_t's weights."""
     for key, read in AFTER_ANSWER.items():
         if answer[key] != read(learner):
             raise Diverged(_divergence(k, answer["query_id"], f"{key} after the answer",
                                        answer[key], read(learner)))
+    if answer.get("recommended") is not None:  # absent from exports before it was
+        pid, confidence = learner.recommendation()
+        for key, value in (("recommended", int(pid)), ("confidence", confidence)):
+            if answer.get(key) != value:
+                raise Diverged(_divergence(k, answer["query_id"], f"{key} after the answer",
+                                           answer.get(key), value))
     if answer.get("utility") is not None:
         fitted = learner.utility_weights()
         weights = [] if fitted is None else fitted.tolist()

@@ -26,7 +26,7 @@ from .bounds import (
 )
 from .checks import check_display, check_expert, check_noise, learner_errors
 from .errors import Invalid, TooLarge
-from .outcomes import outcome
+from .outcomes import outcome, recommended
 from .records import (
     learner_record,
     new_session_id,
@@ -235,6 +235,8 @@ class Exchange:
                     **{key: snapshots[a.seq + 1][0][key]
                        for key in ("sigma", "alpha", "best", "n_calls", "n_comparisons")},
                     "utility": weights.after(snapshots[a.seq + 1][0], snapshots),
+                    "recommended": recommended(snapshots[a.seq + 1][0]),
+                    "confidence": snapshots[a.seq + 1][0].get("confidence"),
                     "note": a.note,
                 } for a in batch]
 
