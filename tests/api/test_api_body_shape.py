@@ -7,10 +7,10 @@ Nothing refused writes anything."""
 import json
 
 import pytest
-from factories import answer_open, make_client, make_session, session_body
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from factories import answer_open, make_client, make_session, session_body
 from prefpolicy.api import app as app_module
 from prefpolicy.api.limits import MAX_DEPTH, MAX_VALUES, json_shape
 from prefpolicy.service import exchange

@@ -5,8 +5,8 @@ import json
 
 import numpy as np
 import pytest
-from factories import FAST, finished, make_session, oracle_ranking, run_jobs
 
+from factories import FAST, finished, make_session, oracle_ranking, run_jobs
 from prefpolicy.core.config import LearnerConfig
 from prefpolicy.service import bounds
 from prefpolicy.service.sessions import Invalid, learner_errors
@@ -103,7 +103,7 @@ def test_auto_budgets_each_answer_so_a_larger_n_never_gives_fewer(client):
     # state: asking for 39 once reserved 39 proposals up front, left room for one
     # answer's refits and gave 1 answer where asking for 20 gave 20.
     sessions = [make_session(client, settings={})["id"] for _ in range(2)]
-    few, many = (_auto(client, sid, n) for sid, n in zip(sessions, (20, 39)))
+    few, many = (_auto(client, sid, n) for sid, n in zip(sessions, (20, 39), strict=True))
     assert few.json()["n_answers"] == 20 and "Prefpolicy-Auto-Stopped" not in few.headers
     given = many.json()["n_answers"]
     assert 20 < given < 39

@@ -3,8 +3,8 @@ cohort's figures, replay and export → import, and refusals that name the field
 
 import numpy as np
 import pytest
-from factories import answer_open, make_session
 
+from factories import answer_open, make_session
 from prefpolicy.core.cancer import CancerTreatment
 from prefpolicy.service.errors import Invalid
 from prefpolicy.service.records import _check_finite
@@ -29,7 +29,7 @@ def test_a_cohort_session_shows_every_treatment_as_a_fan_over_its_patients(clien
             assert mid.tolist() == shown["trajectory"][name]  # the line drawn is the median
         # Each patient's course is that patient's own treatment by this policy.
         params = client.get(f"/api/sessions/{session['id']}/policies/{shown['id']}").json()
-        for patient, given in zip(fan["patients"], cohort["patients"]):
+        for patient, given in zip(fan["patients"], cohort["patients"], strict=True):
             own = CancerTreatment(**given).rollout(np.array(params["params"]))
             assert patient["trajectory"]["tumor"] == own.tumor.tolist()
             assert patient["outcome"]["score"] == float(own.score())

@@ -9,6 +9,7 @@ from datetime import UTC, datetime
 
 import numpy as np
 import pytest
+
 from factories import (
     answer_open,
     finished,
@@ -17,7 +18,6 @@ from factories import (
     state_of,
     worst_first,
 )
-
 from prefpolicy.api.schemas import ExportDoc
 from prefpolicy.core.config import LearnerConfig
 from prefpolicy.service import bounds, exchange

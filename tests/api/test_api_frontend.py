@@ -1,9 +1,9 @@
 """Serving the browser app: index, own files, the vendored plotly.js, their headers."""
 
 import pytest
-from factories import db_url
 from fastapi.testclient import TestClient
 
+from factories import db_url
 from prefpolicy.api import Settings, create_app
 from prefpolicy.api.frontend import FRONTEND_DIR, PLOTLY_FILE, mount_frontend, plotlyjs_version
 

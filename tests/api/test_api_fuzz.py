@@ -14,8 +14,9 @@ import zlib
 from pathlib import Path
 
 import pytest
-from factories import FAST, answer_open
 from hypothesis import HealthCheck, settings
+
+from factories import FAST, answer_open
 
 schemathesis = pytest.importorskip("schemathesis")
 from schemathesis.checks import (  # noqa: E402

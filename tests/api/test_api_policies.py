@@ -1,6 +1,7 @@
 """Policies, the recommended one with its dose map, and J_t's weights."""
 
 import pytest
+
 from factories import answer_open, make_session
 
 

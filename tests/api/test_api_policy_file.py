@@ -5,8 +5,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from factories import make_session
 
+from factories import make_session
 from prefpolicy.core.cancer import CancerTreatment
 
 README = Path(__file__).resolve().parents[2] / "README.md"

@@ -5,6 +5,7 @@ import json
 from pathlib import Path
 
 import pytest
+
 from factories import make_session, oracle_ranking
 
 FIXTURE = Path(__file__).parent.parent / "fixtures" / "sessions-before-ppl-ei.json"

@@ -14,12 +14,12 @@ import random
 import tempfile
 from pathlib import Path
 
-from factories import make_client, oracle_ranking
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from prefpolicy.service import bounds
+from factories import make_client, oracle_ranking
 from prefpolicy.core.learner import LearnerConfig
+from prefpolicy.service import bounds
 
 EXAMPLES = 30
 _client = make_client(Path(tempfile.mkdtemp(prefix="prefpolicy-props-")))

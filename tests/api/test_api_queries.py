@@ -3,6 +3,7 @@
 import threading
 
 import pytest
+
 from factories import answer_open, make_session, oracle_ranking, state_of, worst_first
 
 

@@ -12,10 +12,10 @@ import time
 from datetime import timedelta
 
 import pytest
-from factories import answer_open, bearer, db_url, make_client, make_session, other_user, state_of
 
-from prefpolicy.service.accounts import SignInPolicy
+from factories import answer_open, bearer, db_url, make_client, make_session, other_user, state_of
 from prefpolicy.api.auth import COOKIE, OPEN
+from prefpolicy.service.accounts import SignInPolicy
 
 PASSWORD = "a long enough password"
 # A valid body for each write, so that a refusal cannot come from the body.

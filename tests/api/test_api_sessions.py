@@ -1,9 +1,9 @@
 """Creating, listing, reading and deleting sessions."""
 
 import pytest
-from factories import FAST, bearer, make_client, make_session, other_user, session_body
 from fastapi.testclient import TestClient
 
+from factories import FAST, bearer, make_client, make_session, other_user, session_body
 from prefpolicy.api import schemas
 from prefpolicy.core.experts import EXPERT_KINDS
 from prefpolicy.core.learner import METHODS

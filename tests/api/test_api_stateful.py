@@ -27,7 +27,6 @@ from schemathesis.checks import (  # noqa: E402
 )
 
 from factories import run_jobs  # noqa: E402
-
 from prefpolicy.api import Settings, create_app  # noqa: E402
 from prefpolicy.service.keys import KEY_LIFETIME  # noqa: E402
 

@@ -6,8 +6,8 @@ import csv
 import io
 
 import pytest
-from factories import FAST, answer_open, make_session
 
+from factories import FAST, answer_open, make_session
 from prefpolicy.core.cancer import CancerTreatment
 
 

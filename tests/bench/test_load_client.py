@@ -5,8 +5,8 @@ import asyncio
 from concurrent.futures import ThreadPoolExecutor
 
 import pytest
-from factories import FAST, Server
 
+from factories import FAST, Server
 from prefpolicy.bench.load_client import Connection, HTTPError
 
 

@@ -1,6 +1,7 @@
 """The stop advice's diagnostic: where each run stops and what stopping there lost."""
 
 import pytest
+
 from prefpolicy.bench import stopping
 from prefpolicy.core.config import LearnerConfig
 from prefpolicy.core.defaults import NEW_SESSION_SETTINGS

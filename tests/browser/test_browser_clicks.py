@@ -6,8 +6,9 @@ import pytest
 
 pytest.importorskip("playwright.sync_api", reason="browser tests need Playwright for Python")
 
-from app_driver import open_view, shown_ids, wait_for_query
 from playwright.sync_api import expect
+
+from app_driver import open_view, shown_ids, wait_for_query
 
 TOLERANCE = 0.02
 
@@ -34,7 +35,8 @@ def _alike(a, b):
     return (abs(oa["peak_tumor"] - ob["peak_tumor"]) <= TOLERANCE
             and abs(oa["peak_toxicity"] - ob["peak_toxicity"]) <= TOLERANCE
             and all(abs(x - y) <= TOLERANCE for x, y in zip(a["trajectory"]["survival"],
-                                                           b["trajectory"]["survival"])))
+                                                           b["trajectory"]["survival"],
+                                                           strict=True)))
 
 
 def test_no_question_between_treatments_that_are_practically_the_same(page, live_server):

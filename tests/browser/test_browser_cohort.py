@@ -7,9 +7,9 @@ import pytest
 
 pytest.importorskip("playwright.sync_api", reason="browser tests need Playwright for Python")
 
-from app_driver import (new_session, open_view, place_all, screenshot, trace_names,
-                        wait_for_query)
 from playwright.sync_api import expect
+
+from app_driver import new_session, open_view, place_all, screenshot, trace_names, wait_for_query
 
 
 def cohort_session(live_server, answers=0, **body):

@@ -4,9 +4,10 @@ import pytest
 
 pytest.importorskip("playwright.sync_api", reason="browser tests need Playwright for Python")
 
+from playwright.sync_api import Error, expect
+
 from app_driver import open_view
 from factories import FAST
-from playwright.sync_api import Error, expect
 
 
 def test_every_view_loads_with_the_network_cut_off(page, live_server):

@@ -9,10 +9,18 @@ import pytest
 
 pytest.importorskip("playwright.sync_api", reason="browser tests need Playwright for Python")
 
-from app_driver import (create_session, open_view, screenshot, shown_ids, stat, wait_for_query,
-                        watch_busy, busy_states)
 from playwright.sync_api import expect
 
+from app_driver import (
+    busy_states,
+    create_session,
+    open_view,
+    screenshot,
+    shown_ids,
+    stat,
+    wait_for_query,
+    watch_busy,
+)
 from prefpolicy.api.frontend import plotlyjs_version
 
 

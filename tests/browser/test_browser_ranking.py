@@ -4,8 +4,9 @@ import pytest
 
 pytest.importorskip("playwright.sync_api", reason="browser tests need Playwright for Python")
 
-from app_driver import card_ids, create_session, drag_card, place_all, screenshot, wait_for_query
 from playwright.sync_api import expect
+
+from app_driver import card_ids, create_session, drag_card, place_all, screenshot, wait_for_query
 
 
 def test_an_expert_orders_rankings_by_drag_and_keyboard_with_ties(page, live_server):

@@ -9,9 +9,18 @@ import pytest
 
 pytest.importorskip("playwright.sync_api", reason="browser tests need Playwright for Python")
 
-from app_driver import card_ids, create_session, open_view, place_all, screenshot, stat, wait_for_query
-from factories import FAST
 from playwright.sync_api import expect
+
+from app_driver import (
+    card_ids,
+    create_session,
+    open_view,
+    place_all,
+    screenshot,
+    stat,
+    wait_for_query,
+)
+from factories import FAST
 
 
 def test_a_new_session_learns_with_ppl_ei_from_a_constant_dose(page, live_server):

@@ -13,9 +13,10 @@ import pytest
 
 pytest.importorskip("playwright.sync_api", reason="browser tests need Playwright for Python")
 
+from playwright.sync_api import expect
+
 from app_driver import open_view, screenshot, sign_in
 from factories import FAST
-from playwright.sync_api import expect
 
 
 def unique(name: str) -> str:

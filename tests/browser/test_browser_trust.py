@@ -11,6 +11,8 @@ import pytest
 
 pytest.importorskip("playwright.sync_api", reason="browser tests need Playwright for Python")
 
+from playwright.sync_api import expect
+
 from app_driver import (
     card_ids,
     new_session,
@@ -20,7 +22,6 @@ from app_driver import (
     trace_names,
     wait_for_query,
 )
-from playwright.sync_api import expect
 
 
 def test_survival_at_the_sessions_month_tells_treatments_apart(wide, live_server):

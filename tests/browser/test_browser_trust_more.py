@@ -6,8 +6,9 @@ import pytest
 
 pytest.importorskip("playwright.sync_api", reason="browser tests need Playwright for Python")
 
-from app_driver import new_session, place_all, screenshot, wait_for_query
 from playwright.sync_api import expect
+
+from app_driver import new_session, place_all, screenshot, wait_for_query
 
 
 def test_every_fact_card_has_the_reference_and_survival_at_the_end(wide, live_server):

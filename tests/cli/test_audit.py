@@ -6,6 +6,7 @@ import subprocess
 import sys
 
 import pytest
+
 from factories import make_client, make_session
 
 EMULATED = {"kind": "emulated", "noise": {"kind": "mistake", "epsilon": 0.1}}

@@ -226,9 +226,9 @@ def test_bench_without_api_and_reproduce(tmp_path):
 
 # ---------------------------------------------------------------------------- users
 def test_users_add_prints_an_api_token_as_its_last_line(tmp_path):
-    from factories import bearer
     from fastapi.testclient import TestClient
 
+    from factories import bearer
     from prefpolicy.api import Settings, create_app
 
     db = f"sqlite:///{tmp_path / 'users.sqlite'}"

@@ -73,7 +73,7 @@ def test_rollout_is_deterministic_and_draws_nothing():
     env = CancerTreatment()
     theta = random_params(np.random.default_rng(1), 5)
     first = env.rollout(theta)
-    np.random.seed(123)  # a global seed must not matter
+    np.random.seed(123)  # noqa: NPY002 (numpy's legacy global seed must not matter)
     second = env.rollout(theta)
     for name in ("tumor", "toxicity", "dose", "survival"):
         np.testing.assert_array_equal(getattr(first, name), getattr(second, name))

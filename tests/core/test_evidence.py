@@ -3,6 +3,7 @@ chance that answering on finds a better treatment."""
 
 import numpy as np
 import pytest
+
 from prefpolicy.core import evidence
 from prefpolicy.core.cancer import CancerTreatment
 from prefpolicy.core.cohort import Cohort

@@ -5,8 +5,16 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from prefpolicy.core.experiment import (mean_band, method_config, outcomes, parse_method,
-                                        run_batch, run_once, run_seeds, summary_rows)
+from prefpolicy.core.experiment import (
+    mean_band,
+    method_config,
+    outcomes,
+    parse_method,
+    run_batch,
+    run_once,
+    run_seeds,
+    summary_rows,
+)
 from prefpolicy.core.learner import LearnerConfig
 
 SMALL = LearnerConfig(query_mode="archive", rounds=3, offspring=4)
@@ -17,7 +25,7 @@ def test_parallel_batch_equals_serial_batch():
     parallel = run_batch(["ppl", "es"], 3, 6, config=SMALL, jobs=2)
     assert [(r.method, r.run) for r in parallel] == [("ppl", 0), ("ppl", 1), ("ppl", 2),
                                                       ("es", 0), ("es", 1), ("es", 2)]
-    for a, b in zip(serial, parallel):
+    for a, b in zip(serial, parallel, strict=True):
         np.testing.assert_array_equal(a.best_scores, b.best_scores)
         np.testing.assert_array_equal(a.best_params, b.best_params)
 

@@ -29,7 +29,7 @@ def test_a_batch_on_the_cluster_equals_the_local_run(cluster):
         workers = {w["name"] for w in client.scheduler_info()["workers"].values()}
     assert len(workers) == 2
     assert [(r.method, r.run) for r in remote] == [(r.method, r.run) for r in local]
-    for a, b in zip(local, remote):
+    for a, b in zip(local, remote, strict=True):
         assert a.best_scores.tobytes() == b.best_scores.tobytes()
         assert a.best_params.tobytes() == b.best_params.tobytes()
         assert (a.n_comparisons, a.n_conflicts) == (b.n_comparisons, b.n_conflicts)

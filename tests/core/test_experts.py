@@ -4,8 +4,15 @@ import numpy as np
 import pytest
 
 from prefpolicy.core import CancerTreatment
-from prefpolicy.core.experts import (EqualExpert, MistakeExpert, MyopicExpert, OracleExpert,
-                                     SkipExpert, StochasticExpert, make_expert)
+from prefpolicy.core.experts import (
+    EqualExpert,
+    MistakeExpert,
+    MyopicExpert,
+    OracleExpert,
+    SkipExpert,
+    StochasticExpert,
+    make_expert,
+)
 from prefpolicy.core.queries import Query
 
 

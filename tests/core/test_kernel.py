@@ -7,6 +7,7 @@ from dataclasses import asdict
 
 import numpy as np
 import pytest
+
 from prefpolicy.core import kernel
 from prefpolicy.core.bayes import BradleyTerryRanker, expected_improvement
 from prefpolicy.core.cancer import CancerTreatment, ModelParams

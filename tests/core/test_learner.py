@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from floats import assert_replayed
 
+from floats import assert_replayed
 from prefpolicy.core.experts import OracleExpert
 from prefpolicy.core.learner import METHODS, Learner, LearnerConfig, exploration
 from prefpolicy.core.preferences import AnswerError

@@ -5,6 +5,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from floats import assert_replayed
 from prefpolicy.core.bayes import BradleyTerryRanker
 from prefpolicy.core.cancer import CancerTreatment

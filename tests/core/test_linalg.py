@@ -7,13 +7,14 @@ import re
 import subprocess
 import sys
 
-import emulated
 import numba
 import numpy as np
 import pytest
 import scipy.linalg
-from prefpolicy.core import linalg
 from threadpoolctl import threadpool_limits
+
+import emulated
+from prefpolicy.core import linalg
 
 EPS = np.finfo(float).eps
 SIZES = (1, 2, 3, 41, 100, 490)
@@ -303,7 +304,7 @@ def test_eigh_reads_the_lower_triangle_and_refuses_nan():
     x = _random((7, 7), 40)
     a = x + x.T
     garbage = np.tril(a) + np.triu(np.full((7, 7), 1e300), 1)
-    for got, ref in zip(linalg.eigh(garbage), linalg.eigh(a)):
+    for got, ref in zip(linalg.eigh(garbage), linalg.eigh(a), strict=True):
         _same_bits(got, ref)
     assert [x.shape for x in linalg.eigh(np.empty((0, 0)))] == [(0,), (0, 0)]
     with pytest.raises(ValueError, match="infs or NaNs"):
@@ -388,7 +389,7 @@ def test_svd_leaves_out_columns_of_zeros_and_no_bit_changes(m, n, negative_zero,
     fast = linalg.svd(a.T)
     monkeypatch.setattr(linalg, "_active_columns", lambda g: None)  # every column rotated
     whole = linalg.svd(a.T)
-    for got, want in zip(fast, whole):
+    for got, want in zip(fast, whole, strict=True):
         assert np.array_equal(got.view(np.uint64), want.view(np.uint64))
     _check_svd(a.T, *fast)
 

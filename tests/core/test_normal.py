@@ -3,6 +3,7 @@ same state, whatever the seed, the size and the draws before and after."""
 
 import numpy as np
 import pytest
+
 from prefpolicy.core.normal import MIN_VALUES, standard_normal
 
 TAIL = 3.6541528853610088  # the ziggurat's base strip: values beyond take log1p's path

@@ -4,11 +4,10 @@ simulates (simulate): what a cohort session learns its policy on."""
 import numpy as np
 import pytest
 
+from factories import oracle_session
 from prefpolicy.core.config import LearnerConfig
 from prefpolicy.core.features import PEAK_LEVELS, PEAK_WIDTH, peak_features, peak_levels
 from prefpolicy.core.policy import N_PARAMS
-
-from factories import oracle_session
 
 
 def test_a_linear_utility_on_the_levels_is_the_mean_peak():

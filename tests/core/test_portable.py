@@ -11,11 +11,12 @@ import sys
 
 import numba
 import numpy as np
-import prefpolicy
 import pytest
 from numpy.lib.introspect import opt_func_info
-from prefpolicy.core import portable
 from scipy import special
+
+import prefpolicy
+from prefpolicy.core import portable
 
 NAMES = ("exp", "log", "log1p", "ndtr", "normal_pdf", "logaddexp0", "expit")
 

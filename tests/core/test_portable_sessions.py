@@ -10,10 +10,11 @@ import json
 import sys
 from pathlib import Path
 
+import pytest
+
 from factories import oracle_session
 from prefpolicy.core.learner import LearnerConfig
 from prefpolicy.service.checks import learner_config
-import pytest
 
 FIXTURE = Path(__file__).parent.parent / "fixtures" / "portable-sessions.json"
 

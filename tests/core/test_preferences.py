@@ -4,8 +4,12 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from prefpolicy.core.preferences import (PreferenceGraph, linear_extension, normalize_ranking,
-                                         strict_pairs)
+from prefpolicy.core.preferences import (
+    PreferenceGraph,
+    linear_extension,
+    normalize_ranking,
+    strict_pairs,
+)
 
 
 def test_levels_give_every_pair_across_levels_and_none_within():

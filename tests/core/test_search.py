@@ -3,6 +3,7 @@ the expected improvement, instead of drawing every offspring at once."""
 
 import numpy as np
 import pytest
+
 from factories import oracle_session
 from prefpolicy.core.cmaes import CMAES
 from prefpolicy.core.config import LearnerConfig

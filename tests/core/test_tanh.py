@@ -2,14 +2,14 @@
 
 import numpy as np
 import pytest
+
+from factories import oracle_session
 from prefpolicy.core import kernel
 from prefpolicy.core.cancer import CancerTreatment
 from prefpolicy.core.cohort import DEFAULT_DISTRIBUTION, Cohort, draw_patients
 from prefpolicy.core.features import BinLayout
 from prefpolicy.core.learner import LearnerConfig
 from prefpolicy.core.tanh import MAX_ABS, MAX_ULPS, tanh
-
-from factories import oracle_session
 
 
 def _fast(values):

@@ -9,8 +9,9 @@ in the process that served the previous one.
 import threading
 
 import pytest
-from factories import FAST, Server, oracle_ranking, worst_first
 from sqlalchemy import create_engine, text
+
+from factories import FAST, Server, oracle_ranking, worst_first
 
 CLIENTS = 20
 ANSWERS = 6

@@ -15,10 +15,10 @@ from urllib.parse import urlsplit
 import pytest
 import typer
 import yaml
-from factories import make_client
 from sqlalchemy.engine import make_url
 from typer.testing import CliRunner
 
+from factories import make_client
 from prefpolicy.cli.main import app as cli_app
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -6,9 +6,9 @@ import time
 import pytest
 from alembic.autogenerate import compare_metadata
 from alembic.migration import MigrationContext
-from factories import FAST, oracle_ranking, worst_first
 from sqlalchemy import create_engine, text
 
+from factories import FAST, oracle_ranking, worst_first
 from prefpolicy.service.records import learner_after, tell_and_write
 from prefpolicy.service.sessions import Conflict, Service
 from prefpolicy.store import Database, upgrade
@@ -159,9 +159,9 @@ def test_a_read_transaction_sees_one_snapshot(backend, tmp_path, request):
 # ---------------------------------------------------------------------------- accounts
 @pytest.fixture
 def pg_client(pg_url):
-    from factories import bearer
     from fastapi.testclient import TestClient
 
+    from factories import bearer
     from prefpolicy.api import Settings, create_app
 
     app = create_app(Settings(database_url=pg_url))

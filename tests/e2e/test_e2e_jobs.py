@@ -10,6 +10,7 @@ import time
 
 import pytest
 import sqlalchemy
+
 from factories import FAST, Server
 
 # Enough answers that the import and the replay run as jobs (their re-runs are modelled

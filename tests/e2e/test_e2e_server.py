@@ -12,8 +12,8 @@ import time
 
 import httpx
 import pytest
-from factories import FAST, Server, oracle_ranking, worst_first
 
+from factories import FAST, Server, oracle_ranking, worst_first
 from prefpolicy.api import schemas
 from prefpolicy.store.engine import POOL_OVERFLOW, POOL_SIZE
 
@@ -104,7 +104,7 @@ def test_retries_and_races_store_each_answer_once_and_say_so(server):
     with server.client(timeout=60) as http:
         sid = create(http, query_mode="pair")
         query = http.get(f"/api/sessions/{sid}/query").json()
-        for k in range(3):
+        for _ in range(3):
             response = answer(http, sid, query)
             assert response.status_code == 200, response.text
             query = response.json()

@@ -7,10 +7,10 @@ import socket
 import time
 
 import pytest
-from factories import Server
 
-from prefpolicy.server import workers
+from factories import Server
 from prefpolicy.bench.serve_process import process_tree
+from prefpolicy.server import workers
 from prefpolicy.server.pool import NICENESS
 
 pytestmark = pytest.mark.skipif(not workers.available(), reason="SO_REUSEPORT spreads "

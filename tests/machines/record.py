@@ -24,7 +24,6 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from factories import FAST, make_client  # noqa: E402
-
 from prefpolicy.core.cancer import CRITERIA  # noqa: E402
 from prefpolicy.core.defaults import METHODS  # noqa: E402
 from prefpolicy.core.experts import EXPERT_KINDS  # noqa: E402

@@ -22,9 +22,10 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-import emulated
 import pytest
 from numpy.lib.introspect import opt_func_info
+
+import emulated
 from record import comparable
 
 RECORD = Path(__file__).with_name("record.py")
@@ -98,7 +99,7 @@ def first_difference(a, b, path: str = "") -> str | None:
                 return found
         return None
     if isinstance(a, list) and isinstance(b, list):
-        for k, (x, y) in enumerate(zip(a, b)):
+        for k, (x, y) in enumerate(zip(a, b, strict=False)):
             found = first_difference(x, y, f"{path}[{k}]")
             if found:
                 return found
@@ -172,7 +173,7 @@ def test_the_default_machines_exports_replay_bit_for_bit_on_another(default, num
     results = [json.loads(line) for line in done.stdout.splitlines()]
     assert [Path(r["file"]).stem for r in results] == kinds
     failed = []
-    for kind, result in zip(kinds, results):
+    for kind, result in zip(kinds, results, strict=True):
         if result["identical"]:
             continue
         d = result["first_divergence"]

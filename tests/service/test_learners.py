@@ -2,8 +2,8 @@
 through it are stored exactly as sessions whose every answer rebuilt the learner."""
 
 import pytest
-from factories import FAST, db_url
 
+from factories import FAST, db_url
 from prefpolicy.bench.load import oracle_answer
 from prefpolicy.service.learners import LearnerCache
 from prefpolicy.service.sessions import Conflict, Service
@@ -53,7 +53,7 @@ def test_a_kept_learner_stores_the_session_a_rebuilt_one_does(tmp_path, method, 
     sids = [service.create_session(USER, name="s", patient={}, horizon=12, method=method,
                                    query_mode=mode, seed=5, settings=FAST)["id"]
             for service in (kept, rebuilt)]
-    for service, sid in zip((kept, rebuilt), sids):
+    for service, sid in zip((kept, rebuilt), sids, strict=True):
         drive(service, sid, STEPS)
     assert kept.learners.hits >= 8 and rebuilt.learners.hits == 0
     assert stored(kept, sids[0]) == stored(rebuilt, sids[1])

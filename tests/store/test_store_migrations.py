@@ -5,9 +5,9 @@ import sys
 
 from alembic.autogenerate import compare_metadata
 from alembic.migration import MigrationContext
-from factories import db_url
 from sqlalchemy import inspect
 
+from factories import db_url
 from prefpolicy.store import Database, upgrade
 from prefpolicy.store.models import Base
 

@@ -4,8 +4,8 @@ import threading
 from datetime import UTC, datetime
 
 import pytest
-from factories import db_url
 
+from factories import db_url
 from prefpolicy.store import Database, IntegrityError, upgrade
 
 

@@ -6,10 +6,10 @@ import json
 
 import pytest
 from alembic import command
-from factories import FAST, db_url
 
+from factories import FAST, db_url
 from prefpolicy.core.learner import Learner, LearnerConfig
-from prefpolicy.service.records import learner_after, tell_answer, summarize
+from prefpolicy.service.records import learner_after, summarize, tell_answer
 from prefpolicy.service.replay import emulated_answer
 from prefpolicy.service.sessions import Service
 from prefpolicy.store import Database, upgrade

@@ -98,7 +98,8 @@ def settings_schema() -> dict:
                                "minItems": N_PARAMS, "maxItems": N_PARAMS,
                                "title": "initial_params"}
     props["bins"] = {"type": "object", "title": "bins", "additionalProperties": False,
-                     "properties": {name: number_schema(name, low, high, integer=name.endswith("_bins"))
+                     "properties": {name: number_schema(name, low, high,
+                                                        integer=name.endswith("_bins"))
                                     for name, (low, high) in bounds.BINS.items()}}
     return {"type": "object", "properties": props, "additionalProperties": False,
             "description": "Advanced learner settings (LearnerConfig fields); unknown keys are "

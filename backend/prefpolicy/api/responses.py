@@ -97,7 +97,8 @@ class SeenOut(Out):
     query_id: int = Field(description="The last earlier query that showed this treatment.")
     seq: int = Field(description="That query's place in the log (0 = the first): the "
                                  "history's answer #seq + 1.")
-    rank: int = Field(description="Its place there, 1 = best; tied ones share a place (1, 2, 2, 4).")
+    rank: int = Field(
+        description="Its place there, 1 = best; tied ones share a place (1, 2, 2, 4).")
     of: int = Field(description="How many treatments that query showed.")
 
 

@@ -132,8 +132,8 @@ class NoiseIn(Body):
     epsilon: float | None = Field(None, ge=0, le=1,
                                   description="mistake: flip probability ε (default 0.1).")
     delta: float | None = Field(None, ge=0, description="equal: tie threshold δ (default 0.1).")
-    gamma: float | None = Field(None, gt=0, le=1,
-                                description="myopic: weight γ per month from the end (default 0.9).")
+    gamma: float | None = Field(
+        None, gt=0, le=1, description="myopic: weight γ per month from the end (default 0.9).")
     threshold: float | None = Field(
         None, ge=0, le=1e6,
         description="skip: declines when every shown score is above it (default 3).")

@@ -131,7 +131,7 @@ async def _run_async(server: ServeProcess, clients: int, answers: int, body: dic
             try:
                 response = await asyncio.wait_for(http.request(method, path, json),
                                                   REQUEST_TIMEOUT)
-            except (HTTPError, OSError, asyncio.TimeoutError) as exc:
+            except (TimeoutError, HTTPError, OSError) as exc:
                 raise timing.failed(kind, began, exc) from exc
             timing.answered(kind, began, response.status)
             return response.json()
@@ -200,14 +200,14 @@ def throughput(clients: int = 20, answers: int = 20, workers: int = 2,
         finally:
             server.stop()
     ok = [isinstance(outcome, int) and outcome < 400 for _, _, outcome in records]
-    done = [(kind, seconds) for (kind, seconds, _), good in zip(records, ok) if good]
+    done = [(kind, seconds) for (kind, seconds, _), good in zip(records, ok, strict=True) if good]
     answer_times = [seconds for kind, seconds in done if kind == "answer"]
     return {
         "workers": workers, "clients": clients, "answers_per_client": answers,
         "database": make_url(url).get_backend_name() + ("" if db_url else " (temporary file)"),
         "query_mode": query_mode, "settings": body["settings"] or "default", "client": client,
         "requests": len(done), "answers": len(answer_times),
-        "errors": sum(1 for (_, _, outcome), good in zip(records, ok)
+        "errors": sum(1 for (_, _, outcome), good in zip(records, ok, strict=True)
                       if not good and outcome != "deadline"),
         "stopped_by_deadline": sum(1 for _, _, outcome in records if outcome == "deadline"),
         "seconds": wall, "requests_per_second": len(done) / wall,

@@ -169,7 +169,8 @@ def diagnose(runs: int = 11, calls: int = 60, cohort: int = 16, held_out: int = 
                                   for r in range(runs))
     held = Cohort(held_out_patients(held_out, seed), config.patient.get("horizon", 12))
     report = {**variant, "bins": bins or {}, "prior_scale": prior_scale,
-              "start_dose": start_dose, "rounds": config.n_rounds, "runs": runs, "cohort": cohort, "held_out": held_out,
+              "start_dose": start_dose, "rounds": config.n_rounds, "runs": runs,
+              "cohort": cohort, "held_out": held_out,
               "seconds": round(time.perf_counter() - began, 1)}
     for c in checkpoints:
         traj = held.rollout(np.stack([r[c] for r in found]))
@@ -310,7 +311,8 @@ def representation(kind: str = "visitation", policies: int = 600, cohorts: int =
         while found.evaluations < evaluations:
             xs = found.ask()
             found.tell(xs, -(_features(sim.rollout(xs), kind) @ w))
-        rows.append((float(env.rollout(found.best).score()), float(held.rollout(found.best).score()),
+        rows.append((float(env.rollout(found.best).score()),
+                     float(held.rollout(found.best).score()),
                      float(held.rollout(path[-1]).score())))
     train, out, best = np.mean(rows, axis=0)
     return {"features": kind, "prior_scale": prior_scale, "population": population,

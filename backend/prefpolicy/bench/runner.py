@@ -165,7 +165,7 @@ def learner_iterations(sizes: Sequence[int], methods: Sequence[str] = LEARNER_ME
                                   for method in methods)
     growth_seconds = time.perf_counter() - started
     rows, exponents = [], {}
-    for method, states in zip(methods, grown):
+    for method, states in zip(methods, grown, strict=True):
         method_rows = learner_iteration(sizes, method, repeats, progress, states=states)
         exponents[method] = fitted_exponent(method_rows)
         rows += method_rows
@@ -294,7 +294,8 @@ def markdown(results: dict) -> str:
                   "", "| request | ms |", "|---|---:|",
                   f"| `GET /api/health` (no credentials) | {auth['health_ms']:.2f} |",
                   f"| `GET /api/auth/me` with a Bearer token | {auth['token_ms']:.2f} |",
-                  f"| sign-in, right password (argon2 verify, a write) | {auth['login_ok_ms']:.1f} |",
+                  "| sign-in, right password (argon2 verify, a write) | "
+                  f"{auth['login_ok_ms']:.1f} |",
                   f"| sign-in, wrong password | {auth['login_wrong_ms']:.1f} |"]
     if results.get("throughput"):
         from .load import throughput_markdown

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import os
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 
@@ -17,10 +17,10 @@ DB_OPTION_HELP = "SQLAlchemy URL of the session database (default: $PREFPOLICY_D
                  "SQLite file ./data/prefpolicy.sqlite, its folder created)."
 
 
-DbOption = Annotated[Optional[str], typer.Option(help=DB_OPTION_HELP)]
+DbOption = Annotated[str | None, typer.Option(help=DB_OPTION_HELP)]
 
 
-def db_url(db: Optional[str]) -> str:
+def db_url(db: str | None) -> str:
     return db or os.environ.get("PREFPOLICY_DB") or "sqlite:///data/prefpolicy.sqlite"
 
 

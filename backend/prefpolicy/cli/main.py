@@ -7,7 +7,7 @@ import os
 import time
 from functools import partial
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import numpy as np
 import typer
@@ -68,19 +68,19 @@ def _table(traj: Trajectory) -> str:
 
 @app.command()
 def simulate(
-    doses: Annotated[Optional[str], typer.Option(
+    doses: Annotated[str | None, typer.Option(
         help="Open-loop schedule: comma-separated doses in [0, 1], one per month.")] = None,
-    params: Annotated[Optional[Path], typer.Option(
+    params: Annotated[Path | None, typer.Option(
         help=f"JSON file with a policy's {N_PARAMS} parameters (a list, or {{\"params\": […]}}).")
     ] = None,
-    seed: Annotated[Optional[int], typer.Option(
+    seed: Annotated[int | None, typer.Option(
         help="Simulate a random policy θ ~ N(0, I) drawn with this seed.")] = None,
     tumor0: Annotated[float, typer.Option(help="Initial tumor size.")] = 1.3,
     toxicity0: Annotated[float, typer.Option(help="Initial toxicity.")] = 0.0,
-    horizon: Annotated[Optional[int], typer.Option(
+    horizon: Annotated[int | None, typer.Option(
         help="Months of treatment (default: 12, or the length of --doses).")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the trajectory as JSON.")] = False,
-    html: Annotated[Optional[Path], typer.Option(
+    html: Annotated[Path | None, typer.Option(
         help="Also write a plotly chart of the treatment to this HTML file.")] = None,
 ) -> None:
     """Simulate one treatment and print its monthly course."""
@@ -168,11 +168,11 @@ def serve(
         min=0, envvar="PREFPOLICY_JOB_WORKERS",
         help="Processes that run replays and imports as jobs (one pool whatever --workers; "
              "0: jobs wait for a server that has them).")] = 1,
-    public_url: Annotated[Optional[str], typer.Option(
+    public_url: Annotated[str | None, typer.Option(
         envvar="PREFPOLICY_PUBLIC_URL",
         help="The address users open (behind a proxy or a published container port), "
              "for the first start's sign-in link; default http://HOST:PORT.")] = None,
-    forwarded_allow_ips: Annotated[Optional[str], typer.Option(
+    forwarded_allow_ips: Annotated[str | None, typer.Option(
         envvar="FORWARDED_ALLOW_IPS",
         help="Addresses of the HTTPS proxies whose X-Forwarded-For / -Proto are believed "
              "(comma-separated, * for any): the client's address for the sign-in rate "
@@ -263,13 +263,13 @@ def _sizes(text: str, option: str) -> list[int]:
 def bench(
     out: Annotated[Path, typer.Option(help="JSON results; a markdown table is written beside it.")
     ] = Path("docs/benchmarks.json"),
-    sizes: Annotated[Optional[str], typer.Option(
+    sizes: Annotated[str | None, typer.Option(
         help=f"Archive sizes for the learner iteration [default: {BENCH_SIZES}].")] = None,
-    api_sizes: Annotated[Optional[str], typer.Option(
+    api_sizes: Annotated[str | None, typer.Option(
         help="Archive sizes for the API latency, in pair, ranking and archive modes "
              "[default: 10,50,200,400 in pair and ranking modes, 10,50,200 in archive mode]."
     )] = None,
-    repeats: Annotated[Optional[int], typer.Option(
+    repeats: Annotated[int | None, typer.Option(
         min=1, help="Repeats per figure, medians reported [default: 5].")] = None,
     api: Annotated[bool, typer.Option(
         help="Also measure the API: answer → next query latency, the throughput "
@@ -282,7 +282,7 @@ def bench(
              "compiled rollout against numpy's.")] = True,
     storage: Annotated[bool, typer.Option(
         help="Also measure one session's snapshot bytes after 40 and 400 answers.")] = True,
-    throughput_db: Annotated[Optional[str], typer.Option(
+    throughput_db: Annotated[str | None, typer.Option(
         help="Database of the throughput server (default: a temporary SQLite file); "
              "its sessions are left there.")] = None,
     load_clients: Annotated[str, typer.Option(

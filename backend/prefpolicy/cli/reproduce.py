@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import numpy as np
 import typer
@@ -41,7 +41,7 @@ def reproduce(
     runs: Annotated[int, typer.Option(min=1, help="Independent runs per method.")] = 41,
     calls: Annotated[int, typer.Option(min=2, help="Expert calls (policies demonstrated) per run.")
     ] = 60,
-    clicks: Annotated[Optional[int], typer.Option(
+    clicks: Annotated[int | None, typer.Option(
         min=1, max=10_000,
         help="Run each method until the expert has made this many clicks (one per pair "
              "answered, k − 1 per ranking of k) instead of --calls expert calls.")] = None,
@@ -56,22 +56,22 @@ def reproduce(
     query_mode: Annotated[str, typer.Option(help="pair, ranking or archive.")] = "archive",
     jobs: Annotated[int, typer.Option(help="Parallel workers (-1: one per core).")] = -1,
     seed: Annotated[int, typer.Option(help="Seed of the whole batch.")] = 0,
-    c: Annotated[Optional[float], typer.Option("--C", help="RankSVM C (default: the learner's).")
+    c: Annotated[float | None, typer.Option("--C", help="RankSVM C (default: the learner's).")
     ] = None,
-    centre: Annotated[Optional[str], typer.Option(
+    centre: Annotated[str | None, typer.Option(
         help="Self-training centre, fixed or moving (default: the learner's).")] = None,
     start: Annotated[str, typer.Option(
         help="First policy of every run: random (the paper's, common to all methods of a "
              "run) or constant:dose=D.")] = "random",
     out: Annotated[Path, typer.Option(help="Output folder.")] = Path("figure1"),
-    cohort: Annotated[Optional[int], typer.Option(
+    cohort: Annotated[int | None, typer.Option(
         help="Train every run on a virtual cohort of this many patients (1 … 64; M0, W0 ~ "
              "U(0, 2), drawn per run) instead of the one default patient.")] = None,
-    held_out: Annotated[Optional[int], typer.Option(
+    held_out: Annotated[int | None, typer.Option(
         min=0, max=100_000,
         help="Test the recommended policies on this many held-out patients (M0, W0 ~ "
              "U(0, 2)); default 1000 with --cohort, else 0 (none).")] = None,
-    scheduler: Annotated[Optional[str], typer.Option(
+    scheduler: Annotated[str | None, typer.Option(
         help="Run the batch on a Dask cluster: its scheduler's address (tcp://host:8786); "
              "needs the dask extra. The results equal a local run's.")] = None,
 ) -> None:

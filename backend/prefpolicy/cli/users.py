@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 
@@ -15,7 +15,7 @@ PasswordStdin = Annotated[bool, typer.Option(
     "--password-stdin", help="Read the password from the first line of standard input.")]
 
 
-def _accounts(db: Optional[str]):
+def _accounts(db: str | None):
     """Accounts on the database, brought to the newest schema (which fails clearly)."""
     from ..service.accounts import Accounts
     from ..store import Database
@@ -133,7 +133,7 @@ def users_tokens(
 @users_app.command("revoke")
 def users_revoke(
     name: Annotated[str, typer.Argument(help="User name.")],
-    token_id: Annotated[Optional[int], typer.Argument(
+    token_id: Annotated[int | None, typer.Argument(
         help="The API token's id (see `users tokens`).")] = None,
     every: Annotated[bool, typer.Option(
         "--all", help="Revoke every token, browser sign-in and sign-in link of the user.")]

@@ -81,7 +81,7 @@ def draw_patients(size: int, distribution: Mapping, rng: np.random.Generator,
     for name in DRAWABLE:
         if name in ranges:
             values = rng.uniform(*ranges[name], size=size)
-            for patient, value in zip(patients, values):
+            for patient, value in zip(patients, values, strict=True):
                 patient[name] = float(value)
     return patients
 

@@ -226,7 +226,8 @@ class LearnerConfig:
 
     def __post_init__(self):
         if self.method not in METHODS:
-            raise ValueError(f"unknown method {self.method!r}; expected one of {', '.join(METHODS)}")
+            raise ValueError(f"unknown method {self.method!r}; expected one of "
+                             f"{', '.join(METHODS)}")
         if self.query_mode not in QUERY_MODES:
             raise ValueError(f"unknown query mode {self.query_mode!r}; "
                              f"expected one of {', '.join(QUERY_MODES)}")

@@ -61,7 +61,7 @@ def _levels(ids: list[int], scores: np.ndarray, delta: float) -> Ranking:
     """Group ids (already sorted best first) into levels within ``delta`` of their head."""
     levels: list[list[int]] = []
     head = None
-    for pid, s in zip(ids, scores):
+    for pid, s in zip(ids, scores, strict=True):
         if head is not None and s - head <= delta:
             levels[-1].append(pid)
         else:

@@ -497,7 +497,8 @@ def warm() -> float:
     from types import SimpleNamespace
 
     from .normal import MIN_VALUES, standard_normal
-    from .numerics import NATIVE, warm as warm_numerics
+    from .numerics import NATIVE
+    from .numerics import warm as warm_numerics
 
     start = time.perf_counter()
     # Any patient and bins compile the same code (the simulator imports this module).

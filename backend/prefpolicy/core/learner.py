@@ -44,9 +44,9 @@ from .cancer import Trajectory
 from .config import LearnerConfig, constant_dose_params
 from .defaults import CENTRES, DEFAULT_C, METHODS
 from .features import PEAK_LEVELS, BinLayout, peak_features, visitation
+from .improvement import Improvement
 from .normal import standard_normal
 from .numerics import PORTABLE, Numerics
-from .improvement import Improvement
 from .policy import N_PARAMS
 from .preferences import AnswerError, PreferenceGraph, Ranking, linear_extension, normalize_ranking
 from .queries import Query

@@ -21,8 +21,8 @@ A :class:`Numerics` is the set of functions one run calls; :func:`numerics` name
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 from scipy import special
@@ -113,7 +113,8 @@ def _lapack_cho_factor(H):
     """
     c, info = lapack.dpotrf(H, lower=0, clean=0, overwrite_a=0)
     if info > 0:
-        raise np.linalg.LinAlgError(f"{info}-th leading minor of the array is not positive definite")
+        raise np.linalg.LinAlgError(
+            f"{info}-th leading minor of the array is not positive definite")
     if info < 0:
         raise ValueError(f"illegal value in argument {-info} of potrf")
     return c

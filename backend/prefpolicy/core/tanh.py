@@ -22,6 +22,7 @@ import math
 
 import numba
 import numpy as np
+
 from .portable import bits_float as _from_bits
 from .portable import float_bits as _bits
 

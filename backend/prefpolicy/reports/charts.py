@@ -26,12 +26,13 @@ def trajectories_figure(items: Sequence[tuple[str, Trajectory]], title: str = ""
     if n == 0:
         raise ValueError("no trajectory to draw")
     fig = make_subplots(
-        rows=2, cols=n, shared_xaxes=True, shared_yaxes=True, row_heights=[0.7, 0.3], vertical_spacing=0.08,
+        rows=2, cols=n, shared_xaxes=True, shared_yaxes=True, row_heights=[0.7, 0.3],
+        vertical_spacing=0.08,
         subplot_titles=[label for label, _ in items] if n > 1 else None,
         specs=[[{"secondary_y": True}] * n, [{}] * n],
     )
     top = 0.0
-    for col, (label, traj) in enumerate(items, start=1):
+    for col, (_, traj) in enumerate(items, start=1):
         months = list(range(traj.horizon + 1))
         first = col == 1
         fig.add_trace(go.Bar(x=months[:-1], y=traj.dose, name="dose", marker_color=DOSE_COLOR,
@@ -73,7 +74,8 @@ SETTING_SYMBOLS = {"gamma": "γ", "prior_scale": "s", "sigma0": "σ0", "alpha0":
 
 
 def method_name(spec: str) -> str:
-    """A readable name of a method spec: ``ppl-parametric:gamma=5e5`` → ``PPL-Parametric (γ = 5e5)``."""
+    """A readable name of a method spec: ``ppl-parametric:gamma=5e5`` →
+    ``PPL-Parametric (γ = 5e5)``."""
     name, *settings = spec.split(":")
     base = METHOD_NAMES.get(name, name)
     if not settings:

@@ -45,7 +45,7 @@ def _shown(value: object) -> object:
 
 def _first_difference(recorded: Sequence, replayed: Sequence) -> int | None:
     """Where two lists first differ (their lengths included), or None."""
-    for k, (a, b) in enumerate(zip(recorded, replayed)):
+    for k, (a, b) in enumerate(zip(recorded, replayed, strict=False)):
         if a != b:
             return k
     return None if len(recorded) == len(replayed) else min(len(recorded), len(replayed))

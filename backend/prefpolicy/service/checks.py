@@ -79,8 +79,8 @@ def _named(message: str) -> str:
     field = name.split("[")[0]
     if field in bounds.PATIENT:
         return f"{_request_field('patient.' + name)} {rest}"
-    if field in bounds.SETTINGS or field in ("initial_params", "centre", "placement", "ranking_members",
-                                             "recommend", "solver",
+    if field in bounds.SETTINGS or field in ("initial_params", "centre", "placement",
+                                             "ranking_members", "recommend", "solver",
                                              "solver_revision"):
         return f"{_request_field(name)} {rest}"
     return message

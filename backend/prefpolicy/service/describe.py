@@ -7,6 +7,7 @@ month 3; peak toxicity 1.95; survival 0.31 at month 6 and 0.02 at month 12, the 
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -69,11 +70,12 @@ def _runs(d: list[float]) -> str:
             runs.append([t, t, [x]])
     level = [sum(r[2]) / len(r[2]) for r in runs]
     if len(runs) <= 3:
-        parts = [f"about {v:.1f} in {_months(a, b)}" for (a, b, _), v in zip(runs, level)]
+        parts = [f"about {v:.1f} in {_months(a, b)}"
+                 for (a, b, _), v in zip(runs, level, strict=True)]
         return parts[0] + "".join(f", then {p.removeprefix('about ')}" for p in parts[1:])
     first, last = runs[0], runs[-1]
     # In plain Python: numpy's overhead on a dozen numbers is most of the time here.
-    steps = [b - a for a, b in zip(level, level[1:])]
+    steps = [b - a for a, b in itertools.pairwise(level)]
     start = f"about {level[0]:.1f} in {_months(first[0], first[1])}, then "
     if all(s < 0 for s in steps) or all(s > 0 for s in steps):
         trend = "tapering" if steps[0] < 0 else "rising"
@@ -107,7 +109,8 @@ def cohort_treatment(median: Mapping, out: Mapping) -> str:
     return (f"median dose {schedule(median['dose'])}; over {n} patients: mean peak "
             f"{out['score']:.2f}, worst fifth {out['tail_score']:.2f}, worst patient "
             f"{out['worst_score']:.2f} (patient {out['worst_patient'] + 1}); tumor 0 within "
-            f"{horizon} months for {round(out['tumor_free_share'] * n)} of {n}; mean survival {out['survival']:.2f} "
+            f"{horizon} months for {round(out['tumor_free_share'] * n)} of {n}; mean survival "
+            f"{out['survival']:.2f} "
             f"at month {out['survival_month']}, {out['rmst']:.1f} of {horizon} months alive "
             f"on average")
 

@@ -12,6 +12,7 @@ from typing import NamedTuple
 from ..core.learner import Learner, LearnerConfig
 from ..store import Repository
 from ..store.models import utcnow
+from .audit import Diverged, check_after_answer, query_ids, treatments_differ
 from .bounds import (
     JOB_ANSWER_NS,
     MAX_IMPORT_ANSWERS,
@@ -37,7 +38,6 @@ from .records import (
     utility_seq,
     write_record,
 )
-from .audit import Diverged, check_after_answer, query_ids, treatments_differ
 from .replay import in_words, numerics, rerun
 from .views import display_of, policy_view, session_view
 

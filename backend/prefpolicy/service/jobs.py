@@ -37,8 +37,8 @@ from typing import NamedTuple
 from ..core.learner import LearnerConfig
 from ..store import Database, Repository
 from ..store.models import utcnow
-from .bounds import IMMEDIATE_NS, rerun_ns
 from .accounts import RateLimited
+from .bounds import IMMEDIATE_NS, rerun_ns
 from .errors import NotFound, ServiceError
 from .exchange import ranking_pairs
 from .records import owned_session

@@ -294,7 +294,8 @@ def coverage(trajectories: Sequence[Mapping], tumor: np.ndarray,
             inside = (r >= 0) & (r < len(toxicity)) & (c >= 0) & (c < len(tumor))
             visited[r[inside], c[inside]] = True
     return {"visited": visited.tolist(), "share": float(visited.mean()),
-            "tumor": [float(points[:, 0].min()), float(points[:, 0].max())] if len(points) else None,
+            "tumor": ([float(points[:, 0].min()), float(points[:, 0].max())]
+                      if len(points) else None),
             "toxicity": [float(points[:, 1].min()), float(points[:, 1].max())]
             if len(points) else None,
             "states": int(len(points)), "text": COVERAGE_CAVEAT}

@@ -63,7 +63,8 @@ def learner_after(repo: Repository, row, n: int) -> Learner:
 
 def utility_seq(summary: Mapping) -> int:
     """The snapshot that holds the J_t of the one summed up: the one whose answer last
-    refitted it, where the open placement began (see :class:`~prefpolicy.store.models.SnapshotRow`)."""
+    refitted it, where the open placement began (see
+    :class:`~prefpolicy.store.models.SnapshotRow`)."""
     return summary["n_answers"] - summary["query"]["step"]
 
 

@@ -34,6 +34,7 @@ from ..core.learner import Learner, LearnerConfig
 from ..core.policy import dose_map
 from ..store import Database, IntegrityError
 from ..store.models import LOCAL_USER, utcnow
+from .audit import verify
 from .bounds import MAX_SESSION_ANSWERS, AnswerMeter, FitMeter, OutOfBounds, check_work
 from .checks import (
     check_display,
@@ -65,7 +66,6 @@ from .records import (
     utility_at,
     write_record,
 )
-from .audit import verify
 from .replay import emulated_answer
 from .views import (
     display_of,
@@ -207,7 +207,8 @@ class Service:
             with self.db.read() as repo:
                 row, version = owned_session_log(repo, user, sid)
                 n = version[0]
-                if n >= MAX_SESSION_ANSWERS and (asked is None or asked[0] == open_query_id(row, n)):
+                if n >= MAX_SESSION_ANSWERS and (asked is None
+                                                 or asked[0] == open_query_id(row, n)):
                     raise SessionFull(f"session {sid} holds {n:,} answers, the most a session "
                                       f"may (so that its export imports back whole); export "
                                       f"it to go on in Python, where the learner has no such "

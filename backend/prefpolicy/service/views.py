@@ -112,7 +112,7 @@ def shown_view(pids: Sequence[int], best: int) -> list[dict]:
     roles = ["candidate" if k == 0 else "best" if pid == best else "archive"
              for k, pid in enumerate(pids)]
     return [{"id": pid, "label": label, "role": role}
-            for pid, label, role in zip(pids, labels(len(pids)), roles)]
+            for pid, label, role in zip(pids, labels(len(pids)), roles, strict=True)]
 
 
 def query_view(repo: Repository, row, summary: Mapping, *, query_id: int | None = None) -> dict:

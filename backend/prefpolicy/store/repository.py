@@ -293,7 +293,7 @@ class Repository(AccountRows):
                 return
             rankings = loads("[" + ",".join(row[2] for row in rows) + "]")
             shown = loads("[" + ",".join(row[3] for row in rows) + "]")
-            for (seq, query_id, _, _), levels, policies in zip(rows, rankings, shown):
+            for (seq, query_id, _, _), levels, policies in zip(rows, rankings, shown, strict=True):
                 if wanted is None or not wanted.isdisjoint(policies):
                     yield seq, query_id, levels, policies
             top, size = rows[-1][0], 4 * size
@@ -442,7 +442,7 @@ class Repository(AccountRows):
             _SHOWN, {"sid": sid, "pids": [int(p) for p in pids]}).all()
         courses = loads("[" + ",".join(row[2] for row in rows) + "]")
         return {pid: Shown(first_seq, course)
-                for (pid, first_seq, _), course in zip(rows, courses)}
+                for (pid, first_seq, _), course in zip(rows, courses, strict=True)}
 
     def params(self, sid: str, below: int) -> list[list]:
         """The parameters of policies 0 … ``below`` − 1, by id (not their trajectories)."""

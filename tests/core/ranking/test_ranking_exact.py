@@ -3,20 +3,20 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from floats import assert_replayed
 from scipy import linalg
 from scipy.optimize import lsq_linear
 from sklearn.metrics.pairwise import rbf_kernel
 from sklearn.utils.estimator_checks import parametrize_with_checks
 
+from floats import assert_replayed
+from prefpolicy.core.cancer import CancerTreatment
+from prefpolicy.core.features import BinLayout, visitation
 from prefpolicy.core.numerics import NATIVE, PORTABLE
+from prefpolicy.core.policy import random_params
 from prefpolicy.core.ranking import estimators as ranking
 from prefpolicy.core.ranking import exact as ranking_exact
 from prefpolicy.core.ranking import ipm as ranking_ipm
 from prefpolicy.core.ranking import pairs as ranking_pairs
-from prefpolicy.core.cancer import CancerTreatment
-from prefpolicy.core.features import BinLayout, visitation
-from prefpolicy.core.policy import random_params
 from prefpolicy.core.ranking.estimators import KernelRankSVM, LinearRankSVM, pairs_from_levels
 
 # liblinear run to convergence: the reference on small problems.

@@ -5,13 +5,13 @@ over every pair skipped where the working set's already bounds it."""
 import numpy as np
 import pytest
 
+from prefpolicy.core.cancer import CancerTreatment
+from prefpolicy.core.features import BinLayout, visitation
+from prefpolicy.core.policy import random_params
 from prefpolicy.core.ranking import exact as ranking_exact
 from prefpolicy.core.ranking import ipm as ranking_ipm
 from prefpolicy.core.ranking import pairs as ranking_pairs
 from prefpolicy.core.ranking import rows as ranking_rows
-from prefpolicy.core.cancer import CancerTreatment
-from prefpolicy.core.features import BinLayout, visitation
-from prefpolicy.core.policy import random_params
 from prefpolicy.core.ranking.estimators import _coordinates, pairs_from_levels
 
 
@@ -24,7 +24,8 @@ def visitation_problem(size, seed=0, C=1000.0):
 
 
 def same_labels(found, expected):
-    return all(np.array_equal(a, b) and a.dtype == b.dtype for a, b in zip(found, expected))
+    return len(found) == len(expected) and all(
+        np.array_equal(a, b) and a.dtype == b.dtype for a, b in zip(found, expected, strict=True))
 
 
 def test_row_labels_by_projection_are_those_of_the_rows_bytes():

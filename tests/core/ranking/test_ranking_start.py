@@ -1,11 +1,11 @@
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from prefpolicy.core.ranking import pairs as ranking_pairs
-from prefpolicy.core.ranking import start as ranking_start
 from prefpolicy.core.cancer import CancerTreatment
 from prefpolicy.core.features import BinLayout, visitation
 from prefpolicy.core.policy import random_params
+from prefpolicy.core.ranking import pairs as ranking_pairs
+from prefpolicy.core.ranking import start as ranking_start
 from prefpolicy.core.ranking.estimators import _coordinates, pairs_from_levels
 from prefpolicy.core.ranking.rows import distinct_pairs
 
