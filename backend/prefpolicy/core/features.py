@@ -67,7 +67,7 @@ class BinLayout:
         return (np.asarray(tumor_bin) * self.toxicity_bins
                 + np.asarray(toxicity_bin)) * self.dose_bins + np.asarray(dose_bin)
 
-    def cell(self, index) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def cell(self, index) -> tuple[np.ndarray, ...]:
         """Inverse of :meth:`index`: (tumor bin, toxicity bin, dose bin)."""
         return np.unravel_index(np.asarray(index), self.shape)
 

@@ -86,6 +86,8 @@ class RankerMixin:
     """Shared fit / predict / score plumbing; subclasses implement ``_fit`` and ``_utility``
     and take a ``numerics`` setting (:mod:`~prefpolicy.core.numerics`)."""
 
+    numerics: str  # the subclass's parameter
+
     @property
     def _numerics(self) -> Numerics:
         """The functions of the estimator's ``numerics``."""
