@@ -49,3 +49,18 @@ def test_every_view_loads_with_the_network_cut_off(page, live_server):
                                  .then(() => false, () => true)""")
     assert refused and page.watch.external == []
     assert any("Content Security Policy" in m for m in page.watch.console)
+
+
+def test_the_api_docs_render_every_operation_with_the_network_cut_off(signed_out_page,
+                                                                      live_server):
+    # Swagger UI and ReDoc come from the server (fastapi-offline's files), not a CDN.
+    page = signed_out_page
+    paths = live_server.client().get("/openapi.json").json()["paths"]
+    operations = sum(len(methods) for methods in paths.values())
+    page.goto("/docs")
+    expect(page.locator(".opblock")).to_have_count(operations)
+    expect(page.locator(".opblock-summary-path", has_text="/api/sessions/{session_id}/answers")
+           ).to_have_count(1)
+    page.goto("/redoc")
+    expect(page.locator("[data-section-id^='operation/']")).to_have_count(operations)
+    assert page.watch.external == []

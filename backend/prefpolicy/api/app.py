@@ -25,6 +25,7 @@ from ..service.jobs import Jobs
 from ..service.sessions import Service
 from ..store import Database, upgrade
 from .auth import AuthGate, CrossOriginGuard
+from .docs import offline_app
 from .frontend import mount_frontend
 from .limits import MAX_DEPTH, MAX_VALUES, BodyLimits
 from .routes import auth, exchange, health, jobs, policies, queries, sessions, tokens
@@ -93,8 +94,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         body=settings.max_body_bytes, imports=settings.max_import_bytes, ranked=MAX_RANKED,
         depth=MAX_DEPTH, values=f"{MAX_VALUES:,}", import_values=f"{MAX_IMPORT_VALUES:,}",
         answers=MAX_IMPORT_ANSWERS, policies=MAX_IMPORT_POLICIES)
-    app = FastAPI(title="prefpolicy", version=__version__, description=description,
-                  lifespan=lifespan)
+    # /docs and /redoc from files shipped in the package, not a CDN (api/docs.py).
+    app = offline_app(title="prefpolicy", version=__version__, description=description,
+                      lifespan=lifespan)
     app.state.settings = settings
     app.state.service = service = Service(db)
     app.state.jobs = Jobs(service)
