@@ -95,8 +95,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         depth=MAX_DEPTH, values=f"{MAX_VALUES:,}", import_values=f"{MAX_IMPORT_VALUES:,}",
         answers=MAX_IMPORT_ANSWERS, policies=MAX_IMPORT_POLICIES)
     # /docs and /redoc from files shipped in the package, not a CDN (api/docs.py).
+    # Each operation's operationId is its function's name (create_session, open_query,
+    # answer, …): what a generated client calls it.
     app = offline_app(title="prefpolicy", version=__version__, description=description,
-                      lifespan=lifespan)
+                      lifespan=lifespan, generate_unique_id_function=lambda route: route.name)
     app.state.settings = settings
     app.state.service = service = Service(db)
     app.state.jobs = Jobs(service)

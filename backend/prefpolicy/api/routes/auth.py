@@ -18,7 +18,7 @@ def login(body: SignInIn, request: Request, response: Response, accounts: Accoun
 
 
 @router.post("/link", response_model=IdentityOut, responses=errors(401, 403, 422))
-def link(body: LinkIn, request: Request, response: Response, accounts: AccountsDep) -> dict:
+def sign_in_link(body: LinkIn, request: Request, response: Response, accounts: AccountsDep) -> dict:
     """Sign a browser in with a one-time sign-in link (as printed by a first start)."""
     name, secret = accounts.sign_in_with_link(body.token)
     _set_cookie(request, response, secret, accounts)
@@ -35,7 +35,7 @@ def logout(request: Request, _identity: IdentityDep, accounts: AccountsDep) -> R
 
 
 @router.get("/me", response_model=IdentityOut, responses=errors(401))
-def me(identity: IdentityDep) -> dict:
+def current_user(identity: IdentityDep) -> dict:
     """Who the request acts for."""
     return {"name": identity.name, "via": identity.via}
 

@@ -28,7 +28,7 @@ router = APIRouter(prefix="/api/sessions", tags=["export, import and replay"])
           "description": "JSON: the whole session. CSV: one row per comparison pair.",
           **export_links()},
     **errors(404, 422)})
-def export(session_id: str, service: ServiceDep, user: UserDep,
+def export_session(session_id: str, service: ServiceDep, user: UserDep,
            format: Literal["json", "csv"] = "json") -> Response:
     """Download the session: JSON (importable) or CSV (seq, query_id, better_id, worse_id,
     tie, answered_at; a tied pair is listed in the order given).  Streamed as it is read,
@@ -94,7 +94,7 @@ REPLAY = {200: {"description": "Replayed at once."}, **job_started(), **errors(4
 
 
 @router.get("/{session_id}/replay", response_model=ReplayOut, responses=REPLAY)
-def replay(session_id: str, jobs: JobsDep, user: UserDep) -> JSONResponse:
+def replay_session(session_id: str, jobs: JobsDep, user: UserDep) -> JSONResponse:
     """Re-run the log from config and seed; does it reproduce every stored query?
 
     Answered at once (200) when the re-run fits about a second of work; a longer one is

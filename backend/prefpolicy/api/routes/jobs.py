@@ -10,7 +10,7 @@ from ..schemas import JobOut
 from .errors import ErrorOut, errors
 
 router = APIRouter(prefix="/api/jobs", tags=["jobs"])
-GET_JOB = "get_job_api_jobs__job_id__get"
+GET_JOB = "get_job"
 
 
 @router.get("/{job_id}", response_model=JobOut, responses=errors(404))

@@ -2,17 +2,17 @@
 names it in every session route; an open query's id and policies answer it; an export
 imports).  Clients that follow links, and stateful API testers, chain them."""
 
-_OPS = {
-    "query": "open_query_api_sessions__session_id__query_get",
-    "answer": "answer_api_sessions__session_id__answers_post",
-    "undo": "undo_api_sessions__session_id__undo_post",
-    "auto": "auto_api_sessions__session_id__auto_post",
-    "export": "export_api_sessions__session_id__export_get",
-    "history": "history_api_sessions__session_id__history_get",
-    "replay": "replay_api_sessions__session_id__replay_get",
-    "best": "best_api_sessions__session_id__best_get",
-    "delete": "delete_session_api_sessions__session_id__delete",
-    "import": "import_session_api_sessions_import_post",
+_OPS = {  # each operation's operationId: its function's name (api/app.py)
+    "query": "open_query",
+    "answer": "answer",
+    "undo": "undo_answer",
+    "auto": "auto_answer",
+    "export": "export_session",
+    "history": "session_history",
+    "replay": "replay_session",
+    "best": "best_policy",
+    "delete": "delete_session",
+    "import": "import_session",
 }
 
 

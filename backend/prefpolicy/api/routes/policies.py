@@ -8,7 +8,7 @@ router = APIRouter(prefix="/api/sessions/{session_id}", tags=["policies"])
 
 
 @router.get("/policies/{pid}", response_model=PolicyOut, responses=errors(404, 422))
-def policy(session_id: str, pid: int = Path(ge=0, le=MAX_ID), *, service: ServiceDep,
+def get_policy(session_id: str, pid: int = Path(ge=0, le=MAX_ID), *, service: ServiceDep,
            user: UserDep) -> dict:
     """A demonstrated policy: its 41 parameters, its treatment and its score."""
     return service.policy(user, session_id, pid)
@@ -16,7 +16,7 @@ def policy(session_id: str, pid: int = Path(ge=0, le=MAX_ID), *, service: Servic
 
 @router.get("/policies/{pid}/export", response_model=PolicyFileOut,
              responses=errors(404, 422))
-def policy_file(session_id: str, response: Response, pid: int = Path(ge=0, le=MAX_ID), *,
+def export_policy(session_id: str, response: Response, pid: int = Path(ge=0, le=MAX_ID), *,
                 service: ServiceDep, user: UserDep) -> dict:
     """One policy as a self-contained JSON file: its 41 parameters, their layout (how to
     compute a dose from a state), the patient it was learned for and its treatment there."""
@@ -28,12 +28,12 @@ def policy_file(session_id: str, response: Response, pid: int = Path(ge=0, le=MA
 
 
 @router.get("/best", response_model=BestOut, responses=errors(404))
-def best(session_id: str, service: ServiceDep, user: UserDep) -> dict:
+def best_policy(session_id: str, service: ServiceDep, user: UserDep) -> dict:
     """The recommended policy, with its dose over a (tumor, toxicity) grid."""
     return service.best(user, session_id)
 
 
 @router.get("/utility", response_model=UtilityOut, responses=errors(404))
-def utility(session_id: str, service: ServiceDep, user: UserDep) -> dict:
+def utility_weights(session_id: str, service: ServiceDep, user: UserDep) -> dict:
     """J_t's weights over the visitation bins (ppl only; otherwise null and the reason)."""
     return service.utility(user, session_id)

@@ -42,7 +42,7 @@ def answer(session_id: str, body: AnswerIn, service: ServiceDep, user: UserDep) 
 
 @router.post("/undo", response_model=QueryOut,
              responses={200: query_links(), **errors(404, 409, 422)})
-def undo(session_id: str, body: UndoIn, service: ServiceDep, user: UserDep) -> Response:
+def undo_answer(session_id: str, body: UndoIn, service: ServiceDep, user: UserDep) -> Response:
     """Drop the answer to `query_id`, the last answered query; returns the query it
     answered, open again with a new id.
 
@@ -61,7 +61,7 @@ STOPPED = "Prefpolicy-Auto-Stopped"
                                                "why the run stopped.",
                                 "schema": {"type": "string"}}}},
     **errors(404, 413, 415, 422)})
-def auto(session_id: str, body: AutoIn, service: ServiceDep, user: UserDep) -> Response:
+def auto_answer(session_id: str, body: AutoIn, service: ServiceDep, user: UserDep) -> Response:
     """Let an emulated expert answer `n` queries; returns the open query after them.
 
     Each answer is stored as it is given (source "auto"); the expert's draws

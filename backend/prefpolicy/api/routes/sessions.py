@@ -52,6 +52,6 @@ def delete_session(session_id: str, service: ServiceDep, user: UserDep) -> Respo
 
 
 @router.get("/{session_id}/history", response_model=HistoryOut, responses=errors(404))
-def history(session_id: str, service: ServiceDep, user: UserDep) -> dict:
+def session_history(session_id: str, service: ServiceDep, user: UserDep) -> dict:
     """Every answered query: what was shown, the answer, when, and the learner after it."""
     return service.history(user, session_id)
