@@ -1,6 +1,6 @@
 """The OpenAPI schema names every operation as a client generator would want it: an
 explicit, unique snake_case operationId (its function's name), under a tag; every link
-points at one of them."""
+points at one of them; every 201 and 202 says where the new thing is (``Location``)."""
 
 import re
 
@@ -39,3 +39,15 @@ def test_every_operation_has_a_clean_unique_name_and_a_tag(tmp_path):
             "import_session", "start_replay", "get_job"} <= set(ids)
     linked = {link["operationId"] for link in _links(schema)}
     assert linked and linked <= set(ids), linked - set(ids)
+
+
+def test_every_201_and_202_documents_its_location(tmp_path):
+    with make_client(tmp_path) as client:
+        schema = client.get("/openapi.json").json()
+    answered = [(method, path, code, reply) for method, path, op in _operations(schema)
+                for code, reply in op["responses"].items() if code in ("201", "202")]
+    assert {(m, p) for m, p, _, _ in answered} >= {("POST", "/api/sessions"),
+                                                  ("POST", "/api/sessions/import"),
+                                                  ("POST", "/api/tokens")}
+    for method, path, code, reply in answered:
+        assert "Location" in reply.get("headers", {}), (method, path, code)

@@ -142,7 +142,8 @@ def test_tokens_are_issued_listed_and_revoked(client):
     listed = client.get("/api/tokens").json()
     assert [t["label"] for t in listed] == ["created with the account", "nightly script"]
     assert all("token" not in t for t in listed)
-    assert client.delete(f"/api/tokens/{made.json()['id']}").status_code == 204
+    assert made.headers["Location"] == f"/api/tokens/{made.json()['id']}"
+    assert client.delete(made.headers["Location"]).status_code == 204
     assert client.get("/api/auth/me", headers=bearer(secret)).status_code == 401
     assert client.delete(f"/api/tokens/{made.json()['id']}").status_code == 404
 

@@ -23,7 +23,8 @@ def test_create_with_defaults_then_read_it_back(client):
     assert created["expert"] == {"kind": "human"} and created["start"] == {"kind": "random"}
     assert isinstance(created["seed"], int)  # drawn, then stored
     assert created["n_answers"] == 0 and created["n_calls"] == 1 and created["open_query_id"] == 0
-    assert client.get(f"/api/sessions/{created['id']}").json() == created
+    assert response.headers["Location"] == f"/api/sessions/{created['id']}"
+    assert client.get(response.headers["Location"]).json() == created
 
 
 def test_an_emulated_expert_is_stored_with_the_parameter_in_force(client):
@@ -163,6 +164,8 @@ def test_an_idempotency_key_makes_a_retried_create_return_the_first_session(clie
     again = client.post("/api/sessions", json=body, headers=key)
     assert first.status_code == again.status_code == 201
     assert again.json() == first.json() and again.headers["Idempotent-Replayed"] == "true"
+    assert again.headers["Location"] == first.headers["Location"] == \
+        f"/api/sessions/{first.json()['id']}"
     assert "Idempotent-Replayed" not in first.headers
     assert [s["id"] for s in client.get("/api/sessions").json()] == [first.json()["id"]]
     # The same key with another body cannot be a retry.

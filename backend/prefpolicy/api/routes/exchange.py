@@ -16,7 +16,7 @@ from ..schemas import (
     SessionOut,
 )
 from .errors import errors
-from .jobs import job_started, started_reply, started_response
+from .jobs import created, job_started, started_reply, started_response
 from .links import export_links, session_links
 
 router = APIRouter(prefix="/api/sessions", tags=["export, import and replay"])
@@ -71,7 +71,7 @@ def json_pieces(parts: Iterator[tuple[str, list[dict]]]) -> Iterator[bytes]:
 
 @router.post("/import", status_code=201, response_model=SessionOut,
              responses={201: {"description": "Imported at once: the new session.",
-                              **session_links()},
+                              **session_links(), **created("session")},
                         **job_started(), **errors(409, 413, 415, 422)})
 def import_session(body: ExportDoc, jobs: JobsDep, service: ServiceDep, user: UserDep,
                    idempotency_key: IdempotencyKey = None) -> JSONResponse:
@@ -86,7 +86,8 @@ def import_session(body: ExportDoc, jobs: JobsDep, service: ServiceDep, user: Us
     doc = body.model_dump(mode="json")
     status, content, headers = service.once(
         user, "import_session", idempotency_key, doc,
-        lambda: started_reply(jobs.import_session(user, doc), SessionOut, 201))
+        lambda: started_reply(jobs.import_session(user, doc), SessionOut, 201,
+                              location=lambda session: f"/api/sessions/{session['id']}"))
     return JSONResponse(content, status_code=status, headers=headers)
 
 

@@ -1,5 +1,7 @@
 """Jobs: long work (a replay, an import) run outside the request that started it."""
 
+from collections.abc import Callable
+
 from fastapi import APIRouter
 from fastapi.responses import JSONResponse
 from pydantic import BaseModel
@@ -35,13 +37,21 @@ def job_started() -> dict:
                                     "parameters": {"job_id": "$response.body#/id"}}}}}
 
 
-def started_reply(started: Started, model: type[BaseModel], status: int) -> tuple[int, dict, dict]:
-    """(``status``, the result of work done at once, no headers), or (202, the job, its
-    ``Location``)."""
+def started_reply(started: Started, model: type[BaseModel], status: int,
+                  location: Callable[[dict], str] | None = None) -> tuple[int, dict, dict]:
+    """(``status``, the result of work done at once, its ``location(result)`` as the
+    ``Location`` if given), or (202, the job, its ``Location``)."""
     if started.job is None:
-        return status, model.model_validate(started.result).model_dump(mode="json"), {}
+        content = model.model_validate(started.result).model_dump(mode="json")
+        return status, content, {} if location is None else {"Location": location(content)}
     job = JobOut.model_validate(started.job)
     return 202, job.model_dump(mode="json"), {"Location": f"/api/jobs/{job.id}"}
+
+
+def created(what: str) -> dict:
+    """The OpenAPI entry of a 201's ``Location`` header: the address of ``what``."""
+    return {"headers": {"Location": {"description": f"The new {what}'s address.",
+                                     "schema": {"type": "string"}}}}
 
 
 def started_response(started: Started, model: type[BaseModel], status: int) -> JSONResponse:

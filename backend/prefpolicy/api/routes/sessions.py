@@ -4,13 +4,15 @@ from fastapi.responses import JSONResponse
 from ..deps import IdempotencyKey, ServiceDep, UserDep
 from ..schemas import HistoryOut, SessionIn, SessionOut
 from .errors import errors
+from .jobs import created
 from .links import session_links
 
 router = APIRouter(prefix="/api/sessions", tags=["sessions"])
 
 
 @router.post("", status_code=201, response_model=SessionOut,
-             responses={201: session_links(), **errors(409, 413, 415, 422)})
+             responses={201: {**session_links(), **created("session")},
+                        **errors(409, 413, 415, 422)})
 def create_session(body: SessionIn, service: ServiceDep, user: UserDep,
                    idempotency_key: IdempotencyKey = None) -> Response:
     """Start a session; its first query is open at once.
@@ -26,7 +28,8 @@ def create_session(body: SessionIn, service: ServiceDep, user: UserDep,
             cohort=body.cohort.model_dump(exclude_none=True) if body.cohort else None,
             display=body.model_dump(
                 include={"survival_month", "reference", "planned_answers"}, exclude_none=True))
-        return 201, SessionOut.model_validate(view).model_dump(mode="json"), {}
+        content = SessionOut.model_validate(view).model_dump(mode="json")
+        return 201, content, {"Location": f"/api/sessions/{content['id']}"}
 
     status, content, headers = service.once(user, "create_session", idempotency_key,
                                             body.model_dump(mode="json"), run)

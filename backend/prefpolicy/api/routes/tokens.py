@@ -3,6 +3,7 @@ from fastapi import APIRouter, Path, Response
 from ..deps import AccountsDep, UserDep
 from ..schemas import MAX_ID, NewTokenOut, TokenIn, TokenOut
 from .errors import errors
+from .jobs import created
 
 router = APIRouter(prefix="/api/tokens", tags=["accounts"])
 
@@ -14,10 +15,13 @@ def list_tokens(user: UserDep, accounts: AccountsDep) -> list[dict]:
 
 
 @router.post("", status_code=201, response_model=NewTokenOut,
-             responses=errors(401, 403, 413, 415, 422))
-def create_token(body: TokenIn, user: UserDep, accounts: AccountsDep) -> dict:
-    """A new API token; its secret is in this response only."""
+             responses={201: created("token"), **errors(401, 403, 413, 415, 422)})
+def create_token(body: TokenIn, user: UserDep, accounts: AccountsDep,
+                 response: Response) -> dict:
+    """A new API token; its secret is in this response only (``Location``: where
+    ``DELETE`` revokes it)."""
     view, secret = accounts.issue_token(user, body.label)
+    response.headers["Location"] = f"/api/tokens/{view['id']}"
     return {**view, "token": secret}
 
 
