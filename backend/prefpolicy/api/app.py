@@ -26,6 +26,7 @@ from ..service.sessions import Service
 from ..store import Database, upgrade
 from .auth import AuthGate, CrossOriginGuard
 from .docs import offline_app
+from .etags import ETags
 from .frontend import mount_frontend
 from .limits import MAX_DEPTH, MAX_VALUES, BodyLimits
 from .routes import auth, exchange, health, jobs, policies, queries, sessions, tokens
@@ -109,11 +110,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                    jobs.router, tokens.router):
         app.include_router(router, responses=errors(401, 422))
     mount_frontend(app)
-    # The last added runs first: cross-site check, then credentials, then body limits.
+    # The last added runs first: cross-site check, then credentials, then ETags, then body
+    # limits.
     app.add_middleware(BodyLimits, default=settings.max_body_bytes,
                        overrides={("POST", "/api/sessions/import"): settings.max_import_bytes},
                        values={("POST", "/api/sessions/import"): MAX_IMPORT_VALUES},
                        prechecks={("POST", "/api/sessions/import"): import_size_error})
+    app.add_middleware(ETags)
     app.add_middleware(AuthGate, accounts=accounts)
     app.add_middleware(CrossOriginGuard, trusted_origins=settings.trusted_origins)
     app.add_exception_handler(ServiceError, _service_error)
