@@ -74,6 +74,9 @@ def test_history_records_every_answer(client):
     for e in entries:
         assert {p["id"] for p in e["shown"]} == {pid for level in e["ranking"] for pid in level}
         assert e["sigma"] > 0 and e["alpha"] > 0 and e["n_calls"] >= 2
-        best = client.get(f"/api/sessions/{sid}/policies/{e['best']}").json()
-        assert e["best_score"] == best["score"]
+        chosen = client.get(f"/api/sessions/{sid}/policies/{e['recommended']}").json()
+        assert e["recommended_score"] == chosen["score"]
+        # The names before, kept: the recommended policy's, despite "best".
+        assert (e["best_score"], e["best_outcome"]) == (e["recommended_score"],
+                                                        e["recommended_outcome"])
     assert [e["n_comparisons"] for e in entries] == sorted(e["n_comparisons"] for e in entries)

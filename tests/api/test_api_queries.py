@@ -278,7 +278,8 @@ def test_auto_on_a_human_session_uses_the_oracle_unless_told(client):
     entries = client.get(f"/api/sessions/{sid}/history").json()["entries"]
     assert [e["expert"] for e in entries] == [{"kind": "oracle"}] * 2 + \
         [{"kind": "equal", "delta": 0.5}]
-    assert all(e["best_score"] is None for e in entries)  # a human session: no true score
+    assert all(e["recommended_score"] is None for e in entries)  # a human session's
+    assert all(e["best_score"] is None for e in entries)
 
 
 def test_emulated_answers_are_a_pure_function_of_the_session(client):

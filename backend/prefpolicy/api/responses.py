@@ -213,14 +213,22 @@ class HistoryEntryOut(Out):
     alpha: float
     n_calls: int
     n_comparisons: int
-    best: int
+    best: int = Field(description="The policy the comparisons rank first after this answer: "
+                                  "the self-training's centre. Not what is recommended with "
+                                  "recommend=evidence (`recommended`).")
     recommended: int = Field(description="The policy recommended after this answer (the best "
                                          "but with recommend=evidence).")
-    best_score: float | None = Field(
+    recommended_score: float | None = Field(
         description="Emulated sessions: the true score of the recommended policy after this "
-                    "answer.")
-    best_outcome: OutcomeOut = Field(description="The recommended treatment's figures after "
-                                                 "this answer.")
+                    "answer (lower is better); null for a human expert.")
+    recommended_outcome: OutcomeOut = Field(
+        description="The recommended treatment's figures after this answer.")
+    best_score: float | None = Field(
+        description="The same as `recommended_score` (the recommended policy's, despite its "
+                    "name): kept for the scripts written before it.", deprecated=True)
+    best_outcome: OutcomeOut = Field(
+        description="The same as `recommended_outcome`: kept for the scripts written before "
+                    "it.", deprecated=True)
     note: str | None
     conflicts: list[list[int]]
 

@@ -354,9 +354,13 @@ class Service:
                     "n_calls": after["n_calls"], "n_comparisons": after["n_comparisons"],
                     "best": after["best"], "recommended": recommended(after),
                     "conflicts": after["conflicts"],
-                    "best_score": best_rows[recommended(after)].score if emulated else None,
-                    "best_outcome": outcomes[recommended(after)], "note": a.note,
+                    "recommended_score": (best_rows[recommended(after)].score if emulated
+                                          else None),
+                    "recommended_outcome": outcomes[recommended(after)], "note": a.note,
                 })
+                # The names before (the recommended policy's, despite "best").
+                entries[-1]["best_score"] = entries[-1]["recommended_score"]
+                entries[-1]["best_outcome"] = entries[-1]["recommended_outcome"]
             return {"session_id": sid, "emulated": emulated,
                     "open_query_id": open_query_id(row, len(answers)),
                     "entries": entries}

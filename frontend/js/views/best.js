@@ -132,7 +132,7 @@ export async function mount(root, ctx) {
   }
   // No answer yet: no chart of nothing (its caption says it appears after the first answer).
   if (history.entries.length) {
-    progressChart(progressEl, history.entries.map((e) => ({ answers: e.seq + 1, ...e.best_outcome })),
+    progressChart(progressEl, history.entries.map((e) => ({ answers: e.seq + 1, ...e.recommended_outcome })),
       reference?.outcome ?? null);
   } else {
     progressEl.remove();

@@ -147,8 +147,8 @@ class HistoryView {
         h("span", { class: "entry-answer-label" }, "Note: "), entry.note) : null,
       h("dl", { class: "facts compact" },
         fact("best after", `treatment #${entry.best}`),
-        fact("its peak", fmt(entry.best_outcome.score)),
-        fact(`its survival at month ${entry.best_outcome.survival_month}`, fmt(entry.best_outcome.survival)),
+        fact("its peak", fmt(entry.recommended_outcome.score)),
+        fact(`its survival at month ${entry.recommended_outcome.survival_month}`, fmt(entry.recommended_outcome.survival)),
         fact("treatments shown", String(entry.n_calls)), fact("comparisons", String(entry.n_comparisons))),
       h("details", { class: "internals" }, h("summary", {}, "The learner's state after it"),
         h("dl", { class: "facts compact" },
@@ -184,7 +184,7 @@ class HistoryView {
     this.content.append(h("figure", { class: "chart-card scores" }, chart,
       h("figcaption", {}, "The treatment ranked best after each answer: its peaks and its survival figure" +
         (history.emulated ? "; the emulated expert judges by the higher of the two peaks." : "."))));
-    progressChart(chart, history.entries.map((e) => ({ answers: e.seq + 1, ...e.best_outcome })));
+    progressChart(chart, history.entries.map((e) => ({ answers: e.seq + 1, ...e.recommended_outcome })));
   }
 
   async checkReplay() {
