@@ -29,6 +29,7 @@ from .docs import offline_app
 from .etags import ETags
 from .frontend import mount_frontend
 from .limits import MAX_DEPTH, MAX_VALUES, BodyLimits
+from .problems import problem
 from .routes import auth, exchange, health, jobs, policies, queries, sessions, tokens
 from .routes.errors import errors
 from .schemas import MAX_RANKED, TOO_LARGE, WHOLE_BODY
@@ -142,9 +143,7 @@ def _service_error(_request: Request, exc: ServiceError) -> JSONResponse:
         headers["Retry-After"] = str(exc.retry_after)
     elif isinstance(exc, Unauthorized):
         headers["WWW-Authenticate"] = "Bearer"
-    return JSONResponse({"detail": str(exc), **exc.facts},
-                        status_code=_status(exc),
-                        headers=headers)
+    return problem(_status(exc), str(exc), exc.problem, headers, **exc.facts)
 
 
 def _validation_error(_request: Request, exc: RequestValidationError) -> JSONResponse:
@@ -154,22 +153,26 @@ def _validation_error(_request: Request, exc: RequestValidationError) -> JSONRes
     detail = "; ".join(p["msg"] if p["type"] in whole else f"{_where(p['loc'])}: {p['msg']}"
                        for p in problems)
     status = 413 if any(p["type"] == TOO_LARGE for p in problems) else 422
-    return JSONResponse({"detail": detail, "errors": problems}, status_code=status)
+    return problem(status, detail, "too-large" if status == 413 else "invalid-body",
+                   errors=problems)
 
 
 async def _http_error(request: Request, exc: StarletteHTTPException):
     if exc.status_code == 400:
         # FastAPI's answer to a body it cannot decode (not UTF-8, say): invalid input, as
         # for any other malformed body.
-        return JSONResponse({"detail": f"the request body cannot be read as JSON: {exc.detail}"},
-                            status_code=422)
-    return await http_exception_handler(request, exc)
+        return problem(422, f"the request body cannot be read as JSON: {exc.detail}",
+                       "invalid-body")
+    response = await http_exception_handler(request, exc)
+    if exc.status_code < 400:  # a 304, say: no body to explain
+        return response
+    return problem(exc.status_code, str(exc.detail), headers=dict(exc.headers or {}))
 
 
 def _unexpected(_request: Request, exc: Exception) -> JSONResponse:
     # Clients always get JSON; the traceback goes to the server log, not to them.
     logger.error("unhandled error", exc_info=exc)
-    return JSONResponse({"detail": "internal server error"}, status_code=500)
+    return problem(500, "internal server error")
 
 
 def _where(loc: list[str]) -> str:

@@ -18,6 +18,8 @@ import numpy as np
 from starlette.datastructures import Headers
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
+from .problems import MEDIA_TYPE, document
+
 BODY_METHODS = {"POST", "PUT", "PATCH"}
 # A creation's cohort.patients[k] nests 4 levels deep, an export's
 # session.config.cohort.patients[k] 6.  Thirty-two leaves room for what later versions add.
@@ -170,13 +172,14 @@ def _replay(body: bytes, receive: Receive) -> Receive:
 
 async def reply(send: Send, status: int, detail: str,
                 headers: list[tuple[bytes, bytes]] | None = None) -> None:
-    """A JSON error answered by a middleware, before the app has read the request.
+    """A refusal answered by a middleware (problem details, :mod:`.problems`), before the
+    app has read the request.
 
     The connection is closed after it: the request's body may be left unread.
     """
-    body = json.dumps({"detail": detail}).encode()
+    body = json.dumps(document(status, detail)).encode()
     await send({"type": "http.response.start", "status": status,
-                "headers": [(b"content-type", b"application/json"),
+                "headers": [(b"content-type", MEDIA_TYPE.encode()),
                             (b"content-length", str(len(body)).encode()),
                             (b"connection", b"close"), *(headers or [])]})
     await send({"type": "http.response.body", "body": body})

@@ -48,9 +48,13 @@ MAX_VERIFYING = 2  # argon2 checks at once in one process: each takes 64 MiB and
 class Unauthorized(ServiceError):
     """No valid credentials (401)."""
 
+    PROBLEM = "unauthorized"
+
 
 class RateLimited(ServiceError):
     """Too many failed sign-ins (429); ``retry_after`` is in whole seconds."""
+
+    PROBLEM = "rate-limited"
 
     def __init__(self, message: str, retry_after: int):
         super().__init__(message)
@@ -141,7 +145,8 @@ class Accounts:
                 secret = new_secret("api")
                 repo.add_token(user.id, "api", check_label(token_label), digest(secret), None)
         except IntegrityError:
-            raise Conflict(f"there is already a user called {name!r}") from None
+            raise Conflict(f"there is already a user called {name!r}",
+                           problem="user-exists") from None
         return secret
 
     def set_password(self, name: str, password: str | None) -> None:

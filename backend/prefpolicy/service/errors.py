@@ -21,25 +21,32 @@ def brief(value: object) -> str:
 
 class ServiceError(Exception):
     """A request the service refuses; the message names the problem.  Keyword
-    arguments are facts a client may act on (``open_query_id``), sent beside it."""
+    arguments are facts a client may act on (``open_query_id``), sent beside it;
+    ``problem`` names the kind of refusal where one class covers several (a script tells
+    them apart by it: the API's problem ``type``), else the class's :attr:`PROBLEM`."""
 
-    def __init__(self, message: str, **facts: object):
+    PROBLEM = "refused"
+
+    def __init__(self, message: str, *, problem: str | None = None, **facts: object):
         super().__init__(message)
+        self.problem = problem or self.PROBLEM
         self.facts = facts
 
 
 class NotFound(ServiceError):
-    pass
+    PROBLEM = "not-found"
 
 
 class Conflict(ServiceError):
-    pass
+    PROBLEM = "conflict"
 
 
 class Invalid(ServiceError):
-    pass
+    PROBLEM = "invalid"
 
 
 class TooLarge(Invalid):
     """Over a limit of its size (an import's answers, policies, ids or re-run); the
     message names the limit."""
+
+    PROBLEM = "too-large"

@@ -65,7 +65,8 @@ def once(db: Database, user: str, route: str, key: str | None, body: Mapping,
                               f"retry sends the same body, a new request a new key")
             if row.status_code == 0:
                 raise Conflict(f"a request with Idempotency-Key {key!r} is still under way; "
-                               f"send it again in a moment for its response")
+                               f"send it again in a moment for its response",
+                               problem="request-under-way")
             return (row.status_code, row.response["body"],
                     {**row.response["headers"], REPLAYED: "true"})
     try:

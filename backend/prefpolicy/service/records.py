@@ -202,7 +202,7 @@ def answered_again(repo: Repository, row, n: int, query_id: int, ranking, *,
                "is no longer open: its answer was undone, and undo reopens a query with a "
                "new id")
         raise Conflict(f"query {query_id} {why}; the open query is {open_id}",
-                       open_query_id=open_id)
+                       problem="query-not-open", open_query_id=open_id)
     try:
         given = [list(level) for level in normalize_ranking(ranking, stored.shown)]
     except AnswerError:
@@ -216,7 +216,8 @@ def answered_again(repo: Repository, row, n: int, query_id: int, ranking, *,
         raise Conflict(f"query {query_id} was already answered, with "
                        f"{', '.join(first[d] for d in differs)}; this answer differs in its "
                        f"{' and '.join(differs)}, and the stored one stays (undo it to answer "
-                       f"again); the open query is {open_id}", open_query_id=open_id)
+                       f"again); the open query is {open_id}", problem="answer-differs",
+                       open_query_id=open_id)
     seq = stored.seq + 1
     return query_view(repo, row, summary_at(repo, row, seq),
                       query_id=query_id_at(repo, row, seq, n))

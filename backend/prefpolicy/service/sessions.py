@@ -106,6 +106,8 @@ NO_UTILITY = {
 class SessionFull(Conflict):
     """The session holds the most answers a session may."""
 
+    PROBLEM = "session-full"
+
 
 LIVE_ADVICE = ("; with this solver the session cannot grow further here (export it to go on "
                "in Python, where the learner has no such limit)")
@@ -237,7 +239,7 @@ class Service:
                 self.learners.put(sid, written, learner)
                 return self._next_query(user, sid, summary, written) if view else None
         raise Conflict(f"session {sid} kept changing while the answer was computed; "
-                       f"reload the open query and answer again")
+                       f"reload the open query and answer again", problem="session-busy")
 
     def _next_query(self, user: str, sid: str, summary: Mapping, written: tuple) -> dict:
         """The query after an answer just committed, read once the write lock is released.
@@ -277,11 +279,11 @@ class Service:
             open_id = open_query_id(row, n)
             if last is None:
                 raise Conflict(f"session {sid} has no answer to undo; the open query is "
-                               f"{open_id}", open_query_id=open_id)
+                               f"{open_id}", problem="nothing-to-undo", open_query_id=open_id)
             raise Conflict(f"query {query_id} is not the last answered query: an undo drops "
                            f"only the last answer, that of query {last.query_id} (the open "
-                           f"query is {open_id})", open_query_id=open_id,
-                           last_query_id=last.query_id)
+                           f"query is {open_id})", problem="undo-not-last",
+                           open_query_id=open_id, last_query_id=last.query_id)
 
     def auto(self, user: str, sid: str, n: int, noise: Mapping | None = None) -> dict:
         """Let an emulated expert answer ``n`` queries; returns the open query after them.

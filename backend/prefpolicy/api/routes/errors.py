@@ -1,6 +1,6 @@
 """Error bodies, for the OpenAPI documentation of each route."""
 
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, ConfigDict, Field
 
 
 class ProblemOut(BaseModel):
@@ -10,9 +10,19 @@ class ProblemOut(BaseModel):
 
 
 class ErrorOut(BaseModel):
-    detail: str = Field(description="What is wrong, in words.")
+    """A refusal as RFC 9457 problem details (``application/problem+json``, api/problems.py)."""
+
+    model_config = ConfigDict(extra="allow")  # the facts beside: open_query_id, limit, …
+
+    type: str = Field(description="The kind of refusal, a stable URI: "
+                                  "urn:prefpolicy:problem:<kind> (docs/service.md lists them).")
+    title: str = Field(description="The kind of refusal, in words.")
+    status: int = Field(description="The HTTP status.")
+    detail: str = Field(description="What is wrong in this request, in words.")
     errors: list[ProblemOut] | None = Field(
         None, description="For a malformed request, each problem found.")
+    open_query_id: int | None = Field(
+        None, description="Where a refusal concerns a query: the session's open query.")
 
 
 MEANING = {401: "No valid API token or sign-in.",
@@ -25,4 +35,7 @@ MEANING = {401: "No valid API token or sign-in.",
 
 
 def errors(*codes: int) -> dict:
-    return {code: {"model": ErrorOut, "description": MEANING[code]} for code in codes}
+    return {code: {"model": ErrorOut, "description": MEANING[code],
+                   "content": {"application/problem+json": {
+                       "schema": {"$ref": "#/components/schemas/ErrorOut"}}}}
+            for code in codes}
