@@ -91,7 +91,8 @@ def test_a_huge_import_is_refused_from_its_count_before_any_entry_is_read(client
     response = client.post("/api/sessions/import", json=doc)
     assert response.status_code == 413
     assert response.json()["detail"] == (f"answers: the export has {n:,} answers; an import "
-                                         f"re-runs at most {MAX_IMPORT_ANSWERS} in one request")
+                                         f"takes at most {MAX_IMPORT_ANSWERS:,}, the most a "
+                                         f"session holds")
     assert written(client) == before
 
 
@@ -143,7 +144,7 @@ def test_the_raw_count_reads_keys_not_text():
         [answer] * MAX_IMPORT_ANSWERS)
     assert import_size_error(doc.encode()) is None
     more = doc.replace('"answers": [', '"answers": [%s, ' % answer, 1)
-    assert "an import re-runs at most" in import_size_error(more.encode())
+    assert "an import takes at most" in import_size_error(more.encode())
 
 
 JSON = st.recursive(

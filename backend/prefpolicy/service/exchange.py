@@ -82,8 +82,8 @@ def import_size_error(body: bytes) -> str | None:
 def _count_error(answers: int, policies: int) -> str | None:
     """Why an export of that many answers and policies is too large to import, or None."""
     if answers > MAX_IMPORT_ANSWERS:
-        return (f"answers: the export has {answers:,} answers; an import re-runs at most "
-                f"{MAX_IMPORT_ANSWERS} in one request")
+        return (f"answers: the export has {answers:,} answers; an import takes at most "
+                f"{MAX_IMPORT_ANSWERS:,}, the most a session holds")
     if policies > MAX_IMPORT_POLICIES:
         return (f"policies: the export has {policies:,}; an import takes at most "
                 f"{MAX_IMPORT_POLICIES}")
