@@ -2,6 +2,7 @@
 script tells two 409s apart by it, with the facts it may act on beside."""
 
 import pytest
+
 from factories import answer_open, make_session, worst_first
 
 PROBLEM = "application/problem+json"
