@@ -57,6 +57,16 @@ def _maximum(a, b):
     return a if a >= b else b
 
 
+@numba.njit(nogil=True, cache=True, inline="always")
+def _transition(coef, k, d, mm, ww):
+    """The simulator's step from month t to t + 1 of one lane: (M, W) after dose d from
+    (mm, ww), with patient column ``k`` of ``coef``, in the numpy code's order."""
+    w_next = _maximum(0.0, (ww + coef[2, k] * _maximum(mm, coef[0, k]))
+                      + coef[4, k] * (d - coef[6, k]))
+    growth = coef[3, k] * _maximum(ww, coef[1, k]) - coef[5, k] * (d - coef[7, k])
+    return _maximum(0.0, mm + growth * (1.0 if mm > 0 else 0.0)), w_next
+
+
 @numba.njit(nogil=True, cache=True)
 def _bin(value, per_unit, count):
     # features._bin: np.round(value·per_unit, 9), nan → 0, +inf → the last bin, clipped
@@ -135,12 +145,7 @@ def _month(coef, n, half, m, w, t, bins, cells, peaks, tumor, toxicity, dose):
     for p in range(n_pol):
         for k in range(n):
             lane = p * n + k
-            d, mm, ww = half[lane], m[lane], w[lane]
-            w_next = _maximum(0.0, (ww + coef[2, k] * _maximum(mm, coef[0, k]))
-                              + coef[4, k] * (d - coef[6, k]))
-            growth = coef[3, k] * _maximum(ww, coef[1, k]) - coef[5, k] * (d - coef[7, k])
-            m[lane] = _maximum(0.0, mm + growth * (1.0 if mm > 0 else 0.0))
-            w[lane] = w_next
+            m[lane], w[lane] = _transition(coef, k, half[lane], m[lane], w[lane])
     if tumor.shape[0] > 0:
         for lane in range(lanes):
             dose[t, lane] = half[lane]
@@ -214,12 +219,7 @@ def _fused(theta, first, stop, coef, horizon, bins, tumor, toxicity, dose, cells
                                            + _bin(w[i], bins[2], bins[3])) * d_bins \
                         + _bin(half[i], bins[4], bins[4])
             for i in range(size):
-                d, mm, ww = half[i], m[i], w[i]
-                w_next = _maximum(0.0, (ww + cf[2, i] * _maximum(mm, cf[0, i]))
-                                  + cf[4, i] * (d - cf[6, i]))
-                growth = cf[3, i] * _maximum(ww, cf[1, i]) - cf[5, i] * (d - cf[7, i])
-                m[i] = _maximum(0.0, mm + growth * (1.0 if mm > 0 else 0.0))
-                w[i] = w_next
+                m[i], w[i] = _transition(cf, i, half[i], m[i], w[i])
             if want_path:
                 for i in range(size):
                     dose[start + i, t] = half[i]
