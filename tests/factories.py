@@ -120,8 +120,8 @@ class Server(ServeProcess):
 
 def oracle_session(config, calls: int, seed: int):
     """A core learner of ``config`` and ``seed`` answered by the oracle for ``calls`` calls."""
-    from prefpolicy.core.experts import make_expert
-    from prefpolicy.core.learner import Learner
+    from prefpolicy.core.answers.experts import make_expert
+    from prefpolicy.core.learn.learner import Learner
 
     learner = Learner(config, seed)
     judge = make_expert("oracle", np.random.default_rng(seed + 1))

@@ -24,6 +24,9 @@ MAY_IMPORT = {
     "": set(),  # prefpolicy/__init__.py
 }
 
+# Inside core, its subpackages are floors: each imports only those below it (and itself).
+CORE_FLOORS = ["numerics", "sim", "answers", "model", "learn", "study"]
+
 
 def modules() -> dict[str, Path]:
     found = {}
@@ -84,6 +87,35 @@ def test_parts_import_only_the_parts_below_them():
              for a, targets in edges.items() for b in targets
              if part(a) != part(b) and part(b) not in MAY_IMPORT[part(a)]
              and b != "prefpolicy"]
+    assert not wrong, "\n".join(wrong)
+
+
+def floor(module: str) -> int | None:
+    """The floor of a module of core's subpackages (None outside them: core/__init__)."""
+    parts = module.split(".")
+    if len(parts) > 2 and parts[1] == "core":
+        return CORE_FLOORS.index(parts[2]) if parts[2] in CORE_FLOORS else -1
+    return None
+
+
+def test_core_is_subpackages_by_concern():
+    """Every module of core lives in one of its subpackages, each with an ``__all__`` face."""
+    found = modules()
+    loose = [name for name in found if name.startswith("prefpolicy.core.")
+             and floor(name) == -1]
+    assert not loose, loose
+    for sub in CORE_FLOORS:
+        tree = ast.parse(found[f"prefpolicy.core.{sub}"].read_text())
+        names = [t.id for node in tree.body if isinstance(node, ast.Assign)
+                 for t in node.targets if isinstance(t, ast.Name)]
+        assert "__all__" in names, f"prefpolicy.core.{sub} has no __all__"
+
+
+def test_core_floors_import_only_the_floors_below_them():
+    _, edges, lines = graph()
+    wrong = [f"{a} imports {b} (line {lines[a, b][0]})"
+             for a, targets in edges.items() for b in targets
+             if floor(a) is not None and floor(b) is not None and floor(b) > floor(a)]
     assert not wrong, "\n".join(wrong)
 
 

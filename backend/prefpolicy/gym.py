@@ -9,7 +9,7 @@
     obs, info = env.reset(seed=0)          # a patient of the cohort: M0, W0 ~ U(0, 2)
     obs, reward, terminated, truncated, info = env.step([0.5])
 
-The environment is :class:`~prefpolicy.core.cancer.CancerTreatment` month by month
+The environment is :class:`~prefpolicy.core.sim.cancer.CancerTreatment` month by month
 (the same transition, in the same floating-point operations, so a rollout through it
 equals ``CancerTreatment.rollout`` bit for bit):
 
@@ -39,8 +39,8 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from .core.cancer import CancerTreatment
-from .core.cohort import DEFAULT_DISTRIBUTION, check_distribution, draw_patients
+from .core.sim.cancer import CancerTreatment
+from .core.sim.cohort import DEFAULT_DISTRIBUTION, check_distribution, draw_patients
 
 ENV_ID = "prefpolicy/CancerTreatment-v0"
 COHORT = DEFAULT_DISTRIBUTION["tumor0"]  # M_0 and W_0 are drawn uniformly from this interval

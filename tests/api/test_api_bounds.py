@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from factories import FAST, finished, make_session, oracle_ranking, run_jobs
-from prefpolicy.core.config import LearnerConfig
+from prefpolicy.core.learn.config import LearnerConfig
 from prefpolicy.service import bounds
 from prefpolicy.service.sessions import Invalid, learner_errors
 
@@ -242,7 +242,7 @@ def test_the_readme_lists_every_range():
 def test_every_learner_setting_has_a_range():
     from dataclasses import fields
 
-    from prefpolicy.core.config import LearnerConfig
+    from prefpolicy.core.learn.config import LearnerConfig
 
     numeric = {f.name for f in fields(LearnerConfig)} - {
         "method", "query_mode", "centre", "patient", "bins", "initial_params", "cohort",

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from factories import answer_open, make_session
-from prefpolicy.core.cancer import CancerTreatment
+from prefpolicy.core.sim.cancer import CancerTreatment
 from prefpolicy.service.errors import Invalid
 from prefpolicy.service.records import _check_finite
 

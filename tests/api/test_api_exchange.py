@@ -19,7 +19,7 @@ from factories import (
     worst_first,
 )
 from prefpolicy.api.schemas import ExportDoc
-from prefpolicy.core.config import LearnerConfig
+from prefpolicy.core.learn.config import LearnerConfig
 from prefpolicy.service import bounds, exchange
 
 

@@ -11,7 +11,7 @@ from datetime import timedelta
 import pytest
 
 from factories import finished, make_client, make_session, other_user, run_jobs
-from prefpolicy.core.config import LearnerConfig
+from prefpolicy.core.learn.config import LearnerConfig
 from prefpolicy.service import bounds, jobs
 from prefpolicy.store.models import utcnow
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from factories import make_session
-from prefpolicy.core.cancer import CancerTreatment
+from prefpolicy.core.sim.cancer import CancerTreatment
 
 README = Path(__file__).resolve().parents[2] / "README.md"
 

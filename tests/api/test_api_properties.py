@@ -18,7 +18,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from factories import make_client, oracle_ranking
-from prefpolicy.core.learner import LearnerConfig
+from prefpolicy.core.learn.learner import LearnerConfig
 from prefpolicy.service import bounds
 
 EXAMPLES = 30

@@ -5,10 +5,10 @@ from fastapi.testclient import TestClient
 
 from factories import FAST, bearer, make_client, make_session, other_user, session_body
 from prefpolicy.api import schemas
-from prefpolicy.core.experts import EXPERT_KINDS
-from prefpolicy.core.learner import METHODS
-from prefpolicy.core.policy import N_PARAMS
-from prefpolicy.core.queries import QUERY_MODES
+from prefpolicy.core.answers.experts import EXPERT_KINDS
+from prefpolicy.core.answers.queries import QUERY_MODES
+from prefpolicy.core.learn.learner import METHODS
+from prefpolicy.core.sim.policy import N_PARAMS
 
 
 def test_create_with_defaults_then_read_it_back(client):

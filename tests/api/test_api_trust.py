@@ -8,7 +8,7 @@ import io
 import pytest
 
 from factories import FAST, answer_open, make_session
-from prefpolicy.core.cancer import CancerTreatment
+from prefpolicy.core.sim.cancer import CancerTreatment
 
 
 def test_shown_treatments_carry_a_survival_figure_that_separates_them(client):

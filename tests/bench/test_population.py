@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from prefpolicy.bench.population import Diagnostic, diagnose
-from prefpolicy.core.experts import make_expert
-from prefpolicy.core.learner import Learner, LearnerConfig
+from prefpolicy.core.answers.experts import make_expert
+from prefpolicy.core.learn.learner import Learner, LearnerConfig
 
 CONFIG = LearnerConfig(method="ppl-ei", query_mode="archive", cohort={"size": 4}, rounds=3)
 
@@ -65,7 +65,7 @@ def test_diagnose_refuses_an_unknown_variant():
 
 def test_the_representation_diagnostic_fits_and_climbs_a_utility():
     from prefpolicy.bench.population import peak_histogram, representation
-    from prefpolicy.core.cohort import Cohort, draw_patients
+    from prefpolicy.core.sim.cohort import Cohort, draw_patients
 
     cohort = Cohort(draw_patients(5, {"tumor0": (0, 2)}, np.random.default_rng(0)))
     traj = cohort.rollout(np.random.default_rng(1).standard_normal((3, 41)))
@@ -81,8 +81,8 @@ def test_the_representation_diagnostic_fits_and_climbs_a_utility():
 
 def test_the_strata_split_the_cohorts_visitation_by_initial_state():
     from prefpolicy.bench.population import strata_visitation
-    from prefpolicy.core.cohort import Cohort
-    from prefpolicy.core.features import visitation
+    from prefpolicy.core.sim.cohort import Cohort
+    from prefpolicy.core.sim.features import visitation
 
     # Patients 0 and 1 start below 1 in M and W, 2 above 1 in M only, 3 above in both.
     patients = [{"tumor0": 0.5, "toxicity0": 0.5}, {"tumor0": 0.2, "toxicity0": 0.1},

@@ -3,9 +3,9 @@
 import pytest
 
 from prefpolicy.bench import stopping
-from prefpolicy.core.config import LearnerConfig
-from prefpolicy.core.defaults import NEW_SESSION_SETTINGS
-from prefpolicy.core.experiment import run_once
+from prefpolicy.core.learn.config import LearnerConfig
+from prefpolicy.core.learn.defaults import NEW_SESSION_SETTINGS
+from prefpolicy.core.study.experiment import run_once
 
 CONFIG = LearnerConfig.from_dict({**NEW_SESSION_SETTINGS["ppl-ei"], "method": "ppl-ei",
                                   "query_mode": "pair", "rounds": 8})

@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from prefpolicy.core.cancer import CancerTreatment
+from prefpolicy.core.sim.cancer import CancerTreatment
 
 
 def run(*args, check=True, stdin=None, env=None):
@@ -100,8 +100,8 @@ def test_reproduce_runs_variants_of_a_method_from_a_constant_start(tmp_path):
 
 
 def test_reproduce_on_a_cohort_reports_the_held_out_patients(tmp_path):
-    from prefpolicy.core.cohort import Cohort
-    from prefpolicy.core.experiment import held_out_patients
+    from prefpolicy.core.sim.cohort import Cohort
+    from prefpolicy.core.study.experiment import held_out_patients
 
     out = tmp_path / "fig"
     proc = run("reproduce", "--runs", "2", "--calls", "3", "--jobs", "1", "--out", str(out),
@@ -121,7 +121,7 @@ def test_reproduce_on_a_cohort_reports_the_held_out_patients(tmp_path):
     assert report["constant"]["mean"] == pytest.approx(float(constant.score()))
     assert "| constant dose 0.5 |" in (out / "summary.md").read_text()
     # The anchors, found for the expert's criterion on training patients of their own.
-    from prefpolicy.core.anchors import TRAINING, training_patients
+    from prefpolicy.core.study.anchors import TRAINING, training_patients
 
     anchors = report["anchors"]
     assert anchors["criterion"] == "worst" and anchors["training_patients"] == TRAINING

@@ -24,10 +24,10 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from factories import FAST, make_client  # noqa: E402
-from prefpolicy.core.cancer import CRITERIA  # noqa: E402
-from prefpolicy.core.defaults import METHODS  # noqa: E402
-from prefpolicy.core.experts import EXPERT_KINDS  # noqa: E402
-from prefpolicy.core.queries import QUERY_MODES  # noqa: E402
+from prefpolicy.core.answers.experts import EXPERT_KINDS  # noqa: E402
+from prefpolicy.core.answers.queries import QUERY_MODES  # noqa: E402
+from prefpolicy.core.learn.defaults import METHODS  # noqa: E402
+from prefpolicy.core.sim.cancer import CRITERIA  # noqa: E402
 
 SEED = 7
 # Answers per session: past the first placement, several self-training proposals and

@@ -15,10 +15,10 @@ import numpy as np
 if sys.argv[1] == "kept":
     from prefpolicy.server.allocator import keep_freed_memory
     assert keep_freed_memory()
-from prefpolicy.core.cancer import CancerTreatment
-from prefpolicy.core.features import BinLayout, visitation
-from prefpolicy.core.policy import random_params
-from prefpolicy.core.ranking import LinearRankSVM, pairs_from_levels
+from prefpolicy.core.sim.cancer import CancerTreatment
+from prefpolicy.core.sim.features import BinLayout, visitation
+from prefpolicy.core.sim.policy import random_params
+from prefpolicy.core.model.ranking import LinearRankSVM, pairs_from_levels
 traj = CancerTreatment().rollout(random_params(np.random.default_rng(0), 300))
 X, pairs = visitation(traj, BinLayout()), pairs_from_levels(-traj.score())
 model = LinearRankSVM(C=1000.0, solver="exact")

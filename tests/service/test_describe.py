@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from prefpolicy.core.features import BinLayout
+from prefpolicy.core.sim.features import BinLayout
 from prefpolicy.service.describe import schedule, utility_regions
 from prefpolicy.service.outcomes import outcome, progress, stop_advice
 

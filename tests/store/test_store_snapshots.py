@@ -8,7 +8,7 @@ import pytest
 from alembic import command
 
 from factories import FAST, db_url
-from prefpolicy.core.learner import Learner, LearnerConfig
+from prefpolicy.core.learn.learner import Learner, LearnerConfig
 from prefpolicy.service.records import learner_after, summarize, tell_answer
 from prefpolicy.service.replay import emulated_answer
 from prefpolicy.service.sessions import Service

@@ -3,8 +3,8 @@
 
 from __future__ import annotations
 
-from ..core.config import SOLVERS
-from ..core.defaults import (
+from ..core.learn.config import SOLVERS
+from ..core.learn.defaults import (
     FEATURES,
     PLACEMENTS,
     RANKING_MEMBERS,
@@ -12,9 +12,9 @@ from ..core.defaults import (
     ROLLOUTS,
     SEARCHES,
 )
-from ..core.numerics import NUMERICS
-from ..core.policy import N_PARAMS
-from ..core.ranking.exact import REVISIONS
+from ..core.model.ranking.exact import REVISIONS
+from ..core.numerics.arithmetic import NUMERICS
+from ..core.sim.policy import N_PARAMS
 from ..service import bounds
 
 __all__ = ["number_schema", "patient_schema", "settings_schema"]

@@ -22,8 +22,8 @@ from pydantic import (
 )
 from pydantic_core import PydanticCustomError
 
-from ..core.cohort import DRAWABLE, MAX_PATIENTS
-from ..core.policy import N_PARAMS
+from ..core.sim.cohort import DRAWABLE, MAX_PATIENTS
+from ..core.sim.policy import N_PARAMS
 from ..service import bounds
 from ..service.errors import Invalid, TooLarge
 from ..service.exchange import check_import_size

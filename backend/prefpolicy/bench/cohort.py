@@ -11,11 +11,11 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ..core.defaults import NEW_COHORT_SETTINGS, NEW_SESSION_SETTINGS, SEARCHES
-from ..core.experts import OracleExpert
-from ..core.learner import Learner, LearnerConfig
-from ..core.normal import standard_normal
-from ..core.policy import N_PARAMS, random_params
+from ..core.answers.experts import OracleExpert
+from ..core.learn.defaults import NEW_COHORT_SETTINGS, NEW_SESSION_SETTINGS, SEARCHES
+from ..core.learn.learner import Learner, LearnerConfig
+from ..core.numerics.normal import standard_normal
+from ..core.sim.policy import N_PARAMS, random_params
 from .timing import measure_iteration, median_seconds
 
 COHORT_SIZES = (1, 16, 64)
@@ -120,8 +120,8 @@ def markdown(rows: Sequence[dict]) -> str:
              "same patients, in the same process: what the call would cost if it only "
              "simulated, month by month in numpy.  \"Fast\": the same call with "
              "rollout=\"fast\" (the vectorised tanh, new sessions' setting).  \"Draws\": "
-             "the offspring's normal draws alone (numpy's values, compiled: core/normal.py; "
-             "part of every call, a session's bits depend on them).", "",
+             "the offspring's normal draws alone (numpy's values, compiled: "
+             "core/numerics/normal.py; part of every call, a session's bits depend on them).", "",
              "| patients | ms per call | ms per patient | per patient, × one patient's "
              "| plain rollout, ms | call × plain rollout | fast, ms per call "
              "| fast × plain rollout | draws, ms | draws × plain rollout |",

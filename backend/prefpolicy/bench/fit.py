@@ -7,10 +7,10 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ..core.cancer import CancerTreatment
-from ..core.features import BinLayout, visitation
-from ..core.policy import random_params
-from ..core.ranking.estimators import LinearRankSVM, pairs_from_levels
+from ..core.model.ranking.estimators import LinearRankSVM, pairs_from_levels
+from ..core.sim.cancer import CancerTreatment
+from ..core.sim.features import BinLayout, visitation
+from ..core.sim.policy import random_params
 from .timing import median_seconds
 
 # liblinear needs seconds from a few hundred policies on: one timing there.

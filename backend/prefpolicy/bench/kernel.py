@@ -8,12 +8,12 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ..core import kernel
-from ..core.cancer import CancerTreatment
-from ..core.cohort import DEFAULT_DISTRIBUTION, Cohort, draw_patients
-from ..core.config import LearnerConfig
-from ..core.features import BinLayout
-from ..core.policy import random_params
+from ..core.learn.config import LearnerConfig
+from ..core.sim import kernel
+from ..core.sim.cancer import CancerTreatment
+from ..core.sim.cohort import DEFAULT_DISTRIBUTION, Cohort, draw_patients
+from ..core.sim.features import BinLayout
+from ..core.sim.policy import random_params
 from .timing import median_seconds
 
 KERNEL_SIZES = (1, 16, 64)

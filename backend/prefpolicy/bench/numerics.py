@@ -16,11 +16,11 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..core.cancer import CancerTreatment
-from ..core.experts import OracleExpert
-from ..core.learner import LearnerConfig
-from ..core.numerics import NATIVE
-from ..core.policy import random_params
+from ..core.answers.experts import OracleExpert
+from ..core.learn.learner import LearnerConfig
+from ..core.numerics.arithmetic import NATIVE
+from ..core.sim.cancer import CancerTreatment
+from ..core.sim.policy import random_params
 from ..service.checks import learner_config
 from .cohort import grown
 from .timing import median_seconds, tell_seconds

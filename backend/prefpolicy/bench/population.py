@@ -40,15 +40,15 @@ import time
 import numpy as np
 from joblib import Parallel, delayed
 
-from ..core.bayes import BradleyTerryRanker, expected_improvement
-from ..core.cmaes import CMAES
-from ..core.cohort import DEFAULT_DISTRIBUTION, Cohort, draw_patients
-from ..core.config import constant_dose_params
-from ..core.experiment import held_out_patients, run_seeds
-from ..core.experts import make_expert
-from ..core.features import BinLayout, peak_features, visitation, visited_cells
-from ..core.learner import Learner, LearnerConfig
-from ..core.policy import N_PARAMS
+from ..core.answers.experts import make_expert
+from ..core.learn.cmaes import CMAES
+from ..core.learn.config import constant_dose_params
+from ..core.learn.learner import Learner, LearnerConfig
+from ..core.model.bayes import BradleyTerryRanker, expected_improvement
+from ..core.sim.cohort import DEFAULT_DISTRIBUTION, Cohort, draw_patients
+from ..core.sim.features import BinLayout, peak_features, visitation, visited_cells
+from ..core.sim.policy import N_PARAMS
+from ..core.study.experiment import held_out_patients, run_seeds
 
 SIMULATED_STREAM = 0x9091
 CHOICES = {"utility": ("learned", "true", "lcb"), "patients": ("shown", "fresh", "fixed"),

@@ -19,10 +19,10 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from ..core.cancer import CancerTreatment
-from ..core.experts import OracleExpert
-from ..core.learner import Learner, LearnerConfig
-from ..core.policy import random_params
+from ..core.answers.experts import OracleExpert
+from ..core.learn.learner import Learner, LearnerConfig
+from ..core.sim.cancer import CancerTreatment
+from ..core.sim.policy import random_params
 from .timing import measure_iteration, median_seconds
 
 Progress = Callable[[str], None] | None

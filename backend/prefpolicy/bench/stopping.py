@@ -1,7 +1,7 @@
 """How often the stop advice comes too early (docs/clicks.md, "When to stop").
 
 Emulated runs of a new ``ppl-ei`` session in pair mode: each stops at the first new
-candidate, within ``clicks`` clicks, whose stop chance (:func:`~prefpolicy.core.evidence.
+candidate, within ``clicks`` clicks, whose stop chance (:func:`~prefpolicy.core.model.evidence.
 stop_chance`) is below the threshold; its regret is the recommendation's true score there
 minus its score after ``more`` further expert calls (positive: what stopping lost).
 Usage::
@@ -17,12 +17,12 @@ import json
 import numpy as np
 from joblib import Parallel, delayed
 
-from ..core.config import LearnerConfig
-from ..core.defaults import NEW_SESSION_ROUNDS, NEW_SESSION_SETTINGS
-from ..core.evidence import STOP_SURE, can_stop, stop_chance
-from ..core.experiment import run_seeds
-from ..core.experts import make_expert
-from ..core.learner import Learner
+from ..core.answers.experts import make_expert
+from ..core.learn.config import LearnerConfig
+from ..core.learn.defaults import NEW_SESSION_ROUNDS, NEW_SESSION_SETTINGS
+from ..core.learn.learner import Learner
+from ..core.model.evidence import STOP_SURE, can_stop, stop_chance
+from ..core.study.experiment import run_seeds
 
 THRESHOLDS = (0.02, 0.05, 0.10, 0.20)
 

@@ -8,8 +8,8 @@ import time
 import warnings
 from collections.abc import Callable
 
-from ..core.experts import OracleExpert
-from ..core.learner import Learner
+from ..core.answers.experts import OracleExpert
+from ..core.learn.learner import Learner
 
 
 def median_seconds(fn: Callable[[], object], repeats: int) -> float:

@@ -12,8 +12,8 @@ from typing import Annotated
 import numpy as np
 import typer
 
-from ..core.cancer import CancerTreatment, Trajectory
-from ..core.policy import N_PARAMS, random_params
+from ..core.sim.cancer import CancerTreatment, Trajectory
+from ..core.sim.policy import N_PARAMS, random_params
 from .audit import replay
 from .common import DbOption, db_url, fail, migrate
 from .reproduce import reproduce

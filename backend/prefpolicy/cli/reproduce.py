@@ -8,7 +8,7 @@ from typing import Annotated
 import numpy as np
 import typer
 
-from ..core.cancer import CancerTreatment
+from ..core.sim.cancer import CancerTreatment
 from .common import fail
 
 
@@ -81,10 +81,10 @@ def reproduce(
 
     from tqdm import tqdm
 
-    from ..core.config import constant_dose_params
-    from ..core.experiment import method_config, run_batch
-    from ..core.experts import make_expert
-    from ..core.learner import LearnerConfig
+    from ..core.answers.experts import make_expert
+    from ..core.learn.config import constant_dose_params
+    from ..core.learn.learner import LearnerConfig
+    from ..core.study.experiment import method_config, run_batch
     from ..reports.reproduction import summary_markdown, write_reproduction
 
     chosen = [m.strip() for m in methods.split(",") if m.strip()]
@@ -153,8 +153,8 @@ def _generalisation(results, size: int, seed: int, horizon: int, training: str,
                     criterion: str | None) -> dict:
     """The held-out report; trained on a cohort (``criterion`` given), with the anchors
     found for that criterion."""
-    from ..core.anchors import anchors
-    from ..core.experiment import constant_generalisation, generalisation, held_out_patients
+    from ..core.study.anchors import anchors
+    from ..core.study.experiment import constant_generalisation, generalisation, held_out_patients
 
     patients = held_out_patients(size, seed)
     report = {"patients": size, "seed": seed, "training": training,

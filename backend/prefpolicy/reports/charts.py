@@ -7,7 +7,7 @@ from collections.abc import Sequence
 import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
-from ..core.cancer import Trajectory
+from ..core.sim.cancer import Trajectory
 
 TUMOR_COLOR = "#c0392b"
 TOXICITY_COLOR = "#8e44ad"

@@ -7,7 +7,7 @@ import json
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-from ..core.experiment import (
+from ..core.study.experiment import (
     CURED,
     RunResult,
     curves,

@@ -17,7 +17,7 @@ def one_thread() -> threadpool_limits:
     scipy each bring their own OpenBLAS (scikit-learn its OpenMP) on first
     import: the learner's modules are imported first, so that it reaches them all.
     """
-    from ..core import ranking  # noqa: F401  numpy, scipy.linalg, scikit-learn
+    from ..core.model import ranking  # noqa: F401  numpy, scipy.linalg, scikit-learn
 
     return threadpool_limits(limits=1)
 
@@ -28,7 +28,7 @@ def kernels() -> str:
     import numpy
     import scipy
 
-    from ..core import ranking  # noqa: F401  the BLAS libraries loaded
+    from ..core.model import ranking  # noqa: F401  the BLAS libraries loaded
 
     blas = sorted({f"{i['internal_api']} {i['version']} ({i.get('architecture')})"
                    for i in threadpool_info() if i["user_api"] == "blas"})

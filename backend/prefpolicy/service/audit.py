@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 
-from ..core.learner import Learner, LearnerConfig
+from ..core.learn.learner import Learner, LearnerConfig
 from .outcomes import central_course
 from .replay import numerics, rerun
 

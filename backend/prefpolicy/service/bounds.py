@@ -17,12 +17,12 @@ from __future__ import annotations
 
 import math
 
-from ..core.cohort import MAX_PATIENTS
-from ..core.config import MAX_DOSE, MIN_DOSE, LearnerConfig
-from ..core.defaults import MAX_SIMULATED
-from ..core.features import BinLayout
-from ..core.improvement import cma_generations
-from ..core.sameness import MAX_TOLERANCE
+from ..core.answers.sameness import MAX_TOLERANCE
+from ..core.learn.config import MAX_DOSE, MIN_DOSE, LearnerConfig
+from ..core.learn.defaults import MAX_SIMULATED
+from ..core.learn.improvement import cma_generations
+from ..core.sim.cohort import MAX_PATIENTS
+from ..core.sim.features import BinLayout
 from .errors import brief
 
 # name: (low, high); a low bound in OPEN_LOW is excluded (the value must exceed it).
@@ -94,7 +94,7 @@ DOSE = (MIN_DOSE, MAX_DOSE)
 # policies, ppl-ei's Newton steps FIT_NS × policies³; each refit adds FIT_NS_FIXED.
 FIT_NS = {"ppl": 150, "ppl-parametric": 300, "ppl-ei": 15}
 FIT_NS_FIXED = 10_000_000
-# recommend="evidence" (core/evidence.py): the utilities of the policies shown, n × n
+# recommend="evidence" (core/model/evidence.py): the utilities of the policies shown, n × n
 # solves of a Fisher-scoring fit, measured at 13 ms for 100 policies, 48 ms for 300,
 # 0.48 s for 1,000 and 2.4 s for 2,000 (1.3, 1.8, 0.48 and 0.30 ns × n³).
 EVIDENCE_NS_CUBE = 2

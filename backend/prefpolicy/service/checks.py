@@ -9,8 +9,10 @@ from contextlib import contextmanager
 
 import numpy as np
 
-from ..core.config import constant_dose_params
-from ..core.defaults import (
+from ..core.answers.experts import expert_spec, make_expert
+from ..core.answers.preferences import AnswerError
+from ..core.learn.config import constant_dose_params
+from ..core.learn.defaults import (
     DEFAULT_NUMERICS,
     DEFAULT_SOLVER,
     NEW_COHORT_SETTINGS,
@@ -18,9 +20,7 @@ from ..core.defaults import (
     NEW_SESSION_SETTINGS,
     SOLVER_REVISION,
 )
-from ..core.experts import expert_spec, make_expert
-from ..core.learner import LearnerConfig
-from ..core.preferences import AnswerError
+from ..core.learn.learner import LearnerConfig
 from . import bounds, outcomes
 from .bounds import OutOfBounds, check_config
 from .errors import Invalid, ServiceError, brief

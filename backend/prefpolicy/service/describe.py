@@ -12,7 +12,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from ..core.features import BinLayout
+from ..core.sim.features import BinLayout
 
 # Doses within this of a run's first dose belong to the run.
 STEP = 0.1

@@ -9,7 +9,7 @@ from collections.abc import Callable, Iterator, Mapping
 from datetime import datetime
 from typing import NamedTuple
 
-from ..core.learner import Learner, LearnerConfig
+from ..core.learn.learner import Learner, LearnerConfig
 from ..store import Repository
 from ..store.models import utcnow
 from .audit import Diverged, check_after_answer, query_ids, treatments_differ

@@ -34,7 +34,7 @@ from collections.abc import Mapping
 from datetime import datetime, timedelta
 from typing import NamedTuple
 
-from ..core.learner import LearnerConfig
+from ..core.learn.learner import LearnerConfig
 from ..store import Database, Repository
 from ..store.models import utcnow
 from .accounts import RateLimited

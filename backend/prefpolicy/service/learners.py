@@ -3,7 +3,7 @@
 A request otherwise rebuilds its learner from the latest snapshot and the
 log: at 400 policies that is a third of an answer's time, and ``auto``
 rebuilds it for every answer it gives.  A learner told the log's answers is
-the learner restored from it (``tests/core/test_learner.py`` checks that a
+the learner restored from it (``tests/core/learn/test_learner.py`` checks that a
 restored learner continues exactly as one that was never saved), so the one
 that computed answer n serves answer n + 1, if the log is still the one it
 wrote: the entry is keyed by the log's version (its length, the last
@@ -16,7 +16,7 @@ from __future__ import annotations
 import threading
 from collections import OrderedDict
 
-from ..core.learner import Learner
+from ..core.learn.learner import Learner
 
 __all__ = ["LearnerCache"]
 

@@ -1,7 +1,7 @@
 """What a clinician reads off a treatment: its peaks, a survival figure that separates
 treatments, the reference treatment beside it, and the session's progress.
 
-Survival follows the simulator's hazard model (:mod:`prefpolicy.core.cancer`):
+Survival follows the simulator's hazard model (:mod:`prefpolicy.core.sim.cancer`):
 λ_t = exp(μ0 + μ1·W_t + μ2·M_t) per month, S_t = exp(−Σ_{k=1..t} λ_k).  With the
 default μ0 = −4, μ1 = μ2 = 1, S at month 12 is near 0 for almost every treatment,
 so the figure shown is S at a chosen month (6 by default, set per session), with
@@ -23,10 +23,10 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..core.cancer import Trajectory, tail_mean
-from ..core.config import LearnerConfig
-from ..core.evidence import FEW, can_stop, stop_chance
-from ..core.sameness import TOLERANCE, practically_same
+from ..core.answers.sameness import TOLERANCE, practically_same
+from ..core.learn.config import LearnerConfig
+from ..core.model.evidence import FEW, can_stop, stop_chance
+from ..core.sim.cancer import Trajectory, tail_mean
 from .describe import cohort_treatment, treatment
 
 SURVIVAL_MONTH = 6
@@ -212,8 +212,8 @@ def recommended(summary: Mapping) -> int:
 def stop_advice(summary: Mapping) -> dict | None:
     """Whether the clinician can stop, from the posterior (``ppl-ei``; None for other
     methods and summaries stored before the figure): the chance that the next
-    :data:`~prefpolicy.core.evidence.FEW` proposals find a better treatment, and how
-    sure the recommendation is (:func:`~prefpolicy.core.evidence.can_stop`)."""
+    :data:`~prefpolicy.core.model.evidence.FEW` proposals find a better treatment, and how
+    sure the recommendation is (:func:`~prefpolicy.core.model.evidence.can_stop`)."""
     p = summary.get("improvement_chance")
     if p is None or summary["query"]["step"] != 0:
         return None

@@ -10,8 +10,8 @@ from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from datetime import datetime
 
-from ..core.learner import FULL_STATE_VERSION, Learner, LearnerConfig
-from ..core.preferences import AnswerError, normalize_ranking
+from ..core.answers.preferences import AnswerError, normalize_ranking
+from ..core.learn.learner import FULL_STATE_VERSION, Learner, LearnerConfig
 from ..store import Repository
 from ..store.models import utcnow
 from .bounds import FitMeter, OutOfBounds

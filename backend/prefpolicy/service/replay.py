@@ -7,9 +7,9 @@ from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
-from ..core.experts import make_expert
-from ..core.learner import Learner, LearnerConfig
-from ..core.preferences import AnswerError
+from ..core.answers.experts import make_expert
+from ..core.answers.preferences import AnswerError
+from ..core.learn.learner import Learner, LearnerConfig
 from .errors import Invalid
 
 

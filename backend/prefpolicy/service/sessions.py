@@ -29,9 +29,9 @@ from collections.abc import Callable, Mapping
 import numpy as np
 
 from .. import __version__
-from ..core.features import BinLayout
-from ..core.learner import Learner, LearnerConfig
-from ..core.policy import dose_map
+from ..core.learn.learner import Learner, LearnerConfig
+from ..core.sim.features import BinLayout
+from ..core.sim.policy import dose_map
 from ..store import Database, IntegrityError
 from ..store.models import LOCAL_USER, utcnow
 from .audit import verify

@@ -7,8 +7,8 @@ from contextlib import closing
 
 from scipy import special
 
-from ..core.cancer import CancerTreatment
-from ..core.config import LearnerConfig
+from ..core.learn.config import LearnerConfig
+from ..core.sim.cancer import CancerTreatment
 from ..store import Repository
 from .describe import comparison
 from .outcomes import (

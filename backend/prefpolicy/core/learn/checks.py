@@ -1,0 +1,55 @@
+"""Checks of :class:`~prefpolicy.core.learn.config.LearnerConfig`'s values, each raising a
+ValueError that names the setting and what it accepts."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import numpy as np
+
+from ..answers.sameness import MAX_TOLERANCE
+from ..sim.policy import N_PARAMS
+
+
+def positive(name: str, value) -> None:
+    if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value)
+                                       and value > 0):
+        raise ValueError(f"{name} must be a positive number, got {value!r}")
+
+
+def check_tolerance(value, method: str) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) \
+            or not 0 <= value <= MAX_TOLERANCE:
+        raise ValueError(f"tolerance must be a number in [0, {MAX_TOLERANCE}], got {value!r}")
+    if method != "ppl-ei":
+        raise ValueError(f"tolerance needs ppl-ei's proposals; {method} shows every "
+                         f"treatment it proposes")
+
+
+def plain(value):
+    """A mapping's nested tuples as lists, for JSON round trips."""
+    if isinstance(value, Mapping):
+        return {k: plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [plain(v) for v in value]
+    return value
+
+
+def check_initial(values) -> tuple[float, ...]:
+    if isinstance(values, (str, bytes, Mapping)):
+        raise ValueError(f"initial_params must be a list of {N_PARAMS} numbers")
+    try:
+        items = list(values)
+    except TypeError:
+        raise ValueError(f"initial_params must be a list of {N_PARAMS} numbers") from None
+    if len(items) != N_PARAMS:
+        raise ValueError(f"initial_params must hold {N_PARAMS} numbers, got {len(items)}")
+    out = []
+    for k, v in enumerate(items):
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+            raise ValueError(f"initial_params[{k}] must be a number, got {v!r}")
+        if not math.isfinite(float(v)):
+            raise ValueError(f"initial_params[{k}] must be finite, got {v!r}")
+        out.append(float(v))
+    return tuple(out)
