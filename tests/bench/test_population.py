@@ -4,7 +4,7 @@ their one part."""
 import numpy as np
 import pytest
 
-from prefpolicy.bench.population import Diagnostic, diagnose
+from prefpolicy.bench.population import Diagnostic, diagnose, diagnostic
 from prefpolicy.core.answers.experts import make_expert
 from prefpolicy.core.learn.learner import Learner, LearnerConfig
 
@@ -19,42 +19,42 @@ def _taught(learner, calls=4):
 
 
 def test_the_unchanged_diagnostic_is_ppl_ei_bit_for_bit():
-    ours, theirs = _taught(Diagnostic(CONFIG, 5)), _taught(Learner(CONFIG, 5))
+    ours, theirs = _taught(diagnostic(CONFIG, 5)), _taught(Learner(CONFIG, 5))
     assert all(np.array_equal(ours.params(p), theirs.params(p)) for p in range(ours.n_calls))
 
 
 class Watched(Diagnostic):
     """A diagnostic that keeps the offspring it weighed last, and their values."""
 
-    def _values(self, env, kids, reference):
-        values = super()._values(env, kids, reference)
+    def values(self, run, env, kids, reference):
+        values = super().values(run, env, kids, reference)
         self.weighed = (kids, values)
         return values
 
 
 def test_a_perfect_utility_proposes_the_offspring_best_on_the_true_score():
-    learner = _taught(Watched(CONFIG, 5, utility="true"), calls=3)
-    kids, values = learner.weighed
+    learner = _taught(diagnostic(CONFIG, 5, Watched, utility="true"), calls=3)
+    kids, values = learner.proposer.weighed
     assert np.array_equal(values, -learner.env.rollout(kids).score())
     assert np.array_equal(learner.params(learner.ask().candidate), kids[np.argmax(values)])
-    learned = _taught(Watched(CONFIG, 5), calls=3)
-    assert np.all(learned.weighed[1] >= 0)  # J_t's expected improvement instead
+    learned = _taught(diagnostic(CONFIG, 5, Watched), calls=3)
+    assert np.all(learned.proposer.weighed[1] >= 0)  # J_t's expected improvement instead
 
 
 def test_fresh_patients_are_new_for_every_proposal_and_a_fixed_population_is_kept():
-    fresh = Diagnostic(CONFIG, 5, patients="fresh")
-    first = fresh._population().config()
-    fresh._n_archive += 1
-    assert fresh._population().config() != first and len(first) == 4
-    fixed = Diagnostic(CONFIG, 5, patients="fixed", size=9)
-    again = fixed._population().config()
-    fixed._n_archive += 1
-    assert fixed._population().config() == again and len(again) == 9
+    fresh = diagnostic(CONFIG, 5, patients="fresh")
+    first = fresh.proposer.population(fresh).config()
+    fresh.state.n_archive += 1
+    assert fresh.proposer.population(fresh).config() != first and len(first) == 4
+    fixed = diagnostic(CONFIG, 5, patients="fixed", size=9)
+    again = fixed.proposer.population(fixed).config()
+    fixed.state.n_archive += 1
+    assert fixed.proposer.population(fixed).config() == again and len(again) == 9
     assert all(0 <= p["tumor0"] <= 2 and 0 <= p["toxicity0"] <= 2 for p in again)
 
 
 def test_a_cma_search_of_the_same_budget_proposes_a_policy():
-    learner = _taught(Diagnostic(CONFIG, 5, search="cma"), calls=3)
+    learner = _taught(diagnostic(CONFIG, 5, search="cma"), calls=3)
     assert learner.n_calls == 3 and np.all(np.isfinite(learner.params(2)))
 
 
@@ -97,10 +97,10 @@ def test_the_strata_split_the_cohorts_visitation_by_initial_state():
 
 
 def test_the_cma_search_takes_its_own_population_and_first_step():
-    small = _taught(Watched(CONFIG, 5, search="cma", cma_popsize=6), calls=2)
-    assert small.weighed[0].shape == (6, 41)  # generations of 6 candidates
-    near = _taught(Diagnostic(CONFIG, 5, search="cma", cma_sigma=0.01), calls=2)
-    far = _taught(Diagnostic(CONFIG, 5, search="cma", cma_sigma=3.0), calls=2)
+    small = _taught(diagnostic(CONFIG, 5, Watched, search="cma", cma_popsize=6), calls=2)
+    assert small.proposer.weighed[0].shape == (6, 41)  # generations of 6 candidates
+    near = _taught(diagnostic(CONFIG, 5, search="cma", cma_sigma=0.01), calls=2)
+    far = _taught(diagnostic(CONFIG, 5, search="cma", cma_sigma=3.0), calls=2)
     start = near.params(0)
     assert np.linalg.norm(near.params(1) - start) < np.linalg.norm(far.params(1) - start)
 

@@ -43,6 +43,7 @@ from joblib import Parallel, delayed
 from ..core.answers.experts import make_expert
 from ..core.learn.cmaes import CMAES
 from ..core.learn.config import constant_dose_params
+from ..core.learn.improvement import ExpectedImprovement
 from ..core.learn.learner import Learner, LearnerConfig
 from ..core.model.bayes import BradleyTerryRanker, expected_improvement
 from ..core.sim.cohort import DEFAULT_DISTRIBUTION, Cohort, draw_patients
@@ -57,87 +58,101 @@ CHOICES = {"utility": ("learned", "true", "lcb"), "patients": ("shown", "fresh",
 DENSE = ("soft-peaks", "extremes", "visitation+extremes")
 
 
-class Diagnostic(Learner):
-    """ppl-ei with one part of its proposal step replaced (see the module docstring)."""
+class DiagnosticFeatures:
+    """The features of a diagnostic's ``features`` variant, of policies and treatments."""
+
+    def __init__(self, kind: str, layout: BinLayout, env):
+        self.kind, self.layout = kind, layout
+        if kind in DENSE:
+            self.n = _features(env.rollout(np.zeros((1, N_PARAMS))), kind).shape[1]
+        else:
+            self.n = (4 if kind == "strata" else 1) * layout.n_features
+
+    def __call__(self, theta, traj):
+        if self.kind == "strata":
+            return strata_visitation(traj, self.layout)
+        if self.kind in DENSE:
+            return _features(traj, self.kind)
+        return visitation(traj, self.layout)
+
+
+class Diagnostic(ExpectedImprovement):
+    """ppl-ei's proposer with one part of its proposal step replaced (see the module
+    docstring)."""
 
     def __init__(self, config: LearnerConfig, seed: int, utility: str = "learned",
                  patients: str = "shown", size: int = 64, search: str = "sample",
                  cma_sigma: float | None = None, cma_popsize: int | None = None,
                  features: str = "visitation", kappa: float = 1.0):
+        super().__init__(config, seed)
         self.variant = dict(utility=utility, patients=patients, size=size, search=search,
                             cma_sigma=cma_sigma, cma_popsize=cma_popsize, features=features,
                             kappa=kappa)
-        super().__init__(config, seed)
 
-    def _population(self):
+    def population(self, run: Learner):
         v = self.variant
         if v["patients"] == "shown":
-            return self.env
-        key = [SIMULATED_STREAM, self.seed] + ([self._n_archive] if v["patients"] == "fresh"
-                                               else [])
-        size = self.env.size if v["patients"] == "fresh" else v["size"]
+            return run.env
+        key = [SIMULATED_STREAM, self.seed] + ([run.state.n_archive]
+                                               if v["patients"] == "fresh" else [])
+        size = run.env.size if v["patients"] == "fresh" else v["size"]
         return Cohort(draw_patients(size, DEFAULT_DISTRIBUTION, np.random.default_rng(key)),
-                      self.env.horizon)
+                      run.env.horizon)
 
-    @property
-    def _n_features(self) -> int:
-        if self.variant["features"] in DENSE:
-            return _features(self.env.rollout(np.zeros((1, N_PARAMS))),
-                             self.variant["features"]).shape[1]
-        strata_count = 4 if self.variant["features"] == "strata" else 1
-        return strata_count * self.layout.n_features
-
-    def _featurize(self, theta, traj):
-        if self.variant["features"] == "strata":
-            return strata_visitation(traj, self.layout)
-        if self.variant["features"] in DENSE:
-            return _features(traj, self.variant["features"])
-        return super()._featurize(theta, traj)
-
-    def _values(self, env, kids, reference):
+    def values(self, run: Learner, env, kids, reference):
         traj = env.rollout(kids)
+        posterior = run.utility_model.posterior_
         if self.variant["utility"] == "true":
             return -traj.score()
         if self.variant["features"] in DENSE:
-            mean, std = self._posterior.difference_moments(
+            mean, std = posterior.difference_moments(
                 _features(traj, self.variant["features"]), reference)
             return expected_improvement(mean, std)
-        cells = (strata_cells(traj, self.layout) if self.variant["features"] == "strata"
-                 else visited_cells(traj, self.layout))
-        mean, std = self._posterior.visit_difference_moments(cells, reference)
+        cells = (strata_cells(traj, run.layout) if self.variant["features"] == "strata"
+                 else visited_cells(traj, run.layout))
+        mean, std = posterior.visit_difference_moments(cells, reference)
         if self.variant["utility"] == "lcb":
             return mean - self.variant["kappa"] * std
         return expected_improvement(mean, std)
 
-    def _self_train(self) -> None:
-        cfg = self.config
-        centre = self._params[self.best]
-        env = self._population()
+    def propose(self, run: Learner) -> None:
+        cfg, state, demos = self.config, run.state, run.demos
+        centre = demos.params[state.best]
+        env = self.population(run)
         # The best's μ on the patients simulated: the stored one on the shown cohort.
-        reference = (self._features[self.best] if env is self.env else
-                     self._featurize(centre[None], env.rollout(centre[None]))[0])
+        reference = (demos.features[state.best] if env is run.env else
+                     demos.featurize(centre[None], env.rollout(centre[None]))[0])
         n = cfg.budget
         if self.variant["search"] == "cma":
             v = self.variant
-            search = CMAES(centre, float(v["cma_sigma"] or cfg.sigma0), self._rng,
+            search = CMAES(centre, float(v["cma_sigma"] or cfg.sigma0), run.rng,
                            popsize=v["cma_popsize"] or cfg.offspring)
             while search.evaluations < n:
                 kids = search.ask()
-                search.tell(kids, -self._values(env, kids, reference))
-            self._append(search.best[None])
+                search.tell(kids, -self.values(run, env, kids, reference))
+            demos.append(search.best[None])
             return
         wide = int(round(cfg.restart_share * n))
-        steps = np.repeat([self.sigma, float(cfg.sigma0)], [n - wide, wide])[:, None]
-        kids = centre + steps * self._rng.standard_normal((n, N_PARAMS))
-        k = int(np.argmax(self._values(env, kids, reference)))
-        self._append(kids[k: k + 1])
+        steps = np.repeat([state.sigma, float(cfg.sigma0)], [n - wide, wide])[:, None]
+        kids = centre + steps * run.rng.standard_normal((n, N_PARAMS))
+        k = int(np.argmax(self.values(run, env, kids, reference)))
+        demos.append(kids[k: k + 1])
+
+
+def diagnostic(config: LearnerConfig, seed: int, proposer: type[Diagnostic] = Diagnostic,
+               **variant) -> Learner:
+    """A ppl-ei learner whose proposals are ``proposer``'s with the ``variant``."""
+    chosen = proposer(config, seed, **variant)
+    env = config.simulator(seed)
+    features = DiagnosticFeatures(chosen.variant["features"], BinLayout(**config.bins), env)
+    return Learner(config, seed, proposer=chosen, featurizer=features)
 
 
 def one_run(config: LearnerConfig, run: int, calls: int, checkpoints, variant: dict,
             seed: int = 0) -> dict[int, np.ndarray]:
     """The recommended policy's parameters at each checkpoint (expert calls)."""
     learner_seed, expert_seed = run_seeds(seed, run)
-    learner = Diagnostic(config, learner_seed, **variant)
+    learner = diagnostic(config, learner_seed, **variant)
     judge = make_expert("oracle", np.random.default_rng(expert_seed))
     out = {}
     while learner.n_calls < calls:

@@ -327,7 +327,7 @@ def test_exact_solver_runs_recorded_before_its_speed_ups_replay_bit_for_bit(case
     learner = Learner(LearnerConfig.from_dict(case["config"]), seed=case["seed"])
     for answer in case["answers"]:
         learner.tell(answer)
-    assert [[x.hex() for x in row] for row in learner._params.tolist()] == case["params"]
+    assert [[x.hex() for x in row] for row in learner.demos.params.tolist()] == case["params"]
     assert_replayed(learner.utility(range(len(case["params"]))), case["utility"],
                     case["environment"])
     assert learner.best == case["best"]

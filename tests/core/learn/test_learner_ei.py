@@ -44,10 +44,10 @@ def test_ppl_ei_finds_the_cure_basin_where_the_paper_does_not():
 def test_utility_is_the_posterior_mean_of_the_bradley_terry_model():
     learner = drive(Learner(LearnerConfig(query_mode="archive", **FAST), seed=2), OracleExpert(), 6)
     n = learner.n_calls
-    model = BradleyTerryRanker(prior_scale=3.0).fit(learner._features[:n],
+    model = BradleyTerryRanker(prior_scale=3.0).fit(learner.demos.features[:n],
                                                     pairs=learner.constraints())
     np.testing.assert_allclose(learner.utility_weights(), model.coef_, atol=1e-10)
-    np.testing.assert_allclose(learner.utility(range(n)), learner._features[:n] @ model.coef_,
+    np.testing.assert_allclose(learner.utility(range(n)), learner.demos.features[:n] @ model.coef_,
                                atol=1e-10)
 
 
@@ -121,7 +121,7 @@ def test_a_run_recorded_before_ppl_ei_replays_exactly(method):
     stored = {p["id"]: np.asarray(p["params"]) for p in doc["policies"]}
     for answer in doc["answers"]:
         learner.tell(answer["ranking"])
-    assert len(learner._params) == len(stored)
+    assert len(learner.demos.params) == len(stored)
     for pid, params in stored.items():
         assert learner.params(pid).tobytes() == params.tobytes()
 
@@ -145,6 +145,6 @@ def test_ppl_ei_runs_recorded_before_the_faster_line_search_replay_bit_for_bit(c
     learner = Learner(LearnerConfig.from_dict(case["config"]), seed=case["seed"])
     for answer in case["answers"]:
         learner.tell(answer)
-    assert [[x.hex() for x in row] for row in learner._params.tolist()] == case["params"]
+    assert [[x.hex() for x in row] for row in learner.demos.params.tolist()] == case["params"]
     assert_replayed(learner.utility_weights(), case["utility"])
     assert learner.best == case["best"]

@@ -81,26 +81,26 @@ def test_a_session_on_peaks_or_simulated_patients_is_a_function_of_its_seed(sett
     config = LearnerConfig(method="ppl-ei", query_mode="archive", cohort={"size": 8},
                            rounds=20, **settings)
     a, b = _session(config, 8), _session(config, 8)
-    np.testing.assert_array_equal(a._params, b._params)
+    np.testing.assert_array_equal(a.demos.params, b.demos.params)
     n_features = PEAK_LEVELS if settings.get("features") == "peaks" else 490
     assert a.utility_weights().shape == (n_features,)
     # J_t is fitted on the shown cohort's treatments.
     shown = a.treatments(range(a.n_calls))
     expected = peak_features(shown) if settings.get("features") == "peaks" else None
     if expected is not None:
-        np.testing.assert_array_equal(a._features[: a.n_calls], expected)
+        np.testing.assert_array_equal(a.demos.features[: a.n_calls], expected)
 
 
 def test_the_compiled_peaks_give_the_trajectories_expected_improvement():
     config = LearnerConfig(method="ppl-ei", query_mode="archive", cohort={"size": 8},
                            rounds=20, features="peaks", simulate=24)
     learner = _session(config, 6)
-    kids = learner._params[learner.best] + 0.5 * np.random.default_rng(2).standard_normal(
+    kids = learner.demos.params[learner.best] + 0.5 * np.random.default_rng(2).standard_normal(
         (50, N_PARAMS))
-    value = learner._improvement(kids)
-    env = learner._simulated
+    value = learner.proposer.score(learner, kids)
+    env = learner.proposer.simulated
     from prefpolicy.core.model.bayes import expected_improvement
-    reference = peak_features(env.rollout(learner._params[learner.best][None]))[0]
-    mean, std = learner._posterior.difference_moments(peak_features(env.rollout(kids)),
+    reference = peak_features(env.rollout(learner.demos.params[learner.best][None]))[0]
+    mean, std = learner.utility_model.posterior_.difference_moments(peak_features(env.rollout(kids)),
                                                       reference)
     np.testing.assert_allclose(value, expected_improvement(mean, std), rtol=1e-12, atol=1e-15)

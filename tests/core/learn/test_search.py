@@ -33,13 +33,13 @@ def test_a_stored_config_without_the_setting_samples():
 def test_a_cma_session_is_a_function_of_its_seed_and_restores_as_stored():
     config = LearnerConfig(**COHORT, search="cma", tolerance=0.02)
     a, b = oracle_session(config, 6, 2), oracle_session(config, 6, 2)
-    np.testing.assert_array_equal(a._params, b._params)
+    np.testing.assert_array_equal(a.demos.params, b.demos.params)
     again = LearnerConfig.from_dict(config.to_dict())
-    assert again == config and oracle_session(again, 6, 2)._params.tobytes() == \
-        a._params.tobytes()
+    assert again == config and oracle_session(again, 6, 2).demos.params.tobytes() == \
+        a.demos.params.tobytes()
     # Not the sampling search's proposals.
     sampled = oracle_session(LearnerConfig(**COHORT, tolerance=0.02), 6, 2)
-    assert not np.array_equal(sampled._params[1:6], a._params[1:6])
+    assert not np.array_equal(sampled.demos.params[1:6], a.demos.params[1:6])
 
 
 def test_the_search_climbs_the_expected_improvement_from_its_first_generation():
@@ -51,13 +51,13 @@ def test_the_search_climbs_the_expected_improvement_from_its_first_generation():
     ratios = []
     for seed in range(6):
         learner = oracle_session(LearnerConfig(**COHORT, search="cma"), 8, seed)
-        centre = learner._params[learner.best]
-        state = learner._rng.bit_generator.state
-        followed = learner._improvement(learner._followed(centre)[None])[0]
-        learner._rng.bit_generator.state = state
-        first = CMAES(centre, learner.sigma, learner._rng, popsize=CMA_POPSIZE).ask()
+        centre = learner.demos.params[learner.best]
+        state = learner.rng.bit_generator.state
+        followed = learner.proposer.score(learner, learner.proposer.followed(learner, centre)[None])[0]
+        learner.rng.bit_generator.state = state
+        first = CMAES(centre, learner.sigma, learner.rng, popsize=CMA_POPSIZE).ask()
         assert learner.config.budget // CMA_POPSIZE == 10
-        best_first = learner._improvement(first).max()
+        best_first = learner.proposer.score(learner, first).max()
         assert followed >= best_first > 0
         ratios.append(followed / best_first)
     assert np.median(ratios) > 1.3

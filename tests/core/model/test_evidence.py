@@ -131,7 +131,7 @@ def test_a_restored_learner_gives_the_same_recommendation_and_chance():
     oracle = OracleExpert()
     while learner.n_calls < 8:
         learner.tell(oracle.answer(learner.ask()))
-    params = [learner.params(p).tolist() for p in range(len(learner._params))]
+    params = [learner.params(p).tolist() for p in range(len(learner.demos.params))]
     restored = Learner.from_state(learner.compact_state(), params=params,
                                   answers=learner.answers)
     assert restored.recommendation() == learner.recommendation()

@@ -88,8 +88,8 @@ def test_a_fast_session_is_a_function_of_its_seed_and_shows_numpys_treatments(co
     config = LearnerConfig(method="ppl-ei", query_mode="archive", rounds=30, rollout="fast",
                            cohort=cohort, tolerance=0.02)
     a, b = _session(config, 8), _session(config, 8)
-    np.testing.assert_array_equal(a._params, b._params)
+    np.testing.assert_array_equal(a.demos.params, b.demos.params)
     # What the expert is shown is the numpy simulator's treatment of the chosen policies.
     shown = a.treatments(range(a.n_calls))
-    ref = a.env.rollout_numpy(a._params[: a.n_calls])
+    ref = a.env.rollout_numpy(a.demos.params[: a.n_calls])
     np.testing.assert_array_equal(shown.tumor, ref.tumor)

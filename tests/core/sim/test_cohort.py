@@ -65,7 +65,7 @@ def test_a_cohort_of_the_sessions_own_patient_is_todays_session_bit_for_bit(meth
         return learner
 
     alone, cohort = run({}), run({"patients": [{}]})
-    assert np.array_equal(alone._params, cohort._params)
+    assert np.array_equal(alone.demos.params, cohort.demos.params)
     assert (alone.best, alone.sigma, alone.alpha) == (cohort.best, cohort.sigma, cohort.alpha)
     assert np.array_equal(alone.trajectory(alone.best).score(),
                           cohort.trajectory(cohort.best).score())
@@ -93,7 +93,7 @@ def test_a_cohort_learner_restores_from_its_state_and_continues_identically():
         answer = oracle.answer(learner.ask())
         learner.tell(answer)
         copy.tell(answer)
-    assert np.array_equal(learner._params, copy._params)
+    assert np.array_equal(learner.demos.params, copy.demos.params)
     assert learner.trajectory(learner.best).n_patients == 4
 
 

@@ -155,12 +155,12 @@ def test_the_proposal_step_values_every_offspring_as_from_the_numpy_trajectories
         (800, 41))
     kids[::4] = learner.params(learner.best)  # practically the same as the best
     traj = learner.env.rollout_numpy(kids)
-    posterior = learner._posterior
+    posterior = learner.utility_model.posterior_
     mean, std = posterior.visit_difference_moments(visited_cells(traj, learner.layout),
-                                                   learner._features[learner.best])
+                                                   learner.demos.features[learner.best])
     same = practically_same(traj, learner.treatments(range(learner.n_calls)), 0.05).any(axis=1)
     assert same.any() and not same.all()
-    value = learner._improvement(kids)
+    value = learner.proposer.score(learner, kids)
     assert np.isneginf(value[same]).all()
     assert _same(value[~same], expected_improvement(mean, std)[~same])
 

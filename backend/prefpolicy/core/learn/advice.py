@@ -1,63 +1,76 @@
 """What the learner tells the clinician beside the query: the recommendation, how sure
-it is, and the chance that the next proposals find a better treatment.
+it is, and the chance that the candidate on show is better than the best.
 
-A mixin of :class:`~prefpolicy.core.learn.learner.Learner` (as :mod:`~prefpolicy.core.learn.saving`
-is): it reads the learner's state and never changes what the learner proposes.
+An :class:`Advisor` reads the learner's state and never changes what it proposes; it
+keeps only the last recommendation from evidence, which is drawn again, the same, when
+read after a restore.
 """
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 from ..answers.preferences import PreferenceGraph
 from ..model import evidence
-from ..model.bayes import BradleyTerryRanker
+from .run import Run
+
+__all__ = ["Advisor", "Recommendation"]
 
 
-class Advice:
-    """The recommendation and the stop chance of :class:`~prefpolicy.core.learn.learner.Learner`."""
+class Recommendation(NamedTuple):
+    """The policy recommended to the clinician and the probability that it is the best
+    of those placed (None where the recommendation is the best from the comparisons
+    won, ``recommend`` ≠ ``"evidence"``)."""
 
-    @property
-    def recommended(self) -> int:
-        """The policy recommended to the clinician: the best, or with
-        ``recommend="evidence"`` the one every answer makes most likely the best."""
-        return self.recommendation()[0]
+    policy: int
+    probability: float | None
 
-    def recommendation(self) -> tuple[int, float | None]:
-        """The recommended policy and the probability that it is the best of those
-        placed (:mod:`~prefpolicy.core.model.evidence`); None where the recommendation is the
-        best, from the comparisons won."""
-        if self.config.recommend != "evidence":
-            return self.best, None
+
+class Advisor:
+    """The recommendation and the improvement chance of one run."""
+
+    def __init__(self) -> None:
+        # (answers, policies shown) → the recommendation they give.
+        self._last: tuple[tuple[int, int], Recommendation] | None = None
+
+    def recommendation(self, run: Run) -> Recommendation:
+        """The best, or with ``recommend="evidence"`` the policy every answer makes most
+        likely the best (:mod:`~prefpolicy.core.model.evidence`)."""
+        state = run.state
+        if run.config.recommend != "evidence":
+            return Recommendation(state.best, None)
         # The placed policies, and a candidate that answers compared already.
-        shown = self._n_archive + (self._placement.step > 0)
-        key = (len(self.answers), shown)
-        if self._recommendation is None or self._recommendation[:2] != key:
-            pid, p = evidence.recommend(self._features[:shown], self.answers,
-                                        self.config.prior_scale, self.seed,
-                                        numerics=self.numerics)
-            self._recommendation = (*key, pid, p)
-        return self._recommendation[2], self._recommendation[3]
+        assert state.placement is not None
+        shown = state.n_archive + (state.placement.step > 0)
+        key = (len(state.answers), shown)
+        if self._last is None or self._last[0] != key:
+            pid, p = evidence.recommend(run.demos.features[:shown], state.answers,
+                                        run.config.prior_scale, run.seed,
+                                        numerics=run.numerics)
+            self._last = (key, Recommendation(pid, p))
+        return self._last[1]
 
-    def improvement_chance(self) -> float | None:
-        """``ppl-ei``: the posterior probability that the candidate on show is better
-        than the best (fitted on the answers up to its proposal); else None."""
-        if self.config.method != "ppl-ei":
-            return None
-        x = self._features[[self._placement.candidate]]
-        mean, std = self._last_posterior().difference_moments(x, self._features[self.best])
-        if std[0] > 0:
-            return float(self.numerics.ndtr(mean[0] / std[0]))
-        return float(mean[0] > 0)
+    @staticmethod
+    def improvement_chance(run: Run) -> float | None:
+        """The posterior probability that the candidate on show is better than the best
+        (fitted on the answers up to its proposal; ``ppl-ei``); None for a J_t without a
+        posterior."""
+        state, demos = run.state, run.demos
+        assert state.placement is not None
+        proposed = state.answers[: len(state.answers) - state.placement.step]
 
-    def _last_posterior(self) -> BradleyTerryRanker:
-        """``ppl-ei``'s posterior as its last fit left it (fitted again after a restore,
-        the same deterministic fit, without touching J_t)."""
-        self._ensure_utility()
-        if self._posterior is None:
-            proposed = self.answers[: len(self.answers) - self._placement.step]
-            graph = PreferenceGraph(len(self._params))
+        def seen():
+            graph = PreferenceGraph(len(demos))
             graph.add_all(proposed)
-            n = self._n_archive
+            n = state.n_archive
             pairs = graph.pairs()
-            pairs = pairs[(pairs < n).all(axis=1)]
-            self._posterior = self._posterior_fit(n, pairs, proposed)
-        return self._posterior
+            return n, pairs[(pairs < n).all(axis=1)], proposed
+
+        posterior = run.utility_model.posterior(demos.features, seen)
+        if posterior is None:
+            return None
+        x = demos.features[[state.placement.candidate]]
+        mean, std = posterior.difference_moments(x, demos.features[state.best])
+        if std[0] > 0:
+            return float(run.numerics.ndtr(mean[0] / std[0]))
+        return float(mean[0] > 0)

@@ -15,6 +15,13 @@
     offspring, the one with the largest expected improvement over the
     current best, E[max(0, J(μ) − J(μ_best))], is demonstrated.
 
+The loop is written once; what differs between the methods is their parts
+(:mod:`~prefpolicy.core.learn.methods`): J_t (:mod:`~prefpolicy.core.learn.utility`) and
+the proposer (:mod:`~prefpolicy.core.learn.proposers`), composed with the
+demonstrations (:mod:`~prefpolicy.core.learn.demonstrations`), the loop's state
+(:class:`~prefpolicy.core.learn.state.LearnerState`) and the advisor
+(:mod:`~prefpolicy.core.learn.advice`).
+
 A run is a pure function of its :class:`LearnerConfig`, its seed and the
 answers it is told: all random draws come from one ``numpy.random.Generator``
 seeded at construction, and they happen only when a policy is proposed.  The
@@ -33,173 +40,197 @@ Usage::
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 
 from ..answers import queries
-from ..answers.preferences import (
-    AnswerError,
-    PreferenceGraph,
-    Ranking,
-    linear_extension,
-    normalize_ranking,
-)
+from ..answers.preferences import Ranking, linear_extension, normalize_ranking
 from ..answers.queries import Query
 from ..answers.sameness import practically_same
-from ..model.bayes import BradleyTerryRanker
-from ..model.ranking.estimators import KernelRankSVM, LinearRankSVM
-from ..model.ranking.gram import rbf_kernel
-from ..numerics.arithmetic import PORTABLE, Numerics
-from ..numerics.normal import standard_normal
-from ..sim.cancer import Trajectory
-from ..sim.features import PEAK_LEVELS, BinLayout, peak_features, visitation
+from ..sim.cancer import Simulator, Trajectory
+from ..sim.features import BinLayout
 from ..sim.policy import N_PARAMS
-from .advice import Advice
+from . import saving
+from .advice import Advisor, Recommendation
 from .config import LearnerConfig, constant_dose_params
 from .defaults import CENTRES, DEFAULT_C, METHODS
-from .improvement import Improvement
-from .saving import FULL_STATE_VERSION, STATE_VERSION, Saving
+from .demonstrations import Demonstrations, Featurizer
+from .methods import parts_of
+from .proposers import Proposer, exploration
+from .saving import FULL_STATE_VERSION, STATE_VERSION
+from .state import LearnerState
 
 __all__ = ["CENTRES", "DEFAULT_C", "FULL_STATE_VERSION", "METHODS", "STATE_VERSION", "Learner",
-           "LearnerConfig", "constant_dose_params", "exploration"]
+           "LearnerConfig", "Recommendation", "constant_dose_params", "exploration"]
 
 
-
-def exploration(x: np.ndarray, archive: np.ndarray, numerics: Numerics = PORTABLE) -> np.ndarray:
-    """E(x) = min over the archive of Δ(x, u) = ‖x − u‖² / (‖x‖²·‖u‖²), in ``numerics``'
-    arithmetic."""
-    if len(archive) == 0:
-        return np.zeros(len(x))
-    xx = numerics.rowdots(x, x)
-    uu = numerics.rowdots(archive, archive)
-    # (2x) @ archiveᵀ, as Python reads 2.0 * x @ archive.T.
-    dist = np.maximum(xx[:, None] + uu[None, :] - numerics.matmul(2.0 * x, archive.T), 0.0)
-    denom = np.maximum(xx[:, None] * uu[None, :], np.finfo(float).tiny)
-    return (dist / denom).min(axis=1)
-
-
-class Learner(Saving, Advice, Improvement):
+class Learner:
     """One learning run; see the module docstring.
 
     Parameters
     ----------
     config : LearnerConfig, optional
     seed : int, default=0
+    proposer : Proposer, optional
+        How the next policy is proposed; the method's (:mod:`.methods`) by default.
+    featurizer : Featurizer, optional
+        The features J_t is fitted on; the method's and the setting's by default.
+
+    Attributes
+    ----------
+    state : LearnerState
+        The loop's state: steps, best, answers, the open placement.
+    demos : Demonstrations
+        The demonstrated policies, their features and treatments, and the answers' graph.
+    utility_model : Utility
+        J_t.
+    proposer : Proposer
+    rng : numpy.random.Generator
+        Every draw of the run.
+    env : Simulator
+        The patient, or the cohort, the policies are shown on.
     """
 
-    def __init__(self, config: LearnerConfig | None = None, seed: int = 0):
-        self.config = config or LearnerConfig()
-        self.seed = int(seed)
-        self._setup()
-        self._rng = np.random.default_rng(self.seed)
+    def __init__(self, config: LearnerConfig | None = None, seed: int = 0, *,
+                 proposer: Proposer | None = None, featurizer: Featurizer | None = None):
+        self._assemble(config or LearnerConfig(), seed, proposer, featurizer)
         cfg = self.config
-        self.sigma, self.alpha = float(cfg.sigma0), float(cfg.alpha0)
-        self.best = 0
-        self.answers: list[Ranking] = []
-        self.n_comparisons = 0
-        self._utility: np.ndarray | None = None
-        # Set by a restore that left J_t out: what its last fit saw, to fit it again when read.
-        self._pending_fit: tuple | None = None
-        self._posterior: BradleyTerryRanker | None = None
-        self._improved = False
-        self._recommendation: tuple | None = None  # (answers, policies, pid, probability)
-        self._es_queue = np.empty((0, N_PARAMS))
-        self._es_improved = False
-        self._n_archive = 1
+        self.rng = np.random.default_rng(self.seed)
+        self.state = LearnerState(sigma=float(cfg.sigma0), alpha=float(cfg.alpha0))
         if cfg.initial_params is None:
-            first = self._rng.standard_normal((1, N_PARAMS))
+            first = self.rng.standard_normal((1, N_PARAMS))
         else:
             first = np.asarray(cfg.initial_params, dtype=float)[None]
-        self._append(first)
-        if cfg.method == "ppl-ei":
-            self._fit()  # no answer yet: the posterior is the prior
+        self.demos.append(first)
+        self.proposer.start(self)
         self._propose()
 
-    def _setup(self) -> None:
+    def _assemble(self, config: LearnerConfig, seed: int, proposer: Proposer | None = None,
+                  featurizer: Featurizer | None = None) -> None:
+        """The run's parts, before any draw (a restore's too)."""
+        self.config, self.seed = config, int(seed)
+        self.numerics = config.arithmetic  # numpy's, or the same bits everywhere
         # One patient, or a cohort treated by every policy (μ and the score are its means).
-        self.numerics = self.config.arithmetic  # numpy's, or the same bits everywhere
-        self.env = self.config.simulator(self.seed)
-        # The patients the self-training scores offspring on, where not the shown ones.
-        self._simulated = self.config.self_training_simulator(self.seed)
-        self._simulated_best: tuple[int, np.ndarray] | None = None
-        self.layout = BinLayout(**self.config.bins)
-        self._graph = PreferenceGraph()
-        self._params = np.empty((0, N_PARAMS))
-        self._features = np.empty((0, self._n_features))
-        self._trajectories: list[Trajectory] = []
-
-    @property
-    def _n_features(self) -> int:
-        if self.config.features == "peaks":
-            return PEAK_LEVELS
-        return N_PARAMS if self.config.method == "ppl-parametric" else self.layout.n_features
+        self.env: Simulator = config.simulator(self.seed)
+        self.layout = BinLayout(**config.bins)
+        method = parts_of(config)
+        self.featurizer = featurizer or Featurizer(
+            "parameters" if method.on_parameters else config.features, self.layout)
+        self.demos = Demonstrations(self.env, self.featurizer, self.featurizer.n)
+        self.utility_model = method.utility(config)
+        self.proposer = proposer or method.proposer(config, self.seed)
+        self.advisor = Advisor()
 
     # ------------------------------------------------------------------ public view
     @property
+    def sigma(self) -> float:
+        """The self-training's step σ_t."""
+        return self.state.sigma
+
+    @property
+    def alpha(self) -> float:
+        """The exploration term's weight α_t."""
+        return self.state.alpha
+
+    @property
+    def best(self) -> int:
+        """The best policy so far."""
+        return self.state.best
+
+    @property
+    def answers(self) -> list[Ranking]:
+        """Every answer, in order."""
+        return self.state.answers
+
+    @property
+    def n_comparisons(self) -> int:
+        """The pairwise comparisons the answers stand for."""
+        return self.state.n_comparisons
+
+    @property
     def n_calls(self) -> int:
         """Policies demonstrated and placed so far (1 = the initial random policy)."""
-        return self._n_archive
+        return self.state.n_archive
 
     @property
     def candidate(self) -> int:
         return self._placement.candidate
 
-    def _posterior_fit(self, n: int, pairs: np.ndarray,
-                       answers: Sequence[Ranking]) -> BradleyTerryRanker:
-        cfg = self.config
-        ties = self._tie_pairs(n, answers) if cfg.tie_scale is not None else None
-        return BradleyTerryRanker(prior_scale=cfg.prior_scale, tie_scale=cfg.tie_scale,
-                                  numerics=cfg.numerics).fit(
-            self._features[:n], pairs=pairs, ties=ties)
+    @property
+    def _placement(self) -> queries.Placement:
+        placement = self.state.placement
+        assert placement is not None  # opened by every proposal
+        return placement
 
-    def params(self, pid: int) -> np.ndarray:
-        return self._params[self._check_id(pid)].copy()
+    def params(self, pid) -> np.ndarray:
+        return self.demos.params[self.demos.check_id(pid)].copy()
 
-    def trajectory(self, pid: int) -> Trajectory:
-        return self._trajectories[self._check_id(pid)]
+    def trajectory(self, pid) -> Trajectory:
+        return self.demos.trajectories[self.demos.check_id(pid)]
 
-    def treatments(self, pids) -> Trajectory:
+    def treatments(self, pids: Iterable[int]) -> Trajectory:
         """The treatments of policies ``pids`` as one batch."""
-        items = [self._trajectories[i] for i in pids]
-        return Trajectory(*(np.stack([getattr(t, name) for t in items])
-                            for name in ("tumor", "toxicity", "dose", "survival")),
-                          cohort=items[0].cohort)
+        return self.demos.treatments(pids)
 
     def archive(self) -> list[int]:
         """Ids of the placed policies, best first, consistent with the answers."""
-        return linear_extension(self._graph_closure(), range(self._n_archive), self.best)
+        return linear_extension(self.demos.closure(), range(self.state.n_archive),
+                                self.state.best)
 
     @property
     def conflicts(self) -> list[list[int]]:
         """Groups of policies the answers order in a circle (left out of C)."""
-        return self._graph.cycles()
+        return self.demos.graph.cycles()
 
     def constraints(self) -> np.ndarray:
         """The constraint set C: (better, worse) rows of the consistent closure."""
-        return self._graph.pairs()
+        return self.demos.graph.pairs()
 
     def utility_weights(self) -> np.ndarray | None:
         """J_t's weights over its features (``ppl``, ``ppl-ei``: the posterior mean; the
         visitation cells, or the peak levels of ``features="peaks"``), else None."""
-        if self.config.method not in ("ppl", "ppl-ei"):
+        model = self.utility_model
+        if not model.linear:
             return None
-        self._ensure_utility()
-        return np.zeros(self._n_features) if self._utility is None else self._utility.copy()
+        model.ensure(self.demos.features)
+        return np.zeros(self.featurizer.n) if model.weights_ is None else model.weights_.copy()
 
     def utility(self, pids) -> np.ndarray:
         """J_t of the given policies (zeros before the first constraint, and for ``es``)."""
-        idx = np.asarray([self._check_id(p) for p in np.atleast_1d(pids)], dtype=np.int64)
-        return self._evaluate(self._features[idx])
+        idx = np.asarray([self.demos.check_id(p) for p in np.atleast_1d(pids)], dtype=np.int64)
+        return self.evaluate(self.demos.features[idx])
+
+    def evaluate(self, x: np.ndarray) -> np.ndarray:
+        """J_t of feature rows ``x``."""
+        return self.utility_model.evaluate(x, self.demos.features)
+
+    @property
+    def recommended(self) -> int:
+        """The policy recommended to the clinician: the best, or with
+        ``recommend="evidence"`` the one every answer makes most likely the best."""
+        return self.recommendation().policy
+
+    def recommendation(self) -> Recommendation:
+        """The recommended policy and the probability that it is the best of those
+        placed (:mod:`~prefpolicy.core.model.evidence`); None where the recommendation is
+        the best, from the comparisons won."""
+        return self.advisor.recommendation(self)
+
+    def improvement_chance(self) -> float | None:
+        """``ppl-ei``: the posterior probability that the candidate on show is better
+        than the best (fitted on the answers up to its proposal); else None."""
+        return self.advisor.improvement_chance(self)
 
     def ask(self) -> Query:
         """The open query: which policies to show, candidate first."""
-        ids = queries.shown(self.config.query_mode, self._placement, self.config.ranking_size,
-                            self.config.ranking_members, self._same)
-        return Query(index=len(self.answers), kind=self.config.query_mode,
-                     candidate=self._placement.candidate, policies=ids,
-                     trajectories=tuple(self._trajectories[i] for i in ids),
-                     step=self._placement.step)
+        cfg, placement = self.config, self._placement
+        ids = queries.shown(cfg.query_mode, placement, cfg.ranking_size, cfg.ranking_members,
+                            self._same)
+        return Query(index=len(self.state.answers), kind=cfg.query_mode,
+                     candidate=placement.candidate, policies=ids,
+                     trajectories=tuple(self.demos.trajectories[i] for i in ids),
+                     step=placement.step)
 
     def tell(self, ranking, *, before_fit: Callable[[int, int], None] | None = None) -> None:
         """Take the expert's answer to the open query: levels of ids, best first.
@@ -213,166 +244,54 @@ class Learner(Saving, Advice, Improvement):
         """
         shown = self.ask().policies
         answer = normalize_ranking(ranking, shown)
-        self.answers.append(answer)
-        self.n_comparisons += len(shown) - 1
-        self._graph.add(answer)
-        placement = self._placement
+        state, placement = self.state, self._placement
+        state.answers.append(answer)
+        state.n_comparisons += len(shown) - 1
+        self.demos.graph.add(answer)
         if placement.step == 0:
             self._judge_best(answer, placement.candidate)
         following = queries.advance(self.config.query_mode, placement, answer,
-                                   self.config.placement)
+                                    self.config.placement)
         if following is not None:
-            self._placement = following
+            state.placement = following
             return
-        self._n_archive += 1
-        self._after_placement(self._improved, before_fit)
+        state.n_archive += 1
+        self.proposer.placed(self, state.improved, before_fit)
+        self._propose()
 
     # ------------------------------------------------------------------ the loop
     def _judge_best(self, answer: Ranking, candidate: int) -> None:
         """The first answer of a placement shows the best: did the candidate improve?"""
-        top = answer[0]
-        self._improved = top == (candidate,)
-        if self._improved:
-            self.best = candidate
-        elif self.best not in top:
-            self.best = top[0]  # the expert now prefers another archive policy
+        state, top = self.state, answer[0]
+        state.improved = top == (candidate,)
+        if state.improved:
+            state.best = candidate
+        elif state.best not in top:
+            state.best = top[0]  # the expert now prefers another archive policy
 
-    def _after_placement(self, improved: bool, before_fit=None) -> None:
-        cfg = self.config
-        if cfg.method == "es":
-            self._es_improved |= improved
-        else:
-            self.sigma = self._adapt(self.sigma, improved, cfg.sigma_failures)
-            self.alpha = self._adapt(self.alpha, improved, cfg.alpha_failures)
-            self._fit(before_fit)
-            if cfg.recommend == "posterior" and self._utility is not None:
-                self.best = self._posterior_best()
-        self._propose()
-
-    def _posterior_best(self) -> int:
+    def posterior_best(self) -> int:
         """The archive policy of the highest posterior mean utility; the best so far
         where it ties with it."""
-        values = self._evaluate(self._features[: self._n_archive])
+        best = self.state.best
+        values = self.evaluate(self.demos.features[: self.state.n_archive])
         top = int(np.argmax(values))
-        return self.best if values[self.best] >= values[top] else top
+        return best if values[best] >= values[top] else top
 
-    def _adapt(self, value: float, improved: bool, failures: float) -> float:
-        c = self.config.increase
-        return value * c if improved else value / c ** (1.0 / failures)
-
-    def _fit(self, before_fit=None) -> None:
-        n = self._n_archive
-        pairs = self._graph.pairs()
+    def fit(self, before_fit: Callable[[int, int], None] | None = None) -> None:
+        """Fit J_t on the placed policies, the pairs of C among them and the answers."""
+        n = self.state.n_archive
+        pairs = self.demos.graph.pairs()
         pairs = pairs[(pairs < n).all(axis=1)]
         if before_fit is not None:
             before_fit(n, len(pairs))
-        self._fit_on(n, pairs, self.answers)
-
-    def _fit_on(self, n: int, pairs: np.ndarray, answers: Sequence[Ranking]) -> None:
-        """Fit J_t on the first ``n`` policies, the pairs of C and (ppl-ei) the answers' ties."""
-        cfg = self.config
-        self._pending_fit = None
-        if cfg.method == "ppl":
-            model = LinearRankSVM(C=cfg.svm_C, solver=cfg.solver,
-                                  revision=cfg.solver_revision, numerics=cfg.numerics).fit(
-                self._features[:n], pairs=pairs)
-            self._utility = model.coef_
-        elif cfg.method == "ppl-ei":
-            self._posterior = self._posterior_fit(n, pairs, answers)
-            # Before the first answer J is the prior's mean, 0, as for ``ppl``.
-            self._utility = self._posterior.coef_ if len(pairs) else None
-        else:
-            model = KernelRankSVM(C=cfg.svm_C, gamma=cfg.gamma, solver=cfg.solver,
-                                  revision=cfg.solver_revision, numerics=cfg.numerics).fit(
-                self._features[:n], pairs=pairs)
-            self._utility = model.alpha_
-
-    @staticmethod
-    def _tie_pairs(n: int, answers: Sequence[Ranking]) -> np.ndarray:
-        """Pairs of placed policies that some answer put in one level (each pair once)."""
-        ties = {(min(a, b), max(a, b)) for answer in answers for level in answer
-                for i, a in enumerate(level) for b in level[i + 1:] if a < n and b < n}
-        return np.array(sorted(ties), dtype=np.intp).reshape(-1, 2)
-
-    def _ensure_utility(self) -> None:
-        """Fit J_t again if a restore left it out: the fit is deterministic, so it is the same."""
-        if self._pending_fit is not None:
-            self._fit_on(*self._pending_fit)
-
-    def _evaluate(self, x: np.ndarray) -> np.ndarray:
-        self._ensure_utility()
-        if self._utility is None or self.config.method == "es":
-            return np.zeros(len(x))
-        if self.config.method in ("ppl", "ppl-ei"):
-            return self.numerics.matmul(x, self._utility)
-        fitted = self._features[: len(self._utility)]
-        return self.numerics.matmul(rbf_kernel(x, fitted, gamma=self.config.gamma,
-                                               numerics=self.numerics), self._utility)
+        self.utility_model.fit(self.demos.features, n, pairs, self.state.answers)
 
     def _propose(self) -> None:
         """Draw the next candidate and open its placement."""
-        if self.config.method == "es":
-            theta = self._next_offspring()
-            traj = self.env.rollout(theta[None])
-            self._append(theta[None], traj)
-        else:
-            self._self_train()
-        order = linear_extension(self._graph_closure(), range(self._n_archive), self.best)
-        self._placement = queries.start(len(self._params) - 1, order)
-
-    def _next_offspring(self) -> np.ndarray:
-        cfg = self.config
-        if len(self._es_queue) == 0:
-            if self._n_archive > 1:  # a generation just ended
-                self.sigma = self._adapt(self.sigma, self._es_improved, cfg.sigma_failures)
-            self._es_improved = False
-            parent = self._params[self.best]
-            self._es_queue = parent + self.sigma * self._rng.standard_normal(
-                (cfg.offspring, N_PARAMS))
-        theta, self._es_queue = self._es_queue[0], self._es_queue[1:]
-        return theta
-
-    def _self_train(self) -> None:
-        cfg = self.config
-        centre = self._params[self.best]
-        if cfg.method == "ppl-ei" and cfg.search == "cma":
-            self._append(self._followed(centre)[None])
-            return
-        if cfg.method == "ppl-ei":
-            n = cfg.budget
-            wide = int(round(cfg.restart_share * n))
-            steps = np.repeat([self.sigma, float(cfg.sigma0)], [n - wide, wide])
-            # z · step + centre as the draws are made: the same bits as in numpy's passes.
-            kids = standard_normal(self._rng, (n, N_PARAMS), scale=steps, shift=centre)
-            value = self._improvement(kids)
-            k = int(np.argmax(value))
-            self._append(kids[k : k + 1])
-            return
-        archive = self._features[: self._n_archive]
-
-        def objective(theta):
-            traj = self.env.rollout(theta)
-            x = self._featurize(theta, traj)
-            return (self._evaluate(x) + self.alpha * exploration(x, archive, self.numerics),
-                    traj)
-
-        if cfg.centre == "fixed":
-            kids = centre + self.sigma * standard_normal(self._rng, (cfg.budget, N_PARAMS))
-            value, traj = objective(kids)
-            k = int(np.argmax(value))
-            self._append(kids[k : k + 1], traj[k : k + 1])
-            return
-        centre_value = float(self._evaluate(self._features[[self.best]])[0])
-        best_value, best_theta, best_traj = -np.inf, None, None
-        for _ in range(cfg.n_rounds):
-            kids = centre + self.sigma * self._rng.standard_normal((cfg.offspring, N_PARAMS))
-            value, traj = objective(kids)
-            k = int(np.argmax(value))
-            if value[k] > best_value:
-                best_value, best_theta, best_traj = float(value[k]), kids[k], traj[k : k + 1]
-            if value[k] > centre_value:
-                centre, centre_value = kids[k], float(value[k])
-        self._append(best_theta[None], best_traj)
+        self.proposer.propose(self)
+        state = self.state
+        order = linear_extension(self.demos.closure(), range(state.n_archive), state.best)
+        state.placement = queries.start(len(self.demos) - 1, order)
 
     @property
     def _same(self) -> Callable[[int, int], bool] | None:
@@ -380,30 +299,28 @@ class Learner(Saving, Advice, Improvement):
         tol = self.config.tolerance
         if tol is None:
             return None
-        return lambda a, b: bool(practically_same(self._trajectories[a],
-                                                  self._trajectories[b], tol)[0, 0])
+        trajectories = self.demos.trajectories
+        return lambda a, b: bool(practically_same(trajectories[a], trajectories[b], tol)[0, 0])
 
-    def _featurize(self, theta: np.ndarray, traj: Trajectory) -> np.ndarray:
-        if self.config.method == "ppl-parametric":
-            return np.asarray(theta, dtype=float)
-        if self.config.features == "peaks":
-            return peak_features(traj)
-        return visitation(traj, self.layout)
+    # ------------------------------------------------------------------ saving
+    def state_dict(self) -> dict:
+        """Everything needed to continue the run, as JSON-compatible plain data
+        (:mod:`~prefpolicy.core.learn.saving`, version 1)."""
+        return saving.full_state(self, self.proposer.snapshot())
 
-    def _append(self, theta: np.ndarray, traj: Trajectory | None = None) -> None:
-        traj = traj if traj is not None else self.env.rollout(theta)
-        self._params = np.concatenate([self._params, theta])
-        self._features = np.concatenate([self._features, self._featurize(theta, traj)])
-        self._trajectories.extend(traj[i] for i in range(len(theta)))
-        self._graph.grow(len(self._params))
+    def compact_state(self) -> dict:
+        """:meth:`state_dict` without what grows with the run, for a caller that keeps
+        the policies' parameters and the answers anyway (version 2)."""
+        return saving.compact_state(self, self.proposer.snapshot())
 
-    def _graph_closure(self) -> np.ndarray:
-        self._graph.grow(len(self._params))
-        return self._graph.closure()
-
-    def _check_id(self, pid) -> int:
-        if isinstance(pid, bool) or not isinstance(pid, (int, np.integer)):
-            raise AnswerError(f"policy id {pid!r} is not an integer")
-        if not 0 <= int(pid) < len(self._params):
-            raise AnswerError(f"no policy {pid} in this run (ids 0 … {len(self._params) - 1})")
-        return int(pid)
+    @classmethod
+    def from_state(cls, state: Mapping, *, params: Sequence | None = None,
+                   answers: Sequence | None = None) -> Learner:
+        """Rebuild a learner from :meth:`state_dict` or :meth:`compact_state` output
+        (:func:`~prefpolicy.core.learn.saving.restore`)."""
+        params, answers = saving.contents(state, params, answers)
+        learner = cls.__new__(cls)
+        learner._assemble(*saving.identity(state))
+        saving.restore(learner, state, params, answers)
+        learner.proposer.restore(state["es"])
+        return learner

@@ -1,13 +1,14 @@
 """Saving a :class:`~prefpolicy.core.learn.learner.Learner` as plain data and restoring it.
 
-Two forms.  Version 1 (:meth:`Saving.state_dict`) is the whole state, every
-policy's parameters and every answer included.  Version 2
-(:meth:`Saving.compact_state`) leaves out what grows with the run, for a
-caller that keeps the parameters and the answers anyway, append-only (the
-service's ``policies`` and ``answers`` tables): its size does not depend on the
-run's length, so one kept after every answer adds up to linear storage.
-Both restore (:meth:`Saving.from_state`) to a learner that continues bit for
-bit as the original would.
+A saved state is the learner's explicit state: its config and seed, its generator's
+state, the loop's :class:`~prefpolicy.core.learn.state.LearnerState`, J_t's weights and
+the proposer's own (``"es"``).  Two forms.  Version 1 (:func:`full_state`) is the whole
+state, every policy's parameters and every answer included.  Version 2
+(:func:`compact_state`) leaves out what grows with the run, for a caller that keeps the
+parameters and the answers anyway, append-only (the service's ``policies`` and
+``answers`` tables): its size does not depend on the run's length, so one kept after
+every answer adds up to linear storage.  Both restore (:func:`restore`) to a learner
+that continues bit for bit as the original would.
 """
 
 from __future__ import annotations
@@ -19,8 +20,13 @@ import numpy as np
 
 from ..answers import queries
 from ..answers.preferences import linear_extension
+from .state import LearnerState
+
+__all__ = ["FULL_STATE_VERSION", "STATE_VERSION", "compact_state", "contents", "full_state",
+           "identity", "restore"]
 from ..sim.policy import N_PARAMS
 from .config import LearnerConfig
+from .run import Run
 
 FULL_STATE_VERSION = 1
 STATE_VERSION = 2
@@ -28,140 +34,148 @@ STATE_VERSION = 2
 _REFIT = object()
 
 
-class Saving:
-    """The saving and restoring methods of :class:`~prefpolicy.core.learn.learner.Learner`."""
-
-    def state_dict(self) -> dict:
-        """Everything needed to continue the run, as JSON-compatible plain data."""
-        self._ensure_utility()
-        return {
-            "version": FULL_STATE_VERSION,
-            "config": self.config.to_dict(),
-            "seed": self.seed,
-            "rng": self._rng.bit_generator.state,
-            "params": self._params.tolist(),
-            "n_archive": self._n_archive,
-            "answers": [[list(level) for level in answer] for answer in self.answers],
-            "n_comparisons": self.n_comparisons,
-            "sigma": self.sigma,
-            "alpha": self.alpha,
-            "best": self.best,
-            "improved": self._improved,
-            "placement": self._placement.to_dict(),
-            "utility": None if self._utility is None else self._utility.tolist(),
-            "es": {"queue": self._es_queue.tolist(), "improved": self._es_improved},
-        }
-
-    def compact_state(self) -> dict:
-        """:meth:`state_dict` without what grows with the run, for a caller that keeps
-        the policies' parameters and the answers anyway (append-only, by id and in order).
-
-        Its size does not depend on the run's length: the parameters and the
-        answers are left out (:meth:`from_state` takes them apart), and so is
-        what follows from them.  The placement's archive order is the order of
-        the archive when the candidate was proposed, with the best of then
-        first; J_t is what its last fit gave, a deterministic fit, and is
-        refitted only if read.
-        """
-        placement = self._placement
-        return {
-            "version": STATE_VERSION,
-            "config": self.config.to_dict(),
-            "seed": self.seed,
-            "rng": self._rng.bit_generator.state,
-            "n_policies": len(self._params),
-            "n_archive": self._n_archive,
-            "n_answers": len(self.answers),
-            "n_comparisons": self.n_comparisons,
-            "sigma": self.sigma,
-            "alpha": self.alpha,
-            "best": self.best,
-            "improved": self._improved,
-            "placement": {"candidate": placement.candidate, "top": placement.order[0],
-                          "lo": placement.lo, "hi": placement.hi, "step": placement.step,
-                          "order_crc": _order_crc(placement.order)},
-            "es": {"queue": self._es_queue.tolist(), "improved": self._es_improved},
-        }
-
-    @classmethod
-    def from_state(cls, state: Mapping, *, params: Sequence | None = None,
-                   answers: Sequence | None = None):
-        """Rebuild a learner from :meth:`state_dict` or :meth:`compact_state` output.
-
-        A compact state (version 2) needs ``params``, the policies' parameters by
-        id, and ``answers``, the answers in order; of each, only as many as the
-        state counts are used.  It may carry ``"utility"`` as :meth:`state_dict`
-        does, J_t exactly; else J_t is fitted again when first read.
-        """
-        version = state.get("version")
-        if version == FULL_STATE_VERSION:
-            params, answers = state["params"], state["answers"]
-        elif version == STATE_VERSION:
-            if params is None or answers is None:
-                raise ValueError("a compact learner state needs the params and the answers")
-            params = params[: state["n_policies"]]
-            answers = answers[: state["n_answers"]]
-            if len(params) != state["n_policies"] or len(answers) != state["n_answers"]:
-                raise ValueError(f"the learner state has {state['n_policies']} policies and "
-                                 f"{state['n_answers']} answers; got {len(params)} and "
-                                 f"{len(answers)}")
-        else:
-            raise ValueError(f"unsupported learner state version {version!r}")
-        self = cls.__new__(cls)
-        self.config = LearnerConfig.from_dict(state["config"])
-        self.seed = int(state["seed"])
-        self._setup()
-        self._rng = np.random.default_rng()
-        self._rng.bit_generator.state = state["rng"]
-        self._append(np.asarray(params, dtype=float).reshape(-1, N_PARAMS))
-        self._n_archive = int(state["n_archive"])
-        self.answers = [tuple(map(tuple, a)) for a in answers]
-        self.n_comparisons = int(state["n_comparisons"])
-        self.sigma, self.alpha = float(state["sigma"]), float(state["alpha"])
-        self.best = int(state["best"])
-        self._improved = bool(state["improved"])
-        self._pending_fit = None
-        if version == FULL_STATE_VERSION:
-            self._graph.add_all(self.answers)
-            self._placement = queries.Placement.from_dict(state["placement"])
-            utility = state["utility"]
-        else:
-            self._restore_placement(state["placement"])
-            utility = state.get("utility", _REFIT)
-        if utility is not _REFIT:
-            self._utility = None if utility is None else np.asarray(utility, dtype=float)
-        self._posterior = None  # refitted by the next placement, before it is needed
-        self._recommendation = None  # drawn again when read: the same figures
-        self._es_queue = np.asarray(state["es"]["queue"], dtype=float).reshape(-1, N_PARAMS)
-        self._es_improved = bool(state["es"]["improved"])
-        return self
-
-    def _restore_placement(self, saved: Mapping) -> None:
-        """The graph, the open placement and what J_t's last fit saw, from a compact state.
-
-        The candidate was proposed, and J_t last fitted, after all answers but
-        the ``step`` of the open placement; the archive's order was then made
-        from the graph of those answers with the best of then first, exactly
-        as :meth:`_propose` does.
-        """
-        step = int(saved["step"])
-        proposed = len(self.answers) - step
-        self._graph.add_all(self.answers[:proposed])
-        order = tuple(linear_extension(self._graph_closure(), range(self._n_archive),
-                                       int(saved["top"])))
-        if _order_crc(order) != saved["order_crc"]:
-            raise ValueError("the learner state does not fit these answers: the archive's "
-                             "order it was saved with differs")
-        self._placement = queries.Placement(int(saved["candidate"]), order, int(saved["lo"]),
-                                            int(saved["hi"]), step)
-        self._utility = None
-        if self.config.method != "es" and self._n_archive > 1:
-            pairs = self._graph.pairs()
-            n = self._n_archive
-            self._pending_fit = (n, pairs[(pairs < n).all(axis=1)], self.answers[:proposed])
-        self._graph.add_all(self.answers[proposed:])
+def full_state(learner: Run, proposer: dict) -> dict:
+    """Everything needed to continue the run, as JSON-compatible plain data (version 1);
+    ``proposer``: what the proposer owns (its snapshot)."""
+    state, model = learner.state, learner.utility_model
+    model.ensure(learner.demos.features)
+    return {
+        "version": FULL_STATE_VERSION,
+        "config": learner.config.to_dict(),
+        "seed": learner.seed,
+        "rng": learner.rng.bit_generator.state,
+        "params": learner.demos.params.tolist(),
+        "n_archive": state.n_archive,
+        "answers": [[list(level) for level in answer] for answer in state.answers],
+        "n_comparisons": state.n_comparisons,
+        "sigma": state.sigma,
+        "alpha": state.alpha,
+        "best": state.best,
+        "improved": state.improved,
+        "placement": _placement(state).to_dict(),
+        "utility": None if model.weights_ is None else model.weights_.tolist(),
+        "es": proposer,
+    }
 
 
+def compact_state(learner: Run, proposer: dict) -> dict:
+    """:func:`full_state` without what grows with the run, for a caller that keeps the
+    policies' parameters and the answers anyway (append-only, by id and in order).
+
+    Its size does not depend on the run's length: the parameters and the answers are
+    left out (:func:`restore` takes them apart), and so is what follows from them.  The
+    placement's archive order is the order of the archive when the candidate was
+    proposed, with the best of then first; J_t is what its last fit gave, a
+    deterministic fit, and is refitted only if read.
+    """
+    state = learner.state
+    placement = _placement(state)
+    return {
+        "version": STATE_VERSION,
+        "config": learner.config.to_dict(),
+        "seed": learner.seed,
+        "rng": learner.rng.bit_generator.state,
+        "n_policies": len(learner.demos),
+        "n_archive": state.n_archive,
+        "n_answers": len(state.answers),
+        "n_comparisons": state.n_comparisons,
+        "sigma": state.sigma,
+        "alpha": state.alpha,
+        "best": state.best,
+        "improved": state.improved,
+        "placement": {"candidate": placement.candidate, "top": placement.order[0],
+                      "lo": placement.lo, "hi": placement.hi, "step": placement.step,
+                      "order_crc": _order_crc(placement.order)},
+        "es": proposer,
+    }
+
+
+def contents(saved: Mapping, params: Sequence | None = None,
+             answers: Sequence | None = None) -> tuple[Sequence, Sequence]:
+    """The policies' parameters and the answers of a saved state: its own (version 1), or
+    as many of ``params`` and ``answers`` as it counts (version 2, which needs them);
+    ValueError for a state of another version or that does not fit them."""
+    version = saved.get("version")
+    if version == FULL_STATE_VERSION:
+        params, answers = saved["params"], saved["answers"]
+    elif version == STATE_VERSION:
+        if params is None or answers is None:
+            raise ValueError("a compact learner state needs the params and the answers")
+        params = params[: saved["n_policies"]]
+        answers = answers[: saved["n_answers"]]
+        if len(params) != saved["n_policies"] or len(answers) != saved["n_answers"]:
+            raise ValueError(f"the learner state has {saved['n_policies']} policies and "
+                             f"{saved['n_answers']} answers; got {len(params)} and "
+                             f"{len(answers)}")
+    else:
+        raise ValueError(f"unsupported learner state version {version!r}")
+    return params, answers
+
+
+def identity(saved: Mapping) -> tuple[LearnerConfig, int]:
+    """The config and the seed of a saved state."""
+    return LearnerConfig.from_dict(saved["config"]), int(saved["seed"])
+
+
+def restore(learner: Run, saved: Mapping, params: Sequence, answers: Sequence) -> None:
+    """Make ``learner``, assembled from :func:`identity` and with no draw made, the one
+    :func:`full_state` or :func:`compact_state` saved, with its :func:`contents`.
+
+    A compact state may carry ``"utility"`` as a full state does, J_t exactly; else J_t
+    is fitted again when first read.  What the proposer owns (``saved["es"]``) is the
+    caller's to give back to it.
+    """
+    version = saved["version"]
+    learner.rng = np.random.default_rng()
+    learner.rng.bit_generator.state = saved["rng"]
+    demos = learner.demos
+    demos.append(np.asarray(params, dtype=float).reshape(-1, N_PARAMS))
+    state = learner.state = LearnerState(
+        sigma=float(saved["sigma"]), alpha=float(saved["alpha"]), best=int(saved["best"]),
+        answers=[tuple(map(tuple, a)) for a in answers],
+        n_comparisons=int(saved["n_comparisons"]), n_archive=int(saved["n_archive"]),
+        improved=bool(saved["improved"]))
+    model = learner.utility_model
+    if version == FULL_STATE_VERSION:
+        demos.graph.add_all(state.answers)
+        state.placement = queries.Placement.from_dict(saved["placement"])
+        utility = saved["utility"]
+    else:
+        _restore_placement(learner, saved["placement"])
+        utility = saved.get("utility", _REFIT)
+    if utility is not _REFIT:
+        model.weights_ = None if utility is None else np.asarray(utility, dtype=float)
+
+
+def _restore_placement(learner: Run, saved: Mapping) -> None:
+    """The graph, the open placement and what J_t's last fit saw, from a compact state.
+
+    The candidate was proposed, and J_t last fitted, after all answers but the ``step``
+    of the open placement; the archive's order was then made from the graph of those
+    answers with the best of then first, exactly as the learner's proposal does.
+    """
+    state, demos, model = learner.state, learner.demos, learner.utility_model
+    step = int(saved["step"])
+    proposed = len(state.answers) - step
+    demos.graph.add_all(state.answers[:proposed])
+    order = tuple(linear_extension(demos.closure(), range(state.n_archive),
+                                   int(saved["top"])))
+    if _order_crc(order) != saved["order_crc"]:
+        raise ValueError("the learner state does not fit these answers: the archive's "
+                         "order it was saved with differs")
+    state.placement = queries.Placement(int(saved["candidate"]), order, int(saved["lo"]),
+                                        int(saved["hi"]), step)
+    model.weights_ = None
+    if model.fits and state.n_archive > 1:
+        pairs = demos.graph.pairs()
+        n = state.n_archive
+        model.pending = (n, pairs[(pairs < n).all(axis=1)], state.answers[:proposed])
+    demos.graph.add_all(state.answers[proposed:])
+
+
+def _placement(state: LearnerState) -> queries.Placement:
+    assert state.placement is not None  # opened by every proposal
+    return state.placement
 
 
 def _order_crc(order: Sequence[int]) -> int:
