@@ -21,7 +21,7 @@ RUN pip install -e ".[postgres]"
 ENV NUMBA_CACHE_DIR=/app/.numba-cache
 RUN useradd --system --uid 10001 --user-group --home-dir /data --no-create-home prefpolicy \
     && mkdir -p /data && chown prefpolicy:prefpolicy /data \
-    && python -c "from prefpolicy.core.sim.kernel import main; main()" && chown -R prefpolicy:prefpolicy /app/.numba-cache
+    && python -c "from prefpolicy.core.sim.compiled import main; main()" && chown -R prefpolicy:prefpolicy /app/.numba-cache
 USER prefpolicy
 VOLUME ["/data"]
 

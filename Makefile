@@ -19,12 +19,12 @@ $(PY):
 # its module): no server start or test pays for it.
 $(STAMP): pyproject.toml | $(PY)
 	$(PY) -m pip install --quiet -e .
-	$(PY) -c 'from prefpolicy.core.sim.kernel import main; main()'
+	$(PY) -c 'from prefpolicy.core.sim.compiled import main; main()'
 	touch $@
 
 $(TEST_STAMP): pyproject.toml | $(PY)
 	$(PY) -m pip install --quiet -e '.[test,dask,gym]'
-	$(PY) -c 'from prefpolicy.core.sim.kernel import main; main()'
+	$(PY) -c 'from prefpolicy.core.sim.compiled import main; main()'
 	touch $(STAMP) $@
 
 venv: $(STAMP)

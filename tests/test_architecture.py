@@ -183,3 +183,22 @@ def test_no_module_imports_another_modules_private_names():
                     and not node.attr.startswith("__"):
                 wrong.append(f"{name} line {node.lineno}: {node.value.id}.{node.attr}")
     assert not wrong, "\n".join(sorted(set(wrong)))
+
+
+def test_modules_of_one_name_are_one_concept_at_two_layers_and_say_so():
+    """Two modules of the same name in different packages are the same concept at two
+    layers (a route and the operation, a bench and what it measures), and each one's
+    docstring names the other(s) by path (``service/audit.py``)."""
+    by_name = defaultdict(list)
+    for _name, path in modules().items():
+        if path.name != "__init__.py":
+            by_name[path.name].append(path)
+    silent = []
+    for group in by_name.values():
+        for path in group:
+            doc = ast.get_docstring(ast.parse(path.read_text())) or ""
+            for other in group:
+                if other != path and str(other.relative_to(PACKAGE)) not in doc:
+                    silent.append(f"{path.relative_to(PACKAGE)} does not name "
+                                  f"{other.relative_to(PACKAGE)}")
+    assert not silent, "\n".join(silent)

@@ -88,7 +88,7 @@ def _compact(state: dict) -> dict:
 
 def _order_again(rankings: list, n_policies: int, n_archive: int, top: int) -> list[int]:
     """The archive order the learner makes from these answers (see Learner._propose)."""
-    from prefpolicy.core.preferences import PreferenceGraph, linear_extension
+    from prefpolicy.core.answers.preferences import PreferenceGraph, linear_extension
 
     graph = PreferenceGraph(n_policies)
     graph.add_all(tuple(tuple(level) for level in answer) for answer in rankings)
@@ -124,7 +124,7 @@ def upgrade() -> None:
 
 
 def downgrade() -> None:
-    from prefpolicy.core.learner import Learner
+    from prefpolicy.core.learn.learner import Learner
 
     bind = op.get_bind()
     for sid in _session_ids(bind):

@@ -193,7 +193,7 @@ def test_the_image_compiles_the_rollout_once_for_the_user_it_runs_as():
     assert "NUMBA_CACHE_DIR=/app/.numba-cache" in env
     runs = instruction("RUN")
     install = next(i for i, rest in enumerate(runs) if "pip install" in rest)
-    (warm,) = [i for i, rest in enumerate(runs) if "from prefpolicy.core.sim.kernel import main; main()" in rest]
+    (warm,) = [i for i, rest in enumerate(runs) if "from prefpolicy.core.sim.compiled import main; main()" in rest]
     assert warm > install
     user = instruction("USER")[-1]
     assert f"chown -R {user}:{user} /app/.numba-cache" in runs[warm]

@@ -16,6 +16,8 @@ the request it had no right to make):
   Bearer token or sign-in cookie, except the open routes (health and
   sign-in), and records the :class:`~prefpolicy.service.accounts.Identity` of the
   others for :func:`current_identity`.
+
+Its routes (sign in, sign out, the sign-in link) are `api/routes/auth.py`'s.
 """
 
 from __future__ import annotations

@@ -2,6 +2,8 @@
 
 Self-training simulates every offspring on every patient, so an expert call should
 grow linearly in n; the table gives the time per call and the time per patient.
+
+It measures the calls on a cohort of `core/sim/cohort.py`.
 """
 
 from __future__ import annotations

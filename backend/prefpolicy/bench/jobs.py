@@ -11,6 +11,8 @@ have the same seed and settings in every phase, so that their answers do the sam
 and only the job beside them differs.
 
 Run ``python -m prefpolicy.bench.jobs [--out FILE]`` for this table alone.
+
+It measures the jobs of `service/jobs.py` through their routes, `api/routes/jobs.py`.
 """
 
 from __future__ import annotations

@@ -271,7 +271,7 @@ def markdown(results: dict) -> str:
         lines += ["", "## Portable against native numerics", "",
                   numerics_table(results["numerics"])]
     if results.get("kernel"):
-        from .kernel import markdown as kernel_table
+        from .compiled import markdown as kernel_table
 
         lines += ["", "## The compiled rollout against numpy", "",
                   kernel_table(results["kernel"])]

@@ -4,6 +4,8 @@ No server and no database: the file's log is re-run from its config and seed, an
 everything it records is compared bit for bit (:func:`prefpolicy.service.audit.verify`).
 Exit code 0 when identical, 1 when it diverges (the first answer that does, what differs,
 both values and both machines' numerics), 2 for a file that is not a valid export.
+
+The verifier itself is `service/audit.py`.
 """
 
 from __future__ import annotations

@@ -350,7 +350,7 @@ def bench(
         # Three times the repeats: these are short calls, and ratios of them.
         results["numerics"] = numerics_calls(calls=3 if quick else 10, repeats=3 * repeats,
                                              quick=quick, progress=say)
-        from ..bench.kernel import rollout_rows
+        from ..bench.compiled import rollout_rows
 
         say("the compiled rollout against numpy, 1, 16 and 64 patients …")
         mark("kernel")

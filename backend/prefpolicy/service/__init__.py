@@ -4,7 +4,7 @@
 - :mod:`.exchange`: export (JSON, CSV) and the import that checks an export reproduces;
 - :mod:`.records`: find a session, rebuild its learner, write an answer's rows;
 - :mod:`.replay`: re-run a session's log and say where it diverges;
-- :mod:`.learners`: the learners that the last answers left, kept in the process;
+- :mod:`.learner_cache`: the learners that the last answers left, kept in the process;
 - :mod:`.checks` and :mod:`.bounds`: what a request may ask, and the work it may cost;
 - :mod:`.views`, :mod:`.outcomes`, :mod:`.describe`: what the pages and files show;
 - :mod:`.accounts`: users, passwords, tokens, sign-in;

@@ -6,6 +6,8 @@ query showed, the emulated expert's answers, the learner after each answer (σ, 
 best policy, the counts of calls and comparisons, the recommendation and its confidence,
 J_t's weights) and each policy's treatment and score.  The first difference is named
 with both values.
+
+Its command, ``prefpolicy replay``, is `cli/audit.py`.
 """
 
 from __future__ import annotations

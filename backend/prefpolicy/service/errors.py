@@ -4,6 +4,8 @@
 not fit the session's current state), :class:`Invalid` (the request itself is
 wrong) and :class:`TooLarge` (it is more than a limit allows).  The API maps them
 to 404, 409, 422 and 413.
+
+Their documented bodies are `api/routes/errors.py`'s.
 """
 
 import reprlib

@@ -1,5 +1,7 @@
 """Sessions out of and into the service: the JSON export (enough to rebuild a session),
-the CSV of compared pairs, and the import that checks an export reproduces."""
+the CSV of compared pairs, and the import that checks an export reproduces.
+
+Their routes are `api/routes/exchange.py`'s."""
 
 from __future__ import annotations
 

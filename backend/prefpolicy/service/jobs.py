@@ -17,6 +17,8 @@ claims, reaps running jobs whose heartbeat is older than :data:`STALE_S` (a serv
 was killed or restarted, a machine that went away).  A reaped job is queued again, and
 failed once it has been tried :data:`MAX_ATTEMPTS` times.  State lives in the database,
 so a job outlives the server process that took its request.
+
+Their routes are `api/routes/jobs.py`'s; `bench/jobs.py` measures them.
 """
 
 from __future__ import annotations

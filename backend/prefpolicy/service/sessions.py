@@ -7,7 +7,7 @@ answer, the snapshot and the new policies in a short write transaction that firs
 checks that the log has not moved meanwhile (optimistic concurrency, see
 ``Service._advance``).  Nothing needs to be kept in memory between calls, so any server
 process can serve any request; the learner the last answer left is kept only as a cache
-(:mod:`.learners`).  ``auto`` is one such answer after another; an import re-runs the
+(:mod:`.learner_cache`).  ``auto`` is one such answer after another; an import re-runs the
 whole log before it opens its one transaction.
 
 A session is a pure function of its config, its seed and its answer log; the learner
@@ -19,6 +19,8 @@ The refusals are those of :mod:`.errors`; the checks of a request live in
 :mod:`.checks` and :mod:`.bounds`, the persistence steps in :mod:`.records`, log
 re-runs in :mod:`.replay`, export and import in :mod:`.exchange` (held as
 ``service.exchange``) and what is shown in :mod:`.views`.
+
+Their routes are `api/routes/sessions.py`'s.
 """
 
 from __future__ import annotations
@@ -48,7 +50,7 @@ from .describe import utility_regions
 from .errors import Conflict, Invalid, NotFound, ServiceError
 from .exchange import Exchange
 from .keys import Reply, once
-from .learners import LearnerCache
+from .learner_cache import LearnerCache
 from .outcomes import COVERAGE_CAVEAT, coverage, recommended
 from .records import (
     answered_again,

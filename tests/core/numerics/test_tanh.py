@@ -6,7 +6,7 @@ import pytest
 from factories import oracle_session
 from prefpolicy.core.learn.learner import LearnerConfig
 from prefpolicy.core.numerics.tanh import MAX_ABS, MAX_ULPS, tanh
-from prefpolicy.core.sim import kernel
+from prefpolicy.core.sim import compiled
 from prefpolicy.core.sim.cancer import CancerTreatment
 from prefpolicy.core.sim.cohort import DEFAULT_DISTRIBUTION, Cohort, draw_patients
 from prefpolicy.core.sim.features import BinLayout
@@ -55,8 +55,8 @@ def test_a_fast_rollout_is_close_to_numpys():
     rng = np.random.default_rng(2)
     for env in _envs(rng):
         theta = rng.standard_normal((3000, 41)) * 1.5
-        exact = kernel.rollout(env, theta, path=True, cells=BinLayout(), peaks=True)
-        fast = kernel.rollout(env, theta, path=True, cells=BinLayout(), peaks=True, fast=True)
+        exact = compiled.rollout(env, theta, path=True, cells=BinLayout(), peaks=True)
+        fast = compiled.rollout(env, theta, path=True, cells=BinLayout(), peaks=True, fast=True)
         for name in ("tumor", "toxicity", "dose", "peaks"):
             np.testing.assert_allclose(getattr(fast, name), getattr(exact, name),
                                        rtol=1e-9, atol=1e-12)

@@ -1,3 +1,7 @@
+"""Sign-in routes: a password, a one-time link, sign-out and who is signed in.
+
+The gate every request passes is `api/auth.py`."""
+
 from fastapi import APIRouter, Request, Response
 
 from ..auth import COOKIE, cookie_token

@@ -1,4 +1,6 @@
-"""Error bodies, for the OpenAPI documentation of each route."""
+"""Error bodies, for the OpenAPI documentation of each route.
+
+The refusals themselves are `service/errors.py`'s."""
 
 from pydantic import BaseModel, ConfigDict, Field
 

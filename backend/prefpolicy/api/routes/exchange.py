@@ -1,3 +1,7 @@
+"""Export, import and replay of sessions (JSON and CSV; long work as jobs).
+
+Export, import and replay themselves are `service/exchange.py`'s."""
+
 from collections.abc import Iterator
 from typing import Literal
 

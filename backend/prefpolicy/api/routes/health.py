@@ -1,3 +1,5 @@
+"""The health check, open to all."""
+
 from fastapi import APIRouter
 
 from ..deps import ServiceDep

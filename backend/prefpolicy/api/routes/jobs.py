@@ -1,4 +1,6 @@
-"""Jobs: long work (a replay, an import) run outside the request that started it."""
+"""Jobs: long work (a replay, an import) run outside the request that started it.
+
+The jobs themselves are `service/jobs.py`'s; `bench/jobs.py` measures them."""
 
 from collections.abc import Callable
 

@@ -1,3 +1,5 @@
+"""A session's policies: one policy, its file, the best and J_t's weights."""
+
 from fastapi import APIRouter, Path, Response
 
 from ..deps import ServiceDep, UserDep

@@ -1,3 +1,7 @@
+"""A session's open query, its answer, undo and the emulated expert's answers.
+
+What a query shows, and how a candidate is placed, is `core/answers/queries.py`'s."""
+
 from fastapi import APIRouter, Response
 
 from ..deps import ServiceDep, UserDep

@@ -1,3 +1,7 @@
+"""Sessions: create, list, read, delete, and a session's history.
+
+The operations behind these routes are `service/sessions.py`'s."""
+
 from fastapi import APIRouter, Response
 from fastapi.responses import JSONResponse
 

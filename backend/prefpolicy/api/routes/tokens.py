@@ -1,3 +1,5 @@
+"""A signed-in user's API tokens for scripts: create, list, revoke."""
+
 from fastapi import APIRouter, Path, Response
 
 from ..deps import AccountsDep, UserDep

@@ -11,6 +11,8 @@
     ones: ``ranking_members``), ordered at once.
 ``archive``
     The new policy with the whole archive (the paper's emulated setting).
+
+Their routes are `api/routes/queries.py`'s.
 """
 
 from __future__ import annotations

@@ -38,7 +38,7 @@ def figures(traj: Trajectory) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def peak_figures(peaks: np.ndarray, patients: int,
                  cohort: bool) -> tuple[np.ndarray, np.ndarray]:
     """:func:`figures`' peak tumor and peak toxicity from each lane's peaks (lanes, 2) of a
-    compiled rollout (:mod:`~prefpolicy.core.sim.kernel`: lanes policy by policy, then
+    compiled rollout (:mod:`~prefpolicy.core.sim.compiled`: lanes policy by policy, then
     patient): the same bits as from the trajectories."""
     tumor, toxicity = (np.ascontiguousarray(peaks[:, i]) for i in (0, 1))
     if cohort:

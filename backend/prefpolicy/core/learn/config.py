@@ -21,7 +21,6 @@ from ..sim.cancer import CancerTreatment
 from ..sim.cohort import DEFAULT_DISTRIBUTION, Cohort, check_cohort, draw_patients
 from ..sim.features import BinLayout
 from ..sim.policy import N_PARAMS
-from .checks import check_initial, check_tolerance, plain, positive
 from .defaults import (
     CENTRES,
     DEFAULT_C,
@@ -42,6 +41,7 @@ from .defaults import (
     STORED_SOLVER,
     STORED_SOLVER_REVISION,
 )
+from .values import check_initial, check_tolerance, plain, positive
 
 # A constant start's dose: inside (0, 1), which the sigmoid output never reaches.
 MIN_DOSE, MAX_DOSE = 0.001, 0.999

@@ -80,16 +80,16 @@ class ExpectedImprovement(Proposer):
         Scored on the patients the self-training simulates (``simulate``, else the shown
         ones) and compared with the best's treatment of them; computed from the compiled
         rollout's cells (μ) or peaks (``features="peaks"``), never the offspring's
-        trajectories: the same bits as from ``env.rollout`` (:mod:`~prefpolicy.core.sim.kernel`),
+        trajectories: the same bits as from ``env.rollout`` (:mod:`~prefpolicy.core.sim.compiled`),
         or with ``rollout="fast"`` the vectorised tanh's (:mod:`~prefpolicy.core.numerics.tanh`).
         The tolerance compares treatments of the shown patients, as the expert sees them."""
-        from ..sim import kernel
+        from ..sim import compiled
 
         cfg = self.config
         tol, on_peaks = cfg.tolerance, cfg.features == "peaks"
         fast = cfg.rollout == "fast"
         env = self.simulated or run.env  # the patients the offspring are scored on
-        result = kernel.rollout(env, kids, path=False, cells=None if on_peaks else run.layout,
+        result = compiled.rollout(env, kids, path=False, cells=None if on_peaks else run.layout,
                                 peaks=on_peaks or (tol is not None and env is run.env),
                                 fast=fast)
         patients, posterior = env.cohort_size or 1, self.posterior(run)
@@ -101,14 +101,14 @@ class ExpectedImprovement(Proposer):
             mean, std = posterior.difference_moments(peak_levels(peaks), reference)
         else:
             assert result.cells is not None
-            sums = kernel.visit_sums(result.cells, patients, posterior.coef_,
+            sums = compiled.visit_sums(result.cells, patients, posterior.coef_,
                                      posterior.basis_, reference)
             mean, std = posterior.visit_moments(sums, patients * env.horizon, reference)
         value = expected_improvement(mean, std, run.numerics)
         if tol is not None:
             # A treatment practically the same as one shown already asks nothing new.
             if env is not run.env:
-                result = kernel.rollout(run.env, kids, path=False, peaks=True, fast=fast)
+                result = compiled.rollout(run.env, kids, path=False, peaks=True, fast=fast)
             shown = run.env.cohort_size
             assert result.peaks is not None
             figures_ = peak_figures(result.peaks, shown or 1, shown is not None)
@@ -168,10 +168,10 @@ class ExpectedImprovement(Proposer):
         """Which offspring are practically the same as a treatment shown, ``known``
         (:meth:`known`): the peaks first, then, for the few whose peaks match one, their
         whole treatments."""
-        from ..sim import kernel
+        from ..sim import compiled
 
         treatments, known_peaks = known
-        rows = np.flatnonzero(kernel.close_to_any(peaks, known_peaks, tol))
+        rows = np.flatnonzero(compiled.close_to_any(peaks, known_peaks, tol))
         same = np.zeros(len(kids), dtype=bool)
         if len(rows):
             same[rows] = practically_same(run.env.rollout(kids[rows]), treatments,

@@ -221,13 +221,13 @@ class BradleyTerryRanker(BaseEstimator):
         """:meth:`visit_difference_moments` from its sums over each row's ``h`` cells:
         (Σ coef_, Σ basis_ rows, Σ reference, Σ (cells' counts)²), as they come from
         the loop above or from the compiled rollout
-        (:func:`~prefpolicy.core.sim.kernel.visit_sums`)."""
+        (:func:`~prefpolicy.core.sim.compiled.visit_sums`)."""
         num = self._numerics
         reference = np.asarray(reference, dtype=float)
         if num.portable and self.basis_.shape[1]:
-            from ..sim import kernel  # numba comes with the first rollout, not the package
+            from ..sim import compiled  # numba comes with the first rollout, not the package
 
-            return kernel.visit_moments(sums, h, num.matmul(reference, self.coef_),
+            return compiled.visit_moments(sums, h, num.matmul(reference, self.coef_),
                                         num.matmul(reference, self.basis_),
                                         num.matmul(reference, reference), self.span_cov_,
                                         float(self.prior_scale) ** 2)

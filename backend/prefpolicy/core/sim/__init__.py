@@ -1,6 +1,6 @@
 """The simulated patients and what a policy does to them: the cancer model (one patient
 or a cohort), the MLP dosing policy, the state-action features, and the compiled
-rollout (:mod:`.kernel`, imported with the first rollout, not with the package).
+rollout (:mod:`.compiled`, imported with the first rollout, not with the package).
 
 Above :mod:`~prefpolicy.core.numerics` only.
 """

@@ -229,7 +229,7 @@ class Simulator:
     def coefficients(self) -> np.ndarray:
         """The patients' initial states and transition coefficients as a (8, n) matrix,
         rows m0, w0, a1, a2, b1, b2, d1, d2 (n = 1 for one patient): what the compiled
-        rollout (:mod:`~prefpolicy.core.sim.kernel`) needs of them."""
+        rollout (:mod:`~prefpolicy.core.sim.compiled`) needs of them."""
         n = self.cohort_size or 1
         p = self._p
         rows = (self._m0, self._w0, p.a1, p.a2, p.b1, p.b2, p.d1, p.d2)
@@ -278,12 +278,12 @@ class Simulator:
     def rollout(self, params) -> Trajectory:
         """Simulate MLP policies of shape (41,) or (P, 41) in closed loop.
 
-        Compiled (:mod:`~prefpolicy.core.sim.kernel`), with the bits of
+        Compiled (:mod:`~prefpolicy.core.sim.compiled`), with the bits of
         :meth:`rollout_numpy`, the reference it is tested against."""
-        from . import kernel  # kernel imports this module
+        from . import compiled  # compiled imports this module
 
         theta = _policy.check_params(params)
-        run = kernel.rollout(self, np.atleast_2d(theta), path=True)
+        run = compiled.rollout(self, np.atleast_2d(theta), path=True)
         shape = np.atleast_2d(theta).shape[:1] + ((self.cohort_size,) if self._patients else ())
         months = self.horizon + 1
         tumor, toxicity = (a.reshape(shape + (months,)) for a in (run.tumor, run.toxicity))

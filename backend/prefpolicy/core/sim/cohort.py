@@ -24,6 +24,8 @@ a1 … mu2           (not drawn)           a model parameter ~ U(low, high)
 =================  ====================  =======================================
 
 Settings not drawn are the base patient's (a session's ``patient``).
+
+`bench/cohort.py` measures the calls on a cohort.
 """
 
 from __future__ import annotations

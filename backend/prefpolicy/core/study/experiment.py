@@ -121,9 +121,9 @@ def run_once(config: LearnerConfig, run: int, calls: int, expert: Mapping | str 
 def _run_on(threads: int | None, *args) -> RunResult:
     """:func:`run_once` with the compiled rollout on ``threads`` threads (None: its own)."""
     if threads is not None:
-        from ..sim import kernel  # numba is imported with the first rollout, not with the package
+        from ..sim import compiled  # numba is imported with the first rollout, not with the package
 
-        kernel.set_threads(threads)
+        compiled.set_threads(threads)
     return run_once(*args)
 
 

@@ -1,6 +1,8 @@
 """The compiled rollout against the numpy one (``prefpolicy bench``): nanoseconds per
 policy-month for 1, 16 and 64 patients, the same policies and patients side by side in
-one process."""
+one process.
+
+It measures the rollout of `core/sim/compiled.py`."""
 
 from __future__ import annotations
 
@@ -9,7 +11,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from ..core.learn.config import LearnerConfig
-from ..core.sim import kernel
+from ..core.sim import compiled
 from ..core.sim.cancer import CancerTreatment
 from ..core.sim.cohort import DEFAULT_DISTRIBUTION, Cohort, draw_patients
 from ..core.sim.features import BinLayout
@@ -40,14 +42,14 @@ def rollout_rows(sizes: Sequence[int] = KERNEL_SIZES, policies: int | None = Non
         months = policies * n * env.horizon
         numpy_s = median_seconds(lambda: env.rollout_numpy(theta), repeats)
         path_s = median_seconds(lambda: env.rollout(theta), repeats)
-        cells_s = median_seconds(lambda: kernel.rollout(env, theta, path=False, cells=BinLayout(),
+        cells_s = median_seconds(lambda: compiled.rollout(env, theta, path=False, cells=BinLayout(),
                                                         peaks=True), repeats)
-        fast_s = median_seconds(lambda: kernel.rollout(env, theta, path=False, cells=BinLayout(),
+        fast_s = median_seconds(lambda: compiled.rollout(env, theta, path=False, cells=BinLayout(),
                                                        peaks=True, fast=True), repeats)
         row = {"patients": n, "policies": policies, "policy_months": months,
                "numpy_ns": numpy_s / months * 1e9, "kernel_ns": path_s / months * 1e9,
                "offspring_ns": cells_s / months * 1e9, "fast_ns": fast_s / months * 1e9,
-               "threads": kernel.THREADS,
+               "threads": compiled.THREADS,
                "repeats": repeats}
         row["kernel_ratio"] = row["kernel_ns"] / row["numpy_ns"]
         row["offspring_ratio"] = row["offspring_ns"] / row["numpy_ns"]

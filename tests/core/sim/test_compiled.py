@@ -11,7 +11,7 @@ import pytest
 from prefpolicy.core.answers.sameness import figures, peak_figures, peaks_close, practically_same
 from prefpolicy.core.learn.learner import Learner, LearnerConfig
 from prefpolicy.core.model.bayes import BradleyTerryRanker, expected_improvement
-from prefpolicy.core.sim import kernel
+from prefpolicy.core.sim import compiled
 from prefpolicy.core.sim.cancer import CancerTreatment, ModelParams
 from prefpolicy.core.sim.cohort import DEFAULT_DISTRIBUTION, Cohort, draw_patients
 from prefpolicy.core.sim.features import BinLayout, visitation, visited_cells
@@ -63,7 +63,7 @@ def test_cells_and_peaks_without_the_trajectories(layout):
     for env in _simulators(rng):
         theta = _policies(rng, 900)
         ref = env.rollout_numpy(theta)
-        run = kernel.rollout(env, theta, path=False, cells=layout, peaks=True)
+        run = compiled.rollout(env, theta, path=False, cells=layout, peaks=True)
         assert run.tumor is None
         assert _same(run.cells.reshape(-1), visited_cells(ref, layout).reshape(-1))
         assert _same(run.peaks[:, 0], ref.tumor.max(axis=-1).reshape(-1))
@@ -82,7 +82,7 @@ def test_a_diverging_patient_diverges_the_same_way():
     assert not np.isfinite(ref.tumor).all()
     for name in ("tumor", "toxicity", "dose", "survival"):
         assert _same(getattr(got, name), getattr(ref, name))
-    run = kernel.rollout(env, theta, path=False, cells=BinLayout())
+    run = compiled.rollout(env, theta, path=False, cells=BinLayout())
     assert _same(run.cells.reshape(-1), visited_cells(ref).reshape(-1))
 
 
@@ -103,14 +103,14 @@ def test_threads_do_not_change_a_bit(patients, policies, fast):
     # A cohort's rollout, and one patient's 4,400 offspring (shared since they are many).
     env = Cohort(draw_patients(patients, DEFAULT_DISTRIBUTION, np.random.default_rng(4)))
     theta = _policies(np.random.default_rng(5), policies)
-    before = kernel.THREADS
+    before = compiled.THREADS
     try:
-        kernel.set_threads(1)
-        alone = kernel.rollout(env, theta, cells=BinLayout(), peaks=True, fast=fast)
-        kernel.set_threads(2)
-        shared = kernel.rollout(env, theta, cells=BinLayout(), peaks=True, fast=fast)
+        compiled.set_threads(1)
+        alone = compiled.rollout(env, theta, cells=BinLayout(), peaks=True, fast=fast)
+        compiled.set_threads(2)
+        shared = compiled.rollout(env, theta, cells=BinLayout(), peaks=True, fast=fast)
     finally:
-        kernel.set_threads(before)
+        compiled.set_threads(before)
     for name in ("tumor", "toxicity", "dose", "cells", "peaks"):
         assert _same(getattr(alone, name), getattr(shared, name))
 
@@ -127,21 +127,21 @@ def test_the_expected_improvements_sums_are_the_numpy_loops(patients):
     cells = visited_cells(env.rollout_numpy(theta))
     reference = shown[4]
     expected = model.visit_difference_moments(cells, reference)
-    run = kernel.rollout(env, theta, path=False, cells=BinLayout())
-    sums = kernel.visit_sums(run.cells, patients, model.coef_, model.basis_, reference)
+    run = compiled.rollout(env, theta, path=False, cells=BinLayout())
+    sums = compiled.visit_sums(run.cells, patients, model.coef_, model.basis_, reference)
     got = model.visit_moments(sums, cells.shape[1], reference)
     assert _same(got[0], expected[0]) and _same(got[1], expected[1])
     # The compiled moments (portable numerics) are the numpy form's bits, on one thread
     # and on two.
     numpy_form = model._visit_moments_numpy(sums, cells.shape[1], reference)
-    before = kernel.THREADS
+    before = compiled.THREADS
     try:
         for threads in (1, 2):
-            kernel.set_threads(threads)
+            compiled.set_threads(threads)
             got = model.visit_moments(sums, cells.shape[1], reference)
             assert _same(got[0], numpy_form[0]) and _same(got[1], numpy_form[1])
     finally:
-        kernel.set_threads(before)
+        compiled.set_threads(before)
 
 
 @pytest.mark.parametrize("cohort", [{}, {"size": 16}])
@@ -172,7 +172,7 @@ def test_close_to_any_is_the_matrixs_any():
     peaks[0, ::97], known[1, 3] = np.nan, np.inf
     for tol in (0.0, 0.05, 0.3):
         want = peaks_close(tuple(peaks), tuple(known), tol).any(axis=1)
-        assert np.array_equal(kernel.close_to_any(tuple(peaks), tuple(known), tol), want)
+        assert np.array_equal(compiled.close_to_any(tuple(peaks), tuple(known), tol), want)
         assert want.any() or tol == 0.0
 
 
@@ -186,7 +186,7 @@ def test_compiled_once_then_read_from_the_cache(tmp_path):
     # What make run, make test and the image do after the install: the second process
     # loads every pass from the cache on disk and writes nothing.
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
-    command = [sys.executable, "-c", "from prefpolicy.core.sim.kernel import main; main()"]
+    command = [sys.executable, "-c", "from prefpolicy.core.sim.compiled import main; main()"]
     first = subprocess.run(command, env=env, capture_output=True, text=True, check=True)
     assert first.stdout.startswith("the compiled rollout is ready")
     written = {p: p.stat().st_mtime_ns for p in tmp_path.rglob("*.nbc")}

@@ -5,7 +5,7 @@ import pytest
 
 from factories import FAST, db_url
 from prefpolicy.bench.load import oracle_answer
-from prefpolicy.service.learners import LearnerCache
+from prefpolicy.service.learner_cache import LearnerCache
 from prefpolicy.service.sessions import Conflict, Service
 from prefpolicy.store import Database, upgrade
 

@@ -22,6 +22,8 @@ Blocks are shared between up to ``THREADS`` threads (the compiled passes and num
 tanh release the interpreter's lock); lanes do not depend on each other, so the result
 does not depend on the threads.  Compiled code is cached on disk (numba's cache) the
 first time it runs on a machine.
+
+`bench/compiled.py` measures it.
 """
 
 from __future__ import annotations
@@ -232,7 +234,7 @@ def _fused(theta, first, stop, coef, horizon, bins, tumor, toxicity, dose, cells
 
 
 class Rollout:
-    """What one kernel rollout gives, lane by lane (policy-major, then patient): the
+    """What one compiled rollout gives, lane by lane (policy-major, then patient): the
     trajectories' arrays (``tumor``, ``toxicity`` (lanes, H+1), ``dose`` (lanes, H)),
     the cells visited (``cells``, (lanes, H)), the peaks of M and W (``peaks``,
     (lanes, 2)); each None unless asked for."""
@@ -519,6 +521,6 @@ def warm() -> float:
 
 
 def main() -> None:
-    """``python -c "from prefpolicy.core.sim.kernel import main; main()"``: what ``make run``,
+    """``python -c "from prefpolicy.core.sim.compiled import main; main()"``: what ``make run``,
     ``make test`` and the image run after the install."""
     print(f"the compiled rollout is ready ({warm():.1f} s)")
