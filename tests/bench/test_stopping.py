@@ -4,8 +4,8 @@ import pytest
 
 from prefpolicy.bench import stopping
 from prefpolicy.core.learn.config import LearnerConfig
-from prefpolicy.core.learn.defaults import NEW_SESSION_SETTINGS
 from prefpolicy.core.study.experiment import run_once
+from prefpolicy.service.session_settings import NEW_SESSION_SETTINGS
 
 CONFIG = LearnerConfig.from_dict({**NEW_SESSION_SETTINGS["ppl-ei"], "method": "ppl-ei",
                                   "query_mode": "pair", "rounds": 8})

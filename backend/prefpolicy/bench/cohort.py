@@ -14,10 +14,11 @@ from collections.abc import Sequence
 import numpy as np
 
 from ..core.answers.experts import OracleExpert
-from ..core.learn.defaults import NEW_COHORT_SETTINGS, NEW_SESSION_SETTINGS, SEARCHES
+from ..core.learn.defaults import SEARCHES
 from ..core.learn.learner import Learner, LearnerConfig
 from ..core.numerics.normal import standard_normal
 from ..core.sim.policy import N_PARAMS, random_params
+from ..service.session_settings import NEW_COHORT_SETTINGS, NEW_SESSION_SETTINGS
 from .timing import measure_iteration, median_seconds
 
 COHORT_SIZES = (1, 16, 64)

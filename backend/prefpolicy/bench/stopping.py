@@ -19,10 +19,10 @@ from joblib import Parallel, delayed
 
 from ..core.answers.experts import make_expert
 from ..core.learn.config import LearnerConfig
-from ..core.learn.defaults import NEW_SESSION_ROUNDS, NEW_SESSION_SETTINGS
 from ..core.learn.learner import Learner
 from ..core.model.evidence import STOP_SURE, can_stop, stop_chance
 from ..core.study.experiment import run_seeds
+from ..service.session_settings import NEW_SESSION_ROUNDS, NEW_SESSION_SETTINGS
 
 THRESHOLDS = (0.02, 0.05, 0.10, 0.20)
 

@@ -74,6 +74,10 @@ def reproduce(
     scheduler: Annotated[str | None, typer.Option(
         help="Run the batch on a Dask cluster: its scheduler's address (tcp://host:8786); "
              "needs the dask extra. The results equal a local run's.")] = None,
+    settings: Annotated[str, typer.Option(
+        help="Each method's settings besides those given: session (what a new session of "
+             "that method and patient or cohort gets, the product's) or core (the "
+             "learner's own defaults, the paper's where it gives them).")] = "session",
 ) -> None:
     """Reproduce the paper's Figure 1: PPL vs (1+11)-ES vs PPL-Parametric, and ppl-ei."""
     import contextlib
@@ -84,8 +88,9 @@ def reproduce(
     from ..core.answers.experts import make_expert
     from ..core.learn.config import constant_dose_params
     from ..core.learn.learner import LearnerConfig
-    from ..core.study.experiment import method_config, run_batch
+    from ..core.study.experiment import method_config, parse_method, run_batch
     from ..reports.reproduction import summary_markdown, write_reproduction
+    from ..service.session_settings import new_session_settings
 
     chosen = [m.strip() for m in methods.split(",") if m.strip()]
     if not chosen:
@@ -104,8 +109,17 @@ def reproduce(
         if cohort is not None:
             overrides["cohort"] = {"size": cohort}
         config = LearnerConfig(query_mode=query_mode, **overrides)
+        if settings not in ("session", "core"):
+            fail(f"--settings must be session or core, got {settings!r}")
+        configs = {}
         for method in chosen:
-            method_config(config, method)
+            configs[method] = method_config(config, method)
+            if settings == "session":
+                name, given = parse_method(method)
+                session = new_session_settings(name, cohort=config.cohort,
+                                               given={*overrides, *given})
+                configs[method] = LearnerConfig.from_dict(
+                    {**config.to_dict(), **session, **given, "method": name})
         make_expert(dict(spec), np.random.default_rng(0))
     except ValueError as exc:
         fail(str(exc))
@@ -121,13 +135,13 @@ def reproduce(
                 yield item
 
         results = run_batch(chosen, runs, calls, config=config, expert=spec, seed=seed,
-                            jobs=jobs, progress=progress, clicks=clicks)
+                            jobs=jobs, progress=progress, clicks=clicks, configs=configs)
     wall = time.perf_counter() - started
     budget = {"expert calls": calls} if clicks is None else {"clicks": clicks}
     meta = {"runs per method": runs, **budget, "expert": expert,
             "query mode": query_mode, "start": start,
             "C": config.C if config.C is not None else "per method (ppl 1000, ppl-parametric 10)",
-            "centre": config.centre, "seed": seed,
+            "centre": config.centre, "seed": seed, "settings": settings,
             "wall time": f"{wall:.1f} s"}
     if scheduler is not None:
         meta["Dask scheduler"] = scheduler

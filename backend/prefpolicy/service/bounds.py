@@ -17,33 +17,18 @@ from __future__ import annotations
 
 import math
 
-from ..core.answers.sameness import MAX_TOLERANCE
 from ..core.learn.config import MAX_DOSE, MIN_DOSE, LearnerConfig
-from ..core.learn.defaults import MAX_SIMULATED
 from ..core.learn.improvement import cma_generations
+from ..core.learn.settings import session_ranges
 from ..core.sim.cohort import MAX_PATIENTS
 from ..core.sim.features import BinLayout
 from .errors import brief
 
-# name: (low, high); a low bound in OPEN_LOW is excluded (the value must exceed it).
-SETTINGS = {
-    "ranking_size": (2, 20),
-    "rounds": (1, 4000),
-    "offspring": (1, 1000),
-    "sigma0": (1e-6, 100.0),
-    "alpha0": (1e-6, 1e6),
-    "increase": (1.0, 10.0),
-    "sigma_failures": (0.25, 100.0),
-    "alpha_failures": (0.25, 100.0),
-    "C": (1e-6, 1e6),
-    "gamma": (1e-9, 1e7),
-    "prior_scale": (1e-3, 1e3),
-    "restart_share": (0.0, 1.0),
-    "tie_scale": (1e-3, 1e3),
-    "tolerance": (0.0, MAX_TOLERANCE),
-    "simulate": (1, MAX_SIMULATED),
-}
-OPEN_LOW = {"increase"}
+# name: (low, high) of every number of a session's settings, from the settings' table
+# (core/learn/config.py declares each with its range); a low bound in OPEN_LOW is
+# excluded (the value must exceed it).
+SETTINGS = {name: (low, high) for name, low, high, _ in session_ranges(LearnerConfig)}
+OPEN_LOW = {name for name, _, _, open_low in session_ranges(LearnerConfig) if open_low}
 PATIENT = {
     "tumor0": (0.0, 100.0), "toxicity0": (0.0, 100.0), "horizon": (1, 120),
     "a1": (-10.0, 10.0), "a2": (-10.0, 10.0), "b1": (-10.0, 10.0), "b2": (-10.0, 10.0),

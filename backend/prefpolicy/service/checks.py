@@ -15,15 +15,14 @@ from ..core.learn.config import constant_dose_params
 from ..core.learn.defaults import (
     DEFAULT_NUMERICS,
     DEFAULT_SOLVER,
-    NEW_COHORT_SETTINGS,
-    NEW_SESSION_ROUNDS,
-    NEW_SESSION_SETTINGS,
     SOLVER_REVISION,
 )
 from ..core.learn.learner import LearnerConfig
+from ..core.learn.settings import specs
 from . import bounds, outcomes
 from .bounds import OutOfBounds, check_config
 from .errors import Invalid, ServiceError, brief
+from .session_settings import new_session_settings
 
 TOP_LEVEL_SETTINGS = ("method", "query_mode", "ranking_size", "patient", "cohort")
 
@@ -35,11 +34,7 @@ def learner_config(*, method: str, query_mode: str, ranking_size: int, patient: 
     if clash:
         raise Invalid(f"settings.{clash[0]} is set by the top-level field, not in settings")
     settings = _integral(settings)
-    defaults = dict(NEW_SESSION_SETTINGS.get(method, {}))
-    if method in NEW_SESSION_ROUNDS and not cohort and not {"rounds", "offspring"} & set(settings):
-        defaults["rounds"] = NEW_SESSION_ROUNDS[method]  # one patient: a longer search
-    if cohort and "patients" not in cohort:  # a drawn cohort: learn for its distribution
-        defaults.update(NEW_COHORT_SETTINGS.get(method, {}))
+    defaults = new_session_settings(method, cohort=cohort, given=settings)
     try:
         # A new session gets today's solver, portable numerics and its method's
         # new-session settings;
@@ -79,9 +74,7 @@ def _named(message: str) -> str:
     field = name.split("[")[0]
     if field in bounds.PATIENT:
         return f"{_request_field('patient.' + name)} {rest}"
-    if field in bounds.SETTINGS or field in ("initial_params", "centre", "placement",
-                                             "ranking_members", "recommend", "solver",
-                                             "solver_revision"):
+    if field in specs(LearnerConfig) and field not in TOP_LEVEL_SETTINGS:
         return f"{_request_field(name)} {rest}"
     return message
 

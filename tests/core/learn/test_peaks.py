@@ -38,7 +38,7 @@ def test_peak_features_of_a_cohort_and_of_one_patient():
     ({"simulate": 0}, r"simulate must be an integer in \[1, 256\]"),
     ({"simulate": 257}, r"simulate must be an integer in \[1, 256\]"),
     ({"simulate": 32.5}, "simulate must be an integer"),
-    ({"simulate": 32, "method": "ppl"}, "simulate needs ppl-ei"),
+    ({"simulate": 32, "method": "ppl"}, "simulate=32 needs ppl-ei"),
     ({"simulate": 32, "cohort": {}}, "simulate needs a cohort drawn"),
     ({"simulate": 32, "cohort": {"patients": [{"tumor0": 1.0}]}}, "simulate needs a cohort drawn"),
 ])

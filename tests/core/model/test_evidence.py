@@ -7,11 +7,11 @@ import pytest
 from prefpolicy.core.answers.experts import OracleExpert, make_expert
 from prefpolicy.core.answers.sameness import TOLERANCE, practically_same
 from prefpolicy.core.learn.config import LearnerConfig
-from prefpolicy.core.learn.defaults import NEW_SESSION_SETTINGS
 from prefpolicy.core.learn.learner import Learner
 from prefpolicy.core.model import evidence
 from prefpolicy.core.sim.cancer import CancerTreatment
 from prefpolicy.core.sim.cohort import Cohort
+from prefpolicy.service.session_settings import NEW_SESSION_SETTINGS
 
 FAST = {"rounds": 3, "offspring": 5}
 NEW = NEW_SESSION_SETTINGS["ppl-ei"]
@@ -170,7 +170,7 @@ def test_other_methods_have_no_chance_and_recommend_their_best():
 @pytest.mark.parametrize("settings, message", [
     ({"tolerance": -0.01}, "tolerance must be a number in [0, 0.5]"),
     ({"tolerance": 0.6}, "tolerance must be a number in [0, 0.5]"),
-    ({"tolerance": 0.02, "method": "ppl"}, "tolerance needs ppl-ei"),
+    ({"tolerance": 0.02, "method": "ppl"}, "tolerance=0.02 needs ppl-ei"),
     ({"recommend": "evidence", "method": "es"}, "recommend=evidence needs ppl-ei"),
 ])
 def test_bad_settings_are_refused_with_a_message_that_names_them(settings, message):

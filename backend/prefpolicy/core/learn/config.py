@@ -9,11 +9,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import asdict, dataclass, fields, replace
 
 import numpy as np
 
 from ..answers.queries import QUERY_MODES
+from ..answers.sameness import MAX_TOLERANCE
 from ..model.ranking.base import SOLVERS
 from ..model.ranking.exact import REVISIONS
 from ..numerics.arithmetic import NUMERICS, Numerics, numerics
@@ -41,7 +42,8 @@ from .defaults import (
     STORED_SOLVER,
     STORED_SOLVER_REVISION,
 )
-from .values import check_initial, check_tolerance, plain, positive
+from .settings import docstring, setting, stored_values, validate
+from .values import check_initial, plain
 
 # A constant start's dose: inside (0, 1), which the sigmoid output never reaches.
 MIN_DOSE, MAX_DOSE = 0.001, 0.999
@@ -57,248 +59,206 @@ def constant_dose_params(dose: float) -> np.ndarray:
     return theta
 
 
+INTRO = """Settings of a run; the defaults are the paper's where it gives them.
+
+Each field is declared once below, with :func:`~prefpolicy.core.learn.settings.setting`:
+its type, default, values, the range a session accepts, the methods that read it and
+its description (this docstring is made from them), and validated at construction
+against them in one place (:func:`~prefpolicy.core.learn.settings.validate`).
+"""
+
+_PPL_EI = ("ppl-ei",)
+
+
 @dataclass(frozen=True)
 class LearnerConfig:
-    """Settings of a run; the defaults are the paper's where it gives them.
-
-    Parameters
-    ----------
-    method : {"ppl-ei", "ppl", "ppl-parametric", "es"}, default="ppl-ei"
-    query_mode : {"pair", "ranking", "archive"}, default="pair"
-    ranking_size : int, default=4
-        Policies shown by a ``ranking`` query (the candidate included).
-    rounds : int, optional
-        Self-training rounds; by default ``DEFAULT_ROUNDS[method]`` (20, and
-        400 for ``ppl-ei``).
-    offspring : int, default=11
-        Offspring per round; for ``es``, λ of the (1+λ)-ES.
-    sigma0, alpha0 : float, default=1.0
-        Initial mutation step and exploration weight (α is not used by ``ppl-ei``).
-    increase : float, default=1.5
-        Factor c applied on improvement.
-    sigma_failures, alpha_failures : float, default=4, 2
-        p such that p failures (each dividing by c^(1/p)) cancel one success.
-    C : float, optional
-        RankSVM trade-off of problem (P); by default ``DEFAULT_C[method]``
-        (1000 for ``ppl``, 10 for ``ppl-parametric``).
-    gamma : float, default=1e-3
-        Gaussian kernel width of ``ppl-parametric`` (``PAPER_GAMMA`` = 5e5 is
-        the paper's "σ = 10⁻³" read as a kernel width).
-    solver : {"exact", "liblinear"}, default="exact"
-        How ``ppl`` and ``ppl-parametric`` solve the RankSVM problem (P):
-        exactly, or with liblinear (the solver of sessions stored before this
-        setting, which :meth:`from_dict` reads back with it).
-    solver_revision : {1, 2, 3, 4}, default=4
-        Revision of the exact solver (see
-        :func:`prefpolicy.core.model.ranking.exact.solve_exact`): 2 also accepts an
-        iterate whose duality gap is at most 1e-10 of the objective, and is
-        several times faster on large, degenerate problems; 3 starts large
-        problems from the squared hinge's solution, in fewer iterations; 1 is
-        the first revision, which :meth:`from_dict` reads a config stored
-        without this setting with, so that its session replays bit for bit
-        (as sessions stored with 2 do with 2).
-    placement : {"binary", "best", "confirm"}, default="binary"
-        ``pair`` mode: how a candidate is placed after its first comparison, against
-        the best.  ``binary`` (SPEC §5, and every session stored before the setting):
-        a winner is placed, a loser compared on, a binary insertion into the
-        archive's order (up to 1 + ⌈log₂ n⌉ clicks).  ``best``: placed either way,
-        one click a proposal (a loser is known only to be worse than the best).
-        ``confirm``: a loser is placed, a winner (the new best) compared once more,
-        with the runner-up: every improvement then rests on two answers, and one
-        wrong click that crowned a worse candidate is met by a second that
-        contradicts it (the cycle they make is left out of J_t's constraints).
-        Other query modes place the candidate with one answer whatever this says.
-    ranking_members : {"spread", "top"}, default="spread"
-        ``ranking`` mode: the archive policies shown beside the candidate and the
-        best.  ``spread`` (SPEC §5, and every session stored before the setting):
-        evenly along the archive's order, its worst included; ``top``: the next best.
-    recommend : {"winner", "posterior", "evidence"}, default="winner"
-        Which archive policy is the best: the recommendation, the centre of the
-        self-training and the first a candidate is compared with.  ``winner`` (the
-        paper's, and every session stored before the setting): the candidate once it
-        beats the best, else the policy the expert put first.  ``posterior``
-        (``ppl-ei`` only): after every refit of J_t, the archive policy of the
-        highest posterior mean utility, which weighs every answer, so that one wrong
-        click cannot crown a treatment the other answers rank lower.  ``evidence``
-        (``ppl-ei`` only) leaves the best to the comparisons won, as ``winner``, and
-        recommends the placed policy every answer makes most likely the best
-        (:mod:`~prefpolicy.core.model.evidence`), with that probability: the search moves
-        on from the last win, the clinician is recommended what all the answers say.
-    centre : {"fixed", "moving"}, default="fixed"
-        ``fixed``: all self-training offspring perturb the current best
-        policy; ``moving``: after each round the centre moves to the best
-        offspring so far when it beats the centre on J_t + α·E_t.
-    prior_scale : float, default=3.0
-        ``ppl-ei``: s, the prior standard deviation of J's weights.
-    restart_share : float, default=0.5
-        ``ppl-ei``: the share of the offspring drawn with the initial step
-        σ0 instead of σ_t (a restart of the step size at every proposal, so
-        that a shrunken σ cannot trap the search); in [0, 1].
-    tie_scale : float, optional
-        ``ppl-ei``: τ of a Gaussian likelihood that two tied policies' utilities
-        are close (⟨w, μ_i − μ_j⟩ ~ N(0, τ²)); None, the default, ignores ties
-        as ``ppl`` does.
-    tolerance : float, optional
-        ``ppl-ei``: treatments practically the same within it
-        (:mod:`~prefpolicy.core.answers.sameness`: peaks and survival curves within this
-        much) are not proposed again: of the self-training offspring, one
-        practically the same as a policy shown already is left out, unless all
-        are.  None, the default (and every session stored before the setting),
-        proposes any; in [0, 0.5].
-    features : {"visitation", "peaks"}, default="visitation"
-        What J_t is a linear function of.  ``visitation``: μ, the paper's (and every
-        session's stored before the setting).  ``peaks`` (``ppl-ei`` only): each
-        patient's peak of max(M, W) over the months, as the share of the patients whose
-        peak exceeds each level 0.25, 0.5, … 10, counted linearly within a level
-        (:func:`~prefpolicy.core.sim.features.peak_levels`), so that J_t can be any
-        piecewise-linear function of a patient's peak, summed over the patients: a
-        utility that a new patient's treatment can be scored with (docs/population.md).
-    simulate : int, optional
-        ``ppl-ei`` on a drawn cohort: the self-training scores its offspring on this
-        many patients drawn from the cohort's distribution (a generator of their own,
-        seeded from the run's seed), not on the cohort the expert is shown, so that the
-        policy is learned for the distribution and not for the patients shown; J_t is
-        still fitted on the shown cohort's treatments.  None, the default (and every
-        session stored before the setting): the shown cohort; in [1, 256].
-    rollout : {"exact", "fast"}, default="exact"
-        ``ppl-ei``: how the self-training simulates offspring: numpy's bits (and every
-        stored session's), or ``fast``, the MLP's tanh vectorised
-        (:mod:`~prefpolicy.core.numerics.tanh`, within 4 ulp of numpy's); the treatments
-        shown stay numpy's.
-    search : {"sample", "cma"}, default="sample"
-        ``ppl-ei``: how the self-training spends its ``budget`` offspring.  ``sample``
-        (the paper's way, and every stored session's): all drawn at once around the best,
-        with steps σ_t and σ0 (``restart_share``).  ``cma``: a CMA-ES
-        (:mod:`~prefpolicy.core.learn.cmaes`) from the best with step σ_t, ``CMA_POPSIZE``
-        offspring a generation, that follows the expected improvement to a narrow
-        optimum; the proposal is the offspring of the highest seen (docs/population.md).
-    numerics : {"portable", "native"}, default="portable"
-        The arithmetic of the run (:mod:`~prefpolicy.core.numerics.arithmetic`): ``portable``, the
-        same bits on every machine; ``native``, numpy's, scipy's and the BLAS's, whose
-        last bits depend on the processor (what every session stored before the setting
-        computed with, and what :meth:`from_dict` reads a config without it with).
-    initial_params : sequence of 41 floats, optional
-        θ of the first policy; by default a N(0, I) draw.  Zeros are the
-        constant dose 0.5 (see :func:`constant_dose_params`).
-    patient : mapping, default={}
-        Keyword arguments of :class:`~prefpolicy.core.sim.cancer.CancerTreatment`.
-    bins : mapping, default={}
-        Keyword arguments of :class:`~prefpolicy.core.sim.features.BinLayout`.
-    cohort : mapping, default={}
-        Empty: one patient, ``patient``.  Else a virtual cohort
-        (:mod:`~prefpolicy.core.sim.cohort`) treated by every policy: ``size``
-        patients (1 … 64) drawn from ``distribution`` (default M_0, W_0 ~
-        U(0, 2), Zhao et al. 2009) over the settings of ``patient``, with a
-        generator of their own seeded from the run's seed; or the ``patients``
-        given, each a mapping of settings over those of ``patient``.
-    """
-
-    method: str = DEFAULT_METHOD
-    query_mode: str = "pair"
-    ranking_size: int = 4
-    rounds: int | None = None
-    offspring: int = 11
-    sigma0: float = 1.0
-    alpha0: float = 1.0
-    increase: float = 1.5
-    sigma_failures: float = 4.0
-    alpha_failures: float = 2.0
-    C: float | None = None
-    gamma: float = 1e-3
-    centre: str = "fixed"
-    placement: str = "binary"
-    ranking_members: str = "spread"
-    recommend: str = "winner"
-    solver: str = DEFAULT_SOLVER
-    solver_revision: int = SOLVER_REVISION
-    prior_scale: float = 3.0
-    restart_share: float = 0.5
-    tie_scale: float | None = None
-    tolerance: float | None = None
-    features: str = "visitation"
-    simulate: int | None = None
-    rollout: str = "exact"
-    search: str = "sample"
-    numerics: str = DEFAULT_NUMERICS
-    initial_params: tuple[float, ...] | None = None
-    patient: Mapping = field(default_factory=dict)
-    bins: Mapping = field(default_factory=dict)
-    cohort: Mapping = field(default_factory=dict)
+    method: str = setting(
+        DEFAULT_METHOD, kind="choice", choices=METHODS, label="method",
+        doc="The learner: ``ppl-ei`` (beyond the paper), or the paper's ``ppl``, "
+            "``ppl-parametric`` and ``es`` (:mod:`~prefpolicy.core.learn.methods`).")
+    query_mode: str = setting(
+        "pair", kind="choice", choices=QUERY_MODES, label="query mode",
+        doc="What a query shows: the candidate against one policy (``pair``), against "
+            "``ranking_size`` − 1 of the archive (``ranking``), or the whole archive.")
+    ranking_size: int = setting(
+        4, kind="integer", valid=(2, None), limit=(2, 20),
+        doc="Policies shown by a ``ranking`` query (the candidate included).")
+    rounds: int | None = setting(
+        None, kind="integer", valid=(1, None), limit=(1, 4000), optional=True,
+        doc="Self-training rounds; by default ``DEFAULT_ROUNDS[method]`` (20, and 400 for "
+            "``ppl-ei``).")
+    offspring: int = setting(
+        11, kind="integer", valid=(1, None), limit=(1, 1000),
+        doc="Offspring per round; for ``es``, λ of the (1+λ)-ES.")
+    sigma0: float = setting(
+        1.0, kind="number", valid=(0, None), open_low=True, limit=(1e-6, 100.0),
+        doc="Initial mutation step σ_0.")
+    alpha0: float = setting(
+        1.0, kind="number", valid=(0, None), open_low=True, limit=(1e-6, 1e6),
+        methods=("ppl", "ppl-parametric"),
+        doc="Initial weight α_0 of the exploration term.")
+    increase: float = setting(
+        1.5, kind="number", valid=(1, None), open_low=True, limit=(1.0, 10.0),
+        limit_open_low=True, doc="Factor c applied to σ (and α) on improvement.")
+    sigma_failures: float = setting(
+        4.0, kind="number", valid=(0, None), open_low=True, limit=(0.25, 100.0),
+        doc="p such that p failures of σ (each dividing by c^(1/p)) cancel one success.")
+    alpha_failures: float = setting(
+        2.0, kind="number", valid=(0, None), open_low=True, limit=(0.25, 100.0),
+        methods=("ppl", "ppl-parametric"), doc="The same p for α.")
+    C: float | None = setting(
+        None, kind="number", valid=(0, None), open_low=True, limit=(1e-6, 1e6),
+        optional=True, methods=("ppl", "ppl-parametric"),
+        doc="RankSVM trade-off of problem (P); by default ``DEFAULT_C[method]`` (1000 for "
+            "``ppl``, 10 for ``ppl-parametric``).")
+    gamma: float = setting(
+        1e-3, kind="number", valid=(0, None), open_low=True, limit=(1e-9, 1e7),
+        methods=("ppl-parametric",),
+        doc="Gaussian kernel width of ``ppl-parametric`` (``PAPER_GAMMA`` = 5e5 is the "
+            "paper's \"σ = 10⁻³\" read as a kernel width).")
+    centre: str = setting(
+        "fixed", kind="choice", choices=CENTRES, methods=("ppl", "ppl-parametric"),
+        doc="``fixed``: all self-training offspring perturb the current best policy; "
+            "``moving``: after each round the centre moves to the best offspring so far "
+            "when it beats the centre on J_t + α·E_t.")
+    placement: str = setting(
+        "binary", kind="choice", choices=PLACEMENTS,
+        doc="``pair`` mode: how a candidate is placed after its first comparison, against "
+            "the best.  ``binary`` (SPEC §5, and every session stored before the setting): "
+            "a winner is placed, a loser compared on, a binary insertion into the archive's "
+            "order (up to 1 + ⌈log₂ n⌉ clicks).  ``best``: placed either way, one click a "
+            "proposal (a loser is known only to be worse than the best).  ``confirm``: a "
+            "loser is placed, a winner (the new best) compared once more, with the "
+            "runner-up: every improvement then rests on two answers, and one wrong click "
+            "that crowned a worse candidate is met by a second that contradicts it (the "
+            "cycle they make is left out of J_t's constraints).  Other query modes place "
+            "the candidate with one answer whatever this says.")
+    ranking_members: str = setting(
+        "spread", kind="choice", choices=RANKING_MEMBERS,
+        doc="``ranking`` mode: the archive policies shown beside the candidate and the "
+            "best.  ``spread`` (SPEC §5, and every session stored before the setting): "
+            "evenly along the archive's order, its worst included; ``top``: the next best.")
+    recommend: str = setting(
+        "winner", kind="choice", choices=RECOMMENDS, methods=_PPL_EI,
+        needs="ppl-ei's posterior utility", otherwise="recommends the winner",
+        doc="Which archive policy is the best: the recommendation, the centre of the "
+            "self-training and the first a candidate is compared with.  ``winner`` (the "
+            "paper's, and every session stored before the setting): the candidate once it "
+            "beats the best, else the policy the expert put first.  ``posterior``: after "
+            "every refit of J_t, the archive policy of the highest posterior mean utility, "
+            "which weighs every answer, so that one wrong click cannot crown a treatment "
+            "the other answers rank lower.  ``evidence`` leaves the best to the comparisons "
+            "won, as ``winner``, and recommends the placed policy every answer makes most "
+            "likely the best (:mod:`~prefpolicy.core.model.evidence`), with that "
+            "probability: the search moves on from the last win, the clinician is "
+            "recommended what all the answers say.")
+    solver: str = setting(
+        DEFAULT_SOLVER, kind="choice", choices=SOLVERS, stored=STORED_SOLVER,
+        methods=("ppl", "ppl-parametric"),
+        doc="How ``ppl`` and ``ppl-parametric`` solve the RankSVM problem (P): exactly, or "
+            "with liblinear (the solver of sessions stored before this setting, which "
+            ":meth:`from_dict` reads back with it).")
+    solver_revision: int = setting(
+        SOLVER_REVISION, kind="choice", choices=REVISIONS, stored=STORED_SOLVER_REVISION,
+        methods=("ppl", "ppl-parametric"),
+        doc="Revision of the exact solver (see "
+            ":func:`prefpolicy.core.model.ranking.exact.solve_exact`): 2 also accepts an "
+            "iterate whose duality gap is at most 1e-10 of the objective, and is several "
+            "times faster on large, degenerate problems; 3 starts large problems from the "
+            "squared hinge's solution, in fewer iterations; 1 is the first revision, which "
+            ":meth:`from_dict` reads a config stored without this setting with, so that its "
+            "session replays bit for bit (as sessions stored with 2 do with 2).")
+    prior_scale: float = setting(
+        3.0, kind="number", valid=(0, None), open_low=True, limit=(1e-3, 1e3),
+        methods=_PPL_EI,
+        doc="s, the prior standard deviation of J's weights (and of the recommendation "
+            "from evidence).")
+    restart_share: float = setting(
+        0.5, kind="number", valid=(0, 1), limit=(0.0, 1.0), methods=_PPL_EI,
+        doc="The share of the offspring drawn with the initial step σ0 instead of σ_t (a "
+            "restart of the step size at every proposal, so that a shrunken σ cannot trap "
+            "the search).")
+    tie_scale: float | None = setting(
+        None, kind="number", valid=(0, None), open_low=True, limit=(1e-3, 1e3),
+        optional=True, methods=_PPL_EI,
+        doc="τ of a Gaussian likelihood that two tied policies' utilities are close "
+            "(⟨w, μ_i − μ_j⟩ ~ N(0, τ²)); None, the default, ignores ties as ``ppl`` does.")
+    tolerance: float | None = setting(
+        None, kind="number", valid=(0, MAX_TOLERANCE), limit=(0.0, MAX_TOLERANCE),
+        optional=True, methods=_PPL_EI, needs="ppl-ei's proposals",
+        otherwise="shows every treatment it proposes",
+        doc="Treatments practically the same within it "
+            "(:mod:`~prefpolicy.core.answers.sameness`: peaks and survival curves within "
+            "this much) are not proposed again: of the self-training offspring, one "
+            "practically the same as a policy shown already is left out, unless all are.  "
+            "None, the default (and every session stored before the setting), proposes any.")
+    features: str = setting(
+        "visitation", kind="choice", choices=FEATURES, methods=_PPL_EI, needs="ppl-ei",
+        otherwise="learns on the paper's features (μ; θ for ppl-parametric)",
+        doc="What J_t is a linear function of.  ``visitation``: μ, the paper's (and every "
+            "session's stored before the setting).  ``peaks``: each patient's peak of "
+            "max(M, W) over the months, as the share of the patients whose peak exceeds "
+            "each level 0.25, 0.5, … 10, counted linearly within a level "
+            "(:func:`~prefpolicy.core.sim.features.peak_levels`), so that J_t can be any "
+            "piecewise-linear function of a patient's peak, summed over the patients: a "
+            "utility that a new patient's treatment can be scored with (docs/population.md).")
+    simulate: int | None = setting(
+        None, kind="integer", valid=(1, MAX_SIMULATED), limit=(1, MAX_SIMULATED),
+        optional=True, methods=_PPL_EI, needs="ppl-ei's self-training",
+        otherwise="scores its offspring on the cohort shown",
+        doc="On a drawn cohort: the self-training scores its offspring on this many "
+            "patients drawn from the cohort's distribution (a generator of their own, "
+            "seeded from the run's seed), not on the cohort the expert is shown, so that "
+            "the policy is learned for the distribution and not for the patients shown; "
+            "J_t is still fitted on the shown cohort's treatments.  None, the default (and "
+            "every session stored before the setting): the shown cohort.")
+    rollout: str = setting(
+        "exact", kind="choice", choices=ROLLOUTS, methods=_PPL_EI, needs="ppl-ei",
+        otherwise="is exact",
+        doc="How the self-training simulates offspring: numpy's bits (and every stored "
+            "session's), or ``fast``, the MLP's tanh vectorised "
+            "(:mod:`~prefpolicy.core.numerics.tanh`, within 4 ulp of numpy's); the "
+            "treatments shown stay numpy's.")
+    search: str = setting(
+        "sample", kind="choice", choices=SEARCHES, methods=_PPL_EI,
+        needs="ppl-ei's expected improvement", otherwise="samples its offspring",
+        doc="How the self-training spends its ``budget`` offspring.  ``sample`` (the "
+            "paper's way, and every stored session's): all drawn at once around the best, "
+            "with steps σ_t and σ0 (``restart_share``).  ``cma``: a CMA-ES "
+            "(:mod:`~prefpolicy.core.learn.cmaes`) from the best with step σ_t, "
+            "``CMA_POPSIZE`` offspring a generation, that follows the expected improvement "
+            "to a narrow optimum; the proposal is the offspring of the highest seen "
+            "(docs/population.md).")
+    numerics: str = setting(
+        DEFAULT_NUMERICS, kind="choice", choices=NUMERICS, stored=STORED_NUMERICS,
+        doc="The arithmetic of the run (:mod:`~prefpolicy.core.numerics.arithmetic`): "
+            "``portable``, the same bits on every machine; ``native``, numpy's, scipy's and "
+            "the BLAS's, whose last bits depend on the processor (what every session "
+            "stored before the setting computed with, and what :meth:`from_dict` reads a "
+            "config without it with).")
+    initial_params: tuple[float, ...] | None = setting(
+        None, kind="structure", type="sequence of 41 floats", optional=True,
+        doc="θ of the first policy; by default a N(0, I) draw.  Zeros are the constant "
+            "dose 0.5 (see :func:`constant_dose_params`).")
+    patient: Mapping = setting(
+        kind="structure", factory=dict, type="mapping",
+        doc="Keyword arguments of :class:`~prefpolicy.core.sim.cancer.CancerTreatment`.")
+    bins: Mapping = setting(
+        kind="structure", factory=dict, type="mapping",
+        doc="Keyword arguments of :class:`~prefpolicy.core.sim.features.BinLayout`.")
+    cohort: Mapping = setting(
+        kind="structure", factory=dict, type="mapping",
+        doc="Empty: one patient, ``patient``.  Else a virtual cohort "
+            "(:mod:`~prefpolicy.core.sim.cohort`) treated by every policy: ``size`` patients "
+            "(1 … 64) drawn from ``distribution`` (default M_0, W_0 ~ U(0, 2), Zhao et al. "
+            "2009) over the settings of ``patient``, with a generator of their own seeded "
+            "from the run's seed; or the ``patients`` given, each a mapping of settings "
+            "over those of ``patient``.")
 
     def __post_init__(self):
-        if self.method not in METHODS:
-            raise ValueError(f"unknown method {self.method!r}; expected one of "
-                             f"{', '.join(METHODS)}")
-        if self.query_mode not in QUERY_MODES:
-            raise ValueError(f"unknown query mode {self.query_mode!r}; "
-                             f"expected one of {', '.join(QUERY_MODES)}")
-        if self.centre not in CENTRES:
-            raise ValueError(f"centre must be one of {', '.join(CENTRES)}, got {self.centre!r}")
-        for name, choices in (("placement", PLACEMENTS), ("ranking_members", RANKING_MEMBERS),
-                              ("recommend", RECOMMENDS), ("features", FEATURES),
-                              ("rollout", ROLLOUTS), ("search", SEARCHES),
-                              ("numerics", NUMERICS)):
-            if getattr(self, name) not in choices:
-                raise ValueError(f"{name} must be one of {', '.join(choices)}, "
-                                 f"got {getattr(self, name)!r}")
-        if self.recommend != "winner" and self.method != "ppl-ei":
-            raise ValueError(f"recommend={self.recommend} needs ppl-ei's posterior utility; "
-                             f"{self.method} recommends the winner")
-        if self.solver not in SOLVERS:
-            raise ValueError(f"solver must be one of {', '.join(SOLVERS)}, got {self.solver!r}")
-        if isinstance(self.solver_revision, bool) or self.solver_revision not in REVISIONS:
-            raise ValueError(f"solver_revision must be one of {', '.join(map(str, REVISIONS))}, "
-                             f"got {self.solver_revision!r}")
-        for name in ("ranking_size", "rounds", "offspring"):
-            value = getattr(self, name)
-            if name == "rounds" and value is None:
-                continue
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(f"{name} must be a positive integer, got {value!r}")
-        if self.ranking_size < 2:
-            raise ValueError("ranking_size must be at least 2 (the candidate and the best)")
-        for name in ("sigma0", "alpha0", "gamma", "sigma_failures", "alpha_failures",
-                     "prior_scale"):
-            positive(name, getattr(self, name))
-        if self.C is not None:
-            positive("C", self.C)
-        if self.tie_scale is not None:
-            positive("tie_scale", self.tie_scale)
-        if self.tolerance is not None:
-            check_tolerance(self.tolerance, self.method)
-        share = self.restart_share
-        if isinstance(share, bool) or not (isinstance(share, (int, float)) and 0 <= share <= 1):
-            raise ValueError(f"restart_share must be a number in [0, 1], got {share!r}")
-        if not (isinstance(self.increase, (int, float)) and self.increase > 1):
-            raise ValueError(f"increase must be a number above 1, got {self.increase!r}")
-        if self.features != "visitation" and self.method != "ppl-ei":
-            raise ValueError(f"features={self.features} needs ppl-ei; {self.method} learns "
-                             f"on {'θ' if self.method == 'ppl-parametric' else 'μ'}")
-        if self.rollout != "exact" and self.method != "ppl-ei":
-            raise ValueError(f"rollout={self.rollout} needs ppl-ei; {self.method} is exact")
-        if self.search != "sample" and self.method != "ppl-ei":
-            raise ValueError(f"search={self.search} needs ppl-ei's expected improvement; "
-                             f"{self.method} samples its offspring")
-        if self.simulate is not None:
-            self._check_simulate()
+        validate(self, CROSS_CHECKS)
         if self.initial_params is not None:
             object.__setattr__(self, "initial_params", check_initial(self.initial_params))
-        CancerTreatment(**self.patient)  # validates
-        BinLayout(**self.bins)
-        check_cohort(self.cohort, self.patient)
-
-    def _check_simulate(self) -> None:
-        value = self.simulate
-        if isinstance(value, bool) or not isinstance(value, int) \
-                or not 1 <= value <= MAX_SIMULATED:
-            raise ValueError(f"simulate must be an integer in [1, {MAX_SIMULATED}], "
-                             f"got {value!r}")
-        if self.method != "ppl-ei":
-            raise ValueError(f"simulate needs ppl-ei's self-training; {self.method} "
-                             f"scores its offspring on the cohort shown")
-        if not self.cohort or "patients" in self.cohort:
-            raise ValueError("simulate needs a cohort drawn from a distribution "
-                             "(cohort.size): it draws more patients from it")
 
     def self_training_simulator(self, seed: int) -> CancerTreatment | Cohort | None:
         """The patients the self-training of a run with this seed scores its offspring
@@ -368,21 +328,38 @@ class LearnerConfig:
 
     @classmethod
     def from_dict(cls, data: Mapping) -> LearnerConfig:
-        """The config of a stored dict (:meth:`to_dict`); one without ``solver`` was
-        stored before the setting existed and is read with ``STORED_SOLVER``, one
-        without ``solver_revision`` with ``STORED_SOLVER_REVISION``, one without
-        ``numerics`` with ``STORED_NUMERICS``."""
+        """The config of a stored dict (:meth:`to_dict`); a setting it lacks was added
+        after it was stored, and is read with what the table says such a config computed
+        with (``solver``: ``STORED_SOLVER``, ``solver_revision``:
+        ``STORED_SOLVER_REVISION``, ``numerics``: ``STORED_NUMERICS``), else its
+        default."""
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(data) - known)
         if unknown:
             raise ValueError(f"unknown learner setting(s): {', '.join(unknown)}")
-        if "solver" not in data:  # stored before the setting existed
-            data = {**data, "solver": STORED_SOLVER}
-        if "solver_revision" not in data:
-            data = {**data, "solver_revision": STORED_SOLVER_REVISION}
-        if "numerics" not in data:
-            data = {**data, "numerics": STORED_NUMERICS}
-        return cls(**data)
+        return cls(**{**stored_values(cls), **data})
+
+
+def _check_simulate_cohort(config: LearnerConfig) -> None:
+    if config.simulate is not None and (not config.cohort or "patients" in config.cohort):
+        raise ValueError("simulate needs a cohort drawn from a distribution "
+                         "(cohort.size): it draws more patients from it")
+
+
+def _check_initial(config: LearnerConfig) -> None:
+    if config.initial_params is not None:
+        check_initial(config.initial_params)
+
+
+def _check_structures(config: LearnerConfig) -> None:
+    CancerTreatment(**config.patient)  # validates
+    BinLayout(**config.bins)
+    check_cohort(config.cohort, config.patient)
+
+
+# The checks of the table's settings that read more than one (or a structure's own).
+CROSS_CHECKS = (_check_simulate_cohort, _check_initial, _check_structures)
+LearnerConfig.__doc__ = docstring(LearnerConfig, INTRO)
 
 
 # Seeds the cohort's own generator together with the run's seed.

@@ -1,11 +1,9 @@
 """The learner's choices and defaults: the methods and the values each setting may take,
-the defaults the paper leaves open with the sweeps that chose them, what new sessions of
-the service use where the core keeps the paper's, and what a stored config without a
-setting is read with (see :class:`~prefpolicy.core.learn.config.LearnerConfig`)."""
+the defaults the paper leaves open with the sweeps that chose them, and what a stored
+config without a setting is read with (see :class:`~prefpolicy.core.learn.config.LearnerConfig`;
+what a new session of the service gets is the service's: ``service/session_settings.py``)."""
 
 from __future__ import annotations
-
-from ..answers.sameness import TOLERANCE
 
 METHODS = ("ppl-ei", "ppl", "ppl-parametric", "es")
 DEFAULT_METHOD = "ppl-ei"
@@ -30,18 +28,6 @@ SEARCHES = ("sample", "cma")
 CMA_POPSIZE = 44
 # The most patients a session's self-training may simulate (LearnerConfig.simulate).
 MAX_SIMULATED = 256
-# What new ppl-ei sessions of the service use where the core keeps the paper's default
-# (docs/clicks.md: confirm is per click better than binary placement at every checkpoint
-# with an exact expert, and far less hurt by an expert who errs; a ranking of the top
-# does as well as the spread with an exact expert, better with one who errs, and does
-# not show the worst treatment every time; a treatment practically the same as one shown
-# is not proposed; the recommendation weighs every answer, so that an expert who errs
-# does not get a worse one as answers accumulate; the offspring simulated with the
-# vectorised tanh, docs/architecture.md: a call on a cohort 2.2 × faster on a processor
-# without 512-bit vectors, slower on one with them; one patient's 41 runs the same).
-NEW_SESSION_SETTINGS = {"ppl-ei": {"placement": "confirm", "ranking_members": "top",
-                                   "tolerance": TOLERANCE, "recommend": "evidence",
-                                   "rollout": "fast"}}
 # The arithmetic of a run (LearnerConfig.numerics, core/numerics/arithmetic.py): the same bits on
 # every machine for every new config; numpy's and the BLAS's, whose last bits depend on
 # the processor, for every config stored before the setting existed (they replay bit
@@ -67,16 +53,6 @@ DEFAULT_C = {"ppl": 1000.0, "ppl-parametric": 10.0, "es": 1.0, "ppl-ei": 1.0}
 # and for ppl-ei 400 × 11, chosen on 41-run sweeps (docs/figure1.md): a larger
 # search helps EI, which, unlike J + α·E, does not reward J's own errors.
 DEFAULT_ROUNDS = {"ppl": 20, "ppl-parametric": 20, "es": 20, "ppl-ei": 400}
-# The rounds of a new one-patient session, where a method's default is not what new
-# sessions search: ppl-ei's 3200 × 11 = 35,200 offspring a proposal, affordable with the
-# compiled rollout (docs/clicks.md: per click, the recommendation is better at every
-# checkpoint than with 400). A cohort's new sessions keep DEFAULT_ROUNDS: every
-# offspring is simulated on each of its patients.
-NEW_SESSION_ROUNDS = {"ppl-ei": 3200}
-# What new ppl-ei sessions on a drawn cohort use besides (docs/population.md): J_t on
-# each patient's peak, the offspring scored on 128 patients drawn apart from the shown
-# ones, and searched for by a CMA-ES that follows the expected improvement.
-NEW_COHORT_SETTINGS = {"ppl-ei": {"features": "peaks", "simulate": 128, "search": "cma"}}
 # The paper's "σ = 10⁻³" for PPL-Parametric read as a kernel width:
 # γ = 1/(2σ²).  A documented setting (``gamma=PAPER_GAMMA``), not the default.
 PAPER_GAMMA = 5e5

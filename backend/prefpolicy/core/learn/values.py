@@ -1,5 +1,6 @@
-"""Checks of :class:`~prefpolicy.core.learn.config.LearnerConfig`'s values, each raising a
-ValueError that names the setting and what it accepts."""
+"""The checks of :class:`~prefpolicy.core.learn.config.LearnerConfig`'s structured values
+(the table of :mod:`.settings` checks the others), each raising a ValueError that names
+the setting and what it accepts."""
 
 from __future__ import annotations
 
@@ -8,23 +9,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from ..answers.sameness import MAX_TOLERANCE
 from ..sim.policy import N_PARAMS
-
-
-def positive(name: str, value) -> None:
-    if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value)
-                                       and value > 0):
-        raise ValueError(f"{name} must be a positive number, got {value!r}")
-
-
-def check_tolerance(value, method: str) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) \
-            or not 0 <= value <= MAX_TOLERANCE:
-        raise ValueError(f"tolerance must be a number in [0, {MAX_TOLERANCE}], got {value!r}")
-    if method != "ppl-ei":
-        raise ValueError(f"tolerance needs ppl-ei's proposals; {method} shows every "
-                         f"treatment it proposes")
 
 
 def plain(value):

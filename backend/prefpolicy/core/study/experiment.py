@@ -131,16 +131,19 @@ def run_batch(methods: Sequence[str], runs: int, calls: int, *,
               config: LearnerConfig | None = None, expert: Mapping | str | None = None,
               seed: int = 0, jobs: int = 1,
               progress: Callable[[Iterable], Iterable] | None = None,
-              clicks: int | None = None) -> list[RunResult]:
+              clicks: int | None = None,
+              configs: Mapping[str, LearnerConfig] | None = None) -> list[RunResult]:
     """All ``runs`` × ``methods`` runs, in parallel over ``jobs`` workers.
 
     ``methods`` are method specs (see :func:`parse_method`), applied over
-    ``config``; each run lasts ``calls`` expert calls, or ``clicks`` clicks when
-    given; ``progress`` wraps the stream of finished runs (e.g. ``tqdm``
-    with a total); results come back sorted by method (in the order given) and run.
+    ``config``, or a spec's config in ``configs`` where it has one; each run lasts
+    ``calls`` expert calls, or ``clicks`` clicks when given; ``progress`` wraps the
+    stream of finished runs (e.g. ``tqdm`` with a total); results come back sorted by
+    method (in the order given) and run.
     """
     base = config or LearnerConfig(query_mode="archive")
-    configs = {m: method_config(base, m) for m in methods}
+    given = dict(configs or {})
+    configs = {m: given[m] if m in given else method_config(base, m) for m in methods}
     tasks = [(m, r) for m in methods for r in range(runs)]
     # Runs in parallel processes each simulate on one thread: the cores are taken.
     threads = 1 if effective_n_jobs(jobs) > 1 else None
