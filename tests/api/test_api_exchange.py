@@ -114,7 +114,7 @@ def test_export_import_replay_round_trip(client):
     assert response.status_code == 201, response.text
     copy = response.json()
     assert copy["id"] != sid and copy["name"] == doc["session"]["name"] + " (copy)"
-    assert response.headers["Location"] == f"/api/sessions/{copy['id']}"
+    assert response.headers["Location"] == f"/api/v1/sessions/{copy['id']}"
     assert client.get(f"/api/sessions/{copy['id']}/replay").json() == \
         {"identical": True, "n_answers": 5, "divergence": None}
     original, rebuilt = (client.get(f"/api/sessions/{s}/history").json()["entries"]

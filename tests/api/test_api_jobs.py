@@ -57,7 +57,7 @@ def test_a_long_replay_is_a_job_that_runs_to_done(long_session):
     response = client.post(f"/api/sessions/{sid}/replay")
     assert response.status_code == 202, response.text
     job = response.json()
-    assert response.headers["Location"] == f"/api/jobs/{job['id']}"
+    assert response.headers["Location"] == f"/api/v1/jobs/{job['id']}"
     assert (job["kind"], job["state"], job["done"], job["total"], job["session_id"]) == \
         ("replay", "queued", 0, LONG, sid)
     # Asked again while it waits (GET is its alias), the same job answers.

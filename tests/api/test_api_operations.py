@@ -46,8 +46,8 @@ def test_every_201_and_202_documents_its_location(tmp_path):
         schema = client.get("/openapi.json").json()
     answered = [(method, path, code, reply) for method, path, op in _operations(schema)
                 for code, reply in op["responses"].items() if code in ("201", "202")]
-    assert {(m, p) for m, p, _, _ in answered} >= {("POST", "/api/sessions"),
-                                                  ("POST", "/api/sessions/import"),
-                                                  ("POST", "/api/tokens")}
+    assert {(m, p) for m, p, _, _ in answered} >= {("POST", "/api/v1/sessions"),
+                                                  ("POST", "/api/v1/sessions/import"),
+                                                  ("POST", "/api/v1/tokens")}
     for method, path, code, reply in answered:
         assert "Location" in reply.get("headers", {}), (method, path, code)

@@ -32,8 +32,10 @@ BODIES = {
 
 
 def operations(client) -> list[tuple[str, str]]:
+    """Every operation of the schema (under /api/v1), and the same under its alias /api."""
     paths = client.get("/openapi.json").json()["paths"]
-    return sorted((method, path) for path, ops in paths.items() for method in ops)
+    return sorted((method, route) for path, ops in paths.items() for method in ops
+                  for route in (path, path.replace("/api/v1/", "/api/", 1)))
 
 
 def fill(path: str, session_id: str = "0123456789abcdef", pid: int = 0, token_id: int = 1,
@@ -42,7 +44,7 @@ def fill(path: str, session_id: str = "0123456789abcdef", pid: int = 0, token_id
 
 
 def call(client, method: str, path: str, url: str, **kwargs):
-    body = BODIES.get((method, path))
+    body = BODIES.get((method, path.replace("/api/v1/", "/api/", 1)))
     return client.request(method.upper(), url, json=body, **kwargs)
 
 
@@ -58,8 +60,9 @@ def signed_in(client, name: str, password: str = PASSWORD) -> str:
 # ------------------------------------------------------------------ 401 everywhere
 def test_only_health_and_sign_in_are_open(client):
     opened = {(m.upper(), p) for m, p in operations(client)} & OPEN
-    assert opened == {("GET", "/api/health"), ("POST", "/api/auth/login"),
-                      ("POST", "/api/auth/link")}
+    assert opened == {(method, prefix + path) for prefix in ("/api", "/api/v1")
+                      for method, path in (("GET", "/health"), ("POST", "/auth/login"),
+                                           ("POST", "/auth/link"))}
 
 
 @pytest.mark.parametrize("credentials", ["none", "bad token", "revoked token", "stale cookie"])
@@ -142,7 +145,7 @@ def test_tokens_are_issued_listed_and_revoked(client):
     listed = client.get("/api/tokens").json()
     assert [t["label"] for t in listed] == ["created with the account", "nightly script"]
     assert all("token" not in t for t in listed)
-    assert made.headers["Location"] == f"/api/tokens/{made.json()['id']}"
+    assert made.headers["Location"] == f"/api/v1/tokens/{made.json()['id']}"
     assert client.delete(made.headers["Location"]).status_code == 204
     assert client.get("/api/auth/me", headers=bearer(secret)).status_code == 401
     assert client.delete(f"/api/tokens/{made.json()['id']}").status_code == 404

@@ -23,7 +23,7 @@ def test_create_with_defaults_then_read_it_back(client):
     assert created["expert"] == {"kind": "human"} and created["start"] == {"kind": "random"}
     assert isinstance(created["seed"], int)  # drawn, then stored
     assert created["n_answers"] == 0 and created["n_calls"] == 1 and created["open_query_id"] == 0
-    assert response.headers["Location"] == f"/api/sessions/{created['id']}"
+    assert response.headers["Location"] == f"/api/v1/sessions/{created['id']}"
     assert client.get(response.headers["Location"]).json() == created
 
 
@@ -109,31 +109,31 @@ def test_openapi_documents_every_resource(client):
     assert "swagger" in client.get("/docs").text.lower()
     paths = client.get("/openapi.json").json()["paths"]
     expected = {
-        "/api/sessions": {"get", "post"},
-        "/api/sessions/{session_id}": {"get", "delete"},
-        "/api/sessions/{session_id}/query": {"get"},
-        "/api/sessions/{session_id}/answers": {"post"},
-        "/api/sessions/{session_id}/undo": {"post"},
-        "/api/sessions/{session_id}/auto": {"post"},
-        "/api/sessions/{session_id}/history": {"get"},
-        "/api/sessions/{session_id}/policies/{pid}": {"get"},
-        "/api/sessions/{session_id}/policies/{pid}/export": {"get"},
-        "/api/sessions/{session_id}/best": {"get"},
-        "/api/sessions/{session_id}/utility": {"get"},
-        "/api/sessions/{session_id}/export": {"get"},
-        "/api/sessions/import": {"post"},
-        "/api/sessions/{session_id}/replay": {"get", "post"},
-        "/api/jobs/{job_id}": {"get"},
-        "/api/health": {"get"},
-        "/api/auth/login": {"post"},
-        "/api/auth/link": {"post"},
-        "/api/auth/logout": {"post"},
-        "/api/auth/me": {"get"},
-        "/api/tokens": {"get", "post"},
-        "/api/tokens/{token_id}": {"delete"},
+        "/api/v1/sessions": {"get", "post"},
+        "/api/v1/sessions/{session_id}": {"get", "delete"},
+        "/api/v1/sessions/{session_id}/query": {"get"},
+        "/api/v1/sessions/{session_id}/answers": {"post"},
+        "/api/v1/sessions/{session_id}/undo": {"post"},
+        "/api/v1/sessions/{session_id}/auto": {"post"},
+        "/api/v1/sessions/{session_id}/history": {"get"},
+        "/api/v1/sessions/{session_id}/policies/{pid}": {"get"},
+        "/api/v1/sessions/{session_id}/policies/{pid}/export": {"get"},
+        "/api/v1/sessions/{session_id}/best": {"get"},
+        "/api/v1/sessions/{session_id}/utility": {"get"},
+        "/api/v1/sessions/{session_id}/export": {"get"},
+        "/api/v1/sessions/import": {"post"},
+        "/api/v1/sessions/{session_id}/replay": {"get", "post"},
+        "/api/v1/jobs/{job_id}": {"get"},
+        "/api/v1/health": {"get"},
+        "/api/v1/auth/login": {"post"},
+        "/api/v1/auth/link": {"post"},
+        "/api/v1/auth/logout": {"post"},
+        "/api/v1/auth/me": {"get"},
+        "/api/v1/tokens": {"get", "post"},
+        "/api/v1/tokens/{token_id}": {"delete"},
     }
     assert {path: set(ops) for path, ops in paths.items()} == expected
-    answers = paths["/api/sessions/{session_id}/answers"]["post"]["responses"]
+    answers = paths["/api/v1/sessions/{session_id}/answers"]["post"]["responses"]
     assert {"200", "401", "404", "409", "413", "415", "422"} <= set(answers)
 
 
@@ -165,7 +165,7 @@ def test_an_idempotency_key_makes_a_retried_create_return_the_first_session(clie
     assert first.status_code == again.status_code == 201
     assert again.json() == first.json() and again.headers["Idempotent-Replayed"] == "true"
     assert again.headers["Location"] == first.headers["Location"] == \
-        f"/api/sessions/{first.json()['id']}"
+        f"/api/v1/sessions/{first.json()['id']}"
     assert "Idempotent-Replayed" not in first.headers
     assert [s["id"] for s in client.get("/api/sessions").json()] == [first.json()["id"]]
     # The same key with another body cannot be a retry.

@@ -1,7 +1,7 @@
 """Schemathesis, stateful: sequences that follow the links between operations.
 
 The links are inferred from the schema (a created or imported session's ``id``
-feeds every ``/api/sessions/{session_id}`` route), so a run creates sessions,
+feeds every ``/api/v1/sessions/{session_id}`` route), so a run creates sessions,
 answers, undoes, lets the emulated expert answer, exports, imports and deletes,
 with generated bodies at every step.  The checks: no server error, and every
 response fits its documented status codes, content type and body schema.
@@ -35,7 +35,7 @@ app = create_app(Settings(database_url=f"sqlite:///{_workdir / 'stateful.sqlite'
 AUTH = {"Authorization": f"Bearer {app.state.accounts.add_user('stateful')}"}
 # The session routes only: a link from the token list to a token's deletion would let a
 # run revoke its own credentials.
-schema = schemathesis.openapi.from_asgi("/openapi.json", app).include(path_regex="^/api/sessions")
+schema = schemathesis.openapi.from_asgi("/openapi.json", app).include(path_regex="^/api/v1/sessions")
 CHECKS = [not_a_server_error, status_code_conformance, content_type_conformance,
           response_schema_conformance]
 

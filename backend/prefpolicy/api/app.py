@@ -6,7 +6,7 @@ import gc
 import logging
 from contextlib import asynccontextmanager
 
-from fastapi import FastAPI, Request
+from fastapi import Depends, FastAPI, Request
 from fastapi.exception_handlers import http_exception_handler
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
@@ -29,6 +29,8 @@ from .docs import offline_app
 from .etags import ETags
 from .frontend import mount_frontend
 from .limits import MAX_DEPTH, MAX_VALUES, BodyLimits
+from .pages import DEFAULT_LIMIT, MAX_LIMIT, via_alias
+from .paths import ALIAS, API, everywhere
 from .problems import problem
 from .routes import auth, exchange, health, jobs, policies, queries, sessions, tokens
 from .routes.errors import errors
@@ -39,10 +41,26 @@ DESCRIPTION = """
 Teach a treatment policy from an expert's preferences: create a session, fetch
 its open query, answer it with a ranking of the shown policies, repeat.
 
+**Versions**: every route is under `/api/v1`, as documented here. `/api` is an
+alias of it for the scripts written before the version: the same routes with the same
+handlers (`/api/sessions` is `/api/v1/sessions`), left out of this schema so that it
+lists each operation once. The addresses the API gives out (`Location`) are under
+`/api/v1`. The one difference is the lists (`GET /sessions`, `GET /tokens`): under
+`/api/v1` a page `{{"items": [...], "next": URL or null}}`; under the alias a JSON array
+as before, the whole list unless `limit` or `cursor` is given, the next page in the
+`Link` header.
+
+**Pages**: the lists (sessions, tokens, a session's history) take `limit` (1 to
+{max_limit}, default {default_limit}) and `cursor` (the opaque position a `next` link
+carries), and say where the next page is: `next` in the body (a URL, or null on the
+last page) and `Link: <URL>; rel="next"`. A cursor stays right while things are added:
+it names the last item given, not a count.
+
 **Authentication**: send an API token as `Authorization: Bearer TOKEN`
-(`prefpolicy users add NAME` prints one; `POST /api/tokens` makes more), or
-sign a browser in with `POST /api/auth/login`, which sets an HttpOnly cookie.
-Every route but `/api/health`, `/api/auth/login` and `/api/auth/link` needs one.
+(`prefpolicy users add NAME` prints one; `POST /api/v1/tokens` makes more), or
+sign a browser in with `POST /api/v1/auth/login`, which sets an HttpOnly cookie.
+Every route but `/api/v1/health`, `/api/v1/auth/login` and `/api/v1/auth/link` needs
+one.
 
 **Errors** have a JSON body whose `detail` names the problem, and change nothing:
 
@@ -93,8 +111,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         db.dispose()
 
     description = DESCRIPTION.format(
-        body=settings.max_body_bytes, imports=settings.max_import_bytes, ranked=MAX_RANKED,
-        depth=MAX_DEPTH, values=f"{MAX_VALUES:,}", import_values=f"{MAX_IMPORT_VALUES:,}",
+        max_limit=MAX_LIMIT, default_limit=DEFAULT_LIMIT, body=settings.max_body_bytes,
+        imports=settings.max_import_bytes, ranked=MAX_RANKED, depth=MAX_DEPTH,
+        values=f"{MAX_VALUES:,}", import_values=f"{MAX_IMPORT_VALUES:,}",
         answers=MAX_IMPORT_ANSWERS, policies=MAX_IMPORT_POLICIES)
     # /docs and /redoc from files shipped in the package, not a CDN (api/docs.py).
     # Each operation's operationId is its function's name (create_session, open_query,
@@ -105,18 +124,25 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.service = service = Service(db)
     app.state.jobs = Jobs(service)
     app.state.accounts = accounts = Accounts(db, settings.sign_in)
-    app.include_router(health.router)
-    app.include_router(auth.router)
-    for router in (sessions.router, exchange.router, queries.router, policies.router,
-                   jobs.router, tokens.router):
-        app.include_router(router, responses=errors(401, 422))
+    # Every route under /api/v1, then under /api, its alias (api/paths.py): the same
+    # handlers, out of the schema (each operation listed once, its operationId unique),
+    # and marked as the alias's for the lists, whose pages keep their shape before.
+    for prefix, documented in ((API, True), (ALIAS, False)):
+        marks = [] if documented else [Depends(via_alias)]
+        app.include_router(health.router, prefix=prefix, include_in_schema=documented)
+        app.include_router(auth.router, prefix=prefix, include_in_schema=documented)
+        for router in (sessions.router, exchange.router, queries.router, policies.router,
+                       jobs.router, tokens.router):
+            app.include_router(router, prefix=prefix, include_in_schema=documented,
+                               dependencies=marks, responses=errors(401, 422))
     mount_frontend(app)
     # The last added runs first: cross-site check, then credentials, then ETags, then body
     # limits.
+    imports = [("POST", path) for path in everywhere("/sessions/import")]
     app.add_middleware(BodyLimits, default=settings.max_body_bytes,
-                       overrides={("POST", "/api/sessions/import"): settings.max_import_bytes},
-                       values={("POST", "/api/sessions/import"): MAX_IMPORT_VALUES},
-                       prechecks={("POST", "/api/sessions/import"): import_size_error})
+                       overrides=dict.fromkeys(imports, settings.max_import_bytes),
+                       values=dict.fromkeys(imports, MAX_IMPORT_VALUES),
+                       prechecks=dict.fromkeys(imports, import_size_error))
     app.add_middleware(ETags)
     app.add_middleware(AuthGate, accounts=accounts)
     app.add_middleware(CrossOriginGuard, trusted_origins=settings.trusted_origins)
@@ -153,8 +179,11 @@ def _validation_error(_request: Request, exc: RequestValidationError) -> JSONRes
     detail = "; ".join(p["msg"] if p["type"] in whole else f"{_where(p['loc'])}: {p['msg']}"
                        for p in problems)
     status = 413 if any(p["type"] == TOO_LARGE for p in problems) else 422
-    return problem(status, detail, "too-large" if status == 413 else "invalid-body",
-                   errors=problems)
+    # A body that does not fit its schema, or (nothing wrong in the body) a path, query
+    # or header parameter out of its range: a page's limit, a policy's id.
+    in_body = any(p["loc"][:1] == ["body"] for p in problems)
+    kind = "too-large" if status == 413 else "invalid-body" if in_body else "invalid-parameter"
+    return problem(status, detail, kind, errors=problems)
 
 
 async def _http_error(request: Request, exc: StarletteHTTPException):

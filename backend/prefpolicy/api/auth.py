@@ -12,9 +12,9 @@ the request it had no right to make):
   without it, an ``Origin`` must name this host (or a trusted origin).  With
   ``SameSite=Lax`` on the cookie, that is two independent defences against
   cross-site request forgery.
-* :class:`AuthGate` answers 401 to every ``/api`` request without a valid
-  Bearer token or sign-in cookie, except the open routes (health and
-  sign-in), and records the :class:`~prefpolicy.service.accounts.Identity` of the
+* :class:`AuthGate` answers 401 to every ``/api`` request (under ``/api/v1`` and its
+  alias alike) without a valid Bearer token or sign-in cookie, except the open routes
+  (health and sign-in), and records the :class:`~prefpolicy.service.accounts.Identity` of the
   others for :func:`current_identity`.
 """
 
@@ -31,13 +31,15 @@ from starlette.types import ASGIApp, Receive, Scope, Send
 
 from ..service.accounts import Accounts, Identity, Unauthorized
 from .limits import reply
+from .paths import everywhere
 
 COOKIE = "prefpolicy_session"
 SAFE_METHODS = {"GET", "HEAD", "OPTIONS"}
 NO_CREDENTIALS = "sign in, or send an API token as 'Authorization: Bearer TOKEN'"
-# Routes anyone may call: (method, path).
-OPEN = {("GET", "/api/health"), ("HEAD", "/api/health"),
-        ("POST", "/api/auth/login"), ("POST", "/api/auth/link")}
+# Routes anyone may call: (method, path), under the version and its alias alike.
+OPEN = {(method, path) for method, route in (("GET", "/health"), ("HEAD", "/health"),
+                                             ("POST", "/auth/login"), ("POST", "/auth/link"))
+        for path in everywhere(route)}
 
 
 def bearer_token(headers: Headers) -> str | None:
@@ -130,7 +132,7 @@ class _DeclaredCookie(APIKeyCookie):
 
 
 _cookie = _DeclaredCookie(name=COOKIE, auto_error=False, scheme_name="SignInCookie",
-                          description="The browser's sign-in (POST /api/auth/login).")
+                          description="The browser's sign-in (POST /api/v1/auth/login).")
 
 
 async def current_identity(request: Request, _b: Annotated[object, Depends(_bearer)],

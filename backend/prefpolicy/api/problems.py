@@ -26,6 +26,8 @@ TITLES = {
     "user-exists": "That user name is taken",
     "invalid": "Invalid request",
     "invalid-body": "The request body does not fit its schema",
+    "invalid-parameter": "A parameter of the request is invalid",
+    "invalid-cursor": "Not a cursor of this list",
     "too-large": "Over a limit",
     "unauthorized": "No valid credentials",
     "rate-limited": "Too many failed sign-ins",

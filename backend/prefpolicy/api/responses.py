@@ -237,7 +237,18 @@ class HistoryOut(Out):
     session_id: str
     emulated: bool
     open_query_id: int
-    entries: list[HistoryEntryOut]
+    entries: list[HistoryEntryOut] = Field(description="The page's answered queries, oldest "
+                                                       "first.")
+    next: str | None = Field(None, description="The next page's address (its `limit` and "
+                                               "`cursor`), or null on the last.")
+
+
+class SessionPageOut(Out):
+    """A page of the user's sessions, newest first."""
+
+    items: list[SessionOut]
+    next: str | None = Field(description="The next page's address (its `limit` and "
+                                         "`cursor`), or null on the last.")
 
 
 class PolicyOut(Out):

@@ -54,6 +54,7 @@ from .responses import (  # noqa: F401  (every body of the API, importable from 
     Role,
     SeenOut,
     SessionOut,
+    SessionPageOut,
     ShownOut,
     ShownPolicyOut,
     Source,
@@ -415,6 +416,14 @@ class TokenOut(Out):
     id: int
     label: str
     created_at: AwareDatetime
+
+
+class TokenPageOut(Out):
+    """A page of the user's API tokens, oldest first."""
+
+    items: list[TokenOut]
+    next: str | None = Field(description="The next page's address (its `limit` and "
+                                         "`cursor`), or null on the last.")
 
 
 class NewTokenOut(TokenOut):

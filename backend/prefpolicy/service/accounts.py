@@ -172,9 +172,13 @@ class Accounts:
             row = repo.add_token(self._user(repo, name).id, "api", label, digest(secret), None)
             return _token_view(row), secret
 
-    def tokens(self, name: str) -> list[dict]:
+    def tokens(self, name: str, after: int | None = None, limit: int | None = None
+               ) -> list[dict]:
+        """The user's API tokens by id: the first ``limit`` (all if None) after id
+        ``after``."""
         with self.db.read() as repo:
-            return [_token_view(row) for row in repo.tokens(self._user(repo, name).id, "api")]
+            return [_token_view(row) for row in
+                    repo.tokens(self._user(repo, name).id, "api", after, limit)]
 
     def revoke_token(self, name: str, token_id: int) -> None:
         with self.db.write() as repo:

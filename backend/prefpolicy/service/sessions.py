@@ -156,9 +156,13 @@ class Service:
                                    created_at=utcnow(), display=display)
             return session_view(row, write_record(repo, row.id, initial))
 
-    def sessions(self, user: str) -> list[dict]:
+    def sessions(self, user: str, after: tuple | None = None, limit: int | None = None
+                 ) -> list[dict]:
+        """The user's sessions, newest first: the first ``limit`` (all if None) after the
+        one whose (created_at, id) is ``after``."""
         with self.db.read() as repo:
-            return [session_view(row, summary) for row, summary in repo.sessions(user)]
+            return [session_view(row, summary)
+                    for row, summary in repo.sessions(user, after, limit)]
 
     def session(self, user: str, sid: str) -> dict:
         with self.db.read() as repo:
@@ -334,11 +338,20 @@ class Service:
         return {**view, "auto_stopped": stopped}
 
     # ================================================================ reading
-    def history(self, user: str, sid: str) -> dict:
+    def history(self, user: str, sid: str, after: int | None = None,
+                limit: int | None = None) -> dict:
+        """Every answered query (the first ``limit`` after seq ``after``; all of them
+        if both are None), with the learner after it."""
         with self.db.read() as repo:
             row = owned_session(repo, user, sid)
-            answers = repo.answers(sid)
-            summaries = repo.summaries(sid)
+            answers = repo.answers(sid, after, limit)
+            if after is None and limit is None:
+                n, summaries = len(answers), repo.summaries(sid)
+            else:
+                n = repo.n_answers(sid)
+                summaries = {seq: summary for seq, (summary, _) in repo.snapshots_between(
+                    sid, answers[0].seq, answers[-1].seq + 2, utility=False).items()
+                } if answers else {}
             emulated = row.expert["kind"] == "emulated"
             display = display_of(row)
             bests = {recommended(summaries[a.seq + 1]) for a in answers}
@@ -364,7 +377,7 @@ class Service:
                 entries[-1]["best_score"] = entries[-1]["recommended_score"]
                 entries[-1]["best_outcome"] = entries[-1]["recommended_outcome"]
             return {"session_id": sid, "emulated": emulated,
-                    "open_query_id": open_query_id(row, len(answers)),
+                    "open_query_id": open_query_id(row, n),
                     "entries": entries}
 
     def policy(self, user: str, sid: str, pid: int) -> dict:

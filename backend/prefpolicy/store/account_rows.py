@@ -102,10 +102,17 @@ class AccountRows:
         return self._s.connection().execute(
             _TOKEN_OWNER, {"digest": digest, "kind": kind, "now": now}).scalar()
 
-    def tokens(self, user_id: int, kind: str) -> list[TokenRow]:
-        return list(self._s.scalars(select(TokenRow).where(TokenRow.user_id == user_id,
-                                                           TokenRow.kind == kind)
-                                    .order_by(TokenRow.id)))
+    def tokens(self, user_id: int, kind: str, after: int | None = None,
+               limit: int | None = None) -> list[TokenRow]:
+        """The user's tokens of ``kind`` by id: the first ``limit`` (all if None) after
+        id ``after`` (from the first if None)."""
+        query = (select(TokenRow).where(TokenRow.user_id == user_id, TokenRow.kind == kind)
+                 .order_by(TokenRow.id))
+        if after is not None:
+            query = query.where(TokenRow.id > after)
+        if limit is not None:
+            query = query.limit(limit)
+        return list(self._s.scalars(query))
 
     def delete_token(self, token_id: int, user_id: int, kind: str) -> bool:
         """Delete the user's token of ``kind``; whether there was one."""

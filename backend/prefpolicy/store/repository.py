@@ -203,19 +203,27 @@ class Repository(AccountRows):
         found = connection.execute(_LOG_VERSION, keys).first()
         return None if found is None else _version(*found)
 
-    def sessions(self, owner: str) -> list[tuple[SessionRow, dict]]:
-        """The owner's sessions, newest first, each with its latest snapshot's summary."""
+    def sessions(self, owner: str, after: tuple | None = None, limit: int | None = None
+                 ) -> list[tuple[SessionRow, dict]]:
+        """The owner's sessions, newest first (then by id), each with its latest
+        snapshot's summary: the first ``limit`` (all if None) after the one whose
+        (creation time, id) is ``after`` (from the first if None)."""
         latest = (select(SnapshotRow.session_id, func.max(SnapshotRow.seq).label("seq"))
                   .group_by(SnapshotRow.session_id).subquery())
-        rows = self._s.execute(
-            select(SessionRow, SnapshotRow.summary)
-            .join(latest, latest.c.session_id == SessionRow.id)
-            .join(SnapshotRow, (SnapshotRow.session_id == SessionRow.id)
-                  & (SnapshotRow.seq == latest.c.seq))
-            .join(User, User.id == SessionRow.owner_id)
-            .where(User.name == owner)
-            .order_by(SessionRow.created_at.desc(), SessionRow.id))
-        return [(row, summary) for row, summary in rows]
+        query = (select(SessionRow, SnapshotRow.summary)
+                 .join(latest, latest.c.session_id == SessionRow.id)
+                 .join(SnapshotRow, (SnapshotRow.session_id == SessionRow.id)
+                       & (SnapshotRow.seq == latest.c.seq))
+                 .join(User, User.id == SessionRow.owner_id)
+                 .where(User.name == owner)
+                 .order_by(SessionRow.created_at.desc(), SessionRow.id))
+        if after is not None:
+            created, sid = after
+            query = query.where((SessionRow.created_at < created)
+                                | ((SessionRow.created_at == created) & (SessionRow.id > sid)))
+        if limit is not None:
+            query = query.limit(limit)
+        return [(row, summary) for row, summary in self._s.execute(query)]
 
     def delete_session(self, sid: str) -> None:
         # Children first: foreign-key cascades are not on in every database.
@@ -249,9 +257,16 @@ class Repository(AccountRows):
         row = self._s.connection().execute(_ANSWER_STAMP, {"sid": sid, "seq": seq}).first()
         return None if row is None else tuple(row)
 
-    def answers(self, sid: str) -> list[AnswerRow]:
-        return list(self._s.scalars(select(AnswerRow).where(AnswerRow.session_id == sid)
-                                    .order_by(AnswerRow.seq)))
+    def answers(self, sid: str, after: int | None = None, limit: int | None = None
+                ) -> list[AnswerRow]:
+        """The session's answers in log order: the first ``limit`` (all if None) after
+        seq ``after`` (from the first if None)."""
+        query = select(AnswerRow).where(AnswerRow.session_id == sid).order_by(AnswerRow.seq)
+        if after is not None:
+            query = query.where(AnswerRow.seq > after)
+        if limit is not None:
+            query = query.limit(limit)
+        return list(self._s.scalars(query))
 
     def rankings(self, sid: str, below: int) -> list[list]:
         """The rankings of the first ``below`` answers, in log order (what a learner is told)."""

@@ -5,7 +5,7 @@ from ..deps import AccountsDep, IdentityDep
 from ..schemas import IdentityOut, LinkIn, SignInIn
 from .errors import errors
 
-router = APIRouter(prefix="/api/auth", tags=["accounts"])
+router = APIRouter(prefix="/auth", tags=["accounts"])
 
 
 @router.post("/login", response_model=IdentityOut, responses=errors(401, 403, 422, 429))

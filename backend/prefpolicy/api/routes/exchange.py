@@ -6,6 +6,7 @@ from fastapi.responses import JSONResponse, StreamingResponse
 from pydantic import TypeAdapter
 
 from ..deps import IdempotencyKey, JobsDep, ServiceDep, UserDep
+from ..paths import url
 from ..schemas import (
     ExportAnswer,
     ExportDoc,
@@ -19,7 +20,7 @@ from .errors import errors
 from .jobs import created, job_started, started_reply, started_response
 from .links import export_links, session_links
 
-router = APIRouter(prefix="/api/sessions", tags=["export, import and replay"])
+router = APIRouter(prefix="/sessions", tags=["export, import and replay"])
 
 
 @router.get("/{session_id}/export", responses={
@@ -79,7 +80,7 @@ def import_session(body: ExportDoc, jobs: JobsDep, service: ServiceDep, user: Us
 
     The export is checked here (its shape, config and numbering: a 422 at once); its
     re-run is done at once (201, the session) when it fits about a second of work, else
-    queued as a job (202, `Location: /api/jobs/{job_id}`), which fails with the 422's
+    queued as a job (202, `Location: /api/v1/jobs/{job_id}`), which fails with the 422's
     words if the log does not reproduce and names the new session when done. With an
     `Idempotency-Key`, a retry (the same key and file) gets the first response (the same
     session, or the same job) and imports nothing more."""
@@ -87,7 +88,7 @@ def import_session(body: ExportDoc, jobs: JobsDep, service: ServiceDep, user: Us
     status, content, headers = service.once(
         user, "import_session", idempotency_key, doc,
         lambda: started_reply(jobs.import_session(user, doc), SessionOut, 201,
-                              location=lambda session: f"/api/sessions/{session['id']}"))
+                              location=lambda session: url(f"/sessions/{session['id']}")))
     return JSONResponse(content, status_code=status, headers=headers)
 
 
@@ -99,7 +100,7 @@ def replay_session(session_id: str, jobs: JobsDep, user: UserDep) -> JSONRespons
     """Re-run the log from config and seed; does it reproduce every stored query?
 
     Answered at once (200) when the re-run fits about a second of work; a longer one is
-    a job (202, `Location: /api/jobs/{job_id}`), as `POST` starts it; the session's
+    a job (202, `Location: /api/v1/jobs/{job_id}`), as `POST` starts it; the session's
     replay job still under way is given again rather than another started."""
     return started_response(jobs.replay(user, session_id), ReplayOut, 200)
 
@@ -107,7 +108,7 @@ def replay_session(session_id: str, jobs: JobsDep, user: UserDep) -> JSONRespons
 @router.post("/{session_id}/replay", response_model=ReplayOut, responses=REPLAY)
 def start_replay(session_id: str, jobs: JobsDep, user: UserDep) -> JSONResponse:
     """Replay the session: at once (200) when it fits about a second of work, else as a
-    job (202, `Location: /api/jobs/{job_id}`)."""
+    job (202, `Location: /api/v1/jobs/{job_id}`)."""
     return started_response(jobs.replay(user, session_id), ReplayOut, 200)
 
 

@@ -3,7 +3,7 @@ from fastapi import APIRouter
 from ..deps import ServiceDep
 from ..schemas import HealthOut
 
-router = APIRouter(prefix="/api", tags=["health"])
+router = APIRouter(tags=["health"])
 
 
 @router.get("/health", response_model=HealthOut)

@@ -8,10 +8,11 @@ from pydantic import BaseModel
 
 from ...service.jobs import Started
 from ..deps import JobsDep, UserDep
+from ..paths import url
 from ..schemas import JobOut
 from .errors import ErrorOut, errors
 
-router = APIRouter(prefix="/api/jobs", tags=["jobs"])
+router = APIRouter(prefix="/jobs", tags=["jobs"])
 GET_JOB = "get_job"
 
 
@@ -30,7 +31,7 @@ def job_started() -> dict:
                   "headers": {"Retry-After": {"description": "Seconds to wait.",
                                               "schema": {"type": "string"}}}},
             202: {"model": JobOut, "description": "Too long for one request: queued as a "
-                  "job; follow `Location` (GET /api/jobs/{job_id}).",
+                  "job; follow `Location` (GET /api/v1/jobs/{job_id}).",
                   "headers": {"Location": {"description": "The job's address.",
                                            "schema": {"type": "string"}}},
                   "links": {"Job": {"operationId": GET_JOB,
@@ -45,7 +46,7 @@ def started_reply(started: Started, model: type[BaseModel], status: int,
         content = model.model_validate(started.result).model_dump(mode="json")
         return status, content, {} if location is None else {"Location": location(content)}
     job = JobOut.model_validate(started.job)
-    return 202, job.model_dump(mode="json"), {"Location": f"/api/jobs/{job.id}"}
+    return 202, job.model_dump(mode="json"), {"Location": url(f"/jobs/{job.id}")}
 
 
 def created(what: str) -> dict:

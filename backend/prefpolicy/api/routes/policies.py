@@ -4,7 +4,7 @@ from ..deps import ServiceDep, UserDep
 from ..schemas import MAX_ID, BestOut, PolicyFileOut, PolicyOut, UtilityOut
 from .errors import errors
 
-router = APIRouter(prefix="/api/sessions/{session_id}", tags=["policies"])
+router = APIRouter(prefix="/sessions/{session_id}", tags=["policies"])
 
 
 @router.get("/policies/{pid}", response_model=PolicyOut, responses=errors(404, 422))

@@ -5,7 +5,7 @@ from ..schemas import AnswerIn, AutoIn, QueryOut, UndoIn
 from .errors import errors
 from .links import query_links
 
-router = APIRouter(prefix="/api/sessions/{session_id}", tags=["queries"])
+router = APIRouter(prefix="/sessions/{session_id}", tags=["queries"])
 
 
 def _query_json(view: dict, headers: dict | None = None) -> Response:
