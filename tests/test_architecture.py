@@ -21,6 +21,8 @@ MAY_IMPORT = {
     "server": {"core"},
     "cli": {"core", "store", "service", "api", "server", "reports", "bench"},
     "bench": {"core", "store", "service", "api", "server"},
+    # The client reuses the API's response models (prefpolicy.api.responses), nothing else.
+    "client": {"api"},
     "": set(),  # prefpolicy/__init__.py
 }
 
