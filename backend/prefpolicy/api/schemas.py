@@ -221,8 +221,14 @@ class CohortIn(Body):
 
 
 class SessionIn(Body):
+    # The defaults that are objects are factories, not values: a schema's object default
+    # beside a $ref or a oneOf is what client generators refuse (openapi-python-client
+    # leaves the operation out); each description says the default instead.
     name: Name
-    patient: PatientIn = PatientIn()
+    patient: PatientIn = Field(
+        default_factory=PatientIn,
+        description="The patient treated: its initial tumor size and toxicity (default 1.3 "
+                    "and 0) and any of the model's parameters (default Zhao et al. 2009's).")
     horizon: int = Field(12, ge=1, le=120, description="Months of treatment.")
     method: Method = "ppl-ei"
     query_mode: QueryMode = "pair"
@@ -230,7 +236,9 @@ class SessionIn(Body):
         4, ge=2, le=20, description="Policies shown by a ranking query, the new one included.")
     seed: int | None = Field(None, ge=0, le=2**63 - 1,
                              description="Seed of the learner; drawn (and stored) when left out.")
-    expert: ExpertIn = HumanExpertIn(kind="human")
+    expert: ExpertIn = Field(
+        default_factory=lambda: HumanExpertIn(kind="human"),
+        description='Who answers: {"kind": "human"} (the default) or an emulated expert.')
     start: StartIn = Field(
         default_factory=lambda: RandomStartIn(kind="random"),
         description="The first policy shown: a random draw, a constant dose, or the reference.")
