@@ -138,11 +138,23 @@ def test_a_limit_out_of_its_range_is_a_422_naming_it(client, query):
         assert body["detail"].startswith("query.limit: ")
 
 
-@pytest.mark.parametrize("cursor", ["abc", "not base64 !", "W10", "WyJ0b2tlbnMiLDFd",
-                                    "WyJzZXNzaW9ucyIsMV0", "x" * 600])
-def test_a_bad_cursor_is_a_422_naming_it(client, cursor):
-    # W10 is [], WyJ0b2tlbnMiLDFd a tokens cursor, WyJzZXNzaW9ucyIsMV0 a key of one number.
-    response = client.get("/api/v1/sessions", params={"cursor": cursor})
+def _cursor(*values) -> str:
+    from prefpolicy.api.pages import encode
+
+    return encode(values[0], values[1:])
+
+
+@pytest.mark.parametrize("path, cursor", [
+    ("/api/v1/sessions", "abc"), ("/api/v1/sessions", "not base64 !"),
+    ("/api/v1/sessions", "x" * 600), ("/api/v1/sessions", _cursor("tokens", 1)),
+    ("/api/v1/sessions", _cursor("sessions", 1)),
+    ("/api/v1/sessions", _cursor("sessions", "2024-01-01T00:00:00", "ab")),  # no zone
+    ("/api/v1/sessions", _cursor("sessions", "0001-01-01T00:00:00+01:00", "ab")),
+    ("/api/v1/tokens", _cursor("tokens", 2**31)), ("/api/v1/tokens", _cursor("tokens", True)),
+    ("/api/v1/tokens", _cursor("tokens", -1)),
+])
+def test_a_bad_cursor_is_a_422_naming_it(client, path, cursor):
+    response = client.get(path, params={"cursor": cursor})
     assert response.status_code == 422, response.text
     body = response.json()
     assert "cursor" in body["detail"]

@@ -19,7 +19,7 @@ import binascii
 import json
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from datetime import datetime
+from datetime import UTC, datetime
 from typing import Annotated, Any, TypeVar
 from urllib.parse import urlencode
 
@@ -32,6 +32,7 @@ from .paths import ALIAS, API
 DEFAULT_LIMIT = 50
 MAX_LIMIT = 200
 MAX_CURSOR = 512  # characters: a cursor the API gives out is under 100
+MAX_KEY = 2**31 - 1  # the largest seq or id a cursor may name (the columns' integers)
 
 T = TypeVar("T")
 
@@ -94,7 +95,7 @@ def decode(name: str, cursor: str, read: Callable[[list[Any]], tuple[Any, ...]]
         if not isinstance(values, list) or not values or values[0] != name:
             raise ValueError("another list's cursor")
         return read(values[1:])
-    except (binascii.Error, UnicodeDecodeError, ValueError, TypeError, IndexError) as exc:
+    except (binascii.Error, ValueError, TypeError, IndexError, OverflowError) as exc:
         raise Invalid(f"cursor: {cursor[:40]!r} is not a cursor of this list; pass "
                       f"the cursor of a `next` link as it is", problem="invalid-cursor",
                       parameter="cursor") from exc
@@ -122,13 +123,13 @@ def session_key(values: list[Any]) -> tuple[datetime, str]:
     at = datetime.fromisoformat(created)
     if at.tzinfo is None or not isinstance(sid, str):
         raise ValueError("not a session's key")
-    return at, sid
+    return at.astimezone(UTC), sid  # out of range in UTC: OverflowError, a bad cursor
 
 
 def seq_key(values: list[Any]) -> tuple[int]:
     """A cursor's key that is one count (an answer's seq, a token's id)."""
     (value,) = values
-    if not isinstance(value, int) or isinstance(value, bool) or not 0 <= value < 2**63:
+    if not isinstance(value, int) or isinstance(value, bool) or not 0 <= value <= MAX_KEY:
         raise ValueError("not a position")
     return (value,)
 
