@@ -64,9 +64,9 @@ class Workflow(schema.as_state_machine()):
 
 def test_the_links_reach_every_session_route():
     names = " ".join(dir(Workflow))
-    for route in ("POST_api_sessions_session_id_answers", "POST_api_sessions_session_id_undo",
-                  "POST_api_sessions_session_id_auto", "GET_api_sessions_session_id_export",
-                  "POST_api_sessions_import"):
+    for route in ("POST_api_v1_sessions_session_id_answers",
+                  "POST_api_v1_sessions_session_id_undo", "POST_api_v1_sessions_session_id_auto",
+                  "GET_api_v1_sessions_session_id_export", "POST_api_v1_sessions_import"):
         assert route in names, route
 
 
