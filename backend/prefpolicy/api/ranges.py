@@ -4,7 +4,7 @@
 from __future__ import annotations
 
 from ..core.learn.config import LearnerConfig
-from ..core.learn.settings import plain_text, specs
+from ..core.learn.table import plain_text, specs
 from ..core.sim.policy import N_PARAMS
 from ..service import bounds
 

@@ -1,4 +1,6 @@
-"""Response bodies of the REST API (pydantic v2); re-exported by :mod:`.schemas`."""
+"""Response bodies of the REST API (pydantic v2); re-exported by :mod:`.schemas`.
+
+The client returns the same models (`client/responses.py`)."""
 
 from __future__ import annotations
 
@@ -237,7 +239,18 @@ class HistoryOut(Out):
     session_id: str
     emulated: bool
     open_query_id: int
-    entries: list[HistoryEntryOut]
+    entries: list[HistoryEntryOut] = Field(description="The page's answered queries, oldest "
+                                                       "first.")
+    next: str | None = Field(None, description="The next page's address (its `limit` and "
+                                               "`cursor`), or null on the last.")
+
+
+class SessionPageOut(Out):
+    """A page of the user's sessions, newest first."""
+
+    items: list[SessionOut]
+    next: str | None = Field(description="The next page's address (its `limit` and "
+                                         "`cursor`), or null on the last.")
 
 
 class PolicyOut(Out):

@@ -19,7 +19,7 @@ import math
 
 from ..core.learn.config import MAX_DOSE, MIN_DOSE, LearnerConfig
 from ..core.learn.improvement import cma_generations
-from ..core.learn.settings import session_ranges
+from ..core.learn.table import session_ranges
 from ..core.sim.cohort import MAX_PATIENTS
 from ..core.sim.features import BinLayout
 from .errors import brief

@@ -18,7 +18,7 @@ from ..core.learn.defaults import (
     SOLVER_REVISION,
 )
 from ..core.learn.learner import LearnerConfig
-from ..core.learn.settings import specs
+from ..core.learn.table import specs
 from . import bounds, outcomes
 from .bounds import OutOfBounds, check_config
 from .errors import Invalid, ServiceError, brief

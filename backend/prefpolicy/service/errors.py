@@ -6,6 +6,8 @@ wrong) and :class:`TooLarge` (it is more than a limit allows).  The API maps the
 to 404, 409, 422 and 413.
 
 Their documented bodies are `api/routes/errors.py`'s.
+
+The client raises them again as exceptions of its own (`client/errors.py`).
 """
 
 import reprlib

@@ -1,6 +1,8 @@
 """Error bodies, for the OpenAPI documentation of each route.
 
-The refusals themselves are `service/errors.py`'s."""
+The refusals themselves are `service/errors.py`'s.
+
+The client's exceptions for them are `client/errors.py`'s."""
 
 from pydantic import BaseModel, ConfigDict, Field
 

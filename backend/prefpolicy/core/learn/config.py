@@ -42,7 +42,7 @@ from .defaults import (
     STORED_SOLVER,
     STORED_SOLVER_REVISION,
 )
-from .settings import docstring, setting, stored_values, validate
+from .table import docstring, setting, stored_values, validate
 from .values import check_initial, plain
 
 # A constant start's dose: inside (0, 1), which the sigmoid output never reaches.
@@ -61,10 +61,10 @@ def constant_dose_params(dose: float) -> np.ndarray:
 
 INTRO = """Settings of a run; the defaults are the paper's where it gives them.
 
-Each field is declared once below, with :func:`~prefpolicy.core.learn.settings.setting`:
+Each field is declared once below, with :func:`~prefpolicy.core.learn.table.setting`:
 its type, default, values, the range a session accepts, the methods that read it and
 its description (this docstring is made from them), and validated at construction
-against them in one place (:func:`~prefpolicy.core.learn.settings.validate`).
+against them in one place (:func:`~prefpolicy.core.learn.table.validate`).
 """
 
 _PPL_EI = ("ppl-ei",)

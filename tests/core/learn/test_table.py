@@ -7,7 +7,7 @@ import pytest
 
 from prefpolicy.api.ranges import settings_schema
 from prefpolicy.core.learn import METHODS, LearnerConfig
-from prefpolicy.core.learn.settings import plain_text, specs, stored_values
+from prefpolicy.core.learn.table import plain_text, specs, stored_values
 from prefpolicy.service import bounds
 
 TABLE = specs(LearnerConfig)
