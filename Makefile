@@ -29,7 +29,14 @@ $(TEST_STAMP): pyproject.toml | $(PY)
 
 venv: $(STAMP)
 
-test-deps: $(TEST_STAMP) browser postgres
+# openapi-python-client, for the test that generates a client from the schema: in a
+# virtualenv of its own, since it pins httpx and typer older than the project's.
+GENERATOR := $(VENV)/generator/bin/openapi-python-client
+$(GENERATOR): | $(PY)
+	$(PYTHON) -m venv $(VENV)/generator
+	$(VENV)/generator/bin/pip install --quiet openapi-python-client==0.29.1
+
+test-deps: $(TEST_STAMP) browser postgres $(GENERATOR)
 
 # Browser tests drive Debian's Chromium; a test tool cannot download a browser here.
 browser:
@@ -54,7 +61,7 @@ lint: $(TEST_STAMP)
 	$(VENV)/bin/mypy
 
 test: test-deps lint
-	$(PY) -m pytest $(PYTEST_ARGS)
+	OPENAPI_PYTHON_CLIENT=$(GENERATOR) $(PY) -m pytest $(PYTEST_ARGS)
 
 clean:
 	rm -rf $(VENV) .pytest_cache simulation.html

@@ -3,8 +3,9 @@ operationId is a unique Python identifier under a tag, and openapi-python-client
 it is installed, generates every operation without a warning.
 
 openapi-python-client is not in the test extras: it pins httpx below 0.29 and typer below
-0.28, older than the project's.  Point ``OPENAPI_PYTHON_CLIENT`` at its executable (say,
-in a virtualenv of its own) to run the generation here; without it, that test is skipped.
+0.28, older than the project's.  ``make test`` installs it in a virtualenv of its own
+(``.venv/generator``) and points ``OPENAPI_PYTHON_CLIENT`` at it; without it (a bare
+``pytest``), that test is skipped.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ import pytest
 from factories import make_client
 
 GENERATOR = os.environ.get("OPENAPI_PYTHON_CLIENT") or shutil.which("openapi-python-client")
+GENERATOR = str(Path(GENERATOR).resolve()) if GENERATOR else None
 
 
 def _schema(tmp_path) -> dict:

@@ -35,7 +35,7 @@ from .problems import problem
 from .routes import auth, exchange, health, jobs, policies, queries, sessions, tokens
 from .routes.errors import errors
 from .schemas import MAX_RANKED, TOO_LARGE, WHOLE_BODY
-from .table import Settings
+from .settings import Settings
 
 DESCRIPTION = """
 Teach a treatment policy from an expert's preferences: create a session, fetch
