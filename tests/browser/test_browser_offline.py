@@ -59,7 +59,7 @@ def test_the_api_docs_render_every_operation_with_the_network_cut_off(signed_out
     operations = sum(len(methods) for methods in paths.values())
     page.goto("/docs")
     expect(page.locator(".opblock")).to_have_count(operations)
-    expect(page.locator(".opblock-summary-path", has_text="/api/sessions/{session_id}/answers")
+    expect(page.locator(".opblock-summary-path", has_text="/api/v1/sessions/{session_id}/answers")
            ).to_have_count(1)
     page.goto("/redoc")
     expect(page.locator("[data-section-id^='operation/']")).to_have_count(operations)

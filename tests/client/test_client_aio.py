@@ -5,6 +5,7 @@ a job waited for."""
 from __future__ import annotations
 
 import asyncio
+from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 
@@ -13,6 +14,13 @@ from prefpolicy.client import AsyncClient, AsyncSession, Conflict, NotFound, Ret
 from prefpolicy.client.responses import BestOut
 
 QUICK = Retry(attempts=4, backoff=0.01, max_backoff=0.05)
+
+
+def on_own_loop(coroutine):
+    """``asyncio.run(coroutine)`` in a thread of its own: a test of the same worker may
+    leave an event loop running in this one (Playwright's sync API does)."""
+    with ThreadPoolExecutor(1) as pool:
+        return pool.submit(asyncio.run, coroutine).result()
 
 
 def test_the_loop_runs_to_done(server, token):
@@ -24,7 +32,7 @@ def test_the_loop_runs_to_done(server, token):
                 await s.tell(q, by_score(q.policies))
             return q, await s.best(), await s.history(), await s.refresh()
 
-    q, best, history, info = asyncio.run(run())
+    q, best, history, info = on_own_loop(run())
     assert q.done and q.n_answers == 3 == info.n_answers == len(history)
     assert isinstance(best, BestOut) and best.id == q.recommended
 
@@ -36,7 +44,7 @@ def test_the_pages_of_120_sessions(server, pager):
         async with AsyncClient(server.url, token) as pp:
             return [s.id async for s in pp.sessions.list(limit=50)]
 
-    assert asyncio.run(run()) == newest_first
+    assert on_own_loop(run()) == newest_first
 
 
 def test_an_unchanged_query_is_a_304(server, token):
@@ -53,7 +61,7 @@ def test_an_unchanged_query_is_a_304(server, token):
             first = await s.ask()
             return first, await s.ask()
 
-    first, again = asyncio.run(run())
+    first, again = on_own_loop(run())
     assert statuses == [200, 304] and again is first
 
 
@@ -71,7 +79,7 @@ def test_refusals_raise_their_class(server, token):
             with pytest.raises(Unauthorized):
                 await stranger.sessions.get(s.id)
 
-    asyncio.run(run())
+    on_own_loop(run())
 
 
 def test_a_retried_answer_after_a_dropped_connection_is_stored_once(server, token):
@@ -85,7 +93,7 @@ def test_a_retried_answer_after_a_dropped_connection_is_stored_once(server, toke
             nxt = await s.tell(q, by_score(q.policies))
             return nxt, q, await s.history()
 
-    nxt, q, history = asyncio.run(run())
+    nxt, q, history = on_own_loop(run())
     assert transport.dropped == 1 and nxt.id == q.id + 1 and len(history) == 1
 
 
@@ -101,6 +109,6 @@ def test_export_import_and_a_replay_job(server, token):
             await copy.delete()
             return replay, copy
 
-    replay, copy = asyncio.run(run())
+    replay, copy = on_own_loop(run())
     assert replay.identical and replay.n_answers == 8 and seen[-1] == "done"
     assert copy.info.n_answers == 8

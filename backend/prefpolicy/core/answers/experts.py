@@ -38,7 +38,7 @@ three are the same.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -208,7 +208,7 @@ PARAMETERS = {"oracle": {}, "stochastic": {"beta": 10.0}, "mistake": {"epsilon":
               "equal": {"delta": 0.1}, "myopic": {"gamma": 0.9}, "skip": {"threshold": 3.0}}
 
 
-def expert_spec(spec: Mapping | str | None) -> dict:
+def expert_spec(spec: Mapping[str, Any] | str | None) -> dict[str, Any]:
     """The full spec of an emulated expert, its parameter filled with the default.
 
     Stored sessions keep this form, so the value in force can always be shown.
@@ -230,7 +230,7 @@ def expert_spec(spec: Mapping | str | None) -> dict:
     return {"kind": kind, **PARAMETERS[kind], **spec}
 
 
-def make_expert(spec: Mapping | str | None, rng: np.random.Generator) -> Expert:
+def make_expert(spec: Mapping[str, Any] | str | None, rng: np.random.Generator) -> Expert:
     """Build an expert from ``{"kind": …, <parameter>: …}`` (or a bare kind name)."""
     params = expert_spec(spec)
     kind = params.pop("kind")

@@ -38,7 +38,7 @@ class AnswerError(ValueError):
     """An answer that does not fit its query; the message names the problem."""
 
 
-def normalize_ranking(ranking, shown: Sequence[int]) -> Ranking:
+def normalize_ranking(ranking: object, shown: Sequence[int]) -> Ranking:
     """Check that ``ranking`` orders exactly the ``shown`` policies; return it as tuples.
 
     A flat list of ids is read as a strict order, one policy per level.

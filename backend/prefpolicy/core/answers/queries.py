@@ -17,8 +17,9 @@ Their routes are `api/routes/queries.py`'s.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -70,12 +71,12 @@ class Placement:
     hi: int = 0
     step: int = 0
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         return {"candidate": self.candidate, "order": list(self.order),
                 "lo": self.lo, "hi": self.hi, "step": self.step}
 
     @classmethod
-    def from_dict(cls, data: dict) -> Placement:
+    def from_dict(cls, data: Mapping[str, Any]) -> Placement:
         return cls(int(data["candidate"]), tuple(int(x) for x in data["order"]),
                    int(data["lo"]), int(data["hi"]), int(data["step"]))
 

@@ -47,12 +47,13 @@ def peak_figures(peaks: np.ndarray, patients: int,
     return tumor, toxicity
 
 
-def peaks_close(a, b, tolerance: float) -> np.ndarray:
+def peaks_close(a: tuple[np.ndarray, np.ndarray], b: tuple[np.ndarray, np.ndarray],
+                tolerance: float) -> np.ndarray:
     """Boolean matrix: whether the (peak tumor, peak toxicity) figures of ``a`` and
     ``b`` are each within ``tolerance``, the first condition of practical sameness."""
     (ta, xa), (tb, xb) = a, b
-    return ((np.abs(ta[:, None] - tb[None, :]) <= tolerance)
-            & (np.abs(xa[:, None] - xb[None, :]) <= tolerance))
+    return np.asarray((np.abs(ta[:, None] - tb[None, :]) <= tolerance)
+                      & (np.abs(xa[:, None] - xb[None, :]) <= tolerance))
 
 
 def practically_same(a: Trajectory, b: Trajectory, tolerance: float = TOLERANCE) -> np.ndarray:

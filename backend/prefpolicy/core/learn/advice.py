@@ -13,6 +13,7 @@ from typing import NamedTuple
 from ..answers.preferences import PreferenceGraph
 from ..model import evidence
 from .run import Run
+from .utility import Fit
 
 __all__ = ["Advisor", "Recommendation"]
 
@@ -59,7 +60,7 @@ class Advisor:
         assert state.placement is not None
         proposed = state.answers[: len(state.answers) - state.placement.step]
 
-        def seen():
+        def seen() -> Fit:
             graph = PreferenceGraph(len(demos))
             graph.add_all(proposed)
             n = state.n_archive

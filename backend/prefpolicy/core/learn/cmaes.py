@@ -18,6 +18,7 @@ Usage::
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -41,8 +42,9 @@ class CMAES:
         The arithmetic of the search (:mod:`~prefpolicy.core.numerics.arithmetic`).
     """
 
-    def __init__(self, x0, sigma: float, rng: np.random.Generator, popsize: int | None = None,
-                 bounds: tuple[float, float] | None = None, numerics: Numerics = PORTABLE):
+    def __init__(self, x0: np.ndarray | Sequence[float], sigma: float, rng: np.random.Generator,
+                 popsize: int | None = None, bounds: tuple[float, float] | None = None,
+                 numerics: Numerics = PORTABLE) -> None:
         if not isinstance(rng, np.random.Generator):
             raise TypeError("rng must be a numpy.random.Generator")
         if not sigma > 0:
@@ -85,9 +87,10 @@ class CMAES:
         """λ candidates, shape (λ, n)."""
         self._z = self.rng.standard_normal((self.popsize, self.n))
         # (σ·(z·D)) @ Bᵀ, as Python reads σ * (z * D) @ Bᵀ.
-        return self.mean + self.numerics.matmul(self.sigma * (self._z * self._D), self._B.T)
+        step = self.numerics.matmul(self.sigma * (self._z * self._D), self._B.T)
+        return np.asarray(self.mean + step)
 
-    def tell(self, xs: np.ndarray, values) -> None:
+    def tell(self, xs: np.ndarray, values: np.ndarray | Sequence[float]) -> None:
         """The values (lower is better) of the candidates :meth:`ask` gave last."""
         values = np.asarray(values, dtype=float)
         if self._z is None or len(values) != self.popsize:

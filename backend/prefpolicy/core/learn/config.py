@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields, replace
+from typing import Any
 
 import numpy as np
 
@@ -240,13 +241,13 @@ class LearnerConfig:
         None, kind="structure", type="sequence of 41 floats", optional=True,
         doc="θ of the first policy; by default a N(0, I) draw.  Zeros are the constant "
             "dose 0.5 (see :func:`constant_dose_params`).")
-    patient: Mapping = setting(
+    patient: Mapping[str, Any] = setting(
         kind="structure", factory=dict, type="mapping",
         doc="Keyword arguments of :class:`~prefpolicy.core.sim.cancer.CancerTreatment`.")
-    bins: Mapping = setting(
+    bins: Mapping[str, Any] = setting(
         kind="structure", factory=dict, type="mapping",
         doc="Keyword arguments of :class:`~prefpolicy.core.sim.features.BinLayout`.")
-    cohort: Mapping = setting(
+    cohort: Mapping[str, Any] = setting(
         kind="structure", factory=dict, type="mapping",
         doc="Empty: one patient, ``patient``.  Else a virtual cohort "
             "(:mod:`~prefpolicy.core.sim.cohort`) treated by every policy: ``size`` patients "
@@ -255,7 +256,7 @@ class LearnerConfig:
             "from the run's seed; or the ``patients`` given, each a mapping of settings "
             "over those of ``patient``.")
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         validate(self, CROSS_CHECKS)
         if self.initial_params is not None:
             object.__setattr__(self, "initial_params", check_initial(self.initial_params))
@@ -278,7 +279,7 @@ class LearnerConfig:
             return CancerTreatment(**self.patient).using(self.arithmetic)
         return Cohort(patients, horizon=self.patient.get("horizon", 12)).using(self.arithmetic)
 
-    def cohort_patients(self, seed: int) -> list[dict] | None:
+    def cohort_patients(self, seed: int) -> list[dict[str, Any]] | None:
         """The cohort's patients (settings without the horizon), or None for one patient.
 
         Drawn patients come from a generator of their own, seeded by the run's
@@ -318,7 +319,7 @@ class LearnerConfig:
         so that a later change of a default cannot change a stored session."""
         return replace(self, rounds=self.n_rounds, C=self.svm_C)
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         data = asdict(self)
         data["patient"], data["bins"] = dict(self.patient), dict(self.bins)
         data["cohort"] = plain(self.cohort)
@@ -327,7 +328,7 @@ class LearnerConfig:
         return data
 
     @classmethod
-    def from_dict(cls, data: Mapping) -> LearnerConfig:
+    def from_dict(cls, data: Mapping[str, Any]) -> LearnerConfig:
         """The config of a stored dict (:meth:`to_dict`); a setting it lacks was added
         after it was stored, and is read with what the table says such a config computed
         with (``solver``: ``STORED_SOLVER``, ``solver_revision``:

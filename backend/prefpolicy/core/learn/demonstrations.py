@@ -86,7 +86,7 @@ class Demonstrations:
         self.graph.grow(len(self.params))
         return self.graph.closure()
 
-    def check_id(self, pid) -> int:
+    def check_id(self, pid: object) -> int:
         """``pid`` as an int, if it names a demonstrated policy; else AnswerError."""
         if isinstance(pid, bool) or not isinstance(pid, (int, np.integer)):
             raise AnswerError(f"policy id {pid!r} is not an integer")

@@ -150,7 +150,7 @@ class ExpectedImprovement(Proposer):
         those of its treatment of the simulated ones (kept while it stays the best)."""
         best, demos = run.state.best, run.demos
         if env is run.env:
-            return demos.features[best]
+            return np.asarray(demos.features[best])
         if self.simulated_best is None or self.simulated_best[0] != best:
             theta = demos.params[best][None]
             self.simulated_best = (best, demos.featurize(theta, env.rollout(theta))[0])
@@ -163,7 +163,8 @@ class ExpectedImprovement(Proposer):
         return known, figures(known)[:2]
 
     @staticmethod
-    def shown_already(run: Run, kids: np.ndarray, peaks, tol: float,
+    def shown_already(run: Run, kids: np.ndarray, peaks: tuple[np.ndarray, np.ndarray],
+                      tol: float,
                       known: Known) -> np.ndarray:
         """Which offspring are practically the same as a treatment shown, ``known``
         (:meth:`known`): the peaks first, then, for the few whose peaks match one, their

@@ -41,8 +41,10 @@ Usage::
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..answers import queries
 from ..answers.preferences import Ranking, linear_extension, normalize_ranking
@@ -163,10 +165,10 @@ class Learner:
         assert placement is not None  # opened by every proposal
         return placement
 
-    def params(self, pid) -> np.ndarray:
-        return self.demos.params[self.demos.check_id(pid)].copy()
+    def params(self, pid: object) -> np.ndarray:
+        return np.array(self.demos.params[self.demos.check_id(pid)])
 
-    def trajectory(self, pid) -> Trajectory:
+    def trajectory(self, pid: object) -> Trajectory:
         return self.demos.trajectories[self.demos.check_id(pid)]
 
     def treatments(self, pids: Iterable[int]) -> Trajectory:
@@ -196,7 +198,7 @@ class Learner:
         model.ensure(self.demos.features)
         return np.zeros(self.featurizer.n) if model.weights_ is None else model.weights_.copy()
 
-    def utility(self, pids) -> np.ndarray:
+    def utility(self, pids: ArrayLike) -> np.ndarray:
         """J_t of the given policies (zeros before the first constraint, and for ``es``)."""
         idx = np.asarray([self.demos.check_id(p) for p in np.atleast_1d(pids)], dtype=np.int64)
         return self.evaluate(self.demos.features[idx])
@@ -232,7 +234,8 @@ class Learner:
                      trajectories=tuple(self.demos.trajectories[i] for i in ids),
                      step=placement.step)
 
-    def tell(self, ranking, *, before_fit: Callable[[int, int], None] | None = None) -> None:
+    def tell(self, ranking: object, *,
+             before_fit: Callable[[int, int], None] | None = None) -> None:
         """Take the expert's answer to the open query: levels of ids, best first.
 
         Raises :class:`~prefpolicy.core.answers.preferences.AnswerError` (and changes
@@ -303,19 +306,19 @@ class Learner:
         return lambda a, b: bool(practically_same(trajectories[a], trajectories[b], tol)[0, 0])
 
     # ------------------------------------------------------------------ saving
-    def state_dict(self) -> dict:
+    def state_dict(self) -> dict[str, Any]:
         """Everything needed to continue the run, as JSON-compatible plain data
         (:mod:`~prefpolicy.core.learn.saving`, version 1)."""
         return saving.full_state(self, self.proposer.snapshot())
 
-    def compact_state(self) -> dict:
+    def compact_state(self) -> dict[str, Any]:
         """:meth:`state_dict` without what grows with the run, for a caller that keeps
         the policies' parameters and the answers anyway (version 2)."""
         return saving.compact_state(self, self.proposer.snapshot())
 
     @classmethod
-    def from_state(cls, state: Mapping, *, params: Sequence | None = None,
-                   answers: Sequence | None = None) -> Learner:
+    def from_state(cls, state: Mapping[str, Any], *, params: Sequence[Any] | None = None,
+                   answers: Sequence[Any] | None = None) -> Learner:
         """Rebuild a learner from :meth:`state_dict` or :meth:`compact_state` output
         (:func:`~prefpolicy.core.learn.saving.restore`)."""
         params, answers = saving.contents(state, params, answers)

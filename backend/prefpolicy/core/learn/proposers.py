@@ -21,11 +21,13 @@ method but ``es``).
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
+from typing import Any
 
 import numpy as np
 
 from ..numerics.arithmetic import PORTABLE, Numerics
 from ..numerics.normal import standard_normal
+from ..sim.cancer import Trajectory
 from ..sim.policy import N_PARAMS
 from .config import LearnerConfig
 from .run import Run
@@ -46,7 +48,7 @@ def exploration(x: np.ndarray, archive: np.ndarray, numerics: Numerics = PORTABL
     # (2x) @ archiveᵀ, as Python reads 2.0 * x @ archive.T.
     dist = np.maximum(xx[:, None] + uu[None, :] - numerics.matmul(2.0 * x, archive.T), 0.0)
     denom = np.maximum(xx[:, None] * uu[None, :], np.finfo(float).tiny)
-    return (dist / denom).min(axis=1)
+    return np.asarray((dist / denom).min(axis=1))
 
 
 class Proposer:
@@ -76,11 +78,11 @@ class Proposer:
         """Append the next candidate to ``run.demos``."""
         raise NotImplementedError
 
-    def snapshot(self) -> dict:
+    def snapshot(self) -> dict[str, Any]:
         """What the proposer owns, as plain data (a saved state's ``"es"`` entry)."""
         return {"queue": [], "improved": False}
 
-    def restore(self, saved: Mapping) -> None:
+    def restore(self, saved: Mapping[str, Any]) -> None:
         """Take back what :meth:`snapshot` gave."""
 
 
@@ -94,7 +96,7 @@ class SelfTraining(Proposer):
         centre = demos.params[state.best]
         archive = demos.features[: state.n_archive]
 
-        def objective(theta):
+        def objective(theta: np.ndarray) -> tuple[np.ndarray, Trajectory]:
             traj = run.env.rollout(theta)
             x = demos.featurize(theta, traj)
             return (run.evaluate(x) + state.alpha * exploration(x, archive, run.numerics),
@@ -153,9 +155,9 @@ class Evolution(Proposer):
         theta, self.queue = self.queue[0], self.queue[1:]
         run.demos.append(theta[None], run.env.rollout(theta[None]))
 
-    def snapshot(self) -> dict:
+    def snapshot(self) -> dict[str, Any]:
         return {"queue": self.queue.tolist(), "improved": self.improved}
 
-    def restore(self, saved: Mapping) -> None:
+    def restore(self, saved: Mapping[str, Any]) -> None:
         self.queue = np.asarray(saved["queue"], dtype=float).reshape(-1, N_PARAMS)
         self.improved = bool(saved["improved"])

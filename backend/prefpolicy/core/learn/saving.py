@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import zlib
 from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -34,7 +35,7 @@ STATE_VERSION = 2
 _REFIT = object()
 
 
-def full_state(learner: Run, proposer: dict) -> dict:
+def full_state(learner: Run, proposer: dict[str, Any]) -> dict[str, Any]:
     """Everything needed to continue the run, as JSON-compatible plain data (version 1);
     ``proposer``: what the proposer owns (its snapshot)."""
     state, model = learner.state, learner.utility_model
@@ -58,7 +59,7 @@ def full_state(learner: Run, proposer: dict) -> dict:
     }
 
 
-def compact_state(learner: Run, proposer: dict) -> dict:
+def compact_state(learner: Run, proposer: dict[str, Any]) -> dict[str, Any]:
     """:func:`full_state` without what grows with the run, for a caller that keeps the
     policies' parameters and the answers anyway (append-only, by id and in order).
 
@@ -90,8 +91,8 @@ def compact_state(learner: Run, proposer: dict) -> dict:
     }
 
 
-def contents(saved: Mapping, params: Sequence | None = None,
-             answers: Sequence | None = None) -> tuple[Sequence, Sequence]:
+def contents(saved: Mapping[str, Any], params: Sequence[Any] | None = None,
+             answers: Sequence[Any] | None = None) -> tuple[Sequence[Any], Sequence[Any]]:
     """The policies' parameters and the answers of a saved state: its own (version 1), or
     as many of ``params`` and ``answers`` as it counts (version 2, which needs them);
     ValueError for a state of another version or that does not fit them."""
@@ -112,12 +113,13 @@ def contents(saved: Mapping, params: Sequence | None = None,
     return params, answers
 
 
-def identity(saved: Mapping) -> tuple[LearnerConfig, int]:
+def identity(saved: Mapping[str, Any]) -> tuple[LearnerConfig, int]:
     """The config and the seed of a saved state."""
     return LearnerConfig.from_dict(saved["config"]), int(saved["seed"])
 
 
-def restore(learner: Run, saved: Mapping, params: Sequence, answers: Sequence) -> None:
+def restore(learner: Run, saved: Mapping[str, Any], params: Sequence[Any],
+            answers: Sequence[Any]) -> None:
     """Make ``learner``, assembled from :func:`identity` and with no draw made, the one
     :func:`full_state` or :func:`compact_state` saved, with its :func:`contents`.
 
@@ -147,7 +149,7 @@ def restore(learner: Run, saved: Mapping, params: Sequence, answers: Sequence) -
         model.weights_ = None if utility is None else np.asarray(utility, dtype=float)
 
 
-def _restore_placement(learner: Run, saved: Mapping) -> None:
+def _restore_placement(learner: Run, saved: Mapping[str, Any]) -> None:
     """The graph, the open placement and what J_t's last fit saw, from a compact state.
 
     The candidate was proposed, and J_t last fitted, after all answers but the ``step``

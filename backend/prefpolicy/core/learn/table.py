@@ -71,7 +71,7 @@ class Setting:
     default: Any
     doc: str
     type: str = ""
-    choices: tuple = ()
+    choices: tuple[Any, ...] = ()
     valid: tuple[Bound, Bound] = (None, None)
     open_low: bool = False
     limit: tuple[Bound, Bound] | None = None
@@ -103,7 +103,7 @@ def specs(config_class: type) -> dict[str, Setting]:
     return out
 
 
-def _spec(f: Field) -> Setting:
+def _spec(f: Field[Any]) -> Setting:
     meta = dict(f.metadata["setting"])
     if meta["default"] is MISSING and meta["factory"] is not None:
         meta["default"] = meta["factory"]()

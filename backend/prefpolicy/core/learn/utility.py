@@ -71,7 +71,7 @@ class Utility:
         self.ensure(features)
         if self.weights_ is None:
             return np.zeros(len(x))
-        return self.numerics.matmul(x, self.weights_)
+        return np.asarray(self.numerics.matmul(x, self.weights_))
 
     def posterior(self, features: np.ndarray,
                   seen: Callable[[], Fit]) -> BradleyTerryRanker | None:
@@ -84,10 +84,12 @@ class Utility:
 class LinearUtility(Utility):
     """``ppl``: the paper's linear RankSVM on μ."""
 
-    def _fit(self, features, n, pairs, answers):
+    def _fit(self, features: np.ndarray, n: int, pairs: np.ndarray,
+             answers: Sequence[Ranking]) -> np.ndarray | None:
         cfg = self.config
-        return LinearRankSVM(C=cfg.svm_C, solver=cfg.solver, revision=cfg.solver_revision,
-                             numerics=cfg.numerics).fit(features[:n], pairs=pairs).coef_
+        model = LinearRankSVM(C=cfg.svm_C, solver=cfg.solver, revision=cfg.solver_revision,
+                              numerics=cfg.numerics).fit(features[:n], pairs=pairs)
+        return np.asarray(model.coef_)
 
 
 class KernelUtility(Utility):
@@ -95,19 +97,21 @@ class KernelUtility(Utility):
 
     linear = False
 
-    def _fit(self, features, n, pairs, answers):
+    def _fit(self, features: np.ndarray, n: int, pairs: np.ndarray,
+             answers: Sequence[Ranking]) -> np.ndarray | None:
         cfg = self.config
-        return KernelRankSVM(C=cfg.svm_C, gamma=cfg.gamma, solver=cfg.solver,
-                             revision=cfg.solver_revision, numerics=cfg.numerics).fit(
-            features[:n], pairs=pairs).alpha_
+        model = KernelRankSVM(C=cfg.svm_C, gamma=cfg.gamma, solver=cfg.solver,
+                              revision=cfg.solver_revision, numerics=cfg.numerics).fit(
+            features[:n], pairs=pairs)
+        return np.asarray(model.alpha_)
 
-    def evaluate(self, x, features):
+    def evaluate(self, x: np.ndarray, features: np.ndarray) -> np.ndarray:
         self.ensure(features)
         if self.weights_ is None:
             return np.zeros(len(x))
         fitted = features[: len(self.weights_)]
-        return self.numerics.matmul(rbf_kernel(x, fitted, gamma=self.config.gamma,
-                                               numerics=self.numerics), self.weights_)
+        gram = rbf_kernel(x, fitted, gamma=self.config.gamma, numerics=self.numerics)
+        return np.asarray(self.numerics.matmul(gram, self.weights_))
 
 
 class PosteriorUtility(Utility):
@@ -118,19 +122,22 @@ class PosteriorUtility(Utility):
         super().__init__(config)
         self.posterior_: BradleyTerryRanker | None = None
 
-    def _fit(self, features, n, pairs, answers):
+    def _fit(self, features: np.ndarray, n: int, pairs: np.ndarray,
+             answers: Sequence[Ranking]) -> np.ndarray | None:
         self.posterior_ = self._posterior_fit(features, n, pairs, answers)
         # Before the first answer J is the prior's mean, 0, as for ``ppl``.
         return self.posterior_.coef_ if len(pairs) else None
 
-    def _posterior_fit(self, features, n, pairs, answers) -> BradleyTerryRanker:
+    def _posterior_fit(self, features: np.ndarray, n: int, pairs: np.ndarray,
+                       answers: Sequence[Ranking]) -> BradleyTerryRanker:
         cfg = self.config
         ties = tie_pairs(n, answers) if cfg.tie_scale is not None else None
         return BradleyTerryRanker(prior_scale=cfg.prior_scale, tie_scale=cfg.tie_scale,
                                   numerics=cfg.numerics).fit(features[:n], pairs=pairs,
                                                              ties=ties)
 
-    def posterior(self, features, seen):
+    def posterior(self, features: np.ndarray,
+                  seen: Callable[[], Fit]) -> BradleyTerryRanker | None:
         self.ensure(features)
         if self.posterior_ is None:  # after a restore: the same deterministic fit
             self.posterior_ = self._posterior_fit(features, *seen())
@@ -143,7 +150,8 @@ class NoUtility(Utility):
     linear = False
     fits = False
 
-    def _fit(self, features, n, pairs, answers):
+    def _fit(self, features: np.ndarray, n: int, pairs: np.ndarray,
+             answers: Sequence[Ranking]) -> np.ndarray | None:
         return None
 
 

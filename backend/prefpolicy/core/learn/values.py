@@ -6,13 +6,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
 from ..sim.policy import N_PARAMS
 
 
-def plain(value):
+def plain(value: Any) -> Any:
     """A mapping's nested tuples as lists, for JSON round trips."""
     if isinstance(value, Mapping):
         return {k: plain(v) for k, v in value.items()}
@@ -21,7 +22,7 @@ def plain(value):
     return value
 
 
-def check_initial(values) -> tuple[float, ...]:
+def check_initial(values: Any) -> tuple[float, ...]:
     if isinstance(values, (str, bytes, Mapping)):
         raise ValueError(f"initial_params must be a list of {N_PARAMS} numbers")
     try:
