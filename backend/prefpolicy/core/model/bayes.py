@@ -27,8 +27,11 @@ Ties (optional) enter as a Gaussian likelihood on the difference,
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from typing import cast
 
 import numpy as np
+from numpy.typing import ArrayLike
 from sklearn.base import BaseEstimator
 from sklearn.utils.validation import check_is_fitted
 
@@ -39,8 +42,8 @@ __all__ = ["BradleyTerryRanker", "backtrack", "expected_improvement", "laplacian
 _SQRT_2PI = math.sqrt(2.0 * math.pi)
 
 
-def backtrack(objective, v: np.ndarray, value: float, step: np.ndarray,
-              decrement: float) -> tuple[np.ndarray, float]:
+def backtrack(objective: Callable[[np.ndarray], float], v: np.ndarray, value: float,
+              step: np.ndarray, decrement: float) -> tuple[np.ndarray, float]:
     """One damped Newton step v − t·step, t halved from 1 until the objective falls by
     at least a quarter of what the decrement promises (or t < 1e-8): every step is then
     a descent.  The new point and its objective."""
@@ -53,15 +56,15 @@ def backtrack(objective, v: np.ndarray, value: float, step: np.ndarray,
         t *= 0.5
 
 
-def _pair_array(pairs, n: int, name: str) -> np.ndarray:
-    pairs = np.asarray(pairs if pairs is not None else np.empty((0, 2)), dtype=np.intp)
-    if pairs.size == 0:
+def _pair_array(pairs: ArrayLike | None, n: int, name: str) -> np.ndarray:
+    rows = np.asarray(pairs if pairs is not None else np.empty((0, 2)), dtype=np.intp)
+    if rows.size == 0:
         return np.empty((0, 2), dtype=np.intp)
-    if pairs.ndim != 2 or pairs.shape[1] != 2:
-        raise ValueError(f"{name} must have shape (n_pairs, 2), got {pairs.shape}")
-    if pairs.min() < 0 or pairs.max() >= n:
+    if rows.ndim != 2 or rows.shape[1] != 2:
+        raise ValueError(f"{name} must have shape (n_pairs, 2), got {rows.shape}")
+    if rows.min() < 0 or rows.max() >= n:
         raise ValueError(f"{name} index out of range for X with {n} rows")
-    return pairs
+    return rows
 
 
 def laplacian(pairs: np.ndarray, weights: np.ndarray, n: int) -> np.ndarray:
@@ -107,7 +110,8 @@ class BradleyTerryRanker(BaseEstimator):
         self.tol = tol
         self.numerics = numerics
 
-    def fit(self, X, pairs=None, ties=None) -> BradleyTerryRanker:
+    def fit(self, X: ArrayLike, pairs: ArrayLike | None = None,
+            ties: ArrayLike | None = None) -> BradleyTerryRanker:
         """Fit on rows of ``X`` and ``pairs`` (better, worse) of row indices.
 
         ``ties`` (pairs of row indices) are used only when ``tie_scale`` is set.
@@ -134,17 +138,17 @@ class BradleyTerryRanker(BaseEstimator):
         prior_prec = 1.0 / (s * s)
         tie_lap = np.zeros((n, n))
         if len(ties):
-            tau = float(self.tie_scale)
+            tau = float(cast(float, self.tie_scale))
             tie_lap = laplacian(ties, np.full(len(ties), 1.0 / (tau * tau)), n)
         i, j = (pairs[:, 0], pairs[:, 1]) if len(pairs) else (np.empty(0, np.intp),) * 2
 
-        def neg_log_post(v):
+        def neg_log_post(v: np.ndarray) -> float:
             # Margins from the utilities, never the (pairs, rank) rows Z[i].
             f = mm(Z, v)
             m = f[i] - f[j]
             # Python's order: ((0.5·prior_prec)·v) @ v and ((0.5·f) @ tie_lap) @ f.
-            return (mm(0.5 * prior_prec * v, v) + num.logaddexp0(-m).sum()
-                    + mm(mm(0.5 * f, tie_lap), f))
+            return cast(float, mm(0.5 * prior_prec * v, v) + num.logaddexp0(-m).sum()
+                        + mm(mm(0.5 * f, tie_lap), f))
 
         v = np.zeros(r)
         value = neg_log_post(v)
@@ -178,12 +182,13 @@ class BradleyTerryRanker(BaseEstimator):
     def _numerics(self) -> Numerics:
         return numerics(self.numerics)
 
-    def predict(self, X) -> np.ndarray:
+    def predict(self, X: ArrayLike) -> np.ndarray:
         """Posterior mean utility ⟨w_MAP, x⟩ of each row."""
         check_is_fitted(self)
-        return self._numerics.matmul(np.asarray(X, dtype=float), self.coef_)
+        return cast(np.ndarray, self._numerics.matmul(np.asarray(X, dtype=float), self.coef_))
 
-    def difference_moments(self, X, reference) -> tuple[np.ndarray, np.ndarray]:
+    def difference_moments(self, X: ArrayLike,
+                           reference: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """Posterior mean and standard deviation of J(x) − J(reference) for each row x."""
         check_is_fitted(self)
         num = self._numerics
@@ -196,7 +201,8 @@ class BradleyTerryRanker(BaseEstimator):
         return mean, np.sqrt(var)
 
 
-    def visit_difference_moments(self, cells, reference) -> tuple[np.ndarray, np.ndarray]:
+    def visit_difference_moments(self, cells: np.ndarray,
+                                 reference: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`difference_moments` for rows x that average one-hot vectors.
 
         Row k of ``cells`` (shape (n, H), feature indices) stands for
@@ -217,7 +223,8 @@ class BradleyTerryRanker(BaseEstimator):
             cross += reference[cells[:, t]]
         return self.visit_moments((total, z, cross, _equal_pairs(cells)), h, reference)
 
-    def visit_moments(self, sums, h: int, reference) -> tuple[np.ndarray, np.ndarray]:
+    def visit_moments(self, sums: tuple[np.ndarray, ...], h: int,
+                      reference: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`visit_difference_moments` from its sums over each row's ``h`` cells:
         (Σ coef_, Σ basis_ rows, Σ reference, Σ (cells' counts)²), as they come from
         the loop above or from the compiled rollout
@@ -227,13 +234,15 @@ class BradleyTerryRanker(BaseEstimator):
         if num.portable and self.basis_.shape[1]:
             from ..sim import compiled  # numba comes with the first rollout, not the package
 
-            return compiled.visit_moments(sums, h, num.matmul(reference, self.coef_),
-                                        num.matmul(reference, self.basis_),
-                                        num.matmul(reference, reference), self.span_cov_,
-                                        float(self.prior_scale) ** 2)
+            moments = compiled.visit_moments(sums, h, num.matmul(reference, self.coef_),
+                                             num.matmul(reference, self.basis_),
+                                             num.matmul(reference, reference), self.span_cov_,
+                                             float(self.prior_scale) ** 2)
+            return cast(tuple[np.ndarray, np.ndarray], moments)
         return self._visit_moments_numpy(sums, h, reference)
 
-    def _visit_moments_numpy(self, sums, h: int, reference) -> tuple[np.ndarray, np.ndarray]:
+    def _visit_moments_numpy(self, sums: tuple[np.ndarray, ...], h: int,
+                             reference: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`visit_moments` in numpy (native numerics, an empty span; portable
         numerics give the same bits compiled, row by row)."""
         total, z, cross, same = sums
@@ -259,16 +268,17 @@ def _equal_pairs(cells: np.ndarray) -> np.ndarray:
     """
     n, h = cells.shape
     if h <= 32:
-        return (cells[:, :, None] == cells[:, None, :]).sum(axis=(1, 2))
+        return cast(np.ndarray, (cells[:, :, None] == cells[:, None, :]).sum(axis=(1, 2)))
     ordered = np.sort(cells, axis=1)
     starts = np.ones((n, h), dtype=bool)
     starts[:, 1:] = ordered[:, 1:] != ordered[:, :-1]
     run = np.cumsum(starts, axis=1) - 1 + (np.arange(n) * h)[:, None]
     counts = np.bincount(run.ravel(), minlength=n * h)
-    return (counts * counts).reshape(n, h).sum(axis=1)
+    return cast(np.ndarray, (counts * counts).reshape(n, h).sum(axis=1))
 
 
-def expected_improvement(mean, std, numerics: Numerics = PORTABLE) -> np.ndarray:
+def expected_improvement(mean: ArrayLike, std: ArrayLike,
+                         numerics: Numerics = PORTABLE) -> np.ndarray:
     """E[max(0, Y)] for Y ~ N(mean, std²), elementwise (max(0, mean) where std = 0), in
     ``numerics``' arithmetic."""
     mean = np.asarray(mean, dtype=float)
@@ -278,4 +288,4 @@ def expected_improvement(mean, std, numerics: Numerics = PORTABLE) -> np.ndarray
     z = mean[pos] / std[pos]
     out[pos] = (mean[pos] * numerics.ndtr(z)
                 + std[pos] * numerics.exp(-0.5 * z * z) / _SQRT_2PI)
-    return out
+    return cast(np.ndarray, out)

@@ -44,6 +44,7 @@ tolerance), so a better one is a difference the clinician can see.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import cast
 
 import numpy as np
 
@@ -120,13 +121,13 @@ def _lapse_posterior(prior: np.ndarray, pairs: np.ndarray, lapse: float,
     precision = numerics.inv(prior)
     keep = 1.0 - 2.0 * lapse
 
-    def stated(u):
-        return lapse + keep * numerics.expit(u[i] - u[j])
+    def stated(u: np.ndarray) -> np.ndarray:
+        return cast(np.ndarray, lapse + keep * numerics.expit(u[i] - u[j]))
 
-    def objective(u):
-        return mm(mm(0.5 * u, precision), u) - numerics.log(stated(u)).sum()
+    def objective(u: np.ndarray) -> float:
+        return cast(float, mm(mm(0.5 * u, precision), u) - numerics.log(stated(u)).sum())
 
-    def weights(u):
+    def weights(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         sig = numerics.expit(u[i] - u[j])
         slope = keep * sig * (1.0 - sig)
         p = lapse + keep * sig
@@ -162,7 +163,7 @@ def _draws(rng: np.random.Generator, mean: np.ndarray, cov: np.ndarray,
     except np.linalg.LinAlgError:
         w, vectors = numerics.eigh(cov)
         factor = vectors * np.sqrt(np.maximum(w, 0.0))
-    return mean + numerics.matmul(z, factor.T)
+    return cast(np.ndarray, mean + numerics.matmul(z, factor.T))
 
 
 def _positive_definite(cov: np.ndarray) -> bool:

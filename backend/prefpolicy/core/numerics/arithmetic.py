@@ -24,8 +24,10 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any, cast
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy import special
 from scipy.linalg import lapack
 
@@ -37,15 +39,15 @@ __all__ = ["NUMERICS", "Numerics", "NATIVE", "PORTABLE", "numerics", "warm"]
 NUMERICS = ("portable", "native")
 
 
-def _portable_tanh(x):
+def _portable_tanh(x: ArrayLike) -> np.ndarray:
     """tanh of every element (:mod:`~prefpolicy.core.numerics.tanh`), a new array of x's shape."""
     out = np.array(x, dtype=np.float64, order="C")
     _tanh_in_place(out.reshape(-1))
     return out
 
 
-def _native_logaddexp0(x):
-    return np.logaddexp(0.0, x)
+def _native_logaddexp0(x: ArrayLike) -> np.ndarray:
+    return cast(np.ndarray, np.logaddexp(0.0, x))
 
 
 @dataclass(frozen=True)
@@ -59,25 +61,25 @@ class Numerics:
     """
 
     name: str
-    exp: Callable
-    log: Callable
-    tanh: Callable
-    ndtr: Callable
-    expit: Callable
-    logaddexp0: Callable  # log(1 + eˣ), as np.logaddexp(0, x)
-    scalar_exp: Callable
-    scalar_log: Callable
-    scalar_power: Callable  # x ** n of a float and an integer n ≥ 0
-    matmul: Callable  # a @ b
-    rowdots: Callable  # np.einsum("ij,ij->i", a, b)
-    norm: Callable  # the 2-norm of a vector
-    eigh: Callable
-    svd: Callable  # thin: full_matrices=False
-    solve: Callable
-    inv: Callable
-    cholesky: Callable  # lower, as np.linalg.cholesky
-    cho_factor: Callable  # upper, as scipy.linalg.cho_factor(a)[0]
-    cho_solve: Callable  # of that factor, as scipy.linalg.cho_solve((c, False), b)
+    exp: Callable[..., Any]
+    log: Callable[..., Any]
+    tanh: Callable[..., Any]
+    ndtr: Callable[..., Any]
+    expit: Callable[..., Any]
+    logaddexp0: Callable[..., Any]  # log(1 + eˣ), as np.logaddexp(0, x)
+    scalar_exp: Callable[..., Any]
+    scalar_log: Callable[..., Any]
+    scalar_power: Callable[..., Any]  # x ** n of a float and an integer n ≥ 0
+    matmul: Callable[..., Any]  # a @ b
+    rowdots: Callable[..., Any]  # np.einsum("ij,ij->i", a, b)
+    norm: Callable[..., Any]  # the 2-norm of a vector
+    eigh: Callable[..., Any]
+    svd: Callable[..., Any]  # thin: full_matrices=False
+    solve: Callable[..., Any]
+    inv: Callable[..., Any]
+    cholesky: Callable[..., Any]  # lower, as np.linalg.cholesky
+    cho_factor: Callable[..., Any]  # upper, as scipy.linalg.cho_factor(a)[0]
+    cho_solve: Callable[..., Any]  # of that factor, as scipy.linalg.cho_solve((c, False), b)
 
     @property
     def portable(self) -> bool:
@@ -102,11 +104,11 @@ def _portable_power(x: float, n: int) -> float:
     return result
 
 
-def _native_rowdots(a, b):
-    return np.einsum("ij,ij->i", a, b)
+def _native_rowdots(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return cast(np.ndarray, np.einsum("ij,ij->i", a, b))
 
 
-def _lapack_cho_factor(H):
+def _lapack_cho_factor(H: np.ndarray) -> np.ndarray:
     """scipy.linalg.cho_factor(H, check_finite=False)[0], called straight.
 
     The same LAPACK calls with the same arguments, so the same bits, without
@@ -118,29 +120,30 @@ def _lapack_cho_factor(H):
             f"{info}-th leading minor of the array is not positive definite")
     if info < 0:
         raise ValueError(f"illegal value in argument {-info} of potrf")
-    return c
+    return cast(np.ndarray, c)
 
 
-def _lapack_cho_solve(c, b):
+def _lapack_cho_solve(c: np.ndarray, b: np.ndarray) -> np.ndarray:
     """scipy.linalg.cho_solve((c, False), b, check_finite=False), called straight."""
     x, info = lapack.dpotrs(c, b, lower=0, overwrite_b=0)
     if info != 0:
         raise ValueError(f"illegal value in argument {-info} of potrs")
-    return x
+    return cast(np.ndarray, x)
 
 
-def _portable_norm(x) -> float:
+def _portable_norm(x: ArrayLike) -> float:
     """‖x‖ of a vector: the square root of x·x, its products summed in order."""
     x = np.asarray(x, dtype=np.float64).reshape(-1)
     return math.sqrt(linalg.matmul(x, x))
 
 
-def _portable_lower_cholesky(a):
-    return linalg.cholesky(a, lower=True)
+def _portable_lower_cholesky(a: np.ndarray) -> np.ndarray:
+    return cast(np.ndarray, linalg.cholesky(a, lower=True))
 
 
-def _thin_svd(a):
-    return np.linalg.svd(a, full_matrices=False)
+def _thin_svd(a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    u, s, vt = np.linalg.svd(a, full_matrices=False)
+    return u, s, vt
 
 
 NATIVE = Numerics("native", exp=np.exp, log=np.log, tanh=np.tanh, ndtr=special.ndtr,

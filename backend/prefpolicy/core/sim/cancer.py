@@ -38,10 +38,12 @@ rollout is vectorised over a leading batch axis of policies.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, fields
-from typing import Self
+from typing import Any, Self, cast
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..numerics.arithmetic import PORTABLE, Numerics
 from . import policy as _policy
@@ -52,11 +54,11 @@ CRITERIA = ("mean", "worst", "cvar20")
 TAIL_SHARE = 0.2
 
 
-def tail_mean(scores, share: float = TAIL_SHARE) -> np.ndarray:
+def tail_mean(scores: ArrayLike, share: float = TAIL_SHARE) -> np.ndarray:
     """The mean of the worst (largest) ⌈share·n⌉ of n scores along the last axis (CVaR)."""
     scores = np.asarray(scores, dtype=float)
     k = max(1, math.ceil(share * scores.shape[-1] - 1e-9))
-    return np.sort(scores, axis=-1)[..., -k:].mean(axis=-1)
+    return cast(np.ndarray, np.sort(scores, axis=-1)[..., -k:].mean(axis=-1))
 
 
 @dataclass(frozen=True)
@@ -73,7 +75,7 @@ class ModelParams:
     mu1: float = 1.0
     mu2: float = 1.0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
             if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -111,7 +113,7 @@ class Trajectory:
 
     @property
     def horizon(self) -> int:
-        return self.dose.shape[-1]
+        return int(self.dose.shape[-1])
 
     @property
     def batch_shape(self) -> tuple[int, ...]:
@@ -121,14 +123,14 @@ class Trajectory:
     @property
     def n_patients(self) -> int:
         """Patients treated by each policy: the cohort's size, or 1."""
-        return self.dose.shape[-2] if self.cohort else 1
+        return int(self.dose.shape[-2]) if self.cohort else 1
 
     def __len__(self) -> int:
         if not self.batch_shape:
             raise TypeError("a single trajectory has no length; index a batch instead")
         return self.batch_shape[0]
 
-    def __getitem__(self, index) -> Trajectory:
+    def __getitem__(self, index: Any) -> Trajectory:
         if not self.batch_shape:
             raise TypeError("a single trajectory cannot be indexed")
         return Trajectory(self.tumor[index], self.toxicity[index], self.dose[index],
@@ -144,7 +146,7 @@ class Trajectory:
     def patient_scores(self) -> np.ndarray:
         """The paper's criterion per patient, shape batch + (n,) (batch + (1,) for one patient)."""
         peaks = np.maximum(self.tumor, self.toxicity).max(axis=-1)
-        return peaks if self.cohort else peaks[..., None]
+        return cast(np.ndarray, peaks if self.cohort else peaks[..., None])
 
     def score(self) -> np.ndarray:
         """The paper's criterion, lower is better: max over t = 0…H of max(M_t, W_t).
@@ -153,11 +155,11 @@ class Trajectory:
         worst patient's is :meth:`worst_score`).
         """
         peaks = np.maximum(self.tumor, self.toxicity).max(axis=-1)
-        return peaks.mean(axis=-1) if self.cohort else peaks
+        return cast(np.ndarray, peaks.mean(axis=-1) if self.cohort else peaks)
 
     def worst_score(self) -> np.ndarray:
         """The worst patient's criterion (the criterion itself for one patient)."""
-        return self.patient_scores().max(axis=-1)
+        return cast(np.ndarray, self.patient_scores().max(axis=-1))
 
     def tail_score(self, share: float = TAIL_SHARE) -> np.ndarray:
         """The mean criterion of the worst ``share`` of the patients (CVaR): of n
@@ -175,7 +177,7 @@ class Trajectory:
             return self.tail_score(TAIL_SHARE)
         raise ValueError(f"unknown criterion {criterion!r}; choose from {', '.join(CRITERIA)}")
 
-    def to_dict(self) -> dict[str, list]:
+    def to_dict(self) -> dict[str, list[Any]]:
         """Columns as plain lists (one trajectory), the dose of month H being None.
 
         A cohort's columns are lists of one list per patient, and ``patients``
@@ -211,6 +213,10 @@ class Simulator:
     """
 
     horizon: int
+    _m0: Any
+    _w0: Any
+    _p: Any
+    _p_months: Any
     _patients: tuple[int, ...] = ()
     # The arithmetic of the survival curve and of the policies' tanh (:mod:`~.numerics`).
     numerics: Numerics = PORTABLE
@@ -236,7 +242,8 @@ class Simulator:
         return np.ascontiguousarray(np.stack([np.broadcast_to(np.asarray(r, dtype=float), (n,))
                                               for r in rows]))
 
-    def step(self, tumor, toxicity, dose) -> tuple[np.ndarray, np.ndarray]:
+    def step(self, tumor: ArrayLike, toxicity: ArrayLike,
+             dose: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """One month of the transition model, elementwise over arrays of states."""
         p = self._p
         m = np.asarray(tumor, dtype=float)
@@ -247,7 +254,7 @@ class Simulator:
         m_next = np.maximum(0.0, m + growth * (m > 0))
         return m_next, w_next
 
-    def survival(self, tumor, toxicity) -> np.ndarray:
+    def survival(self, tumor: ArrayLike, toxicity: ArrayLike) -> np.ndarray:
         """Survival curve S_0 … S_H from states of shape (…, H+1)."""
         p = self._p_months
         m = np.asarray(tumor, dtype=float)
@@ -257,9 +264,9 @@ class Simulator:
         cumulative = np.concatenate(
             [np.zeros(m.shape[:-1] + (1,)), np.cumsum(hazard, axis=-1)], axis=-1
         )
-        return self.numerics.exp(-cumulative)
+        return cast(np.ndarray, self.numerics.exp(-cumulative))
 
-    def rollout_doses(self, doses) -> Trajectory:
+    def rollout_doses(self, doses: ArrayLike) -> Trajectory:
         """Simulate an open-loop schedule of shape (H,) or a batch of shape (P, H)."""
         d = np.asarray(doses, dtype=float)
         if d.ndim not in (1, 2) or d.shape[-1] != self.horizon:
@@ -275,7 +282,7 @@ class Simulator:
             d = np.broadcast_to(d[..., None, :], d.shape[:-1] + self._patients + d.shape[-1:])
         return self._simulate(lambda t, m, w: d[..., t], d.shape[:-1])
 
-    def rollout(self, params) -> Trajectory:
+    def rollout(self, params: ArrayLike) -> Trajectory:
         """Simulate MLP policies of shape (41,) or (P, 41) in closed loop.
 
         Compiled (:mod:`~prefpolicy.core.sim.compiled`), with the bits of
@@ -286,6 +293,7 @@ class Simulator:
         run = compiled.rollout(self, np.atleast_2d(theta), path=True)
         shape = np.atleast_2d(theta).shape[:1] + ((self.cohort_size,) if self._patients else ())
         months = self.horizon + 1
+        assert run.tumor is not None and run.toxicity is not None and run.dose is not None
         tumor, toxicity = (a.reshape(shape + (months,)) for a in (run.tumor, run.toxicity))
         dose = run.dose.reshape(shape + (months - 1,))
         if theta.ndim == 1:
@@ -293,7 +301,7 @@ class Simulator:
         return Trajectory(tumor, toxicity, dose, self.survival(tumor, toxicity),
                           cohort=bool(self._patients))
 
-    def rollout_numpy(self, params) -> Trajectory:
+    def rollout_numpy(self, params: ArrayLike) -> Trajectory:
         """:meth:`rollout` in numpy alone, month by month over the whole batch: the
         reference of the compiled rollout, and what ``prefpolicy bench`` compares it with."""
         theta = _policy.check_params(params)
@@ -303,14 +311,18 @@ class Simulator:
             # stay in cache the same elementwise operations run several times faster.
             block = max(1, _LANES // n)
             parts = [self.rollout_numpy(theta[i:i + block]) for i in range(0, len(theta), block)]
-            return Trajectory(*(np.concatenate([getattr(p, name) for p in parts])
-                                for name in ("tumor", "toxicity", "dose", "survival")),
-                              cohort=bool(self._patients))
+
+            def joined(name: str) -> np.ndarray:
+                return np.concatenate([getattr(p, name) for p in parts])
+
+            return Trajectory(joined("tumor"), joined("toxicity"), joined("dose"),
+                              joined("survival"), cohort=bool(self._patients))
         choose = _policy.dose_function(theta, patients=self._patients[0] if self._patients
                                        else None, tanh=self.numerics.tanh)
         return self._simulate(lambda t, m, w: choose(m, w), theta.shape[:-1] + self._patients)
 
-    def _simulate(self, choose_dose, batch: tuple[int, ...]) -> Trajectory:
+    def _simulate(self, choose_dose: Callable[[int, np.ndarray, np.ndarray], ArrayLike],
+                  batch: tuple[int, ...]) -> Trajectory:
         h = self.horizon
         tumor = np.empty(batch + (h + 1,))
         toxicity = np.empty(batch + (h + 1,))

@@ -33,6 +33,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from types import SimpleNamespace
+from typing import Any
 
 import numpy as np
 
@@ -43,7 +44,7 @@ DEFAULT_DISTRIBUTION = {"tumor0": (0.0, 2.0), "toxicity0": (0.0, 2.0)}
 DRAWABLE = ("tumor0", "toxicity0") + ModelParams.names()
 
 
-def check_distribution(distribution: Mapping) -> dict[str, tuple[float, float]]:
+def check_distribution(distribution: Mapping[str, Any]) -> dict[str, tuple[float, float]]:
     """The distribution as {setting: (low, high)}, or ValueError naming the bad entry."""
     if not isinstance(distribution, Mapping):
         raise ValueError("cohort.distribution must map settings to [low, high] ranges")
@@ -69,8 +70,8 @@ def check_distribution(distribution: Mapping) -> dict[str, tuple[float, float]]:
     return out
 
 
-def draw_patients(size: int, distribution: Mapping, rng: np.random.Generator,
-                  base: Mapping | None = None) -> list[dict]:
+def draw_patients(size: int, distribution: Mapping[str, Any], rng: np.random.Generator,
+                  base: Mapping[str, Any] | None = None) -> list[dict[str, Any]]:
     """``size`` patients: ``base`` with each setting of ``distribution`` drawn uniformly.
 
     The settings are drawn in the order of :data:`DRAWABLE`, one ``size``-vector
@@ -103,7 +104,7 @@ class Cohort(Simulator):
     ``cohort=True``.
     """
 
-    def __init__(self, patients: Sequence[Mapping], horizon: int = 12):
+    def __init__(self, patients: Sequence[Mapping[str, Any]], horizon: int = 12):
         if isinstance(patients, Mapping) or not isinstance(patients, Sequence) or not patients:
             raise ValueError("a cohort needs a non-empty list of patients")
         members = []
@@ -136,7 +137,7 @@ class Cohort(Simulator):
     def __repr__(self) -> str:
         return f"Cohort({len(self.members)} patients, horizon={self.horizon})"
 
-    def config(self) -> list[dict]:
+    def config(self) -> list[dict[str, Any]]:
         """Every patient's settings (without the shared horizon)."""
         return [{k: v for k, v in m.config().items() if k != "horizon"} for m in self.members]
 
@@ -144,7 +145,7 @@ class Cohort(Simulator):
 COHORT_KEYS = ("size", "distribution", "patients")
 
 
-def check_cohort(cohort, patient: Mapping) -> None:
+def check_cohort(cohort: object, patient: Mapping[str, Any]) -> None:
     """Check a config's ``cohort`` setting over the session's ``patient``; raise
     ValueError naming the problem."""
     if not isinstance(cohort, Mapping):

@@ -13,8 +13,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any, cast
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .cancer import Trajectory
 
@@ -40,7 +42,7 @@ class BinLayout:
     toxicity_bins: int = 7
     dose_bins: int = 10
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for name in ("tumor_width", "toxicity_width"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
@@ -62,16 +64,19 @@ class BinLayout:
     def dose_width(self) -> float:
         return 1.0 / self.dose_bins
 
-    def index(self, tumor_bin, toxicity_bin, dose_bin):
+    def index(self, tumor_bin: ArrayLike, toxicity_bin: ArrayLike,
+              dose_bin: ArrayLike) -> np.ndarray:
         """Flat feature index of a cell (vectorised)."""
-        return (np.asarray(tumor_bin) * self.toxicity_bins
-                + np.asarray(toxicity_bin)) * self.dose_bins + np.asarray(dose_bin)
+        return cast(np.ndarray, (np.asarray(tumor_bin) * self.toxicity_bins
+                                 + np.asarray(toxicity_bin)) * self.dose_bins
+                    + np.asarray(dose_bin))
 
-    def cell(self, index) -> tuple[np.ndarray, ...]:
+    def cell(self, index: ArrayLike) -> tuple[np.ndarray, ...]:
         """Inverse of :meth:`index`: (tumor bin, toxicity bin, dose bin)."""
         return np.unravel_index(np.asarray(index), self.shape)
 
-    def bins(self, tumor, toxicity, dose) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def bins(self, tumor: ArrayLike, toxicity: ArrayLike,
+             dose: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Cell coordinates of states and doses (elementwise)."""
         return (_bin(tumor, 1.0 / self.tumor_width, self.tumor_bins),
                 _bin(toxicity, 1.0 / self.toxicity_width, self.toxicity_bins),
@@ -97,7 +102,7 @@ class BinLayout:
             out.append(f"≥ {low:g}" if math.isinf(high) else f"{low:g}–{high:g}")
         return out
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         return {
             "tumor_width": self.tumor_width, "tumor_bins": self.tumor_bins,
             "toxicity_width": self.toxicity_width, "toxicity_bins": self.toxicity_bins,
@@ -107,14 +112,14 @@ class BinLayout:
         }
 
 
-def _bin(values, per_unit: float, count: int) -> np.ndarray:
+def _bin(values: ArrayLike, per_unit: float, count: int) -> np.ndarray:
     # Rounding before the floor keeps 0.3·10 = 2.9999… in bin 3, where a reader
     # of the bin labels expects it.
     # Clipped before the cast: a huge state would otherwise wrap around to bin 0.
     # (A diverging patient model gives inf or nan; the service refuses such a patient.)
     scaled = np.round(np.asarray(values, dtype=float) * per_unit, 9)
     scaled = np.nan_to_num(scaled, nan=0.0, posinf=count - 1, neginf=0.0)
-    return np.floor(np.clip(scaled, 0, count - 1)).astype(np.int64)
+    return cast(np.ndarray, np.floor(np.clip(scaled, 0, count - 1)).astype(np.int64))
 
 
 def visited_cells(trajectory: Trajectory, layout: BinLayout | None = None) -> np.ndarray:
@@ -159,7 +164,7 @@ def visitation(trajectory: Trajectory, layout: BinLayout | None = None) -> np.nd
     # One bincount over (policy, cell) pairs counts every policy at once.
     offsets = np.arange(flat.shape[0])[:, None] * n
     counts = np.bincount((flat + offsets).ravel(), minlength=flat.shape[0] * n)
-    return (counts.reshape(batch + (n,)) / h).astype(float)
+    return cast(np.ndarray, (counts.reshape(batch + (n,)) / h).astype(float))
 
 
 # J_t's levels of the ``peaks`` features: 0.25, 0.5, … 10 (a peak above 10 counts as 10).

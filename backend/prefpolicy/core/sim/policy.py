@@ -21,7 +21,10 @@ Everything is vectorised over a leading batch axis of policies.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..numerics.arithmetic import PORTABLE
 
@@ -30,7 +33,7 @@ N_INPUTS = 3
 N_PARAMS = N_HIDDEN * N_INPUTS + N_HIDDEN + 1  # 41
 
 
-def check_params(params) -> np.ndarray:
+def check_params(params: ArrayLike) -> np.ndarray:
     """Return ``params`` as a float array of shape (41,) or (P, 41), or raise ValueError."""
     theta = np.asarray(params, dtype=float)
     if theta.ndim not in (1, 2) or theta.shape[-1] != N_PARAMS:
@@ -43,7 +46,7 @@ def check_params(params) -> np.ndarray:
     return theta
 
 
-def unpack(params) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def unpack(params: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Split parameters into (hidden (…, 10, 3), output weights (…, 10), output bias (…,))."""
     theta = check_params(params)
     hidden = theta[..., : N_HIDDEN * N_INPUTS].reshape(theta.shape[:-1] + (N_HIDDEN, N_INPUTS))
@@ -52,7 +55,7 @@ def unpack(params) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return hidden, out_w, out_b
 
 
-def pack(hidden, out_w, out_b) -> np.ndarray:
+def pack(hidden: ArrayLike, out_w: ArrayLike, out_b: ArrayLike) -> np.ndarray:
     """Inverse of :func:`unpack`."""
     hidden = np.asarray(hidden, dtype=float)
     lead = hidden.shape[:-2]
@@ -66,12 +69,12 @@ def pack(hidden, out_w, out_b) -> np.ndarray:
     )
 
 
-def _sigmoid(z: np.ndarray, tanh=PORTABLE.tanh) -> np.ndarray:
+def _sigmoid(z: np.ndarray, tanh: Callable[[np.ndarray], np.ndarray] = PORTABLE.tanh) -> np.ndarray:
     # Written through tanh so that large |z| neither overflows nor warns.
-    return 0.5 * (1.0 + tanh(0.5 * z))
+    return np.asarray(0.5 * (1.0 + tanh(0.5 * z)))
 
 
-def dose(params, tumor, toxicity) -> np.ndarray:
+def dose(params: ArrayLike, tumor: ArrayLike, toxicity: ArrayLike) -> np.ndarray:
     """Dose chosen by each policy in its current state.
 
     Parameters
@@ -89,7 +92,9 @@ def dose(params, tumor, toxicity) -> np.ndarray:
     return dose_function(params)(tumor, toxicity)
 
 
-def dose_function(params, patients: int | None = None, tanh=PORTABLE.tanh):
+def dose_function(params: ArrayLike, patients: int | None = None,
+                  tanh: Callable[[np.ndarray], np.ndarray] = PORTABLE.tanh,
+                  ) -> Callable[[ArrayLike, ArrayLike], np.ndarray]:
     """``dose`` with the parameters bound: ``f(tumor, toxicity)`` → doses.
 
     The parameters are validated and laid out once, one contiguous column per
@@ -108,7 +113,7 @@ def dose_function(params, patients: int | None = None, tanh=PORTABLE.tanh):
     hidden = columns[: N_HIDDEN * N_INPUTS].reshape((N_HIDDEN, N_INPUTS) + shape)
     out_w, out_b = columns[N_HIDDEN * N_INPUTS : N_PARAMS - 1], columns[N_PARAMS - 1]
 
-    def choose(tumor, toxicity) -> np.ndarray:
+    def choose(tumor: ArrayLike, toxicity: ArrayLike) -> np.ndarray:
         m = np.broadcast_to(np.asarray(tumor, dtype=float), batch)
         w = np.broadcast_to(np.asarray(toxicity, dtype=float), batch)
         # Elementwise arithmetic in a fixed order, no BLAS: a policy's doses are then
@@ -131,7 +136,7 @@ def random_params(rng: np.random.Generator, n: int | None = None) -> np.ndarray:
     return rng.standard_normal(shape)
 
 
-def dose_map(params, tumor_grid, toxicity_grid) -> np.ndarray:
+def dose_map(params: ArrayLike, tumor_grid: ArrayLike, toxicity_grid: ArrayLike) -> np.ndarray:
     """Dose of one policy over a (toxicity, tumor) grid, shape (len(toxicity), len(tumor)).
 
     Rows follow toxicity and columns tumor, the orientation of a heatmap with
