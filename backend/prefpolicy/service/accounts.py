@@ -32,8 +32,8 @@ from datetime import timedelta
 from argon2 import PasswordHasher
 from argon2.exceptions import InvalidHashError, VerificationError
 
-from ..store import Database, IntegrityError
-from ..store.models import LOCAL_USER, utcnow
+from ..store import Database, IntegrityError, Repository
+from ..store.models import LOCAL_USER, TokenRow, User, utcnow
 from .errors import Conflict, Invalid, NotFound, ServiceError
 
 NAME_RULE = re.compile(r"[A-Za-z0-9][A-Za-z0-9._@-]{0,99}")
@@ -267,7 +267,7 @@ class Accounts:
                 raise Unauthorized("wrong user name or password")
             repo.delete_login_failure(attempt)
             repo.clear_login_failures(name_key)
-            if self.hasher.check_needs_rehash(stored):
+            if stored is not None and self.hasher.check_needs_rehash(stored):
                 repo.set_password(user, self.hasher.hash(password))
             repo.delete_expired_tokens(now)
             secret = new_secret("browser")
@@ -315,14 +315,14 @@ class Accounts:
             return False
 
     @staticmethod
-    def _user(repo, name: str):
+    def _user(repo: Repository, name: str) -> User:
         user = repo.user(name)
         if user is None:
             raise NotFound(f"there is no user called {name!r}")
         return user
 
 
-def _token_view(row) -> dict:
+def _token_view(row: TokenRow) -> dict:
     return {"id": row.id, "label": row.label, "created_at": row.created_at}
 
 

@@ -53,7 +53,8 @@ def _first_difference(recorded: Sequence, replayed: Sequence) -> int | None:
     return None if len(recorded) == len(replayed) else min(len(recorded), len(replayed))
 
 
-def _divergence(seq: int, query_id: int, what: str, recorded, replayed) -> dict:
+def _divergence(seq: int, query_id: int, what: str, recorded: object,
+                replayed: object) -> dict:
     return {"seq": seq, "query_id": query_id, "what": what, "recorded": recorded,
             "replayed": replayed}
 

@@ -16,6 +16,7 @@ thousands of answers.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 
 from ..core.learn.config import MAX_DOSE, MIN_DOSE, LearnerConfig
 from ..core.learn.improvement import cma_generations
@@ -112,12 +113,12 @@ class OutOfBounds(ValueError):
         self.field = field
 
 
-def _range(low, high, open_low: bool = False) -> str:
+def _range(low: float, high: float, open_low: bool = False) -> str:
     return f"{'(' if open_low else '['}{low:g}, {high:g}]"
 
 
-def check_number(field: str, value, low, high, *, integer: bool = False,
-                 open_low: bool = False) -> None:
+def check_number(field: str, value: object, low: float, high: float, *,
+                 integer: bool = False, open_low: bool = False) -> None:
     kind = "an integer" if integer else "a number"
     where = _range(low, high, open_low)
     if isinstance(value, bool) or not isinstance(value, (int, float)) or (
@@ -169,7 +170,7 @@ def check_config(config: LearnerConfig) -> LearnerConfig:
     return config
 
 
-def _check_cohort(cohort) -> None:
+def _check_cohort(cohort: Mapping) -> None:
     """A drawn cohort's ranges, and a given cohort's patients, inside the patient's ranges."""
     for name, (low, high) in dict(cohort.get("distribution") or {}).items():
         for end, value in (("low", low), ("high", high)):

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
+from typing import Any
 
 import numpy as np
 
@@ -57,7 +58,7 @@ INTEGER_SETTINGS = ("rounds", "offspring")
 def _integral(settings: Mapping) -> dict:
     """``settings`` with whole floats (``11.0``) of integer settings as integers, as JSON
     Schema counts them."""
-    def whole(value):
+    def whole(value: Any) -> Any:
         return int(value) if isinstance(value, float) and value.is_integer() else value
 
     out = {k: whole(v) if k in INTEGER_SETTINGS else v for k, v in settings.items()}

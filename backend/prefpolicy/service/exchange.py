@@ -7,12 +7,12 @@ from __future__ import annotations
 
 import csv
 import io
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from datetime import datetime
 from typing import NamedTuple
 
 from ..core.learn.learner import Learner, LearnerConfig
-from ..store import Repository
+from ..store import Database, Repository
 from ..store.models import utcnow
 from .audit import Diverged, check_after_answer, query_ids, treatments_differ
 from .bounds import (
@@ -113,7 +113,7 @@ def check_import_size(data: object) -> None:
     if ranked > MAX_IMPORT_RANKED:
         raise TooLarge(f"answers: the rankings hold {ranked:,} ids in all; an import takes "
                        f"at most {MAX_IMPORT_RANKED:,}")
-    meta = data.get("session")
+    meta = data.get("session") or {}
     try:
         config = check_config(LearnerConfig.from_dict(meta["config"])).resolved()
     except Exception:  # noqa: BLE001 - a malformed config is the full validation's to name
@@ -160,8 +160,9 @@ class _Weights:
     snapshot's are stored where its placement began (:func:`utility_seq`), in the batch
     or, for a placement begun before it, read once."""
 
-    def __init__(self, repo, sid: str):
-        self.repo, self.sid, self.held = repo, sid, (None, None)
+    def __init__(self, repo: Repository, sid: str):
+        self.repo, self.sid = repo, sid
+        self.held: tuple[int | None, list | None] = (None, None)
 
     def after(self, summary: Mapping, snapshots: Mapping[int, tuple]) -> list | None:
         seq = utility_seq(summary)
@@ -181,7 +182,7 @@ class Exchange:
     """Export and import over one database; :class:`~prefpolicy.service.sessions.Service`
     holds one as ``service.exchange``."""
 
-    def __init__(self, db):
+    def __init__(self, db: Database):
         self.db = db
 
     def export(self, user: str, sid: str) -> dict:
@@ -342,7 +343,7 @@ class Exchange:
         # write lock is held only to store the result.
         with learner_errors():
             learner = Learner(config, plan.seed)
-            steps = [(None, learner_record(learner, 0))]
+            steps: list[tuple[dict | None, dict]] = [(None, learner_record(learner, 0))]
             # In a request the refits and the answers' own cost get a request's 5 s on
             # top of the simulation; in a job each answer gets what an answer may take.
             meter = FitMeter(config, "answers", plan.simulation_ns,
@@ -426,7 +427,7 @@ def undos_of(answers: list, queries: list) -> int:
     return before // 2
 
 
-def ranking_pairs(ranking) -> int:
+def ranking_pairs(ranking: Sequence[Sequence[int]]) -> int:
     """The ordered pairs a ranking states (levels × the levels below them)."""
     sizes = [len(level) for level in ranking]
     below, pairs = sum(sizes), 0
@@ -436,6 +437,6 @@ def ranking_pairs(ranking) -> int:
     return pairs
 
 
-def _moment(value):
+def _moment(value: str | datetime) -> datetime:
     """An answer's time: as validated (a datetime), or as stored in a job (ISO text)."""
     return datetime.fromisoformat(value) if isinstance(value, str) else value

@@ -34,11 +34,11 @@ import threading
 import time
 from collections.abc import Mapping
 from datetime import datetime, timedelta
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 from ..core.learn.learner import LearnerConfig
 from ..store import Database, Repository
-from ..store.models import utcnow
+from ..store.models import JobRow, utcnow
 from .accounts import RateLimited
 from .bounds import IMMEDIATE_NS, rerun_ns
 from .errors import NotFound, ServiceError
@@ -72,7 +72,7 @@ class _Superseded(Exception):
     """The job is no longer this worker's (it was reaped): its work is not stored."""
 
 
-def job_view(row) -> dict:
+def job_view(row: JobRow) -> dict:
     """A job as ``GET /api/jobs/{id}`` shows it."""
     failed = row.state == "failed"
     return {"id": row.id, "kind": row.kind, "state": row.state, "done": row.done,
@@ -88,7 +88,7 @@ def worker_name(pid: int | None = None) -> str:
     return f"{socket.gethostname()[:80]}:{os.getpid() if pid is None else pid}"
 
 
-def _jsonable(value):
+def _jsonable(value: Any) -> Any:
     """``value`` as the JSON a result column stores (times in ISO 8601)."""
     return json.loads(json.dumps(value, default=lambda v: v.isoformat()
                                  if isinstance(v, datetime) else str(v)))
@@ -136,7 +136,7 @@ class Jobs:
         return Started(self._add(user, "import", total=len(data["answers"]),
                                  payload=dict(data)), None)
 
-    def _add(self, user: str, kind: str, **fields) -> dict:
+    def _add(self, user: str, kind: str, **fields: Any) -> dict:
         with self.db.write() as repo:
             if repo.open_jobs(user) >= MAX_OPEN_JOBS:
                 raise RateLimited(f"you have {MAX_OPEN_JOBS} replays or imports queued or "
@@ -174,11 +174,11 @@ class Jobs:
         self._run(row, owner, worker)
         return True
 
-    def _run(self, row, owner: str, worker: str) -> None:
+    def _run(self, row: JobRow, owner: str, worker: str) -> None:
         beat = _Heartbeat(self.db, row.id, worker, self.heartbeat_s)
         beat.start()
 
-        def finish(repo: Repository, state: str, result: dict, **fields) -> None:
+        def finish(repo: Repository, state: str, result: dict, **fields: Any) -> None:
             if not repo.finish_job(row.id, worker, state=state, now=utcnow(),
                                    result=_jsonable(result), **fields):
                 raise _Superseded
@@ -190,10 +190,12 @@ class Jobs:
         try:
             try:
                 if row.kind == "replay":
+                    assert row.session_id is not None  # a replay names its session
                     result = self.service.replay(owner, row.session_id, on_progress=beat.set)
                     with self.db.write() as repo:
                         finish(repo, "done", result, done=row.total)
                 else:
+                    assert row.payload is not None  # an import holds its file until it runs
                     self.service.exchange.import_session(
                         owner, row.payload, as_job=True, on_progress=beat.set, then=imported)
             except ServiceError as exc:  # a divergence, a refusal, a session deleted

@@ -59,6 +59,7 @@ def once(db: Database, user: str, route: str, key: str | None, body: Mapping,
         row_id = None if row else repo.claim_idempotency_key(user_id, route, key, mine, now)
         if row_id is None:
             row = row or repo.idempotency_key(user_id, route, key)
+            assert row is not None  # claimed by another request, so it is there
             if row.digest != mine:
                 raise Invalid(f"Idempotency-Key {key!r} was sent with another body in the "
                               f"last {KEY_LIFETIME.total_seconds() / 3600:.0f} hours; a "

@@ -107,7 +107,7 @@ def outcome(trajectory: Mapping, survival_month: int) -> dict:
     scores = [o["score"] for o in each]
     worst = int(np.argmax(scores))
 
-    def mean(name):
+    def mean(name: str) -> float:
         return float(np.mean([o[name] for o in each]))
 
     return {"score": mean("score"), "peak_tumor": mean("peak_tumor"),
@@ -245,9 +245,11 @@ def as_trajectory(trajectory: Mapping) -> Trajectory:
     """A stored trajectory (``Trajectory.to_dict``) as the core's, a batch of one."""
     cohort = is_cohort(trajectory)
     dose = [row[:-1] for row in trajectory["dose"]] if cohort else trajectory["dose"][:-1]
-    return Trajectory(*(np.asarray([values], dtype=float) for values in (
-        trajectory["tumor"], trajectory["toxicity"], dose, trajectory["survival"])),
-        cohort=cohort)
+    def one(values: object) -> np.ndarray:
+        return np.asarray([values], dtype=float)
+
+    return Trajectory(one(trajectory["tumor"]), one(trajectory["toxicity"]), one(dose),
+                      one(trajectory["survival"]), cohort=cohort)
 
 
 def alike(shown: Sequence[tuple[int, Mapping]], tolerance: float | None) -> dict[int, int]:
@@ -258,8 +260,10 @@ def alike(shown: Sequence[tuple[int, Mapping]], tolerance: float | None) -> dict
     if len(shown) < 2:
         return {}
     parts = [as_trajectory(traj) for _, traj in shown]
-    batch = Trajectory(*(np.concatenate([getattr(t, name) for t in parts])
-                         for name in ("tumor", "toxicity", "dose", "survival")),
+    def joined(name: str) -> np.ndarray:
+        return np.concatenate([getattr(t, name) for t in parts])
+
+    batch = Trajectory(joined("tumor"), joined("toxicity"), joined("dose"), joined("survival"),
                        cohort=parts[0].cohort)
     same = np.tril(practically_same(batch, batch, tol), k=-1)  # each against those before
     ids = [pid for pid, _ in shown]

@@ -6,20 +6,23 @@ from __future__ import annotations
 
 import math
 import secrets
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from datetime import datetime
+from typing import Any, TypeVar
 
 from ..core.answers.preferences import AnswerError, normalize_ranking
 from ..core.learn.learner import FULL_STATE_VERSION, Learner, LearnerConfig
 from ..store import Repository
-from ..store.models import utcnow
+from ..store.models import SessionRow, utcnow
 from .bounds import FitMeter, OutOfBounds
 from .errors import Conflict, Invalid, NotFound, brief
 from .views import query_view
 
+T = TypeVar("T")
 
-def owned_session(repo: Repository, user: str, sid: str):
+
+def owned_session(repo: Repository, user: str, sid: str) -> SessionRow:
     return _owned(repo.session, user, sid)
 
 
@@ -33,7 +36,7 @@ def owned_log_version(repo: Repository, user: str, sid: str) -> tuple:
     return _owned(repo.log_version, user, sid)
 
 
-def _owned(find, user: str, sid: str):
+def _owned(find: Callable[[str, str], T | None], user: str, sid: str) -> T:
     """``find(user, sid)``, or NotFound when it finds nothing."""
     # An id no session can have (too long, a NUL) is no session, not a database error.
     found = find(user, sid) if len(sid) <= 32 and "\x00" not in sid else None
@@ -42,7 +45,7 @@ def _owned(find, user: str, sid: str):
     return found
 
 
-def learner_after(repo: Repository, row, n: int) -> Learner:
+def learner_after(repo: Repository, row: SessionRow, n: int) -> Learner:
     """The learner after ``n`` answers: the latest snapshot, plus any answers it lacks."""
     snapshot = repo.latest_snapshot(row.id, at_most=n)
     start = 0 if snapshot is None else snapshot.seq
@@ -68,7 +71,7 @@ def utility_seq(summary: Mapping) -> int:
     return summary["n_answers"] - summary["query"]["step"]
 
 
-def utility_at(repo: Repository, row, seq: int) -> list | None:
+def utility_at(repo: Repository, row: SessionRow, seq: int) -> list | None:
     """J_t's weights as shown after ``seq`` answers (rebuilt when no snapshot keeps them)."""
     summary = repo.summary(row.id, seq)
     if summary is None:
@@ -98,7 +101,7 @@ def summarize(learner: Learner) -> dict:
     }
 
 
-def summary_at(repo: Repository, row, seq: int) -> dict:
+def summary_at(repo: Repository, row: SessionRow, seq: int) -> dict:
     summary = repo.summary(row.id, seq)
     return summary if summary is not None else summarize(learner_after(repo, row, seq))
 
@@ -118,7 +121,7 @@ def learner_record(learner: Learner, first_pid: int) -> dict:
                          for pid in range(first_pid, summary["query"]["candidate"] + 1)]}
 
 
-def tell_answer(learner: Learner, ranking, *, source: str, expert: Mapping | None = None,
+def tell_answer(learner: Learner, ranking: object, *, source: str, expert: Mapping | None = None,
           created_at: datetime | None = None, meter: FitMeter | None = None,
           note: str | None = None) -> tuple[dict, dict]:
     """Tell the learner an answer: the answer's log row and the record of the learner after it.
@@ -167,7 +170,8 @@ def _check_finite(policies: Sequence[Mapping]) -> None:
                           "smaller model parameters, initial state or horizon")
 
 
-def tell_and_write(repo: Repository, row, learner: Learner, ranking, **how) -> dict:
+def tell_and_write(repo: Repository, row: SessionRow, learner: Learner, ranking: object,
+                   **how: Any) -> dict:
     answer, record = tell_answer(learner, ranking, **how)
     return write_record(repo, row.id, record, answer)
 
@@ -178,19 +182,19 @@ def _policy_row(learner: Learner, pid: int, first_seq: int) -> dict:
             "trajectory": trajectory.to_dict(), "score": float(trajectory.score())}
 
 
-def open_query_id(row, n: int) -> int:
+def open_query_id(row: SessionRow, n: int) -> int:
     """The id of the open query of session ``row`` after ``n`` answers: ids are never
     reused, since every answer and every undo moves it on (``SessionRow.undos``)."""
     return n + 2 * row.undos
 
 
-def query_id_at(repo: Repository, row, seq: int, n: int) -> int:
+def query_id_at(repo: Repository, row: SessionRow, seq: int, n: int) -> int:
     """The id of the query at log position ``seq`` of ``n`` answers: the open one's, or
     the id its answer was given to."""
-    return open_query_id(row, n) if seq >= n else repo.answer(row.id, seq).query_id
+    return open_query_id(row, n) if seq >= n else repo.stored_answer(row.id, seq).query_id
 
 
-def answered_again(repo: Repository, row, n: int, query_id: int, ranking, *,
+def answered_again(repo: Repository, row: SessionRow, n: int, query_id: int, ranking: object, *,
                    source: str, note: str | None) -> dict:
     """The response to an answer for a query other than the open one: the first
     response again if it is the answer stored for that query, else a Conflict that

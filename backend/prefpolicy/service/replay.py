@@ -8,12 +8,12 @@ from collections.abc import Callable, Mapping, Sequence
 import numpy as np
 
 from ..core.answers.experts import make_expert
-from ..core.answers.preferences import AnswerError
+from ..core.answers.preferences import AnswerError, Ranking
 from ..core.learn.learner import Learner, LearnerConfig
 from .errors import Invalid
 
 
-def emulated_answer(spec: Mapping, seed: int, learner: Learner):
+def emulated_answer(spec: Mapping, seed: int, learner: Learner) -> Ranking:
     """The emulated expert's answer to the open query: a pure function of the session."""
     position = len(learner.answers)
     return make_expert(dict(spec), np.random.default_rng([seed, 1, position])).answer(learner.ask())
@@ -41,11 +41,11 @@ def rerun(config: LearnerConfig, seed: int, answers: Sequence[Mapping],
         for pid in got:
             if pid in checked:
                 continue
-            stored = stored_params(pid)
+            kept = stored_params(pid)
             params = learner.params(pid)
-            if stored is None:
+            if kept is None:
                 return _divergence(k, f"policy {pid} is not stored", None, params.tolist())
-            stored = np.asarray(stored, dtype=float)
+            stored = np.asarray(kept, dtype=float)
             if stored.shape != params.shape or stored.tobytes() != params.tobytes():
                 return _divergence(k, f"parameters of policy {pid}", stored.tolist(),
                                    params.tolist())
@@ -130,5 +130,5 @@ def in_words(divergence: Mapping, recorded: Mapping | None = None,
             f"recorded with).{_platform_words(recorded)}")
 
 
-def _divergence(seq: int, what: str, expected, got) -> dict:
+def _divergence(seq: int, what: str, expected: object, got: object) -> dict:
     return {"seq": seq, "query_id": seq, "what": what, "expected": expected, "got": got}

@@ -26,7 +26,8 @@ Their routes are `api/routes/sessions.py`'s.
 from __future__ import annotations
 
 import secrets
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -35,7 +36,7 @@ from ..core.learn.learner import Learner, LearnerConfig
 from ..core.sim.features import BinLayout
 from ..core.sim.policy import dose_map
 from ..store import Database, IntegrityError
-from ..store.models import LOCAL_USER, utcnow
+from ..store.models import LOCAL_USER, SessionRow, utcnow
 from .audit import verify
 from .bounds import MAX_SESSION_ANSWERS, AnswerMeter, FitMeter, OutOfBounds, check_work
 from .checks import (
@@ -83,13 +84,13 @@ from .views import (
 DOSE_MAP_POINTS = 29
 
 
-def _learned_on(shown, config) -> dict:
+def _learned_on(shown: Sequence[Mapping], config: Mapping) -> dict:
     """The states a policy file says its policy was learned on."""
     seen = coverage(shown, *dose_map_grid(config))
     return {"tumor": seen["tumor"], "toxicity": seen["toxicity"], "states": seen["states"]}
 
 
-def dose_map_grid(config) -> tuple[np.ndarray, np.ndarray]:
+def dose_map_grid(config: Mapping) -> tuple[np.ndarray, np.ndarray]:
     """The (tumor, toxicity) points the dose map is drawn on: the feature bins' extent."""
     layout = BinLayout(**config["bins"])
     return (np.linspace(0.0, layout.tumor_width * layout.tumor_bins, DOSE_MAP_POINTS),
@@ -182,22 +183,25 @@ class Service:
             row, (n, *_) = owned_session_log(repo, user, sid)
             return query_view(repo, row, summary_at(repo, row, n))
 
-    def answer(self, user: str, sid: str, query_id: int, ranking, source: str = "human",
+    def answer(self, user: str, sid: str, query_id: int, ranking: object, source: str = "human",
                note: str | None = None) -> dict:
         """Record an answer to the open query and return the next one.
 
         An answer to an already answered query returns that answer's response
         again when it is the same answer, and is a :class:`Conflict` otherwise.
         """
-        def decide(row, learner):
+        def decide(row: SessionRow, learner: Learner) -> tuple[dict, dict]:
             config = learner.config
             with learner_errors(), refused(LIVE_ADVICE):
                 meter = FitMeter(config, "ranking", check_work(config, 1, "ranking"))
                 return tell_answer(learner, ranking, source=source, meter=meter, note=note)
 
-        return self._advance(user, sid, decide, asked=(query_id, ranking, source, note))
+        view = self._advance(user, sid, decide, asked=(query_id, ranking, source, note))
+        assert view is not None  # asked for the view
+        return view
 
-    def _advance(self, user: str, sid: str, decide, *, asked: tuple | None = None,
+    def _advance(self, user: str, sid: str, decide: Callable[[SessionRow, Learner], Any], *,
+                 asked: tuple | None = None,
                  view: bool = True) -> dict | None:
         """One answer, the learner's work done with no transaction open.
 
@@ -313,10 +317,11 @@ class Service:
         # Each answer is priced just before it is given, against what is left of the
         # request's work; the run stops where the next would not fit, and n only caps it.
         meter = AnswerMeter(LearnerConfig.from_dict(row.config), "n")
-        def decide(row, learner):
+
+        def decide(row: SessionRow, learner: Learner) -> tuple[dict, dict]:
             with learner_errors():
-                return tell_answer(learner, emulated_answer(spec, row.seed, learner), source="auto",
-                             expert=spec, meter=meter)
+                return tell_answer(learner, emulated_answer(spec, row.seed, learner),
+                                   source="auto", expert=spec, meter=meter)
 
         stopped = None
         for given in range(n):
@@ -361,19 +366,19 @@ class Service:
             outcomes = {pid: outcome_view(p.trajectory, display) for pid, p in best_rows.items()}
             entries = []
             for a in answers:
-                before, after = summaries[a.seq], summaries[a.seq + 1]
+                before, then = summaries[a.seq], summaries[a.seq + 1]
                 entries.append({
                     "seq": a.seq, "query_id": a.query_id, "kind": before["query"]["kind"],
                     "step": before["query"]["step"],
                     "shown": shown_view(a.shown, before["best"]), "ranking": a.ranking,
                     "source": a.source, "expert": a.expert, "answered_at": a.created_at,
-                    "sigma": after["sigma"], "alpha": after["alpha"],
-                    "n_calls": after["n_calls"], "n_comparisons": after["n_comparisons"],
-                    "best": after["best"], "recommended": recommended(after),
-                    "conflicts": after["conflicts"],
-                    "recommended_score": (best_rows[recommended(after)].score if emulated
+                    "sigma": then["sigma"], "alpha": then["alpha"],
+                    "n_calls": then["n_calls"], "n_comparisons": then["n_comparisons"],
+                    "best": then["best"], "recommended": recommended(then),
+                    "conflicts": then["conflicts"],
+                    "recommended_score": (best_rows[recommended(then)].score if emulated
                                           else None),
-                    "recommended_outcome": outcomes[recommended(after)], "note": a.note,
+                    "recommended_outcome": outcomes[recommended(then)], "note": a.note,
                 })
                 # The names before (the recommended policy's, despite "best").
                 entries[-1]["best_score"] = entries[-1]["recommended_score"]
@@ -409,6 +414,7 @@ class Service:
             row = owned_session(repo, user, sid)
             summary = summary_at(repo, row, repo.n_answers(sid))
             policy = repo.policy(sid, recommended(summary))
+            assert policy is not None  # the recommended policy is stored
             recommendation = recommendation_view(repo, row, policy, summary)
             shown = [p.trajectory for p in repo.policies(sid).values()]
         tumor, toxicity = dose_map_grid(row.config)
@@ -440,7 +446,8 @@ class Service:
         return {"status": "ok", "version": __version__, "database": self.db.engine.dialect.name}
 
     # ================================================================ replay, export, import
-    def replay(self, user: str, sid: str, on_progress=None) -> dict:
+    def replay(self, user: str, sid: str,
+               on_progress: Callable[[int], None] | None = None) -> dict:
         """Re-run the log from config and seed and compare everything stored, as the
         offline verifier compares an export (:func:`~prefpolicy.service.audit.verify`, on
         this session's export): every query's policies and their parameters, every

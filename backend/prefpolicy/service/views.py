@@ -10,6 +10,7 @@ from scipy import special
 from ..core.learn.config import LearnerConfig
 from ..core.sim.cancer import CancerTreatment
 from ..store import Repository
+from ..store.models import PolicyRow, SessionRow
 from .describe import comparison
 from .outcomes import (
     alike,
@@ -37,7 +38,7 @@ def labels(n: int) -> list[str]:
     return out
 
 
-def session_view(row, summary: Mapping) -> dict:
+def session_view(row: SessionRow, summary: Mapping) -> dict:
     config = row.config
     env = CancerTreatment(**config["patient"])
     # The initial state always, the model's parameters where the session changed them.
@@ -55,11 +56,12 @@ def session_view(row, summary: Mapping) -> dict:
     }
 
 
-def cohort_of(row) -> dict | None:
+def cohort_of(row: SessionRow) -> dict | None:
     """The session's cohort, its patients written out (drawn from the seed), or None."""
     if not row.config.get("cohort"):
         return None
     patients = LearnerConfig.from_dict(row.config).cohort_patients(row.seed)
+    assert patients is not None  # the config has a cohort
     return {"size": len(patients), "spec": row.config["cohort"], "patients": patients}
 
 
@@ -70,12 +72,12 @@ def treatment_view(trajectory: Mapping, display: Mapping) -> dict:
             "cohort": cohort_view(trajectory, display["survival_month"])}
 
 
-def display_of(row) -> dict:
+def display_of(row: SessionRow) -> dict:
     """What the session's pages show, the defaults filled in."""
     return display_settings(row.display, CancerTreatment(**row.config["patient"]).horizon)
 
 
-def progress_view(repo: Repository, row, n_answers: int, display: Mapping) -> dict:
+def progress_view(repo: Repository, row: SessionRow, n_answers: int, display: Mapping) -> dict:
     """Progress after ``n_answers`` answers (a replayed response shows it as it was)."""
     return progress_since(n_answers, repo.best_change(row.id, n_answers),
                           display["planned_answers"])
@@ -115,7 +117,8 @@ def shown_view(pids: Sequence[int], best: int) -> list[dict]:
             for pid, label, role in zip(pids, labels(len(pids)), roles, strict=True)]
 
 
-def query_view(repo: Repository, row, summary: Mapping, *, query_id: int | None = None) -> dict:
+def query_view(repo: Repository, row: SessionRow, summary: Mapping, *,
+               query_id: int | None = None) -> dict:
     """The query open after ``summary``'s answers as shown: trajectories come from the
     store, as first demonstrated.  Its id is ``query_id``, by default the open query's
     (``summary`` the latest); the summary's own ``query.id`` is its log position."""
@@ -152,12 +155,13 @@ def query_view(repo: Repository, row, summary: Mapping, *, query_id: int | None 
         "progress": progress_view(repo, row, summary["n_answers"], display),
         "explain": explain,
         # What an undo names: the query whose answer it would drop.
-        "last_query_id": repo.answer(row.id, summary["n_answers"] - 1).query_id
+        "last_query_id": repo.stored_answer(row.id, summary["n_answers"] - 1).query_id
         if summary["n_answers"] else None,
     }
 
 
-def recommendation_view(repo: Repository, row, policy, summary: Mapping) -> dict:
+def recommendation_view(repo: Repository, row: SessionRow, policy: PolicyRow,
+                        summary: Mapping) -> dict:
     """The recommended policy's figures, in words, beside the reference treatment; how
     sure the recommendation is, and whether the clinician can stop."""
     display = display_of(row)
@@ -171,7 +175,7 @@ def recommendation_view(repo: Repository, row, policy, summary: Mapping) -> dict
             "stop": stop_advice(summary)}
 
 
-def policy_view(policy) -> dict:
+def policy_view(policy: PolicyRow) -> dict:
     return {"id": policy.pid, "first_query": policy.first_seq, "params": policy.params,
             "trajectory": central_course(policy.trajectory), "score": policy.score}
 
@@ -187,7 +191,7 @@ POLICY_LAYOUT = {
 }
 
 
-def policy_document(row, policy, display: Mapping) -> dict:
+def policy_document(row: SessionRow, policy: PolicyRow, display: Mapping) -> dict:
     """A self-contained file of one policy: its parameters, their layout, the patient and
     horizon it was learned for, and the treatment it gave there."""
     return {

@@ -20,7 +20,7 @@ A read transaction sees one snapshot of the database, as it does on SQLite
 from __future__ import annotations
 
 import json
-from collections.abc import Iterator, Sequence
+from collections.abc import Generator, Iterator, Sequence
 from contextlib import contextmanager
 from functools import lru_cache
 from typing import NamedTuple
@@ -240,6 +240,13 @@ class Repository(AccountRows):
         return self._s.scalar(select(AnswerRow).where(AnswerRow.session_id == sid,
                                                       AnswerRow.seq == seq))
 
+    def stored_answer(self, sid: str, seq: int) -> AnswerRow:
+        """Answer ``seq`` of a session that has it; a LookupError names one it lacks."""
+        answer = self.answer(sid, seq)
+        if answer is None:
+            raise LookupError(f"session {sid} has no answer {seq}")
+        return answer
+
     def answer_to(self, sid: str, query_id: int) -> AnswerRow | None:
         """The answer in the log given to query ``query_id`` (ids are never reused)."""
         return self._s.scalar(select(AnswerRow).where(AnswerRow.session_id == sid,
@@ -285,7 +292,7 @@ class Repository(AccountRows):
         return loads("[" + ",".join(texts) + "]")
 
     def shown_rankings(self, sid: str, below: int, showing: Sequence[int] | None = None
-                       ) -> Iterator[tuple[int, int, list, list]]:
+                       ) -> Generator[tuple[int, int, list, list], None, None]:
         """(seq, query id, ranking, shown) of the first ``below`` answers, latest first;
         only those that show one of the policies ``showing``, if given.
 

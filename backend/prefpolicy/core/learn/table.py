@@ -74,7 +74,7 @@ class Setting:
     choices: tuple[Any, ...] = ()
     valid: tuple[Bound, Bound] = (None, None)
     open_low: bool = False
-    limit: tuple[Bound, Bound] | None = None
+    limit: tuple[float, float] | None = None
     limit_open_low: bool = False
     optional: bool = False
     methods: tuple[str, ...] | None = None
@@ -117,7 +117,7 @@ def stored_values(config_class: type) -> dict[str, Any]:
             if s.stored is not ABSENT}
 
 
-def session_ranges(config_class: type) -> Iterator[tuple[str, Bound, Bound, bool]]:
+def session_ranges(config_class: type) -> Iterator[tuple[str, float, float, bool]]:
     """(name, low, high, low excluded) of every number a session's settings may send."""
     for name, s in specs(config_class).items():
         if s.limit is not None:

@@ -55,7 +55,8 @@ def best_schedule(cohort: Cohort, rng: np.random.Generator, start: float,
     """The best open-loop schedule of ``restarts`` CMA-ES searches of about ``budget``
     evaluations each (whole generations), the first from the constant ``start``, doses
     kept in [0, 1]; and the evaluations made."""
-    best, best_value, evaluations = None, np.inf, 0
+    best: np.ndarray | None = None
+    best_value, evaluations = np.inf, 0
     for k in range(restarts):
         x0 = np.full(cohort.horizon, start) if k == 0 else rng.uniform(0, 1, cohort.horizon)
         search = CMAES(x0, SCHEDULE_SIGMA, rng, popsize=SCHEDULE_POPSIZE, bounds=(0.0, 1.0))
@@ -65,6 +66,7 @@ def best_schedule(cohort: Cohort, rng: np.random.Generator, start: float,
         evaluations += search.evaluations
         if search.best_value < best_value:
             best, best_value = search.best, search.best_value
+    assert best is not None  # restarts ≥ 1, each with a best
     return best, evaluations
 
 

@@ -162,8 +162,9 @@ def curves(results: Sequence[RunResult], per: str = "call") -> dict[str, np.ndar
     shortest of their method."""
     out: dict[str, list[np.ndarray]] = {}
     for res in results:
-        out.setdefault(res.method, []).append(
-            res.best_scores if per == "call" else res.click_scores)
+        scores = res.best_scores if per == "call" else res.click_scores
+        assert scores is not None  # every run records its scores per click
+        out.setdefault(res.method, []).append(scores)
     return {m: np.vstack([row[: min(len(r) for r in rows)] for row in rows])
             for m, rows in out.items()}
 
