@@ -16,11 +16,12 @@ thousands of answers.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 
 from ..core.learn.config import MAX_DOSE, MIN_DOSE, LearnerConfig
 from ..core.learn.improvement import cma_generations
-from ..core.learn.table import session_ranges
+from ..core.learn.methods import parts_of
+from ..core.learn.table import reads, session_ranges
 from ..core.sim.cohort import MAX_PATIENTS
 from ..core.sim.features import BinLayout
 from .errors import brief
@@ -79,6 +80,13 @@ DOSE = (MIN_DOSE, MAX_DOSE)
 # liblinear costs FIT_NS × pairs × features, the kernel solver FIT_NS × pairs ×
 # policies, ppl-ei's Newton steps FIT_NS × policies³; each refit adds FIT_NS_FIXED.
 FIT_NS = {"ppl": 150, "ppl-parametric": 300, "ppl-ei": 15}
+# What a refit's units are: pairs × features (ppl), pairs × policies (ppl-parametric),
+# policies³ (ppl-ei's Newton steps); the arguments are the config, the archive, the pairs.
+FIT_UNITS: dict[str, Callable[[LearnerConfig, int, int], int]] = {
+    "ppl": lambda config, archive, pairs: pairs * BinLayout(**config.bins).n_features,
+    "ppl-parametric": lambda config, archive, pairs: pairs * archive,
+    "ppl-ei": lambda config, archive, pairs: archive ** 3,
+}
 FIT_NS_FIXED = 10_000_000
 # recommend="evidence" (core/model/evidence.py): the utilities of the policies shown, n × n
 # solves of a Fisher-scoring fit, measured at 13 ms for 100 policies, 48 ms for 300,
@@ -202,16 +210,16 @@ def proposal_work(config: LearnerConfig) -> int:
     """Policy-months one proposal simulates (one for ``es``: offspring are shown, not
     searched), each patient of a cohort counted apart."""
     horizon = int(config.patient.get("horizon", 12))
-    per_proposal = 1 if config.method == "es" else config.budget
+    per_proposal = parts_of(config).proposer.per_proposal(config)
     return per_proposal * horizon * simulated_patients(config)
 
 
 def proposal_ns(config: LearnerConfig) -> int:
     """The modelled cost of one proposal, in nanoseconds of one core."""
     ns = proposal_work(config) * SIM_NS[config.method]
-    if config.method in ("ppl", "ppl-parametric") and config.centre == "moving":
+    if reads(config, "centre") and config.centre == "moving":
         ns += config.n_rounds * ROUND_NS
-    if config.method == "ppl-ei" and config.search == "cma":
+    if config.search == "cma":  # ppl-ei's only
         ns += cma_generations(config.budget) * GENERATION_NS
     return ns
 
@@ -258,17 +266,11 @@ def fit_ns(config: LearnerConfig, archive: int, pairs: int) -> int:
     per_unit = FIT_NS.get(config.method)
     if per_unit is None:
         return 0
-    if config.method == "ppl":
-        units = pairs * BinLayout(**config.bins).n_features
-    elif config.method == "ppl-parametric":
-        units = pairs * archive
-    else:
-        units = archive ** 3
-    liblinear = per_unit * units
-    if config.method == "ppl-ei" and config.recommend == "evidence":
+    liblinear = per_unit * FIT_UNITS[config.method](config, archive, pairs)
+    if config.recommend == "evidence":  # ppl-ei's only
         # The recommendation's own fit, after every answer: up to twice a refit.
         liblinear += 2 * EVIDENCE_NS_CUBE * archive ** 3
-    if config.method == "ppl-ei" or config.solver != "exact":
+    if not reads(config, "solver") or config.solver != "exact":
         return FIT_NS_FIXED + liblinear
     cube = FIT_NS_EXACT_CUBE[config.solver_revision][config.method]
     exact = FIT_NS_EXACT_PAIR * pairs + cube * archive ** 3

@@ -33,6 +33,7 @@ import numpy as np
 
 from .. import __version__
 from ..core.learn.learner import Learner, LearnerConfig
+from ..core.learn.methods import parts_of
 from ..core.sim.features import BinLayout
 from ..core.sim.policy import dose_map
 from ..store import Database, IntegrityError
@@ -430,7 +431,8 @@ class Service:
             n = repo.n_answers(sid)
             weights = utility_at(repo, row, n)
         method = row.config["method"]
-        if method not in ("ppl", "ppl-ei") or row.config.get("features") == "peaks":
+        linear = parts_of(LearnerConfig.from_dict(row.config)).utility.linear
+        if not linear or row.config.get("features") == "peaks":
             reason = NO_UTILITY.get(method, PEAKS_UTILITY)
             return {"method": method, "n_answers": n, "weights": None, "layout": None,
                     "reason": reason, "regions": []}

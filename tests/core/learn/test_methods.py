@@ -86,11 +86,12 @@ def test_the_recommendation_is_a_value_with_names():
 
 def test_the_learner_reads_no_method_name_outside_the_table():
     """The loop, the parts and the saving never branch on ``config.method``: only
-    methods.py maps a name to what a run does."""
+    methods.py maps a name to what a run does, and table.py says which methods read a
+    setting."""
     folder = Path(learn.__file__).parent
     reading = []
     for path in folder.glob("*.py"):
-        if path.name in ("methods.py", "config.py", "checks.py", "defaults.py"):
+        if path.name in ("methods.py", "table.py", "config.py", "defaults.py"):
             continue
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.Attribute) and node.attr == "method":

@@ -62,6 +62,11 @@ class Proposer:
         self.config = config
         self.seed = int(seed)
 
+    @staticmethod
+    def per_proposal(config: LearnerConfig) -> int:
+        """The policies one proposal simulates: the self-training's ``budget``."""
+        return config.budget
+
     def start(self, run: Run) -> None:
         """Before the first proposal (the initial policy is demonstrated)."""
 
@@ -138,6 +143,11 @@ class Evolution(Proposer):
         super().__init__(config, seed)
         self.queue = np.empty((0, N_PARAMS))
         self.improved = False
+
+    @staticmethod
+    def per_proposal(config: LearnerConfig) -> int:
+        """One: the offspring are shown, not searched."""
+        return 1
 
     def placed(self, run: Run, improved: bool, before_fit: BeforeFit = None) -> None:
         self.improved |= improved

@@ -18,8 +18,8 @@ from collections.abc import Callable, Iterator
 from dataclasses import MISSING, Field, dataclass, field, fields
 from typing import Any
 
-__all__ = ["ABSENT", "KINDS", "Setting", "docstring", "plain_text", "session_ranges", "setting",
-           "specs", "stored_values", "validate"]
+__all__ = ["ABSENT", "KINDS", "Setting", "docstring", "plain_text", "reads", "session_ranges",
+           "setting", "specs", "stored_values", "validate"]
 
 # What a setting holds: one of a few names, an integer, a number, or a structure that
 # its own check (a cross-field check of the config) validates.
@@ -115,6 +115,12 @@ def stored_values(config_class: type) -> dict[str, Any]:
     setting's default: it was stored before the setting existed."""
     return {name: s.stored for name, s in specs(config_class).items()
             if s.stored is not ABSENT}
+
+
+def reads(config: Any, name: str) -> bool:
+    """Whether ``config``'s method reads setting ``name`` (the table's ``methods``)."""
+    methods = specs(type(config))[name].methods
+    return methods is None or config.method in methods
 
 
 def session_ranges(config_class: type) -> Iterator[tuple[str, float, float, bool]]:
