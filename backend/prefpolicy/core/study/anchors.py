@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -34,8 +35,9 @@ SCHEDULE_SIGMA = 0.3
 RESTARTS = 4
 
 
-def training_patients(size: int = TRAINING, seed: int = 0, distribution: Mapping | None = None,
-                      base: Mapping | None = None) -> list[dict]:
+def training_patients(size: int = TRAINING, seed: int = 0,
+                      distribution: Mapping[str, Any] | None = None,
+                      base: Mapping[str, Any] | None = None) -> list[dict[str, Any]]:
     """The patients the anchors are found on, drawn with a generator of their own."""
     rng = np.random.default_rng([ANCHOR_STREAM, int(seed)])
     return draw_patients(size, distribution or DEFAULT_DISTRIBUTION, rng, base)
@@ -70,16 +72,17 @@ def best_schedule(cohort: Cohort, rng: np.random.Generator, start: float,
     return best, evaluations
 
 
-def anchors(held_out: Sequence[Mapping], seed: int = 0, horizon: int = 12,
+def anchors(held_out: Sequence[Mapping[str, Any]], seed: int = 0, horizon: int = 12,
             criterion: str = "mean", training: int = TRAINING,
-            budget: int = SCHEDULE_BUDGET) -> dict:
+            budget: int = SCHEDULE_BUDGET) -> dict[str, Any]:
     """Both anchors, found on ``training`` patients and scored on ``held_out``: each with
     its doses, its held-out mean, worst fifth and worst patient, its training score, the
     evaluations it took and the seconds."""
     train = Cohort(training_patients(training, seed), horizon)
     held = Cohort(held_out, horizon)
 
-    def scored(doses, began, evaluations, how):
+    def scored(doses: np.ndarray, began: float, evaluations: int,
+               how: str) -> dict[str, Any]:
         on_held = held.rollout_doses(doses)
         return {"doses": np.round(doses, 6).tolist(), "how": how,
                 "training": float(train.rollout_doses(doses).criterion_score(criterion)),

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from joblib import Parallel, delayed, effective_n_jobs
@@ -51,7 +52,7 @@ class RunResult:
     click_scores: np.ndarray | None = None
 
 
-def parse_method(spec: str) -> tuple[str, dict]:
+def parse_method(spec: str) -> tuple[str, dict[str, Any]]:
     """``"ppl-ei:prior_scale=1:rounds=100"`` → ``("ppl-ei", {"prior_scale": 1.0, "rounds": 100})``.
 
     Values are read as int, then float, else kept as text; raises ValueError
@@ -60,7 +61,7 @@ def parse_method(spec: str) -> tuple[str, dict]:
     name, *items = [part.strip() for part in str(spec).split(":")]
     if name not in METHODS:
         raise ValueError(f"unknown method {name}; choose from {', '.join(METHODS)}")
-    overrides: dict = {}
+    overrides: dict[str, Any] = {}
     for item in items:
         key, eq, text = item.partition("=")
         if not eq or not key.strip():
@@ -86,8 +87,9 @@ def run_seeds(seed: int, run: int) -> tuple[int, int]:
     return int(learner), int(expert)
 
 
-def run_once(config: LearnerConfig, run: int, calls: int, expert: Mapping | str | None = None,
-             seed: int = 0, label: str | None = None, clicks: int | None = None) -> RunResult:
+def run_once(config: LearnerConfig, run: int, calls: int,
+             expert: Mapping[str, Any] | str | None = None, seed: int = 0,
+             label: str | None = None, clicks: int | None = None) -> RunResult:
     """Let an emulated expert answer until ``calls`` policies have been demonstrated, or,
     with ``clicks``, until the expert has made that many clicks (comparisons)."""
     if clicks is None and calls < 1:
@@ -118,7 +120,7 @@ def run_once(config: LearnerConfig, run: int, calls: int, expert: Mapping | str 
                      len(learner.conflicts), np.asarray(by_click))
 
 
-def _run_on(threads: int | None, *args) -> RunResult:
+def _run_on(threads: int | None, *args: Any) -> RunResult:
     """:func:`run_once` with the compiled rollout on ``threads`` threads (None: its own)."""
     if threads is not None:
         from ..sim import compiled  # numba is imported with the first rollout, not with the package
@@ -128,9 +130,10 @@ def _run_on(threads: int | None, *args) -> RunResult:
 
 
 def run_batch(methods: Sequence[str], runs: int, calls: int, *,
-              config: LearnerConfig | None = None, expert: Mapping | str | None = None,
+              config: LearnerConfig | None = None,
+              expert: Mapping[str, Any] | str | None = None,
               seed: int = 0, jobs: int = 1,
-              progress: Callable[[Iterable], Iterable] | None = None,
+              progress: Callable[[Iterable[RunResult]], Iterable[RunResult]] | None = None,
               clicks: int | None = None,
               configs: Mapping[str, LearnerConfig] | None = None) -> list[RunResult]:
     """All ``runs`` × ``methods`` runs, in parallel over ``jobs`` workers.
@@ -189,7 +192,8 @@ def reference_method(results: Sequence[RunResult], reference: str | None = None)
 
 
 def summary_rows(results: Sequence[RunResult], reference: str | None = None,
-                 checkpoints: Sequence[int] | None = None, per: str = "call") -> list[dict]:
+                 checkpoints: Sequence[int] | None = None,
+                 per: str = "call") -> list[dict[str, Any]]:
     """Mean best score per method at each checkpoint (and the last call or click
     every run reached), with one-sided Mann–Whitney p-values of ``reference`` (see
     :func:`reference_method`) being lower than each other method.
@@ -207,7 +211,7 @@ def summary_rows(results: Sequence[RunResult], reference: str | None = None,
     key = "calls" if per == "call" else "clicks"
     rows = []
     for point in points:
-        row: dict = {key: point}
+        row: dict[str, Any] = {key: point}
         for method, values in by_method.items():
             row[method] = float(values[:, point - shift].mean())
         if reference in by_method:
@@ -220,10 +224,10 @@ def summary_rows(results: Sequence[RunResult], reference: str | None = None,
     return rows
 
 
-def outcomes(results: Sequence[RunResult], cured: float = CURED) -> dict[str, dict]:
+def outcomes(results: Sequence[RunResult], cured: float = CURED) -> dict[str, dict[str, Any]]:
     """Per method: runs, runs whose final best scores below ``cured``, mean clicks
     (comparisons) and mean contradictions left (cycles)."""
-    out: dict[str, dict] = {}
+    out: dict[str, dict[str, Any]] = {}
     for method, values in curves(results).items():
         own = [r for r in results if r.method == method]
         out[method] = {
@@ -234,21 +238,21 @@ def outcomes(results: Sequence[RunResult], cured: float = CURED) -> dict[str, di
     return out
 
 
-def held_out_patients(size: int, seed: int = 0, distribution: Mapping | None = None,
-                      base: Mapping | None = None) -> list[dict]:
+def held_out_patients(size: int, seed: int = 0, distribution: Mapping[str, Any] | None = None,
+                      base: Mapping[str, Any] | None = None) -> list[dict[str, Any]]:
     """A cohort of ``size`` patients to test policies on, never trained on: drawn from
     ``distribution`` (Zhao's M_0, W_0 ~ U(0, 2) by default) with a stream of its own."""
     rng = np.random.default_rng([HELD_OUT_STREAM, int(seed)])
     return draw_patients(size, distribution or DEFAULT_DISTRIBUTION, rng, base)
 
 
-def generalisation(results: Sequence[RunResult], patients: Sequence[Mapping],
-                   horizon: int = 12) -> dict[str, dict]:
+def generalisation(results: Sequence[RunResult], patients: Sequence[Mapping[str, Any]],
+                   horizon: int = 12) -> dict[str, dict[str, Any]]:
     """Per method, each run's recommended policy treating ``patients``: the mean over runs
     of the cohort's mean score, its worst fifth's (CVaR 20%) and its worst patient's, with
     their spread."""
     cohort = Cohort(patients, horizon)
-    out: dict[str, dict] = {}
+    out: dict[str, dict[str, Any]] = {}
     for method in curves(results):
         params = np.stack([r.best_params for r in results if r.method == method])
         traj = cohort.rollout(params)
@@ -261,7 +265,8 @@ def generalisation(results: Sequence[RunResult], patients: Sequence[Mapping],
     return out
 
 
-def constant_generalisation(dose: float, patients: Sequence[Mapping], horizon: int = 12) -> dict:
+def constant_generalisation(dose: float, patients: Sequence[Mapping[str, Any]],
+                            horizon: int = 12) -> dict[str, Any]:
     """The constant dose ``dose`` treating ``patients``: their mean and worst score."""
     traj = Cohort(patients, horizon).rollout_doses(np.full(horizon, float(dose)))
     return {"patients": len(patients), "mean": float(traj.score()),
