@@ -9,6 +9,7 @@ import pytest
 
 from floats import assert_replayed
 from prefpolicy.core.answers.experts import OracleExpert
+from prefpolicy.core.answers.panel import mistake_panel
 from prefpolicy.core.answers.preferences import AnswerError
 from prefpolicy.core.answers.queries import QUERY_MODES
 from prefpolicy.core.learn.learner import METHODS, Learner, LearnerConfig, exploration
@@ -331,3 +332,29 @@ def test_exact_solver_runs_recorded_before_its_speed_ups_replay_bit_for_bit(case
     assert_replayed(learner.utility(range(len(case["params"]))), case["utility"],
                     case["environment"])
     assert learner.best == case["best"]
+
+
+def test_a_panels_state_keeps_who_answered_and_its_estimates():
+    """Who gave each answer is part of the state: a full state carries it, a compact
+    one takes it from the caller with the answers, and the experts' estimated
+    reliabilities are the same after either restore."""
+    config = LearnerConfig(method="ppl-ei", query_mode="pair", recommend="evidence",
+                           reliability="estimated", **FAST)
+    panel = mistake_panel([0.0, 0.4], seed=5)
+    learner = Learner(config, seed=4)
+    for _ in range(6):
+        name, ranking = panel.answer(learner.ask())
+        learner.tell(ranking, expert=name)
+    compact = json.loads(json.dumps(learner.compact_state()))
+    full = json.loads(json.dumps(learner.state_dict()))
+    assert full["experts"] == ["expert-1", "expert-2"] * 3 and "experts" not in compact
+    again = Learner.from_state(compact, params=full["params"], answers=full["answers"],
+                               experts=full["experts"])
+    assert Learner.from_state(full).reliability() == learner.reliability()
+    assert again.reliability() == learner.reliability()
+    assert again.state_dict() == full
+    with pytest.raises(ValueError, match="experts for 2"):
+        Learner.from_state(compact, params=full["params"], answers=full["answers"],
+                           experts=full["experts"][:2])
+    # An unnamed expert's run saves what it saved before panels.
+    assert "experts" not in drive(Learner(config, seed=4), OracleExpert(), 3).state_dict()

@@ -62,9 +62,11 @@ def test_a_setting_only_some_methods_read_is_refused_by_the_others(name):
     value = next(c for c in spec.choices if c != spec.default) if spec.choices else (
         spec.valid[0] + 1 if spec.kind == "integer" else 0.1)
     extra = {"cohort": {"size": 2}} if name == "simulate" else {}
+    # What the setting needs besides, in the methods that read it.
+    needs = {"recommend": "evidence"} if name == "reliability" else {}
     for method in METHODS:
         if method in spec.methods:
-            LearnerConfig(method=method, **{name: value}, **extra)
+            LearnerConfig(method=method, **{name: value}, **extra, **needs)
         else:
             with pytest.raises(ValueError, match=f"{name}={value} needs"):
                 LearnerConfig(method=method, **{name: value}, **extra)

@@ -193,3 +193,44 @@ def test_a_ranking_of_the_top_skips_one_practically_the_same_as_one_chosen():
     shown = queries.shown("ranking", placement, 4, "top", lambda a, b: (a, b) in alike)
     assert shown == (9, 0, 1, 3)
     assert queries.shown("ranking", placement, 4, "top") == (9, 0, 1, 2)
+
+
+def test_an_expert_whose_answers_run_against_the_others_is_read_as_likelier_to_err():
+    # Five policies in a line, 0 best: "a" and "b" state the true order again and again,
+    # "c" states every pair the other way round half the time.
+    features = np.eye(5)
+    truth = [((i,), (j,)) for i in range(5) for j in range(i + 1, 5)]
+    answers, experts = [], []
+    for k, pair in enumerate(truth * 3):
+        for name in ("a", "b"):
+            answers.append(pair)
+            experts.append(name)
+        answers.append(pair if k % 2 else (pair[1], pair[0]))
+        experts.append("c")
+    found = evidence.assess(features, answers, 3.0, seed=0, experts=experts,
+                            reliability="estimated")
+    lapse = {r.expert: r.lapse for r in found.experts}
+    assert [r.expert for r in found.experts] == ["a", "b", "c"]
+    assert lapse["c"] > 0.3 > 0.1 > lapse["a"] and lapse["b"] < 0.1
+    assert found.policy == 0
+    low, high = found.experts[2].interval()
+    assert low < lapse["c"] < high
+    assert {r.answers for r in found.experts} == {30}
+
+
+def test_a_fixed_reliability_weighs_every_expert_alike_and_changes_nothing():
+    features = np.eye(3)
+    answers = [((1,), (0,)), ((1,), (2,)), ((2,), (0,)), ((0,), (1,))]
+    found = evidence.assess(features, answers, 3.0, seed=0, experts=["a", "b", "a", "b"])
+    assert (found.policy, found.probability) == evidence.recommend(features, answers, 3.0, 0)
+    assert [r.lapse for r in found.experts] == [evidence.LAPSE] * 2
+    with pytest.raises(ValueError, match="2 experts named for 4 answers"):
+        evidence.assess(features, answers, 3.0, seed=0, experts=["a", "b"])
+    with pytest.raises(ValueError, match="reliability must be one of"):
+        evidence.assess(features, answers, 3.0, seed=0, reliability="guess")
+
+
+def test_the_experts_reliability_needs_the_recommendation_from_evidence():
+    with pytest.raises(ValueError, match="needs recommend=evidence"):
+        LearnerConfig(method="ppl-ei", reliability="estimated")
+    LearnerConfig(method="ppl-ei", reliability="estimated", recommend="evidence")

@@ -31,24 +31,35 @@ class Advisor:
     """The recommendation and the improvement chance of one run."""
 
     def __init__(self) -> None:
-        # (answers, policies shown) → the recommendation they give.
-        self._last: tuple[tuple[int, int], Recommendation] | None = None
+        # (answers, policies shown) → what they say: the recommendation, the experts.
+        self._last: tuple[tuple[int, int], evidence.Assessment] | None = None
 
     def recommendation(self, run: Run) -> Recommendation:
         """The best, or with ``recommend="evidence"`` the policy every answer makes most
         likely the best (:mod:`~prefpolicy.core.model.evidence`)."""
-        state = run.state
         if run.config.recommend != "evidence":
-            return Recommendation(state.best, None)
+            return Recommendation(run.state.best, None)
+        found = self._assessment(run)
+        return Recommendation(found.policy, found.probability)
+
+    def reliability(self, run: Run) -> tuple[evidence.Reliability, ...]:
+        """Each expert's reliability as the recommendation from evidence weighs it (empty
+        for another recommendation)."""
+        if run.config.recommend != "evidence":
+            return ()
+        return self._assessment(run).experts
+
+    def _assessment(self, run: Run) -> evidence.Assessment:
+        state = run.state
         # The placed policies, and a candidate that answers compared already.
         assert state.placement is not None
         shown = state.n_archive + (state.placement.step > 0)
         key = (len(state.answers), shown)
         if self._last is None or self._last[0] != key:
-            pid, p = evidence.recommend(run.demos.features[:shown], state.answers,
-                                        run.config.prior_scale, run.seed,
-                                        numerics=run.numerics)
-            self._last = (key, Recommendation(pid, p))
+            found = evidence.assess(run.demos.features[:shown], state.answers,
+                                    run.config.prior_scale, run.seed, experts=state.experts,
+                                    reliability=run.config.reliability, numerics=run.numerics)
+            self._last = (key, found)
         return self._last[1]
 
     @staticmethod

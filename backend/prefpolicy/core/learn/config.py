@@ -16,6 +16,7 @@ import numpy as np
 
 from ..answers.queries import QUERY_MODES
 from ..answers.sameness import MAX_TOLERANCE
+from ..model.evidence import RELIABILITIES
 from ..model.ranking.base import SOLVERS
 from ..model.ranking.exact import REVISIONS
 from ..numerics.arithmetic import NUMERICS, Numerics, numerics
@@ -153,6 +154,16 @@ class LearnerConfig:
             "likely the best (:mod:`~prefpolicy.core.model.evidence`), with that "
             "probability: the search moves on from the last win, the clinician is "
             "recommended what all the answers say.")
+    reliability: str = setting(
+        "fixed", kind="choice", choices=RELIABILITIES, methods=_PPL_EI,
+        needs="ppl-ei's recommendation from evidence", otherwise="weighs every answer alike",
+        doc="How the recommendation from evidence (``recommend=\"evidence\"``) weighs each "
+            "expert's answers.  ``fixed`` (every session stored before the setting): as "
+            "those of an expert who errs one time in ten, whoever gave them.  "
+            "``estimated``: each expert's own rate of mistakes is estimated with the "
+            "utilities (CrowdBT's likelihood, :mod:`~prefpolicy.core.model.evidence`), so "
+            "that the answers of a panel member who errs more weigh less, and a single "
+            "expert's are weighed by how well they hang together.")
     solver: str = setting(
         DEFAULT_SOLVER, kind="choice", choices=SOLVERS, stored=STORED_SOLVER,
         methods=("ppl", "ppl-parametric"),
@@ -352,6 +363,13 @@ def _check_initial(config: LearnerConfig) -> None:
         check_initial(config.initial_params)
 
 
+def _check_reliability(config: LearnerConfig) -> None:
+    if config.reliability != "fixed" and config.recommend != "evidence":
+        raise ValueError(f"reliability={config.reliability} weighs the answers of the "
+                         f"recommendation from evidence: it needs recommend=evidence, not "
+                         f"{config.recommend}")
+
+
 def _check_structures(config: LearnerConfig) -> None:
     CancerTreatment(**config.patient)  # validates
     BinLayout(**config.bins)
@@ -359,7 +377,8 @@ def _check_structures(config: LearnerConfig) -> None:
 
 
 # The checks of the table's settings that read more than one (or a structure's own).
-CROSS_CHECKS = (_check_simulate_cohort, _check_initial, _check_structures)
+CROSS_CHECKS = (_check_simulate_cohort, _check_initial, _check_reliability,
+                _check_structures)
 LearnerConfig.__doc__ = docstring(LearnerConfig, INTRO)
 
 

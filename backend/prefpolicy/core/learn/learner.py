@@ -50,6 +50,7 @@ from ..answers import queries
 from ..answers.preferences import Ranking, linear_extension, normalize_ranking
 from ..answers.queries import Query
 from ..answers.sameness import practically_same
+from ..model.evidence import Reliability
 from ..sim.cancer import Simulator, Trajectory
 from ..sim.features import BinLayout
 from ..sim.policy import N_PARAMS
@@ -146,6 +147,11 @@ class Learner:
         return self.state.answers
 
     @property
+    def experts(self) -> list[str | None]:
+        """Who gave each answer, in order (None: no one named)."""
+        return self.state.experts
+
+    @property
     def n_comparisons(self) -> int:
         """The pairwise comparisons the answers stand for."""
         return self.state.n_comparisons
@@ -219,6 +225,12 @@ class Learner:
         the best, from the comparisons won."""
         return self.advisor.recommendation(self)
 
+    def reliability(self) -> tuple[Reliability, ...]:
+        """Each expert's reliability as the recommendation from evidence weighs it, in
+        order of first answer (``reliability="estimated"``: estimated from the answers;
+        ``"fixed"``: the same lapse for all); empty where the recommendation is the best."""
+        return self.advisor.reliability(self)
+
     def improvement_chance(self) -> float | None:
         """``ppl-ei``: the posterior probability that the candidate on show is better
         than the best (fitted on the answers up to its proposal); else None."""
@@ -234,9 +246,12 @@ class Learner:
                      trajectories=tuple(self.demos.trajectories[i] for i in ids),
                      step=placement.step)
 
-    def tell(self, ranking: object, *,
+    def tell(self, ranking: object, *, expert: str | None = None,
              before_fit: Callable[[int, int], None] | None = None) -> None:
         """Take the expert's answer to the open query: levels of ids, best first.
+
+        ``expert`` names who answered, on a panel (None: no one named); only the
+        recommendation from evidence reads it, with ``reliability="estimated"``.
 
         Raises :class:`~prefpolicy.core.answers.preferences.AnswerError` (and changes
         nothing) when the ranking does not order exactly the shown policies.
@@ -249,6 +264,7 @@ class Learner:
         answer = normalize_ranking(ranking, shown)
         state, placement = self.state, self._placement
         state.answers.append(answer)
+        state.experts.append(None if expert is None else str(expert))
         state.n_comparisons += len(shown) - 1
         self.demos.graph.add(answer)
         if placement.step == 0:
@@ -318,12 +334,14 @@ class Learner:
 
     @classmethod
     def from_state(cls, state: Mapping[str, Any], *, params: Sequence[Any] | None = None,
-                   answers: Sequence[Any] | None = None) -> Learner:
+                   answers: Sequence[Any] | None = None,
+                   experts: Sequence[str | None] | None = None) -> Learner:
         """Rebuild a learner from :meth:`state_dict` or :meth:`compact_state` output
-        (:func:`~prefpolicy.core.learn.saving.restore`)."""
+        (:func:`~prefpolicy.core.learn.saving.restore`); a compact state's ``experts``,
+        who gave each of ``answers`` (None: no one named), are the caller's too."""
         params, answers = saving.contents(state, params, answers)
         learner = cls.__new__(cls)
         learner._assemble(*saving.identity(state))
-        saving.restore(learner, state, params, answers)
+        saving.restore(learner, state, params, answers, experts)
         learner.proposer.restore(state["es"])
         return learner

@@ -48,6 +48,7 @@ def full_state(learner: Run, proposer: dict[str, Any]) -> dict[str, Any]:
         "params": learner.demos.params.tolist(),
         "n_archive": state.n_archive,
         "answers": [[list(level) for level in answer] for answer in state.answers],
+        **_experts(state),
         "n_comparisons": state.n_comparisons,
         "sigma": state.sigma,
         "alpha": state.alpha,
@@ -118,10 +119,17 @@ def identity(saved: Mapping[str, Any]) -> tuple[LearnerConfig, int]:
     return LearnerConfig.from_dict(saved["config"]), int(saved["seed"])
 
 
+def _experts(state: LearnerState) -> dict[str, Any]:
+    """Who gave each answer, where anyone was named: a run of one unnamed expert saves
+    what it saved before panels."""
+    return {"experts": list(state.experts)} if any(e is not None for e in state.experts) else {}
+
+
 def restore(learner: Run, saved: Mapping[str, Any], params: Sequence[Any],
-            answers: Sequence[Any]) -> None:
+            answers: Sequence[Any], experts: Sequence[str | None] | None = None) -> None:
     """Make ``learner``, assembled from :func:`identity` and with no draw made, the one
-    :func:`full_state` or :func:`compact_state` saved, with its :func:`contents`.
+    :func:`full_state` or :func:`compact_state` saved, with its :func:`contents`; who
+    gave each answer is a full state's own, else ``experts`` (None: no one named).
 
     A compact state may carry ``"utility"`` as a full state does, J_t exactly; else J_t
     is fitted again when first read.  What the proposer owns (``saved["es"]``) is the
@@ -135,6 +143,7 @@ def restore(learner: Run, saved: Mapping[str, Any], params: Sequence[Any],
     state = learner.state = LearnerState(
         sigma=float(saved["sigma"]), alpha=float(saved["alpha"]), best=int(saved["best"]),
         answers=[tuple(map(tuple, a)) for a in answers],
+        experts=_named(saved.get("experts", experts), len(answers)),
         n_comparisons=int(saved["n_comparisons"]), n_archive=int(saved["n_archive"]),
         improved=bool(saved["improved"]))
     model = learner.utility_model
@@ -147,6 +156,16 @@ def restore(learner: Run, saved: Mapping[str, Any], params: Sequence[Any],
         utility = saved.get("utility", _REFIT)
     if utility is not _REFIT:
         model.weights_ = None if utility is None else np.asarray(utility, dtype=float)
+
+
+def _named(experts: Sequence[str | None] | None, n: int) -> list[str | None]:
+    """The experts of ``n`` answers: as given (the first ``n``), or None for each."""
+    if experts is None:
+        return [None] * n
+    named = [None if e is None else str(e) for e in experts[:n]]
+    if len(named) != n:
+        raise ValueError(f"the learner state has {n} answers; got experts for {len(named)}")
+    return named
 
 
 def _restore_placement(learner: Run, saved: Mapping[str, Any]) -> None:

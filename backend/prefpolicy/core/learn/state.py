@@ -24,6 +24,8 @@ class LearnerState:
         The best policy: the centre of self-training, the one a candidate meets first.
     answers : list of Ranking
         Every answer, in order.
+    experts : list of str or None
+        Who gave each answer (None: no one named, the one expert of most runs).
     n_comparisons : int
         The pairwise comparisons the answers stand for (shown − 1 each).
     n_archive : int
@@ -38,6 +40,7 @@ class LearnerState:
     alpha: float
     best: int = 0
     answers: list[Ranking] = field(default_factory=list)
+    experts: list[str | None] = field(default_factory=list)
     n_comparisons: int = 0
     n_archive: int = 1
     improved: bool = False

@@ -44,6 +44,7 @@ tolerance), so a better one is a difference the clinician can see.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import cast
 
 import numpy as np
@@ -75,14 +76,84 @@ STOP_BELOW = 0.05
 # (docs/clicks.md: with an expert who errs, the chance alone once stopped on a treatment
 # that the erring answers had crowned, 1.4 worse than the best found).
 STOP_SURE = 0.5
+# How an expert's lapse is found (reliability="estimated"): the mode of its prior is LAPSE,
+# worth this many comparisons; EM stops once no lapse moves by EM_TOL, or after
+# EM_ROUNDS; a lapse never reaches one half (answers no better than a coin's).
+LAPSE_PRIOR_ANSWERS = 4.0
+LAPSE_PRIOR = (1.0 + LAPSE * LAPSE_PRIOR_ANSWERS, 1.0 + (1.0 - LAPSE) * LAPSE_PRIOR_ANSWERS)
+EM_TOL = 1e-4
+EM_ROUNDS = 50
+MAX_LAPSE = 0.45
+RELIABILITIES = ("fixed", "estimated")
+
+
+@dataclass(frozen=True)
+class Reliability:
+    """How often one expert's stated comparisons are read as mistakes.
+
+    Attributes
+    ----------
+    expert : str or None
+        Who answered (None: an answer of no named expert).
+    answers, comparisons : int
+        Their answers, and the comparisons those stated among the policies weighed.
+    mistaken : float
+        The expected number of those comparisons that were lapses, at the utilities' mode.
+    lapse : float
+        The share of their comparisons the model takes to be mistaken: estimated (the mode
+        of its Beta posterior), or :data:`LAPSE` for all with ``reliability="fixed"``.
+    """
+
+    expert: str | None
+    answers: int
+    comparisons: int
+    mistaken: float
+    lapse: float
+
+    def interval(self, level: float = 0.9) -> tuple[float, float]:
+        """The central ``level`` interval of the lapse's Beta posterior."""
+        from scipy.stats import beta
+
+        a = LAPSE_PRIOR[0] + self.mistaken
+        b = LAPSE_PRIOR[1] + self.comparisons - self.mistaken
+        low, high = beta.ppf([(1.0 - level) / 2.0, (1.0 + level) / 2.0], a, b)
+        return float(low), float(high)
+
+
+@dataclass(frozen=True)
+class Assessment:
+    """What every answer says: the recommendation, the probability that it is the best of
+    the policies weighed, and each expert's reliability, in order of first answer."""
+
+    policy: int
+    probability: float
+    experts: tuple[Reliability, ...]
 
 
 def stated_pairs(answers: Sequence[Ranking], n: int) -> np.ndarray:
     """Every (better, worse) pair of policies below ``n`` that each answer stated, with
     repetitions, in the answers' order."""
+    return stated_by(answers, None, n)[0]
+
+
+def stated_by(answers: Sequence[Ranking], experts: Sequence[str | None] | None, n: int
+              ) -> tuple[np.ndarray, np.ndarray, list[str | None], np.ndarray]:
+    """:func:`stated_pairs` with who stated each: the pairs, the index of each pair's
+    expert among the experts (in order of first answer), those experts, and how many
+    answers each gave.  ``experts`` names each answer's expert (None: no one named)."""
+    given: list[str | None] = [None] * len(answers) if experts is None else list(experts)
+    if len(given) != len(answers):
+        raise ValueError(f"{len(given)} experts named for {len(answers)} answers")
+    index: dict[str | None, int] = {}
+    for name in given:
+        index.setdefault(name, len(index))
+    who = np.array([index[name] for name in given], dtype=np.int64)
     rows = [strict_pairs(answer) for answer in answers]
     pairs = np.concatenate(rows) if rows else np.empty((0, 2), dtype=np.int64)
-    return pairs[(pairs < n).all(axis=1)].reshape(-1, 2)
+    owner = np.repeat(who, [len(row) for row in rows])
+    inside = (pairs < n).all(axis=1)
+    return (pairs[inside].reshape(-1, 2), owner[inside], list(index),
+            np.bincount(who, minlength=len(index)))
 
 
 def recommend(features: np.ndarray, answers: Sequence[Ranking], prior_scale: float,
@@ -90,27 +161,103 @@ def recommend(features: np.ndarray, answers: Sequence[Ranking], prior_scale: flo
               numerics: Numerics = PORTABLE) -> tuple[int, float]:
     """The policy (a row of ``features``) the answers make most likely the best, and
     the probability that it is the best of the rows, in ``numerics``' arithmetic."""
+    found = assess(features, answers, prior_scale, seed, lapse=lapse, numerics=numerics)
+    return found.policy, found.probability
+
+
+def assess(features: np.ndarray, answers: Sequence[Ranking], prior_scale: float,
+           seed: int, *, experts: Sequence[str | None] | None = None,
+           reliability: str = "fixed", lapse: float | None = None,
+           numerics: Numerics = PORTABLE) -> Assessment:
+    """:func:`recommend` with who gave each answer (``experts``, None: no one named) and
+    each expert's reliability: ``fixed``, a lapse of ``lapse`` (:data:`LAPSE`) for all,
+    or ``estimated`` per expert (see the module docstring)."""
+    if reliability not in RELIABILITIES:
+        raise ValueError(f"reliability must be one of {', '.join(RELIABILITIES)}, "
+                         f"got {reliability!r}")
     lapse = LAPSE if lapse is None else float(lapse)
     n = len(features)
-    pairs = stated_pairs(answers, n)
+    pairs, owner, names, answered = stated_by(answers, experts, n)
+    stated = np.bincount(owner, minlength=len(names))
     if n == 1 or len(pairs) == 0:
-        return 0, 1.0 / n
+        return Assessment(0, 1.0 / n, tuple(
+            Reliability(name, int(answered[k]), int(stated[k]), 0.0, lapse)
+            for k, name in enumerate(names)))
     s2 = float(prior_scale) ** 2
     prior = s2 * (numerics.matmul(features, features.T) + ITEM_SCALE ** 2 * np.eye(n))
-    mean, cov = _lapse_posterior(prior, pairs, lapse, numerics)
+    if reliability == "fixed":
+        lapses = np.full(len(names), lapse)
+        mean, cov = _lapse_posterior(prior, pairs, lapse, numerics)
+    else:
+        lapses, mean, cov = _panel_posterior(prior, pairs, owner, len(names), lapse, numerics)
+    mistaken = _mistaken(mean, cov, pairs, owner, lapses, len(names), numerics)
     top = np.argsort(-mean, kind="stable")[:SHORTLIST]
     cov = cov[np.ix_(top, top)]
     rng = np.random.default_rng([EVIDENCE_STREAM, int(seed), len(answers)])
     draws = _draws(rng, mean[top], cov, numerics)
     share = np.bincount(np.argmax(draws, axis=1), minlength=len(top)) / DRAWS
-    return int(top[0]), float(share[0])
+    return Assessment(int(top[0]), float(share[0]), tuple(
+        Reliability(name, int(answered[k]), int(stated[k]), float(mistaken[k]),
+                    float(lapses[k])) for k, name in enumerate(names)))
 
 
-def _lapse_posterior(prior: np.ndarray, pairs: np.ndarray, lapse: float,
+def _mistaken(u: np.ndarray, cov: np.ndarray, pairs: np.ndarray, owner: np.ndarray,
+              lapses: np.ndarray, k: int, numerics: Numerics) -> np.ndarray:
+    """Per expert, the expected number of their stated comparisons that were lapses.
+
+    Each comparison is judged by what the other answers say of it: the posterior of its
+    margin u_i − u_j with its own answer taken out (the Laplace cavity: the margin's
+    precision less the answer's Fisher weight, its mean less the pull of the answer's
+    gradient), p = P(i ≻ j) under it (the probit approximation), and the lapse's share
+    ε·(1 − p) / (ε·(1 − p) + (1 − ε)·p).  A comparison the others say nothing of (p = ½)
+    counts as ε, leaving the estimate where it is; only agreement and disagreement with
+    the others move it.  (Judged at the posterior with the answer in it, every answer
+    would look right: its own weight would have pulled the margin its way.)
+    """
+    i, j = pairs[:, 0], pairs[:, 1]
+    eps = lapses[owner]
+    keep = 1.0 - 2.0 * eps
+    sig = numerics.expit(u[i] - u[j])
+    slope = keep * sig * (1.0 - sig)
+    stated = eps + keep * sig
+    pull, weight = slope / stated, slope * slope / (stated * (1.0 - stated))
+    var = np.maximum(cov[i, i] + cov[j, j] - 2.0 * cov[i, j], 1e-12)
+    precision = np.maximum(1.0 / var - weight, 1e-12)
+    cavity_var = 1.0 / precision
+    cavity_mean = (u[i] - u[j]) - cavity_var * pull
+    p = numerics.expit(cavity_mean / np.sqrt(1.0 + (np.pi / 8.0) * cavity_var))
+    wrong = eps * (1.0 - p)
+    return np.bincount(owner, wrong / (wrong + (1.0 - eps) * p), minlength=k)
+
+
+def _panel_posterior(prior: np.ndarray, pairs: np.ndarray, owner: np.ndarray, k: int,
+                     lapse: float, numerics: Numerics
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The experts' lapses and the utilities' mode and Laplace covariance, by EM (the
+    module docstring), each expert starting from ``lapse``."""
+    a, b = LAPSE_PRIOR
+    stated = np.bincount(owner, minlength=k).astype(float)
+    lapses = np.full(k, lapse)
+    u = None
+    for _ in range(EM_ROUNDS):
+        u, cov = _lapse_posterior(prior, pairs, lapses[owner], numerics, start=u)
+        mistaken = _mistaken(u, cov, pairs, owner, lapses, k, numerics)
+        new = np.minimum((a - 1.0 + mistaken) / (a + b - 2.0 + stated), MAX_LAPSE)
+        moved = float(np.max(np.abs(new - lapses)))
+        lapses = new
+        if moved < EM_TOL:
+            break
+    u, cov = _lapse_posterior(prior, pairs, lapses[owner], numerics, start=u)
+    return lapses, u, cov
+
+
+def _lapse_posterior(prior: np.ndarray, pairs: np.ndarray, lapse: float | np.ndarray,
                      numerics: Numerics = PORTABLE, max_iter: int = 100,
-                     tol: float = 1e-10) -> tuple[np.ndarray, np.ndarray]:
+                     tol: float = 1e-10, start: np.ndarray | None = None
+                     ) -> tuple[np.ndarray, np.ndarray]:
     """Mode and Laplace covariance of the utilities u ~ N(0, prior) given that each
-    pair (i, j) was stated with probability lapse + (1 − 2·lapse)·σ(u_i − u_j).
+    pair (i, j) was stated with probability lapse + (1 − 2·lapse)·σ(u_i − u_j)
+    (``lapse``: one for all pairs, or one each), from ``start`` (zeros).
 
     Fisher scoring (the expected Hessian, positive definite where the exact one of a
     lapse likelihood need not be) with backtracking; lapse = 0 is the logistic model.
@@ -133,7 +280,7 @@ def _lapse_posterior(prior: np.ndarray, pairs: np.ndarray, lapse: float,
         p = lapse + keep * sig
         return slope / p, slope * slope / (p * (1.0 - p))
 
-    u = np.zeros(n)
+    u = np.zeros(n) if start is None else start
     value = objective(u)
     for _ in range(max_iter):
         g, w = weights(u)
