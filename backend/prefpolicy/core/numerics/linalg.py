@@ -151,6 +151,7 @@ import math
 
 import numba
 import numpy as np
+from numpy.typing import ArrayLike
 
 __all__ = ["matmul", "gram", "rowdots", "cholesky", "cho_solve", "solve_triangular",
            "solve", "inv", "eigh", "svd"]
@@ -160,7 +161,7 @@ _jit = numba.njit(nogil=True, cache=True, error_model="numpy")
 _EPS = 2.0 ** -52
 
 
-def _matrix(x, name="a"):
+def _matrix(x: ArrayLike, name: str = "a") -> np.ndarray:
     """x as a new-or-shared C-contiguous float64 array, 2-D (else a ValueError)."""
     a = np.ascontiguousarray(x, dtype=float)
     if a.ndim != 2:
@@ -168,7 +169,7 @@ def _matrix(x, name="a"):
     return a
 
 
-def _square(x):
+def _square(x: ArrayLike) -> np.ndarray:
     """x as a C-contiguous float64 square matrix, or numpy's LinAlgError."""
     a = np.ascontiguousarray(x, dtype=float)
     if a.ndim != 2:
@@ -179,7 +180,7 @@ def _square(x):
     return a
 
 
-def _right_side(b, n):
+def _right_side(b: ArrayLike, n: int) -> tuple[np.ndarray, bool]:
     """b (n or n×r) as a new C-contiguous n×r float64 array, and whether it was 1-D."""
     b = np.array(b, dtype=float, order="C", copy=True)
     if b.ndim not in (1, 2) or b.shape[0] != n:
@@ -191,7 +192,7 @@ def _right_side(b, n):
 
 
 @_jit
-def _matmul_rows(a, b, out, upper):
+def _matmul_rows(a: np.ndarray, b: np.ndarray, out: np.ndarray, upper: bool) -> None:
     """out = a·b, C-contiguous a (m×K, K ≥ 1), b (K×n); each sum in increasing k.
 
     Four rows of out at a time, each pass over a row of b updating all four; with
@@ -211,7 +212,8 @@ def _matmul_rows(a, b, out, upper):
 
 
 @_jit
-def _four_rows(a, b, start, o0, o1, o2, o3):
+def _four_rows(a: np.ndarray, b: np.ndarray, start: int, o0: np.ndarray, o1: np.ndarray,
+               o2: np.ndarray, o3: np.ndarray) -> None:
     """Rows o0…o3 = a[0…3]·b[:, start:], each sum in increasing k.
 
     The rows are views indexed from 0, which the compiler takes in vectors (an index
@@ -256,7 +258,7 @@ def _four_rows(a, b, start, o0, o1, o2, o3):
 
 
 @_jit
-def _one_row(x, b, start, o):
+def _one_row(x: np.ndarray, b: np.ndarray, start: int, o: np.ndarray) -> None:
     """o = x·b[:, start:] (x of K ≥ 1 values), each sum in increasing k; four products
     added to every element a pass, as :func:`_four_rows`."""
     n = o.shape[0]
@@ -281,7 +283,7 @@ def _one_row(x, b, start, o):
 
 
 @_jit
-def _matvec(a, x, out):
+def _matvec(a: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
     """out = a·x, C-contiguous a (m×K, K ≥ 1), x (K); each sum in increasing k."""
     m, depth = a.shape
     i = 0
@@ -303,16 +305,16 @@ def _matvec(a, x, out):
 
 
 @_jit
-def _vdot(x, y):
+def _vdot(x: np.ndarray, y: np.ndarray) -> float:
     """Σ x[k]·y[k] in increasing k from the first product on (K ≥ 1), a float."""
-    s = x[0] * y[0]
+    s: float = x[0] * y[0]
     for k in range(1, x.shape[0]):
         s += x[k] * y[k]
     return s
 
 
 @_jit
-def _mirror_upper(out):
+def _mirror_upper(out: np.ndarray) -> None:
     """Copy the upper triangle of a square matrix onto its lower one."""
     for i in range(out.shape[0]):
         for j in range(i):
@@ -320,7 +322,7 @@ def _mirror_upper(out):
 
 
 @_jit
-def _rowdots(a, b, out):
+def _rowdots(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
     """out[i] = Σ_k a[i, k]·b[i, k] in increasing k (K ≥ 1), four rows side by side."""
     m, depth = a.shape
     i = 0
@@ -341,7 +343,7 @@ def _rowdots(a, b, out):
         out[i] = s
 
 
-def matmul(a, b):
+def matmul(a: ArrayLike, b: ArrayLike) -> np.ndarray | float:
     """``a @ b`` for 1-D and 2-D operands, the same bits on every machine.
 
     Each element is Σ_k a[i, k]·b[k, j] summed in increasing k, one rounding per product
@@ -386,7 +388,7 @@ def matmul(a, b):
     return out
 
 
-def gram(a):
+def gram(a: ArrayLike) -> np.ndarray:
     """``a @ a.T``, exactly symmetric, the same bits on every machine.
 
     Parameters
@@ -408,7 +410,7 @@ def gram(a):
     return out
 
 
-def rowdots(a, b):
+def rowdots(a: ArrayLike, b: ArrayLike) -> np.ndarray:
     """The dot product of each row of a with the same row of b, ``einsum("ij,ij->i")``.
 
     Parameters
@@ -435,7 +437,7 @@ def rowdots(a, b):
 
 
 @_jit
-def _cholesky_upper(a, c):
+def _cholesky_upper(a: np.ndarray, c: np.ndarray) -> int:
     """The upper factor of a (its upper triangle read) into c (zeroed): −1, or the row
     whose pivot is not positive.
 
@@ -469,7 +471,7 @@ def _cholesky_upper(a, c):
 
 
 @_jit
-def _forward_by_columns(lt, b):
+def _forward_by_columns(lt: np.ndarray, b: np.ndarray) -> None:
     """Solve L·x = b in place for lower L given as lt = Lᵀ (columns of L contiguous).
 
     x[k] = b[k] / L[k, k]; then b[j] −= L[j, k]·x[k] for j > k: each entry's updates in
@@ -487,7 +489,7 @@ def _forward_by_columns(lt, b):
 
 
 @_jit
-def _backward_by_columns(ut, b):
+def _backward_by_columns(ut: np.ndarray, b: np.ndarray) -> None:
     """Solve U·x = b in place for upper U given as ut = Uᵀ (columns of U contiguous).
 
     x[k] = b[k] / U[k, k] for k decreasing; then b[j] −= U[j, k]·x[k] for j < k: each
@@ -504,7 +506,7 @@ def _backward_by_columns(ut, b):
                 b[j, t] -= f * b[k, t]
 
 
-def cholesky(a, lower=False):
+def cholesky(a: ArrayLike, lower: bool = False) -> np.ndarray:
     """The Cholesky factor of a symmetric positive definite matrix, as scipy's.
 
     Parameters
@@ -533,7 +535,7 @@ def cholesky(a, lower=False):
     return c.T.copy() if lower else c
 
 
-def cho_solve(c, b):
+def cho_solve(c: ArrayLike, b: ArrayLike) -> np.ndarray:
     """Solve a·x = b given a's upper Cholesky factor c (``scipy.linalg.cho_solve((c, False), b)``).
 
     Parameters
@@ -555,7 +557,7 @@ def cho_solve(c, b):
     return x[:, 0] if vector else x
 
 
-def solve_triangular(a, b, lower=False):
+def solve_triangular(a: ArrayLike, b: ArrayLike, lower: bool = False) -> np.ndarray:
     """Solve a·x = b for triangular a (``scipy.linalg.solve_triangular(a, b, lower=lower)``).
 
     Parameters
@@ -595,14 +597,14 @@ def solve_triangular(a, b, lower=False):
 
 
 @_jit
-def _axpy(f, x, y):
+def _axpy(f: float, x: np.ndarray, y: np.ndarray) -> None:
     """y += f·x elementwise (views indexed from 0: vectorised)."""
     for j in range(y.shape[0]):
         y[j] += f * x[j]
 
 
 @_jit
-def _lu_eliminate(lu, b):
+def _lu_eliminate(lu: np.ndarray, b: np.ndarray) -> int:
     """LU with partial pivoting of lu in place, b's rows swapped and eliminated alike.
 
     Returns −1, or the column whose pivot is exactly 0.  The pivot is the first largest
@@ -634,7 +636,7 @@ def _lu_eliminate(lu, b):
     return -1
 
 
-def solve(a, b):
+def solve(a: ArrayLike, b: ArrayLike) -> np.ndarray:
     """Solve a·x = b for a general square a, as ``np.linalg.solve``.
 
     Parameters
@@ -662,7 +664,7 @@ def solve(a, b):
     return x[:, 0] if vector else x
 
 
-def inv(a):
+def inv(a: ArrayLike) -> np.ndarray:
     """The inverse of a square matrix, ``solve(a, identity)`` (as ``np.linalg.inv``).
 
     Raises
@@ -678,7 +680,7 @@ def inv(a):
 
 
 @_jit
-def _dot(x, y):
+def _dot(x: np.ndarray, y: np.ndarray) -> float:
     """Σ x[k]·y[k] in a fixed order: four partial sums over k ≡ 0, 1, 2, 3 (mod 4) in
     increasing k, added as (s0 + s1) + (s2 + s3), then the last n mod 4 products in
     increasing k — four independent chains where one would wait on each addition."""
@@ -698,7 +700,7 @@ def _dot(x, y):
 
 
 @_jit
-def _hypot(x, y):
+def _hypot(x: float, y: float) -> float:
     """√(x² + y²) without overflow, in IEEE arithmetic alone (the C library's hypot
     differs between libraries): the larger |.| times √(1 + r²), r the ratio."""
     a, b = abs(x), abs(y)
@@ -711,7 +713,7 @@ def _hypot(x, y):
 
 
 @_jit
-def _tridiagonalise(w, d, e):
+def _tridiagonalise(w: np.ndarray, d: np.ndarray, e: np.ndarray) -> None:
     """Householder reduction of a symmetric matrix to tridiagonal form (EISPACK's tred2,
     as JAMA writes it), on w = Vᵀ: rows of w are JAMA's columns of V, so every loop runs
     along a contiguous row.  w holds the matrix in its upper triangle (the lower one of
@@ -787,7 +789,7 @@ def _tridiagonalise(w, d, e):
 
 
 @_jit
-def _rotate_rows(x, y, c, s):
+def _rotate_rows(x: np.ndarray, y: np.ndarray, c: float, s: float) -> None:
     """(x, y) ← (c·x − s·y, s·x + c·y) elementwise: a plane rotation of two rows."""
     for k in range(x.shape[0]):
         h = y[k]
@@ -796,7 +798,9 @@ def _rotate_rows(x, y, c, s):
 
 
 @_jit
-def _four_rotations(y, x0, x1, x2, x3, c0, s0, c1, s1, c2, s2, c3, s3):
+def _four_rotations(y: np.ndarray, x0: np.ndarray, x1: np.ndarray, x2: np.ndarray,
+                    x3: np.ndarray, c0: float, s0: float, c1: float, s1: float, c2: float,
+                    s2: float, c3: float, s3: float) -> None:
     """The rotations (x0, y), (x1, x0), (x2, x1), (x3, x2) by (c0, s0) … (c3, s3), in
     that order, of rows each :func:`_rotate_rows` would give, in one pass: the row the
     next rotation takes is carried from one to the next in a register."""
@@ -817,7 +821,8 @@ def _four_rotations(y, x0, x1, x2, x3, c0, s0, c1, s1, c2, s2, c3, s3):
 
 
 @_jit
-def _rotate_sweep(w, l, m, cs, ss):  # noqa: E741
+def _rotate_sweep(w: np.ndarray, l: int, m: int, cs: np.ndarray,  # noqa: E741
+                  ss: np.ndarray) -> None:
     """The rotations of rows (i, i + 1) of w by (cs[i], ss[i]) for i = m − 1, m − 2, …, l,
     in that order, four at a pass (each element's operations those of one at a time)."""
     i = m - 1
@@ -830,7 +835,7 @@ def _rotate_sweep(w, l, m, cs, ss):  # noqa: E741
 
 
 @_jit
-def _tridiagonal_ql(w, d, e):
+def _tridiagonal_ql(w: np.ndarray, d: np.ndarray, e: np.ndarray) -> bool:
     """Eigenvalues and vectors of the tridiagonal (d, e[1:]) by the implicit QL method
     with Wilkinson's shift (EISPACK's tql2, as JAMA writes it), the rotations applied to
     the rows of w.  Returns False if an eigenvalue took more than 30·n iterations."""
@@ -891,7 +896,7 @@ def _tridiagonal_ql(w, d, e):
     return True
 
 
-def _by_sign(rows):
+def _by_sign(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """rows with each one's first largest-|.| entry made positive, and the signs used."""
     if rows.shape[1] == 0:
         return rows.copy(), np.ones(rows.shape[0])
@@ -900,7 +905,7 @@ def _by_sign(rows):
     return rows * signs[:, None], signs
 
 
-def _finite(a):
+def _finite(a: np.ndarray) -> np.ndarray:
     """a, or scipy's ValueError if it holds an inf or a NaN."""
     if not np.isfinite(a).all():
         raise ValueError("array must not contain infs or NaNs")
@@ -908,7 +913,7 @@ def _finite(a):
 
 
 @_jit
-def _lower_finite(a):
+def _lower_finite(a: np.ndarray) -> bool:
     """Whether every entry of a's lower triangle (its diagonal with it) is finite."""
     for i in range(a.shape[0]):
         for j in range(i + 1):
@@ -918,7 +923,7 @@ def _lower_finite(a):
 
 
 @_jit
-def _signed_columns(rows, order, v):
+def _signed_columns(rows: np.ndarray, order: np.ndarray, v: np.ndarray) -> None:
     """v[:, c] = rows[order[c]] times ±1, the sign that makes its first largest-|.|
     entry positive (as :func:`_by_sign`: the first largest, compared strictly)."""
     n = rows.shape[1]
@@ -933,7 +938,7 @@ def _signed_columns(rows, order, v):
             v[k, c] = row[k] * sign
 
 
-def eigh(a):
+def eigh(a: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """Eigenvalues and eigenvectors of a symmetric matrix, as ``np.linalg.eigh``.
 
     Householder tridiagonalisation and the implicit QL method (EISPACK's tred2 and tql2);
@@ -982,7 +987,7 @@ _JACOBI_SWEEPS = 30  # LAPACK's dgesvj allows as many
 
 
 @_jit
-def _orthogonalise_rows(g, j, length):
+def _orthogonalise_rows(g: np.ndarray, j: np.ndarray, length: int) -> bool:
     """One-sided Jacobi (Hestenes): rotate pairs of rows of g (k×L, k ≤ L) until every
     two are orthogonal to √L·ε of their norms (dgesvj's tolerance), the same rotations
     on the rows of j.  Pairs (p, q) cyclically by rows; Rutishauser's rotation; squared
@@ -1030,7 +1035,7 @@ def _orthogonalise_rows(g, j, length):
 
 
 @_jit
-def _normalise_rows(g, s):
+def _normalise_rows(g: np.ndarray, s: np.ndarray) -> None:
     """s[p] = ‖g[p]‖ and g[p] /= s[p]; a zero row becomes the first unit vector e_t left
     orthogonal to all other rows (twice Gram–Schmidt against them, kept once more than
     half of it remains), so that the rows are orthonormal."""
@@ -1060,7 +1065,7 @@ def _normalise_rows(g, s):
                 break
 
 
-def _active_columns(g):
+def _active_columns(g: np.ndarray) -> np.ndarray | None:
     """The columns of g the rotations need, or None for all: g without its aligned groups
     of four columns that hold only +0.0 in every row (a visitation feature no treatment
     reaches), the last L mod 4 kept.  The same bits either way: such a column stays +0.0
@@ -1077,7 +1082,7 @@ def _active_columns(g):
     return np.concatenate([np.flatnonzero(np.repeat(used, 4)), np.arange(whole, length)])
 
 
-def svd(a):
+def svd(a: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The thin singular value decomposition, as ``np.linalg.svd(a, full_matrices=False)``.
 
     One-sided Jacobi on the rows of aᵀ (m ≥ n) or of a (m < n); see the module's

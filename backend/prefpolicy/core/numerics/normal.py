@@ -19,12 +19,14 @@ Any other bit generator, and small draws, go to ``rng.standard_normal`` itself.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING, cast
 
 import numba
 import numba.extending
 import numpy as np
 from llvmlite import ir
 from numba.core import types as nbtypes
+from numpy.typing import ArrayLike
 
 # Below this many values numpy's own loop is as quick as the round trip here.
 MIN_VALUES = 4096
@@ -39,7 +41,9 @@ _MULTIPLIER = (2549297995355413924 << 64) | 4865540595714422341
 _BYTE = np.uint64(0xFF)
 
 
-def standard_normal(rng: np.random.Generator, shape, scale=None, shift=None) -> np.ndarray:
+def standard_normal(rng: np.random.Generator, shape: int | tuple[int, ...],
+                    scale: ArrayLike | None = None, shift: ArrayLike | None = None,
+                    ) -> np.ndarray:
     """``rng.standard_normal(shape)``: the same values, and ``rng`` left in the same state.
 
     With ``scale`` (one value a row of a 2-D ``shape``) and ``shift`` (one a column),
@@ -49,14 +53,14 @@ def standard_normal(rng: np.random.Generator, shape, scale=None, shift=None) -> 
     count = math.prod((shape,) if isinstance(shape, int) else shape)
     scaled = scale is not None
     if scaled:
-        rows, width = shape
+        rows, width = cast("tuple[int, int]", shape)
         scale = np.ascontiguousarray(scale, dtype=float).reshape(rows)
         shift = np.ascontiguousarray(shift, dtype=float).reshape(width)
     if type(bits) is not np.random.PCG64 or count < MIN_VALUES:
         out = rng.standard_normal(shape)
         if scaled:
-            out *= scale[:, None]
-            out += shift
+            out *= cast(np.ndarray, scale)[:, None]
+            out += cast(np.ndarray, shift)
         return out
     state = bits.state
     pcg = state["state"]
@@ -64,7 +68,7 @@ def standard_normal(rng: np.random.Generator, shape, scale=None, shift=None) -> 
                       pcg["inc"] & _LOW], dtype=np.uint64)
     out = np.empty(count)
     if scaled:
-        _ziggurat(words, out, True, scale, shift)
+        _ziggurat(words, out, True, cast(np.ndarray, scale), cast(np.ndarray, shift))
     else:
         _ziggurat(words, out, False, _ONE, _ONE)
     pcg["state"] = (int(words[0]) << 64) | int(words[1])
@@ -72,30 +76,37 @@ def standard_normal(rng: np.random.Generator, shape, scale=None, shift=None) -> 
     return out.reshape(shape)
 
 
-@numba.extending.intrinsic
-def _pcg_step(typingctx, high, low, inc_high, inc_low):
-    """PCG64's step, state·multiplier + increment mod 2¹²⁸, on (high, low) words: LLVM's
-    128-bit integers (one multiplication and a carry on x86-64, as numpy's C)."""
-    def codegen(context, builder, signature, args):
-        i128 = ir.IntType(128)
+if TYPE_CHECKING:
+    # What compiled code calls it with (numba's stubs give an intrinsic the parameters of
+    # its definition, the typing context among them, and a call that never returns).
+    def _pcg_step(high: np.uint64, low: np.uint64, inc_high: np.uint64,
+                  inc_low: np.uint64) -> tuple[np.uint64, np.uint64]:
+        """PCG64's step on (high, low) words, in compiled code."""
+else:
+    @numba.extending.intrinsic
+    def _pcg_step(typingctx, high, low, inc_high, inc_low):
+        """PCG64's step, state·multiplier + increment mod 2¹²⁸, on (high, low) words: LLVM's
+        128-bit integers (one multiplication and a carry on x86-64, as numpy's C)."""
+        def codegen(context, builder, signature, args):
+            i128 = ir.IntType(128)
 
-        def wide(h, lo):
-            return builder.or_(builder.shl(builder.zext(h, i128), ir.Constant(i128, 64)),
-                               builder.zext(lo, i128))
+            def wide(h, lo):
+                return builder.or_(builder.shl(builder.zext(h, i128), ir.Constant(i128, 64)),
+                                   builder.zext(lo, i128))
 
-        state = builder.add(builder.mul(wide(args[0], args[1]), ir.Constant(i128, _MULTIPLIER)),
-                            wide(args[2], args[3]))
-        i64 = ir.IntType(64)
-        high = builder.trunc(builder.lshr(state, ir.Constant(i128, 64)), i64)
-        result = context.make_tuple(builder, signature.return_type,
-                                    (high, builder.trunc(state, i64)))
-        return result
-    pair = nbtypes.UniTuple(nbtypes.uint64, 2)
-    return pair(nbtypes.uint64, nbtypes.uint64, nbtypes.uint64, nbtypes.uint64), codegen
+            state = builder.add(builder.mul(wide(args[0], args[1]), ir.Constant(i128, _MULTIPLIER)),
+                                wide(args[2], args[3]))
+            i64 = ir.IntType(64)
+            high = builder.trunc(builder.lshr(state, ir.Constant(i128, 64)), i64)
+            result = context.make_tuple(builder, signature.return_type,
+                                        (high, builder.trunc(state, i64)))
+            return result
+        pair = nbtypes.UniTuple(nbtypes.uint64, 2)
+        return pair(nbtypes.uint64, nbtypes.uint64, nbtypes.uint64, nbtypes.uint64), codegen
 
 
 @numba.njit(nogil=True, cache=True, inline="always")
-def _next(words):
+def _next(words: np.ndarray) -> np.uint64:
     """PCG64's next 64-bit draw (XSL-RR output of the stepped state), the state in
     ``words`` (high, low, increment's high, low) updated."""
     high, low = _pcg_step(words[0], words[1], words[2], words[3])
@@ -106,7 +117,8 @@ def _next(words):
 
 
 @numba.njit(nogil=True, cache=True, error_model="numpy")
-def _ziggurat(words, out, scaled, scale, shift):
+def _ziggurat(words: np.ndarray, out: np.ndarray, scaled: bool, scale: np.ndarray,
+              shift: np.ndarray) -> None:
     """Fill ``out`` with numpy's ziggurat, drawing from the PCG64 state ``words``; if
     ``scaled``, each value x of row r, column c as x·scale[r] + shift[c]."""
     width = shift.shape[0]
@@ -144,7 +156,7 @@ def _ziggurat(words, out, scaled, scale, shift):
 
 
 @numba.njit(nogil=True, cache=True, inline="always")
-def _double(r):
+def _double(r: np.uint64) -> float:
     """numpy's next_double: the top 53 bits of a raw draw, in [0, 1)."""
     return float(np.int64(r >> np.uint64(11))) * (1.0 / 9007199254740992.0)
 

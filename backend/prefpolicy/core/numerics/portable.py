@@ -77,12 +77,20 @@ from __future__ import annotations
 
 import math
 import types
+from collections.abc import Callable
+from typing import TYPE_CHECKING, TypeVar
 
 import numba
 import numpy as np
 from llvmlite import ir
 from numba import types as nbtypes
 from numba.extending import intrinsic
+from numpy.typing import ArrayLike
+
+if TYPE_CHECKING:
+    from numba.core.dispatcher import Dispatcher
+
+    _Function = TypeVar("_Function", bound=Callable[..., object])
 
 __all__ = ["MAX_ULPS", "bits_float", "float_bits",
            "exp", "exp_array", "exp_scalar", "log", "log_array", "log_scalar",
@@ -99,14 +107,15 @@ MAX_ULPS = {"exp": 1, "log": 1, "log1p": 1, "ndtr": 4, "normal_pdf": 2, "logadde
 _jit = numba.njit(nogil=True, cache=True, error_model="numpy")
 
 
-def _scalar(summary, returns, inline=False):
+def _scalar(summary: str, returns: str,
+            inline: bool = False) -> Callable[[_Function], Dispatcher[_Function]]:
     """Compile a function of one float64, with its docstring (the same parameter for all).
 
     ``inline`` has numba put it into its callers before LLVM sees their loops: LLVM does
     not inline the large ones (ndtr, logaddexp0) itself, and the loops would then take one
     value at a time.
     """
-    def compile_(function):
+    def compile_(function: _Function) -> Dispatcher[_Function]:
         function.__doc__ = f"""{summary}
 
     Parameters
@@ -128,20 +137,29 @@ _INF = math.inf
 _NAN = math.nan
 
 
-@intrinsic
-def float_bits(typingctx, x):
-    """The bits of a float64 as an int64, in compiled code (a bit cast, vectorised)."""
-    def codegen(context, builder, signature, args):
-        return builder.bitcast(args[0], ir.IntType(64))
-    return nbtypes.int64(nbtypes.float64), codegen
+if TYPE_CHECKING:
+    # What compiled code calls them with (numba's stubs give an intrinsic the parameters of
+    # its definition, the typing context among them, and a call that never returns).
+    def float_bits(x: float) -> int:
+        """The bits of a float64 as an int64, in compiled code (a bit cast, vectorised)."""
+
+    def bits_float(x: int) -> float:
+        """The float64 of an int64's bits, in compiled code (the inverse of :func:`float_bits`)."""
+else:
+    @intrinsic
+    def float_bits(typingctx, x):
+        """The bits of a float64 as an int64, in compiled code (a bit cast, vectorised)."""
+        def codegen(context, builder, signature, args):
+            return builder.bitcast(args[0], ir.IntType(64))
+        return nbtypes.int64(nbtypes.float64), codegen
 
 
-@intrinsic
-def bits_float(typingctx, x):
-    """The float64 of an int64's bits, in compiled code (the inverse of :func:`float_bits`)."""
-    def codegen(context, builder, signature, args):
-        return builder.bitcast(args[0], ir.DoubleType())
-    return nbtypes.float64(nbtypes.int64), codegen
+    @intrinsic
+    def bits_float(typingctx, x):
+        """The float64 of an int64's bits, in compiled code (the inverse of :func:`float_bits`)."""
+        def codegen(context, builder, signature, args):
+            return builder.bitcast(args[0], ir.DoubleType())
+        return nbtypes.float64(nbtypes.int64), codegen
 
 
 # fdlibm's ln 2 in two parts (k·_LN2_HI is exact for |k| < 2¹¹), and the rounding shift.
@@ -190,7 +208,7 @@ _SQRT_2PI = math.sqrt(2.0 * math.pi)
 
 
 @_jit
-def _horner(x, coefficients):
+def _horner(x: float, coefficients: tuple[float, ...]) -> float:
     """Σ cᵢ·x^(n−i) by Horner's rule, highest degree first (x finite: 0·x + c₀ = c₀)."""
     p = 0.0
     for c in coefficients:
@@ -200,7 +218,7 @@ def _horner(x, coefficients):
 
 @_scalar("eˣ of one float64, the same bits on every machine.",
          "eˣ within 1 ulp; inf from 709.78 on, subnormal from −708.40, 0 below −745.13.")
-def exp_scalar(x):
+def exp_scalar(x: float) -> float:
     a = _EXP_MAX if x > _EXP_MAX else x  # NaN stays NaN
     a = _EXP_MIN if a < _EXP_MIN else a
     shifted = a * _INV_LN2 + _SHIFT
@@ -218,7 +236,7 @@ def exp_scalar(x):
 
 
 @_jit
-def _split(x):
+def _split(x: float) -> tuple[int, float]:
     """(k, f) with x = 2^k · (1 + f), √2/2 ≤ 1 + f < √2, for a positive normal x."""
     bits = float_bits(x)
     fraction = bits & _FRACTION
@@ -228,7 +246,7 @@ def _split(x):
 
 
 @_jit
-def _log_reduced(k, f, c):
+def _log_reduced(k: int, f: float, c: float) -> float:
     """k·ln 2 + log(1 + f) + c for |c| ≪ f, fdlibm's order (e_log.c, s_log1p.c)."""
     hfsq = 0.5 * f * f
     s = f / (2.0 + f)
@@ -242,7 +260,7 @@ def _log_reduced(k, f, c):
 
 @_scalar("The natural logarithm of one float64, the same bits on every machine.",
          "log(x) within 1 ulp; −inf at ±0, NaN below 0 and at NaN, inf at inf.")
-def log_scalar(x):
+def log_scalar(x: float) -> float:
     sub = x < _MIN_NORMAL
     k, f = _split(x * _TWO54 if sub else x)
     y = _log_reduced(k - 54 if sub else k, f, 0.0)
@@ -254,7 +272,7 @@ def log_scalar(x):
 @_scalar("log(1 + x) of one float64, accurate for small x, the same bits on every machine.",
          "log1p(x) within 1 ulp; x itself at ±0 and tiny x, −inf at −1, NaN below −1\n"
          "        and at NaN, inf at inf.")
-def log1p_scalar(x):
+def log1p_scalar(x: float) -> float:
     u = 1.0 + x
     k, f = _split(u)
     # The rounding error of u relative to u (exact sums: fdlibm's s_log1p.c).
@@ -270,7 +288,7 @@ def log1p_scalar(x):
 @_scalar("The standard normal distribution function of one float64, as scipy computes it.",
          "P(Z ≤ x) for Z ~ N(0, 1): Cephes' ndtr (scipy's) on this module's exp, within\n"
          "        4 ulp of scipy's; 0 below −37.68, 1 from 8.293 on, NaN at NaN.", inline=True)
-def ndtr_scalar(x):
+def ndtr_scalar(x: float) -> float:
     t = x * _SQRT1_2
     z = abs(t)
     zz = z * z
@@ -288,29 +306,32 @@ def ndtr_scalar(x):
 
 @_scalar("The standard normal density exp(−x²/2) / √(2π) of one float64.",
          "The density, computed in that order on this module's exp; 0 at ±inf.")
-def normal_pdf_scalar(x):
+def normal_pdf_scalar(x: float) -> float:
     return exp_scalar(-0.5 * x * x) / _SQRT_2PI
 
 
 @_scalar("log(1 + eˣ) of one float64, without overflow, as ``np.logaddexp(0, x)``.",
          "max(x, 0) + log1p(exp(−|x|)); ln 2 at 0, x at inf, 0 at −inf, NaN at NaN.",
          inline=True)
-def logaddexp0_scalar(x):
+def logaddexp0_scalar(x: float) -> float:
     return (x if x > 0.0 else 0.0) + log1p_scalar(exp_scalar(-abs(x)))
 
 
 @_scalar("The logistic function 1 / (1 + e⁻ˣ) of one float64, scipy's formula.",
          "expit(x) on this module's exp; 0 below −709.78 (e⁻ˣ overflows), NaN at NaN.")
-def expit_scalar(x):
+def expit_scalar(x: float) -> float:
     return 1.0 / (1.0 + exp_scalar(-x))
 
 
-def _loop(values, out):
+def _loop(values: np.ndarray, out: np.ndarray) -> None:
     for i in range(values.shape[0]):
-        out[i] = _scalar(values[i])
+        # _scalar is the scalar function here: _forms compiles this code with it as a global.
+        out[i] = _scalar(values[i])  # type: ignore[call-arg]
 
 
-def _forms(scalar, name, numpy_name):
+def _forms(scalar: Dispatcher[Callable[[float], float]], name: str, numpy_name: str,
+           ) -> tuple[Dispatcher[Callable[[np.ndarray, np.ndarray], None]],
+                      Callable[[ArrayLike], np.ndarray]]:
     """The loop over a contiguous 1-D array and the function of any array of ``scalar``.
 
     The loop is :func:`_loop`'s code with ``_scalar`` a global naming ``scalar``, under a
@@ -329,9 +350,9 @@ def _forms(scalar, name, numpy_name):
     out : numpy.ndarray
         Of the same shape and type; may be ``values`` itself (in place).
     """
-    loop = _jit(code)
+    loop: Dispatcher[Callable[[np.ndarray, np.ndarray], None]] = _jit(code)
 
-    def apply(x):
+    def apply(x: ArrayLike) -> np.ndarray:
         a = np.asarray(x, dtype=np.float64)
         flat = np.ravel(a)  # contiguous: a view of a contiguous a, else a copy
         out = np.empty_like(flat)

@@ -43,7 +43,7 @@ _C = tuple(1.0 / math.factorial(n) for n in range(14, 1, -1))
 
 
 @numba.njit(nogil=True, cache=True, error_model="numpy", inline="always")
-def tanh_scalar(v):
+def tanh_scalar(v: float) -> float:
     """tanh of one float64 (the compiled rollout's fused months call it lane by lane;
     numba puts it into its callers, so their loops vectorise)."""
     a = abs(v)
@@ -62,7 +62,7 @@ def tanh_scalar(v):
 
 
 @numba.njit(nogil=True, cache=True, error_model="numpy")
-def tanh(values):
+def tanh(values: np.ndarray) -> None:
     """tanh of a contiguous 1-D float64 array, in place."""
     for i in range(values.shape[0]):
         values[i] = tanh_scalar(values[i])
