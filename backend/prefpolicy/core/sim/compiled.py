@@ -31,11 +31,16 @@ from __future__ import annotations
 import math
 import os
 from concurrent.futures import ThreadPoolExecutor
+from typing import TYPE_CHECKING, Protocol
 
 import numba
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..numerics.tanh import tanh_scalar
+
+if TYPE_CHECKING:
+    from ..numerics.arithmetic import Numerics
 
 # Lanes (policy × patient) of one block: its states, pre-activations and the policies'
 # parameters stay in a core's cache.
@@ -52,7 +57,7 @@ _POOL: ThreadPoolExecutor | None = None
 
 
 @numba.njit(nogil=True, cache=True)
-def _maximum(a, b):
+def _maximum(a: float, b: float) -> float:
     # np.maximum: a NaN in either wins; otherwise the larger, the first on a tie.
     if a != a:
         return a
@@ -60,7 +65,8 @@ def _maximum(a, b):
 
 
 @numba.njit(nogil=True, cache=True, inline="always")
-def _transition(coef, k, d, mm, ww):
+def _transition(coef: np.ndarray, k: int, d: float, mm: float,
+                ww: float) -> tuple[float, float]:
     """The simulator's step from month t to t + 1 of one lane: (M, W) after dose d from
     (mm, ww), with patient column ``k`` of ``coef``, in the numpy code's order."""
     w_next = _maximum(0.0, (ww + coef[2, k] * _maximum(mm, coef[0, k]))
@@ -70,7 +76,7 @@ def _transition(coef, k, d, mm, ww):
 
 
 @numba.njit(nogil=True, cache=True)
-def _bin(value, per_unit, count):
+def _bin(value: float, per_unit: float, count: float) -> np.int32:
     # features._bin: np.round(value·per_unit, 9), nan → 0, +inf → the last bin, clipped
     # to [0, count − 1] (−inf to 0), floor.  A NaN fails both comparisons: bin 0.
     scaled = np.rint((value * per_unit) * 1e9) / 1e9
@@ -81,7 +87,7 @@ def _bin(value, per_unit, count):
 
 
 @numba.njit(nogil=True, cache=True)
-def _hidden(theta, n, m, w, act):
+def _hidden(theta: np.ndarray, n: int, m: np.ndarray, w: np.ndarray, act: np.ndarray) -> None:
     """act[j, lane] = V_j0·M + V_j1·W + V_j2, the numpy code's order of operations."""
     n_pol = theta.shape[1]
     if n == 1:
@@ -99,7 +105,7 @@ def _hidden(theta, n, m, w, act):
 
 
 @numba.njit(nogil=True, cache=True)
-def _output(theta, n, act, half):
+def _output(theta: np.ndarray, n: int, act: np.ndarray, half: np.ndarray) -> None:
     """half = z / 2 with z = b + u_0·tanh(a_0) + … + u_9·tanh(a_9), unit by unit."""
     n_pol = theta.shape[1]
     if n == 1:
@@ -127,7 +133,9 @@ def _output(theta, n, act, half):
 
 
 @numba.njit(nogil=True, cache=True)
-def _month(coef, n, half, m, w, t, bins, cells, peaks, tumor, toxicity, dose):
+def _month(coef: np.ndarray, n: int, half: np.ndarray, m: np.ndarray, w: np.ndarray, t: int,
+           bins: np.ndarray, cells: np.ndarray, peaks: np.ndarray, tumor: np.ndarray,
+           toxicity: np.ndarray, dose: np.ndarray) -> None:
     """The dose from tanh(z/2), the month's cell, then the transition to month t + 1.
 
     ``bins`` = (tumor per unit, tumor bins, toxicity per unit, toxicity bins, dose bins).
@@ -160,7 +168,8 @@ def _month(coef, n, half, m, w, t, bins, cells, peaks, tumor, toxicity, dose):
 
 
 @numba.njit(nogil=True, cache=True)
-def _start(coef, n, n_pol, m, w, peaks, tumor, toxicity):
+def _start(coef: np.ndarray, n: int, n_pol: int, m: np.ndarray, w: np.ndarray, peaks: np.ndarray,
+           tumor: np.ndarray, toxicity: np.ndarray) -> None:
     for p in range(n_pol):
         for k in range(n):
             lane = p * n + k
@@ -177,7 +186,9 @@ CHUNK_LANES = 64
 
 
 @numba.njit(nogil=True, cache=True, error_model="numpy")
-def _fused(theta, first, stop, coef, horizon, bins, tumor, toxicity, dose, cells, peaks):
+def _fused(theta: np.ndarray, first: int, stop: int, coef: np.ndarray, horizon: int,
+           bins: np.ndarray, tumor: np.ndarray, toxicity: np.ndarray, dose: np.ndarray,
+           cells: np.ndarray, peaks: np.ndarray) -> None:
     """Policies ``first`` … ``stop`` − 1 of ``theta`` (P, 41) on every patient, all the
     months of a chunk of lanes at once, with the portable tanh inline: the operations
     of :func:`_hidden`, :func:`_output`, :func:`tanh` and :func:`_month` in their
@@ -233,13 +244,45 @@ def _fused(theta, first, stop, coef, horizon, bins, tumor, toxicity, dose, cells
                     peaks[start + i, 1] = _maximum(peaks[start + i, 1], w[i])
 
 
+class Patients(Protocol):
+    """What a rollout reads of its patients (a :class:`~prefpolicy.core.sim.cancer.Simulator`)."""
+
+    @property
+    def horizon(self) -> int: ...
+
+    @property
+    def numerics(self) -> Numerics: ...
+
+    def coefficients(self) -> np.ndarray: ...
+
+
+class Bins(Protocol):
+    """What a rollout reads of its cells (a :class:`~prefpolicy.core.sim.features.BinLayout`)."""
+
+    @property
+    def tumor_width(self) -> float: ...
+
+    @property
+    def tumor_bins(self) -> int: ...
+
+    @property
+    def toxicity_width(self) -> float: ...
+
+    @property
+    def toxicity_bins(self) -> int: ...
+
+    @property
+    def dose_bins(self) -> int: ...
+
+
 class Rollout:
     """What one compiled rollout gives, lane by lane (policy-major, then patient): the
     trajectories' arrays (``tumor``, ``toxicity`` (lanes, H+1), ``dose`` (lanes, H)),
     the cells visited (``cells``, (lanes, H)), the peaks of M and W (``peaks``,
     (lanes, 2)); each None unless asked for."""
 
-    def __init__(self, n_policies, n, horizon, path: bool, cells: bool, peaks: bool):
+    def __init__(self, n_policies: int, n: int, horizon: int, path: bool, cells: bool,
+                 peaks: bool) -> None:
         lanes = n_policies * n
         self.n_policies, self.n, self.horizon = n_policies, n, horizon
         self.tumor = np.empty((lanes, horizon + 1)) if path else None
@@ -249,7 +292,7 @@ class Rollout:
         self.peaks = np.empty((lanes, 2)) if peaks else None
 
 
-def rollout(env, params: np.ndarray, *, path: bool = True, cells=None,
+def rollout(env: Patients, params: ArrayLike, *, path: bool = True, cells: Bins | None = None,
             peaks: bool = False, fast: bool = False) -> Rollout:
     """Roll MLP policies ``params`` (P, 41) out on ``env``'s patients.
 
@@ -278,10 +321,11 @@ def rollout(env, params: np.ndarray, *, path: bool = True, cells=None,
     per_block = max(1, math.ceil(n_pol / count))
     starts = list(range(0, n_pol, per_block))
 
-    def run(block_starts):
+    def run(block_starts: list[int]) -> None:
         for s in block_starts:
             if fast:
-                _fused(theta, s, min(s + per_block, n_pol), coef, horizon, bins,
+                # mypy does not count the three arrays the generator gives.
+                _fused(theta, s, min(s + per_block, n_pol), coef, horizon, bins,  # type: ignore[call-arg]
                        *(_NONE_F if a is None else a for a in (out.tumor, out.toxicity,
                                                                out.dose)),
                        _NONE_I if out.cells is None else out.cells,
@@ -316,7 +360,8 @@ def _pool() -> ThreadPoolExecutor:
 _NONE_I, _NONE_F = np.empty((0, 0), dtype=np.int32), np.empty((0, 0))
 
 
-def _block(theta_rows, coef, horizon, bins, out: Rollout, first: int) -> None:
+def _block(theta_rows: np.ndarray, coef: np.ndarray, horizon: int, bins: np.ndarray,
+           out: Rollout, first: int) -> None:
     """Lanes ``first`` … of ``out``: the policies ``theta_rows`` on every patient, a
     month at a time with numpy's tanh (native numerics; :func:`_fused` otherwise)."""
     n = coef.shape[1]
@@ -347,7 +392,9 @@ def _block(theta_rows, coef, horizon, bins, out: Rollout, first: int) -> None:
 
 
 @numba.njit(nogil=True, cache=True)
-def _visit_sums(cells, n, first, stop, coef, basis, reference, total, z, cross, same, count):
+def _visit_sums(cells: np.ndarray, n: int, first: int, stop: int, coef: np.ndarray,
+                basis: np.ndarray, reference: np.ndarray, total: np.ndarray, z: np.ndarray,
+                cross: np.ndarray, same: np.ndarray, count: np.ndarray) -> None:
     """Policies [first, stop): the sums over their patient-months' cells (patient by
     patient, month by month, the order of the numpy loop) of coef, basis rows and
     reference, and Σ (months per cell)²; ``count`` is scratch of n_features zeros."""
@@ -377,8 +424,8 @@ def _visit_sums(cells, n, first, stop, coef, basis, reference, total, z, cross, 
         same[p] = pairs
 
 
-def visit_sums(cells: np.ndarray, n: int, coef: np.ndarray, basis: np.ndarray,
-               reference: np.ndarray):
+def visit_sums(cells: np.ndarray, n: int, coef: ArrayLike, basis: ArrayLike,
+               reference: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """What :meth:`~prefpolicy.core.model.bayes.BradleyTerryRanker.visit_difference_moments`
     sums over each policy's patient-months, from a rollout's ``cells`` (lanes, H) of
     policies on ``n`` patients each: (Σ coef, Σ basis rows, Σ reference, Σ counts²),
@@ -393,7 +440,7 @@ def visit_sums(cells: np.ndarray, n: int, coef: np.ndarray, basis: np.ndarray,
     threads = THREADS if len(cells) >= _THREADED_LANES else 1
     edges = np.linspace(0, n_pol, threads + 1).astype(int)
 
-    def run(i):
+    def run(i: int) -> None:
         count = np.zeros(len(coef), dtype=np.int64)
         _visit_sums(cells, n, edges[i], edges[i + 1], coef, basis, reference, total, z,
                     cross, same, count)
@@ -406,8 +453,10 @@ def visit_sums(cells: np.ndarray, n: int, coef: np.ndarray, basis: np.ndarray,
 
 
 @numba.njit(nogil=True, cache=True, error_model="numpy")
-def _visit_moments(first, stop, total, z, cross, same, h, ref_coef, ref_basis, ref_ref, cov,
-                   prior2, mean, std):
+def _visit_moments(first: int, stop: int, total: np.ndarray, z: np.ndarray, cross: np.ndarray,
+                   same: np.ndarray, h: int, ref_coef: float, ref_basis: np.ndarray,
+                   ref_ref: float, cov: np.ndarray, prior2: float, mean: np.ndarray,
+                   std: np.ndarray) -> None:
     """Rows [first, stop) of :meth:`~prefpolicy.core.model.bayes.BradleyTerryRanker.visit_moments`
     in portable numerics, row by row: each operation of its numpy form in its order
     (every sum of products in increasing k from the first product, as
@@ -441,8 +490,9 @@ def _visit_moments(first, stop, total, z, cross, same, h, ref_coef, ref_basis, r
         std[p] = math.sqrt(var)
 
 
-def visit_moments(sums, h: int, ref_coef: float, ref_basis, ref_ref: float, cov,
-                  prior2: float):
+def visit_moments(sums: tuple[np.ndarray, ...], h: int, ref_coef: float, ref_basis: ArrayLike,
+                  ref_ref: float, cov: ArrayLike,
+                  prior2: float) -> tuple[np.ndarray, np.ndarray]:
     """:meth:`~prefpolicy.core.model.bayes.BradleyTerryRanker.visit_moments` from the sums of
     :func:`visit_sums` and the reference's products with the posterior (``ref_coef``,
     ``ref_basis``, ``ref_ref``, the posterior's ``cov`` over its span and ``prior2`` = s²),
@@ -466,7 +516,8 @@ def visit_moments(sums, h: int, ref_coef: float, ref_basis, ref_ref: float, cov,
 
 
 @numba.njit(nogil=True, cache=True)
-def _close_to_any(tumor, toxicity, known_tumor, known_toxicity, tolerance, out):
+def _close_to_any(tumor: np.ndarray, toxicity: np.ndarray, known_tumor: np.ndarray,
+                  known_toxicity: np.ndarray, tolerance: float, out: np.ndarray) -> None:
     for p in range(tumor.shape[0]):
         close = False
         for q in range(known_tumor.shape[0]):
@@ -477,14 +528,15 @@ def _close_to_any(tumor, toxicity, known_tumor, known_toxicity, tolerance, out):
         out[p] = close
 
 
-def close_to_any(peaks, known, tolerance: float) -> np.ndarray:
+def close_to_any(peaks: tuple[np.ndarray, np.ndarray] | np.ndarray,
+                 known: tuple[np.ndarray, np.ndarray] | np.ndarray, tolerance: float) -> np.ndarray:
     """``peaks_close(peaks, known, tolerance).any(axis=1)``
     (:func:`~prefpolicy.core.answers.sameness.peaks_close`) without the matrix: whether each
     (peak tumor, peak toxicity) of ``peaks`` is within ``tolerance`` of one of ``known``."""
     (tumor, toxicity), (known_tumor, known_toxicity) = peaks, known
     out = np.empty(len(tumor), dtype=bool)
 
-    def column(a):
+    def column(a: ArrayLike) -> np.ndarray:
         return np.ascontiguousarray(a, dtype=float)
 
     _close_to_any(column(tumor), column(toxicity), column(known_tumor),
