@@ -1,19 +1,26 @@
 """What both RankSVMs share: the checks of their input and parameters, and the
 scikit-learn plumbing (fit from levels or pairs, utility, pairwise accuracy)."""
 
+from __future__ import annotations
+
 import numbers
+from typing import TYPE_CHECKING, Self, cast
 
 import numpy as np
+from numpy.typing import ArrayLike
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from ...numerics.arithmetic import Numerics, numerics
 from .exact import REVISIONS
 from .rows import row_labels
 
+if TYPE_CHECKING:
+    from sklearn.utils import Tags
+
 SOLVERS = ("liblinear", "exact")
 
 
-def _as_levels(y, n_samples=None):
+def _as_levels(y: ArrayLike, n_samples: int | None = None) -> np.ndarray:
     y = np.asarray(y)
     if y.ndim != 1:
         raise ValueError(f"y must be a 1-d array of relevance levels, got shape {y.shape}.")
@@ -30,7 +37,7 @@ def _as_levels(y, n_samples=None):
     return y
 
 
-def pairs_from_levels(y):
+def pairs_from_levels(y: ArrayLike) -> np.ndarray:
     """Every strictly ordered pair of a vector of relevance levels.
 
     Parameters
@@ -48,13 +55,13 @@ def pairs_from_levels(y):
     return np.column_stack((better, worse)).astype(np.intp, copy=False)
 
 
-def _check_pairs(n_samples, y, pairs):
+def _check_pairs(n_samples: int, y: ArrayLike | None, pairs: ArrayLike | None) -> np.ndarray:
     if y is None and pairs is None:
         raise ValueError("fit requires y to be passed, but the target y is None; give y or pairs.")
     if y is not None and pairs is not None:
         raise ValueError("Pass exactly one of y (relevance levels) or pairs, not both.")
     if pairs is None:
-        return pairs_from_levels(_as_levels(y, n_samples))
+        return pairs_from_levels(_as_levels(cast(ArrayLike, y), n_samples))  # y given
     pairs = np.asarray(pairs)
     if pairs.size == 0:
         return np.empty((0, 2), dtype=np.intp)
@@ -69,10 +76,11 @@ def _check_pairs(n_samples, y, pairs):
     return pairs.astype(np.intp, copy=False)
 
 
-def _check_params(est):
+def _check_params(est: RankerMixin) -> None:
     for name in ("C", "tol") + (("gamma",) if hasattr(est, "gamma") else ()):
         value = getattr(est, name)
-        if not isinstance(value, numbers.Real) or not np.isfinite(value) or value <= 0:
+        if not isinstance(value, numbers.Real) or not np.isfinite(cast(float, value)) \
+                or value <= 0:
             raise ValueError(f"{name} must be a positive finite number, got {value!r}.")
     if not isinstance(est.max_iter, numbers.Integral) or est.max_iter < 1:
         raise ValueError(f"max_iter must be a positive integer, got {est.max_iter!r}.")
@@ -86,20 +94,35 @@ class RankerMixin:
     """Shared fit / predict / score plumbing; subclasses implement ``_fit`` and ``_utility``
     and take a ``numerics`` setting (:mod:`~prefpolicy.core.numerics.arithmetic`)."""
 
-    numerics: str  # the subclass's parameter
+    numerics: str  # the subclass's parameters
+    C: float
+    tol: float
+    max_iter: int
+    solver: str
+    revision: int
+
+    if TYPE_CHECKING:
+        # The subclass's: learn from the rows, the pairs and their labels (``row_labels``
+        # and the pairs' ends'); the utility of rows.
+        def _fit(self, X: np.ndarray, pairs: np.ndarray,
+                 labels: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> None: ...
+
+        def _utility(self, X: np.ndarray) -> np.ndarray: ...
 
     @property
     def _numerics(self) -> Numerics:
         """The functions of the estimator's ``numerics``."""
         return numerics(self.numerics)
 
-    def __sklearn_tags__(self):
-        tags = super().__sklearn_tags__()
+    def __sklearn_tags__(self) -> Tags:
+        # A mixin: BaseEstimator, after it in the estimators' bases, defines it.
+        tags: Tags = super().__sklearn_tags__()  # type: ignore[misc]
         tags.target_tags.required = True
         tags.target_tags.one_d_labels = True
         return tags
 
-    def fit(self, X, y=None, *, pairs=None):
+    def fit(self, X: ArrayLike, y: ArrayLike | None = None, *,
+            pairs: ArrayLike | None = None) -> Self:
         """Learn the utility from relevance levels ``y`` or from explicit ``pairs``.
 
         Parameters
@@ -117,7 +140,7 @@ class RankerMixin:
             The fitted estimator.
         """
         _check_params(self)
-        X = validate_data(self, X, dtype=np.float64)
+        X = cast(np.ndarray, validate_data(self, X, dtype=np.float64))
         pairs = _check_pairs(X.shape[0], y, pairs)
         # Identical rows give a zero difference whose slack is the constant 1;
         # detected in input space, where equality is exact.
@@ -131,7 +154,7 @@ class RankerMixin:
         self._fit(X, pairs, (*labels, ends))
         return self
 
-    def decision_function(self, X):
+    def decision_function(self, X: ArrayLike) -> np.ndarray:
         """Learned utility of each row; higher is better.
 
         Parameters
@@ -147,11 +170,11 @@ class RankerMixin:
         check_is_fitted(self, "n_pairs_")
         return self._utility(validate_data(self, X, dtype=np.float64, reset=False))
 
-    def predict(self, X):
+    def predict(self, X: ArrayLike) -> np.ndarray:
         """Same as :meth:`decision_function`: the utility, higher is better."""
         return self.decision_function(X)
 
-    def score(self, X, y):
+    def score(self, X: ArrayLike, y: ArrayLike) -> float:
         """Pairwise accuracy of the utility on relevance levels ``y``.
 
         Parameters

@@ -8,8 +8,11 @@ Both estimators solve the primal problem (P) of the preference-based RL paper,
 with no intercept (a constant offset cannot change any ranking).
 """
 
+from __future__ import annotations
+
 import functools
 import warnings
+from typing import cast
 
 import numpy as np
 from scipy import linalg
@@ -18,7 +21,7 @@ from sklearn.exceptions import ConvergenceWarning
 from sklearn.svm import LinearSVC
 from threadpoolctl import ThreadpoolController
 
-from ...numerics.arithmetic import PORTABLE
+from ...numerics.arithmetic import PORTABLE, Numerics
 from .base import SOLVERS, RankerMixin, pairs_from_levels
 from .exact import solve_exact
 from .gram import rbf_kernel
@@ -27,13 +30,14 @@ from .rows import distinct_pairs
 __all__ = ["LinearRankSVM", "KernelRankSVM", "pairs_from_levels", "SOLVERS"]
 
 @functools.cache
-def _threads():
+def _threads() -> ThreadpoolController:
     """The process's thread pools, found once: finding them reads the loaded
     libraries, which costs milliseconds, more than a small fit."""
     return ThreadpoolController()
 
 
-def _coordinates(distinct, revision, numerics=PORTABLE):
+def _coordinates(distinct: np.ndarray, revision: int,
+                 numerics: Numerics = PORTABLE) -> tuple[np.ndarray, np.ndarray]:
     """Z and its basis as :func:`_reduced_basis`, or, from revision 4 on, the
     features used themselves when there are no more of them than rows.
 
@@ -50,7 +54,8 @@ def _coordinates(distinct, revision, numerics=PORTABLE):
     return _reduced_basis(distinct, numerics, revision)
 
 
-def _reduced_basis(distinct, numerics=PORTABLE, revision=1):
+def _reduced_basis(distinct: np.ndarray, numerics: Numerics = PORTABLE,
+                   revision: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """Z = coordinates of the rows in an orthonormal basis of their span, and that basis.
 
     From revision 3 on, the features that are 0 in every row are left out of
@@ -142,8 +147,8 @@ class LinearRankSVM(RankerMixin, BaseEstimator):
         The arithmetic of the fit (:mod:`~prefpolicy.core.numerics.arithmetic`).
     """
 
-    def __init__(self, C=1.0, tol=1e-4, max_iter=1000, solver="liblinear", revision=4,
-                 numerics="portable"):
+    def __init__(self, C: float = 1.0, tol: float = 1e-4, max_iter: int = 1000,
+                 solver: str = "liblinear", revision: int = 4, numerics: str = "portable") -> None:
         self.C = C
         self.tol = tol
         self.max_iter = max_iter
@@ -151,7 +156,8 @@ class LinearRankSVM(RankerMixin, BaseEstimator):
         self.revision = revision
         self.numerics = numerics
 
-    def _fit(self, X, pairs, labels=None):
+    def _fit(self, X: np.ndarray, pairs: np.ndarray,
+             labels: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> None:
         self.coef_ = np.zeros(X.shape[1])
         self.converged_, self.n_rounds_, self.n_active_pairs_ = True, 0, 0
         self.kkt_violation_ = 0.0 if self.solver == "exact" else np.nan
@@ -188,7 +194,7 @@ class LinearRankSVM(RankerMixin, BaseEstimator):
             v = self._solve_working_set(Z, local, weight.astype(np.float64))
         self.coef_ = self._numerics.matmul(basis, v)
 
-    def _solve_exact(self, Z, pairs, weight):
+    def _solve_exact(self, Z: np.ndarray, pairs: np.ndarray, weight: np.ndarray) -> np.ndarray:
         mm = self._numerics.matmul
         found = solve_exact(Z, pairs, self.C * weight, revision=self.revision,
                             numerics=self._numerics)
@@ -205,14 +211,16 @@ class LinearRankSVM(RankerMixin, BaseEstimator):
         # Within max_iter, so that it costs no more than liblinear would.
         v = self._solve_working_set(Z, pairs, weight, tol=min(self.tol, 1e-10))
 
-        def objective(v):
+        def objective(v: np.ndarray) -> float:
             u = mm(Z, v)
             slack = np.maximum(0.0, 1.0 - (u[pairs[:, 0]] - u[pairs[:, 1]]))
-            return mm(0.5 * v, v) + mm(self.C * weight, slack)
+            return cast(float, mm(0.5 * v, v) + mm(self.C * weight, slack))
 
         return found.v if objective(found.v) < objective(v) else v
 
-    def _solve_working_set(self, Z, pairs, weight, tol=None, max_iter=None):
+    def _solve_working_set(self, Z: np.ndarray, pairs: np.ndarray, weight: np.ndarray,
+                           tol: float | None = None,
+                           max_iter: int | None = None) -> np.ndarray:
         """Solve (P) on the rows of Z, handing liblinear only the pairs that matter.
 
         A total order of t policies implies t(t-1)/2 pairs, but at the optimum
@@ -247,13 +255,15 @@ class LinearRankSVM(RankerMixin, BaseEstimator):
     # looser than this on the pairs it sees.
     _margin_tol = 1e-6
 
-    def _solve(self, Z, pairs, weight, tol=None, max_iter=None):
+    def _solve(self, Z: np.ndarray, pairs: np.ndarray, weight: np.ndarray,
+               tol: float | None = None, max_iter: int | None = None) -> np.ndarray:
         if len(pairs) == 1:
             # One constraint of weight c: w = a d minimises
             # 1/2 a^2 ||d||^2 + C c max(0, 1 - a ||d||^2).
             d = Z[pairs[0, 0]] - Z[pairs[0, 1]]
             dd = self._numerics.matmul(d, d)  # 0 for two policies with the same features: w = 0
-            return (self.C * weight[0] if dd == 0 else min(self.C * weight[0], 1.0 / dd)) * d
+            return cast(np.ndarray,
+                        (self.C * weight[0] if dd == 0 else min(self.C * weight[0], 1.0 / dd)) * d)
         # Negating both the difference and the label leaves y * <w, d>, so the
         # hinge objective is unchanged while liblinear gets two classes; the
         # negation is a swap of the two indices of every other pair.
@@ -270,13 +280,13 @@ class LinearRankSVM(RankerMixin, BaseEstimator):
                         random_state=0)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", ConvergenceWarning)
-            v = svc.fit(D, labels, sample_weight=weight).coef_.ravel()
+            v: np.ndarray = svc.fit(D, labels, sample_weight=weight).coef_.ravel()
         if any(issubclass(w.category, ConvergenceWarning) for w in caught):
             self.converged_ = False
         return v
 
-    def _utility(self, X):
-        return self._numerics.matmul(X, self.coef_)
+    def _utility(self, X: np.ndarray) -> np.ndarray:
+        return cast(np.ndarray, self._numerics.matmul(X, self.coef_))
 
 
 class KernelRankSVM(RankerMixin, BaseEstimator):
@@ -316,8 +326,9 @@ class KernelRankSVM(RankerMixin, BaseEstimator):
         Number of pairs handed to the solver (pairs of identical rows are dropped).
     """
 
-    def __init__(self, C=1.0, gamma=1e-3, tol=1e-4, max_iter=1000, solver="liblinear",
-                 revision=4, numerics="portable"):
+    def __init__(self, C: float = 1.0, gamma: float = 1e-3, tol: float = 1e-4,
+                 max_iter: int = 1000, solver: str = "liblinear", revision: int = 4,
+                 numerics: str = "portable") -> None:
         self.C = C
         self.gamma = gamma
         self.tol = tol
@@ -326,7 +337,8 @@ class KernelRankSVM(RankerMixin, BaseEstimator):
         self.revision = revision
         self.numerics = numerics
 
-    def _fit(self, X, pairs, labels=None):
+    def _fit(self, X: np.ndarray, pairs: np.ndarray,
+             labels: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> None:
         # Representer theorem: the optimal f is a combination of k(., x_i) over
         # the training points. With K = U diag(lam) U.T, the map
         # Phi(x) = k(x, X) U diag(lam)^-1/2 turns f = Phi(.) @ v into
@@ -350,6 +362,7 @@ class KernelRankSVM(RankerMixin, BaseEstimator):
         self.linear_.fit(U * np.sqrt(lam), pairs=pairs)
         self.alpha_ = self._numerics.matmul(self.components_, self.linear_.coef_)
 
-    def _utility(self, X):
-        return self._numerics.matmul(rbf_kernel(X, self.X_fit_, gamma=self.gamma,
-                                                numerics=self._numerics), self.alpha_)
+    def _utility(self, X: np.ndarray) -> np.ndarray:
+        return cast(np.ndarray, self._numerics.matmul(rbf_kernel(X, self.X_fit_, gamma=self.gamma,
+                                                                 numerics=self._numerics),
+                                                      self.alpha_))

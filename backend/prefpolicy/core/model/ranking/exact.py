@@ -50,11 +50,13 @@ utilities Z v, sums over pairs land on the items with bincount, and the
 interior-point systems are rank x rank through the item Laplacian.
 """
 
-from typing import NamedTuple
+from __future__ import annotations
+
+from typing import NamedTuple, cast
 
 import numpy as np
 
-from ...numerics.arithmetic import PORTABLE
+from ...numerics.arithmetic import PORTABLE, Numerics
 from .ipm import InteriorPoint
 from .pairs import PairDifferences, SparseRows
 from .start import near_neighbours, squared_hinge
@@ -91,7 +93,10 @@ class ExactSolution(NamedTuple):
     gap: float = float("nan")
 
 
-def _corrected(everything, free, upper, alpha0, tries=8, solved=None):
+def _corrected(everything: PairDifferences, free: np.ndarray, upper: np.ndarray,
+               alpha0: np.ndarray, tries: int = 8,
+               solved: tuple[np.ndarray, np.ndarray] | None = None,
+               ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray] | None:
     """Re-solve a partition after moving the pairs that break their condition.
 
     Meant for an almost right partition, where a few moves finish the job.
@@ -140,8 +145,9 @@ REVISIONS = (1, 2, 3, 4)
 BOUND_MARGIN = 10.0
 
 
-def solve_exact(Z, pairs, bound, *, max_iter=400, loose_gap=0.01, reach=1.0, revision=4,
-                numerics=PORTABLE):
+def solve_exact(Z: np.ndarray, pairs: np.ndarray, bound: np.ndarray, *, max_iter: int = 400,
+                loose_gap: float = 0.01, reach: float = 1.0, revision: int = 4,
+                numerics: Numerics = PORTABLE) -> ExactSolution:
     """Solve (P) on the rows of ``Z`` exactly, certified by its KKT conditions.
 
     Parameters
@@ -212,7 +218,8 @@ def solve_exact(Z, pairs, bound, *, max_iter=400, loose_gap=0.01, reach=1.0, rev
     steps = 0
     best = (np.zeros(Z.shape[1]), np.zeros(len(bound)), np.inf)
 
-    def check(v, alpha_sub, index):
+    def check(v: np.ndarray, alpha_sub: np.ndarray,
+              index: np.ndarray) -> tuple[ExactSolution | None, np.ndarray | None]:
         """A certified solution from a crossover, or None and the margins."""
         nonlocal best
         alpha = np.zeros(len(bound))
@@ -235,7 +242,7 @@ def solve_exact(Z, pairs, bound, *, max_iter=400, loose_gap=0.01, reach=1.0, rev
             best = (v, alpha, worst)
         return None, m
 
-    def small_gap(ipm):
+    def small_gap(ipm: InteriorPoint) -> ExactSolution | None:
         """Revision 2: the iterate, certified by its duality gap over every pair, or None."""
         if ipm.gap_bound() > BOUND_MARGIN * GAP_TOL:
             return None  # the gap over every pair is larger still
@@ -247,11 +254,11 @@ def solve_exact(Z, pairs, bound, *, max_iter=400, loose_gap=0.01, reach=1.0, rev
         worst = float(everything.violations(ipm.v, alpha, m).max())
         return ExactSolution(ipm.v, alpha, True, worst, steps, gap)
 
-    def needed(m):
+    def needed(m: np.ndarray) -> np.bool:
         """Whether left-out pairs call for a larger working set."""
         return (~work & (m < (1.0 if late else 1.0 + reach))).any()
 
-    def grow(m):
+    def grow(m: np.ndarray) -> None:
         nonlocal work
         work |= m < 1.0 + reach
         if late and 2 * work.sum() > len(work):
@@ -259,7 +266,7 @@ def solve_exact(Z, pairs, bound, *, max_iter=400, loose_gap=0.01, reach=1.0, rev
 
     may_shrink = late
 
-    def start_again(ipm):
+    def start_again(ipm: InteriorPoint) -> np.ndarray:
         """After a shrunk working set ends with the gap open: its margins, and no more
         shrinking unless left-out pairs explain the gap."""
         nonlocal may_shrink
@@ -270,7 +277,7 @@ def solve_exact(Z, pairs, bound, *, max_iter=400, loose_gap=0.01, reach=1.0, rev
 
     while steps < max_iter:
         ipm = InteriorPoint(Z, pairs, bound, work, revision, rows, numerics)
-        checked = work.all()
+        checked: bool | np.bool = work.all()
         previous = None
         retry_below = np.inf
         shrink_below = SHRINK_GAP if may_shrink and len(ipm.index) >= SHRINK_ABOVE else 0.0
@@ -304,7 +311,7 @@ def solve_exact(Z, pairs, bound, *, max_iter=400, loose_gap=0.01, reach=1.0, rev
                         return found
                     if late:
                         retry_below = gap / 10
-                    if needed(m):
+                    if needed(cast(np.ndarray, m)):  # not found: the margins
                         break
                     m = None
                 previous = key

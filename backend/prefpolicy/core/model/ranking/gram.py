@@ -7,6 +7,8 @@ small matrices scikit-learn's checks of its inputs cost more than the kernel its
 
 from __future__ import annotations
 
+from typing import cast
+
 import numpy as np
 
 from ...numerics.arithmetic import PORTABLE, Numerics
@@ -32,4 +34,4 @@ def rbf_kernel(X: np.ndarray, Y: np.ndarray | None = None, *, gamma: float,
     if same:
         np.fill_diagonal(K, 0)
     K *= -gamma
-    return numerics.exp(K)
+    return cast(np.ndarray, numerics.exp(K))

@@ -1,10 +1,15 @@
 """The interior point of the exact solver: Mehrotra's predictor-corrector on the
 dual box QP of a working set of pairs (see :mod:`prefpolicy.core.model.ranking.exact`)."""
 
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import cast
+
 import numpy as np
 
-from ...numerics.arithmetic import PORTABLE
-from .pairs import PairDifferences
+from ...numerics.arithmetic import PORTABLE, Numerics
+from .pairs import PairDifferences, SparseRows
 
 __all__ = ["InteriorPoint"]
 
@@ -16,6 +21,9 @@ __all__ = ["InteriorPoint"]
 CORRECTORS = 2
 CORRECT_FROM = 100
 
+# A Newton direction: the changes of the multipliers a, the margin excesses s, the slacks z.
+Move = tuple[np.ndarray, np.ndarray, np.ndarray]
+
 
 class InteriorPoint:
     """Mehrotra predictor-corrector on the dual QP of a working set of pairs.
@@ -26,7 +34,13 @@ class InteriorPoint:
     solved by Woodbury through I + D.T Sigma^-1 D, a rank x rank matrix.
     """
 
-    def __init__(self, Z, pairs, bound, work, revision=1, rows=None, numerics=PORTABLE):
+    # The pairs' squared lengths, once needed; what the frozen pairs add to v (shrunk only).
+    lengths: np.ndarray | None
+    v_frozen: np.ndarray | None
+
+    def __init__(self, Z: np.ndarray, pairs: np.ndarray, bound: np.ndarray, work: np.ndarray,
+                 revision: int = 1, rows: SparseRows | None = None,
+                 numerics: Numerics = PORTABLE) -> None:
         self.Z, self.all_pairs, self.all_bound = Z, pairs, bound
         self.index = np.flatnonzero(work)
         self.revision, self.rows = revision, rows
@@ -51,21 +65,21 @@ class InteriorPoint:
         self.frozen_sum = 0.0
 
     @property
-    def gap(self):
+    def gap(self) -> float:
         mm = self.num.matmul
-        return mm(self.a, self.s) + mm(self.room, self.z)
+        return cast(float, mm(self.a, self.s) + mm(self.room, self.z))
 
-    def relative_gap(self):
+    def relative_gap(self) -> float:
         """The working set's complementarity gap per unit of multiplier."""
         if self.v_frozen is None:
-            return self.gap / (1.0 + self.a.sum())
-        return self.gap / (1.0 + self.a.sum() + self.frozen_sum)
+            return cast(float, self.gap / (1.0 + self.a.sum()))
+        return cast(float, self.gap / (1.0 + self.a.sum() + self.frozen_sum))
 
     @property
-    def shrunk(self):
+    def shrunk(self) -> bool:
         return self.v_frozen is not None
 
-    def gap_bound(self):
+    def gap_bound(self) -> float:
         """A lower bound of the relative duality gap of (v, alpha) over every pair,
         from the working set alone (0 where it bounds nothing).
 
@@ -78,14 +92,14 @@ class InteriorPoint:
         gap = self.sub.relative_gap(self.v, self.a, self.sub.margins(self.v))
         return gap if 0.0 < gap <= 1.0 else 0.0
 
-    def alpha(self, n_pairs):
+    def alpha(self, n_pairs: int) -> np.ndarray:
         """The multipliers of every pair: the working set's, b where frozen, 0 elsewhere."""
         alpha = np.zeros(n_pairs)
         alpha[self.frozen] = self.all_bound[self.frozen]
         alpha[self.index] = self.a
         return alpha
 
-    def shrink(self, ratio=1e-3):
+    def shrink(self, ratio: float = 1e-3) -> bool:
         """Freeze the pairs whose multiplier clearly tends to a bound; False if too few.
 
         A pair at the upper bound enters v as a constant b (z - the slack - stays
@@ -114,7 +128,7 @@ class InteriorPoint:
         self.v = self.sub.transpose(self.a) + self.v_frozen
         return True
 
-    def step(self):
+    def step(self) -> bool:
         """One iteration; False when the Newton system became singular."""
         pairs, a, s, z, num = self.sub, self.a, self.s, self.z, self.num
         mm = num.matmul
@@ -132,12 +146,12 @@ class InteriorPoint:
         except np.linalg.LinAlgError:
             return False
 
-        def direction(r1, r2):
+        def direction(r1: np.ndarray, r2: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             w = inv * (-resid + r1 / a - r2 / ba)
             da = w - inv * pairs.margins(num.cho_solve(factor, pairs.transpose(w)))
             return da, (r1 - s * da) / a, (r2 + z * da) / ba
 
-        def longest(da, ds, dz):
+        def longest(da: np.ndarray, ds: np.ndarray, dz: np.ndarray) -> float:
             # The largest step in (0, 1] keeping a, b - a, s, z positive.
             low = min((da / a).min(), (-da / ba).min(), (ds / s).min(), (dz / z).min())
             return min(1.0, -1.0 / low) if low < 0 else 1.0
@@ -161,7 +175,10 @@ class InteriorPoint:
             self.v = self.v + self.v_frozen
         return True
 
-    def _centred(self, direction, longest, rhs, move, step, target):
+    def _centred(self, direction: Callable[[np.ndarray, np.ndarray], Move],
+                 longest: Callable[[np.ndarray, np.ndarray, np.ndarray], float],
+                 rhs: tuple[np.ndarray, np.ndarray], move: Move, step: float,
+                 target: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
         """Revision 4: Gondzio's centrality correctors on the same factor.
 
         Each one aims at a longer step whose complementarity products all lie
@@ -185,7 +202,7 @@ class InteriorPoint:
             move, step, r1, r2 = better, longer, r1 + c1, r2 + c2
         return (*move, step)
 
-    def partition(self):
+    def partition(self) -> tuple[np.ndarray, np.ndarray, tuple[bytes, bytes]]:
         """The free and upper pairs the iterate points to, and a key of them."""
         sub, a = self.sub, self.a
         # Along the central path a s = (b - a) z = mu -> 0: a multiplier
@@ -197,6 +214,6 @@ class InteriorPoint:
         upper = self.room * self.lengths < self.z
         return ~lower & ~upper, upper, (lower.tobytes(), upper.tobytes())
 
-    def crossover(self, free, upper):
+    def crossover(self, free: np.ndarray, upper: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The exact solution of a partition of the working set."""
         return self.sub.solve_partition(free, upper, self.a)

@@ -7,29 +7,35 @@ n_pairs x rank is built.  From revision 4 on, rows of few nonzeros (visitation
 vectors have a dozen at most) are multiplied as a sparse matrix.
 """
 
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import cast
+
 import numba
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy import sparse
 
-from ...numerics.arithmetic import PORTABLE
+from ...numerics.arithmetic import PORTABLE, Numerics
 
 __all__ = ["PairDifferences", "SparseRows"]
 
 _EPS = np.finfo(np.float64).eps
 
 
-def _four_cells(i, j, t):
+def _four_cells(i: np.ndarray, j: np.ndarray, t: int) -> np.ndarray:
     """The cells (i, i), (j, j), (i, j), (j, i) of each pair in a flat t x t matrix."""
     return np.concatenate((i * t + i, j * t + j, i * t + j, j * t + i))
 
 
-def _four_cell_laplacian(cells, values, t):
+def _four_cell_laplacian(cells: np.ndarray, values: np.ndarray, t: int) -> np.ndarray:
     """The item Laplacian summed from :func:`_four_cells`: +w on the diagonal, -w off it."""
     weights = np.concatenate((values, values, -values, -values))
     return np.bincount(cells, weights, t * t).reshape(t, t)
 
 
-def _picker(index):
+def _picker(index: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
     """x -> x[index] for a boolean mask or integer positions, through compress or
     take: the same elements, several times faster than indexing with an array."""
     if index.dtype == bool:
@@ -38,7 +44,8 @@ def _picker(index):
 
 
 @numba.njit(nogil=True, cache=True)
-def _csr_matvec(indptr, indices, data, x, out):
+def _csr_matvec(indptr: np.ndarray, indices: np.ndarray, data: np.ndarray, x: np.ndarray,
+                out: np.ndarray) -> None:
     for i in range(out.shape[0]):
         total = 0.0
         for k in range(indptr[i], indptr[i + 1]):
@@ -47,7 +54,8 @@ def _csr_matvec(indptr, indices, data, x, out):
 
 
 @numba.njit(nogil=True, cache=True)
-def _csr_matvecs(indptr, indices, data, x, out):
+def _csr_matvecs(indptr: np.ndarray, indices: np.ndarray, data: np.ndarray, x: np.ndarray,
+                 out: np.ndarray) -> None:
     for i in range(out.shape[0]):
         row = out[i]
         for k in range(indptr[i], indptr[i + 1]):
@@ -56,7 +64,7 @@ def _csr_matvecs(indptr, indices, data, x, out):
                 row[c] += a * xs[c]
 
 
-def csr_times(A, x):
+def csr_times(A: sparse.csr_matrix, x: ArrayLike) -> np.ndarray:
     """A @ x for a float CSR matrix A and a float vector or matrix x, compiled.
 
     Each element sums its row's products in the order of the row's entries, from 0, as
@@ -85,20 +93,20 @@ class SparseRows:
     The products are :func:`csr_times`': scipy's bits, without its dispatch.
     """
 
-    def __init__(self, Z):
+    def __init__(self, Z: np.ndarray) -> None:
         self.rows = sparse.csr_matrix(Z)
         self.columns = self.rows.T.tocsr()
 
-    def times(self, x):
+    def times(self, x: np.ndarray) -> np.ndarray:
         """Z @ x."""
         return csr_times(self.rows, x)
 
-    def transposed_times(self, x):
+    def transposed_times(self, x: np.ndarray) -> np.ndarray:
         """Z.T @ x."""
         return csr_times(self.columns, x)
 
     @classmethod
-    def of(cls, Z, revision):
+    def of(cls, Z: np.ndarray, revision: int) -> SparseRows | None:
         """Z's sparse form where the revision uses one and Z is sparse enough, else None."""
         if revision < 4 or Z.size == 0 or np.count_nonzero(Z) > SPARSE * Z.size:
             return None
@@ -108,7 +116,12 @@ class SparseRows:
 class PairDifferences:
     """The pair differences of Z, applied without ever being formed."""
 
-    def __init__(self, Z, pairs, bound, revision=1, rows=None, numerics=PORTABLE):
+    # The Laplacian's cells of every pair, once made (:meth:`_cells_of`, :meth:`_laplacian`).
+    _cells: np.ndarray | None
+    _cells4: np.ndarray | None
+
+    def __init__(self, Z: np.ndarray, pairs: np.ndarray, bound: np.ndarray, revision: int = 1,
+                 rows: SparseRows | None = None, numerics: Numerics = PORTABLE) -> None:
         self.Z = Z
         self.num = numerics
         self.rows = rows
@@ -119,12 +132,12 @@ class PairDifferences:
         self.revision = revision
         self._cells = self._cells4 = None
 
-    def margins(self, v):
+    def margins(self, v: np.ndarray) -> np.ndarray:
         """D v."""
-        u = self.num.matmul(self.Z, v) if self.rows is None else self.rows.times(v)
-        return u.take(self.i) - u.take(self.j)
+        u: np.ndarray = self.num.matmul(self.Z, v) if self.rows is None else self.rows.times(v)
+        return cast(np.ndarray, u.take(self.i) - u.take(self.j))
 
-    def subset(self, index):
+    def subset(self, index: np.ndarray) -> PairDifferences:
         """The differences of the pairs ``index`` only, on the same rows."""
         part = object.__new__(PairDifferences)
         pick = _picker(index)
@@ -132,18 +145,18 @@ class PairDifferences:
                              _cells=None, _cells4=None)
         return part
 
-    def _ends(self, mask):
+    def _ends(self, mask: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
         """The two items of every pair, or of the pairs ``mask`` only."""
         if mask is None:
             return self.i, self.j
         return self.i.compress(mask), self.j.compress(mask)
 
-    def items(self, values, mask=None):
+    def items(self, values: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
         """E.T values: what the pairs carry onto their two items."""
         i, j = self._ends(mask)
         return np.bincount(i, values, self.t) - np.bincount(j, values, self.t)
 
-    def lengths(self, chunk=4096):
+    def lengths(self, chunk: int = 4096) -> np.ndarray:
         """||z_i - z_j||^2 of every pair, a chunk of differences at a time."""
         if self.revision >= 2 and self.t <= 2000:
             # Through the items' Gram matrix: t^2 r instead of n_pairs r.  Only
@@ -151,21 +164,22 @@ class PairDifferences:
             # the cancellation of nearly equal items does no harm.
             G = self.num.matmul(self.Z, self.Z.T)
             sq = np.diag(G)
-            return np.maximum(sq.take(self.i) + sq.take(self.j)
-                              - 2.0 * G.ravel().take(self.i * self.t + self.j), 0.0)
+            return cast(np.ndarray, np.maximum(sq.take(self.i) + sq.take(self.j)
+                                               - 2.0 * G.ravel().take(self.i * self.t + self.j),
+                                               0.0))
         out = np.empty(len(self.i))
         for start in range(0, len(out), chunk):
             D = self.Z[self.i[start:start + chunk]] - self.Z[self.j[start:start + chunk]]
             out[start:start + chunk] = self.num.rowdots(D, D)
         return out
 
-    def transpose(self, values, mask=None):
+    def transpose(self, values: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
         """D.T values."""
         if self.rows is not None:
             return self.rows.transposed_times(self.items(values, mask))
-        return self.num.matmul(self.Z.T, self.items(values, mask))
+        return cast(np.ndarray, self.num.matmul(self.Z.T, self.items(values, mask)))
 
-    def gram(self, values, mask=None):
+    def gram(self, values: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
         """D.T diag(values) D, through the item Laplacian."""
         t = self.t
         i, j = self._ends(mask)
@@ -185,9 +199,10 @@ class PairDifferences:
             # Z.T (L Z) as (Z.T (Z.T L).T): L is symmetric, and the sparse
             # factor comes first in both products.
             return self.rows.transposed_times(self.rows.transposed_times(lap).T)
-        return self.num.matmul(self.Z.T, self.num.matmul(lap, self.Z))
+        return cast(np.ndarray, self.num.matmul(self.Z.T, self.num.matmul(lap, self.Z)))
 
-    def _laplacian(self, values, mask, i, j):
+    def _laplacian(self, values: np.ndarray, mask: np.ndarray | None, i: np.ndarray,
+                   j: np.ndarray) -> np.ndarray:
         """Revision 4's item Laplacian: four cells a pair for a few pairs (one
         pass over t x t), else W + W.T less its row sums on the diagonal."""
         t = self.t
@@ -202,7 +217,7 @@ class PairDifferences:
         lap.flat[:: t + 1] += degrees
         return lap
 
-    def _cells_of(self, mask, make):
+    def _cells_of(self, mask: np.ndarray | None, make: Callable[[], np.ndarray]) -> np.ndarray:
         """The Laplacian's cells of the pairs (all of them kept for the next call)."""
         if mask is not None:
             return make()
@@ -210,7 +225,8 @@ class PairDifferences:
             self._cells = make()
         return self._cells
 
-    def solve_partition(self, free, upper, alpha0):
+    def solve_partition(self, free: np.ndarray, upper: np.ndarray,
+                        alpha0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """v and alpha with alpha_U = b, alpha_L = 0 and margin exactly 1 on F.
 
         ``alpha0`` are approximate multipliers: when the free differences are
@@ -265,12 +281,13 @@ class PairDifferences:
             v = v + My
         return v, alpha
 
-    def _free_differences(self, free):
+    def _free_differences(self, free: np.ndarray) -> np.ndarray:
         """The rows z_i - z_j of the pairs ``free``."""
         Z = self.Z
-        return Z.take(self.i.compress(free), axis=0) - Z.take(self.j.compress(free), axis=0)
+        return cast(np.ndarray, Z.take(self.i.compress(free), axis=0)
+                    - Z.take(self.j.compress(free), axis=0))
 
-    def _pseudo_inverse(self, M):
+    def _pseudo_inverse(self, M: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
         """x -> M^+ x for the symmetric M, its eigenvalues at rounding level dropped."""
         mm = self.num.matmul
         lam, V = self.num.eigh(M)
@@ -278,7 +295,8 @@ class PairDifferences:
         V, lam = V[:, keep], lam[keep]
         return lambda x: mm(V, mm(V.T, x) / lam)
 
-    def _solve_dependent(self, free, alpha, v, a0, wts):
+    def _solve_dependent(self, free: np.ndarray, alpha: np.ndarray, v: np.ndarray, a0: np.ndarray,
+                         wts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Revision 4's solve of dependent free differences: as revision 3's,
         with the free pairs' differences formed, which the pseudo-inverse and
         its refinement then apply in place of passes over every pair."""
@@ -294,7 +312,7 @@ class PairDifferences:
         alpha[free] = a
         return v, alpha
 
-    def relative_gap(self, v, alpha, margin):
+    def relative_gap(self, v: np.ndarray, alpha: np.ndarray, margin: np.ndarray) -> float:
         """(P(v) - D(alpha)) / P(v) for v = D.T alpha: P(v) - P* <= this * P(v).
 
         With v = D.T alpha, P(v) - D(alpha) = ||v||^2 - sum alpha + sum b
@@ -304,9 +322,9 @@ class PairDifferences:
         mm = self.num.matmul
         hinge = mm(self.b, np.maximum(0.0, 1.0 - margin))
         primal = 0.5 * mm(v, v) + hinge
-        return (mm(v, v) - alpha.sum() + hinge) / max(primal, 1e-300)
+        return cast(float, (mm(v, v) - alpha.sum() + hinge) / max(primal, 1e-300))
 
-    def violations(self, v, alpha, margin):
+    def violations(self, v: np.ndarray, alpha: np.ndarray, margin: np.ndarray) -> np.ndarray:
         """Per-pair violation of the optimality conditions in tolerance units."""
         # A margin is a difference of utilities summed from multipliers up to
         # C * weight: its rounding grows with the largest utility term.
@@ -318,4 +336,4 @@ class PairDifferences:
         top = alpha >= self.b
         bad = np.where(low, gap, np.where(top, -gap, np.abs(gap)))
         beyond = np.maximum(-alpha, alpha - self.b) / self.b
-        return np.maximum(bad / tol, beyond / 1e-9)
+        return cast(np.ndarray, np.maximum(bad / tol, beyond / 1e-9))

@@ -1,13 +1,17 @@
 """Exact duplicate detection for the ranking problem, without sorting rows."""
 
+from __future__ import annotations
+
 import functools
+from typing import cast
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 __all__ = ["distinct_pairs", "row_labels"]
 
 
-def row_labels(X):
+def row_labels(X: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """Label rows so that two labels are equal exactly when the rows are.
 
     Returns the labels, numbered in the order of each label's first row, and
@@ -28,13 +32,13 @@ def row_labels(X):
 
 
 @functools.lru_cache(maxsize=8)
-def _weights(n_features):
+def _weights(n_features: int) -> np.ndarray:
     """Fixed odd 64-bit weights, irregular enough that unequal rows seldom share a key."""
     weights = np.random.default_rng(0x5eed).integers(0, 2**63, n_features, dtype=np.uint64)
     return weights * np.uint64(2) + np.uint64(1)
 
 
-def _grouped_labels(X, key):
+def _grouped_labels(X: np.ndarray, key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """:func:`row_labels` from keys that equal rows share."""
     order = np.argsort(key, kind="stable")
     same = key[order[1:]] == key[order[:-1]]
@@ -53,10 +57,10 @@ def _grouped_labels(X, key):
     return np.searchsorted(first, owner), first
 
 
-def _hashed_labels(X):
+def _hashed_labels(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """:func:`row_labels` by hashing the bytes of each row; adding 0.0 turns
     -0.0 into 0.0, so that byte equality is float equality (X is finite)."""
-    seen = {}
+    seen: dict[bytes, int] = {}
     labels = np.fromiter((seen.setdefault(row.tobytes(), k) for k, row in
                           enumerate(np.ascontiguousarray(X + 0.0))),
                          dtype=np.intp, count=X.shape[0])
@@ -64,16 +68,19 @@ def _hashed_labels(X):
     return np.searchsorted(first, labels), first
 
 
-def distinct_pairs(X, pairs, labels=None):
+def distinct_pairs(X: np.ndarray, pairs: np.ndarray,
+                   labels: tuple[np.ndarray, np.ndarray, np.ndarray | None] | None = None,
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The distinct rows used by ``pairs``, the pairs on them and their counts.
 
     The same reduction as np.unique on rows and on pairs, in no particular
     order, without sorting rows.  ``labels``, if given, is ``row_labels(X)``
     and the labels of the pairs' ends, ``labels[pairs]``.
     """
-    labels, first, ends = (*row_labels(X), None) if labels is None else labels
+    # The parameter, rebound to the row labels themselves.
+    labels, first, ends = (*row_labels(X), None) if labels is None else labels  # type: ignore[assignment]
     if ends is None:
-        ends = labels.take(pairs)
+        ends = cast(np.ndarray, labels).take(pairs)
     # np.unique(labels[pairs], return_inverse=True) without sorting the pairs:
     # the labels in use, in order, and each pair's positions among them.
     in_use = np.bincount(ends.ravel(), minlength=len(first)).astype(bool)

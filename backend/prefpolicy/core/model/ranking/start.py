@@ -2,6 +2,11 @@
 :mod:`prefpolicy.core.model.ranking.exact`): the pairs likely to end on or below
 margin 1, the only ones that shape the solution."""
 
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, cast
+
 import numpy as np
 
 from ...numerics.arithmetic import PORTABLE
@@ -18,7 +23,7 @@ LONGEST = 64.0
 START_SYSTEMS = 3
 
 
-def near_neighbours(pairs, bound, size):
+def near_neighbours(pairs: np.ndarray, bound: np.ndarray, size: int) -> np.ndarray:
     """Pairs between near neighbours of an order by wins, about ``size`` of them."""
     if len(pairs) <= size:
         return np.ones(len(pairs), dtype=bool)
@@ -27,10 +32,11 @@ def near_neighbours(pairs, bound, size):
     position = np.empty(t, dtype=np.intp)
     position[np.argsort(-wins, kind="stable")] = np.arange(t)
     distance = np.abs(position[pairs[:, 0]] - position[pairs[:, 1]])
-    return distance <= np.partition(distance, size)[size]
+    return cast(np.ndarray, distance <= np.partition(distance, size)[size])
 
 
-def squared_hinge(everything: PairDifferences, reach, max_iter=None):
+def squared_hinge(everything: PairDifferences, reach: float,
+                  max_iter: int | None = None) -> np.ndarray:
     """The pairs within ``reach`` of margin 1 at the squared hinge's optimum.
 
     min 1/2 ||v||^2 + sum_k b_k max(0, 1 - m_k)^2 is the same problem with a
@@ -77,7 +83,8 @@ def squared_hinge(everything: PairDifferences, reach, max_iter=None):
     return m < 1.0 + reach
 
 
-def _line_search(v, p, m, q, b, matmul=PORTABLE.matmul, max_iter=10):
+def _line_search(v: np.ndarray, p: np.ndarray, m: np.ndarray, q: np.ndarray, b: np.ndarray,
+                 matmul: Callable[..., Any] = PORTABLE.matmul, max_iter: int = 10) -> float:
     """The step in (0, LONGEST] that minimises the squared hinge's objective along p.
 
     Its derivative, v.p + t p.p - 2 sum_k b_k (1 - m_k - t q_k)_+ q_k, is
@@ -88,7 +95,7 @@ def _line_search(v, p, m, q, b, matmul=PORTABLE.matmul, max_iter=10):
     bq = b * q
     bqq, bqm = bq * q, bq * (1.0 - m)
 
-    def pieces(t):
+    def pieces(t: float) -> tuple[np.ndarray, float, float]:
         """The pairs below margin 1 at step t, and the derivative's line there."""
         on = (m + t * q < 1.0).astype(np.float64)
         return on, vp - 2.0 * matmul(on, bqm), pp + 2.0 * matmul(on, bqq)
