@@ -148,11 +148,35 @@ def test_reproduce_on_a_cohort_reports_the_held_out_patients(tmp_path):
     (("--methods", "ppl,ppl"), "names a method twice"),
     (("--start", "constant:dose=1"), "a constant dose lies in [0.001, 0.999]"),
     (("--start", "sometimes"), "--start must be random or constant:dose=D"),
+    (("--panel", "0.1,x"), "--panel is comma-separated rates of mistakes"),
+    (("--panel", "0.1,0.5"), "rates of mistakes lie in [0, 0.5)"),
+    (("--panel", "0.1", "--methods", "ppl"), "--panel runs ppl-ei"),
+    (("--panel", "0.1", "--cohort", "4"), "--panel runs on the one patient"),
+    (("--json",), "--json goes with --panel"),
 ])
 def test_reproduce_bad_input_names_the_problem(args, message, tmp_path):
     proc = run("reproduce", "--runs", "1", "--calls", "2", "--out", str(tmp_path), *args,
                check=False)
     assert proc.returncode == 2 and message in proc.stderr
+
+
+def test_reproduce_a_panel_writes_its_curves_and_estimates(tmp_path):
+    out = tmp_path / "panel"
+    proc = run("reproduce", "--panel", "0,0.3", "--runs", "2", "--clicks", "6", "--jobs", "1",
+               "--methods", "ppl-ei:rounds=4", "--out", str(out), "--json")
+    doc = json.loads(proc.stdout)
+    assert set(doc) >= {"clicks", "reliability", "ranked_correctly", "answers_alike", "alone"}
+    assert list(doc["clicks"]) == ["6"] and 1.5 < doc["clicks"]["6"] < 10
+    assert {n: r["true"] for n, r in doc["reliability"].items()} == {"expert-1": 0.0,
+                                                                      "expert-2": 0.3}
+    assert all(0 <= r["estimated_mean"] < 0.5 for r in doc["reliability"].values())
+    assert set(doc["alone"]) == {"expert-1", "expert-2"}
+    rows = (out / "panel_clicks.csv").read_text().splitlines()
+    assert rows[0] == "variant,run,clicks,best_score" and len(rows) == 1 + 4 * 2 * 7
+    assert json.loads((out / "panel.json").read_text())["settings"]["panel"] == "0,0.3"
+    table = run("reproduce", "--panel", "0,0.3", "--runs", "1", "--clicks", "3", "--jobs", "1",
+                "--methods", "ppl-ei:rounds=4", "--out", str(out)).stdout
+    assert "| panel, answers alike |" in table and "| expert-2 | 0.3 |" in table
 
 
 def test_bench_quick_writes_every_figure_to_json_and_markdown(tmp_path):

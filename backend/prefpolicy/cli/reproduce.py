@@ -45,15 +45,17 @@ def reproduce(
         min=1, max=10_000,
         help="Run each method until the expert has made this many clicks (one per pair "
              "answered, k − 1 per ranking of k) instead of --calls expert calls.")] = None,
-    methods: Annotated[str, typer.Option(
+    methods: Annotated[str | None, typer.Option(
         help="Comma-separated methods, each optionally with settings of its own, "
              "e.g. ppl-parametric:gamma=5e5 (the paper's kernel width) or "
-             "ppl-ei:prior_scale=1:rounds=100.")] = "ppl-ei,ppl,ppl-parametric,es",
+             "ppl-ei:prior_scale=1:rounds=100 (default: ppl-ei,ppl,ppl-parametric,es; "
+             "with --panel, ppl-ei).")] = None,
     expert: Annotated[str, typer.Option(
         help="Emulated expert: oracle, stochastic:beta=B, mistake:epsilon=E, equal:delta=D, "
              "myopic:gamma=G or skip:threshold=T.")
     ] = "oracle",
-    query_mode: Annotated[str, typer.Option(help="pair, ranking or archive.")] = "archive",
+    query_mode: Annotated[str | None, typer.Option(
+        help="pair, ranking or archive (default: archive; with --panel, pair).")] = None,
     jobs: Annotated[int, typer.Option(help="Parallel workers (-1: one per core).")] = -1,
     seed: Annotated[int, typer.Option(help="Seed of the whole batch.")] = 0,
     c: Annotated[float | None, typer.Option("--C", help="RankSVM C (default: the learner's).")
@@ -78,12 +80,33 @@ def reproduce(
         help="Each method's settings besides those given: session (what a new session of "
              "that method and patient or cohort gets, the product's) or core (the "
              "learner's own defaults, the paper's where it gives them).")] = "session",
+    panel: Annotated[str | None, typer.Option(
+        help="Instead of Figure 1: a panel of emulated experts with these rates of "
+             "mistakes (comma-separated, each in [0, 0.5)), answering in turn for --clicks "
+             "clicks (default 60), its learner estimating each member's rate; beside it the "
+             "same panel with every answer weighed alike, and each member alone.")] = None,
+    as_json: Annotated[bool, typer.Option(
+        "--json", help="With --panel: print the panel's figures as JSON "
+                       "({\"clicks\", \"reliability\", \"ranked_correctly\", …}).")] = False,
 ) -> None:
     """Reproduce the paper's Figure 1: PPL vs (1+11)-ES vs PPL-Parametric, and ppl-ei."""
     import contextlib
     import time
 
     from tqdm import tqdm
+
+    if panel is not None:
+        if cohort is not None or scheduler is not None:
+            fail("--panel runs on the one patient, locally: drop --cohort and --scheduler")
+        _panel(panel, runs=runs, clicks=60 if clicks is None else clicks,
+               method=methods or "ppl-ei", query_mode=query_mode or "pair", jobs=jobs,
+               seed=seed, out=out if out != Path("figure1") else Path("panel"),
+               settings=settings, as_json=as_json)
+        return
+    if as_json:
+        fail("--json goes with --panel")
+    methods = methods or "ppl-ei,ppl,ppl-parametric,es"
+    query_mode = query_mode or "archive"
 
     from ..core.answers.experts import make_expert
     from ..core.learn.config import constant_dose_params
@@ -160,6 +183,68 @@ def reproduce(
                                  criterion if cohort is not None else None)
     paths = write_reproduction(results, out, meta, references, report)
     typer.echo(summary_markdown(results, meta, references, report))
+    typer.echo("written: " + ", ".join(str(p) for p in paths.values()))
+
+
+def _panel(text: str, *, runs: int, clicks: int, method: str, query_mode: str, jobs: int,
+           seed: int, out: Path, settings: str, as_json: bool) -> None:
+    """``--panel``: the panel, the panel weighing answers alike, and each member alone."""
+    import json
+    import time
+
+    from tqdm import tqdm
+
+    from ..core.learn.learner import LearnerConfig
+    from ..core.study.experiment import parse_method
+    from ..core.study.panels import Variant, run_panels
+    from ..reports.panels import ALIKE, PANEL, alone, panel_markdown, write_panel_files
+    from ..service.session_settings import new_session_settings
+
+    try:
+        epsilons = [float(part) for part in text.split(",") if part.strip()]
+    except ValueError:
+        fail(f"--panel is comma-separated rates of mistakes, got {text!r}")
+    if not 1 <= len(epsilons) <= 10:
+        fail(f"--panel names 1 to 10 members, got {len(epsilons)}")
+    if not all(0 <= eps < 0.5 for eps in epsilons):
+        fail(f"--panel's rates of mistakes lie in [0, 0.5), got {text!r}")
+    if settings not in ("session", "core"):
+        fail(f"--settings must be session or core, got {settings!r}")
+    try:
+        name, given = parse_method(method)
+        if name != "ppl-ei":
+            fail(f"--panel runs ppl-ei (the recommendation from evidence weighs the "
+                 f"members), got {method!r}")
+        chosen = new_session_settings(name, given=given) if settings == "session" else {}
+        base = {**chosen, "recommend": "evidence", **given, "method": name,
+                "query_mode": query_mode}
+        estimated = LearnerConfig.from_dict({**base, "reliability": "estimated"})
+        alike = LearnerConfig.from_dict({**base, "reliability": "fixed"})
+    except ValueError as exc:
+        fail(str(exc))
+    names = [f"expert-{k + 1}" for k in range(len(epsilons))]
+    variants = {PANEL: Variant(estimated), ALIKE: Variant(alike)}
+    if len(epsilons) > 1:
+        variants.update({alone(n): Variant(estimated, (k,)) for k, n in enumerate(names)})
+    started = time.perf_counter()
+    with tqdm(total=runs * len(variants), desc="runs", unit="run",
+              disable=as_json) as bar:
+        def progress(stream):
+            for item in stream:
+                bar.update()
+                yield item
+
+        results = run_panels(variants, runs, clicks, epsilons, seed=seed, jobs=jobs,
+                             progress=progress)
+    meta = {"runs per variant": runs, "clicks": clicks, "panel": text,
+            "query mode": query_mode, "method": method, "settings": settings, "seed": seed,
+            "wall time": f"{time.perf_counter() - started:.1f} s"}
+    paths = write_panel_files(results, out, names, meta)
+    if as_json:
+        doc = json.loads(paths["document"].read_text())
+        typer.echo(json.dumps({k: v for k, v in doc.items() if k != "settings"}, indent=1))
+        return
+    typer.echo(panel_markdown(results, names, meta))
     typer.echo("written: " + ", ".join(str(p) for p in paths.values()))
 
 

@@ -16,7 +16,7 @@ def test_a_batch_gives_each_variant_its_curve_and_each_member_its_estimate():
     assert [(r.label, r.run) for r in results] == [
         ("panel", 0), ("panel", 1), ("expert-2 alone", 0), ("expert-2 alone", 1)]
     panel = panel_summary(results, "panel", checkpoints=(5, 10, 30))
-    assert set(panel["clicks"]) == {"5", "10"}  # 30 lies beyond the budget
+    assert set(panel["clicks"]) == {"5", "10", "12"}  # 30 lies beyond the budget: the last
     assert panel["runs"] == 2
     assert {name: r["true"] for name, r in panel["reliability"].items()} == {
         "expert-1": 0.0, "expert-2": 0.2, "expert-3": 0.4}

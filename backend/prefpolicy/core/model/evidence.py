@@ -77,9 +77,11 @@ STOP_BELOW = 0.05
 # that the erring answers had crowned, 1.4 worse than the best found).
 STOP_SURE = 0.5
 # How an expert's lapse is found (reliability="estimated"): the mode of its prior is LAPSE,
-# worth this many comparisons; EM stops once no lapse moves by EM_TOL, or after
+# worth one comparison (20 runs of a panel erring 0.05, 0.2, 0.35: with four, the
+# estimates 0.06, 0.11, 0.19; with one, 0.04, 0.12, 0.25 and the same scores);
+# EM stops once no lapse moves by EM_TOL, or after
 # EM_ROUNDS; a lapse never reaches one half (answers no better than a coin's).
-LAPSE_PRIOR_ANSWERS = 4.0
+LAPSE_PRIOR_ANSWERS = 1.0
 LAPSE_PRIOR = (1.0 + LAPSE * LAPSE_PRIOR_ANSWERS, 1.0 + (1.0 - LAPSE) * LAPSE_PRIOR_ANSWERS)
 EM_TOL = 1e-4
 EM_ROUNDS = 50

@@ -91,15 +91,16 @@ def run_panels(variants: Mapping[str, Variant], runs: int, clicks: int,
 
 def panel_summary(results: Sequence[PanelRun], label: str,
                   checkpoints: Sequence[int] = PANEL_CHECKPOINTS) -> dict[str, Any]:
-    """A variant's figures: the mean true score at each checkpoint reached
-    (``{"10": mean, …}``), per member the true and the mean estimated rate of mistakes,
+    """A variant's figures: the mean true score at each checkpoint reached and at the
+    last click (``{"10": mean, …}``), per member the true and the mean estimated rate of mistakes,
     and the share of runs whose lowest estimate is the most reliable member's."""
     own = [r for r in results if r.label == label]
     if not own:
         raise ValueError(f"no runs of {label!r}")
     scores = np.vstack([r.click_scores for r in own])
     reached = scores.shape[1] - 1
-    clicks = {str(c): float(scores[:, c].mean()) for c in checkpoints if c <= reached}
+    points = sorted({c for c in checkpoints if c <= reached} | {reached})
+    clicks = {str(c): float(scores[:, c].mean()) for c in points}
     truth = own[0].truth
     reliability = {}
     for name, eps in truth.items():
