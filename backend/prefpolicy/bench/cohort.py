@@ -16,6 +16,7 @@ import numpy as np
 from ..core.answers.experts import OracleExpert
 from ..core.learn.defaults import SEARCHES
 from ..core.learn.learner import Learner, LearnerConfig
+from ..core.learn.table import reads
 from ..core.numerics.normal import standard_normal
 from ..core.sim.policy import N_PARAMS, random_params
 from ..service.session_settings import NEW_COHORT_SETTINGS, NEW_SESSION_SETTINGS
@@ -33,7 +34,8 @@ def cohort_calls(sizes: Sequence[int] = COHORT_SIZES, method: str = "ppl-ei", ca
     rows = []
     for n in sizes:
         row = None
-        for rollout in ("exact", "fast") if method == "ppl-ei" else ("exact",):
+        fast = reads(LearnerConfig(method=method), "rollout")  # the methods that read it
+        for rollout in ("exact", "fast") if fast else ("exact",):
             config = LearnerConfig(method=method, query_mode="archive", rollout=rollout,
                                    cohort={} if n == 1 else {"size": int(n)})
             learner = grown(config, calls)

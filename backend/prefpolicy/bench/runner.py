@@ -23,6 +23,7 @@ from ..core.answers.experts import OracleExpert
 from ..core.learn.learner import Learner, LearnerConfig
 from ..core.sim.cancer import CancerTreatment
 from ..core.sim.policy import random_params
+from ..service.session_settings import new_session_settings
 from .timing import measure_iteration, median_seconds
 
 Progress = Callable[[str], None] | None
@@ -77,11 +78,14 @@ def grow_states(method: str, sizes: Sequence[int], query_mode: str = "archive", 
                 progress: bool = False) -> list[tuple[int, dict]]:
     """Grow one learner with the oracle; its state each time the archive reaches a size.
 
-    With ``progress`` a line goes to stderr at each size and every
-    ``GROWTH_REPORT_EVERY`` calls (this runs in worker processes, which share
-    the parent's stderr).
+    The learner has the settings a new session of ``method`` gets (the product's, see
+    :mod:`~prefpolicy.service.session_settings`).  With ``progress`` a line goes to
+    stderr at each size and every ``GROWTH_REPORT_EVERY`` calls (this runs in worker
+    processes, which share the parent's stderr).
     """
-    learner = Learner(LearnerConfig(method=method, query_mode=query_mode), seed=seed)
+    config = LearnerConfig(method=method, query_mode=query_mode,
+                           **new_session_settings(method))
+    learner = Learner(config, seed=seed)
     oracle = OracleExpert()
     states = []
     start = time.perf_counter()
