@@ -173,7 +173,12 @@ def test_reproduce_a_panel_writes_its_curves_and_estimates(tmp_path):
     assert set(doc["alone"]) == {"expert-1", "expert-2"}
     rows = (out / "panel_clicks.csv").read_text().splitlines()
     assert rows[0] == "variant,run,clicks,best_score" and len(rows) == 1 + 4 * 2 * 7
-    assert json.loads((out / "panel.json").read_text())["settings"]["panel"] == "0,0.3"
+    settings = json.loads((out / "panel.json").read_text())["settings"]
+    assert settings["panel"] == "0,0.3"
+    # A new session's config: today's defaults (not those a stored config is read with).
+    assert settings["config"]["numerics"] == "portable"
+    assert settings["config"]["reliability"] == "estimated"
+    assert settings["config"]["placement"] == "confirm" and settings["config"]["rounds"] == 4
     table = run("reproduce", "--panel", "0,0.3", "--runs", "1", "--clicks", "3", "--jobs", "1",
                 "--methods", "ppl-ei:rounds=4", "--out", str(out)).stdout
     assert "| panel, answers alike |" in table and "| expert-2 | 0.3 |" in table

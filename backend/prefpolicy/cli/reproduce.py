@@ -218,8 +218,9 @@ def _panel(text: str, *, runs: int, clicks: int, method: str, query_mode: str, j
         chosen = new_session_settings(name, given=given) if settings == "session" else {}
         base = {**chosen, "recommend": "evidence", **given, "method": name,
                 "query_mode": query_mode}
-        estimated = LearnerConfig.from_dict({**base, "reliability": "estimated"})
-        alike = LearnerConfig.from_dict({**base, "reliability": "fixed"})
+        # A new config, not a stored one: the defaults of today, not of stored configs.
+        estimated = LearnerConfig(**{**base, "reliability": "estimated"})
+        alike = LearnerConfig(**{**base, "reliability": "fixed"})
     except ValueError as exc:
         fail(str(exc))
     names = [f"expert-{k + 1}" for k in range(len(epsilons))]
@@ -239,7 +240,7 @@ def _panel(text: str, *, runs: int, clicks: int, method: str, query_mode: str, j
     meta = {"runs per variant": runs, "clicks": clicks, "panel": text,
             "query mode": query_mode, "method": method, "settings": settings, "seed": seed,
             "wall time": f"{time.perf_counter() - started:.1f} s"}
-    paths = write_panel_files(results, out, names, meta)
+    paths = write_panel_files(results, out, names, {**meta, "config": estimated.to_dict()})
     if as_json:
         doc = json.loads(paths["document"].read_text())
         typer.echo(json.dumps({k: v for k, v in doc.items() if k != "settings"}, indent=1))
