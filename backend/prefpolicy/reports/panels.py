@@ -1,5 +1,5 @@
 """Files written by ``prefpolicy reproduce --panel``: the curves per click, the document of
-the panel's figures, and a summary."""
+the panel's figures, and a summary, of the runs of core/study/panels.py."""
 
 from __future__ import annotations
 

@@ -48,3 +48,19 @@ def test_an_oracle_panel_answers_as_the_oracle():
         assert ranking == oracle.answer(query)
         learner.tell(ranking, expert="x")
     assert np.isfinite(learner.trajectory(learner.recommended).score())
+
+
+def test_the_learner_says_how_its_panel_agrees():
+    config = LearnerConfig(method="ppl-ei", query_mode="pair", recommend="evidence",
+                           reliability="estimated", **FAST)
+    learner = Learner(config, seed=2)
+    panel = mistake_panel([0.0, 0.0], seed=0)
+    for _ in range(8):
+        name, ranking = panel.answer(learner.ask())
+        learner.tell(ranking, expert=name)
+    found = learner.agreement()
+    assert [m.expert for m in found.members] == ["expert-1", "expert-2"]
+    assert sum(m.answers for m in found.members) == 8
+    assert not any(m.flagged for m in found.members)
+    plain = Learner(LearnerConfig(method="ppl-ei", query_mode="pair", **FAST), seed=2)
+    assert plain.agreement() is None and plain.reliability() == ()

@@ -12,6 +12,7 @@ from typing import NamedTuple
 
 from ..answers.preferences import PreferenceGraph
 from ..model import evidence
+from ..model.agreement import PanelAgreement, panel_agreement
 from .run import Run
 from .utility import Fit
 
@@ -48,6 +49,13 @@ class Advisor:
         if run.config.recommend != "evidence":
             return ()
         return self._assessment(run).experts
+
+    def agreement(self, run: Run) -> PanelAgreement | None:
+        """How the experts agree, with the panel and each other (None for another
+        recommendation than from evidence)."""
+        if run.config.recommend != "evidence":
+            return None
+        return panel_agreement(self._assessment(run))
 
     def _assessment(self, run: Run) -> evidence.Assessment:
         state = run.state

@@ -50,6 +50,7 @@ from ..answers import queries
 from ..answers.preferences import Ranking, linear_extension, normalize_ranking
 from ..answers.queries import Query
 from ..answers.sameness import practically_same
+from ..model.agreement import PanelAgreement
 from ..model.evidence import Reliability
 from ..sim.cancer import Simulator, Trajectory
 from ..sim.features import BinLayout
@@ -230,6 +231,12 @@ class Learner:
         order of first answer (``reliability="estimated"``: estimated from the answers;
         ``"fixed"``: the same lapse for all); empty where the recommendation is the best."""
         return self.advisor.reliability(self)
+
+    def agreement(self) -> PanelAgreement | None:
+        """How the experts agree with the rest of the panel and with each other, where
+        they split, and who is flagged (:mod:`~prefpolicy.core.model.agreement`); None
+        where the recommendation is the best."""
+        return self.advisor.agreement(self)
 
     def improvement_chance(self) -> float | None:
         """``ppl-ei``: the posterior probability that the candidate on show is better

@@ -44,7 +44,7 @@ tolerance), so a better one is a difference the clinician can see.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import cast
 
 import numpy as np
@@ -130,6 +130,13 @@ class Assessment:
     policy: int
     probability: float
     experts: tuple[Reliability, ...]
+    #: Every comparison stated (better, worse), the index of its expert in ``experts``,
+    #: and the probability that the other answers give it (see :func:`support`).
+    pairs: np.ndarray = field(default_factory=lambda: np.empty((0, 2), dtype=np.int64),
+                              compare=False)
+    owner: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=np.int64),
+                              compare=False)
+    support: np.ndarray = field(default_factory=lambda: np.empty(0), compare=False)
 
 
 def stated_pairs(answers: Sequence[Ranking], n: int) -> np.ndarray:
@@ -192,7 +199,8 @@ def assess(features: np.ndarray, answers: Sequence[Ranking], prior_scale: float,
         mean, cov = _lapse_posterior(prior, pairs, lapse, numerics)
     else:
         lapses, mean, cov = _panel_posterior(prior, pairs, owner, len(names), lapse, numerics)
-    mistaken = _mistaken(mean, cov, pairs, owner, lapses, len(names), numerics)
+    held = support(mean, cov, pairs, lapses[owner], numerics)
+    mistaken = _mistaken(held, owner, lapses, len(names))
     top = np.argsort(-mean, kind="stable")[:SHORTLIST]
     cov = cov[np.ix_(top, top)]
     rng = np.random.default_rng([EVIDENCE_STREAM, int(seed), len(answers)])
@@ -200,36 +208,43 @@ def assess(features: np.ndarray, answers: Sequence[Ranking], prior_scale: float,
     share = np.bincount(np.argmax(draws, axis=1), minlength=len(top)) / DRAWS
     return Assessment(int(top[0]), float(share[0]), tuple(
         Reliability(name, int(answered[k]), int(stated[k]), float(mistaken[k]),
-                    float(lapses[k])) for k, name in enumerate(names)))
+                    float(lapses[k])) for k, name in enumerate(names)), pairs, owner, held)
 
 
-def _mistaken(u: np.ndarray, cov: np.ndarray, pairs: np.ndarray, owner: np.ndarray,
-              lapses: np.ndarray, k: int, numerics: Numerics) -> np.ndarray:
-    """Per expert, the expected number of their stated comparisons that were lapses.
+def support(u: np.ndarray, cov: np.ndarray, pairs: np.ndarray, lapse: np.ndarray,
+            numerics: Numerics = PORTABLE) -> np.ndarray:
+    """For each stated comparison (i ≻ j), the probability that the other answers give it.
 
-    Each comparison is judged by what the other answers say of it: the posterior of its
-    margin u_i − u_j with its own answer taken out (the Laplace cavity: the margin's
-    precision less the answer's Fisher weight, its mean less the pull of the answer's
-    gradient), p = P(i ≻ j) under it (the probit approximation), and the lapse's share
-    ε·(1 − p) / (ε·(1 − p) + (1 − ε)·p).  A comparison the others say nothing of (p = ½)
-    counts as ε, leaving the estimate where it is; only agreement and disagreement with
-    the others move it.  (Judged at the posterior with the answer in it, every answer
-    would look right: its own weight would have pulled the margin its way.)
+    The posterior of its margin u_i − u_j with its own answer taken out (the Laplace
+    cavity: the margin's precision less the answer's Fisher weight, its mean less the
+    pull of the answer's gradient), and p = P(i ≻ j) under it (the probit
+    approximation); ``lapse``: each comparison's.  ½ where the others say nothing of it.
+    (Judged at the posterior with the answer in it, every answer would look right: its
+    own weight pulled the margin its way.)
     """
     i, j = pairs[:, 0], pairs[:, 1]
-    eps = lapses[owner]
-    keep = 1.0 - 2.0 * eps
+    keep = 1.0 - 2.0 * lapse
     sig = numerics.expit(u[i] - u[j])
     slope = keep * sig * (1.0 - sig)
-    stated = eps + keep * sig
+    stated = lapse + keep * sig
     pull, weight = slope / stated, slope * slope / (stated * (1.0 - stated))
     var = np.maximum(cov[i, i] + cov[j, j] - 2.0 * cov[i, j], 1e-12)
     precision = np.maximum(1.0 / var - weight, 1e-12)
     cavity_var = 1.0 / precision
     cavity_mean = (u[i] - u[j]) - cavity_var * pull
-    p = numerics.expit(cavity_mean / np.sqrt(1.0 + (np.pi / 8.0) * cavity_var))
-    wrong = eps * (1.0 - p)
-    return np.bincount(owner, wrong / (wrong + (1.0 - eps) * p), minlength=k)
+    return cast(np.ndarray,
+                numerics.expit(cavity_mean / np.sqrt(1.0 + (np.pi / 8.0) * cavity_var)))
+
+
+def _mistaken(held: np.ndarray, owner: np.ndarray, lapses: np.ndarray, k: int) -> np.ndarray:
+    """Per expert, the expected number of their stated comparisons that were lapses: each
+    judged by what the other answers say of it (``held``, :func:`support`),
+    ε·(1 − p) / (ε·(1 − p) + (1 − ε)·p).  A comparison the others say nothing of (p = ½)
+    counts as ε, leaving the estimate where it is; only agreement and disagreement with
+    the others move it."""
+    eps = lapses[owner]
+    wrong = eps * (1.0 - held)
+    return np.bincount(owner, wrong / (wrong + (1.0 - eps) * held), minlength=k)
 
 
 def _panel_posterior(prior: np.ndarray, pairs: np.ndarray, owner: np.ndarray, k: int,
@@ -243,7 +258,7 @@ def _panel_posterior(prior: np.ndarray, pairs: np.ndarray, owner: np.ndarray, k:
     u = None
     for _ in range(EM_ROUNDS):
         u, cov = _lapse_posterior(prior, pairs, lapses[owner], numerics, start=u)
-        mistaken = _mistaken(u, cov, pairs, owner, lapses, k, numerics)
+        mistaken = _mistaken(support(u, cov, pairs, lapses[owner], numerics), owner, lapses, k)
         new = np.minimum((a - 1.0 + mistaken) / (a + b - 2.0 + stated), MAX_LAPSE)
         moved = float(np.max(np.abs(new - lapses)))
         lapses = new

@@ -1,6 +1,7 @@
 """Emulated panels over many runs: the recommendation's true score per click when a
 panel of experts who err at rates of their own answers in turn, and how well the
-learner estimates each member's rate (``prefpolicy reproduce --panel``).
+learner estimates each member's rate (``prefpolicy reproduce --panel``, whose files are
+reports/panels.py's).
 
 A batch runs variants side by side on common random numbers: run r of every variant
 has the same learner seed and every member the same generator, so ``expert-2 alone``
