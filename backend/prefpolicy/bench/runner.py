@@ -241,7 +241,9 @@ def markdown(results: dict) -> str:
     learner = results["learner"]
     lines += ["## One expert call in the learner (fit J_t, then self-train the next policy)", "",
               "One learner per method grown by the oracle in `archive` mode (the whole "
-              "archive ranked at every call, so C holds every pair), measured at each size "
+              "archive ranked at every call, so C holds every pair), with a new session's "
+              "settings (ppl-ei: 3200 rounds, the recommendation from evidence), measured at "
+              "each size "
               f"on the way (growing took {learner['growth_seconds']:.0f} s, one process per "
               f"method); median of {learner['rows'][0]['repeats']} calls from the same state. "
               "k is the exponent in time ∝ archive^k between a size and the previous one.", "",
