@@ -243,11 +243,12 @@ def test_every_learner_setting_has_a_range():
     from dataclasses import fields
 
     from prefpolicy.core.learn.config import LearnerConfig
+    from prefpolicy.core.learn.table import specs
 
-    numeric = {f.name for f in fields(LearnerConfig)} - {
-        "method", "query_mode", "centre", "patient", "bins", "initial_params", "cohort",
-        "solver", "solver_revision", "placement", "ranking_members", "recommend", "features",
-        "rollout", "search", "numerics"}
+    # Every number of the table (the names, choices and structures have no range).
+    kinds = {name: s.kind for name, s in specs(LearnerConfig).items()}
+    assert set(kinds) == {f.name for f in fields(LearnerConfig)}
+    numeric = {name for name, kind in kinds.items() if kind in ("integer", "number")}
     assert numeric == set(bounds.SETTINGS)
     assert json.dumps(bounds.table())  # plain data
 

@@ -22,6 +22,7 @@ from ..core.learn.config import MAX_DOSE, MIN_DOSE, LearnerConfig
 from ..core.learn.improvement import cma_generations
 from ..core.learn.methods import parts_of
 from ..core.learn.table import reads, session_ranges
+from ..core.model.evidence import EM_ROUNDS
 from ..core.sim.cohort import MAX_PATIENTS
 from ..core.sim.features import BinLayout
 from .errors import brief
@@ -268,8 +269,11 @@ def fit_ns(config: LearnerConfig, archive: int, pairs: int) -> int:
         return 0
     liblinear = per_unit * FIT_UNITS[config.method](config, archive, pairs)
     if config.recommend == "evidence":  # ppl-ei's only
-        # The recommendation's own fit, after every answer: up to twice a refit.
-        liblinear += 2 * EVIDENCE_NS_CUBE * archive ** 3
+        # The recommendation's own fit, after every answer: up to twice a refit; with each
+        # expert's reliability estimated, up to EM_ROUNDS + 1 fits each (measured: a
+        # median of 28 on a panel's 100 clicks, often all 51).
+        fits = 1 + (EM_ROUNDS if config.reliability == "estimated" else 0)
+        liblinear += 2 * fits * EVIDENCE_NS_CUBE * archive ** 3
     if not reads(config, "solver") or config.solver != "exact":
         return FIT_NS_FIXED + liblinear
     cube = FIT_NS_EXACT_CUBE[config.solver_revision][config.method]

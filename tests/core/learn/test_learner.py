@@ -358,3 +358,50 @@ def test_a_panels_state_keeps_who_answered_and_its_estimates():
                            experts=full["experts"][:2])
     # An unnamed expert's run saves what it saved before panels.
     assert "experts" not in drive(Learner(config, seed=4), OracleExpert(), 3).state_dict()
+
+
+def test_a_second_opinion_weighs_in_the_evidence_and_leaves_the_search_as_it_was():
+    config = LearnerConfig(method="ppl-ei", query_mode="pair", recommend="evidence",
+                           reliability="estimated", **FAST)
+    oracle = OracleExpert()
+    plain, seconded = Learner(config, seed=6), Learner(config, seed=6)
+    for learner in (plain, seconded):
+        for _ in range(6):
+            learner.tell(oracle.answer(learner.ask()), expert="a")
+    first = seconded.answers[2]
+    flipped = tuple(reversed(first))
+    seconded.second(flipped, of=2, expert="b")
+    assert seconded.n_comparisons == plain.n_comparisons + 1
+    assert seconded.ask() == plain.ask()  # the search goes on from the first answers
+    assert [r.expert for r in seconded.reliability()] == ["a", "b"]
+    assert seconded.reliability()[1].comparisons == 1
+    # Saved and restored, whole or compact, with the same second opinion.
+    full = json.loads(json.dumps(seconded.state_dict()))
+    assert full["seconds"] == [{"of": 2, "at": 6, "ranking": [list(level) for level in flipped],
+                                "expert": "b"}]
+    compact = json.loads(json.dumps(seconded.compact_state()))
+    assert compact["n_seconds"] == 1 and "seconds" not in compact
+    again = Learner.from_state(compact, params=full["params"], answers=full["answers"],
+                               experts=full["experts"], seconds=full["seconds"])
+    assert again.state_dict() == full
+    assert Learner.from_state(full).reliability() == seconded.reliability()
+    with pytest.raises(ValueError, match="1 second opinions; got 0"):
+        Learner.from_state(compact, params=full["params"], answers=full["answers"],
+                           experts=full["experts"])
+    # A run with none saves what it saved before.
+    assert "seconds" not in plain.state_dict() and "n_seconds" not in plain.compact_state()
+
+
+@pytest.mark.parametrize("of, ranking, message", [
+    (99, None, "a second opinion is on an answer given, 0 … "),
+    (-1, None, "a second opinion is on an answer given"),
+    (True, None, "a second opinion is on an answer given"),
+    (0, [[999], [0]], "policy 999 is not part of this query"),
+])
+def test_a_second_opinion_that_does_not_fit_changes_nothing(of, ranking, message):
+    learner = drive(Learner(LearnerConfig(method="ppl-ei", query_mode="pair", **FAST), 1),
+                    OracleExpert(), 4)
+    before = learner.state_dict()
+    with pytest.raises(AnswerError, match=message):
+        learner.second(ranking if ranking is not None else learner.answers[0], of=of)
+    assert learner.state_dict() == before

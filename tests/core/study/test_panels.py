@@ -35,3 +35,12 @@ def test_a_member_alone_meets_the_draws_it_meets_on_the_panel():
     one = run_panel(Variant(CONFIG), 0, 8, EPS[:1], seed=1)
     assert alone.click_scores.tolist() == one.click_scores.tolist()
     assert alone.answers == one.answers == {"expert-1": alone.answers["expert-1"]}
+
+
+def test_with_overlap_the_next_member_gives_second_opinions_within_the_clicks():
+    shared = run_panel(Variant(CONFIG, overlap=1.0), 0, 12, EPS, seed=2)
+    alone = run_panel(Variant(CONFIG, overlap=0.0), 0, 12, EPS, seed=2)
+    assert len(shared.click_scores) == len(alone.click_scores) == 13
+    # Every query answered twice: half the clicks go to second opinions.
+    assert shared.seconds == 6 and alone.seconds == 0
+    assert sum(shared.answers.values()) == sum(alone.answers.values()) == 12

@@ -50,6 +50,12 @@ class Panel:
         name, expert = self.member(query.index)
         return name, expert.answer(query)
 
+    def second(self, query: Query) -> tuple[str, Ranking]:
+        """The next member in turn, and their answer to the same query: a second
+        opinion (the member whose turn it was, on a panel of one)."""
+        name, expert = self.member(query.index + 1)
+        return name, expert.answer(query)
+
 
 def mistake_panel(epsilons: Sequence[float], seed: int | Sequence[int],
                   spec: Mapping[str, Any] | None = None) -> Panel:

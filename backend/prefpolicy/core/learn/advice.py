@@ -32,7 +32,8 @@ class Advisor:
     """The recommendation and the improvement chance of one run."""
 
     def __init__(self) -> None:
-        # (answers, policies shown) → what they say: the recommendation, the experts.
+        # (answers and seconds, policies shown) → what they say: the recommendation, the
+        # experts.
         self._last: tuple[tuple[int, int], evidence.Assessment] | None = None
 
     def recommendation(self, run: Run) -> Recommendation:
@@ -62,10 +63,13 @@ class Advisor:
         # The placed policies, and a candidate that answers compared already.
         assert state.placement is not None
         shown = state.n_archive + (state.placement.step > 0)
-        key = (len(state.answers), shown)
+        key = (len(state.answers) + len(state.seconds), shown)
         if self._last is None or self._last[0] != key:
-            found = evidence.assess(run.demos.features[:shown], state.answers,
-                                    run.config.prior_scale, run.seed, experts=state.experts,
+            # The second opinions after the answers: a run without any weighs as before.
+            answers = state.answers + [s.ranking for s in state.seconds]
+            experts = state.experts + [s.expert for s in state.seconds]
+            found = evidence.assess(run.demos.features[:shown], answers,
+                                    run.config.prior_scale, run.seed, experts=experts,
                                     reliability=run.config.reliability, numerics=run.numerics)
             self._last = (key, found)
         return self._last[1]

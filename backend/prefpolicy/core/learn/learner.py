@@ -47,7 +47,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..answers import queries
-from ..answers.preferences import Ranking, linear_extension, normalize_ranking
+from ..answers.preferences import AnswerError, Ranking, linear_extension, normalize_ranking
 from ..answers.queries import Query
 from ..answers.sameness import practically_same
 from ..model.agreement import PanelAgreement
@@ -63,7 +63,7 @@ from .demonstrations import Demonstrations, Featurizer
 from .methods import parts_of
 from .proposers import Proposer, exploration
 from .saving import FULL_STATE_VERSION, STATE_VERSION
-from .state import LearnerState
+from .state import LearnerState, Second
 
 __all__ = ["CENTRES", "DEFAULT_C", "FULL_STATE_VERSION", "METHODS", "STATE_VERSION", "Learner",
            "LearnerConfig", "Recommendation", "constant_dose_params", "exploration"]
@@ -151,6 +151,11 @@ class Learner:
     def experts(self) -> list[str | None]:
         """Who gave each answer, in order (None: no one named)."""
         return self.state.experts
+
+    @property
+    def seconds(self) -> list[Second]:
+        """The second opinions, in order (:meth:`second`)."""
+        return self.state.seconds
 
     @property
     def n_comparisons(self) -> int:
@@ -285,6 +290,27 @@ class Learner:
         self.proposer.placed(self, state.improved, before_fit)
         self._propose()
 
+    def second(self, ranking: object, *, of: int, expert: str | None = None) -> None:
+        """Take another expert's answer to the query that answer ``of`` (its index)
+        answered: a second opinion, given at any time after it.  It must order exactly
+        the policies that query showed; it counts its clicks, weighs in the
+        recommendation from evidence and in each expert's reliability, and leaves the
+        search, which went on from the first answer, as it is.
+
+        Raises :class:`~prefpolicy.core.answers.preferences.AnswerError` (changing
+        nothing) for an answer that does not fit, or an ``of`` that is no answer's.
+        """
+        state = self.state
+        if isinstance(of, bool) or not isinstance(of, (int, np.integer)) or not (
+                0 <= of < len(state.answers)):
+            raise AnswerError(f"a second opinion is on an answer given, 0 … "
+                              f"{len(state.answers) - 1}; got {of!r}")
+        shown = [pid for level in state.answers[of] for pid in level]
+        answer = normalize_ranking(ranking, shown)
+        state.seconds.append(Second(int(of), len(state.answers), answer,
+                                    None if expert is None else str(expert)))
+        state.n_comparisons += len(shown) - 1
+
     # ------------------------------------------------------------------ the loop
     def _judge_best(self, answer: Ranking, candidate: int) -> None:
         """The first answer of a placement shows the best: did the candidate improve?"""
@@ -342,13 +368,15 @@ class Learner:
     @classmethod
     def from_state(cls, state: Mapping[str, Any], *, params: Sequence[Any] | None = None,
                    answers: Sequence[Any] | None = None,
-                   experts: Sequence[str | None] | None = None) -> Learner:
+                   experts: Sequence[str | None] | None = None,
+                   seconds: Sequence[Second] | None = None) -> Learner:
         """Rebuild a learner from :meth:`state_dict` or :meth:`compact_state` output
         (:func:`~prefpolicy.core.learn.saving.restore`); a compact state's ``experts``,
-        who gave each of ``answers`` (None: no one named), are the caller's too."""
+        who gave each of ``answers`` (None: no one named), and its ``seconds``, the
+        second opinions, are the caller's too."""
         params, answers = saving.contents(state, params, answers)
         learner = cls.__new__(cls)
         learner._assemble(*saving.identity(state))
-        saving.restore(learner, state, params, answers, experts)
+        saving.restore(learner, state, params, answers, experts, seconds)
         learner.proposer.restore(state["es"])
         return learner

@@ -21,9 +21,10 @@ import numpy as np
 
 from ..answers import queries
 from ..answers.preferences import linear_extension
-from .state import LearnerState
+from .state import LearnerState, Second
 
 __all__ = ["FULL_STATE_VERSION", "STATE_VERSION", "compact_state", "contents", "full_state",
+           "second_dict", "second_from",
            "identity", "restore"]
 from ..sim.policy import N_PARAMS
 from .config import LearnerConfig
@@ -80,6 +81,7 @@ def compact_state(learner: Run, proposer: dict[str, Any]) -> dict[str, Any]:
         "n_policies": len(learner.demos),
         "n_archive": state.n_archive,
         "n_answers": len(state.answers),
+        **({"n_seconds": len(state.seconds)} if state.seconds else {}),
         "n_comparisons": state.n_comparisons,
         "sigma": state.sigma,
         "alpha": state.alpha,
@@ -120,16 +122,38 @@ def identity(saved: Mapping[str, Any]) -> tuple[LearnerConfig, int]:
 
 
 def _experts(state: LearnerState) -> dict[str, Any]:
-    """Who gave each answer, where anyone was named: a run of one unnamed expert saves
-    what it saved before panels."""
-    return {"experts": list(state.experts)} if any(e is not None for e in state.experts) else {}
+    """Who gave each answer, where anyone was named, and the second opinions, where
+    there are any: a run of one unnamed expert saves what it saved before panels."""
+    out: dict[str, Any] = {}
+    if any(e is not None for e in state.experts):
+        out["experts"] = list(state.experts)
+    if state.seconds:
+        out["seconds"] = [second_dict(s) for s in state.seconds]
+    return out
+
+
+def second_dict(second: Second) -> dict[str, Any]:
+    """A second opinion as plain data."""
+    return {"of": second.of, "at": second.at,
+            "ranking": [list(level) for level in second.ranking], "expert": second.expert}
+
+
+def second_from(data: Mapping[str, Any] | Second) -> Second:
+    """A second opinion from :func:`second_dict`'s data (or itself)."""
+    if isinstance(data, Second):
+        return data
+    return Second(int(data["of"]), int(data["at"]),
+                  tuple(tuple(int(p) for p in level) for level in data["ranking"]),
+                  None if data.get("expert") is None else str(data["expert"]))
 
 
 def restore(learner: Run, saved: Mapping[str, Any], params: Sequence[Any],
-            answers: Sequence[Any], experts: Sequence[str | None] | None = None) -> None:
+            answers: Sequence[Any], experts: Sequence[str | None] | None = None,
+            seconds: Sequence[Any] | None = None) -> None:
     """Make ``learner``, assembled from :func:`identity` and with no draw made, the one
     :func:`full_state` or :func:`compact_state` saved, with its :func:`contents`; who
-    gave each answer is a full state's own, else ``experts`` (None: no one named).
+    gave each answer and the second opinions are a full state's own, else ``experts``
+    (None: no one named) and ``seconds`` (as many as it counts).
 
     A compact state may carry ``"utility"`` as a full state does, J_t exactly; else J_t
     is fitted again when first read.  What the proposer owns (``saved["es"]``) is the
@@ -144,6 +168,7 @@ def restore(learner: Run, saved: Mapping[str, Any], params: Sequence[Any],
         sigma=float(saved["sigma"]), alpha=float(saved["alpha"]), best=int(saved["best"]),
         answers=[tuple(map(tuple, a)) for a in answers],
         experts=_named(saved.get("experts", experts), len(answers)),
+        seconds=_seconds(saved, seconds),
         n_comparisons=int(saved["n_comparisons"]), n_archive=int(saved["n_archive"]),
         improved=bool(saved["improved"]))
     model = learner.utility_model
@@ -156,6 +181,18 @@ def restore(learner: Run, saved: Mapping[str, Any], params: Sequence[Any],
         utility = saved.get("utility", _REFIT)
     if utility is not _REFIT:
         model.weights_ = None if utility is None else np.asarray(utility, dtype=float)
+
+
+def _seconds(saved: Mapping[str, Any], given: Sequence[Any] | None) -> list[Second]:
+    """A saved state's second opinions: a full state's own, else the first of ``given``
+    that a compact state counts."""
+    if saved["version"] == FULL_STATE_VERSION:
+        return [second_from(s) for s in saved.get("seconds", [])]
+    n = int(saved.get("n_seconds", 0))
+    found = [second_from(s) for s in (given or [])[:n]]
+    if len(found) != n:
+        raise ValueError(f"the learner state has {n} second opinions; got {len(found)}")
+    return found
 
 
 def _named(experts: Sequence[str | None] | None, n: int) -> list[str | None]:

@@ -9,7 +9,18 @@ from dataclasses import dataclass, field
 from ..answers.preferences import Ranking
 from ..answers.queries import Placement
 
-__all__ = ["LearnerState", "adapt"]
+__all__ = ["LearnerState", "Second", "adapt"]
+
+
+@dataclass(frozen=True)
+class Second:
+    """A second opinion: another expert's answer to the query answer ``of`` answered
+    (its index among the answers), given once ``at`` answers had been given."""
+
+    of: int
+    at: int
+    ranking: Ranking
+    expert: str | None
 
 
 @dataclass
@@ -26,6 +37,10 @@ class LearnerState:
         Every answer, in order.
     experts : list of str or None
         Who gave each answer (None: no one named, the one expert of most runs).
+    seconds : list of Second
+        Second opinions: answers of other experts to queries answered already.  They
+        weigh in the recommendation from evidence and in each expert's reliability; the
+        search goes on from the first answers.
     n_comparisons : int
         The pairwise comparisons the answers stand for (shown − 1 each).
     n_archive : int
@@ -41,6 +56,7 @@ class LearnerState:
     best: int = 0
     answers: list[Ranking] = field(default_factory=list)
     experts: list[str | None] = field(default_factory=list)
+    seconds: list[Second] = field(default_factory=list)
     n_comparisons: int = 0
     n_archive: int = 1
     improved: bool = False

@@ -28,19 +28,26 @@ __all__ = ["PANEL_CHECKPOINTS", "PanelRun", "Variant", "panel_summary", "run_pan
 PANEL_CHECKPOINTS = (10, 20, 30, 40, 60)
 
 
+# Seeds the draws of which queries a second member answers too, with the run's expert seed.
+OVERLAP_STREAM = 0x0E71
+
+
 @dataclass(frozen=True)
 class Variant:
-    """What a batch runs: a config, and which panel members answer (None: all, in turn)."""
+    """What a batch runs: a config, which panel members answer (None: all, in turn), and
+    the share of queries the next member in turn answers too (a second opinion)."""
 
     config: LearnerConfig
     members: tuple[int, ...] | None = None
+    overlap: float = 0.0
 
 
 @dataclass(frozen=True)
 class PanelRun:
     """One run: ``click_scores[c]``, the recommended policy's true score once ``c``
     clicks were made; per member who answered, their true rate of mistakes, the rate
-    the learner estimated at the end, and their answers."""
+    the learner estimated at the end, and their answers (second opinions included), and
+    how many second opinions were given."""
 
     label: str
     run: int
@@ -48,6 +55,7 @@ class PanelRun:
     truth: dict[str, float]
     estimated: dict[str, float]
     answers: dict[str, int]
+    seconds: int = 0
 
 
 def run_panel(variant: Variant, run: int, clicks: int, epsilons: Sequence[float],
@@ -60,18 +68,30 @@ def run_panel(variant: Variant, run: int, clicks: int, epsilons: Sequence[float]
     chosen = range(len(epsilons)) if variant.members is None else variant.members
     panel = Panel([full.members[k] for k in chosen])
     learner = Learner(variant.config, seed=learner_seed)
+    shared = np.random.default_rng([OVERLAP_STREAM, expert_seed])
     by_click = [float(learner.trajectory(learner.recommended).score())]
-    while learner.n_comparisons < clicks:
-        name, ranking = panel.answer(learner.ask())
-        learner.tell(ranking, expert=name)
+
+    def scored() -> None:
         score = float(learner.trajectory(learner.recommended).score())
         gap = learner.n_comparisons - len(by_click)
-        by_click += [by_click[-1]] * gap + [score]
+        by_click.extend([by_click[-1]] * gap + [score])
+
+    while learner.n_comparisons < clicks:
+        query = learner.ask()
+        name, ranking = panel.answer(query)
+        learner.tell(ranking, expert=name)
+        scored()
+        if (len(panel.members) > 1 and learner.n_comparisons < clicks
+                and shared.random() < variant.overlap):
+            name, ranking = panel.second(query)
+            learner.second(ranking, of=query.index, expert=name)
+            scored()
     truth = {full.names[k]: float(epsilons[k]) for k in chosen}
     found = {str(r.expert): r for r in learner.reliability()}
     return PanelRun(label, run, np.asarray(by_click[: clicks + 1]), truth,
                     {name: found[name].lapse for name in truth if name in found},
-                    {name: found[name].answers if name in found else 0 for name in truth})
+                    {name: found[name].answers if name in found else 0 for name in truth},
+                    len(learner.seconds))
 
 
 def run_panels(variants: Mapping[str, Variant], runs: int, clicks: int,
