@@ -24,6 +24,7 @@ BODIES = {
     ("post", "/api/sessions/{session_id}/answers"): {"query_id": 0, "ranking": [[0], [1]]},
     ("post", "/api/sessions/{session_id}/auto"): {"n": 1},
     ("post", "/api/sessions/{session_id}/undo"): {"query_id": 0},
+    ("post", "/api/sessions/{session_id}/members"): {"username": "x", "role": "expert"},
     ("post", "/api/sessions/import"): {"format": "prefpolicy-session"},
     ("post", "/api/tokens"): {"label": "x"},
     ("post", "/api/auth/login"): {"name": "x", "password": "y"},
@@ -39,8 +40,9 @@ def operations(client) -> list[tuple[str, str]]:
 
 
 def fill(path: str, session_id: str = "0123456789abcdef", pid: int = 0, token_id: int = 1,
-         job_id: str = "0123456789abcdef0123456789abcdef") -> str:
-    return path.format(session_id=session_id, pid=pid, token_id=token_id, job_id=job_id)
+         job_id: str = "0123456789abcdef0123456789abcdef", username: str = "x") -> str:
+    return path.format(session_id=session_id, pid=pid, token_id=token_id, job_id=job_id,
+                       username=username)
 
 
 def call(client, method: str, path: str, url: str, **kwargs):

@@ -123,6 +123,8 @@ def test_openapi_documents_every_resource(client):
         "/api/v1/sessions/{session_id}/export": {"get"},
         "/api/v1/sessions/import": {"post"},
         "/api/v1/sessions/{session_id}/replay": {"get", "post"},
+        "/api/v1/sessions/{session_id}/members": {"get", "post"},
+        "/api/v1/sessions/{session_id}/members/{username}": {"delete"},
         "/api/v1/jobs/{job_id}": {"get"},
         "/api/v1/health": {"get"},
         "/api/v1/auth/login": {"post"},

@@ -14,7 +14,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from .. import __version__
 from ..service.accounts import Accounts, RateLimited, Unauthorized
-from ..service.errors import Conflict, Invalid, NotFound, ServiceError, TooLarge
+from ..service.errors import Conflict, Forbidden, Invalid, NotFound, ServiceError, TooLarge
 from ..service.exchange import (
     MAX_IMPORT_ANSWERS,
     MAX_IMPORT_POLICIES,
@@ -32,7 +32,7 @@ from .limits import MAX_DEPTH, MAX_VALUES, BodyLimits
 from .pages import DEFAULT_LIMIT, MAX_LIMIT, via_alias
 from .paths import ALIAS, API, everywhere
 from .problems import problem
-from .routes import auth, exchange, health, jobs, policies, queries, sessions, tokens
+from .routes import auth, exchange, health, jobs, members, policies, queries, sessions, tokens
 from .routes.errors import errors
 from .schemas import MAX_RANKED, TOO_LARGE, WHOLE_BODY
 from .settings import Settings
@@ -66,9 +66,12 @@ one.
 
 - **401** no credentials, or a token that is revoked or a sign-in that has expired;
   wrong user name or password.
-- **403** a write that a browser says comes from another site.
-- **404** no such session, or no such policy in it; another user's session is
-  404 too, as if it did not exist.
+- **403** a write that a browser says comes from another site; what the user's role
+  on a session does not allow: an observer's answer, undo or auto run, an expert's
+  undo of another's answer, a member's delete, replay or change of the panel (the
+  problem's `type` and `detail` say which).
+- **404** no such session, or no such policy in it; a session the user neither owns
+  nor is a member of is 404 too, as if it did not exist.
 - **409** the request does not fit the session's state: a *different* answer
   to an already answered query, a query id that is not open, undo with no answer.
 - **413** a request body over the size limit ({body} bytes; {imports} bytes for
@@ -88,8 +91,8 @@ one.
 Answers are idempotent per query id: the same answer again returns the same response.
 """
 
-STATUS = {Unauthorized: 401, NotFound: 404, Conflict: 409, TooLarge: 413, Invalid: 422,
-          RateLimited: 429}
+STATUS = {Unauthorized: 401, Forbidden: 403, NotFound: 404, Conflict: 409, TooLarge: 413,
+          Invalid: 422, RateLimited: 429}
 logger = logging.getLogger("prefpolicy.api")
 
 
@@ -132,7 +135,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.include_router(health.router, prefix=prefix, include_in_schema=documented)
         app.include_router(auth.router, prefix=prefix, include_in_schema=documented)
         for router in (sessions.router, exchange.router, queries.router, policies.router,
-                       jobs.router, tokens.router):
+                       members.router, jobs.router, tokens.router):
             app.include_router(router, prefix=prefix, include_in_schema=documented,
                                dependencies=marks, responses=errors(401, 422))
     mount_frontend(app)

@@ -233,6 +233,27 @@ class HistoryEntryOut(Out):
                     "it.", deprecated=True)
     note: str | None
     conflicts: list[list[int]]
+    answered_by: str | None = Field(
+        None, description="The user name of the account that gave the answer (an answer "
+                          "stored before the names: the session's owner's; an imported "
+                          "one: the name in the file).")
+
+
+class MemberOut(Out):
+    username: str
+    role: Literal["owner", "expert", "observer"] = Field(
+        description="owner: every right; expert: reads, answers, undoes its own last "
+                    "answer, runs auto; observer: reads.")
+    added_at: datetime = Field(description="When it was added (the owner: the session's "
+                                           "creation).")
+
+
+class MembersOut(Out):
+    session_id: str
+    role: Literal["owner", "expert", "observer"] = Field(
+        description="The role of the account asking.")
+    members: list[MemberOut] = Field(description="The owner first, then the members in the "
+                                                 "order they were added.")
 
 
 class HistoryOut(Out):

@@ -40,6 +40,8 @@ from .responses import (  # noqa: F401  (every body of the API, importable from 
     HistoryOut,
     ImportedOut,
     JobOut,
+    MemberOut,
+    MembersOut,
     Method,
     Out,
     OutcomeOut,
@@ -301,6 +303,14 @@ class AutoIn(Body):
         None, description="The expert to use; default the session's, or the oracle.")
 
 
+class MemberIn(Body):
+    username: Annotated[str, StringConstraints(min_length=1, max_length=100)] = Field(
+        description="The user name of the account to put on the session's panel.")
+    role: Literal["expert", "observer"] = Field(
+        description="expert: answers (and undoes its own last answer, runs auto); "
+                    "observer: reads.")
+
+
 # ==================================================================== export / import
 class Exported(NoNul):
     # Reading an export ignores what a later version may add.
@@ -354,6 +364,10 @@ class ExportAnswer(Exported):
                                           "the best of those placed (recommend=\"evidence\"); "
                                           "null where the recommendation is the best.")
     note: Note | None = None
+    answered_by: Annotated[str, StringConstraints(max_length=100)] | None = Field(
+        None, description="The user name of the account that gave the answer, as it was "
+                          "where the session was exported (absent from exports before it "
+                          "was recorded: imported as the importing account's).")
 
 
 class ExportNumerics(Exported):

@@ -78,7 +78,9 @@ def verify(doc: Mapping, *, on_progress: Callable[[int], None] | None = None,
     learner = Learner(config, seed)
 
     def told(k: int, learner_now: Learner, answer: Mapping) -> None:
-        learner_now.tell(answer["ranking"])
+        # Each answer with its expert's name, as the service told it (an export from
+        # before the names: none; with reliability="fixed" no number depends on it).
+        learner_now.tell(answer["ranking"], expert=answer.get("answered_by"))
         check_after_answer(k, learner_now, answer)
         if on_progress is not None:
             on_progress(k + 1)

@@ -1,9 +1,10 @@
 """The refusals of the service; each message names the problem.
 
-:class:`NotFound` (no such session or policy), :class:`Conflict` (the request does
-not fit the session's current state), :class:`Invalid` (the request itself is
-wrong) and :class:`TooLarge` (it is more than a limit allows).  The API maps them
-to 404, 409, 422 and 413.
+:class:`NotFound` (no such session or policy), :class:`Forbidden` (the user's role
+on the session does not allow it), :class:`Conflict` (the request does not fit the
+session's current state), :class:`Invalid` (the request itself is wrong) and
+:class:`TooLarge` (it is more than a limit allows).  The API maps them to 404, 403,
+409, 422 and 413.
 
 Their documented bodies are `api/routes/errors.py`'s.
 
@@ -39,6 +40,13 @@ class ServiceError(Exception):
 
 class NotFound(ServiceError):
     PROBLEM = "not-found"
+
+
+class Forbidden(ServiceError):
+    """What the user's role on a session does not allow (an observer's answer, an
+    expert's change of the panel); the message names the role and what it allows."""
+
+    PROBLEM = "forbidden"
 
 
 class Conflict(ServiceError):

@@ -34,8 +34,8 @@ from .records import (
     learner_record,
     new_session_id,
     open_query_id,
-    owned_session,
     refused,
+    session_access,
     tell_answer,
     utility_seq,
     write_record,
@@ -210,7 +210,8 @@ class Exchange:
 
     def _export_parts(self, user: str, sid: str) -> Iterator[tuple[str, list[dict]]]:
         with self.db.read() as repo:
-            row = owned_session(repo, user, sid)
+            row = session_access(repo, user, sid)
+            owner = repo.owner_name(row)
             n = repo.n_answers(sid)
             yield "head", [{
                 "format": EXPORT_FORMAT, "version": EXPORT_VERSION, "exported_at": utcnow(),
@@ -241,6 +242,8 @@ class Exchange:
                     "recommended": recommended(snapshots[a.seq + 1][0]),
                     "confidence": snapshots[a.seq + 1][0].get("confidence"),
                     "note": a.note,
+                    # Who answered: the account's name (a row from before: the owner's).
+                    "answered_by": a.answered_by or owner,
                 } for a in batch]
 
     def export_csv(self, user: str, sid: str) -> Iterator[str]:
@@ -253,7 +256,7 @@ class Exchange:
 
     def _csv(self, user: str, sid: str) -> Iterator[str]:
         with self.db.read() as repo:
-            row = owned_session(repo, user, sid)
+            row = session_access(repo, user, sid)
             month = display_of(row)["survival_month"]
             out = io.StringIO()
             writer = csv.writer(out, lineterminator="\n")
@@ -354,7 +357,11 @@ class Exchange:
                 if as_job:
                     meter = FitMeter(config, "answers", proposal_ns(config), JOB_ANSWER_NS)
                 meter.answer()
+                # The file's name of who answered, as it is (an export from before the
+                # names: the importing account, the new session's owner).
+                answered_by = answer.get("answered_by") or user
                 told = tell_answer(learner_now, answer["ranking"], source=answer["source"],
+                                   answered_by=answered_by, by_owner=answered_by == user,
                                    expert=answer.get("expert"), note=answer.get("note"),
                                    created_at=_moment(answer["answered_at"]), meter=meter)
                 told[0]["query_id"] = answer["query_id"]  # the id the session gave it

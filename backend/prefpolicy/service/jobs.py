@@ -43,7 +43,7 @@ from .accounts import RateLimited
 from .bounds import IMMEDIATE_NS, rerun_ns
 from .errors import NotFound, ServiceError
 from .exchange import ranking_pairs
-from .records import owned_session
+from .records import session_access
 from .sessions import Service
 
 HEARTBEAT_S = 1.0  # a running job's progress and heartbeat are written this often
@@ -115,7 +115,7 @@ class Jobs:
         """Replay session ``sid`` at once if it fits the budget, else as a job (the
         replay job of that session not yet finished, if there is one)."""
         with self.db.read() as repo:
-            row = owned_session(repo, user, sid)
+            row = session_access(repo, user, sid, "own")
             pending = repo.open_job(user, "replay", sid)
             if pending is not None:
                 return Started(job_view(pending), None)

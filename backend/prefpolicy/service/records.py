@@ -16,33 +16,86 @@ from ..core.learn.learner import FULL_STATE_VERSION, Learner, LearnerConfig
 from ..store import Repository
 from ..store.models import SessionRow, utcnow
 from .bounds import FitMeter, OutOfBounds
-from .errors import Conflict, Invalid, NotFound, brief
+from .errors import Conflict, Forbidden, Invalid, NotFound, brief
 from .views import query_view
 
 T = TypeVar("T")
 
 
-def owned_session(repo: Repository, user: str, sid: str) -> SessionRow:
-    return _owned(repo.session, user, sid)
+# The roles on a session, each allowed what the ones before it are: an observer reads,
+# an expert also answers (and undoes its own last answer, runs auto), the owner also
+# deletes and replays the session and changes its panel.
+ROLES = ("observer", "expert", "owner")
+# What a request needs of the user's role.
+NEEDS = {"read": "observer", "answer": "expert", "own": "owner"}
 
 
-def owned_session_log(repo: Repository, user: str, sid: str) -> tuple:
-    """The session's row and its log's version (:func:`log_version`), in one query."""
-    return _owned(repo.session_log, user, sid)
+def session_access(repo: Repository, user: str, sid: str, need: str = "read") -> SessionRow:
+    """The session ``sid``, if ``user`` may do what ``need`` says on it
+    (:func:`check_role`); NotFound if ``user`` has no role on it."""
+    row, role = _found(repo.session_role, user, sid)
+    check_role(role, need, user, sid)
+    return row
 
 
-def owned_log_version(repo: Repository, user: str, sid: str) -> tuple:
-    """The session's log version (locked in a write transaction), without its row."""
-    return _owned(repo.log_version, user, sid)
+def session_role(repo: Repository, user: str, sid: str) -> tuple[SessionRow, str]:
+    """The session ``sid`` and ``user``'s role on it ("owner", "expert" or "observer");
+    NotFound if it has none."""
+    return _found(repo.session_role, user, sid)
 
 
-def _owned(find: Callable[[str, str], T | None], user: str, sid: str) -> T:
-    """``find(user, sid)``, or NotFound when it finds nothing."""
+def session_log_access(repo: Repository, user: str, sid: str, need: str = "read"
+                       ) -> tuple[SessionRow, tuple, str]:
+    """The session's row, its log's version (:func:`log_version`) and ``user``'s role,
+    in one query, as :func:`session_access` allows."""
+    row, version, role = _found(repo.session_log, user, sid)
+    check_role(role, need, user, sid)
+    return row, version, role
+
+
+def log_version_access(repo: Repository, user: str, sid: str, need: str = "read") -> tuple:
+    """The session's log version (locked in a write transaction), without its row, as
+    :func:`session_access` allows."""
+    version, role = _found(repo.log_version, user, sid)
+    check_role(role, need, user, sid)
+    return version
+
+
+def check_role(role: str, need: str, user: str, sid: str) -> None:
+    """Refuse (:class:`Forbidden`, naming why) a user whose ``role`` on session ``sid``
+    does not allow what ``need`` ("read", "answer" or "own") says."""
+    if ROLES.index(role) >= ROLES.index(NEEDS[need]):
+        return
+    if need == "answer":
+        raise Forbidden(f"{user} is an observer of session {sid}: an observer reads the "
+                        f"session, and only its owner and its experts answer, undo or run "
+                        f"auto", problem="not-an-expert", role=role)
+    raise Forbidden(f"{user} is {'an' if role[0] in 'aeiou' else 'a'} {role} of session "
+                    f"{sid}: only its owner deletes or replays it and changes its members",
+                    problem="not-the-owner", role=role)
+
+
+def _found(find: Callable[[str, str], T | None], user: str, sid: str) -> T:
+    """``find(user, sid)``, or NotFound when it finds nothing: no such session, or one
+    the user has no role on (as if it did not exist)."""
     # An id no session can have (too long, a NUL) is no session, not a database error.
     found = find(user, sid) if len(sid) <= 32 and "\x00" not in sid else None
     if found is None:
         raise NotFound(f"no session {sid!r}")
     return found
+
+
+def learner_experts(repo: Repository, row: SessionRow, n: int) -> list[str | None]:
+    """Who the learner was told gave each of the session's first ``n`` answers: the
+    account's name, but None (no one named, as before panels) for the owner's, and for
+    a row from before the column (:attr:`~prefpolicy.store.models.AnswerRow.answered_by`),
+    which is the owner's.  A session no member answered tells the learner what it told
+    before panels, bit for bit."""
+    names = repo.answerers(row.id, n)
+    if all(name is None for name in names):
+        return list(names)
+    owner = repo.owner_name(row)
+    return [None if name == owner else name for name in names]
 
 
 def learner_after(repo: Repository, row: SessionRow, n: int) -> Learner:
@@ -51,16 +104,18 @@ def learner_after(repo: Repository, row: SessionRow, n: int) -> Learner:
     start = 0 if snapshot is None else snapshot.seq
     old = snapshot is not None and snapshot.state.get("version") == FULL_STATE_VERSION
     rankings = repo.rankings(row.id, n) if start < n or not old else []
+    experts = learner_experts(repo, row, n) if rankings else []
     if snapshot is None:
         learner = Learner(LearnerConfig.from_dict(row.config), row.seed)
     elif old:
         learner = Learner.from_state(snapshot.state)
     else:
-        # A compact state: the parameters and the answers are the tables' (append-only).
-        learner = Learner.from_state(snapshot.state, answers=rankings,
+        # A compact state: the parameters, the answers and who gave them are the
+        # tables' (append-only).
+        learner = Learner.from_state(snapshot.state, answers=rankings, experts=experts,
                                      params=repo.params(row.id, snapshot.state["n_policies"]))
-    for ranking in rankings[start:n]:
-        learner.tell(ranking)
+    for ranking, expert in zip(rankings[start:n], experts[start:n], strict=True):
+        learner.tell(ranking, expert=expert)
     return learner
 
 
@@ -121,24 +176,32 @@ def learner_record(learner: Learner, first_pid: int) -> dict:
                          for pid in range(first_pid, summary["query"]["candidate"] + 1)]}
 
 
-def tell_answer(learner: Learner, ranking: object, *, source: str, expert: Mapping | None = None,
-          created_at: datetime | None = None, meter: FitMeter | None = None,
-          note: str | None = None) -> tuple[dict, dict]:
+def tell_answer(learner: Learner, ranking: object, *, source: str,
+                answered_by: str | None = None, by_owner: bool = True,
+                expert: Mapping | None = None, created_at: datetime | None = None,
+                meter: FitMeter | None = None, note: str | None = None) -> tuple[dict, dict]:
     """Tell the learner an answer: the answer's log row and the record of the learner after it.
+
+    ``answered_by`` names the account that gave it; the learner is told it as the
+    answer's expert unless ``by_owner`` (the session's owner's answers name no one, as
+    before panels: see :func:`learner_experts`).  With the setting
+    ``reliability="fixed"``, the default, no number depends on the name.  ``expert`` is
+    the emulated expert of an "auto" answer.
 
     ``meter`` counts the refit of J_t the answer leads to, and refuses it
     (:class:`~prefpolicy.service.bounds.OutOfBounds`) when it would cost the request too much.
     """
     query = learner.ask()
     try:
-        learner.tell(ranking, before_fit=meter)
+        learner.tell(ranking, expert=None if by_owner else answered_by, before_fit=meter)
     except AnswerError as exc:
         raise Invalid(f"ranking: {exc}") from exc
     answer = {"seq": query.index, "query_id": query.index,
               "shown": [int(p) for p in query.policies],
               "ranking": [list(level) for level in learner.answers[-1]], "source": source,
               "expert": None if expert is None else dict(expert),
-              "created_at": created_at or utcnow(), "note": note or None}
+              "created_at": created_at or utcnow(), "note": note or None,
+              "answered_by": answered_by}
     return answer, learner_record(learner, int(query.candidate) + 1)
 
 
@@ -195,10 +258,11 @@ def query_id_at(repo: Repository, row: SessionRow, seq: int, n: int) -> int:
 
 
 def answered_again(repo: Repository, row: SessionRow, n: int, query_id: int, ranking: object, *,
-                   source: str, note: str | None) -> dict:
+                   source: str, note: str | None, answered_by: str) -> dict:
     """The response to an answer for a query other than the open one: the first
-    response again if it is the answer stored for that query, else a Conflict that
-    says what differs, or that the query is no longer open, with the open query's id."""
+    response again if it is the answer stored for that query (given by the same
+    account), else a Conflict that says what differs, or that the query is no longer
+    open, with the open query's id."""
     open_id = open_query_id(row, n)
     stored = repo.answer_to(row.id, query_id)
     if stored is None:
@@ -211,12 +275,14 @@ def answered_again(repo: Repository, row: SessionRow, n: int, query_id: int, ran
         given = [list(level) for level in normalize_ranking(ranking, stored.shown)]
     except AnswerError:
         given = None
+    stored_by = stored.answered_by or repo.owner_name(row)
     differs = [what for what, mine, theirs in (
         ("ranking", given, stored.ranking), ("note", note or None, stored.note),
-        ("source", source, stored.source)) if mine != theirs]
+        ("source", source, stored.source), ("answerer", answered_by, stored_by))
+        if mine != theirs]
     if differs:
         first = {"ranking": f"ranking {stored.ranking}", "note": f"note {brief(stored.note)}",
-                 "source": f"source {stored.source!r}"}
+                 "source": f"source {stored.source!r}", "answerer": f"by {stored_by}"}
         raise Conflict(f"query {query_id} was already answered, with "
                        f"{', '.join(first[d] for d in differs)}; this answer differs in its "
                        f"{' and '.join(differs)}, and the stored one stays (undo it to answer "

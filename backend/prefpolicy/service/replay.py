@@ -61,7 +61,7 @@ def rerun(config: LearnerConfig, seed: int, answers: Sequence[Mapping],
             if on_answer is not None:
                 on_answer(k, learner, answer)
             else:
-                learner.tell(answer["ranking"])
+                learner.tell(answer["ranking"], expert=answer.get("answered_by"))
         except (AnswerError, Invalid) as exc:
             return _divergence(k, f"the answer no longer fits its query: {exc}",
                                answer["ranking"], None)

@@ -49,22 +49,23 @@ from .checks import (
     start_settings,
 )
 from .describe import utility_regions
-from .errors import Conflict, Invalid, NotFound, ServiceError
+from .errors import Conflict, Forbidden, Invalid, NotFound, ServiceError
 from .exchange import Exchange
 from .keys import Reply, once
 from .learner_cache import LearnerCache
+from .members import Members
 from .outcomes import COVERAGE_CAVEAT, coverage, recommended
 from .records import (
     answered_again,
     learner_after,
     learner_record,
     log_version,
+    log_version_access,
     new_session_id,
     open_query_id,
-    owned_log_version,
-    owned_session,
-    owned_session_log,
     refused,
+    session_access,
+    session_log_access,
     summary_at,
     tell_answer,
     utility_at,
@@ -119,12 +120,14 @@ LIVE_ADVICE = ("; with this solver the session cannot grow further here (export 
 
 class Service:
     """The operations of the REST API, over one database; export and import are its
-    ``exchange``'s (:class:`~prefpolicy.service.exchange.Exchange`)."""
+    ``exchange``'s (:class:`~prefpolicy.service.exchange.Exchange`), the panels its
+    ``members``' (:class:`~prefpolicy.service.members.Members`)."""
 
     def __init__(self, db: Database, learners: LearnerCache | None = None):
         self.db = db
         self.learners = LearnerCache() if learners is None else learners
         self.exchange = Exchange(db)
+        self.members = Members(db)
 
     def once(self, user: str, route: str, key: str | None, body: Mapping,
              run: Callable[[], Reply]) -> Reply:
@@ -170,18 +173,18 @@ class Service:
 
     def session(self, user: str, sid: str) -> dict:
         with self.db.read() as repo:
-            row = owned_session(repo, user, sid)
+            row = session_access(repo, user, sid)
             return session_view(row, summary_at(repo, row, repo.n_answers(sid)))
 
     def delete_session(self, user: str, sid: str) -> None:
         with self.db.write() as repo:
-            owned_session(repo, user, sid)
+            session_access(repo, user, sid, "own")
             repo.delete_session(sid)
 
     # ================================================================ queries
     def query(self, user: str, sid: str) -> dict:
         with self.db.read() as repo:
-            row, (n, *_) = owned_session_log(repo, user, sid)
+            row, (n, *_), _ = session_log_access(repo, user, sid)
             return query_view(repo, row, summary_at(repo, row, n))
 
     def answer(self, user: str, sid: str, query_id: int, ranking: object, source: str = "human",
@@ -191,25 +194,28 @@ class Service:
         An answer to an already answered query returns that answer's response
         again when it is the same answer, and is a :class:`Conflict` otherwise.
         """
-        def decide(row: SessionRow, learner: Learner) -> tuple[dict, dict]:
+        def decide(row: SessionRow, learner: Learner, by_owner: bool) -> tuple[dict, dict]:
             config = learner.config
             with learner_errors(), refused(LIVE_ADVICE):
                 meter = FitMeter(config, "ranking", check_work(config, 1, "ranking"))
-                return tell_answer(learner, ranking, source=source, meter=meter, note=note)
+                return tell_answer(learner, ranking, source=source, answered_by=user,
+                                   by_owner=by_owner, meter=meter, note=note)
 
         view = self._advance(user, sid, decide, asked=(query_id, ranking, source, note))
         assert view is not None  # asked for the view
         return view
 
-    def _advance(self, user: str, sid: str, decide: Callable[[SessionRow, Learner], Any], *,
+    def _advance(self, user: str, sid: str,
+                 decide: Callable[[SessionRow, Learner, bool], Any], *,
                  asked: tuple | None = None,
                  view: bool = True) -> dict | None:
         """One answer, the learner's work done with no transaction open.
 
-        The session and its latest snapshot are read, ``decide(row, learner)``
-        tells the learner the answer (the fit and the self-training: the long
-        part), and the result is written in a short transaction that first
-        checks that the log has not moved meanwhile (optimistic concurrency).
+        The session and its latest snapshot are read, ``decide(row, learner,
+        by_owner)`` tells the learner the answer of ``user`` (its owner or not; the fit
+        and the self-training: the long part), and the result is written in a short
+        transaction that first checks that the log has not moved meanwhile
+        (optimistic concurrency).
         If it has, an answer to a given query (``asked``: its id, ranking, source
         and note) is judged against what is stored now, exactly as if it had come
         later (the same answer again: the same response; another, or a query no
@@ -218,7 +224,7 @@ class Service:
         """
         for _ in range(RETRIES):
             with self.db.read() as repo:
-                row, version = owned_session_log(repo, user, sid)
+                row, version, role = session_log_access(repo, user, sid, "answer")
                 n = version[0]
                 if n >= MAX_SESSION_ANSWERS and (asked is None
                                                  or asked[0] == open_query_id(row, n)):
@@ -229,17 +235,17 @@ class Service:
                 if asked is not None and asked[0] != open_query_id(row, n):
                     query_id, ranking, source, note = asked
                     return answered_again(repo, row, n, query_id, ranking, source=source,
-                                          note=note)
+                                          note=note, answered_by=user)
                 learner = self.learners.take(sid, version)
                 if learner is None:
                     with learner_errors():
                         learner = learner_after(repo, row, n)
-            answer, record = decide(row, learner)
+            answer, record = decide(row, learner, role == "owner")
             answer["query_id"] = open_query_id(row, n)
             written = None
             try:
                 with self.db.write() as repo:
-                    if owned_log_version(repo, user, sid) == version:
+                    if log_version_access(repo, user, sid, "answer") == version:
                         summary = write_record(repo, sid, record, answer)
                         written = log_version(repo, sid, n + 1)
             except IntegrityError:
@@ -263,8 +269,8 @@ class Service:
         """
         with self.db.read() as repo:
             if log_version(repo, sid, written[0]) == written:
-                return query_view(repo, owned_session(repo, user, sid), summary)
-            row, (n, *_) = owned_session_log(repo, user, sid)
+                return query_view(repo, session_access(repo, user, sid), summary)
+            row, (n, *_), _ = session_log_access(repo, user, sid)
             return query_view(repo, row, summary_at(repo, row, n))
 
     def undo(self, user: str, sid: str, query_id: int) -> dict:
@@ -273,13 +279,21 @@ class Service:
 
         Safe to retry: sent again once it has succeeded, with nothing answered
         since, it drops nothing and returns the same query.  Any other query is a
-        Conflict that names the last answered one.
+        Conflict that names the last answered one.  An expert undoes only an answer
+        of its own; the owner, any.
         """
         with self.db.write() as repo:
-            row = owned_session(repo, user, sid)
+            row = session_access(repo, user, sid, "answer")
             n = repo.n_answers(sid)
             last = repo.answer(sid, n - 1) if n else None
             if last is not None and last.query_id == query_id:
+                owner = repo.owner_name(row)
+                given_by = last.answered_by or owner
+                if user not in (owner, given_by):
+                    raise Forbidden(f"the answer to query {query_id} was given by "
+                                    f"{given_by}: an expert undoes only its own answers, "
+                                    f"the session's owner any", problem="not-your-answer",
+                                    answered_by=given_by)
                 repo.delete_answer(sid, n - 1)
                 repo.delete_snapshots_after(sid, n - 1)
                 repo.delete_policies_after(sid, n - 1)
@@ -308,7 +322,7 @@ class Service:
         does not fit, ``auto_stopped`` says why.
         """
         with self.db.read() as repo:
-            row = owned_session(repo, user, sid)
+            row = session_access(repo, user, sid, "answer")
         if noise is not None:
             spec = check_noise(noise)
         elif row.expert["kind"] == "emulated":
@@ -319,10 +333,11 @@ class Service:
         # request's work; the run stops where the next would not fit, and n only caps it.
         meter = AnswerMeter(LearnerConfig.from_dict(row.config), "n")
 
-        def decide(row: SessionRow, learner: Learner) -> tuple[dict, dict]:
+        def decide(row: SessionRow, learner: Learner, by_owner: bool) -> tuple[dict, dict]:
             with learner_errors():
                 return tell_answer(learner, emulated_answer(spec, row.seed, learner),
-                                   source="auto", expert=spec, meter=meter)
+                                   source="auto", answered_by=user, by_owner=by_owner,
+                                   expert=spec, meter=meter)
 
         stopped = None
         for given in range(n):
@@ -341,7 +356,7 @@ class Service:
                 stopped = f"after {given} of {n} answers: {exc}"
                 break
         with self.db.read() as repo:
-            row = owned_session(repo, user, sid)
+            row = session_access(repo, user, sid)
             view = query_view(repo, row, summary_at(repo, row, repo.n_answers(sid)))
         return {**view, "auto_stopped": stopped}
 
@@ -351,8 +366,9 @@ class Service:
         """Every answered query (the first ``limit`` after seq ``after``; all of them
         if both are None), with the learner after it."""
         with self.db.read() as repo:
-            row = owned_session(repo, user, sid)
+            row = session_access(repo, user, sid)
             answers = repo.answers(sid, after, limit)
+            owner = repo.owner_name(row) if any(a.answered_by is None for a in answers) else ""
             if after is None and limit is None:
                 n, summaries = len(answers), repo.summaries(sid)
             else:
@@ -380,6 +396,7 @@ class Service:
                     "recommended_score": (best_rows[recommended(then)].score if emulated
                                           else None),
                     "recommended_outcome": outcomes[recommended(then)], "note": a.note,
+                    "answered_by": a.answered_by or owner,
                 })
                 # The names before (the recommended policy's, despite "best").
                 entries[-1]["best_score"] = entries[-1]["recommended_score"]
@@ -390,7 +407,7 @@ class Service:
 
     def policy(self, user: str, sid: str, pid: int) -> dict:
         with self.db.read() as repo:
-            owned_session(repo, user, sid)
+            session_access(repo, user, sid)
             policy = repo.policy(sid, pid)
             if policy is None:
                 raise NotFound(f"session {sid} has no policy {pid} "
@@ -400,7 +417,7 @@ class Service:
     def policy_file(self, user: str, sid: str, pid: int) -> dict:
         """A policy on its own: what running it needs, anywhere (see ``policy_document``)."""
         with self.db.read() as repo:
-            row = owned_session(repo, user, sid)
+            row = session_access(repo, user, sid)
             policy = repo.policy(sid, pid)
             if policy is None:
                 raise NotFound(f"session {sid} has no policy {pid} "
@@ -412,7 +429,7 @@ class Service:
     def best(self, user: str, sid: str) -> dict:
         """The recommended policy, its treatment, and its dose over a (tumor, toxicity) grid."""
         with self.db.read() as repo:
-            row = owned_session(repo, user, sid)
+            row = session_access(repo, user, sid)
             summary = summary_at(repo, row, repo.n_answers(sid))
             policy = repo.policy(sid, recommended(summary))
             assert policy is not None  # the recommended policy is stored
@@ -427,7 +444,7 @@ class Service:
 
     def utility(self, user: str, sid: str) -> dict:
         with self.db.read() as repo:
-            row = owned_session(repo, user, sid)
+            row = session_access(repo, user, sid)
             n = repo.n_answers(sid)
             weights = utility_at(repo, row, n)
         method = row.config["method"]
@@ -455,7 +472,9 @@ class Service:
         this session's export): every query's policies and their parameters, every
         emulated answer, σ, α, the best, the counts and J_t's weights after every answer,
         and every policy's treatment and score (``on_progress(k)`` told after k answers:
-        a job's progress)."""
+        a job's progress).  Only the session's owner replays it."""
+        with self.db.read() as repo:
+            session_access(repo, user, sid, "own")
         doc = self.exchange.export(user, sid)
         found = verify(doc, on_progress=on_progress, exact_floats=False)["first_divergence"]
         divergence = None if found is None else {

@@ -38,6 +38,9 @@ from sqlalchemy import (
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 
 ANSWER_SOURCES = ("human", "script", "auto")
+# What a member of a session's panel may do beside its owner: ``expert`` answers (and
+# undoes its own last answer, runs auto), ``observer`` only reads.
+MEMBER_ROLES = ("expert", "observer")
 LOCAL_USER = "local"
 TOKEN_KINDS = ("api", "browser", "link")
 
@@ -148,6 +151,26 @@ class SessionRow(Base):
     undone_query_id: Mapped[int | None] = mapped_column(Integer, nullable=True)
 
 
+class SessionMember(Base):
+    """An account on a session's panel beside its owner, and its role (``MEMBER_ROLES``).
+
+    The owner is no row of its own: it is ``SessionRow.owner_id``.
+    """
+
+    __tablename__ = "session_members"
+    __table_args__ = (
+        UniqueConstraint("session_id", "user_id"),
+        CheckConstraint("role IN (%s)" % ", ".join(f"'{r}'" for r in MEMBER_ROLES),
+                        name="role"),
+    )
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    session_id: Mapped[str] = mapped_column(ForeignKey("sessions.id", ondelete="CASCADE"))
+    user_id: Mapped[int] = mapped_column(ForeignKey("users.id", ondelete="CASCADE"), index=True)
+    role: Mapped[str] = mapped_column(String(16))
+    added_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+
+
 MAX_NOTE = 1000
 
 
@@ -173,6 +196,10 @@ class AnswerRow(Base):
     created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
     # The expert's free-text note with the answer (plain text), or None.
     note: Mapped[str | None] = mapped_column(String(MAX_NOTE), nullable=True)
+    # The name of the account that gave the answer (an import's: the file's, whether or
+    # not such an account is here); None in a row from before revision 0007, which
+    # reads as the session's owner's.
+    answered_by: Mapped[str | None] = mapped_column(String(100), nullable=True)
 
 
 class PolicyRow(Base):

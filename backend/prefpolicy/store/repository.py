@@ -22,6 +22,7 @@ from __future__ import annotations
 import json
 from collections.abc import Generator, Iterator, Sequence
 from contextlib import contextmanager
+from datetime import datetime
 from functools import lru_cache
 from typing import NamedTuple
 
@@ -44,7 +45,16 @@ from sqlalchemy.orm import Session, sessionmaker
 
 from .account_rows import AccountRows
 from .engine import make_engine, reader, write_lock, writer
-from .models import AnswerRow, IdempotencyKeyRow, JobRow, PolicyRow, SessionRow, SnapshotRow, User
+from .models import (
+    AnswerRow,
+    IdempotencyKeyRow,
+    JobRow,
+    PolicyRow,
+    SessionMember,
+    SessionRow,
+    SnapshotRow,
+    User,
+)
 
 __all__ = ["Database", "IntegrityError", "Repository", "Shown", "loads"]
 
@@ -69,17 +79,22 @@ _ANSWERS, _POLICIES, _SNAPSHOTS = AnswerRow.__table__, PolicyRow.__table__, Snap
 _COUNT = (select(func.count()).select_from(_ANSWERS)
           .where(_ANSWERS.c.session_id == bindparam("sid")).scalar_subquery())
 _LAST = (_ANSWERS.c.session_id == SessionRow.id) & (_ANSWERS.c.seq == _COUNT - 1)
-_OWNED = (SessionRow.id == bindparam("sid")) & (User.name == bindparam("owner"))
-_SESSION_LOG = (select(SessionRow, _COUNT, _ANSWERS.c.id, _ANSWERS.c.created_at)
-                .join(User, User.id == SessionRow.owner_id).outerjoin(_ANSWERS, _LAST)
-                .where(_OWNED))
-_SESSION = select(SessionRow).join(User, User.id == SessionRow.owner_id).where(_OWNED)
+# The role of account ``user`` on session ``sid``: "owner", its member row's role, or
+# NULL for an account with no access (or no account of that name).
+_USER_ID = select(User.id).where(User.name == bindparam("user")).scalar_subquery()
+_MEMBER_ROLE = (select(SessionMember.role)
+                .where(SessionMember.session_id == SessionRow.id,
+                       SessionMember.user_id == _USER_ID).scalar_subquery())
+_ROLE = case((SessionRow.owner_id == _USER_ID, "owner"), else_=_MEMBER_ROLE)
+_VISIBLE = (SessionRow.id == bindparam("sid")) & _ROLE.is_not(None)
+_SESSION_LOG = (select(SessionRow, _ROLE, _COUNT, _ANSWERS.c.id, _ANSWERS.c.created_at)
+                .outerjoin(_ANSWERS, _LAST).where(_VISIBLE))
+_SESSION = select(SessionRow, _ROLE).where(_VISIBLE)
 _SESSION_FOR_UPDATE = _SESSION.with_for_update(of=SessionRow, key_share=True)
-_SESSION_LOCKED = (select(SessionRow.id).join(User, User.id == SessionRow.owner_id)
-                   .where(_OWNED).with_for_update(of=SessionRow, key_share=True))
-_LOG_VERSION = (select(_COUNT, _ANSWERS.c.id, _ANSWERS.c.created_at).select_from(SessionRow)
-                .join(User, User.id == SessionRow.owner_id).outerjoin(_ANSWERS, _LAST)
-                .where(_OWNED))
+_SESSION_LOCKED = (select(SessionRow.id).where(_VISIBLE)
+                   .with_for_update(of=SessionRow, key_share=True))
+_LOG_VERSION = (select(_ROLE, _COUNT, _ANSWERS.c.id, _ANSWERS.c.created_at)
+                .select_from(SessionRow).outerjoin(_ANSWERS, _LAST).where(_VISIBLE))
 _ANSWER_STAMP = select(_ANSWERS.c.id, _ANSWERS.c.created_at).where(
     _ANSWERS.c.session_id == bindparam("sid"), _ANSWERS.c.seq == bindparam("seq"))
 _BEST_NOW = select(_SNAPSHOTS.c.best).where(
@@ -93,7 +108,8 @@ _SHOWN = (select(_POLICIES.c.pid, _POLICIES.c.first_seq, cast(_POLICIES.c.trajec
           .where(_POLICIES.c.session_id == bindparam("sid"),
                  _POLICIES.c.pid.in_(bindparam("pids", expanding=True)))
           .order_by(_POLICIES.c.pid))
-_ANSWER_FIELDS = ("seq", "query_id", "ranking", "source", "expert", "created_at", "note")
+_ANSWER_FIELDS = ("seq", "query_id", "ranking", "source", "expert", "created_at", "note",
+                  "answered_by")
 _POLICY_FIELDS = ("pid", "first_seq", "params", "trajectory", "score")
 _INSERT_ANSWER, _INSERT_POLICIES, _INSERT_SNAPSHOT = \
     insert(_ANSWERS), insert(_POLICIES), insert(_SNAPSHOTS)
@@ -167,8 +183,15 @@ class Repository(AccountRows):
         self._s.flush()
         return row
 
-    def session(self, owner: str, sid: str) -> SessionRow | None:
-        """The session ``sid`` if ``owner`` (a user name) owns it; locked in a write transaction.
+    def session(self, user: str, sid: str) -> SessionRow | None:
+        """The session ``sid`` if ``user`` (a user name) owns it or is on its panel
+        (:meth:`session_role` without the role)."""
+        found = self.session_role(user, sid)
+        return None if found is None else found[0]
+
+    def session_role(self, user: str, sid: str) -> tuple[SessionRow, str] | None:
+        """The session ``sid`` and ``user``'s role on it ("owner", "expert" or
+        "observer"), if it has one; locked in a write transaction.
 
         Only the session's row is locked (``OF sessions``), not its owner's,
         which every session of the user shares.  On PostgreSQL the lock is
@@ -176,24 +199,26 @@ class Repository(AccountRows):
         does not wait for inserts of rows that refer to the session.  SQLite
         renders no lock: its writers already queue for the whole database.
         """
-        return self._s.scalar(_SESSION_FOR_UPDATE if self._write else _SESSION,
-                              {"sid": sid, "owner": owner})
+        found = self._s.execute(_SESSION_FOR_UPDATE if self._write else _SESSION,
+                                {"sid": sid, "user": user}).first()
+        return None if found is None else (found[0], found[1])
 
-    def session_log(self, owner: str, sid: str) -> tuple[SessionRow, tuple] | None:
-        """The session ``sid`` if ``owner`` owns it, with its log's version in the same
-        query: (n answers, the last one's row id and time), or (0, None) — what
-        :func:`~prefpolicy.service.records.log_version` reads.  Not locked: for reading."""
-        found = self._s.execute(_SESSION_LOG, {"sid": sid, "owner": owner}).first()
+    def session_log(self, user: str, sid: str) -> tuple[SessionRow, tuple, str] | None:
+        """The session ``sid`` if ``user`` has a role on it, with its log's version in the
+        same query: (n answers, the last one's row id and time), or (0, None) — what
+        :func:`~prefpolicy.service.records.log_version` reads — and the role.  Not
+        locked: for reading."""
+        found = self._s.execute(_SESSION_LOG, {"sid": sid, "user": user}).first()
         if found is None:
             return None
-        row, *head = found
-        return row, _version(*head)
+        row, role, *head = found
+        return row, _version(*head), role
 
-    def log_version(self, owner: str, sid: str) -> tuple | None:
-        """The log's version of session ``sid`` if ``owner`` owns it, its row locked
-        first in a write transaction (see :meth:`session`): what an answer checks
-        before it is written, without loading the session."""
-        keys = {"sid": sid, "owner": owner}
+    def log_version(self, user: str, sid: str) -> tuple[tuple, str] | None:
+        """The log's version of session ``sid`` and ``user``'s role on it, if it has one,
+        its row locked first in a write transaction (see :meth:`session_role`): what an
+        answer checks before it is written, without loading the session."""
+        keys = {"sid": sid, "user": user}
         connection = self._s.connection()
         # The lock first, then the log: at READ COMMITTED, a statement that waited
         # for the lock re-reads only the locked row when it gets it, and would
@@ -201,21 +226,25 @@ class Repository(AccountRows):
         if self._write and connection.execute(_SESSION_LOCKED, keys).first() is None:
             return None
         found = connection.execute(_LOG_VERSION, keys).first()
-        return None if found is None else _version(*found)
+        if found is None:
+            return None
+        role, *head = found
+        return _version(*head), role
 
-    def sessions(self, owner: str, after: tuple | None = None, limit: int | None = None
+    def sessions(self, user: str, after: tuple | None = None, limit: int | None = None
                  ) -> list[tuple[SessionRow, dict]]:
-        """The owner's sessions, newest first (then by id), each with its latest
-        snapshot's summary: the first ``limit`` (all if None) after the one whose
-        (creation time, id) is ``after`` (from the first if None)."""
+        """The sessions ``user`` owns or is on the panel of, newest first (then by id),
+        each with its latest snapshot's summary: the first ``limit`` (all if None) after
+        the one whose (creation time, id) is ``after`` (from the first if None)."""
         latest = (select(SnapshotRow.session_id, func.max(SnapshotRow.seq).label("seq"))
                   .group_by(SnapshotRow.session_id).subquery())
+        user_id = select(User.id).where(User.name == user).scalar_subquery()
+        panels = select(SessionMember.session_id).where(SessionMember.user_id == user_id)
         query = (select(SessionRow, SnapshotRow.summary)
                  .join(latest, latest.c.session_id == SessionRow.id)
                  .join(SnapshotRow, (SnapshotRow.session_id == SessionRow.id)
                        & (SnapshotRow.seq == latest.c.seq))
-                 .join(User, User.id == SessionRow.owner_id)
-                 .where(User.name == owner)
+                 .where((SessionRow.owner_id == user_id) | SessionRow.id.in_(panels))
                  .order_by(SessionRow.created_at.desc(), SessionRow.id))
         if after is not None:
             created, sid = after
@@ -225,9 +254,38 @@ class Repository(AccountRows):
             query = query.limit(limit)
         return [(row, summary) for row, summary in self._s.execute(query)]
 
+    # ---------------------------------------------------------------- panels
+    def owner_name(self, row: SessionRow) -> str:
+        """The name of session ``row``'s owner."""
+        return self._s.scalar(select(User.name).where(User.id == row.owner_id))
+
+    def members(self, sid: str) -> list[tuple[str, str, datetime]]:
+        """(user name, role, added at) of session ``sid``'s members beside its owner, in
+        the order they were added."""
+        return [tuple(found) for found in self._s.execute(
+            select(User.name, SessionMember.role, SessionMember.added_at)
+            .join(User, User.id == SessionMember.user_id)
+            .where(SessionMember.session_id == sid)
+            .order_by(SessionMember.added_at, SessionMember.id))]
+
+    def member(self, sid: str, user_id: int) -> SessionMember | None:
+        return self._s.scalar(select(SessionMember).where(SessionMember.session_id == sid,
+                                                          SessionMember.user_id == user_id))
+
+    def add_member(self, sid: str, user_id: int, role: str, added_at: datetime
+                   ) -> SessionMember:
+        return self._added(SessionMember(session_id=sid, user_id=user_id, role=role,
+                                         added_at=added_at))
+
+    def delete_member(self, sid: str, user_id: int) -> bool:
+        """Take account ``user_id`` off session ``sid``'s panel; False if it was not on it."""
+        found = self._s.execute(delete(SessionMember).where(
+            SessionMember.session_id == sid, SessionMember.user_id == user_id))
+        return found.rowcount == 1
+
     def delete_session(self, sid: str) -> None:
         # Children first: foreign-key cascades are not on in every database.
-        for table in (AnswerRow, SnapshotRow, PolicyRow):
+        for table in (AnswerRow, SnapshotRow, PolicyRow, SessionMember):
             self._s.execute(delete(table).where(table.session_id == sid))
         self._s.execute(delete(SessionRow).where(SessionRow.id == sid))
 
@@ -280,6 +338,12 @@ class Repository(AccountRows):
         return self._json_rows(AnswerRow.ranking, AnswerRow.seq, AnswerRow.session_id == sid,
                                AnswerRow.seq < below)
 
+    def answerers(self, sid: str, below: int) -> list[str | None]:
+        """Who gave each of the first ``below`` answers, in log order (None: a row from
+        before the column, the owner's)."""
+        return list(self._s.scalars(select(AnswerRow.answered_by).where(
+            AnswerRow.session_id == sid, AnswerRow.seq < below).order_by(AnswerRow.seq)))
+
     def _json_rows(self, column, order, *where) -> list:
         """A JSON column of many rows, in ``order``, decoded in one go.
 
@@ -323,7 +387,7 @@ class Repository(AccountRows):
     def answer_batches(self, sid: str, size: int) -> Iterator[list]:
         """The session's answers in log order, ``size`` rows at a time, each row with
         the attributes of an :class:`AnswerRow` that an export reads (seq, query_id,
-        ranking, source, expert, created_at, note).  Read as the caller goes: a log of
+        ranking, source, expert, created_at, note, answered_by).  Read as the caller goes: a log of
         any length costs one batch's memory."""
         return self._batches(_ANSWERS, "seq", sid, size, _ANSWER_FIELDS)
 

@@ -30,7 +30,8 @@ class ErrorOut(BaseModel):
 
 
 MEANING = {401: "No valid API token or sign-in.",
-           403: "A cross-site request, refused.",
+           403: "A cross-site request, refused; or what the user's role on the session "
+                "does not allow (`type` says which).",
            404: "No such session (or policy, or token).",
            409: "The request does not fit the session's current state.",
            413: "Request body too large.", 415: "Request body is not JSON.",

@@ -96,7 +96,7 @@ def import_session(body: ExportDoc, jobs: JobsDep, service: ServiceDep, user: Us
     return JSONResponse(content, status_code=status, headers=headers)
 
 
-REPLAY = {200: {"description": "Replayed at once."}, **job_started(), **errors(404)}
+REPLAY = {200: {"description": "Replayed at once."}, **job_started(), **errors(403, 404)}
 
 
 @router.get("/{session_id}/replay", response_model=ReplayOut, responses=REPLAY)

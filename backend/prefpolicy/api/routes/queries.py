@@ -29,7 +29,7 @@ def open_query(session_id: str, service: ServiceDep, user: UserDep) -> Response:
 
 
 @router.post("/answers", response_model=QueryOut,
-             responses={200: query_links(), **errors(404, 409, 413, 415, 422)})
+             responses={200: query_links(), **errors(403, 404, 409, 413, 415, 422)})
 def answer(session_id: str, body: AnswerIn, service: ServiceDep, user: UserDep) -> Response:
     """Answer the open query; returns the next one.
 
@@ -45,7 +45,7 @@ def answer(session_id: str, body: AnswerIn, service: ServiceDep, user: UserDep) 
 
 
 @router.post("/undo", response_model=QueryOut,
-             responses={200: query_links(), **errors(404, 409, 422)})
+             responses={200: query_links(), **errors(403, 404, 409, 422)})
 def undo_answer(session_id: str, body: UndoIn, service: ServiceDep, user: UserDep) -> Response:
     """Drop the answer to `query_id`, the last answered query; returns the query it
     answered, open again with a new id.
@@ -64,7 +64,7 @@ STOPPED = "Prefpolicy-Auto-Stopped"
     200: {"headers": {STOPPED: {"description": "Set when fewer than n answers were given: "
                                                "why the run stopped.",
                                 "schema": {"type": "string"}}}},
-    **errors(404, 413, 415, 422)})
+    **errors(403, 404, 413, 415, 422)})
 def auto_answer(session_id: str, body: AutoIn, service: ServiceDep, user: UserDep) -> Response:
     """Let an emulated expert answer `n` queries; returns the open query after them.
 

@@ -52,10 +52,10 @@ HistoryPage = Annotated[Page, Depends(paged("history", seq_key))]
 @router.get("", response_model=SessionPageOut,
             responses={200: {"headers": LINK}, **errors(422)})
 def list_sessions(service: ServiceDep, user: UserDep, page: SessionsPage) -> Response:
-    """The user's sessions, newest first, a page at a time (`limit`, `cursor`); `next`
-    and the `Link` header say where the next page is.  Under the alias /api: a JSON
-    array of the sessions (all of them without `limit` and `cursor`), as before the
-    pages."""
+    """The user's sessions, its own and those it is a member of, newest first, a page
+    at a time (`limit`, `cursor`); `next` and the `Link` header say where the next page
+    is.  Under the alias /api: a JSON array of the sessions (all of them without
+    `limit` and `cursor`), as before the pages."""
     views = service.sessions(user, page.after, page.fetch())
     items, next_url = page.cut(views, lambda view: (view["created_at"], view["id"]),
                                "/sessions")
@@ -74,9 +74,9 @@ def get_session(session_id: str, service: ServiceDep, user: UserDep) -> dict:
     return service.session(user, session_id)
 
 
-@router.delete("/{session_id}", status_code=204, responses=errors(404))
+@router.delete("/{session_id}", status_code=204, responses=errors(403, 404))
 def delete_session(session_id: str, service: ServiceDep, user: UserDep) -> Response:
-    """Delete the session with its whole log."""
+    """Delete the session with its whole log (its owner only: 403 for a member)."""
     service.delete_session(user, session_id)
     return Response(status_code=204)
 
