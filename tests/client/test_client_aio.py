@@ -112,3 +112,30 @@ def test_export_import_and_a_replay_job(server, token):
     replay, copy = on_own_loop(run())
     assert replay.identical and replay.n_answers == 8 and seen[-1] == "done"
     assert copy.info.n_answers == 8
+
+
+def test_a_panel_through_the_async_client(server, token):
+    expert_name = f"aio-expert-{token[-8:].lower()}"
+    expert_token = server.new_token(expert_name)
+
+    async def run():
+        async with AsyncClient(server.url, token) as pp:
+            s = await pp.sessions.create(**SMALL)
+            assert (await s.add_member(expert_name, "observer")).role == "observer"
+            assert (await s.add_member(expert_name)).role == "expert"  # the role changes
+            listed = await s.members()
+        async with AsyncClient(server.url, expert_token) as expert:
+            mine = await expert.sessions.get(s.id)
+            q = await mine.ask()
+            await mine.tell(q, by_score(q.policies))
+            history = await mine.history()
+        async with AsyncClient(server.url, token) as pp:
+            await (await pp.sessions.get(s.id)).remove_member(expert_name)
+        async with AsyncClient(server.url, expert_token) as expert:
+            with pytest.raises(NotFound):
+                await expert.sessions.get(s.id)
+        return listed, history
+
+    listed, history = on_own_loop(run())
+    assert [m.role for m in listed.members] == ["owner", "expert"]
+    assert [e.answered_by for e in history] == [expert_name]

@@ -125,3 +125,47 @@ def test_the_client_takes_the_address_with_or_without_the_api_prefix(server, tok
 def test_request_reaches_any_route(pp):
     response = pp.request("GET", "/auth/me")
     assert isinstance(response, httpx.Response) and response.json()["via"] == "token"
+
+
+def test_a_panel_through_the_client(server, token):
+    """The owner adds an expert and an observer; the expert's answer names it, the
+    observer's is Forbidden; a removed member finds no session."""
+    from prefpolicy.client import Forbidden
+    from prefpolicy.client.responses import MemberOut, MembersOut
+
+    names = {role: f"{role}-{token[-8:].lower()}" for role in ("expert", "observer")}
+    tokens = {role: server.new_token(name) for role, name in names.items()}
+    with Client(server.url, token) as pp:
+        s = pp.sessions.create(**SMALL)
+        added = s.add_member(names["expert"], "expert")
+        assert isinstance(added, MemberOut) and added.role == "expert"
+        assert s.add_member(names["observer"], "observer").role == "observer"
+        assert s.add_member(names["observer"], "observer").role == "observer"  # again: the same
+        panel = s.members()
+        assert isinstance(panel, MembersOut) and panel.role == "owner"
+        assert [(m.username, m.role) for m in panel.members][1:] == \
+            [(names["expert"], "expert"), (names["observer"], "observer")]
+    with Client(server.url, tokens["expert"]) as expert:
+        mine = expert.sessions.get(s.id)
+        assert [x.id for x in expert.sessions.list()] == [s.id]
+        q = mine.ask()
+        mine.tell(q, by_score(q.policies))
+        assert mine.members().role == "expert"
+        assert [e.answered_by for e in mine.history()] == [names["expert"]]
+        with pytest.raises(Forbidden) as caught:
+            mine.remove_member(names["observer"])
+        assert caught.value.kind == "not-the-owner"
+    with Client(server.url, tokens["observer"]) as observer:
+        theirs = observer.sessions.get(s.id)
+        q = theirs.ask()
+        with pytest.raises(Forbidden) as caught:
+            theirs.tell(q, by_score(q.policies))
+        assert caught.value.kind == "not-an-expert" and caught.value.role == "observer"
+        assert theirs.refresh().n_answers == 1
+        with Client(server.url, token) as pp:
+            owned = pp.sessions.get(s.id)
+            owned.remove_member(names["observer"])
+            with pytest.raises(NotFound):
+                theirs.refresh()
+            with pytest.raises(NotFound):
+                owned.remove_member(names["observer"])

@@ -20,6 +20,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from email.utils import parsedate_to_datetime
 from typing import Any, Literal
+from urllib.parse import quote
 
 import httpx
 
@@ -216,6 +217,19 @@ def get_policy(sid: str, pid: int) -> Call:
 
 def utility_weights(sid: str) -> Call:
     return Call("GET", f"/sessions/{sid}/utility")
+
+
+def list_members(sid: str) -> Call:
+    return Call("GET", f"/sessions/{sid}/members")
+
+
+def add_member(sid: str, username: str, role: Literal["expert", "observer"]) -> Call:
+    # Safe to retry: an account already on the panel keeps its place, with the role asked.
+    return Call("POST", f"/sessions/{sid}/members", json={"username": username, "role": role})
+
+
+def remove_member(sid: str, username: str) -> Call:
+    return Call("DELETE", f"/sessions/{sid}/members/{quote(username, safe='')}")
 
 
 def get_job(job_id: str) -> Call:

@@ -8,8 +8,10 @@ status apart by), ``title``, ``status``, ``detail`` and the facts beside them
 class                  status  what it means
 =====================  ======  ==========================================================
 :class:`Unauthorized`  401     no valid token (revoked, mistyped)
-:class:`Forbidden`     403     a write the server takes for a cross-site one
-:class:`NotFound`      404     no such session, policy, token or job (or another user's)
+:class:`Forbidden`     403     what the user's role on a session does not allow, or a
+                               write the server takes for a cross-site one
+:class:`NotFound`      404     no such session, policy, token or job (or one of another
+                               user's that this one is no member of)
 :class:`Conflict`      409     the request does not fit the session's state
 :class:`TooLarge`      413     over a limit of size (``detail`` names it)
 :class:`Invalid`       422     an invalid request (and 400, 415)
@@ -70,7 +72,10 @@ class Unauthorized(PrefpolicyError):
 
 
 class Forbidden(PrefpolicyError):
-    """403: a write the server takes for a cross-site one."""
+    """403: what the user's role on a session does not allow (``kind``:
+    ``not-an-expert``, an observer's answer, undo or auto run; ``not-your-answer``, an
+    expert's undo of another's answer; ``not-the-owner``, a member's delete, replay or
+    change of the panel), or a write the server takes for a cross-site one."""
 
 
 class NotFound(PrefpolicyError):

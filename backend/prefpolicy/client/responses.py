@@ -13,6 +13,8 @@ from ..api.responses import (
     HistoryOut,
     ImportedOut,
     JobOut,
+    MemberOut,
+    MembersOut,
     PolicyOut,
     QueryOut,
     ReplayOut,
@@ -41,5 +43,5 @@ class Query(QueryOut):
 
 
 __all__ = ["BestOut", "HealthOut", "HistoryEntryOut", "HistoryOut", "ImportedOut", "JobOut",
-           "PolicyOut", "Query", "QueryOut", "ReplayOut", "SessionOut", "SessionPageOut",
-           "ShownPolicyOut", "UtilityOut"]
+           "MemberOut", "MembersOut", "PolicyOut", "Query", "QueryOut", "ReplayOut", "SessionOut",
+           "SessionPageOut", "ShownPolicyOut", "UtilityOut"]

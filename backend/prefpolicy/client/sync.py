@@ -30,6 +30,8 @@ from .responses import (
     HistoryOut,
     ImportedOut,
     JobOut,
+    MemberOut,
+    MembersOut,
     PolicyOut,
     Query,
     ReplayOut,
@@ -294,6 +296,23 @@ class Session:
             if page.next is None:
                 return entries
             call = calls.follow(page.next)
+
+    def members(self) -> MembersOut:
+        """The session's panel: its owner, then its members (``members``), and the role of
+        this client's user (``role``: owner, expert or observer)."""
+        return self._client.send_for(MembersOut, calls.list_members(self.id))
+
+    def add_member(self, username: str,
+                   role: Literal["expert", "observer"] = "expert") -> MemberOut:
+        """Put the account ``username`` on the panel as ``role`` (the owner only): an
+        expert answers, an observer reads.  Already a member: its role becomes
+        ``role``.  Safe to retry."""
+        return self._client.send_for(MemberOut, calls.add_member(self.id, username, role))
+
+    def remove_member(self, username: str) -> None:
+        """Take the account ``username`` off the panel (the owner only); it no longer
+        sees the session."""
+        self._client.send(calls.remove_member(self.id, username))
 
     def best(self) -> BestOut:
         """The recommended policy, its dose map and outcome."""
