@@ -136,6 +136,10 @@ export const api = {
   best: (id) => request("GET", `${s(id)}/best`),
   utility: (id) => request("GET", `${s(id)}/utility`),
   replay: (id) => finished("POST", `${s(id)}/replay`),
+  // The session's panel: the owner, then its experts and observers.
+  members: (id) => request("GET", `${s(id)}/members`),
+  addMember: (id, username, role) => request("POST", `${s(id)}/members`, { body: { username, role } }),
+  removeMember: (id, username) => request("DELETE", `${s(id)}/members/${encodeURIComponent(username)}`),
   /** The export as a Blob with the server's file name. */
   exportSession: (id, format) => download(`${s(id)}/export?format=${format}`, `prefpolicy-${id}.${format}`),
   /** One policy as a self-contained file. */

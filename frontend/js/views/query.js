@@ -14,6 +14,7 @@ import { present } from "../presentation.js";
 import { RankingEditor } from "../ranking.js";
 import { showError, showNotice, clearAlerts, clearNotice, announce } from "../notify.js";
 import { noiseName } from "../names.js";
+import { membersPanel } from "../members.js";
 
 const PAIR_KEYS = {
   ArrowLeft: "first", 1: "first", a: "first",
@@ -33,6 +34,7 @@ class QueryView {
     this.session = ctx.session;
     this.query = null;
     this.busy = false;
+    this.readOnly = false; // an observer's view: it reads, and answers nothing
     this.editor = null;
     this.stats = h("p", { class: "stats", "aria-live": "off" });
     this.progress = h("div", { class: "progress-slot" });
@@ -50,12 +52,18 @@ class QueryView {
       this.conflicts,
       this.body,
       h("div", { class: "query-footer" }, this.undoButton, this.busyIndicator));
+    this.readOnlyNote = h("div", { class: "callout callout-info read-only-note", hidden: true },
+      h("strong", {}, "You observe this session."),
+      " You can read it, but only its owner and its experts answer.");
+    this.panelSlot = h("div", { class: "members-slot" });
     this.section = h("section", { class: "view query-view", "aria-labelledby": "query-heading", "aria-busy": "false" },
       h("div", { class: "view-head" },
         this.heading,
         this.stats),
       this.progress,
-      this.controls);
+      this.readOnlyNote,
+      this.controls,
+      this.panelSlot);
     root.append(this.section);
     this.onKey = this.onKey.bind(this);
     document.addEventListener("keydown", this.onKey);
@@ -68,12 +76,23 @@ class QueryView {
 
   async load() {
     try {
-      const query = await api.query(this.session.id);
-      if (this.ctx.alive()) this.render(query);
+      const [query, members] = await Promise.all([api.query(this.session.id), api.members(this.session.id)]);
+      if (!this.ctx.alive()) return;
+      this.showPanel(members);
+      this.render(query);
     } catch (error) {
       if (!this.ctx.alive()) return;
       showError(error, { title: "Could not load the query", action: { label: "Try again", run: () => this.load() } });
     }
+  }
+
+  showPanel(listing) {
+    this.readOnly = listing.role === "observer";
+    this.readOnlyNote.hidden = !this.readOnly;
+    this.section.dataset.role = listing.role;
+    clear(this.panelSlot).append(membersPanel(this.session.id, listing, (fresh) => {
+      this.section.dataset.role = fresh.role;
+    }));
   }
 
   autoPanel() {
@@ -123,6 +142,10 @@ class QueryView {
       this.heading.focus({ preventScroll: true });
     }
     this.firstRender = false;
+    if (this.readOnly) {
+      this.controls.disabled = true;
+      this.editor?.setDisabled(true);
+    }
   }
 
   renderProgress(progress, stop) {
@@ -271,7 +294,7 @@ class QueryView {
 
   // ------------------------------------------------------------------ answering
   onKey(event) {
-    if (this.busy || !this.query || !this.pair || this.query.kind !== "pair") return;
+    if (this.busy || this.readOnly || !this.query || !this.pair || this.query.kind !== "pair") return;
     if (event.altKey || event.ctrlKey || event.metaKey || event.repeat) return;
     // Keys typed in a field, on a ranking card or in the patient chips (whose arrows move
     // between them) are theirs, not answers.
@@ -361,8 +384,8 @@ class QueryView {
       }
     } finally {
       this.busy = false;
-      this.controls.disabled = false;
-      this.editor?.setDisabled(false);
+      this.controls.disabled = this.readOnly;
+      this.editor?.setDisabled(this.readOnly);
       this.section.setAttribute("aria-busy", "false");
       this.busyIndicator.hidden = true;
       if (focusKey && this.ctx.alive() && !this.section.contains(document.activeElement)) {
