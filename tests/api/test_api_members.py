@@ -236,3 +236,22 @@ def test_removed_members_lose_access_and_their_answers_stay(client, panel):
     # The owner deletes the session, and its panel with it.
     assert client.delete(f"{V1}/sessions/{sid}").status_code == 204
     assert client.get(f"{V1}/sessions/{sid}", headers=heads["ben"]).status_code == 404
+
+
+def test_a_panel_weighed_by_estimated_reliability_replays_and_imports(client):
+    """With reliability="estimated" who gave which answers counts: the replay and the
+    import, told every account's name (the owner's too), give the same numbers."""
+    heads = {name: other_user(client, name) for name in ("ada", "ben")}
+    sid = make_session(client, settings={"rounds": 3, "offspring": 5,
+                                         "reliability": "estimated"})["id"]
+    for name in heads:
+        client.post(f"{V1}/sessions/{sid}/members", json={"username": name, "role": "expert"})
+    for headers, rank in ((heads["ada"], oracle_ranking), (None, worst_first),
+                          (heads["ben"], worst_first), (heads["ada"], oracle_ranking),
+                          (None, oracle_ranking)):
+        assert answer(client, sid, headers, rank).status_code == 200
+    assert client.get(f"{V1}/sessions/{sid}/replay").json()["identical"] is True
+    export = client.get(f"{V1}/sessions/{sid}/export").json()
+    assert export["session"]["config"]["reliability"] == "estimated"
+    imported = client.post(f"{V1}/sessions/import", json=export, headers=heads["ben"])
+    assert imported.status_code == 201, imported.text
