@@ -255,3 +255,49 @@ def test_a_panel_weighed_by_estimated_reliability_replays_and_imports(client):
     assert export["session"]["config"]["reliability"] == "estimated"
     imported = client.post(f"{V1}/sessions/import", json=export, headers=heads["ben"])
     assert imported.status_code == 201, imported.text
+
+
+def test_the_panel_says_who_agrees_and_flags_who_runs_against_it(client):
+    """Two experts who answer as the oracle and one who answers the other way round:
+    every member reads the panel; the one against it is flagged, with the evidence."""
+    heads = {name: other_user(client, name) for name in ("ada", "ben", "cy", "dee")}
+    sid = make_session(client, method="ppl-ei", query_mode="pair",
+                       settings={"rounds": 3, "offspring": 5, "recommend": "evidence",
+                                 "reliability": "estimated"})["id"]
+    for name, role in (("ada", "expert"), ("ben", "expert"), ("cy", "observer")):
+        client.post(f"{V1}/sessions/{sid}/members", json={"username": name, "role": role})
+    for k in range(15):
+        who, rank = [(None, oracle_ranking), (heads["ada"], oracle_ranking),
+                     (heads["ben"], worst_first)][k % 3]
+        assert answer(client, sid, who, rank).status_code == 200
+    response = client.get(f"{V1}/sessions/{sid}/panel", headers=heads["cy"])
+    assert response.status_code == 200, response.text
+    panel = response.json()
+    assert panel["reliability"] == "estimated" and panel["reason"] is None
+    assert panel["n_answers"] == 15
+    by = {m["username"]: m for m in panel["members"]}
+    assert list(by) == ["tester", "ada", "ben", "cy"]
+    assert [by[n]["answers"] for n in by] == [5, 5, 5, 0]
+    assert by["ben"]["flagged"] and by["ben"]["agreement"] < 0.5
+    assert by["ben"]["contradicted"] >= 3
+    assert not by["ada"]["flagged"] and by["ada"]["agreement"] > 0.5
+    assert by["ben"]["mistake_rate"] > by["ada"]["mistake_rate"]
+    low, high = by["ben"]["mistake_interval"]
+    assert 0 <= low < high <= 1
+    assert by["cy"]["mistake_rate"] is None and not by["cy"]["flagged"]
+    assert 0 < panel["probability"] <= 1
+    assert client.get(f"{V1}/sessions/{sid}/panel", headers=heads["dee"]).status_code == 404
+    # The same panel for the owner, and through the alias.
+    assert client.get(f"/api/sessions/{sid}/panel").json() == panel
+
+
+def test_a_session_that_weighs_no_answer_by_who_gave_it_says_why(client):
+    ada = other_user(client, "ada")
+    sid = make_session(client, method="ppl")["id"]  # the recommendation: the winner
+    client.post(f"{V1}/sessions/{sid}/members", json={"username": "ada", "role": "expert"})
+    assert answer(client, sid, ada).status_code == 200
+    panel = client.get(f"{V1}/sessions/{sid}/panel").json()
+    assert panel["reliability"] is None and "recommend=evidence" in panel["reason"]
+    assert [(m["username"], m["answers"]) for m in panel["members"]] == [
+        ("tester", 0), ("ada", 1)]
+    assert panel["alpha"] is None and panel["splits"] == [] and panel["probability"] is None

@@ -125,6 +125,7 @@ def test_openapi_documents_every_resource(client):
         "/api/v1/sessions/{session_id}/replay": {"get", "post"},
         "/api/v1/sessions/{session_id}/members": {"get", "post"},
         "/api/v1/sessions/{session_id}/members/{username}": {"delete"},
+        "/api/v1/sessions/{session_id}/panel": {"get"},
         "/api/v1/jobs/{job_id}": {"get"},
         "/api/v1/health": {"get"},
         "/api/v1/auth/login": {"post"},

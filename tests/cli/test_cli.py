@@ -153,6 +153,7 @@ def test_reproduce_on_a_cohort_reports_the_held_out_patients(tmp_path):
     (("--panel", "0.1", "--methods", "ppl"), "--panel runs ppl-ei"),
     (("--panel", "0.1", "--cohort", "4"), "--panel runs on the one patient"),
     (("--json",), "--json goes with --panel"),
+    (("--panel", "0.1,0.2", "--overlap", "2"), "Invalid value for '--overlap'"),
 ])
 def test_reproduce_bad_input_names_the_problem(args, message, tmp_path):
     proc = run("reproduce", "--runs", "1", "--calls", "2", "--out", str(tmp_path), *args,

@@ -129,13 +129,15 @@ def test_a_panel_through_the_async_client(server, token):
             q = await mine.ask()
             await mine.tell(q, by_score(q.policies))
             history = await mine.history()
+            panel = await mine.panel()
         async with AsyncClient(server.url, token) as pp:
             await (await pp.sessions.get(s.id)).remove_member(expert_name)
         async with AsyncClient(server.url, expert_token) as expert:
             with pytest.raises(NotFound):
                 await expert.sessions.get(s.id)
-        return listed, history
+        return listed, history, panel
 
-    listed, history = on_own_loop(run())
+    listed, history, panel = on_own_loop(run())
     assert [m.role for m in listed.members] == ["owner", "expert"]
+    assert [(m.role, m.answers) for m in panel.members] == [("owner", 0), ("expert", 1)]
     assert [e.answered_by for e in history] == [expert_name]

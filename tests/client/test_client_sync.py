@@ -131,7 +131,7 @@ def test_a_panel_through_the_client(server, token):
     """The owner adds an expert and an observer; the expert's answer names it, the
     observer's is Forbidden; a removed member finds no session."""
     from prefpolicy.client import Forbidden
-    from prefpolicy.client.responses import MemberOut, MembersOut
+    from prefpolicy.client.responses import MemberOut, MembersOut, PanelOut
 
     names = {role: f"{role}-{token[-8:].lower()}" for role in ("expert", "observer")}
     tokens = {role: server.new_token(name) for role, name in names.items()}
@@ -162,6 +162,10 @@ def test_a_panel_through_the_client(server, token):
             theirs.tell(q, by_score(q.policies))
         assert caught.value.kind == "not-an-expert" and caught.value.role == "observer"
         assert theirs.refresh().n_answers == 1
+        seen = theirs.panel()  # every member reads the panel's agreement
+        assert isinstance(seen, PanelOut) and seen.n_answers == 1
+        assert [(m.username, m.answers) for m in seen.members] == [
+            (seen.members[0].username, 0), (names["expert"], 1), (names["observer"], 0)]
         with Client(server.url, token) as pp:
             owned = pp.sessions.get(s.id)
             owned.remove_member(names["observer"])

@@ -256,6 +256,61 @@ class MembersOut(Out):
                                                  "order they were added.")
 
 
+class PanelMemberOut(Out):
+    username: str
+    role: Literal["owner", "expert", "observer"] | None = Field(
+        description="Its role; null for an account that answered and was removed since "
+                    "(its answers stay in the log and count).")
+    answers: int = Field(description="Answers it gave.")
+    comparisons: int | None = Field(
+        description="The comparisons its answers stated among the treatments weighed "
+                    "(null where the session weighs no answer by who gave it).")
+    mistake_rate: float | None = Field(
+        description="The share of its comparisons the recommendation takes to be mistaken: "
+                    "estimated from the answers (reliability=estimated), else 0.1 for all.")
+    mistake_interval: list[float] | None = Field(
+        description="The 90% interval of its rate of mistakes, [low, high].")
+    agreement: float | None = Field(
+        description="How far the rest of the panel backs its answers: for each comparison "
+                    "it stated, the probability the other answers give it, averaged (1: "
+                    "all backed; 0.5: the others say nothing of them; 0: all contradicted).")
+    contradicted: int | None = Field(
+        description="Its comparisons that the other answers make more likely wrong than "
+                    "right.")
+    flagged: bool = Field(description="Its answers run against the panel's: 5 comparisons "
+                                      "or more, and an agreement below 0.5.")
+
+
+class SplitOut(Out):
+    policies: list[int] = Field(description="The two treatments, by id.")
+    for_first: list[str] = Field(description="Who put the first above the second.")
+    for_second: list[str] = Field(description="Who put the second above the first.")
+
+
+class PanelOut(Out):
+    session_id: str
+    n_answers: int
+    reliability: Literal["fixed", "estimated"] | None = Field(
+        description="How the recommendation weighs each member's answers (the session's "
+                    "setting); null where it weighs no answer by who gave it (`reason`).")
+    reason: str | None = None
+    members: list[PanelMemberOut] = Field(
+        description="The owner, the members in the order they were added, then anyone who "
+                    "answered and was removed since.")
+    alpha: float | None = Field(
+        description="Krippendorff's alpha (nominal) over the pairs of treatments two "
+                    "members or more compared: 1 when they always agree, 0 as often as "
+                    "chance, below 0 less; null where no pair was compared by two.")
+    shared_pairs: int = Field(description="The pairs of treatments two members or more "
+                                          "compared.")
+    splits: list[SplitOut] = Field(description="The pairs members ordered both ways, with "
+                                               "who said which.")
+    recommended: int = Field(description="The recommended treatment's policy id.")
+    probability: float | None = Field(
+        description="The probability that it is the best of those shown (null where the "
+                    "recommendation is the winner of the comparisons).")
+
+
 class HistoryOut(Out):
     session_id: str
     emulated: bool

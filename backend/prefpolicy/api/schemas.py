@@ -45,6 +45,8 @@ from .responses import (  # noqa: F401  (every body of the API, importable from 
     Method,
     Out,
     OutcomeOut,
+    PanelMemberOut,
+    PanelOut,
     PolicyFileOut,
     PolicyOut,
     ProgressOut,
@@ -60,6 +62,7 @@ from .responses import (  # noqa: F401  (every body of the API, importable from 
     ShownOut,
     ShownPolicyOut,
     Source,
+    SplitOut,
     TrajectoryOut,
     UtilityOut,
 )

@@ -85,6 +85,10 @@ def reproduce(
              "mistakes (comma-separated, each in [0, 0.5)), answering in turn for --clicks "
              "clicks (default 60), its learner estimating each member's rate; beside it the "
              "same panel with every answer weighed alike, and each member alone.")] = None,
+    overlap: Annotated[float, typer.Option(
+        min=0.0, max=1.0,
+        help="With --panel: the share of queries the next member answers too (a second "
+             "opinion, within the clicks).")] = 0.0,
     as_json: Annotated[bool, typer.Option(
         "--json", help="With --panel: print the panel's figures as JSON "
                        "({\"clicks\", \"reliability\", \"ranked_correctly\", …}).")] = False,
@@ -101,7 +105,7 @@ def reproduce(
         _panel(panel, runs=runs, clicks=60 if clicks is None else clicks,
                method=methods or "ppl-ei", query_mode=query_mode or "pair", jobs=jobs,
                seed=seed, out=out if out != Path("figure1") else Path("panel"),
-               settings=settings, as_json=as_json)
+               settings=settings, as_json=as_json, overlap=overlap)
         return
     if as_json:
         fail("--json goes with --panel")
@@ -187,7 +191,7 @@ def reproduce(
 
 
 def _panel(text: str, *, runs: int, clicks: int, method: str, query_mode: str, jobs: int,
-           seed: int, out: Path, settings: str, as_json: bool) -> None:
+           seed: int, out: Path, settings: str, as_json: bool, overlap: float = 0.0) -> None:
     """``--panel``: the panel, the panel weighing answers alike, and each member alone."""
     import json
     import time
@@ -224,7 +228,8 @@ def _panel(text: str, *, runs: int, clicks: int, method: str, query_mode: str, j
     except ValueError as exc:
         fail(str(exc))
     names = [f"expert-{k + 1}" for k in range(len(epsilons))]
-    variants = {PANEL: Variant(estimated), ALIKE: Variant(alike)}
+    variants = {PANEL: Variant(estimated, overlap=overlap),
+                ALIKE: Variant(alike, overlap=overlap)}
     if len(epsilons) > 1:
         variants.update({alone(n): Variant(estimated, (k,)) for k, n in enumerate(names)})
     started = time.perf_counter()
@@ -237,7 +242,7 @@ def _panel(text: str, *, runs: int, clicks: int, method: str, query_mode: str, j
 
         results = run_panels(variants, runs, clicks, epsilons, seed=seed, jobs=jobs,
                              progress=progress)
-    meta = {"runs per variant": runs, "clicks": clicks, "panel": text,
+    meta = {"runs per variant": runs, "clicks": clicks, "panel": text, "overlap": overlap,
             "query mode": query_mode, "method": method, "settings": settings, "seed": seed,
             "wall time": f"{time.perf_counter() - started:.1f} s"}
     paths = write_panel_files(results, out, names, {**meta, "config": estimated.to_dict()})

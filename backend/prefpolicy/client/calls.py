@@ -223,6 +223,10 @@ def list_members(sid: str) -> Call:
     return Call("GET", f"/sessions/{sid}/members")
 
 
+def session_panel(sid: str) -> Call:
+    return Call("GET", f"/sessions/{sid}/panel")
+
+
 def add_member(sid: str, username: str, role: Literal["expert", "observer"]) -> Call:
     # Safe to retry: an account already on the panel keeps its place, with the role asked.
     return Call("POST", f"/sessions/{sid}/members", json={"username": username, "role": role})

@@ -15,6 +15,7 @@ from ..api.responses import (
     JobOut,
     MemberOut,
     MembersOut,
+    PanelOut,
     PolicyOut,
     QueryOut,
     ReplayOut,
@@ -43,5 +44,5 @@ class Query(QueryOut):
 
 
 __all__ = ["BestOut", "HealthOut", "HistoryEntryOut", "HistoryOut", "ImportedOut", "JobOut",
-           "MemberOut", "MembersOut", "PolicyOut", "Query", "QueryOut", "ReplayOut", "SessionOut",
-           "SessionPageOut", "ShownPolicyOut", "UtilityOut"]
+           "MemberOut", "MembersOut", "PanelOut", "PolicyOut", "Query", "QueryOut", "ReplayOut",
+           "SessionOut", "SessionPageOut", "ShownPolicyOut", "UtilityOut"]

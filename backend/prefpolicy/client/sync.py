@@ -32,6 +32,7 @@ from .responses import (
     JobOut,
     MemberOut,
     MembersOut,
+    PanelOut,
     PolicyOut,
     Query,
     ReplayOut,
@@ -301,6 +302,11 @@ class Session:
         """The session's panel: its owner, then its members (``members``), and the role of
         this client's user (``role``: owner, expert or observer)."""
         return self._client.send_for(MembersOut, calls.list_members(self.id))
+
+    def panel(self) -> PanelOut:
+        """How the panel agrees: each member's answers, estimated rate of mistakes and
+        agreement with the rest, who is flagged, Krippendorff's alpha and the splits."""
+        return self._client.send_for(PanelOut, calls.session_panel(self.id))
 
     def add_member(self, username: str,
                    role: Literal["expert", "observer"] = "expert") -> MemberOut:

@@ -11,10 +11,18 @@ from __future__ import annotations
 from collections.abc import Mapping
 from datetime import datetime
 
+from ..core.learn.learner import Learner
 from ..store import Database, Repository
 from ..store.models import MEMBER_ROLES, SessionRow, utcnow
+from .checks import learner_errors
 from .errors import Conflict, Invalid, NotFound
-from .records import session_access, session_role
+from .learner_cache import LearnerCache
+from .records import learner_after, session_access, session_log_access, session_role
+
+# Why a session has no estimate of its members' reliability.
+NO_EVIDENCE = ("this session recommends the winner of the comparisons, not from the "
+               "evidence of every answer (recommend=evidence, ppl-ei's), so no answer is "
+               "weighed by who gave it")
 
 
 def member_view(name: str, role: str, added_at: datetime) -> dict:
@@ -25,8 +33,9 @@ class Members:
     """The panels of the sessions of one database; the
     :class:`~prefpolicy.service.sessions.Service` holds one as ``service.members``."""
 
-    def __init__(self, db: Database):
+    def __init__(self, db: Database, learners: LearnerCache | None = None):
         self.db = db
+        self.learners = LearnerCache() if learners is None else learners
 
     def members(self, user: str, sid: str) -> dict:
         """The session's owner (role "owner") and then its members in the order they were
@@ -71,6 +80,65 @@ class Members:
             if account is None or not repo.delete_member(sid, account.id):
                 raise NotFound(f"{username!r} is not a member of session {sid}",
                                username=username)
+
+
+    def panel(self, user: str, sid: str) -> dict:
+        """How the panel agrees: per member (the owner first, then the members, then
+        anyone who answered and was removed since) the answers, the estimated rate of
+        mistakes with its 90% interval, the agreement with the rest of the panel, the
+        comparisons the others contradict and whether they are flagged; Krippendorff's α
+        over the pairs two members compared, the pairs that split them, and the
+        recommendation with its probability (readable by every member)."""
+        with self.db.read() as repo:
+            row, version, _role = session_log_access(repo, user, sid, "read")
+            n = version[0]
+            learner = self.learners.take(sid, version)
+            if learner is None:
+                with learner_errors():
+                    learner = learner_after(repo, row, n)
+            listed = _listed(repo, row)
+            owner = listed[0]["username"]
+            answered = [owner if name is None else name for name in repo.answerers(sid, n)]
+        self.learners.put(sid, version, learner)
+        return panel_view(sid, n, learner, listed, answered, owner)
+
+
+def panel_view(sid: str, n: int, learner: Learner, listed: list[Mapping],
+               answered: list[str], owner: str) -> dict:
+    """The body of ``GET …/panel`` (see :meth:`Members.panel`)."""
+    found = learner.agreement()
+
+    def named(expert: str | None) -> str:
+        return owner if expert is None else expert
+
+    roles = {m["username"]: m["role"] for m in listed}
+    names = [*roles, *dict.fromkeys(a for a in answered if a not in roles)]
+    by = {} if found is None else {named(m.expert): m for m in found.members}
+    members = []
+    for name in names:
+        m = by.get(name)
+        members.append({
+            "username": name, "role": roles.get(name), "answers": answered.count(name),
+            "comparisons": None if m is None else m.comparisons,
+            "mistake_rate": None if m is None else m.lapse,
+            "mistake_interval": None if m is None else [m.lapse_low, m.lapse_high],
+            "agreement": None if m is None else m.agreement,
+            "contradicted": None if m is None else m.contradicted,
+            "flagged": False if m is None else m.flagged})
+    recommendation = learner.recommendation()
+
+    return {
+        "session_id": sid, "n_answers": n,
+        "reliability": None if found is None else learner.config.reliability,
+        "reason": NO_EVIDENCE if found is None else None,
+        "members": members,
+        "alpha": None if found is None else found.alpha,
+        "shared_pairs": 0 if found is None else found.units,
+        "splits": [] if found is None else [
+            {"policies": [s.first, s.second],
+             "for_first": [named(e) for e in s.for_first],
+             "for_second": [named(e) for e in s.for_second]} for s in found.splits],
+        "recommended": recommendation.policy, "probability": recommendation.probability}
 
 
 def _listed(repo: Repository, row: SessionRow) -> list[Mapping]:

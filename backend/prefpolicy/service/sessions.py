@@ -127,7 +127,7 @@ class Service:
         self.db = db
         self.learners = LearnerCache() if learners is None else learners
         self.exchange = Exchange(db)
-        self.members = Members(db)
+        self.members = Members(db, self.learners)
 
     def once(self, user: str, route: str, key: str | None, body: Mapping,
              run: Callable[[], Reply]) -> Reply:
