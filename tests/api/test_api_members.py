@@ -301,3 +301,38 @@ def test_a_session_that_weighs_no_answer_by_who_gave_it_says_why(client):
     assert [(m["username"], m["answers"]) for m in panel["members"]] == [
         ("tester", 0), ("ada", 1)]
     assert panel["alpha"] is None and panel["splits"] == [] and panel["probability"] is None
+
+
+def test_each_experts_estimated_rate_goes_with_every_answer_into_the_record(client):
+    """The history and the export carry each expert's estimated rate of mistakes after
+    every answer, by account name; a replay and an import compare them, and a file that
+    says other rates is refused, naming whose."""
+    heads = {name: other_user(client, name) for name in ("ada", "ben")}
+    sid = make_session(client, settings={"rounds": 3, "offspring": 5,
+                                         "reliability": "estimated"})["id"]
+    for name in heads:
+        client.post(f"{V1}/sessions/{sid}/members", json={"username": name, "role": "expert"})
+    for headers, rank in ((None, oracle_ranking), (heads["ada"], oracle_ranking),
+                          (heads["ben"], worst_first), (heads["ada"], oracle_ranking),
+                          (heads["ben"], worst_first)):
+        assert answer(client, sid, headers, rank).status_code == 200
+    history = client.get(f"{V1}/sessions/{sid}/history").json()["entries"]
+    assert [[r["expert"] for r in e["reliability"]] for e in history] == [
+        ["tester"], ["tester", "ada"], ["tester", "ada", "ben"], ["tester", "ada", "ben"],
+        ["tester", "ada", "ben"]]
+    last = {r["expert"]: r["mistake_rate"] for r in history[-1]["reliability"]}
+    assert last["ben"] > last["ada"]
+    export = client.get(f"{V1}/sessions/{sid}/export").json()
+    assert [a["reliability"] for a in export["answers"]] == [e["reliability"] for e in history]
+    assert client.get(f"{V1}/sessions/{sid}/replay").json()["identical"] is True
+    assert client.post(f"{V1}/sessions/import", json=export).status_code == 201
+    export["answers"][-1]["reliability"][2]["mistake_rate"] = 0.01
+    refused = client.post(f"{V1}/sessions/import", json=export)
+    assert refused.status_code == 422, refused.text
+    assert "ben's estimated rate of mistakes after the answer" in refused.text
+    # A session that estimates none records none.
+    plain = make_session(client)["id"]
+    assert answer(client, plain, None).status_code == 200
+    assert client.get(f"{V1}/sessions/{plain}/history").json()["entries"][0]["reliability"] \
+        is None
+    assert client.get(f"{V1}/sessions/{plain}/export").json()["answers"][0]["reliability"] is None

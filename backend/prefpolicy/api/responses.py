@@ -201,6 +201,12 @@ class SessionOut(Out):
     cohort: SessionCohortOut | None = Field(None, description="The session's virtual cohort.")
 
 
+class ExpertRateOut(Out):
+    expert: str
+    mistake_rate: float = Field(description="The share of its comparisons the "
+                                            "recommendation takes to be mistaken.")
+
+
 class HistoryEntryOut(Out):
     seq: int
     query_id: int
@@ -237,6 +243,10 @@ class HistoryEntryOut(Out):
         None, description="The user name of the account that gave the answer (an answer "
                           "stored before the names: the session's owner's; an imported "
                           "one: the name in the file).")
+    reliability: list[ExpertRateOut] | None = Field(
+        None, description="Each expert's estimated rate of mistakes after this answer, by "
+                          "account name, in order of first answer (sessions with "
+                          "reliability=estimated; else null).")
 
 
 class MemberOut(Out):

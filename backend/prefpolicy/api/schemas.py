@@ -346,6 +346,11 @@ class ExportQuery(Exported):
     policies: list[int]
 
 
+class ExportRate(Exported):
+    expert: Annotated[str, StringConstraints(max_length=100)]
+    mistake_rate: float = Field(ge=0.0, le=1.0)
+
+
 class ExportAnswer(Exported):
     seq: int = Field(ge=0)
     query_id: int = Field(ge=0)
@@ -371,6 +376,11 @@ class ExportAnswer(Exported):
         None, description="The user name of the account that gave the answer, as it was "
                           "where the session was exported (absent from exports before it "
                           "was recorded: imported as the importing account's).")
+    reliability: list[ExportRate] | None = Field(
+        None, max_length=1000,
+        description="Each expert's estimated rate of mistakes after this answer, by account "
+                    "name (sessions with reliability=estimated; absent otherwise): a replay "
+                    "or an import compares them.")
 
 
 class ExportNumerics(Exported):

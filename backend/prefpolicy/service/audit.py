@@ -12,6 +12,7 @@ Its command, ``prefpolicy replay``, is `cli/audit.py`.
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable, Mapping, Sequence
 
 from ..core.learn.learner import Learner, LearnerConfig
@@ -125,6 +126,18 @@ def check_after_answer(k: int, learner: Learner, answer: Mapping) -> None:
             if answer.get(key) != value:
                 raise Diverged(_divergence(k, answer["query_id"], f"{key} after the answer",
                                            answer.get(key), value))
+    if answer.get("reliability") is not None:  # a session that estimates them
+        replayed = [{"expert": r.expert, "mistake_rate": r.lapse}
+                    for r in learner.reliability()]
+        for recorded, got in itertools.zip_longest(answer["reliability"], replayed):
+            if recorded and got and got["expert"] is None:
+                # The owner's answers, which a live session's learner is told as no one's.
+                got = {**got, "expert": recorded["expert"]}
+            if recorded != got:
+                name = (recorded or got or {}).get("expert")
+                raise Diverged(_divergence(
+                    k, answer["query_id"], f"{name}'s estimated rate of mistakes after the "
+                    f"answer", recorded, got))
     if answer.get("utility") is not None:
         fitted = learner.utility_weights()
         weights = [] if fitted is None else fitted.tolist()

@@ -35,6 +35,7 @@ from .records import (
     new_session_id,
     open_query_id,
     refused,
+    reliability_view,
     session_access,
     tell_answer,
     utility_seq,
@@ -241,6 +242,8 @@ class Exchange:
                     "utility": weights.after(snapshots[a.seq + 1][0], snapshots),
                     "recommended": recommended(snapshots[a.seq + 1][0]),
                     "confidence": snapshots[a.seq + 1][0].get("confidence"),
+                    # Each expert's estimated rate of mistakes after it, where estimated.
+                    **_reliability(snapshots[a.seq + 1][0], owner),
                     "note": a.note,
                     # Who answered: the account's name (a row from before: the owner's).
                     "answered_by": a.answered_by or owner,
@@ -447,3 +450,10 @@ def ranking_pairs(ranking: Sequence[Sequence[int]]) -> int:
 def _moment(value: str | datetime) -> datetime:
     """An answer's time: as validated (a datetime), or as stored in a job (ISO text)."""
     return datetime.fromisoformat(value) if isinstance(value, str) else value
+
+
+def _reliability(summary: Mapping, owner: str) -> dict:
+    """An exported answer's ``reliability`` (each expert's estimated rate of mistakes after
+    it, by account name), where the session estimates them; else nothing."""
+    found = reliability_view(summary, owner)
+    return {} if found is None else {"reliability": found}

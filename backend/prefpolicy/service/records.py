@@ -141,6 +141,9 @@ def summarize(learner: Learner) -> dict:
     # At a new candidate only (the stop advice's moment): mid-placement, a restored
     # learner would refit its posterior for nothing.
     chance = learner.improvement_chance() if query.step == 0 else None
+    # Each expert's estimated rate of mistakes, where the session estimates them (a
+    # summary of any other session has what it had before).
+    estimated = learner.reliability() if learner.config.reliability == "estimated" else ()
     return {
         "query": {"id": query.index, "kind": query.kind, "step": query.step,
                   "candidate": int(query.candidate), "policies": [int(p) for p in query.policies]},
@@ -153,7 +156,19 @@ def summarize(learner: Learner) -> dict:
         "recommended": int(recommended), "confidence": confidence,
         # ppl-ei: the posterior probability that the candidate on show is better.
         "improvement_chance": chance,
+        **({"reliability": [{"expert": r.expert, "mistake_rate": r.lapse} for r in estimated]}
+           if estimated else {}),
     }
+
+
+def reliability_view(summary: Mapping, owner: str) -> list[dict] | None:
+    """A summary's estimated rates of mistakes by account name (the owner's answers name
+    no expert: its name here); None where the session estimates none."""
+    found = summary.get("reliability")
+    if found is None:
+        return None
+    return [{"expert": owner if r["expert"] is None else r["expert"],
+             "mistake_rate": r["mistake_rate"]} for r in found]
 
 
 def summary_at(repo: Repository, row: SessionRow, seq: int) -> dict:

@@ -64,6 +64,7 @@ from .records import (
     new_session_id,
     open_query_id,
     refused,
+    reliability_view,
     session_access,
     session_log_access,
     summary_at,
@@ -368,7 +369,7 @@ class Service:
         with self.db.read() as repo:
             row = session_access(repo, user, sid)
             answers = repo.answers(sid, after, limit)
-            owner = repo.owner_name(row) if any(a.answered_by is None for a in answers) else ""
+            owner = repo.owner_name(row)
             if after is None and limit is None:
                 n, summaries = len(answers), repo.summaries(sid)
             else:
@@ -397,6 +398,7 @@ class Service:
                                           else None),
                     "recommended_outcome": outcomes[recommended(then)], "note": a.note,
                     "answered_by": a.answered_by or owner,
+                    "reliability": reliability_view(then, owner),
                 })
                 # The names before (the recommended policy's, despite "best").
                 entries[-1]["best_score"] = entries[-1]["recommended_score"]
