@@ -100,7 +100,8 @@ class Reliability:
     answers, comparisons : int
         Their answers, and the comparisons those stated among the policies weighed.
     mistaken : float
-        The expected number of those comparisons that were lapses, at the utilities' mode.
+        The expected number of those comparisons that were lapses, each judged by what the
+        other answers say of it (:func:`support`).
     lapse : float
         The share of their comparisons the model takes to be mistaken: estimated (the mode
         of its Beta posterior), or :data:`LAPSE` for all with ``reliability="fixed"``.
