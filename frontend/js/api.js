@@ -140,6 +140,8 @@ export const api = {
   members: (id) => request("GET", `${s(id)}/members`),
   addMember: (id, username, role) => request("POST", `${s(id)}/members`, { body: { username, role } }),
   removeMember: (id, username) => request("DELETE", `${s(id)}/members/${encodeURIComponent(username)}`),
+  // How the panel agrees: each member's rate of mistakes and agreement, alpha, the splits.
+  panel: (id) => request("GET", `${s(id)}/panel`),
   /** The export as a Blob with the server's file name. */
   exportSession: (id, format) => download(`${s(id)}/export?format=${format}`, `prefpolicy-${id}.${format}`),
   /** One policy as a self-contained file. */

@@ -3,7 +3,7 @@
 //
 //   #/                      sessions (list, creation, import)
 //   #/new                   the same, with the creation form focused
-//   #/sessions/ID[/VIEW]    VIEW = query (default), best, learned, history
+//   #/sessions/ID[/VIEW]    VIEW = query (default), best, learned, history, panel
 //
 // Signed out, the app shows only the sign-in form, whatever the hash; the hash
 // is kept, so that a user whose sign-in ended lands back where they were.
@@ -21,12 +21,14 @@ import * as queryView from "./views/query.js";
 import * as bestView from "./views/best.js";
 import * as learnedView from "./views/learned.js";
 import * as historyView from "./views/history.js";
+import * as panelView from "./views/panel.js";
 
 const SESSION_VIEWS = {
   query: { module: queryView, title: "Query" },
   best: { module: bestView, title: "Best policy" },
   learned: { module: learnedView, title: "What it learned" },
   history: { module: historyView, title: "History & replay" },
+  panel: { module: panelView, title: "Panel" },
 };
 let current = null; // {cleanup, generation}
 let generation = 0;
