@@ -75,16 +75,19 @@ def simulator_throughput(batch: int = 220, repeats: int = 50) -> dict:
 
 
 def grow_states(method: str, sizes: Sequence[int], query_mode: str = "archive", seed: int = 0,
-                progress: bool = False) -> list[tuple[int, dict]]:
+                progress: bool = False, rounds: int | None = None) -> list[tuple[int, dict]]:
     """Grow one learner with the oracle; its state each time the archive reaches a size.
 
     The learner has the settings a new session of ``method`` gets (the product's, see
     :mod:`~prefpolicy.service.session_settings`).  With ``progress`` a line goes to
     stderr at each size and every ``GROWTH_REPORT_EVERY`` calls (this runs in worker
-    processes, which share the parent's stderr).
+    processes, which share the parent's stderr).  ``rounds``, if given, replaces the
+    self-training's rounds (``bench --quick``: a toy scale).
     """
-    config = LearnerConfig(method=method, query_mode=query_mode,
-                           **new_session_settings(method))
+    settings = new_session_settings(method)
+    if rounds is not None:
+        settings["rounds"] = rounds
+    config = LearnerConfig(method=method, query_mode=query_mode, **settings)
     learner = Learner(config, seed=seed)
     oracle = OracleExpert()
     states = []
@@ -151,7 +154,7 @@ def learner_iteration(sizes: Sequence[int] = (10, 50, 200, 400), method: str = "
 
 def learner_iterations(sizes: Sequence[int], methods: Sequence[str] = LEARNER_METHODS,
                        repeats: int = 5, progress: Progress = None,
-                       jobs: int | None = None) -> dict:
+                       jobs: int | None = None, rounds: int | None = None) -> dict:
     """:func:`learner_iteration` for several methods: rows and a fitted exponent per method.
 
     The learners grow in parallel (one process per method: growing to a few
@@ -165,7 +168,8 @@ def learner_iterations(sizes: Sequence[int], methods: Sequence[str] = LEARNER_ME
         progress(f"growing {', '.join(methods)} to {max(sizes)} policies with the oracle "
                  f"({jobs} processes) …")
     started = time.perf_counter()
-    grown = Parallel(n_jobs=jobs)(delayed(grow_states)(method, sizes, progress=bool(progress))
+    grown = Parallel(n_jobs=jobs)(delayed(grow_states)(method, sizes, progress=bool(progress),
+                                                       rounds=rounds)
                                   for method in methods)
     growth_seconds = time.perf_counter() - started
     rows, exponents = [], {}

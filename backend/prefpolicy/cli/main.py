@@ -327,7 +327,9 @@ def bench(
     say("simulator …")
     results["simulator"] = b.simulator_throughput(repeats=5 if quick else 50)
     mark("learner")
-    results["learner"] = b.learner_iterations(archive_sizes, repeats=repeats, progress=say)
+    # --quick: the paper's 20 rounds, not a new session's longer search (a toy scale).
+    results["learner"] = b.learner_iterations(archive_sizes, repeats=repeats, progress=say,
+                                              rounds=20 if quick else None)
     from ..bench.fit import ranking_fit
 
     say("RankSVM fit: exact against liblinear …")
